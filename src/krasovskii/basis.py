@@ -282,12 +282,9 @@ class KernelBasis:
         """The equivalent basis m~ = T m (T invertible): M~ = T M T^{-1}, m~(0) = T m(0)."""
         T = as_matrix(T, "T", (self.rho, self.rho))
         Tinv = np.linalg.inv(T)
-        exprs = None
-        if self.expressions is not None:
-            exprs = tuple(sp.nsimplify(sum(sp.Float(T[i, j]) * self.expressions[j]
-                                           for j in range(self.rho)), rational=False)
-                          for i in range(self.rho))
-        return KernelBasis(M=T @ self.M @ Tinv, m0=T @ self.m0, expressions=exprs,
+        # the symbolic functions are not carried over: the transformed basis is a
+        # numerical device (conditioning); its functions are T m(tau).
+        return KernelBasis(M=T @ self.M @ Tinv, m0=T @ self.m0, expressions=None,
                            name=f"T*{self.name}")
 
     def orthonormalizer(self, r: float) -> np.ndarray:

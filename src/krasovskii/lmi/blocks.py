@@ -1,0 +1,186 @@
+"""Shared algebra of the paper's matrix inequalities, written once for two back ends.
+
+Every function takes an array module ``xp`` (:data:`NUMPY` or :data:`CVXPY`) so that the
+same formula builds the cvxpy constraint and, after the solve, rebuilds the matrix in
+float64 from the solver's variables for the certificate check.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NUMPY", "CVXPY", "sy", "bmat", "zeros", "eye", "dsum", "kron_eye"]
+
+
+class _Numpy:
+    name = "numpy"
+
+    @staticmethod
+    def bmat(rows):
+        return np.block([[np.asarray(b, dtype=float) for b in row] for row in rows])
+
+    @staticmethod
+    def transpose(x):
+        return np.asarray(x).T
+
+    @staticmethod
+    def kron_left_identity(k, X):
+        """I_k (x) X."""
+        return np.kron(np.eye(k), X)
+
+    @staticmethod
+    def hstack(xs):
+        return np.hstack(xs)
+
+    @staticmethod
+    def trace(x):
+        return np.trace(np.asarray(x), axis1=-2, axis2=-1)
+
+    @staticmethod
+    def vstack(xs):
+        return np.vstack(xs)
+
+
+class _Cvxpy:
+    name = "cvxpy"
+
+    @staticmethod
+    def bmat(rows):
+        import cvxpy as cp
+        return cp.bmat(rows)
+
+    @staticmethod
+    def transpose(x):
+        return x.T
+
+    @staticmethod
+    def kron_left_identity(k, X):
+        import cvxpy as cp
+        if k == 1:
+            return X
+        return cp.kron(np.eye(k), X)
+
+    @staticmethod
+    def hstack(xs):
+        import cvxpy as cp
+        return cp.hstack(xs)
+
+    @staticmethod
+    def trace(x):
+        import cvxpy as cp
+        return cp.trace(x)
+
+    @staticmethod
+    def vstack(xs):
+        import cvxpy as cp
+        return cp.vstack(xs)
+
+
+NUMPY = _Numpy()
+CVXPY = _Cvxpy()
+
+
+def sy(X, xp):
+    """Sy(X) = X + X^T (paper notation)."""
+    return X + xp.transpose(X)
+
+
+def zeros(r, c):
+    return np.zeros((r, c))
+
+
+def eye(k):
+    return np.eye(k)
+
+
+def bmat(rows, xp):
+    """Block matrix; ``None`` entries are zero blocks sized from their row and column."""
+    heights = []
+    for row in rows:
+        h = None
+        for b in row:
+            if b is not None:
+                h = b.shape[-2]
+                break
+        heights.append(h)
+    widths = []
+    for j in range(len(rows[0])):
+        w = None
+        for row in rows:
+            if row[j] is not None:
+                w = row[j].shape[-1]
+                break
+        widths.append(w)
+    filled = [[(b if b is not None else np.zeros((heights[i], widths[j])))
+               for j, b in enumerate(row)] for i, row in enumerate(rows)]
+    return xp.bmat(filled)
+
+
+def dsum(blocks, xp):
+    """Direct sum (block diagonal) of square blocks."""
+    k = len(blocks)
+    rows = [[blocks[i] if i == j else None for j in range(k)] for i in range(k)]
+    return bmat(rows, xp)
+
+
+def kron_eye(k, X, xp):
+    """I_k (x) X."""
+    return xp.kron_left_identity(k, X)
+
+
+class _Batch:
+    """Back end for stacked float arrays (..., rows, cols): evaluates an affine builder at
+    every unit vector of the decision variables at once, which gives the coefficient
+    matrices of the LMI without any modelling layer."""
+
+    name = "batch"
+
+    @staticmethod
+    def bmat(rows):
+        batch = None
+        for row in rows:
+            for b in row:
+                if np.ndim(b) == 3:
+                    batch = b.shape[0]
+                    break
+            if batch is not None:
+                break
+        out_rows = []
+        for row in rows:
+            blocks = []
+            for b in row:
+                b = np.asarray(b, dtype=float)
+                if batch is not None and b.ndim == 2:
+                    b = np.broadcast_to(b, (batch,) + b.shape)
+                blocks.append(b)
+            out_rows.append(np.concatenate(blocks, axis=-1))
+        return np.concatenate(out_rows, axis=-2)
+
+    @staticmethod
+    def transpose(x):
+        return np.swapaxes(np.asarray(x), -1, -2)
+
+    @staticmethod
+    def kron_left_identity(k, X):
+        X = np.asarray(X)
+        if k == 1:
+            return X
+        a, b = X.shape[-2:]
+        out = np.einsum("ij,...ab->...iajb", np.eye(k), X)
+        return out.reshape(X.shape[:-2] + (k * a, k * b))
+
+    @staticmethod
+    def hstack(xs):
+        return _Batch.bmat([list(xs)])
+
+    @staticmethod
+    def trace(x):
+        return np.trace(np.asarray(x), axis1=-2, axis2=-1)
+
+    @staticmethod
+    def vstack(xs):
+        return _Batch.bmat([[x] for x in xs])
+
+
+BATCH = _Batch()
+__all__.append("BATCH")

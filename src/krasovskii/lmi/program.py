@@ -1,0 +1,96 @@
+"""The description of an LMI program: variables, named matrix inequalities, objective.
+
+An :class:`LMIProgram` is pure data plus pure builder functions ``builder(v, d, xp)``
+that return a matrix affine in the decision variables ``v`` for the data ``d``.  The
+same builder produces the cvxpy constraint (``xp = CVXPY``), the coefficient matrices of
+the direct conic form (``xp = BATCH``), and the float64 matrix rebuilt from the solver's
+answer for the certificate check (``xp = NUMPY``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+__all__ = ["Var", "Block", "LMIProgram"]
+
+
+@dataclass(frozen=True)
+class Var:
+    """A decision variable: a matrix of the given shape, symmetric or full."""
+
+    name: str
+    shape: tuple
+    symmetric: bool = False
+
+    @property
+    def size(self) -> int:
+        r, c = self.shape
+        return r * (r + 1) // 2 if self.symmetric else r * c
+
+    def coordinates(self):
+        """The (i, j) entries each scalar unknown sets (both (i, j) and (j, i) if symmetric)."""
+        r, c = self.shape
+        if self.symmetric:
+            return [(i, j) for j in range(c) for i in range(j + 1)]
+        return [(i, j) for j in range(c) for i in range(r)]
+
+
+@dataclass(frozen=True)
+class Block:
+    """A named matrix inequality ``sign * builder(v, d) > 0`` (strict) or ``>= 0``.
+
+    ``sign = +1`` for "> 0", ``-1`` for "< 0".  ``equation`` cites the paper.
+    """
+
+    name: str
+    builder: Callable
+    sign: int = 1
+    strict: bool = True
+    equation: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class LMIProgram:
+    """A family of LMI problems indexed by data ``d`` (e.g. the delay r).
+
+    Attributes
+    ----------
+    name : str
+    variables : tuple of Var
+        The decision variables counted by :attr:`decision_variables`.
+    blocks : tuple of Block
+    objective : str
+        ``"margin"``: maximise t with every strict block >= t I under ``normalization``
+        (a feasibility test whose answer t* > 0 is a margin); ``"minimize"``: minimise
+        the linear ``cost`` with strict blocks >= ``strict_margin`` I.
+    normalization : callable, optional
+        ``normalization(v, d, xp)`` -> a scalar affine expression bounded by 1 (margin
+        problems), so that t* is bounded and comparable across r.
+    cost : callable, optional
+        ``cost(v)`` -> scalar affine expression to minimise (``"minimize"`` problems).
+    constant_data : dict
+        Data that never changes between solves (system matrices).
+    """
+
+    name: str
+    variables: tuple
+    blocks: tuple
+    objective: str = "margin"
+    normalization: Optional[Callable] = None
+    cost: Optional[Callable] = None
+    constant_data: dict = field(default_factory=dict)
+    equations: str = ""
+
+    @property
+    def decision_variables(self) -> int:
+        """Number of scalar decision variables (the paper's NDV)."""
+        return int(sum(v.size for v in self.variables))
+
+    def var(self, name) -> Var:
+        for v in self.variables:
+            if v.name == name:
+                return v
+        raise KeyError(name)

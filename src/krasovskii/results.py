@@ -1,0 +1,143 @@
+"""Result types: one frozen dataclass per kind of answer, each with ``to_dict()``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Optional
+
+import numpy as np
+
+__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
+
+
+class Verdict(str, Enum):
+    """The answer to "do the LMIs hold?"."""
+
+    FEASIBLE = "feasible"
+    INFEASIBLE = "infeasible"
+    INCONCLUSIVE = "inconclusive"
+
+
+def _ro(a):
+    a = np.array(a, dtype=float, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class AnalysisResult:
+    """Stability analysis by (49) + (52) at one delay.
+
+    Attributes
+    ----------
+    verdict : Verdict
+    feasible : bool
+        True only when the margin t* exceeds ``margin_tol`` *and* the certificate checks.
+    certified : bool
+        Every block rebuilt in float64 from the solver's variables holds with margin.
+    margin : float
+        t*: the largest t with every block >= t I under the normalisation.
+    """
+
+    verdict: Verdict
+    feasible: bool
+    certified: bool
+    margin: float
+    margin_tol: float
+    r: float
+    decision_variables: int
+    solver: str
+    engine: str
+    solve_time_s: float
+    wall_time_s: float
+    checks: tuple = ()
+    variables: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    equations: str = "(49), (52)"
+
+    def to_dict(self) -> dict:
+        return {
+            "feasible": bool(self.feasible),
+            "certified": bool(self.certified),
+            "margin": float(self.margin),
+            "decision_variables": int(self.decision_variables),
+            "solver": self.solver,
+            "solve_time_s": float(self.solve_time_s),
+            "verdict": self.verdict.value,
+            "delay": float(self.r),
+            "engine": self.engine,
+            "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
+            "equations": self.equations,
+            "message": self.message,
+        }
+
+    def raise_for_status(self):
+        """Raise :class:`~krasovskii.errors.KrasovskiiError` unless feasible."""
+        from .errors import KrasovskiiError
+        if not self.feasible:
+            raise KrasovskiiError(f"LMIs {self.equations} not certified at r={self.r:g}: {self.message}")
+        return self
+
+    def __str__(self):
+        rows = [("verdict", self.verdict.value), ("delay r", f"{self.r:g}"),
+                ("margin t*", f"{self.margin:.3e} (tol {self.margin_tol:.0e})"),
+                ("certified", str(self.certified)),
+                ("decision variables", str(self.decision_variables)),
+                ("solver", f"{self.solver} ({self.engine})"),
+                ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        rows += [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}")
+                 for c in self.checks]
+        return format_table(f"Stability LMIs {self.equations}", rows)
+
+
+@dataclass(frozen=True, eq=False)
+class DissipativityResult:
+    """Dissipativity analysis by (33) + (49) for a given system (open or closed loop)."""
+
+    verdict: Verdict
+    gamma: Optional[float]
+    certified: bool
+    r: float
+    decision_variables: int
+    solver: str
+    engine: str
+    solve_time_s: float
+    wall_time_s: float
+    supply: str
+    checks: tuple = ()
+    variables: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    equations: str = "(33), (49)"
+
+    @property
+    def feasible(self) -> bool:
+        return self.verdict == Verdict.FEASIBLE
+
+    def to_dict(self) -> dict:
+        return {"gamma": self.gamma, "certified": bool(self.certified),
+                "decision_variables": int(self.decision_variables),
+                "verdict": self.verdict.value, "feasible": self.feasible,
+                "delay": float(self.r), "supply": self.supply, "solver": self.solver,
+                "solve_time_s": float(self.solve_time_s),
+                "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
+                "equations": self.equations, "message": self.message}
+
+    def __str__(self):
+        rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
+                ("gamma", "-" if self.gamma is None else f"{self.gamma:.6g}"),
+                ("certified", str(self.certified)), ("delay r", f"{self.r:g}"),
+                ("decision variables", str(self.decision_variables)),
+                ("solver", f"{self.solver} ({self.engine})"),
+                ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        rows += [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}")
+                 for c in self.checks]
+        return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def format_table(title, rows) -> str:
+    """A two-column plain-text table."""
+    w = max((len(str(a)) for a, _ in rows), default=0)
+    lines = [title, "-" * max(len(title), 20)]
+    lines += [f"{str(a).ljust(w)}  {b}" for a, b in rows]
+    return "\n".join(lines)
