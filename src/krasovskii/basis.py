@@ -213,32 +213,37 @@ class KernelBasis:
         return (E @ self.m0).reshape(tau_arr.shape + (self.rho,))
 
     def at_minus_r(self, r: float) -> np.ndarray:
-        """m(-r)."""
-        return self(-r)
+        """m(-r) (shares the block exponential of :meth:`gram`)."""
+        return self._window(r)[1]
 
     def gram(self, r: float) -> np.ndarray:
         """F^{-1} = int_{-r}^0 m(tau) m(tau)^T dtau, in closed form (eq 15).
 
-        Van Loan's block exponential: with c = m(-r), F^{-1} = int_0^r e^{Ms} c c^T e^{M^T s} ds
-        is read off expm([[-M, c c^T], [0, M^T]] r).
+        Van Loan's block exponential: with tau = -s, F^{-1} = int_0^r e^{-Ms} m0 m0^T
+        e^{-M^T s} ds is read off E = expm([[M, m0 m0^T], [0, -M^T]] r) as E22^T E12; the same
+        exponential gives m(-r) = E22^T m0.
         """
+        return self._window(r)[0]
+
+    def _window(self, r: float):
         r = as_positive(r, "r")
-        key = ("gram", r)
-        if key in self._cache:
-            return self._cache[key]
+        hit = self._cache.get(("window", r))
+        if hit is not None:
+            return hit
         rho = self.rho
-        c = self(-r)
         blk = np.zeros((2 * rho, 2 * rho))
-        blk[:rho, :rho] = -self.M
-        blk[:rho, rho:] = np.outer(c, c)
-        blk[rho:, rho:] = self.M.T
+        blk[:rho, :rho] = self.M
+        blk[:rho, rho:] = np.outer(self.m0, self.m0)
+        blk[rho:, rho:] = -self.M.T
         E = sla.expm(blk * r)
-        G = E[rho:, rho:].T @ E[:rho, rho:]
+        Em = E[rho:, rho:].T  # expm(-M r)
+        G = Em @ E[:rho, rho:]
         G = frozen(0.5 * (G + G.T))
-        if len(self._cache) > 64:
+        out = (G, frozen(Em @ self.m0))
+        if len(self._cache) > 256:
             self._cache.clear()
-        self._cache[key] = G
-        return G
+        self._cache[("window", r)] = out
+        return out
 
     def laplace(self, s, r: float, *, derivative: bool = False):
         """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.

@@ -58,15 +58,17 @@ def window_data(system: DelaySystem, r: float, *, orthonormalize: bool = True) -
     n, rho = system.n, system.rho
     b = system.basis
     I = np.eye(n)
-    mr = b(-r)
+    mr = b.at_minus_r(r)
     if orthonormalize:
-        T = b.orthonormalizer(r)
-        Tinv = np.linalg.inv(T)
+        G0 = b.gram(r)
+        L = np.linalg.cholesky(G0)
+        Tinv = L
+        T = np.linalg.inv(L)
         Mt = T @ b.M @ Tinv
         m0, mr = T @ b.m0, T @ mr
         Tk = np.kron(Tinv, I)
         A3, C3 = system.A3 @ Tk, system.C3 @ Tk
-        G = T @ b.gram(r) @ T.T
+        G = T @ G0 @ T.T
     else:
         T = np.eye(rho)
         Mt, m0 = b.M, b.m0
