@@ -244,11 +244,15 @@ class _Cvxpy:
                      if v.symmetric else cp.Variable(v.shape, name=v.name)
                      for v in program.variables}
         self.params = {}
-        for key, val in data_template.items():
+        for key in program.parameters:
+            if key not in data_template:
+                continue
+            val = data_template[key]
             if isinstance(val, np.ndarray):
                 self.params[key] = cp.Parameter(val.shape, name=key)
-            elif isinstance(val, (float, np.floating)):
+            else:
                 self.params[key] = cp.Parameter(name=key)
+        self.fixed = {k: val for k, val in data_template.items() if k not in self.params}
         dd = {**program.constant_data, **data_template, **self.params}
         cons = []
         self.t = cp.Variable(name="margin") if program.objective == "margin" else None
@@ -337,12 +341,28 @@ class Solver:
         if self.engine == "direct":
             sol = self._impl.solve(data, strict_margin=self.strict_margin, options=self.options)
         else:
-            if self._impl is None:
+            if self._impl is None or not _same_data(self._impl.fixed, data):
                 self._impl = _Cvxpy(self.program, data, self.strict_margin)
             sol = self._impl.solve(data, solver=self.solver, options=self.options)
         ok_values = all(np.all(np.isfinite(v)) for v in sol.values.values())
         checks = check_certificate(self.program, sol.values, data) if ok_values else ()
         return Solution(**{**sol.__dict__, "checks": checks})
+
+
+def _same_data(fixed, data):
+    for k, v in fixed.items():
+        w = data.get(k)
+        if isinstance(v, np.ndarray) or isinstance(w, np.ndarray):
+            if not (isinstance(v, np.ndarray) and isinstance(w, np.ndarray)
+                    and v.shape == w.shape and np.array_equal(v, w)):
+                return False
+        elif isinstance(v, tuple) and isinstance(w, tuple):
+            if len(v) != len(w) or not all(
+                    a[0] == b[0] and np.array_equal(a[1], b[1]) for a, b in zip(v, w)):
+                return False
+        elif v != w:
+            return False
+    return True
 
 
 def solve_program(program: LMIProgram, data: dict, **kwargs) -> Solution:

@@ -83,6 +83,9 @@ class LMIProgram:
     cost: Optional[Callable] = None
     constant_data: dict = field(default_factory=dict)
     equations: str = ""
+    #: data keys that change from solve to solve (cvxpy Parameters in the cvxpy engine);
+    #: any other key given per solve is a constant of the compiled problem.
+    parameters: tuple = ("r", "M0", "Mr", "Mhat", "A3", "C3")
 
     @property
     def decision_variables(self) -> int:

@@ -1,0 +1,380 @@
+"""Dissipativity analysis and synthesis LMIs: (33)+(49), Theorem 1 (21)-(23), Theorem 2
+(62)-(65) and the robust analysis of Remark 9 (67)-(68) with Lemma 6 (59).
+
+Slot layout.  The analysis matrices act on chi = [x, x(t-r), int M x, w, z~] with sizes
+(n, n, n rho, q, k); the synthesis matrices prepend the slot of x'(t) (size n), as in (22).
+The supply rate enters through its "z~ slot" (see :func:`supply_slot`): for an L2 gain
+with gamma linear (J1 = gamma I, J3 = -gamma I), z~ = z and the slot carries -gamma I; for a
+fixed supply with J1^{-1} = L L^T (rank k) it carries -I_k and the coupling L^T; for
+passivity k = 0 and there is no Schur complement at all.
+
+All data are in the basis orthonormal on [-r, 0] (F = I), see :mod:`.data`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .analysis import functional_block, lyapunov_variables
+from .blocks import bmat, dsum, kron_eye, sy
+from .program import Block, LMIProgram, Var
+
+__all__ = ["supply_slot", "dissipativity_program", "theorem1_program", "theorem2_program",
+           "robust_analysis_program"]
+
+
+# ----------------------------------------------------------------------------- supply
+def supply_slot(supply, m: int, q: int) -> dict:
+    """Constant data describing how the supply rate (4) enters the LMIs.
+
+    Returns a dict with ``J2`` (m x q), ``Lz`` (k x m), ``k``, ``gamma_var`` (bool) and,
+    for a fixed supply, ``J3`` and ``Dz`` (the z~-slot diagonal block).
+    """
+    if supply.kind == "l2":
+        out = {"J2": np.zeros((m, q)), "Lz": np.eye(m), "k": m,
+               "gamma_var": supply.gamma is None}
+        if supply.gamma is not None:
+            out["J3"] = -supply.gamma * np.eye(q)
+            out["Dz"] = -supply.gamma * np.eye(m)
+        return out
+    J1inv, J2, J3 = supply.matrices(m, q)
+    w, V = np.linalg.eigh(0.5 * (J1inv + J1inv.T))
+    keep = w > 1e-12 * max(1.0, float(np.max(np.abs(w), initial=0.0)))
+    L = V[:, keep] * np.sqrt(w[keep])  # J1inv = L L^T
+    k = int(keep.sum())
+    return {"J2": np.asarray(J2, float), "Lz": L.T, "k": k, "gamma_var": False,
+            "J3": np.asarray(J3, float), "Dz": -np.eye(k)}
+
+
+def _J3_Dz(v, d, xp):
+    if d["gamma_var"]:
+        g = v["gamma"]
+        return -kron_eye(d["q"], g, xp), -kron_eye(d["k"], g, xp)
+    return d["J3"], d["Dz"]
+
+
+def _diag_terms(first, second, third, v, d, xp):
+    """(first) (+) (second) (+) (third) (+) J3 (+) Dz, dropping an empty z~ slot."""
+    J3, Dz = _J3_Dz(v, d, xp)
+    parts = [first, second, third, J3]
+    if d["k"]:
+        parts.append(Dz)
+    return dsum(parts, xp)
+
+
+def _zcols(d):
+    return d["k"]
+
+
+# ----------------------------------------------------------------------------- (33)
+def psi_matrix(v, d, xp):
+    """Psi of (33) on [x, x(t-r), int, w, z~] for a given (closed-loop) system.
+
+    Psi = Sy([[P, Q], [0, 0], [Q^T, R], [0, 0], [0, 0]] [[A1, A2, A3, B2, 0],
+                                                         [M(0), -M(-r), -Mhat, 0, 0]])
+          + (S + rU) (+) (-S) (+) (-F (x) U) (+) J3 (+) Dz
+          + Sy([0; 0; 0; J2^T; Lz] [C1, C2, C3, D2, 0])
+    """
+    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], _zcols(d)
+    P, Q, R, S, U = v["P"], v["Q"], v["R"], v["S"], v["U"]
+    Z = np.zeros
+    left_rows = [[P, Q], [Z((n, n)), Z((n, n * rho))], [xp.transpose(Q), R],
+                 [Z((q, n)), Z((q, n * rho))]]
+    if k:
+        left_rows.append([Z((k, n)), Z((k, n * rho))])
+    left = bmat(left_rows, xp)
+    right = bmat([[d["A1"], d["A2"], d["A3"], d["B2"], Z((n, k))],
+                  [d["M0"], -d["Mr"], -d["Mhat"], Z((n * rho, q)), Z((n * rho, k))]], xp)
+    crow = bmat([[d["C1"], d["C2"], d["C3"], d["D2"], Z((m, k))]], xp)
+    gout = np.vstack([Z((2 * n + n * rho, m)), d["J2"].T] + ([d["Lz"]] if k else []))
+    diag = _diag_terms(S + d["r"] * U, -S, -kron_eye(rho, U, xp), v, d, xp)
+    return sy(left @ right, xp) + diag + sy(gout @ crow, xp)
+
+
+def _gamma_vars(slot):
+    return (Var("gamma", (1, 1), True),) if slot["gamma_var"] else ()
+
+
+def _gamma_cost(v, d, xp):
+    return xp.trace(v["gamma"])
+
+
+def _regular_cost(v, d, xp):
+    return xp.trace(functional_block(v, d, xp)) + xp.trace(v["S"]) + xp.trace(v["U"])
+
+
+def _system_data(system, slot):
+    return {"A1": system.A1, "A2": system.A2, "B1": system.B1, "B2": system.B2,
+            "C1": system.C1, "C2": system.C2, "D1": system.D1, "D2": system.D2,
+            "n": system.n, "rho": system.rho, "m": system.m, "q": system.q, "p": system.p,
+            **slot}
+
+
+def dissipativity_program(system, supply) -> LMIProgram:
+    """Dissipativity analysis of a given system: (33) with (49) (Remark 3).
+
+    For an L2 gain with gamma free, minimises gamma; otherwise a feasibility problem.
+    ``system`` is the open loop, or a closed loop from ``DelaySystem.closed_loop(K)``.
+    """
+    supply.check_dimensions(system.m, system.q)
+    slot = supply_slot(supply, system.m, system.q)
+    n, rho = system.n, system.rho
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+              Block("dissipation", psi_matrix, -1, True, "(33)"))
+    variables = lyapunov_variables(n, rho) + _gamma_vars(slot)
+    return LMIProgram(name="dissipativity", variables=variables, blocks=blocks,
+                      objective="minimize",
+                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      constant_data=_system_data(system, slot), equations="(33), (49)")
+
+
+# ----------------------------------------------------------------------------- Theorem 1
+def _I_tilde(v, d, xp):
+    """I~ of (23) (n x total): the slack structure of (41) after the congruence (43).
+
+    Three forms, all sufficient conditions (any fixed I~ = [I, N1, N2, N3, 0, 0] is, since
+    the slack of (40) is then W = Xcheck^{-T} I~^T with X invertible):
+    * the paper's scalars: N1 = eta1 I, N2 = eta2 I, N3 = row(eps_i I) (data eta1, eta2, eps);
+    * fixed matrices N1, N2, N3 (data), e.g. read off an analysis certificate;
+    * free slack W1..W4 (variables): the full slack of (40) when X = I, V = K are fixed,
+      which by the Projection Lemma is exactly as strong as (33) for that K.
+    """
+    n, rho, q, k = d["n"], d["rho"], d["q"], _zcols(d)
+    Z = np.zeros
+    tail = [Z((n, q))] + ([Z((n, k))] if k else [])
+    if "W1" in v:
+        T = xp.transpose
+        return bmat([[T(v["W1"]), T(v["W2"]), T(v["W3"]), T(v["W4"])] + tail], xp)
+    I = np.eye(n)
+    if "N1" in d:
+        return np.hstack([I, d["N1"], d["N2"], d["N3"]] + tail)
+    eps = np.asarray(d["eps"], float).reshape(1, rho)
+    return np.hstack([I, d["eta1"] * I, d["eta2"] * I, np.kron(eps, I)] + tail)
+
+
+def theta_matrix(v, d, xp):
+    """Theta of (22)-(23) on [x', x, x(t-r), int, w, z~]."""
+    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], _zcols(d)
+    X = v["X"] if "X" in v else d["X"]
+    V = v["V"] if "V" in v else d["V"]
+    Pc, Qc, Rc, Sc, Uc = v["P"], v["Q"], v["R"], v["S"], v["U"]
+    Z = np.zeros
+    IX = kron_eye(rho, X, xp)
+    Itil = _I_tilde(v, d, xp)
+    Y = bmat([[-X, d["A1"] @ X + d["B1"] @ V, d["A2"] @ X, d["A3"] @ IX, d["B2"], Z((n, k))]], xp)
+    # [[0, P~], [P~^T, Phi~]] = Sy(E_x' [0, P~]) + (0 (+) Phi~_rest)
+    top = bmat([[Z((n, n)), Pc, Z((n, n)), Qc, Z((n, q)), Z((n, k))]], xp)
+    Ex = np.vstack([np.eye(n), Z((2 * n + n * rho + q + k, n))])
+    qrows = [[Z((n, n * rho))], [Qc], [Z((n, n * rho))], [Rc], [Z((q, n * rho))]]
+    if k:
+        qrows.append([Z((k, n * rho))])
+    qcol = bmat(qrows, xp)  # rows over [x', x, xd, int, w, z~]
+    mrow = bmat([[Z((n * rho, n)), d["M0"], -d["Mr"], -d["Mhat"], Z((n * rho, q)), Z((n * rho, k))]], xp)
+    crow = bmat([[Z((m, n)), d["C1"] @ X + d["D1"] @ V, d["C2"] @ X, d["C3"] @ IX, d["D2"], Z((m, k))]], xp)
+    gout = np.vstack([Z((3 * n + n * rho, m)), d["J2"].T] + ([d["Lz"]] if k else []))
+    diag = _diag_terms(Sc + d["r"] * Uc, -Sc, -kron_eye(rho, Uc, xp), v, d, xp)
+    diag = dsum([Z((n, n)), diag], xp)
+    return sy(xp.transpose(Itil) @ Y + Ex @ top + qcol @ mrow + gout @ crow, xp) + diag
+
+
+def synthesis_variables(n, rho, p, slot):
+    """P~, X, V, Q~, R~, S~, U~ of Theorem 1 (and gamma)."""
+    return (Var("P", (n, n), True), Var("X", (n, n)), Var("V", (p, n)),
+            Var("Q", (n, n * rho)), Var("R", (n * rho, n * rho), True),
+            Var("S", (n, n), True), Var("U", (n, n), True)) + _gamma_vars(slot)
+
+
+def _synthesis_blocks():
+    return (Block("functional", functional_block, +1, True, "(21)"),
+            Block("S", lambda v, d, xp: v["S"], +1, True, "(21)"),
+            Block("U", lambda v, d, xp: v["U"], +1, True, "(21)"))
+
+
+def theorem1_program(system, supply) -> LMIProgram:
+    """Theorem 1: (21) and (22); K = V X^{-1}.  Minimises gamma for an L2 gain.
+
+    Data per solve: r, M0, Mr, Mhat, A3, C3 (orthonormal basis), eta1, eta2, eps.
+    """
+    supply.check_dimensions(system.m, system.q)
+    if system.p == 0:
+        from ..errors import DimensionError
+        raise DimensionError("B1: synthesis needs a control input (B1 has no columns)")
+    slot = supply_slot(supply, system.m, system.q)
+    blocks = _synthesis_blocks() + (Block("theta", theta_matrix, -1, True, "(22)"),)
+    return LMIProgram(name="theorem1",
+                      variables=synthesis_variables(system.n, system.rho, system.p, slot),
+                      blocks=blocks, objective="minimize",
+                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      constant_data=_system_data(system, slot), equations="(21), (22)")
+
+
+# ----------------------------------------------------------------------------- Theorem 2
+def _H_matrix(v, d, xp, *, synthesis: bool):
+    """H of (65) (synthesis, columns [x', x, xd, int, w, z~]) or of (68) (analysis, no x')."""
+    n, rho, q, k = d["n"], d["rho"], d["q"], _zcols(d)
+    lead = n if synthesis else 0
+    Z = np.zeros
+    rows = []
+    for (on, Hb) in d["unc_H"]:
+        p_i = Hb.shape[0]
+        cols = [Z((p_i, n)), Z((p_i, n)), Z((p_i, n * rho)), Z((p_i, q))]
+        if on in ("A1", "C1"):
+            cols[0] = Hb @ v["X"] if synthesis else Hb
+        elif on in ("B1", "D1"):
+            cols[0] = Hb @ v["V"] if synthesis else Hb @ d["K"]
+        elif on in ("A2", "C2"):
+            cols[1] = Hb @ v["X"] if synthesis else Hb
+        elif on in ("A3", "C3"):
+            cols[2] = Hb @ kron_eye(rho, v["X"], xp) if synthesis else Hb
+        else:  # B2, D2
+            cols[3] = Hb
+        row = ([Z((p_i, lead))] if lead else []) + cols + ([Z((p_i, k))] if k else [])
+        rows.append(row)
+    return bmat(rows, xp)
+
+
+def _G_matrix(v, d, xp, *, synthesis: bool):
+    """G of (63) (synthesis) or of (68) (analysis)."""
+    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], _zcols(d)
+    Z = np.zeros
+    Gs, Go = d["unc_Gs"], d["unc_Go"]
+    gout = np.vstack([Z(((3 if synthesis else 2) * n + n * rho, m)), d["J2"].T]
+                     + ([d["Lz"]] if k else []))
+    if synthesis:
+        return xp.transpose(_I_tilde(v, d, xp)) @ Gs + gout @ Go
+    rows = [[v["P"]], [Z((n, n))], [xp.transpose(v["Q"])], [Z((q, n))]]
+    if k:
+        rows.append([Z((k, n))])
+    left = bmat(rows, xp)
+    return left @ Gs + gout @ Go
+
+
+def _lemma6(Theta, G, H, d, xp, *, mult, congruent: bool):
+    """Lemma 6, (59) with kappa on Theta3 (PAPER-NOTES item 2).
+
+    ``congruent=False``: [[Theta, G + k H^T T2, k H^T], [*, k(F^T T2 + T2^T F + T3), k F^T],
+    [*, *, -k T1]] with k = ``mult`` (linear when H is constant: analysis).
+    ``congruent=True``: the same after the congruence diag(I, l I, l I), l = 1/kappa = ``mult``:
+    [[Theta, l G + H^T T2, H^T], [*, l(F^T T2 + T2^T F + T3), l F^T], [*, *, -l T1]]
+    (linear when G is constant and H holds X, V: synthesis, PAPER-NOTES item 3).
+    """
+    F, T1, T2, T3 = d["unc_F"], d["unc_T1"], d["unc_T2"], d["unc_T3"]
+    Ht = xp.transpose(H)
+    mid = F.T @ T2 + T2.T @ F + T3
+    if congruent:
+        b12 = mult_scale(G, mult, xp) + Ht @ T2
+        b13 = Ht
+        b22 = mult_scale(mid, mult, xp)
+        b23 = mult_scale(F.T, mult, xp)
+        b33 = mult_scale(-T1, mult, xp)
+    else:
+        b12 = G + mult_scale(Ht @ T2, mult, xp)
+        b13 = mult_scale(Ht, mult, xp)
+        b22 = mult_scale(mid, mult, xp)
+        b23 = mult_scale(F.T, mult, xp)
+        b33 = mult_scale(-T1, mult, xp)
+    return bmat([[Theta, b12, b13],
+                 [xp.transpose(b12), b22, b23],
+                 [xp.transpose(b13), xp.transpose(b23), b33]], xp)
+
+
+def mult_scale(A, s, xp):
+    """s * A for a 1 x 1 variable s (cvxpy needs the product written as kron or matmul)."""
+    if not hasattr(A, "shape") or A.shape[0] == 0:
+        return A
+    return kron_eye(A.shape[0], s, xp) @ A
+
+
+def theorem2_program(system, supply, uncertainty) -> LMIProgram:
+    """Theorem 2: (21) and (62) as an exact LMI in lambda = 1/kappa_2 (PAPER-NOTES item 3).
+
+    The well-posedness condition (the first matrix of (62)) does not involve the design
+    variables; each block's (57) is checked when the uncertainty is built.
+    """
+    supply.check_dimensions(system.m, system.q)
+    slot = supply_slot(supply, system.m, system.q)
+
+    def robust(v, d, xp):
+        return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
+                       _H_matrix(v, d, xp, synthesis=True), d, xp, mult=v["lam"], congruent=True)
+
+    blocks = _synthesis_blocks() + (
+        Block("robust theta", robust, -1, True, "(62)"),
+        Block("lambda", lambda v, d, xp: v["lam"], +1, True, "(62)"))
+    variables = synthesis_variables(system.n, system.rho, system.p, slot) + (Var("lam", (1, 1), True),)
+    return LMIProgram(name="theorem2", variables=variables, blocks=blocks, objective="minimize",
+                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      constant_data={**_system_data(system, slot), **uncertainty_data(uncertainty, system)},
+                      equations="(21), (62)")
+
+
+def robust_analysis_program(system, supply, uncertainty, K) -> LMIProgram:
+    """Robust dissipativity of the closed loop under a given K: (49) and Lemma 6 applied to
+    (67)-(68) (Remark 9).  ``system`` is the OPEN loop; K enters Pi1, Omega1 and the B1/D1
+    uncertainty (H2 K, H7 K)."""
+    supply.check_dimensions(system.m, system.q)
+    slot = supply_slot(supply, system.m, system.q)
+    cl = system.closed_loop(K)
+
+    def robust(v, d, xp):
+        return _lemma6(psi_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=False),
+                       _H_matrix(v, d, xp, synthesis=False), d, xp, mult=v["kappa"],
+                       congruent=False)
+
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+              Block("robust dissipation", robust, -1, True, "(67), (59)"),
+              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)"))
+    variables = lyapunov_variables(system.n, system.rho) + _gamma_vars(slot) + (Var("kappa", (1, 1), True),)
+    data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float)}
+    return LMIProgram(name="robust analysis", variables=variables, blocks=blocks,
+                      objective="minimize",
+                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      constant_data=data, equations="(49), (67), (59)")
+
+
+def uncertainty_data(unc, system) -> dict:
+    """Constant stacked data of the uncertainty: G rows, multipliers (64).  The H rows of
+    blocks on A3 / C3 depend on the basis change and are added per delay (``unc_H``)."""
+    F, T1, T2, T3 = unc.multipliers()
+    Gs, Go = unc.G_rows(system.n, system.m)
+    return {"unc_F": F, "unc_T1": T1, "unc_T2": T2, "unc_T3": T3, "unc_Gs": Gs, "unc_Go": Go,
+            "unc_blocks": tuple(unc.ordered())}
+
+
+def uncertainty_H_rows(unc_blocks, T, n):
+    """(on, H) per block with H of A3 / C3 blocks rewritten in the orthonormal basis:
+    H (m (x) I) = H (T^{-1} (x) I)(m~ (x) I)."""
+    Tk = np.kron(np.linalg.inv(T), np.eye(n))
+    return tuple((b.on, b.H @ Tk if b.on in ("A3", "C3") else b.H) for b in unc_blocks)
+
+
+def slack_program(system, supply) -> LMIProgram:
+    """(40) with the full slack W = col(W1, W2, W3, W4) for a fixed gain K (data X = I,
+    V = K): by the Projection Lemma (Lemma 2) exactly as strong as (33) for that K.  Its
+    solution gives the matrix tuning factors N1, N2, N3 for a redesign with Theorem 1."""
+    supply.check_dimensions(system.m, system.q)
+    slot = supply_slot(supply, system.m, system.q)
+    n, rho = system.n, system.rho
+    variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
+                 + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
+                    Var("W4", (n * rho, n))))
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+              Block("slack theta", theta_matrix, -1, True, "(40)"))
+    return LMIProgram(name="slack analysis", variables=variables, blocks=blocks,
+                      objective="minimize",
+                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      constant_data=_system_data(system, slot), equations="(40), (49)")
+
+
+def tuning_from_slack(values, rho):
+    """Matrix tuning factors from a solution of :func:`slack_program`:
+    X0 = W1^{-T}, N1 = W2^T X0, N2 = W3^T X0, N3 = W4^T (I (x) X0)."""
+    X0 = np.linalg.inv(values["W1"]).T
+    return {"N1": values["W2"].T @ X0, "N2": values["W3"].T @ X0,
+            "N3": values["W4"].T @ np.kron(np.eye(rho), X0)}
