@@ -141,3 +141,73 @@ def format_table(title, rows) -> str:
     lines = [title, "-" * max(len(title), 20)]
     lines += [f"{str(a).ljust(w)}  {b}" for a, b in rows]
     return "\n".join(lines)
+
+
+@dataclass(frozen=True, eq=False)
+class SynthesisResult:
+    """A state-feedback design u = K x (Theorem 1 or 2) and its checks.
+
+    Attributes
+    ----------
+    verdict : Verdict
+        FEASIBLE when the design LMIs were solved and certified.
+    K : ndarray or None
+    gamma : float or None
+        The smallest certified bound: min(gamma_design, gamma_analysis).
+    gamma_design : float or None
+        The bound of the design LMIs (21)+(22) or (21)+(62).
+    gamma_analysis : float or None
+        The bound of the slack-free re-analysis (33)+(49) (or (67) when robust) of K.
+    certified : bool
+        The design certificate holds, the closed loop's spectral abscissa is negative, and
+        (for an L2 gain) gamma is not below the closed loop's true L2 gain.
+    """
+
+    verdict: Verdict
+    K: Optional[np.ndarray]
+    gamma: Optional[float]
+    gamma_design: Optional[float]
+    gamma_analysis: Optional[float]
+    certified: bool
+    closed_loop_abscissa: Optional[float]
+    closed_loop_l2_gain: Optional[float]
+    decision_variables: int
+    solve_time_s: float
+    wall_time_s: float
+    r: float
+    supply: str
+    robust: bool
+    solver: str
+    tuning: dict = field(default_factory=dict)
+    checks: tuple = ()
+    message: str = ""
+    equations: str = ""
+
+    def to_dict(self) -> dict:
+        return {"K": None if self.K is None else np.asarray(self.K).tolist(),
+                "gamma": self.gamma, "gamma_design": self.gamma_design,
+                "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
+                "closed_loop_abscissa": self.closed_loop_abscissa,
+                "closed_loop_l2_gain": self.closed_loop_l2_gain,
+                "decision_variables": int(self.decision_variables),
+                "solve_time_s": float(self.solve_time_s), "wall_time_s": float(self.wall_time_s),
+                "verdict": self.verdict.value, "delay": self.r, "supply": self.supply,
+                "robust": self.robust, "solver": self.solver, "tuning": self.tuning,
+                "equations": self.equations, "message": self.message}
+
+    def __str__(self):
+        f = lambda x: "-" if x is None else f"{x:.6g}"  # noqa: E731
+        K = "-" if self.K is None else np.array2string(np.asarray(self.K), precision=5)
+        rows = [("verdict", self.verdict.value), ("design", self.equations),
+                ("supply rate", self.supply), ("K", K), ("gamma (certified)", f(self.gamma)),
+                ("gamma design", f(self.gamma_design)), ("gamma re-analysis", f(self.gamma_analysis)),
+                ("certified", str(self.certified)),
+                ("closed-loop abscissa", f(self.closed_loop_abscissa)),
+                ("closed-loop L2 gain", f(self.closed_loop_l2_gain)),
+                ("decision variables", str(self.decision_variables)),
+                ("solve time", f"{self.solve_time_s * 1e3:.1f} ms"), ("delay r", f"{self.r:g}")]
+        if self.tuning:
+            rows.append(("tuning", ", ".join(f"{k}={v}" for k, v in self.tuning.items()
+                                            if k != "history")))
+        rows.append(("note", self.message))
+        return format_table("State-feedback synthesis", rows)

@@ -320,7 +320,7 @@ class Solver:
     """
 
     def __init__(self, program: LMIProgram, *, solver: str = DEFAULT_SOLVER,
-                 engine: str = "auto", strict_margin: float = 1e-8, options=None):
+                 engine: str = "auto", strict_margin: float = 1e-6, options=None):
         solver = (solver or DEFAULT_SOLVER).upper()
         if engine not in ("auto", "direct", "cvxpy"):
             raise ValidationError(f"engine: expected 'auto', 'direct' or 'cvxpy', got {engine!r}")

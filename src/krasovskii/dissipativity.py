@@ -1,0 +1,105 @@
+"""Dissipativity analysis of a given system: (33) + (49), and robust analysis (Remark 9)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from ._validate import as_matrix, as_positive
+from .errors import SolverFailure, ValidationError
+from .lmi.data import window_data
+from .lmi.dissipative import (dissipativity_program, robust_analysis_program,
+                              uncertainty_H_rows)
+from .results import DissipativityResult, Verdict
+from .solve import DEFAULT_SOLVER, Solver, SolverStatus
+from .supply import SupplyRate
+from .system import DelaySystem
+
+__all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution"]
+
+
+def result_from_solution(sol, program, r, supply, *, equations) -> DissipativityResult:
+    """Map a :class:`~krasovskii.solve.Solution` to a verdict (certificate required)."""
+    gamma = None
+    if "gamma" in sol.values and np.all(np.isfinite(sol.values["gamma"])):
+        gamma = float(sol.values["gamma"][0, 0])
+    if sol.status == SolverStatus.INFEASIBLE:
+        verdict, msg = Verdict.INFEASIBLE, "the solver proved the LMIs infeasible"
+    elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE) and sol.certified:
+        verdict, msg = Verdict.FEASIBLE, "every block re-checked in float64"
+    elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
+        verdict, msg = Verdict.INCONCLUSIVE, "solver answered but the float64 re-check failed"
+    else:
+        verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value}"
+    if verdict != Verdict.FEASIBLE:
+        gamma = None
+    elif supply.kind == "l2" and supply.gamma is not None:
+        gamma = supply.gamma
+    return DissipativityResult(verdict=verdict, gamma=gamma,
+                               certified=verdict == Verdict.FEASIBLE, r=r,
+                               decision_variables=program.decision_variables,
+                               solver=sol.solver, engine=sol.engine,
+                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
+                               supply=supply.describe(), checks=sol.checks,
+                               variables=sol.values, message=f"{msg} ({sol.message})",
+                               equations=equations)
+
+
+def _failure(program, r, supply, exc, equations):
+    return DissipativityResult(verdict=Verdict.INCONCLUSIVE, gamma=None, certified=False, r=r,
+                               decision_variables=program.decision_variables, solver="?",
+                               engine="?", solve_time_s=float("nan"),
+                               wall_time_s=float("nan"), supply=supply.describe(),
+                               message=str(exc), equations=equations)
+
+
+def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
+                          solver: str = DEFAULT_SOLVER, engine: str = "auto",
+                          options=None) -> DissipativityResult:
+    """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        Open loop, or ``system.closed_loop(K)``.
+    supply : SupplyRate, optional
+        Default: L2 gain with gamma minimised.
+
+    Returns
+    -------
+    DissipativityResult
+        ``gamma`` is the smallest certified L2 gain bound (L2 supply), ``certified`` whether
+        every block re-checked in float64.
+    """
+    r = as_positive(r, "r")
+    supply = supply or SupplyRate.l2_gain()
+    program = dissipativity_program(system, supply)
+    data = window_data(system, r).as_dict()
+    try:
+        sol = Solver(program, solver=solver, engine=engine, options=options).solve(data)
+    except SolverFailure as exc:
+        return _failure(program, r, supply, exc, "(33), (49)")
+    return result_from_solution(sol, program, r, supply, equations="(33), (49)")
+
+
+def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, K=None,
+                                 supply: Optional[SupplyRate] = None,
+                                 solver: str = DEFAULT_SOLVER, engine: str = "auto",
+                                 options=None) -> DissipativityResult:
+    """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
+    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop."""
+    r = as_positive(r, "r")
+    supply = supply or SupplyRate.l2_gain()
+    if K is None:
+        K = np.zeros((system.p, system.n))
+    K = as_matrix(K, "K", (system.p, system.n))
+    program = robust_analysis_program(system, supply, uncertainty, K)
+    wd = window_data(system, r)
+    data = {**wd.as_dict(),
+            "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T, system.n)}
+    try:
+        sol = Solver(program, solver=solver, engine=engine, options=options).solve(data)
+    except SolverFailure as exc:
+        return _failure(program, r, supply, exc, "(49), (67), (59)")
+    return result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
