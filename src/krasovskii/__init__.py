@@ -2,15 +2,51 @@
 
 Stability, dissipativity and robust state-feedback synthesis by Liapunov-Krasovskii LMIs
 (Feng & Nguang), each verdict checked against the characteristic roots and a simulation.
-"""
 
-from .basis import KernelBasis
-from .errors import (DimensionError, ExpressionError, KernelError, KrasovskiiError,
-                     SolverFailure, SystemFileError, ValidationError)
-from .system import DelaySystem
+The top-level names are imported lazily, so that ``import krasovskii`` (and the command
+line) starts fast and numpy is not imported before the command line has chosen its
+thread settings.
+"""
 
 __version__ = "0.1.0"
 
-__all__ = ["KernelBasis", "DelaySystem", "KrasovskiiError", "DimensionError",
-           "ValidationError", "KernelError", "ExpressionError", "SystemFileError",
-           "SolverFailure"]
+_LAZY = {
+    "KernelBasis": ("basis", "KernelBasis"),
+    "DelaySystem": ("system", "DelaySystem"),
+    "SupplyRate": ("supply", "SupplyRate"),
+    "Uncertainty": ("uncertainty", "Uncertainty"),
+    "analyze_stability": ("stability", "analyze_stability"),
+    "StabilityTest": ("stability", "StabilityTest"),
+    "analyze_dissipativity": ("dissipativity", "analyze_dissipativity"),
+    "analyze_robust_dissipativity": ("dissipativity", "analyze_robust_dissipativity"),
+    "synthesize": ("synthesis", "synthesize"),
+    "spectrum": ("spectrum", "spectrum"),
+    "spectral_abscissa": ("spectrum", "spectral_abscissa"),
+    "l2_gain": ("frequency", "l2_gain"),
+    "stability_intervals": ("sweep", "stability_intervals"),
+    "simulate": ("simulate", "simulate"),
+    "read_system_file": ("io", "read_system_file"),
+    "KrasovskiiError": ("errors", "KrasovskiiError"),
+    "DimensionError": ("errors", "DimensionError"),
+    "ValidationError": ("errors", "ValidationError"),
+    "KernelError": ("errors", "KernelError"),
+    "ExpressionError": ("errors", "ExpressionError"),
+    "SystemFileError": ("errors", "SystemFileError"),
+    "SolverFailure": ("errors", "SolverFailure"),
+}
+
+__all__ = sorted(_LAZY) + ["__version__"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        mod, attr = _LAZY[name]
+        value = getattr(importlib.import_module(f".{mod}", __name__), attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'krasovskii' has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

@@ -73,14 +73,14 @@ class KernelBasis:
                 raise ValidationError(
                     f"basis.expressions: expected {rho} expressions, got {len(self.expressions)}")
             object.__setattr__(self, "expressions", tuple(self.expressions))
-        # Assumption 1 needs the functions to be linearly independent: the pair (M, m0)
-        # must be "controllable" (the Krylov matrix [m0, M m0, ...] has full rank).
-        K = np.column_stack([np.linalg.matrix_power(M, k) @ m0 for k in range(rho)])
-        sv = np.linalg.svd(K / max(1.0, np.max(np.abs(K))), compute_uv=False)
-        if sv[-1] <= 1e-12 * sv[0] or sv[0] == 0:
+        # Assumption 1 needs the functions to be linearly independent: c^T e^{M tau} m0 = 0
+        # for all tau only for c = 0, i.e. the pair (M, m0) is controllable.  Checked by the
+        # Popov-Belevitch-Hautus test rank [M - lambda I, m0] = rho at every eigenvalue,
+        # which stays well conditioned where the Krylov matrix does not (tau^15, cos^12).
+        if not _independent(M, m0):
             raise KernelError(
-                "basis: the functions m_i(tau) are linearly dependent (the Krylov matrix "
-                "[m(0), M m(0), ...] is rank deficient); remove the redundant functions")
+                "basis: the functions m_i(tau) are linearly dependent (rank [M - lambda I, m(0)] "
+                "< rho for an eigenvalue lambda of M); remove the redundant functions")
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -137,7 +137,7 @@ class KernelBasis:
                 raise KernelError(f"basis[{i}]: {exprs[i]} vanishes identically")
         V = values / scale
         sv = np.linalg.svd(V, compute_uv=False)
-        if sv[-1] < 1e-9 * sv[0]:
+        if sv[-1] < 1e-13 * sv[0]:
             raise KernelError(
                 f"basis: the functions {[str(e) for e in exprs]} are linearly dependent")
         # V diag(scale) M^T = derivs  ->  solve for M^T
@@ -301,6 +301,18 @@ class KernelBasis:
     def orthonormalized(self, r: float) -> "KernelBasis":
         """The equivalent orthonormal basis on [-r, 0] (its Gram matrix is the identity)."""
         return self.transformed(self.orthonormalizer(r))
+
+
+def _independent(M: np.ndarray, m0: np.ndarray) -> bool:
+    rho = M.shape[0]
+    if not np.any(m0) and rho:
+        return False
+    scale = max(1.0, float(np.max(np.abs(M), initial=0.0)), float(np.max(np.abs(m0))))
+    for lam in np.linalg.eigvals(M):
+        B = np.hstack([M - lam * np.eye(rho), m0.reshape(-1, 1)])
+        if np.linalg.svd(B, compute_uv=False)[-1] <= 1e-10 * scale:
+            return False
+    return True
 
 
 def _as_degree(degree) -> int:

@@ -7,10 +7,18 @@ never a traceback.
 
 from __future__ import annotations
 
-import argparse
-import json
-import math
-import sys
+import os
+
+# The matrices here are small: a multi-threaded BLAS only adds synchronisation cost (20x
+# on a loaded 2-core machine).  Set before numpy is first imported; a user's explicit
+# setting wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
 
 __all__ = ["main", "build_parser"]
 

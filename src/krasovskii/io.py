@@ -116,10 +116,15 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
                               f"{sorted(_KERNEL_KEYS)}")
     mats = {k: sysd[k] for k in sysd}
     if "A3_tau" in kern or "C3_tau" in kern:
-        if "A3" in kern or "C3" in kern or "basis" in kern:
-            raise SystemFileError("[kernel]: give either basis with A3/C3, or A3_tau/C3_tau, not both")
-        from .kernels import system_from_kernels  # issue: kernels as expressions
-        system = system_from_kernels(A3_tau=kern.get("A3_tau"), C3_tau=kern.get("C3_tau"), **mats)
+        if "A3" in kern or "C3" in kern:
+            raise SystemFileError("[kernel]: give either A3/C3 coefficients (with a basis) or "
+                                  "the kernels A3_tau/C3_tau, not both")
+        from .kernels import system_from_kernels  # kernels as expressions (Remark 11)
+        # an optional basis: the kernels are then written in it exactly (needed when
+        # uncertainty blocks on A3 / C3 refer to the coordinates of a given basis)
+        basis = KernelBasis.from_expressions(kern["basis"]) if "basis" in kern else None
+        system = system_from_kernels(A3_tau=kern.get("A3_tau"), C3_tau=kern.get("C3_tau"),
+                                     basis=basis, **mats)
     else:
         basis = None
         if "basis" in kern:

@@ -6,6 +6,8 @@ computations), never from this library's own output.
 
 from __future__ import annotations
 
+from ._threads import with_single_threaded_blas
+
 import sys
 import time
 from dataclasses import dataclass, field
@@ -206,6 +208,7 @@ def _example_4_2_2(progress, data, quick):
     return sec, (s, res)
 
 
+@with_single_threaded_blas
 def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) -> Report:
     """Run the paper's examples and compare with the paper.
 

@@ -10,6 +10,8 @@ import the solver and compile the LMIs once.
 
 from __future__ import annotations
 
+from ._threads import with_single_threaded_blas  # noqa: I001
+
 import math
 import sys
 import time
@@ -159,6 +161,7 @@ def _bisect(args):
     return lo, hi, n
 
 
+@with_single_threaded_blas
 def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
                         grid: Optional[int] = None, executor=None,
                         progress: bool = False) -> SweepResult:

@@ -16,6 +16,8 @@ Tuning beyond the paper (``tune=True``): the paper fixes eta1 = 1, eta2 = eps_i 
 
 from __future__ import annotations
 
+from ._threads import with_single_threaded_blas
+
 import time
 from typing import Optional, Sequence
 
@@ -141,6 +143,7 @@ def _gamma_of(sol):
     return 0.0
 
 
+@with_single_threaded_blas
 def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                uncertainty=None, eta1: Optional[float] = None, eta2: Optional[float] = None,
                eps: Optional[Sequence[float]] = None, tune: bool = False,

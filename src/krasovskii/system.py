@@ -177,6 +177,17 @@ class DelaySystem:
         """The matrices as nested lists (JSON-ready)."""
         return {k: getattr(self, k).tolist() for k in _FIELDS}
 
+    @classmethod
+    def from_kernels(cls, **kwargs) -> "DelaySystem":
+        """The system with kernels written as expressions, A3~(tau), C3~(tau) (Remark 11).
+
+        ``DelaySystem.from_kernels(A1=..., A3_tau=[["-5*cos(12*tau)"]], ...)`` derives the
+        smallest basis m(tau) and the coefficients A3, C3; see
+        :func:`krasovskii.kernels.system_from_kernels` for the arguments.
+        """
+        from .kernels import system_from_kernels
+        return system_from_kernels(**kwargs)
+
 
 def _optional_cols(v, name, n):
     if v is None:

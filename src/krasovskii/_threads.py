@@ -1,0 +1,37 @@
+"""BLAS threads off for the many tiny matrix operations of sweeps and searches.
+
+On small matrices (the LMIs and collocation matrices here are tens of rows) a
+multi-threaded BLAS only adds synchronisation: measured on a loaded 2-core machine, a 6x6
+``expm`` took 1.8 ms with OpenBLAS threads and 0.08 ms without.  The limit is applied
+as a context around long loops (restored on exit; no global state is changed), using
+threadpoolctl when it is installed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+__all__ = ["single_threaded_blas"]
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Limit BLAS/OpenMP pools to one thread inside the block (no-op without threadpoolctl)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        yield
+        return
+    with threadpool_limits(limits=1):
+        yield
+
+
+def with_single_threaded_blas(fn):
+    """Decorator: run ``fn`` inside :func:`single_threaded_blas`."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with single_threaded_blas():
+            return fn(*args, **kwargs)
+    return wrapper
