@@ -32,9 +32,9 @@ def _positive(flag):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         if not math.isfinite(v) or v <= 0:
-            raise argparse.ArgumentTypeError(f"{flag}: expected a positive finite number, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
         return v
     return conv
 
@@ -44,9 +44,9 @@ def _finite(flag):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{flag}: expected a finite number, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
         return v
     return conv
 
@@ -56,9 +56,9 @@ def _count(flag):
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: expected an integer, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if v < 1:
-            raise argparse.ArgumentTypeError(f"{flag}: expected a positive integer, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
         return v
     return conv
 
@@ -69,9 +69,9 @@ def _json_matrix(flag):
             v = json.loads(text)
         except json.JSONDecodeError:
             raise argparse.ArgumentTypeError(
-                f"{flag}: expected a JSON array such as '[[1.7839, -6.3792]]', got {text!r}") from None
+                f"expected a JSON array such as '[[1.7839, -6.3792]]', got {text!r}") from None
         if not isinstance(v, (list, int, float)) or isinstance(v, bool):
-            raise argparse.ArgumentTypeError(f"{flag}: expected a JSON array, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected a JSON array, got {text!r}")
         return v
     return conv
 
@@ -82,9 +82,9 @@ def _floats(flag):
             vals = [float(x) for x in text.split(",") if x.strip()]
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{flag}: expected comma-separated numbers such as 0,0.5,0, got {text!r}") from None
+                f"expected comma-separated numbers such as 0,0.5,0, got {text!r}") from None
         if not vals or not all(math.isfinite(v) for v in vals):
-            raise argparse.ArgumentTypeError(f"{flag}: expected finite numbers, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
         return vals
     return conv
 
@@ -266,7 +266,10 @@ _COMMANDS = {"stability": cmd_stability, "roots": cmd_roots, "sweep": cmd_sweep,
 def main(argv=None) -> int:
     """Entry point of the ``krasovskii`` command."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (already printed as one line) and --help
+        return int(exc.code or 0)
     if not args.command:
         parser.print_help()
         return 2

@@ -161,7 +161,7 @@ def _example_4_2_1(progress, data, quick):
                   f"{tuned.closed_loop_l2_gain:.5f} / {100 * (ratio - 1):.2f}%"]]
         d["tuned"] = tuned.to_dict()
         sec.notes.append(f"no controller can beat sigma_max(D2) = {D2:.5f} (the gain as w -> inf); "
-                         f"the paper's 0.3468 is {100 * (ref['gamma_paper'] / D2 - 1):.0f}% above it")
+                         f"the paper's 0.3468 is {100 * (ref['gamma_paper'] / D2 - 1):.1f}% above it")
     data["example_4_2_1"] = d
     return sec, (s, res, d.get("tuned"))
 
