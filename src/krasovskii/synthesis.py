@@ -8,10 +8,11 @@ true L2 gain sup_w sigma_max(G(iw)) are computed independently of the LMIs.
 Tuning beyond the paper (``tune=True``): the paper fixes eta1 = 1, eta2 = eps_i = 0.
 1. A derivative-free search (Nelder-Mead) over (eta1, eta2, eps) with the design SDP
    inside, within a budget of SDP solves.
-2. Alternating analysis and redesign (nominal designs): the full-slack condition (40) for
-   the current K (as strong as (33) by the Projection Lemma) yields matrix tuning factors
-   N1, N2, N3 in place of eta1 I, eta2 I, eps_i I; Theorem 1 with those (still a sufficient
-   convex condition) gives a new K whose certified gamma cannot be worse than the last.
+2. Alternating analysis and redesign: the full-slack condition (40) for the current K (as
+   strong as (33) by the Projection Lemma; with Lemma 6 applied for robust designs) yields
+   matrix tuning factors N1, N2, N3 in place of eta1 I, eta2 I, eps_i I; Theorem 1 (or 2)
+   with those (still a sufficient convex condition) gives a new K whose certified gamma
+   cannot be worse than the last one's slack bound.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from ._validate import as_matrix, as_positive, as_real
 from .dissipativity import result_from_solution
 from .errors import SolverFailure, ValidationError
 from .lmi.data import window_data
-from .lmi.dissipative import (dissipativity_program, robust_analysis_program, slack_program,
+from .lmi.dissipative import (dissipativity_program, robust_analysis_program,
+                              robust_slack_program, slack_program,
                               theorem1_program, theorem2_program, tuning_from_slack,
                               uncertainty_H_rows)
 from .results import SynthesisResult, Verdict
@@ -121,7 +123,10 @@ class Designer:
 
     def slack_tuning(self, K):
         """Matrix tuning factors from the full-slack condition (40) at K."""
-        prog = slack_program(self.system, self.supply)
+        if self.uncertainty is None:
+            prog = slack_program(self.system, self.supply)
+        else:
+            prog = robust_slack_program(self.system, self.supply, self.uncertainty)
         data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
         try:
             sol = Solver(prog, **self._kw).solve(data)
@@ -165,8 +170,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         Tuning factors of (23) (defaults 1, 0, 0 as in the paper); ``eps`` in the basis of
         the system (one per basis function).
     tune : bool
-        Search the tuning factors (Nelder-Mead within ``tune_budget`` SDP solves) and, for
-        nominal designs, alternate analysis and redesign for ``rounds`` rounds.
+        Search the tuning factors (Nelder-Mead within ``tune_budget`` SDP solves), then
+        alternate analysis and redesign for ``rounds`` rounds.
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
 
@@ -263,7 +268,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                               else "robust re-analysis (67)") + f" of the {label} design")
             if gamma_analysis is None or ga < gamma_analysis:
                 gamma_analysis, K_start = ga, Kc
-    if tune and has_gamma and uncertainty is None:
+    if tune and has_gamma:
         K = K_start
         done = 0
         for j in range(int(rounds)):
@@ -271,19 +276,26 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             if N is None:
                 break
             s_ = des.design(N=N)
-            g = _gamma_of(s_)
-            if g is None:
+            if s_ is None or not np.all(np.isfinite(s_.values["X"])):
                 break
-            Kn = des.gain(s_)
+            try:
+                Kn = des.gain(s_)
+            except np.linalg.LinAlgError:
+                break
+            g = _gamma_of(s_)  # None when the solver's point fails the float64 re-check
             consider(g, Kn, f"redesign round {j + 1} (matrix factors)")
+            # the gain is a candidate either way: its own certificate is the re-analysis
             a = des.analyze(Kn)
             ga = a.gamma if a is not None and a.certified else None
             consider(ga, Kn, f"re-analysis round {j + 1}")
-            if ga is not None and (gamma_analysis is None or ga < gamma_analysis):
-                gamma_analysis = ga
-            gamma_design = min(gamma_design, g)
-            K = Kn
             done += 1
+            if ga is None:
+                break
+            if gamma_analysis is None or ga < gamma_analysis:
+                gamma_analysis = ga
+            if g is not None:
+                gamma_design = min(gamma_design, g)
+            K = Kn
         tuning["rounds"] = done
     tuning["solves"] = des.solves
     if has_gamma:

@@ -216,18 +216,20 @@ def _H_matrix(v, d, xp, *, synthesis: bool):
     n, rho, q, k = d["n"], d["rho"], d["q"], _zcols(d)
     lead = n if synthesis else 0
     Z = np.zeros
+    X = (v["X"] if "X" in v else d["X"]) if synthesis else None
+    V = (v["V"] if "V" in v else d["V"]) if synthesis else None
     rows = []
     for (on, Hb) in d["unc_H"]:
         p_i = Hb.shape[0]
         cols = [Z((p_i, n)), Z((p_i, n)), Z((p_i, n * rho)), Z((p_i, q))]
         if on in ("A1", "C1"):
-            cols[0] = Hb @ v["X"] if synthesis else Hb
+            cols[0] = Hb @ X if synthesis else Hb
         elif on in ("B1", "D1"):
-            cols[0] = Hb @ v["V"] if synthesis else Hb @ d["K"]
+            cols[0] = Hb @ V if synthesis else Hb @ d["K"]
         elif on in ("A2", "C2"):
-            cols[1] = Hb @ v["X"] if synthesis else Hb
+            cols[1] = Hb @ X if synthesis else Hb
         elif on in ("A3", "C3"):
-            cols[2] = Hb @ kron_eye(rho, v["X"], xp) if synthesis else Hb
+            cols[2] = Hb @ kron_eye(rho, X, xp) if synthesis else Hb
         else:  # B2, D2
             cols[3] = Hb
         row = ([Z((p_i, lead))] if lead else []) + cols + ([Z((p_i, k))] if k else [])
@@ -378,3 +380,32 @@ def tuning_from_slack(values, rho):
     X0 = np.linalg.inv(values["W1"]).T
     return {"N1": values["W2"].T @ X0, "N2": values["W3"].T @ X0,
             "N3": values["W4"].T @ np.kron(np.eye(rho), X0)}
+
+
+def robust_slack_program(system, supply, uncertainty) -> LMIProgram:
+    """The robust counterpart of :func:`slack_program`: Lemma 6 (59) applied to (40) with
+    the full slack W for a fixed K (data X = I, V = K).  With X, V fixed, H is constant and
+    the kappa form of (59) is linear in (P, Q, R, S, U, W, kappa, gamma)."""
+    supply.check_dimensions(system.m, system.q)
+    slot = supply_slot(supply, system.m, system.q)
+    n, rho = system.n, system.rho
+
+    def robust(v, d, xp):
+        return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
+                       _H_matrix(v, d, xp, synthesis=True), d, xp, mult=v["kappa"],
+                       congruent=False)
+
+    variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
+                 + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
+                    Var("W4", (n * rho, n)), Var("kappa", (1, 1), True)))
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+              Block("robust slack theta", robust, -1, True, "(40), (59)"),
+              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)"))
+    return LMIProgram(name="robust slack analysis", variables=variables, blocks=blocks,
+                      objective="minimize",
+                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      constant_data={**_system_data(system, slot),
+                                     **uncertainty_data(uncertainty, system)},
+                      equations="(40), (49), (59)")
