@@ -54,9 +54,30 @@ def _failure(program, r, supply, exc, equations):
                                message=str(exc), equations=equations)
 
 
+def _with_checks(res, system, r, robust=False):
+    """Attach the independent judges: spectral abscissa and (L2) the true gain."""
+    from dataclasses import replace
+    from .spectrum import spectral_abscissa
+    a = float(spectral_abscissa(system, r))
+    gain = None
+    if a < 0 and system.m and system.q:
+        from .frequency import l2_gain
+        gain = float(l2_gain(system, r).gain)
+    res = replace(res, spectral_abscissa=a, l2_gain=gain)
+    bad = None
+    if res.feasible and a >= 0:
+        bad = "LMIs certified but the spectral abscissa is >= 0"
+    elif res.feasible and res.gamma is not None and gain is not None and gain > res.gamma * (1 + 1e-6):
+        bad = f"certified gamma {res.gamma:.6g} is below the true L2 gain {gain:.6g}"
+    if bad:
+        res = replace(res, verdict=Verdict.INCONCLUSIVE, certified=False, gamma=None,
+                      message=f"{bad}: contradiction, please report")
+    return res
+
+
 def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                           solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                          options=None) -> DissipativityResult:
+                          options=None, check: bool = True) -> DissipativityResult:
     """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
 
     Parameters
@@ -65,6 +86,10 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         Open loop, or ``system.closed_loop(K)``.
     supply : SupplyRate, optional
         Default: L2 gain with gamma minimised.
+
+    check : bool
+        Also compute the spectral abscissa and, for a stable system with an output, the
+        true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).
 
     Returns
     -------
@@ -80,13 +105,14 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         sol = Solver(program, solver=solver, engine=engine, options=options).solve(data)
     except SolverFailure as exc:
         return _failure(program, r, supply, exc, "(33), (49)")
-    return result_from_solution(sol, program, r, supply, equations="(33), (49)")
+    res = result_from_solution(sol, program, r, supply, equations="(33), (49)")
+    return _with_checks(res, system, r) if check else res
 
 
 def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, K=None,
                                  supply: Optional[SupplyRate] = None,
                                  solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                                 options=None) -> DissipativityResult:
+                                 options=None, check: bool = True) -> DissipativityResult:
     """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
     Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop."""
     r = as_positive(r, "r")
@@ -102,4 +128,6 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
         sol = Solver(program, solver=solver, engine=engine, options=options).solve(data)
     except SolverFailure as exc:
         return _failure(program, r, supply, exc, "(49), (67), (59)")
-    return result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
+    res = result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
+    # the nominal closed loop is one member of the set: its roots and gain must comply
+    return _with_checks(res, system.closed_loop(K), r) if check else res

@@ -55,6 +55,7 @@ class AnalysisResult:
     variables: dict = field(default_factory=dict, repr=False)
     message: str = ""
     equations: str = "(49), (52)"
+    spectral_abscissa: Optional[float] = None
 
     def to_dict(self) -> dict:
         return {
@@ -70,6 +71,7 @@ class AnalysisResult:
             "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
             "equations": self.equations,
             "message": self.message,
+            "spectral_abscissa": self.spectral_abscissa,
         }
 
     def raise_for_status(self):
@@ -86,8 +88,11 @@ class AnalysisResult:
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.spectral_abscissa is not None:
+            rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         rows += [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}")
                  for c in self.checks]
+        rows.append(("note", self.message))
         return format_table(f"Stability LMIs {self.equations}", rows)
 
 
@@ -109,6 +114,8 @@ class DissipativityResult:
     variables: dict = field(default_factory=dict, repr=False)
     message: str = ""
     equations: str = "(33), (49)"
+    spectral_abscissa: Optional[float] = None
+    l2_gain: Optional[float] = None
 
     @property
     def feasible(self) -> bool:
@@ -121,7 +128,8 @@ class DissipativityResult:
                 "delay": float(self.r), "supply": self.supply, "solver": self.solver,
                 "solve_time_s": float(self.solve_time_s),
                 "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
-                "equations": self.equations, "message": self.message}
+                "equations": self.equations, "message": self.message,
+                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain}
 
     def __str__(self):
         rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
@@ -130,8 +138,13 @@ class DissipativityResult:
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.spectral_abscissa is not None:
+            rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
+        if self.l2_gain is not None:
+            rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
         rows += [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}")
                  for c in self.checks]
+        rows.append(("note", self.message))
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
 
 

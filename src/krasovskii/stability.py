@@ -83,8 +83,15 @@ class StabilityTest:
 
 def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
                       engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
-                      options=None) -> AnalysisResult:
+                      options=None, check: bool = True) -> AnalysisResult:
     """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
+
+    Parameters
+    ----------
+    check : bool
+        Also compute the spectral abscissa (the independent judge).  A feasible LMI with a
+        non-negative abscissa would contradict the theorem: the verdict is then
+        "inconclusive" and the message says why.
 
     Returns
     -------
@@ -92,5 +99,16 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         ``feasible`` is True only when the margin t* > ``margin_tol`` and every block,
         rebuilt in float64 from the solver's variables, holds (its eigenvalues checked).
     """
-    return StabilityTest(system, solver=solver, engine=engine, margin_tol=margin_tol,
-                         options=options)(r)
+    res = StabilityTest(system, solver=solver, engine=engine, margin_tol=margin_tol,
+                        options=options)(r)
+    if not check:
+        return res
+    from dataclasses import replace
+    from .spectrum import spectral_abscissa
+    a = float(spectral_abscissa(system, res.r))
+    if res.feasible and a >= 0:
+        return replace(res, verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
+                       spectral_abscissa=a,
+                       message="LMIs certified but the spectral abscissa is >= 0: contradiction, "
+                               "please report")
+    return replace(res, spectral_abscissa=a)
