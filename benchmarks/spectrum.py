@@ -75,7 +75,8 @@ def main(argv=None):
                   f"{res.N:>5}{warm:>10.3f}{sweep:>10.3f}{full:>13.2f}")
 
         print()
-        print(f"{'L2 gain':<22}{'r':>6}{'gain':>16}{'peak w':>12}{'status':>8}{'evals':>8}{'ms':>9}")
+        print(f"{'L2 gain':<22}{'r':>6}{'gain':>16}{'peak w':>12}{'status':>8}"
+              f"{'evals':>8}{'ms':>9}")
         gcases = [("4.2.1 closed, K paper", cl, 1.0),
                   ("4.2.1 closed, K paper", cl, 0.6),
                   ("4.2.2 K on 4.2.1", ex421.closed_loop([[3.2847, -16.7739]]), 1.0)]

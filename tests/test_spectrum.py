@@ -43,7 +43,8 @@ def _ex41_root_mp(r, s0):
 
     def f(s):
         i12 = 12j
-        I = ((1 - mp.exp(-(s + i12) * r)) / (s + i12) + (1 - mp.exp(-(s - i12) * r)) / (s - i12)) / 2
+        I = ((1 - mp.exp(-(s + i12) * r)) / (s + i12)
+             + (1 - mp.exp(-(s - i12) * r)) / (s - i12)) / 2
         return s - mp.mpf("0.395") + 5 * I
     return float(mp.re(mp.findroot(f, mp.mpf(s0))))
 
@@ -179,7 +180,8 @@ def test_characteristic_matrix_against_quadrature(ex421):
         D, dD = characteristic_matrix(ex421, r, s, derivative=True)
         assert np.allclose(D, ref, rtol=0, atol=1e-11)
         h = 1e-6
-        fd = (characteristic_matrix(ex421, r, s + h) - characteristic_matrix(ex421, r, s - h)) / (2 * h)
+        fd = (characteristic_matrix(ex421, r, s + h)
+              - characteristic_matrix(ex421, r, s - h)) / (2 * h)
         assert np.allclose(dD, fd, atol=1e-7)
 
 

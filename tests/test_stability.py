@@ -195,3 +195,11 @@ def test_property_examples_are_feasible():
               [0.1, -0.2, 0.3, 0.0, 0.2, 0.1] * 2, 0.8)]
     for n, a, A1, A2, A3, r in cases:
         assert StabilityTest(_system(n, a, A1, A2, A3))(r).feasible
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: margin_tol is not validated: nan makes every "
+                   "delay 'infeasible' silently, a string raises a bare ValueError")
+@pytest.mark.parametrize("margin_tol", [float("nan"), "abc"])
+def test_bad_margin_tol(ex41_system, margin_tol):
+    with pytest.raises(ValidationError, match=r"margin_tol"):
+        StabilityTest(ex41_system, margin_tol=margin_tol)

@@ -179,7 +179,8 @@ class _Channel:
         curv = 2.0 * f0 - fm - fp
         with np.errstate(all="ignore"):
             bump = np.where(curv > 0, (fp - fm) ** 2 / (8.0 * curv), 0.0)
-        bump = np.minimum(np.nan_to_num(bump, nan=0.0, posinf=0.0), np.abs(f0 - fm) + np.abs(f0 - fp))
+        bump = np.minimum(np.nan_to_num(bump, nan=0.0, posinf=0.0),
+                          np.abs(f0 - fm) + np.abs(f0 - fp))
         return f0 + bump, phi[k]
 
     def tail_bound(self, w: float) -> float:

@@ -17,8 +17,9 @@ It is integrated by the method of steps: one adaptive DOP853 run (scipy ``solve_
 with dense output) per segment [k r, (k + 1) r], so that the points k r, where the
 solution's derivatives jump, are mesh points.  On the first segment x(t - r) is the
 initial history; afterwards it is the previous segment's dense output (an interpolant of
-order 7).  Nothing but the history enters by quadrature: zeta(0) is exact for a constant
-history (basis.laplace(0, r) = int m) and an adaptive Gauss-Kronrod quadrature otherwise.
+order 7).  Only the initial value zeta(0) may need a quadrature: it is exact for a
+constant history (basis.laplace(0, r) = int m) and an adaptive Gauss-Kronrod quadrature
+of phi otherwise.
 
 When -M has an eigenvalue with positive real part (a basis that decays as tau increases,
 e.g. m = exp(-a tau)), the zeta equation amplifies rounding like exp(-M t) although the
@@ -30,8 +31,8 @@ from __future__ import annotations
 
 import json
 import numbers
-from bisect import bisect_right
 import warnings
+from bisect import bisect_right
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
@@ -53,7 +54,6 @@ __all__ = [
     "simulate",
     "l2_gain_estimate",
     "worst_case_sinusoid",
-    "frequency_response",
     "disturbance_from_expressions",
 ]
 
@@ -61,6 +61,15 @@ __all__ = [
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
+
+# Chebyshev points of the first kind on [0, 1] and the matrix taking values there to
+# Chebyshev coefficients: a degree-7 polynomial (one DOP853 dense-output step) is
+# reproduced exactly, in a well-conditioned basis.
+_CH_DEG = 7
+_CH_THETA = np.pi * (np.arange(_CH_DEG + 1) + 0.5) / (_CH_DEG + 1)
+_CH_X = 0.5 * (1.0 + np.cos(_CH_THETA))
+_CH_V2C = (2.0 / (_CH_DEG + 1)) * np.cos(np.outer(np.arange(_CH_DEG + 1), _CH_THETA))
+_CH_V2C[0] *= 0.5
 
 
 # ---------------------------------------------------------------------------- history
@@ -301,7 +310,7 @@ class _Trajectory:
 
 
 # ---------------------------------------------------------------------------- result
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class SimulationResult:
     """A trajectory of eq (1) (or of the closed loop (3) when a gain was given).
 
@@ -335,6 +344,25 @@ class SimulationResult:
     system: DelaySystem = field(repr=False)
     stats: dict = field(default_factory=dict)
     _trajectory: Optional[_Trajectory] = field(default=None, repr=False)
+
+    def __repr__(self):
+        return (f"SimulationResult(n={self.x.shape[1]}, r={self.r:g}, T={self.T:g}, "
+                f"points={self.t.size}, final_norm={self.final_norm:.6g})")
+
+    def __str__(self):
+        lines = [f"simulation of {self.system!r}",
+                 f"  delay r = {self.r:g}, t in [0, {self.T:g}], {self.t.size} output points",
+                 f"  ||x(0)|| = {np.linalg.norm(self.x[0]):.6g}, "
+                 f"||x(T)|| = {self.final_norm:.6g}, max ||x|| = "
+                 f"{float(np.max(np.linalg.norm(self.x, axis=1))):.6g}"]
+        if self.z is not None:
+            lines.append(f"  ||z(T)|| = {float(np.linalg.norm(self.z[-1])):.6g}")
+        st = self.stats
+        if st:
+            lines.append(f"  DOP853 rtol={st.get('rtol', 0):g} atol={st.get('atol', 0):g}: "
+                         f"{st.get('segments', 0)} segments, {st.get('steps', 0)} steps, "
+                         f"{st.get('nfev', 0)} evaluations")
+        return "\n".join(lines)
 
     @property
     def T(self) -> float:
@@ -621,16 +649,6 @@ def _make_rhs(Ay, Bd, Bu, Bw, delayed, u, w):
     return rhs
 
 
-# Chebyshev points of the first kind on [0, 1] and the matrix taking values there to
-# Chebyshev coefficients: a degree-7 polynomial (one DOP853 dense-output step) is
-# reproduced exactly, in a well-conditioned basis.
-_CH_DEG = 7
-_CH_THETA = np.pi * (np.arange(_CH_DEG + 1) + 0.5) / (_CH_DEG + 1)
-_CH_X = 0.5 * (1.0 + np.cos(_CH_THETA))
-_CH_V2C = (2.0 / (_CH_DEG + 1)) * np.cos(np.outer(np.arange(_CH_DEG + 1), _CH_THETA))
-_CH_V2C[0] *= 0.5
-
-
 class _DelayedState:
     """x(s) on one finished segment, fast for scalar s (the delayed term in the RHS).
 
@@ -825,7 +843,7 @@ def _window_laplace(basis, s, r):
     return J
 
 
-def frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray:
+def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray:
     """The transfer matrix from w to z on the imaginary axis, G(i omega), shape (k, m, q).
 
     The Laplace transform of eq (1) (of the closed loop (3) when K is given):
@@ -914,9 +932,11 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
                         atol: float = 1e-10) -> SinusoidSearch:
     """Search sinusoidal disturbances w(t) = Im(v e^{i omega t}) for the largest L2 ratio.
 
-    sigma_max(G(i omega)) (:func:`frequency_response`) is evaluated on the frequency grid;
-    its ``candidates`` largest local maxima are refined by a bounded scalar search and,
-    for each, the input along the top right singular vector v of G(i omega),
+    sigma_max(G(i omega)), with G the transfer matrix w -> z of eq (1) (computed here,
+    so that the simulator stays independent of :mod:`krasovskii.frequency`), is evaluated
+    on the frequency grid; its ``candidates`` largest local maxima are refined by a
+    bounded scalar search and, for each, the input along the top right singular vector v
+    of G(i omega),
     w_j(t) = |v_j| sin(omega t + arg v_j), is simulated from zero history on [0, T] and
     ||z||_2 / ||w||_2 computed as in :func:`l2_gain_estimate`.  Every simulated ratio is
     a lower bound of the L2 gain (zero history, finite horizon).
@@ -929,8 +949,9 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
     K : (p, n) array_like, optional
         Evaluate the closed loop (3) under u = K x.
     frequencies : array_like, optional
-        The grid of omega > 0.  Default: 600 log-spaced points from 1e-3 to
-        max(100, 50 / r, 10 max|Im eig M|), plus the frequencies of the kernel basis.
+        The grid of omega > 0.  Default: up to w_hi = max(100, 50 / r, 10 max|Im eig M|),
+        400 log-spaced points from 1e-3, a linear grid with 8 points per period 2 pi / r
+        of e^{-i omega r}, and the frequencies of the kernel basis.
     T : float
         Simulation horizon.  Transients make the ratio fall short of sigma_max by O(1/T);
         the cost grows like omega T (explicit steps per period of the input).
@@ -958,7 +979,10 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
     if frequencies is None:
         eig = np.abs(np.imag(np.linalg.eigvals(system.basis.M)))
         hi = max(100.0, 50.0 / r, 10.0 * float(np.max(eig, initial=0.0)))
-        om = np.unique(np.concatenate([np.logspace(-3, np.log10(hi), 600), eig[eig > 0]]))
+        # log-spaced, plus 8 points per period 2 pi / r of the factor e^{-i omega r}
+        nlin = int(min(20000, np.ceil(8.0 * hi * r / (2.0 * np.pi)) + 1))
+        om = np.unique(np.concatenate([np.logspace(-3, np.log10(hi), 400),
+                                       np.linspace(0.0, hi, nlin)[1:], eig[eig > 0]]))
     else:
         try:
             om = np.array(frequencies, dtype=float).ravel()
@@ -969,23 +993,28 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
         om = np.unique(om)
 
     def sigma(o):
-        return float(np.linalg.svd(frequency_response(system, r, [o])[0], compute_uv=False)[0])
+        return float(np.linalg.svd(_frequency_response(system, r, [o])[0], compute_uv=False)[0])
 
-    gains = np.linalg.svd(frequency_response(system, r, om), compute_uv=False)[:, 0]
+    gains = np.linalg.svd(_frequency_response(system, r, om), compute_uv=False)[:, 0]
     peaks = [i for i in range(om.size)
              if (i == 0 or gains[i] >= gains[i - 1])
              and (i == om.size - 1 or gains[i] >= gains[i + 1])]
-    peaks = sorted(peaks, key=lambda i: -gains[i])[:candidates]
-    hist = _History(0.0, None, system.n, r)
-    tried, best = [], None
-    for i in peaks:
-        o = float(om[i])
+    # refine the largest local maxima (cheap: frequency response only), rank the
+    # refined values, then simulate the best ``candidates`` of them
+    refined = []
+    for i in sorted(peaks, key=lambda i: -gains[i])[:max(10, candidates)]:
+        o, g = float(om[i]), float(gains[i])
         if 0 < i < om.size - 1:
             opt = minimize_scalar(lambda v: -sigma(v), bounds=(om[i - 1], om[i + 1]),
                                   method="bounded", options={"xatol": 1e-9 * om[i]})
-            if -opt.fun > gains[i]:
-                o = float(opt.x)
-        _, sv, Vh = np.linalg.svd(frequency_response(system, r, [o])[0])
+            if -opt.fun > g:
+                o, g = float(opt.x), float(-opt.fun)
+        refined.append((g, o))
+    refined.sort(reverse=True)
+    hist = _History(0.0, None, system.n, r)
+    tried, best = [], None
+    for _, o in refined[:candidates]:
+        _, sv, Vh = np.linalg.svd(_frequency_response(system, r, [o])[0])
         v = Vh[0].conj()
         v = v / np.linalg.norm(v)
         amp, ph = np.abs(v), np.angle(v)

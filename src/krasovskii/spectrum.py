@@ -647,7 +647,8 @@ def _roots_at(P: _Problem, N: int, count: int, trusted_only: bool = True):
         z, _ = _with_conjugates(found_r, found_e)
         if z.size >= count:
             # stop once the next candidate is clearly to the left of the count-th root
-            if pos >= cand.size or cand[pos].real < z[count - 1].real - 1e-3 * (1 + abs(z[count - 1])):
+            last = z[count - 1]
+            if pos >= cand.size or cand[pos].real < last.real - 1e-3 * (1 + abs(last)):
                 break
         batch = max(batch, 2 * lam.size)
     z, e = _with_conjugates(found_r, found_e)
@@ -656,7 +657,8 @@ def _roots_at(P: _Problem, N: int, count: int, trusted_only: bool = True):
 
 def _ode_roots(P: _Problem):
     ev = np.linalg.eigvals(P.A1).astype(complex)
-    ev[np.abs(ev.imag) <= 1e-14 * (1 + np.abs(ev))] = ev[np.abs(ev.imag) <= 1e-14 * (1 + np.abs(ev))].real
+    real = np.abs(ev.imag) <= 1e-14 * (1 + np.abs(ev))
+    ev[real] = ev[real].real
     res = P.residual(ev)
     o = _order(ev)
     return ev[o], res[o]
