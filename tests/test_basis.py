@@ -136,12 +136,6 @@ def test_legendre_gram_is_diagonal_remark_2(degree, r):
     np.testing.assert_allclose(G, want, rtol=0, atol=1e-8 * r)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: legendre(degree).gram(r) loses accuracy fast: "
-                   "error 2e-7 r (degree 8), 5e-5 r (10), 8e-2 r (12) at r = 1. gram() reads "
-                   "F^-1 = expm(-M r) E12 off the Van Loan exponential, which cancels "
-                   "catastrophically when expm(-M r) is large (nilpotent M of polynomial bases); "
-                   "legendre() also forms M with inv(C) (3e-2 error in M at degree 21). The "
-                   "paper's comparison method [35] uses rho up to 22")
 @pytest.mark.parametrize("degree", [8, 10, 12])
 def test_legendre_gram_high_degree(degree):
     r = 1.0
@@ -321,7 +315,7 @@ def test_transformed_basis_keeps_the_functions(b72):
     ([], r"expected at least one function"),
     (["0"], r"basis\[0\]: 0 vanishes identically"),
     ("sin(tau)", r"expected a list of expressions"),
-    (["1e400"], r"not finite"),
+    (["exp(-800*tau)"], r"not finite"),
 ])
 def test_inadmissible_bases(exprs, message):
     with pytest.raises(KernelError, match=message) as info:

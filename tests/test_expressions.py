@@ -203,17 +203,11 @@ def test_rejected_non_expressions(value, message):
         parse_expression(value)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: '1e400' parses to sympy oo (Python reads the "
-                   "literal as float inf); non-finite literals should be rejected like "
-                   "parse_expression(float('inf')) is")
 def test_overflowing_literal_is_rejected():
     with pytest.raises(ExpressionError):
         parse_expression("1e400")
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: the exponent limit is checked per '**' only, so "
-                   "nesting builds huge integers: '((2**64)**64)**64' = 2**262144 is accepted; "
-                   "five levels take ~10 s and six exhaust memory")
 def test_nested_powers_cannot_bypass_the_exponent_limit():
     with pytest.raises(ExpressionError):
         parse_expression("((2**64)**64)**64")

@@ -178,15 +178,11 @@ def test_undecodable_file(tmp_path):
     assert "\n" not in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: unknown fields of [analysis] are silently "
-                   "ignored (a typo such as `dealy = 0.13` is lost), unlike [system]/[kernel]")
 def test_unknown_analysis_field(tmp_path):
     with pytest.raises(SystemFileError, match=r"\[analysis\]: unknown field"):
         read_system_file(write(tmp_path, GOOD + "[analysis]\ndealy = 0.13\n"))
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: TOML strings and booleans in a matrix are "
-                   "converted by numpy (\"0.395\" -> 0.395, true -> 1.0) instead of rejected")
 @pytest.mark.parametrize("entry", ['"0.395"', "true"])
 def test_strings_and_booleans_in_matrices(tmp_path, entry):
     with pytest.raises(ValidationError, match=r"A1: expected numeric entries"):

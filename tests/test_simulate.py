@@ -200,8 +200,10 @@ def test_resync_for_decaying_basis():
     ({"T": 0.0}, r"^T: expected a positive number"),
     ({"T": "long"}, r"^T: expected a real number"),
     ({"history": [1.0, 2.0, 3.0]}, r"^history: expected .* got shape \(3,\)"),
-    ({"history": lambda tau: [1.0, 2.0, 3.0]}, r"^history: expected phi\(tau\) to return shape \(2,\)"),
-    ({"history": [[1, 2], [3, 4]], "history_grid": [-1.0, 0.5]}, r"^history_grid: expected times from -r"),
+    ({"history": lambda tau: [1.0, 2.0, 3.0]},
+     r"^history: expected phi\(tau\) to return shape \(2,\)"),
+    ({"history": [[1, 2], [3, 4]], "history_grid": [-1.0, 0.5]},
+     r"^history_grid: expected times from -r"),
     ({"history": "abc"}, r"^history: expected"),
     ({"w": lambda t: [1.0]}, r"^w: expected w\(t\) to return shape \(2,\)"),
     ({"w": 3.0}, r"^w: expected a callable"),
@@ -298,3 +300,14 @@ def test_plot_to_path(tmp_path, ex41_system):
     ax = res.plot(path=out)
     assert out.exists() and out.stat().st_size > 0
     assert ax.get_xlabel() == "t"
+
+
+def test_solver_failure_carries_partial_result(ex421_system):
+    from krasovskii.errors import SolverFailure
+
+    def w(t):
+        return np.array([np.nan if t > 2.5 else 0.0, 0.0])
+
+    with pytest.raises(SolverFailure, match=r"failed on \[2, 3\].*w\(t\) is not finite") as info:
+        simulate(ex421_system, 1.0, 5.0, K=K_PAPER, w=w, rtol=1e-6, atol=1e-9)
+    assert info.value.result is not None and info.value.result.T == 2.0

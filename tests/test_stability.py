@@ -197,8 +197,6 @@ def test_property_examples_are_feasible():
         assert StabilityTest(_system(n, a, A1, A2, A3))(r).feasible
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: margin_tol is not validated: nan makes every "
-                   "delay 'infeasible' silently, a string raises a bare ValueError")
 @pytest.mark.parametrize("margin_tol", [float("nan"), "abc"])
 def test_bad_margin_tol(ex41_system, margin_tol):
     with pytest.raises(ValidationError, match=r"margin_tol"):

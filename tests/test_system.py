@@ -86,15 +86,11 @@ def test_none_entry_is_rejected():
         DelaySystem(A1=[[1, 0], [0, 1]], A2=[[1, None], [0, 1]])
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: as_matrix only rejects a boolean at the top "
-                   "level; [[True]] silently becomes 1.0 (TOML `A1 = [[true]]` is accepted)")
 def test_boolean_entries_are_rejected():
     with pytest.raises(ValidationError, match=r"^A1: "):
         DelaySystem(A1=[[True]])
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: numeric strings are converted by numpy; "
-                   "A1 = [['0.395']] (a TOML string) is silently accepted as 0.395")
 def test_numeric_string_entries_are_rejected():
     with pytest.raises(ValidationError, match=r"^A1: expected numeric entries"):
         DelaySystem(A1=[["0.395"]])
@@ -236,9 +232,6 @@ def test_with_basis_leaves_the_kernels_unchanged(name, ex41_system, ex421_system
         np.testing.assert_array_equal(t.A2, s.A2)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: C3_tilde of a system without output (m = 0) "
-                   "raises 'cannot reshape array of size 0' (reshape(0, -1, n) in _kernel) "
-                   "instead of returning an empty (0, n) kernel")
 def test_output_kernel_of_a_system_without_output(ex41_system):
     assert ex41_system.C3_tilde(-0.1).shape == (0, 1)
     assert ex41_system.C3_tilde(TAUS).shape == (len(TAUS), 0, 1)

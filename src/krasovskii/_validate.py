@@ -50,6 +50,14 @@ def as_matrix(value, name: str, shape=(None, None), *, symmetric: bool = False,
     """
     if isinstance(value, (bool, np.bool_)):
         raise ValidationError(f"{name}: expected a numeric matrix, got a boolean")
+    if isinstance(value, np.ndarray) and value.dtype.kind == "O":
+        value = value.tolist()
+    if isinstance(value, (list, tuple, str)):
+        bad = _first_non_numeric(value)
+        if bad is not None:
+            raise ValidationError(f"{name}: expected numeric entries, got {bad!r}")
+    elif isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
+        raise ValidationError(f"{name}: expected a numeric array, got dtype {value.dtype}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):

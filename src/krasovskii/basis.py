@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from math import comb
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -56,6 +56,10 @@ class KernelBasis:
     m0: np.ndarray
     expressions: Optional[tuple] = None
     name: str = ""
+    #: optional numerically stable evaluator tau-array -> (len, rho) values, equal to
+    #: expm(M tau) m0 (e.g. Clenshaw for Legendre polynomials, where expm of the strongly
+    #: non-normal M loses digits from degree ~12 on)
+    evaluator: Optional[Callable] = field(default=None, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
@@ -185,12 +189,21 @@ class KernelBasis:
             for k in range(d + 1):
                 C[d, k] = (-1) ** d * (-1) ** k * comb(d, k) * comb(d + k, k)
             exprs.append(sp.expand(sum(sp.Float(C[d, k]) * x ** k for k in range(d + 1))))
-        Dx = np.zeros((rho, rho))  # d/dx x^k = k x^(k-1)
-        for k in range(1, rho):
-            Dx[k, k - 1] = k
-        M = C @ Dx @ np.linalg.inv(C) / r
-        m0 = C @ np.ones(rho)  # x = 1 at tau = 0
-        return cls(M=_snap(M), m0=m0, expressions=tuple(exprs),
+        # exact derivative recurrence of the shifted Legendre polynomials on [0, 1]:
+        # P~_n' = sum_{k < n, n - k odd} 2 (2k + 1) P~_k, and d/dtau = (1/r) d/dx
+        M = np.zeros((rho, rho))
+        for nn in range(rho):
+            for k in range(nn - 1, -1, -2):
+                M[nn, k] = 2.0 * (2 * k + 1) / r
+        m0 = np.ones(rho)  # P~_d(1) = 1
+        from numpy.polynomial import legendre as _npleg
+        eye = np.eye(rho)
+
+        def evaluator(tau):
+            t = np.atleast_1d(np.asarray(tau, dtype=float))
+            return _npleg.legval(2.0 * (t + r) / r - 1.0, eye).T  # Clenshaw: stable
+
+        return cls(M=M, m0=m0, expressions=tuple(exprs), evaluator=evaluator,
                    name=f"legendre(degree={degree}, r={r:g})")
 
     # ------------------------------------------------------------------ properties
@@ -199,6 +212,15 @@ class KernelBasis:
         """The number of functions."""
         return self.M.shape[0]
 
+    def _nilpotent(self) -> bool:
+        hit = self._cache.get("nilpotent")
+        if hit is None:
+            scale = max(1.0, float(np.max(np.abs(self.M), initial=0.0)))
+            P = np.linalg.matrix_power(self.M / scale, self.rho)
+            hit = bool(np.max(np.abs(P), initial=0.0) < 1e-12)
+            self._cache["nilpotent"] = hit
+        return hit
+
     def __repr__(self):
         return f"KernelBasis({self.name or 'rho=%d' % self.rho})"
 
@@ -206,6 +228,9 @@ class KernelBasis:
     def __call__(self, tau):
         """m(tau) = expm(M tau) m(0): shape (rho,) for a scalar, (len(tau), rho) for an array."""
         tau_arr = np.asarray(tau, dtype=float)
+        if self.evaluator is not None:
+            vals = np.asarray(self.evaluator(tau_arr.ravel()), dtype=float)
+            return vals.reshape(tau_arr.shape + (self.rho,))
         if tau_arr.ndim == 0:
             return sla.expm(self.M * float(tau_arr)) @ self.m0
         flat = tau_arr.ravel()
@@ -231,6 +256,15 @@ class KernelBasis:
         if hit is not None:
             return hit
         rho = self.rho
+        if self._nilpotent():
+            # polynomial basis: Gauss-Legendre with rho + 1 nodes integrates m m^T (degree
+            # <= 2 rho - 2) exactly; no exponential of the non-normal M is formed
+            x, w = np.polynomial.legendre.leggauss(rho + 1)
+            mv = self(0.5 * r * (x - 1.0))
+            G = (mv * (0.5 * r * w)[:, None]).T @ mv
+            out = (frozen(0.5 * (G + G.T)), frozen(self(-r)))
+            self._cache[("window", r)] = out
+            return out
         blk = np.zeros((2 * rho, 2 * rho))
         blk[:rho, :rho] = self.M
         blk[:rho, rho:] = np.outer(self.m0, self.m0)
@@ -238,8 +272,14 @@ class KernelBasis:
         E = sla.expm(blk * r)
         Em = E[rho:, rho:].T  # expm(-M r)
         G = Em @ E[:rho, rho:]
+        # Rounding in the product is about eps |Em| |E12|; for strongly non-normal M that
+        # cancels: recompute the same closed form in extended precision (rare: high-degree
+        # quasi-polynomial bases).
+        growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
+        if not np.isfinite(growth) or growth > 1e6:
+            G, Em = _window_mp(blk, r, rho, growth)
         G = frozen(0.5 * (G + G.T))
-        out = (G, frozen(Em @ self.m0))
+        out = (G, frozen(Em @ self.m0 if self.evaluator is None else self(-r)))
         if len(self._cache) > 256:
             self._cache.clear()
         self._cache[("window", r)] = out
@@ -289,8 +329,12 @@ class KernelBasis:
         Tinv = np.linalg.inv(T)
         # the symbolic functions are not carried over: the transformed basis is a
         # numerical device (conditioning); its functions are T m(tau).
+        ev = None
+        if self.evaluator is not None:
+            base = self.evaluator
+            ev = lambda tau: np.asarray(base(tau)) @ T.T  # noqa: E731
         return KernelBasis(M=T @ self.M @ Tinv, m0=T @ self.m0, expressions=None,
-                           name=f"T*{self.name}")
+                           evaluator=ev, name=f"T*{self.name}")
 
     def orthonormalizer(self, r: float) -> np.ndarray:
         """T such that m~ = T m is orthonormal on [-r, 0] (Remark 12): T = L^{-1}, F^{-1} = L L^T."""
@@ -301,6 +345,20 @@ class KernelBasis:
     def orthonormalized(self, r: float) -> "KernelBasis":
         """The equivalent orthonormal basis on [-r, 0] (its Gram matrix is the identity)."""
         return self.transformed(self.orthonormalizer(r))
+
+
+def _window_mp(blk, r, rho, growth):
+    """The Van Loan exponential of :meth:`KernelBasis.gram` in extended precision."""
+    import mpmath
+    digits = 20 + int(np.ceil(np.log10(growth))) if np.isfinite(growth) else 60
+    with mpmath.workdps(min(max(digits, 30), 120)):
+        A = mpmath.matrix(blk.tolist()) * mpmath.mpf(r)
+        E = mpmath.expm(A)
+        Em = E[rho:, rho:].T
+        G = Em * E[:rho, rho:]
+        G = np.array(G.tolist(), dtype=float)
+        Em = np.array(Em.tolist(), dtype=float)
+    return G, Em
 
 
 def _independent(M: np.ndarray, m0: np.ndarray) -> bool:

@@ -14,6 +14,7 @@ functions ``sin cos exp sinh cosh``.
 from __future__ import annotations
 
 import ast
+import math
 
 import sympy as sp
 
@@ -34,6 +35,7 @@ ALLOWED_FUNCTIONS = {
 _CONSTANTS = {"pi": sp.pi}
 _MAX_LENGTH = 4000
 _MAX_EXPONENT = 64
+_MAX_DIGITS = 300
 
 _GRAMMAR = ("numbers, {vars}, pi, + - * / ** ^, parentheses and the functions "
             "sin, cos, exp, sinh, cosh")
@@ -92,6 +94,10 @@ def _build(node, symbols, name, text, grammar):
         v = node.value
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             fail(f"the constant {v!r}")
+        if isinstance(v, float) and not math.isfinite(v):
+            fail(f"the non-finite number {v!r}")
+        if isinstance(v, int) and abs(v) > 10 ** _MAX_DIGITS:
+            fail(f"a number with more than {_MAX_DIGITS} digits")
         return sp.Integer(v) if isinstance(v, int) else sp.Float(v)
     if isinstance(node, ast.Name):
         if node.id in symbols:
@@ -118,6 +124,12 @@ def _build(node, symbols, name, text, grammar):
         if isinstance(node.op, ast.Pow) and right.is_number:
             if abs(complex(right.evalf())) > _MAX_EXPONENT:
                 fail(f"an exponent larger than {_MAX_EXPONENT}")
+            if left.is_number:
+                # bound the size of constant powers, so nesting cannot build huge numbers:
+                # log10 |left ** right| = right * log10 |left|
+                mag = abs(complex(left.evalf(15)))
+                if mag > 0 and abs(complex(right.evalf(15))) * abs(math.log10(mag)) > _MAX_DIGITS:
+                    fail(f"a constant power larger than 1e{_MAX_DIGITS}")
         if isinstance(node.op, ast.Div) and right.is_number and right == 0:
             fail("division by zero")
         return op(left, right)

@@ -144,6 +144,9 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
     an = data.get("analysis", {})
     if not isinstance(an, dict):
         raise SystemFileError("[analysis]: expected a table")
+    bad = set(an) - {"delay"}
+    if bad:
+        raise SystemFileError(f"[analysis]: unknown field(s) {sorted(bad)}; expected 'delay'")
     if "delay" in an:
         d = an["delay"]
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:

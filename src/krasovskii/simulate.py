@@ -41,7 +41,7 @@ import scipy.integrate as si
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
 
-from ._validate import as_matrix, as_positive, frozen
+from ._validate import as_positive, frozen
 from .errors import SolverFailure, ValidationError
 from .expressions import T as _T_SYMBOL
 from .expressions import parse_expression
@@ -104,7 +104,8 @@ class _History:
             grid = np.array(history_grid, dtype=float)
             if grid.ndim != 1 or grid.size < 2:
                 raise ValidationError(
-                    f"history_grid: expected a 1-D array of at least 2 times, got shape {grid.shape}")
+                    "history_grid: expected a 1-D array of at least 2 times, got shape "
+                    f"{grid.shape}")
             if not np.all(np.isfinite(grid)) or np.any(np.diff(grid) <= 0):
                 raise ValidationError("history_grid: expected finite, strictly increasing times")
             tol = 1e-9 * max(1.0, r)
@@ -148,7 +149,8 @@ class _History:
         try:
             v = self._user(tau)
         except Exception as exc:
-            raise ValidationError(f"history: phi({tau:g}) raised {type(exc).__name__}: {exc}") from exc
+            raise ValidationError(
+                f"history: phi({tau:g}) raised {type(exc).__name__}: {exc}") from exc
         try:
             v = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
@@ -485,7 +487,7 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     jump points of the derivatives are mesh points); x(t - r) comes from the history on
     the first segment and from the previous segment's dense output afterwards.  The
     distributed term is exact: no quadrature of the stored trajectory enters the
-    dynamics.
+    dynamics (except the re-synchronisation ``resync`` below, for decaying bases).
 
     Parameters
     ----------
@@ -510,8 +512,9 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         An open-loop control input, t -> (p,) array.
     rtol, atol : float
         Tolerances of the integrator (and of the quadrature for zeta(0)).  With the
-        defaults, trajectories of the paper's examples agree with a converged reference
-        to about 1e-9 relative.
+        defaults the closed loop of Example 4.2.1 on [0, 30] agrees with a run at
+        rtol = 1e-13 to 4e-13 relative in x and 1e-10 in zeta (``benchmarks/simulate.py``);
+        rtol = 1e-6 already gives 1e-9.
     t_eval : array_like, optional
         Output times in [0, T], non-decreasing; T is appended when missing.  Default: a
         uniform grid with at least 20 points per delay interval (501 to 20001 points).
@@ -551,7 +554,7 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         if system.p == 0:
             raise ValidationError("K: the system has no control input (p = 0, B1 absent)")
         system = system.closed_loop(K)
-    n, rho = system.n, system.rho
+    n = system.n
     if u is not None:
         if system.p == 0:
             raise ValidationError("u: the system has no control input (p = 0, B1 absent)")
@@ -738,7 +741,8 @@ def _output_times(t_eval, T, r):
     except (TypeError, ValueError):
         raise ValidationError("t_eval: expected an array of times") from None
     if arr.ndim != 1 or arr.size == 0:
-        raise ValidationError(f"t_eval: expected a non-empty 1-D array of times, got shape {arr.shape}")
+        raise ValidationError(
+            f"t_eval: expected a non-empty 1-D array of times, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValidationError("t_eval: expected finite times")
     if np.any(np.diff(arr) < 0):

@@ -45,7 +45,7 @@ class StabilityTest:
         self.system = system
         self.program = stability_program(system)
         self.solver = Solver(self.program, solver=solver, engine=engine, options=options)
-        self.margin_tol = float(margin_tol)
+        self.margin_tol = as_positive(margin_tol, "margin_tol")
 
     @property
     def decision_variables(self) -> int:

@@ -198,7 +198,8 @@ def _optional_cols(v, name, n):
 def _kernel(X, mvals, n):
     mvals = np.asarray(mvals)
     rows = X.shape[0]
-    blocks = X.reshape(rows, -1, n)  # rows x rho x n
+    rho = mvals.shape[-1]
+    blocks = X.reshape(rows, rho, n)  # rows x rho x n (works for rows = 0)
     if mvals.ndim == 1:
         return np.einsum("i,aib->ab", mvals, blocks)
     return np.einsum("ki,aib->kab", mvals, blocks)
