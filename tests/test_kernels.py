@@ -38,8 +38,10 @@ def _rel_err(got, ref):
     return float(np.max(np.abs(got - ref)) / max(np.max(np.abs(ref)), 1e-300))
 
 
-def _reproduces(entries, r=1.0, tol=1e-12):
-    basis, C = derive_basis(entries)
+def _reproduces(entries, r=1.0, tol=1e-12, include_constant=False):
+    # the derivation itself: the smallest closed span of the entries (the library adds the
+    # constant function by default; see test_example_4_1 and test_constant_is_added)
+    basis, C = derive_basis(entries, include_constant=include_constant)
     taus = np.linspace(-r, 0.0, 301)
     assert _rel_err(basis(taus) @ C.T, _direct(entries, taus)) < tol
     return basis, C
@@ -89,12 +91,18 @@ class TestPaperKernels:
 
     def test_example_4_1(self):
         basis, C = _reproduces(["-5*cos(12*tau)"], r=2.6)
-        # the smallest closed basis: (70) without its unnecessary constant
+        # the smallest closed span of the kernel: (70) without its constant
         assert basis.rho == 2
         assert basis.expressions == (sp.sin(12 * TAU), sp.cos(12 * TAU))
         np.testing.assert_array_equal(C, [[0.0, -5.0]])
         np.testing.assert_array_equal(basis.M, [[0, 12], [-12, 0]])
+        # by default the constant is added: exactly the paper's (70)
+        basis, C = _reproduces(["-5*cos(12*tau)"], r=2.6, include_constant=True)
+        assert basis.expressions == (1, sp.sin(12 * TAU), sp.cos(12 * TAU))
+        np.testing.assert_array_equal(basis.M, [[0, 0, 0], [0, 0, 12], [0, -12, 0]])
+        np.testing.assert_array_equal(C, [[0.0, 0.0, -5.0]])
         s = system_from_kernels(A1=[[0.395]], A3_tau=[["-5*cos(12*tau)"]])
+        assert s.rho == 3
         taus = np.linspace(-2.6, 0.0, 301)
         assert _rel_err(s.A3_tilde(taus)[:, 0, 0], -5 * np.cos(12 * taus)) < 1e-12
 
@@ -173,7 +181,7 @@ class TestDerivedBasis:
 
     def test_sympy_input_with_plain_tau_symbol(self):
         t = sp.Symbol("tau")
-        basis, C = derive_basis([sp.cos(3 * t)])
+        basis, C = derive_basis([sp.cos(3 * t)], include_constant=False)
         assert basis.rho == 2
 
 

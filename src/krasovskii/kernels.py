@@ -373,8 +373,9 @@ def _unsupported_message(name, expr, exc: _Unsupported) -> str:
 
 # ---------------------------------------------------------------------------- public API
 def derive_basis(entries: Sequence, *, names: Optional[Sequence[str]] = None,
-                 scale_on: Optional[float] = None):
-    """The smallest basis m(tau), closed under d/dtau, spanning the given kernel entries.
+                 scale_on: Optional[float] = None, include_constant: bool = True):
+    """The smallest basis m(tau), closed under d/dtau, spanning the given kernel entries
+    (and, by default, the constant function).
 
     Implements Remark 11 of the paper for exponential polynomials: each entry is
     decomposed exactly into terms tau^k e^{a tau} cos(b tau), tau^k e^{a tau} sin(b tau);
@@ -393,6 +394,13 @@ def derive_basis(entries: Sequence, *, names: Optional[Sequence[str]] = None,
         If given (a delay r > 0), each function is divided by its maximum modulus on
         [-r, 0], rounded to 3 significant digits (cf. Remark 12).  Default: unit leading
         coefficients, so the coefficients are the numbers written in the entries.
+    include_constant : bool
+        Also span the constant function 1 (default).  The basis is not only the kernel's
+        span: it shapes the functional (20) and the integral inequality (16), and a larger
+        basis never makes the LMIs more conservative.  Without the constant, Example 4.1's
+        kernel -5 cos(12 tau) gives [sin 12 tau, cos 12 tau] and the LMIs (49)+(52) are
+        infeasible at every r; with it, [1, sin 12 tau, cos 12 tau] as in the paper's (70),
+        and the LMIs are exact.  The paper's (70) and (72) both contain the constant.
 
     Returns
     -------
@@ -417,15 +425,18 @@ def derive_basis(entries: Sequence, *, names: Optional[Sequence[str]] = None,
     --------
     >>> basis, C = derive_basis(["-5*cos(12*tau)"])
     >>> basis.expressions
-    (sin(12*tau), cos(12*tau))
+    (1, sin(12*tau), cos(12*tau))
     >>> C
-    array([[ 0., -5.]])
+    array([[ 0.,  0., -5.]])
+    >>> derive_basis(["-5*cos(12*tau)"], include_constant=False)[0].expressions
+    (sin(12*tau), cos(12*tau))
     """
-    basis, C, _blocks = _derive(entries, names=names, scale_on=scale_on)
+    basis, C, _blocks = _derive(entries, names=names, scale_on=scale_on,
+                                include_constant=include_constant)
     return basis, C
 
 
-def _derive(entries, *, names=None, scale_on=None):
+def _derive(entries, *, names=None, scale_on=None, include_constant=True):
     """:func:`derive_basis`, also returning the indices of each mode's functions."""
     if isinstance(entries, (str, bytes)) or not isinstance(entries, (Sequence, np.ndarray)):
         raise KernelError("entries: expected a list of expressions in tau")
@@ -434,6 +445,10 @@ def _derive(entries, *, names=None, scale_on=None):
         names = [f"entries[{i}]" for i in range(len(entries))]
     if len(names) != len(entries):
         raise ValidationError("names: expected one name per entry")
+    if include_constant:
+        basis, C, blocks = _derive(entries + [sp.Integer(1)], names=list(names) + ["1"],
+                                   scale_on=scale_on, include_constant=False)
+        return basis, C[:-1], blocks
     if scale_on is not None:
         scale_on = as_positive(scale_on, "scale_on")
     exprs = [_to_expr(e, nm) for e, nm in zip(entries, names)]
@@ -574,7 +589,7 @@ def _coerce_kernel(value, field, rows, cols):
 def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=None,
                         C1=None, C2=None, D1=None, D2=None,
                         basis: Optional[KernelBasis] = None,
-                        scale_on: Optional[float] = None):
+                        scale_on: Optional[float] = None, include_constant: bool = True):
     """A :class:`~krasovskii.system.DelaySystem` from kernels written as expressions.
 
     The distributed terms are given as the kernels themselves, A3~(tau) (n x n) and
@@ -656,7 +671,8 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
         raise ValidationError(f"basis: expected a KernelBasis, got {type(basis).__name__}")
     # the derivation validates every entry (class, symbols); with basis= its exact
     # representation is re-expressed in the chosen basis
-    own, C_own, blocks = _derive(exprs, names=names, scale_on=scale_on)
+    own, C_own, blocks = _derive(exprs, names=names, scale_on=scale_on,
+                                 include_constant=include_constant and basis is None)
     if basis is None:
         the_basis, C = own, C_own
     else:
