@@ -135,8 +135,11 @@ def _build(node, symbols, name, text, grammar):
         return op(left, right)
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in ALLOWED_FUNCTIONS:
-            fname = node.func.id if isinstance(node.func, ast.Name) else "a computed function"
-            fail(f"the function {fname!r}")
+            if isinstance(node.func, ast.Name):
+                fail(f"the function {node.func.id!r}")
+            if isinstance(node.func, ast.Attribute):
+                fail(f"the method call .{node.func.attr}()")
+            fail("a call of a computed function")
         if node.keywords or len(node.args) != 1:
             fail(f"{node.func.id}() with other than one argument")
         return ALLOWED_FUNCTIONS[node.func.id](_build(node.args[0], symbols, name, text, grammar))
