@@ -91,18 +91,20 @@ def check_certificate(program: LMIProgram, values: dict, data: dict, *,
     so a block *holds* only with that margin.
     """
     dd = {**program.constant_data, **data}
-    out = []
-    for blk in program.blocks:
-        B = np.asarray(blk.builder(values, dd, NUMPY), dtype=float)
-        asym = float(np.max(np.abs(B - B.T), initial=0.0))
-        Bs = 0.5 * (B + B.T) * blk.sign
-        scale = max(1.0, float(np.max(np.abs(Bs), initial=0.0)))
-        ev = float(np.linalg.eigvalsh(Bs)[0]) if Bs.size else np.inf
-        if asym > 1e-8 * scale:
-            ev = -np.inf  # a builder that is not symmetric is a bug, never a certificate
-        out.append(BlockCheck(blk.name, blk.equation, blk.sign,
-                              ev - (rel_tol * scale if blk.strict else 0.0), asym, B.shape[0]))
-    return tuple(out)
+    return tuple(_block_check(blk, np.asarray(blk.builder(values, dd, NUMPY), dtype=float), rel_tol)
+                 for blk in program.blocks)
+
+
+def _block_check(blk, B, rel_tol):
+    D = B - B.T
+    asym = float(np.abs(D).max()) if D.size else 0.0
+    Bs = (0.5 * blk.sign) * (B + B.T)
+    scale = max(1.0, float(np.abs(Bs).max())) if Bs.size else 1.0
+    ev = float(np.linalg.eigvalsh(Bs)[0]) if Bs.size else np.inf
+    if asym > 1e-8 * scale:
+        ev = -np.inf  # a builder that is not symmetric is a bug, never a certificate
+    return BlockCheck(blk.name, blk.equation, blk.sign,
+                      ev - (rel_tol * scale if blk.strict else 0.0), asym, B.shape[0])
 
 
 # ---------------------------------------------------------------------- engines
@@ -141,6 +143,12 @@ class _DirectClarabel:
                     arr[1 + base + k, j, i] = 1.0
             self.units[v.name] = arr
         self._svec = {}
+        self._objective = None
+        self.last_coeffs = ()
+        self._solver = None
+        self._pattern = None
+        self._options = None
+        self._static = {}
 
     def _coeffs(self, fn, dd):
         B = np.asarray(fn(self.units, dd, BATCH), dtype=float)
@@ -149,45 +157,75 @@ class _DirectClarabel:
         return B[0], B[1:] - B[0]
 
     def build(self, data, strict_margin):
+        """Conic data (q, A, b, cones) of the program for ``data``; keeps the coefficient
+        tensors of every block for the certificate check."""
         import clarabel
         prog = self.program
         dd = {**prog.constant_data, **data}
-        rows_A, rows_b, cones = [], [], []
-        for blk in prog.blocks:
-            B0, Bk = self._coeffs(blk.builder, dd)
+        rows_A, rows_b, cones, coeffs = [], [], [], []
+        for i, blk in enumerate(prog.blocks):
+            key = (i, strict_margin)
+            if blk.static and key in self._static:
+                B0, Bk, Afull, b = self._static[key]
+            else:
+                B0, Bk = self._coeffs(blk.builder, dd)
+                k = B0.shape[0]
+                if k not in self._svec:
+                    self._svec[k] = _svec_indices(k)
+                iu, ju, sc = self._svec[k]
+                sgn = float(blk.sign)
+                b = sgn * 0.5 * (B0[iu, ju] + B0[ju, iu]) * sc
+                Afull = np.zeros((iu.size, self.nx))
+                Afull[:, :self.nvar] = (-sgn * 0.5 * sc[:, None]) * (Bk[:, iu, ju] + Bk[:, ju, iu]).T
+                if blk.strict:
+                    eye = (iu == ju).astype(float)
+                    if self.margin_index is not None:
+                        Afull[:, self.margin_index] = eye
+                    else:
+                        b = b - strict_margin * eye
+                if blk.static:
+                    self._static[key] = (B0, Bk, Afull, b)
             k = B0.shape[0]
-            if k not in self._svec:
-                self._svec[k] = _svec_indices(k)
-            iu, ju, sc = self._svec[k]
-            sgn = float(blk.sign)
-            b = sgn * 0.5 * (B0[iu, ju] + B0[ju, iu]) * sc
-            A = -sgn * 0.5 * (Bk[:, iu, ju] + Bk[:, ju, iu]).T * sc[:, None]
-            eye = (iu == ju).astype(float)
-            Afull = np.zeros((A.shape[0], self.nx))
-            Afull[:, :self.nvar] = A
-            if blk.strict:
-                if self.margin_index is not None:
-                    Afull[:, self.margin_index] = eye
-                else:
-                    b = b - strict_margin * eye
+            coeffs.append((blk, B0, Bk))
             rows_A.append(Afull)
             rows_b.append(b)
             cones.append(clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1))
+        self.last_coeffs = coeffs
+        if self._objective is None or prog.objective_depends_on_data:
+            self._objective = self._objective_rows(dd)
+        q, extra_row, extra_b = self._objective
+        if extra_row is not None:
+            rows_A.append(extra_row)
+            rows_b.append(extra_b)
+            cones.append(clarabel.NonnegativeConeT(1))
+        A = np.vstack(rows_A)  # dense: the LMIs here are dense blocks
+        b = np.concatenate(rows_b)
+        return q, A, b, cones
+
+    def _objective_rows(self, dd):
+        prog = self.program
         q = np.zeros(self.nx)
         if self.margin_index is not None:
             n0, nk = self._coeffs(lambda v, d, xp: np.reshape(prog.normalization(v, d, xp), (-1, 1, 1)), dd)
             row = np.zeros((1, self.nx))
             row[0, :self.nvar] = nk[:, 0, 0]
-            rows_A.append(row)
-            rows_b.append(np.array([1.0 - n0[0, 0]]))
-            cones.append(clarabel.NonnegativeConeT(1))
             q[self.margin_index] = -1.0
-        else:
-            c0, ck = self._coeffs(lambda v, d, xp: np.reshape(prog.cost(v, d, xp), (-1, 1, 1)), dd)
-            q[:self.nvar] = ck[:, 0, 0]
-        A = sps.csc_matrix(np.vstack(rows_A))
-        b = np.concatenate(rows_b)
-        return q, A, b, cones
+            return q, row, np.array([1.0 - n0[0, 0]])
+        c0, ck = self._coeffs(lambda v, d, xp: np.reshape(prog.cost(v, d, xp), (-1, 1, 1)), dd)
+        q[:self.nvar] = ck[:, 0, 0]
+        return q, None, None
+
+    def affine_checks(self, x, *, rel_tol: float = 1e-10) -> tuple:
+        """The certificate check: every block rebuilt in float64 from the solver's variables
+        as B(x) = B0 + sum_k x_k B_k (the exact affine map the block defines), symmetrised,
+        its eigenvalues checked with a margin (see :func:`check_certificate`)."""
+        out = []
+        xv = np.asarray(x[:self.nvar], dtype=float)
+        for blk, B0, Bk in self.last_coeffs:
+            k = B0.shape[0]
+            B = B0 + (xv @ Bk.reshape(self.nvar, k * k)).reshape(k, k)
+            out.append(_block_check(blk, B, rel_tol))
+        return tuple(out)
 
     def solve(self, data, *, strict_margin, options):
         import clarabel
@@ -199,11 +237,31 @@ class _DirectClarabel:
             if not hasattr(settings, key):
                 raise ValidationError(f"solver option {key!r}: not a Clarabel setting")
             setattr(settings, key, val)
-        P = sps.csc_matrix((self.nx, self.nx))
+        # A persistent solver: the cones and the sparsity pattern of A do not change with
+        # the data, so later solves only overwrite the numbers (Clarabel's data update,
+        # which needs presolve and zero-dropping off) and skip the setup.
+        mask = A != 0
         try:
-            solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
-            sol = solver.solve()
+            if (self._solver is not None and self._options == options
+                    and self._pattern.shape == mask.shape and not np.any(mask & ~self._pattern)):
+                cols, rows = np.nonzero(self._pattern.T)
+                self._solver.update(q=q, A=A[rows, cols], b=b)
+            else:
+                pattern = mask if self._pattern is None or self._pattern.shape != mask.shape \
+                    else (mask | self._pattern)
+                cols, rows = np.nonzero(pattern.T)
+                indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
+                Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
+                settings.presolve_enable = False
+                settings.input_sparse_dropzeros = False
+                if hasattr(settings, "chordal_decomposition_enable"):
+                    settings.chordal_decomposition_enable = False
+                P = sps.csc_matrix((self.nx, self.nx))
+                self._solver = clarabel.DefaultSolver(P, q, Acsc, b, cones, settings)
+                self._pattern, self._options = pattern, dict(options or {})
+            sol = self._solver.solve()
         except Exception as exc:  # a crash, not an answer
+            self._solver = None
             raise SolverFailure(f"Clarabel failed: {exc}") from exc
         wall = time.perf_counter() - t0
         st = str(sol.status)
@@ -213,6 +271,7 @@ class _DirectClarabel:
                   "DualInfeasible": SolverStatus.UNBOUNDED,
                   "AlmostDualInfeasible": SolverStatus.UNBOUNDED}.get(st, SolverStatus.ERROR)
         x = np.asarray(sol.x, dtype=float)
+        self.last_x = x
         values = self.unpack(x)
         t = float(x[self.margin_index]) if self.margin_index is not None else strict_margin
         obj = -t if self.margin_index is not None else float(sol.obj_val)
@@ -222,14 +281,21 @@ class _DirectClarabel:
                         message=f"Clarabel: {st}")
 
     def unpack(self, x):
+        if not hasattr(self, "_unpack_maps"):
+            maps = []
+            for v in self.program.variables:
+                base = self.offsets[v.name]
+                coords = v.coordinates()
+                ii = np.array([c[0] for c in coords], dtype=int)
+                jj = np.array([c[1] for c in coords], dtype=int)
+                maps.append((v, base + np.arange(len(coords)), ii, jj))
+            self._unpack_maps = maps
         values = {}
-        for v in self.program.variables:
-            base = self.offsets[v.name]
+        for v, idx, ii, jj in self._unpack_maps:
             X = np.zeros(v.shape)
-            for k, (i, j) in enumerate(v.coordinates()):
-                X[i, j] = x[base + k]
-                if v.symmetric:
-                    X[j, i] = x[base + k]
+            X[ii, jj] = x[idx]
+            if v.symmetric:
+                X[jj, ii] = x[idx]
             values[v.name] = X
         return values
 
@@ -345,7 +411,12 @@ class Solver:
                 self._impl = _Cvxpy(self.program, data, self.strict_margin)
             sol = self._impl.solve(data, solver=self.solver, options=self.options)
         ok_values = all(np.all(np.isfinite(v)) for v in sol.values.values())
-        checks = check_certificate(self.program, sol.values, data) if ok_values else ()
+        if not ok_values:
+            checks = ()
+        elif self.engine == "direct":
+            checks = self._impl.affine_checks(self._impl.last_x)
+        else:  # rebuilt by the builders themselves, independently of cvxpy's compilation
+            checks = check_certificate(self.program, sol.values, data)
         return Solution(**{**sol.__dict__, "checks": checks})
 
 

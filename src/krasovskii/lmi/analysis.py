@@ -67,9 +67,9 @@ def stability_program(system) -> LMIProgram:
     """
     n, rho = system.n, system.rho
     blocks = (
-        Block("functional", functional_block, +1, True, "(49)"),
-        Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
-        Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+        Block("functional", functional_block, +1, True, "(49)", static=True),
+        Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
+        Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
         Block("derivative", stability_phi, -1, True, "(52)"),
     )
     return LMIProgram(name="stability", variables=lyapunov_variables(n, rho), blocks=blocks,

@@ -66,7 +66,7 @@ def window_data(system: DelaySystem, r: float, *, orthonormalize: bool = True) -
         T = np.linalg.inv(L)
         Mt = T @ b.M @ Tinv
         m0, mr = T @ b.m0, T @ mr
-        Tk = np.kron(Tinv, I)
+        Tk = Tinv if n == 1 else np.kron(Tinv, I)
         A3, C3 = system.A3 @ Tk, system.C3 @ Tk
         G = T @ G0 @ T.T
     else:
@@ -76,6 +76,6 @@ def window_data(system: DelaySystem, r: float, *, orthonormalize: bool = True) -
         G = b.gram(r)
     F = np.linalg.inv(G)
     F = 0.5 * (F + F.T)
-    return WindowData(r=r, T=T, M0=np.kron(m0.reshape(-1, 1), I),
-                      Mr=np.kron(mr.reshape(-1, 1), I), Mhat=np.kron(Mt, I), F=F,
-                      A3=A3, C3=C3)
+    kron = (lambda X: np.asarray(X, float)) if n == 1 else (lambda X: np.kron(X, I))  # noqa: E731
+    return WindowData(r=r, T=T, M0=kron(m0.reshape(-1, 1)), Mr=kron(mr.reshape(-1, 1)),
+                      Mhat=kron(Mt), F=F, A3=A3, C3=C3)

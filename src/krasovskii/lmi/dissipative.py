@@ -119,9 +119,9 @@ def dissipativity_program(system, supply) -> LMIProgram:
     supply.check_dimensions(system.m, system.q)
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
-    blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("dissipation", psi_matrix, -1, True, "(33)"))
     variables = lyapunov_variables(n, rho) + _gamma_vars(slot)
     return LMIProgram(name="dissipativity", variables=variables, blocks=blocks,
@@ -187,9 +187,9 @@ def synthesis_variables(n, rho, p, slot):
 
 
 def _synthesis_blocks():
-    return (Block("functional", functional_block, +1, True, "(21)"),
-            Block("S", lambda v, d, xp: v["S"], +1, True, "(21)"),
-            Block("U", lambda v, d, xp: v["U"], +1, True, "(21)"))
+    return (Block("functional", functional_block, +1, True, "(21)", static=True),
+            Block("S", lambda v, d, xp: v["S"], +1, True, "(21)", static=True),
+            Block("U", lambda v, d, xp: v["U"], +1, True, "(21)", static=True))
 
 
 def theorem1_program(system, supply) -> LMIProgram:
@@ -304,7 +304,7 @@ def theorem2_program(system, supply, uncertainty) -> LMIProgram:
 
     blocks = _synthesis_blocks() + (
         Block("robust theta", robust, -1, True, "(62)"),
-        Block("lambda", lambda v, d, xp: v["lam"], +1, True, "(62)"))
+        Block("lambda", lambda v, d, xp: v["lam"], +1, True, "(62)", static=True))
     variables = synthesis_variables(system.n, system.rho, system.p, slot) + (Var("lam", (1, 1), True),)
     return LMIProgram(name="theorem2", variables=variables, blocks=blocks, objective="minimize",
                       cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
@@ -325,11 +325,11 @@ def robust_analysis_program(system, supply, uncertainty, K) -> LMIProgram:
                        _H_matrix(v, d, xp, synthesis=False), d, xp, mult=v["kappa"],
                        congruent=False)
 
-    blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("robust dissipation", robust, -1, True, "(67), (59)"),
-              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)"))
+              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)", static=True))
     variables = lyapunov_variables(system.n, system.rho) + _gamma_vars(slot) + (Var("kappa", (1, 1), True),)
     data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float)}
     return LMIProgram(name="robust analysis", variables=variables, blocks=blocks,
@@ -364,9 +364,9 @@ def slack_program(system, supply) -> LMIProgram:
     variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n))))
-    blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("slack theta", theta_matrix, -1, True, "(40)"))
     return LMIProgram(name="slack analysis", variables=variables, blocks=blocks,
                       objective="minimize",
@@ -398,11 +398,11 @@ def robust_slack_program(system, supply, uncertainty) -> LMIProgram:
     variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n)), Var("kappa", (1, 1), True)))
-    blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)"),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)"),
+    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
+              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("robust slack theta", robust, -1, True, "(40), (59)"),
-              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)"))
+              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)", static=True))
     return LMIProgram(name="robust slack analysis", variables=variables, blocks=blocks,
                       objective="minimize",
                       cost=_gamma_cost if slot["gamma_var"] else _regular_cost,

@@ -50,6 +50,8 @@ class Block:
     sign: int = 1
     strict: bool = True
     equation: str = ""
+    #: True when the block does not depend on the per-solve data (compiled once)
+    static: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +88,9 @@ class LMIProgram:
     #: data keys that change from solve to solve (cvxpy Parameters in the cvxpy engine);
     #: any other key given per solve is a constant of the compiled problem.
     parameters: tuple = ("r", "M0", "Mr", "Mhat", "A3", "C3")
+    #: whether ``normalization`` / ``cost`` change with the per-solve data (they do not for
+    #: the paper's programs: the data are in an orthonormal basis, F = I)
+    objective_depends_on_data: bool = False
 
     @property
     def decision_variables(self) -> int:
