@@ -121,6 +121,8 @@ def _svec_indices(k):
 
 class _DirectClarabel:
     engine = "direct"
+    #: conic rows up to which a persistent solver with data updates is used
+    PERSISTENT_MAX_ROWS = 400
 
     def __init__(self, program: LMIProgram):
         self.program = program
@@ -237,29 +239,17 @@ class _DirectClarabel:
             if not hasattr(settings, key):
                 raise ValidationError(f"solver option {key!r}: not a Clarabel setting")
             setattr(settings, key, val)
-        # A persistent solver: the cones and the sparsity pattern of A do not change with
-        # the data, so later solves only overwrite the numbers (Clarabel's data update,
-        # which needs presolve and zero-dropping off) and skip the setup.
-        mask = A != 0
+        # Small programs solved many times (sweeps): a persistent solver whose numbers are
+        # overwritten (Clarabel's data update, which needs presolve, zero-dropping and
+        # chordal decomposition off) skips the setup.  Large programs keep Clarabel's
+        # defaults: chordal decomposition of the sparse LMI blocks (Lemma 6) is worth far
+        # more there (measured 0.2 s against 6 s for Theorem 2's robust slack program).
         try:
-            if (self._solver is not None and self._options == options
-                    and self._pattern.shape == mask.shape and not np.any(mask & ~self._pattern)):
-                cols, rows = np.nonzero(self._pattern.T)
-                self._solver.update(q=q, A=A[rows, cols], b=b)
+            if A.shape[0] <= self.PERSISTENT_MAX_ROWS:
+                sol = self._solve_persistent(q, A, b, cones, settings, options)
             else:
-                pattern = mask if self._pattern is None or self._pattern.shape != mask.shape \
-                    else (mask | self._pattern)
-                cols, rows = np.nonzero(pattern.T)
-                indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
-                Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
-                settings.presolve_enable = False
-                settings.input_sparse_dropzeros = False
-                if hasattr(settings, "chordal_decomposition_enable"):
-                    settings.chordal_decomposition_enable = False
                 P = sps.csc_matrix((self.nx, self.nx))
-                self._solver = clarabel.DefaultSolver(P, q, Acsc, b, cones, settings)
-                self._pattern, self._options = pattern, dict(options or {})
-            sol = self._solver.solve()
+                sol = clarabel.DefaultSolver(P, q, sps.csc_matrix(A), b, cones, settings).solve()
         except Exception as exc:  # a crash, not an answer
             self._solver = None
             raise SolverFailure(f"Clarabel failed: {exc}") from exc
@@ -279,6 +269,28 @@ class _DirectClarabel:
                         solver="CLARABEL", engine=self.engine,
                         solve_time_s=float(sol.solve_time), wall_time_s=wall,
                         message=f"Clarabel: {st}")
+
+    def _solve_persistent(self, q, A, b, cones, settings, options):
+        import clarabel
+        mask = A != 0
+        if (self._solver is not None and self._options == options
+                and self._pattern.shape == mask.shape and not np.any(mask & ~self._pattern)):
+            cols, rows = np.nonzero(self._pattern.T)
+            self._solver.update(q=q, A=A[rows, cols], b=b)
+        else:
+            pattern = mask if self._pattern is None or self._pattern.shape != mask.shape \
+                else (mask | self._pattern)
+            cols, rows = np.nonzero(pattern.T)
+            indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
+            Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
+            settings.presolve_enable = False
+            settings.input_sparse_dropzeros = False
+            if hasattr(settings, "chordal_decomposition_enable"):
+                settings.chordal_decomposition_enable = False
+            P = sps.csc_matrix((self.nx, self.nx))
+            self._solver = clarabel.DefaultSolver(P, q, Acsc, b, cones, settings)
+            self._pattern, self._options = pattern, dict(options or {})
+        return self._solver.solve()
 
     def unpack(self, x):
         if not hasattr(self, "_unpack_maps"):

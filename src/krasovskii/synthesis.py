@@ -103,38 +103,39 @@ class Designer:
     def gain(sol):
         return sol.values["V"] @ np.linalg.inv(sol.values["X"])
 
-    def analyze(self, K):
-        """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""
-        if self.uncertainty is None:
-            prog = dissipativity_program(self.system.closed_loop(K), self.supply)
-            data = dict(self.base)
-            eq = "(33), (49)"
-        else:
-            prog = robust_analysis_program(self.system, self.supply, self.uncertainty, K)
-            data = dict(self.base)
-            eq = "(49), (67), (59)"
+    def _solve_once(self, prog, data):
+        """Solve a one-off program (counted in the cost); None if the solver crashed."""
         try:
             sol = Solver(prog, **self._kw).solve(data)
         except SolverFailure:
             return None
         self.solves += 1
         self.solve_time += sol.solve_time_s
-        return result_from_solution(sol, prog, self.r, self.supply, equations=eq)
+        return sol
+
+    def analyze(self, K):
+        """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""
+        if self.uncertainty is None:
+            prog = dissipativity_program(self.system.closed_loop(K), self.supply)
+            eq = "(33), (49)"
+        else:
+            prog = robust_analysis_program(self.system, self.supply, self.uncertainty, K)
+            eq = "(49), (67), (59)"
+        sol = self._solve_once(prog, dict(self.base))
+        return None if sol is None else result_from_solution(sol, prog, self.r, self.supply,
+                                                             equations=eq)
 
     def slack_tuning(self, K):
-        """Matrix tuning factors from the full-slack condition (40) at K."""
+        """Matrix tuning factors from the full-slack condition (40) at K (with Lemma 6 when
+        robust)."""
         if self.uncertainty is None:
             prog = slack_program(self.system, self.supply)
         else:
             prog = robust_slack_program(self.system, self.supply, self.uncertainty)
         data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
-        try:
-            sol = Solver(prog, **self._kw).solve(data)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) or not sol.certified:
+        sol = self._solve_once(prog, data)
+        if sol is None or sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) \
+                or not sol.certified:
             return None
         return tuning_from_slack(sol.values, self.system.rho)
 
