@@ -75,7 +75,7 @@ def plot_stability_diagram(system, sweep=None, *, lmi_intervals=None, a=None, b=
     ax.set_xlabel("delay r")
     ax.set_ylabel(r"sign Re $\lambda$")
     ax.set_title(title or "Stability diagram")
-    ax.legend(loc="center", bbox_to_anchor=(0.42, 0.5), fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8, frameon=False)
     ax.grid(alpha=0.3)
     return _finish(ax, path)
 
