@@ -826,27 +826,6 @@ def _check_io(system):
         raise ValidationError("system: no output (m = 0, C1/C2/C3/D1/D2 absent)")
 
 
-def _window_laplace(basis, s, r):
-    """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau for a 1-D array s, shape (k, rho).
-
-    Since d/dtau (e^{s tau} m) = (sI + M) e^{s tau} m, J(s) = (sI + M)^{-1}
-    (m(0) - e^{-sr} m(-r)) wherever sI + M is well conditioned; elsewhere (s near
-    -eig(M)) the block-exponential formula of ``basis.laplace`` is used.
-    """
-    s = np.asarray(s, dtype=complex).ravel()
-    rho = basis.rho
-    A = s[:, None, None] * np.eye(rho) + basis.M
-    rhs = basis.m0[None, :] - np.exp(-s * r)[:, None] * np.asarray(basis(-r))[None, :]
-    cond = np.linalg.cond(A)
-    good = np.isfinite(cond) & (cond < 1e4)
-    J = np.empty((s.size, rho), dtype=complex)
-    if np.any(good):
-        J[good] = np.linalg.solve(A[good], rhs[good][:, :, None])[:, :, 0]
-    if np.any(~good):
-        J[~good] = np.asarray(basis.laplace(s[~good], r)).reshape(-1, rho)
-    return J
-
-
 def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray:
     """The transfer matrix from w to z on the imaginary axis, G(i omega), shape (k, m, q).
 
@@ -855,8 +834,9 @@ def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray
         G(s) = [C1 + C2 e^{-sr} + C3 (J(s) (x) I_n)]
                (sI - A1 - A2 e^{-sr} - A3 (J(s) (x) I_n))^{-1} B2 + D2,
 
-    with J(s) = int_{-r}^0 e^{s tau} m(tau) dtau in closed form.  sup_omega
-    sigma_max(G(i omega)) is the L2 gain when the system is exponentially stable.
+    with J(s) = int_{-r}^0 e^{s tau} m(tau) dtau in closed form
+    (:func:`krasovskii.frequency.transfer_function`).  It only picks the input directions
+    and frequencies to simulate; the gain estimate itself comes from the time domain.
 
     Parameters
     ----------
@@ -878,15 +858,8 @@ def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray
         raise ValidationError("omegas: expected an array of real frequencies") from None
     if om.ndim != 1 or not np.all(np.isfinite(om)):
         raise ValidationError("omegas: expected a 1-D array of finite frequencies")
-    n = system.n
-    s = 1j * om
-    J = _window_laplace(system.basis, s, r)  # (k, rho)
-    Jk = (J[:, :, None, None] * np.eye(n)[None, None]).reshape(om.size, -1, n)  # J (x) I_n
-    ed = np.exp(-s * r)[:, None, None]
-    Delta = s[:, None, None] * np.eye(n) - system.A1 - ed * system.A2 - system.A3 @ Jk
-    Cs = system.C1 + ed * system.C2 + system.C3 @ Jk
-    B2 = np.broadcast_to(system.B2, (om.size,) + system.B2.shape)
-    return Cs @ np.linalg.solve(Delta, B2) + system.D2
+    from .frequency import transfer_function  # the closed form, shared with l2_gain
+    return transfer_function(system, r, 1j * om)
 
 
 @dataclass(frozen=True, eq=False)
