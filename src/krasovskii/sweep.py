@@ -226,7 +226,9 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
             start = hi
     if start is not None:
         intervals.append((start, b))
+    intervals = [(float(lo), float(hi)) for lo, hi in intervals]
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
-                       values=values, boundaries=[(lo, hi) for lo, hi, _ in brackets])
+                       values=values,
+                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets])
