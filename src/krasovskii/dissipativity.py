@@ -29,7 +29,10 @@ def result_from_solution(sol, program, r, supply, *, equations) -> Dissipativity
     elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE) and sol.certified:
         verdict, msg = Verdict.FEASIBLE, "every block re-checked in float64"
     elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
-        verdict, msg = Verdict.INCONCLUSIVE, "solver answered but the float64 re-check failed"
+        verdict, msg = Verdict.INCONCLUSIVE, (
+            f"solver answered but the float64 re-check failed (smallest margin "
+            f"{sol.min_check():.2e}); an interior-point solver (CLARABEL) or tighter "
+            "tolerances may decide it")
     else:
         verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value}"
     if verdict != Verdict.FEASIBLE:

@@ -69,7 +69,9 @@ class StabilityTest:
         elif sol.margin > self.margin_tol and certified:
             verdict, msg = Verdict.FEASIBLE, "t* > tolerance and every block re-checked in float64"
         elif sol.margin > self.margin_tol:
-            verdict, msg = Verdict.INCONCLUSIVE, "t* > tolerance but the float64 re-check failed"
+            verdict, msg = Verdict.INCONCLUSIVE, (
+                f"t* > tolerance but the float64 re-check failed (smallest margin "
+                f"{sol.min_check():.2e}); try an interior-point solver (CLARABEL)")
         else:
             verdict, msg = Verdict.INFEASIBLE, "no margin: t* <= tolerance"
         return AnalysisResult(verdict=verdict, feasible=verdict == Verdict.FEASIBLE,

@@ -210,9 +210,16 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     g0 = _gamma_of(sol)
     design_checks = sol.checks if sol is not None else ()
     if g0 is None:
-        msg = ("design LMIs infeasible" if sol is not None and sol.status == SolverStatus.INFEASIBLE
-               else "design LMIs not solved / not certified"
-               + (f" ({sol.message})" if sol is not None else ""))
+        if sol is None:
+            msg = "the solver crashed on the design LMIs"
+        elif sol.status == SolverStatus.INFEASIBLE:
+            msg = "design LMIs infeasible"
+        elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
+            msg = (f"the solver answered ({sol.message}) but the float64 re-check of the design "
+                   f"LMIs failed (smallest margin {sol.min_check():.2e}); an interior-point "
+                   "solver (CLARABEL) or tighter tolerances may decide it")
+        else:
+            msg = f"design LMIs not solved ({sol.message})"
         return SynthesisResult(verdict=Verdict.INFEASIBLE if sol is not None and
                                sol.status == SolverStatus.INFEASIBLE else Verdict.INCONCLUSIVE,
                                K=None, gamma=None, gamma_design=None, gamma_analysis=None,
