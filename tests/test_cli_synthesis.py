@@ -65,7 +65,7 @@ def test_dissipativity_with_gain(capsys):
 def test_bad_input_is_one_line(capsys, args, message):
     f = {"f41": str(example_path("example_4_1")), "f421": str(example_path("example_4_2_1"))}
     args = [a.format(**f) for a in args]
-    code = main(args) if True else None
+    code = main(args)
     out, err = capsys.readouterr()
     assert code == 2
     assert err.startswith("krasovskii: error:") and err.count("\n") == 1

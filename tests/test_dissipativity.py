@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from dataclasses import replace
 
-from krasovskii import DelaySystem, KernelBasis
+from krasovskii import DelaySystem
 from krasovskii.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
 from krasovskii.io import example_path, read_system_file
 from krasovskii.paper import EXAMPLE_4_2_1

@@ -5,7 +5,7 @@ import pytest
 
 from krasovskii.io import example_path, read_system_file
 from krasovskii.lmi.analysis import stability_program
-from krasovskii.lmi.blocks import BATCH, CVXPY, NUMPY
+from krasovskii.lmi.blocks import CVXPY, NUMPY
 from krasovskii.lmi.data import window_data
 from krasovskii.lmi.dissipative import (dissipativity_program, robust_analysis_program,
                                         robust_slack_program, slack_program, theorem1_program,

@@ -7,7 +7,7 @@ from typing import Optional
 import numpy as np
 
 from ._validate import as_matrix, as_positive
-from .errors import SolverFailure, ValidationError
+from .errors import SolverFailure
 from .lmi.data import window_data
 from .lmi.dissipative import (dissipativity_program, robust_analysis_program,
                               uncertainty_H_rows)

@@ -101,7 +101,6 @@ def _example_4_1(progress, data):
         f = lambda iv, d: "-" if iv is None else f"({iv[0]:.{d}f}, {iv[1]:.{d}f})"  # noqa: E731
         err = lambda iv: "-" if iv is None or e is None else f"{max(abs(iv[0]-e[0]), abs(iv[1]-e[1])):.1e}"  # noqa: E731
         rows.append([k + 1, f(p, 4), f(e, 6), f(li, 6), err(li), f(si, 6), err(si)])
-    ndv = LMIJudge(s)._test if False else None
     from .stability import StabilityTest
     test = StabilityTest(s)
     sec = Section("Example 4.1 (eq 69): stability intervals in r over (0.01, 2.6]",

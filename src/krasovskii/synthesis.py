@@ -24,7 +24,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ._validate import as_matrix, as_positive, as_real
+from ._validate import as_positive, as_real
 from .dissipativity import result_from_solution
 from .errors import SolverFailure, ValidationError
 from .lmi.data import window_data

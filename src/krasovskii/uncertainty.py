@@ -60,13 +60,13 @@ class UncertaintyBlock:
         center = -Gi @ self.Lambda.T
         W = np.linalg.inv(self.Xi) - self.Lambda @ Gi @ self.Lambda.T
         W_sqrt = np.real(sla.sqrtm(0.5 * (W + W.T)))
-        O = rng.standard_normal((mm, p))
-        U, s, Vt = np.linalg.svd(O, full_matrices=False)
+        Q = rng.standard_normal((mm, p))
+        U, s, Vt = np.linalg.svd(Q, full_matrices=False)
         if boundary:
-            O = U @ Vt
+            Q = U @ Vt
         else:
-            O = U @ np.diag(rng.uniform(0, 1, size=s.shape)) @ Vt
-        return center + negG_isqrt @ O @ W_sqrt
+            Q = U @ np.diag(rng.uniform(0, 1, size=s.shape)) @ Vt
+        return center + negG_isqrt @ Q @ W_sqrt
 
     def perturbation(self, delta) -> np.ndarray:
         """G (I - Delta F)^{-1} Delta H."""
