@@ -122,3 +122,22 @@ def test_unknown_solver_and_option_are_clear_errors(progs):
         Solver(prog, options={"no_such_setting": 1}).solve(data)
     with pytest.raises(ValidationError, match="engine"):
         Solver(prog, engine="fast")
+
+
+def test_tables_are_used_only_for_bilinear_blocks():
+    from krasovskii.lmi.program import Block, LMIProgram, Var
+    # r enters squared: not bilinear in the data -> the engine must notice and evaluate
+    # the builder directly, with the same answers as fresh solves
+    prog = LMIProgram(
+        name="toy", variables=(Var("P", (1, 1), True),),
+        blocks=(Block("P", lambda v, d, xp: v["P"], +1, True, static=True),
+                Block("decay", lambda v, d, xp: (d["r"] ** 2 - 1.0) * v["P"], -1, True)),
+        objective="margin", normalization=lambda v, d, xp: xp.trace(v["P"]),
+        parameters=("r",))
+    persistent = Solver(prog)
+    for r in (0.5, 0.9, 1.5, 0.7, 2.0):
+        t1 = persistent.solve({"r": r}).margin
+        t2 = Solver(prog).solve({"r": r}).margin
+        assert t1 == pytest.approx(t2, abs=1e-8)
+        assert (t1 > 1e-7) == (r < 1.0)
+    assert persistent._impl._tables[1] == "direct"

@@ -150,6 +150,58 @@ class _DirectClarabel:
         self._pattern = None
         self._options = None
         self._static = {}
+        self._tables = {}
+
+    #: largest table (entries) kept for the bilinear evaluation of a block
+    TABLE_MAX_ENTRIES = 2_000_000
+
+    def _bilinear_coeffs(self, i, blk, dd, data):
+        """Coefficients of a data-dependent block by contraction of a table.
+
+        The blocks are bilinear in (per-solve parameters, decision variables): the
+        parameters only multiply variables or constants (as in cvxpy's DPP).  So B(x; p)
+        is tabulated once at the unit vectors of p and contracted per solve, instead of
+        re-running the builder.  The table is checked against a direct evaluation when it
+        is made, and rebuilt when the other data change; None when not applicable.
+        """
+        pkeys = tuple(k for k in self.program.parameters if k in data)
+        fixed = {k: v for k, v in data.items() if k not in pkeys}
+        state = self._tables.get(i)
+        if isinstance(state, str):  # "direct": not bilinear or too large to tabulate
+            return None
+        pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
+        pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
+        same = state is not None and _same_data(state[0], fixed)
+        if same and state[1] is not None:
+            B = state[1][0] + np.tensordot(pvec, state[1][1:], axes=1)
+            return B[0], B[1:] - B[0]
+        B = np.asarray(blk.builder(self.units, dd, BATCH), dtype=float)
+        if not same:
+            # first solve with these data: evaluate directly; tabulate only when the
+            # program is solved again (one-off solves do not pay for the table)
+            self._tables[i] = (fixed, None)
+            return B[0], B[1:] - B[0]
+        if B.ndim != 3 or B.size * (pvec.size + 1) > self.TABLE_MAX_ENTRIES:
+            self._tables[i] = "direct"
+            return B[0], B[1:] - B[0]
+        zero = {k: np.zeros_like(v) if v.ndim else 0.0 for k, v in zip(pkeys, pvals)}
+        table = np.empty((pvec.size + 1,) + B.shape)
+        table[0] = np.asarray(blk.builder(self.units, {**dd, **zero}, BATCH), dtype=float)
+        j = 0
+        for k, v in zip(pkeys, pvals):
+            for idx in range(v.size):
+                unit = np.zeros(v.size)
+                unit[idx] = 1.0
+                dj = {**dd, **zero, k: unit.reshape(v.shape) if v.ndim else 1.0}
+                table[1 + j] = np.asarray(blk.builder(self.units, dj, BATCH), dtype=float) - table[0]
+                j += 1
+        approx = table[0] + np.tensordot(pvec, table[1:], axes=1)
+        scale = max(1.0, float(np.abs(B).max()))
+        if np.allclose(approx, B, rtol=0, atol=1e-12 * scale):
+            self._tables[i] = (fixed, table)
+        else:
+            self._tables[i] = "direct"  # not bilinear: evaluate directly from now on
+        return B[0], B[1:] - B[0]
 
     def _coeffs(self, fn, dd):
         B = np.asarray(fn(self.units, dd, BATCH), dtype=float)
@@ -169,7 +221,8 @@ class _DirectClarabel:
             if blk.static and key in self._static:
                 B0, Bk, Afull, b = self._static[key]
             else:
-                B0, Bk = self._coeffs(blk.builder, dd)
+                got = None if blk.static else self._bilinear_coeffs(i, blk, dd, data)
+                B0, Bk = got if got is not None else self._coeffs(blk.builder, dd)
                 k = B0.shape[0]
                 if k not in self._svec:
                     self._svec[k] = _svec_indices(k)
