@@ -276,14 +276,52 @@ class KernelBasis:
         # cancels: recompute the same closed form in extended precision (rare: high-degree
         # quasi-polynomial bases).
         growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
-        if not np.isfinite(growth) or growth > 1e6:
-            G, Em = _window_mp(blk, r, rho, growth)
+        # Nearly dependent functions on a short window (1, sin 12 tau, cos 12 tau at
+        # r = 1e-3) make F^{-1} ill-conditioned; its small eigenvalues then carry a relative
+        # error ~ eps cond(F^{-1}), which the orthonormalisation would turn into F != I.
+        # Both cases: recompute in extended precision (rare, cached per r).
+        with np.errstate(all="ignore"):
+            cond = np.linalg.cond(0.5 * (G + G.T))
+        if not np.isfinite(growth) or growth > 1e6 or not np.isfinite(cond) or cond > 1e6:
+            G, Em = _window_mp(blk, r, rho, max(growth, cond if np.isfinite(cond) else 1e30))
         G = frozen(0.5 * (G + G.T))
         out = (G, frozen(Em @ self.m0 if self.evaluator is None else self(-r)))
         if len(self._cache) > 256:
             self._cache.clear()
         self._cache[("window", r)] = out
+        self._cache[("cond", r)] = float(cond)
         return out
+
+    def gram_condition(self, r: float) -> float:
+        """The 2-norm condition number of the Gram matrix on [-r, 0] (cached)."""
+        G = self._window(r)[0]
+        c = self._cache.get(("cond", r))
+        if c is None:
+            with np.errstate(all="ignore"):
+                c = float(np.linalg.cond(G))
+            self._cache[("cond", r)] = c
+        return c
+
+    def gram_mp(self, r: float, dps: int = 40):
+        """F^{-1} and m(-r) as mpmath matrices computed at ``dps`` digits (the Van Loan
+        exponential of :meth:`gram` in extended precision), for ill-conditioned windows."""
+        import mpmath
+        r = as_positive(r, "r")
+        rho = self.rho
+        with mpmath.workdps(dps):
+            M = mpmath.matrix(self.M.tolist())
+            m0 = mpmath.matrix(self.m0.tolist())
+            blk = mpmath.zeros(2 * rho, 2 * rho)
+            for i in range(rho):
+                for j in range(rho):
+                    blk[i, j] = M[i, j] * r
+                    blk[i, rho + j] = m0[i] * m0[j] * r
+                    blk[rho + i, rho + j] = -M[j, i] * r
+            E = mpmath.expm(blk)
+            Em = E[rho:, rho:].T
+            G = Em * E[:rho, rho:]
+            mr = Em * m0
+        return G, mr
 
     def laplace(self, s, r: float, *, derivative: bool = False):
         """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.

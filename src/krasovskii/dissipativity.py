@@ -16,7 +16,70 @@ from .solve import DEFAULT_SOLVER, Solver, SolverStatus
 from .supply import SupplyRate
 from .system import DelaySystem
 
-__all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution"]
+__all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
+           "solve_certified"]
+
+#: relative back-offs of gamma tried in turn when the minimiser's point fails the float64
+#: re-check (interior-point solvers can stop ~1e-3 below the true infimum on hard LMIs)
+GAMMA_BACKOFF = (1e-4, 1e-3, 1e-2)
+
+
+def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine="auto",
+                    options=None, first=None):
+    """Solve ``make_program(supply, margin_bound)`` and make its answer certifiable.
+
+    Minimising gamma (or a trace, for a fixed supply) drives the solution onto the boundary
+    of the strict LMIs, where an interior-point solver's rounding can leave it outside by
+    ~1e-6: solved, but not certifiable.  Then the problem is solved once more as a margin
+    problem (max t with every block >= t I) at the backed-off gamma* (1 + f), f = 1e-4,
+    1e-3, 1e-2 in turn (or at the fixed supply), with the normalisation bounded by 10x that
+    of the first answer, which puts the certificate well inside the feasible set.
+
+    ``first``: an already computed (program, solution) of the first step (compiled
+    programs solved many times).
+
+    Returns
+    -------
+    (program, solution, supply)
+        The program solved last, its solution (``values["gamma"]`` holds the certified
+        gamma also when it was fixed in the second solve), and the supply rate it used.
+    """
+    from .lmi.blocks import NUMPY
+    from .lmi.dissipative import _regular_cost
+    if first is None:
+        prog = make_program(supply, None)
+        sol = Solver(prog, solver=solver, engine=engine, options=options).solve(data)
+    else:
+        prog, sol = first
+    finite = sol.values and all(np.all(np.isfinite(v)) for v in sol.values.values())
+    if sol.certified or sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) \
+            or not finite:
+        return prog, sol, supply
+    dd = {**prog.constant_data, **data}
+    bound = max(1.0, 10.0 * float(_regular_cost(sol.values, dd, NUMPY)))
+    if supply.minimizes_gamma:
+        g = float(sol.values["gamma"][0, 0])
+        if not np.isfinite(g) or g <= 0:
+            return prog, sol, supply
+        trials = [SupplyRate.l2_gain(g * (1 + f) + 1e-12) for f in GAMMA_BACKOFF]
+    else:
+        trials = [supply]
+    for fixed in trials:
+        prog2 = make_program(fixed, bound)
+        try:
+            sol2 = Solver(prog2, solver=solver, engine=engine, options=options).solve(data)
+        except SolverFailure:
+            continue
+        if not (sol2.certified and sol2.margin > 0):
+            continue
+        if fixed.kind == "l2" and fixed.gamma is not None:
+            from dataclasses import replace
+            note = (f"; certified at gamma = {fixed.gamma:.9g}, backed off from the minimiser's "
+                    f"{sol.values['gamma'][0, 0]:.9g}" if supply.minimizes_gamma else "")
+            sol2 = replace(sol2, values={**sol2.values, "gamma": np.array([[fixed.gamma]])},
+                           message=sol2.message + note)
+        return prog2, sol2, supply
+    return prog, sol, supply
 
 
 def result_from_solution(sol, program, r, supply, *, equations) -> DissipativityResult:
@@ -105,7 +168,9 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
     program = dissipativity_program(system, supply)
     data = window_data(system, r).as_dict()
     try:
-        sol = Solver(program, solver=solver, engine=engine, options=options).solve(data)
+        program, sol, _ = solve_certified(
+            lambda sup, bound: dissipativity_program(system, sup, margin_bound=bound),
+            supply, data, solver=solver, engine=engine, options=options)
     except SolverFailure as exc:
         return _failure(program, r, supply, exc, "(33), (49)")
     res = result_from_solution(sol, program, r, supply, equations="(33), (49)")
@@ -128,7 +193,10 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     data = {**wd.as_dict(),
             "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T, system.n)}
     try:
-        sol = Solver(program, solver=solver, engine=engine, options=options).solve(data)
+        program, sol, _ = solve_certified(
+            lambda sup, bound: robust_analysis_program(system, sup, uncertainty, K,
+                                                       margin_bound=bound),
+            supply, data, solver=solver, engine=engine, options=options)
     except SolverFailure as exc:
         return _failure(program, r, supply, exc, "(49), (67), (59)")
     res = result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")

@@ -166,9 +166,10 @@ class SynthesisResult:
         FEASIBLE when the design LMIs were solved and certified.
     K : ndarray or None
     gamma : float or None
-        The smallest certified bound: min(gamma_design, gamma_analysis).
+        The smallest certified bound for the returned K: min(gamma_design, gamma_analysis).
     gamma_design : float or None
-        The bound of the design LMIs (21)+(22) or (21)+(62).
+        The bound of the design LMIs (21)+(22) or (21)+(62) that produced K (None when K
+        came from a redesign whose own certificate failed but whose re-analysis holds).
     gamma_analysis : float or None
         The bound of the slack-free re-analysis (33)+(49) (or (67) when robust) of K.
     certified : bool

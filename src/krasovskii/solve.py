@@ -264,7 +264,7 @@ class _DirectClarabel:
             row = np.zeros((1, self.nx))
             row[0, :self.nvar] = nk[:, 0, 0]
             q[self.margin_index] = -1.0
-            return q, row, np.array([1.0 - n0[0, 0]])
+            return q, row, np.array([prog.normalization_bound - n0[0, 0]])
         c0, ck = self._coeffs(lambda v, d, xp: np.reshape(prog.cost(v, d, xp), (-1, 1, 1)), dd)
         q[:self.nvar] = ck[:, 0, 0]
         return q, None, None
@@ -396,7 +396,7 @@ class _Cvxpy:
             else:
                 cons.append(Es >> 0 if k > 1 else Es >= 0)
         if self.t is not None:
-            cons.append(program.normalization(self.vars, dd, CVXPY) <= 1)
+            cons.append(program.normalization(self.vars, dd, CVXPY) <= program.normalization_bound)
             obj = cp.Maximize(self.t)
         else:
             obj = cp.Minimize(program.cost(self.vars, dd, CVXPY))

@@ -25,7 +25,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ._validate import as_positive, as_real
-from .dissipativity import result_from_solution
+from .dissipativity import result_from_solution, solve_certified
 from .errors import SolverFailure, ValidationError
 from .lmi.data import window_data
 from .lmi.dissipative import (dissipativity_program, robust_analysis_program,
@@ -66,9 +66,12 @@ class Designer:
         kw = dict(solver=solver, engine=engine, options=options)
         self.solver_name = (solver or DEFAULT_SOLVER).upper()
         if uncertainty is None:
-            self.design_program = theorem1_program(system, self.supply)
+            self._design_factory = lambda sup, bound: theorem1_program(system, sup, margin_bound=bound)
         else:
-            self.design_program = theorem2_program(system, self.supply, uncertainty)
+            self._design_factory = lambda sup, bound: theorem2_program(system, sup, uncertainty,
+                                                                       margin_bound=bound)
+        self.design_program = self._design_factory(self.supply, None)
+        if uncertainty is not None:
             self.base["unc_H"] = uncertainty_H_rows(
                 self.design_program.constant_data["unc_blocks"], self.wd.T, system.n)
         self._design = Solver(self.design_program, **kw)
@@ -97,45 +100,57 @@ class Designer:
             return None
         self.solves += 1
         self.solve_time += sol.solve_time_s
+        if not sol.certified:  # back off gamma and certify with a margin (see solve_certified)
+            _, sol, _ = solve_certified(self._design_factory, self.supply, data,
+                                        first=(self.design_program, sol), **self._kw)
+            self.solves += 1
         return sol
 
     @staticmethod
     def gain(sol):
         return sol.values["V"] @ np.linalg.inv(sol.values["X"])
 
-    def _solve_once(self, prog, data):
-        """Solve a one-off program (counted in the cost); None if the solver crashed."""
+    def _solve_once(self, factory, data):
+        """Solve a one-off program ``factory(supply, margin_bound)`` with the certified
+        back-off (counted in the cost); (program, solution) or None if the solver crashed."""
         try:
-            sol = Solver(prog, **self._kw).solve(data)
+            prog, sol, _ = solve_certified(factory, self.supply, data, **self._kw)
         except SolverFailure:
             return None
         self.solves += 1
         self.solve_time += sol.solve_time_s
-        return sol
+        return prog, sol
 
     def analyze(self, K):
         """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""
         if self.uncertainty is None:
-            prog = dissipativity_program(self.system.closed_loop(K), self.supply)
+            cl = self.system.closed_loop(K)
+            factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
             eq = "(33), (49)"
         else:
-            prog = robust_analysis_program(self.system, self.supply, self.uncertainty, K)
+            factory = lambda sup, b: robust_analysis_program(  # noqa: E731
+                self.system, sup, self.uncertainty, K, margin_bound=b)
             eq = "(49), (67), (59)"
-        sol = self._solve_once(prog, dict(self.base))
-        return None if sol is None else result_from_solution(sol, prog, self.r, self.supply,
-                                                             equations=eq)
+        got = self._solve_once(factory, dict(self.base))
+        if got is None:
+            return None
+        prog, sol = got
+        return result_from_solution(sol, prog, self.r, self.supply, equations=eq)
 
     def slack_tuning(self, K):
         """Matrix tuning factors from the full-slack condition (40) at K (with Lemma 6 when
         robust)."""
         if self.uncertainty is None:
-            prog = slack_program(self.system, self.supply)
+            factory = lambda sup, b: slack_program(self.system, sup, margin_bound=b)  # noqa: E731
         else:
-            prog = robust_slack_program(self.system, self.supply, self.uncertainty)
+            factory = lambda sup, b: robust_slack_program(  # noqa: E731
+                self.system, sup, self.uncertainty, margin_bound=b)
         data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
-        sol = self._solve_once(prog, data)
-        if sol is None or sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) \
-                or not sol.certified:
+        got = self._solve_once(factory, data)
+        if got is None:
+            return None
+        sol = got[1]
+        if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) or not sol.certified:
             return None
         return tuning_from_slack(sol.values, self.system.rho)
 
@@ -197,11 +212,15 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     history = []
     best = None  # (gamma, K, source)
 
-    def consider(gamma, K, source):
+    bounds = {}  # id(K) -> {"design": gamma, "analysis": gamma} of that very gain
+
+    def consider(gamma, K, source, kind):
         nonlocal best
         if gamma is None or K is None:
             return
         history.append({"source": source, "gamma": gamma})
+        rec = bounds.setdefault(id(K), {"K": K})
+        rec[kind] = min(gamma, rec.get(kind, np.inf))
         if best is None or gamma < best[0] - 1e-12:
             best = (gamma, K, source)
 
@@ -233,7 +252,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     K0 = des.gain(sol)
     gamma_design = g0
     tuning = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
-    consider(g0, K0, "design (paper's factors)" if not tune else "design (initial factors)")
+    consider(g0, K0, "design (paper's factors)" if not tune else "design (initial factors)",
+             "design")
     has_gamma = supply.minimizes_gamma
 
     if tune and has_gamma:
@@ -261,7 +281,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             xb = np.asarray(xb)
             tuning.update(eta1=float(xb[0]), eta2=float(xb[1]),
                           eps=des.eps_user(xb[2:]).tolist())
-            consider(gb, des.gain(sb), "design (tuned scalar factors)")
+            consider(gb, des.gain(sb), "design (tuned scalar factors)", "design")
         tuning["scalar_search_solves"] = len(cache)
 
     # re-analysis of every candidate K (the paper's design and the tuned one), then
@@ -273,7 +293,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         ga = a.gamma if a is not None and a.certified else None
         if has_gamma and ga is not None:
             consider(ga, Kc, ("re-analysis (33)+(49)" if uncertainty is None
-                              else "robust re-analysis (67)") + f" of the {label} design")
+                              else "robust re-analysis (67)") + f" of the {label} design",
+                     "analysis")
             if gamma_analysis is None or ga < gamma_analysis:
                 gamma_analysis, K_start = ga, Kc
     if tune and has_gamma:
@@ -291,11 +312,11 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             except np.linalg.LinAlgError:
                 break
             g = _gamma_of(s_)  # None when the solver's point fails the float64 re-check
-            consider(g, Kn, f"redesign round {j + 1} (matrix factors)")
+            consider(g, Kn, f"redesign round {j + 1} (matrix factors)", "design")
             # the gain is a candidate either way: its own certificate is the re-analysis
             a = des.analyze(Kn)
             ga = a.gamma if a is not None and a.certified else None
-            consider(ga, Kn, f"re-analysis round {j + 1}")
+            consider(ga, Kn, f"re-analysis round {j + 1}", "analysis")
             done += 1
             if ga is None:
                 break
@@ -306,10 +327,14 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             K = Kn
         tuning["rounds"] = done
     tuning["solves"] = des.solves
+    fixed_gamma = supply.gamma if supply.kind == "l2" and not has_gamma else None
     if has_gamma:
         gamma, K, source = best
-    else:
-        gamma, K, source = None, K0, "design"
+        # report the design and re-analysis bounds of the returned gain itself
+        rec = bounds.get(id(K), {})
+        gamma_design, gamma_analysis = rec.get("design"), rec.get("analysis")
+    else:  # a fixed L2 bound is certified by the design itself; other supplies have no gamma
+        gamma, K, source = fixed_gamma, K0, "design"
     tuning["source"] = source
     tuning["history"] = history
 
@@ -330,7 +355,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         if not ok and abscissa >= 0:
             msg += "; WARNING: closed loop not stable by its characteristic roots"
     return SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
-                           gamma_design=gamma_design if has_gamma else None,
+                           gamma_design=gamma_design if has_gamma else fixed_gamma,
                            gamma_analysis=gamma_analysis, certified=bool(ok),
                            closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
                            decision_variables=des.design_program.decision_variables,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .blocks import bmat, dsum, kron_eye, sy
+from .blocks import bmat, dsum, f_kron, sy
 from .program import Block, LMIProgram, Var
 
 __all__ = ["lyapunov_variables", "functional_block", "stability_phi", "stability_program"]
@@ -24,11 +24,11 @@ def lyapunov_variables(n: int, rho: int) -> tuple:
 def functional_block(v, d, xp):
     """The matrix of (49): [[P, Q], [*, R + F (x) S]] (must be > 0).
 
-    The data are in the basis orthonormal on [-r, 0], so F = I and F (x) S = I_rho (x) S.
+    The data are in the basis orthonormal on [-r, 0], where F is the identity up to rounding
+    (kept exact in ``d["Fk"]``).
     """
-    rho = d["rho"]
     return bmat([[v["P"], v["Q"]],
-                 [xp.transpose(v["Q"]), v["R"] + kron_eye(rho, v["S"], xp)]], xp)
+                 [xp.transpose(v["Q"]), v["R"] + f_kron(d, v["S"], xp)]], xp)
 
 
 def stability_phi(v, d, xp):
@@ -50,7 +50,7 @@ def stability_phi(v, d, xp):
     left = bmat([[P, Q], [np.zeros((n, n)), np.zeros((n, n * rho))],
                  [xp.transpose(Q), R]], xp)
     right = bmat([[d["A1"], d["A2"], d["A3"]], [d["M0"], -d["Mr"], -d["Mhat"]]], xp)
-    diag = dsum([S + d["r"] * U, -S, -kron_eye(rho, U, xp)], xp)
+    diag = dsum([S + d["r"] * U, -S, -f_kron(d, U, xp)], xp)
     return sy(left @ right, xp) + diag
 
 
@@ -67,7 +67,7 @@ def stability_program(system) -> LMIProgram:
     """
     n, rho = system.n, system.rho
     blocks = (
-        Block("functional", functional_block, +1, True, "(49)", static=True),
+        Block("functional", functional_block, +1, True, "(49)"),
         Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
         Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
         Block("derivative", stability_phi, -1, True, "(52)"),

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["NUMPY", "CVXPY", "sy", "bmat", "zeros", "eye", "dsum", "kron_eye"]
+__all__ = ["NUMPY", "CVXPY", "sy", "bmat", "zeros", "eye", "dsum", "kron_eye", "f_kron"]
 
 
 class _Numpy:
@@ -184,3 +184,13 @@ class _Batch:
 
 BATCH = _Batch()
 __all__.append("BATCH")
+
+
+def f_kron(d, X, xp):
+    """F (x) X = (F (x) I_n)(I_rho (x) X), with ``d["Fk"]`` = F (x) I_n of the window data.
+
+    In the basis orthonormal on [-r, 0] F is the identity up to rounding; it is kept exact
+    (computed in extended precision when the Gram matrix is ill-conditioned, see
+    :mod:`krasovskii.lmi.data`) so that certificates never rest on F = I.
+    """
+    return d["Fk"] @ kron_eye(d["rho"], X, xp)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .analysis import functional_block, lyapunov_variables
-from .blocks import bmat, dsum, kron_eye, sy
+from .blocks import bmat, dsum, f_kron, kron_eye, sy
 from .program import Block, LMIProgram, Var
 
 __all__ = ["supply_slot", "dissipativity_program", "theorem1_program", "theorem2_program",
@@ -87,7 +87,7 @@ def psi_matrix(v, d, xp):
                   [d["M0"], -d["Mr"], -d["Mhat"], Z((n * rho, q)), Z((n * rho, k))]], xp)
     crow = bmat([[d["C1"], d["C2"], d["C3"], d["D2"], Z((m, k))]], xp)
     gout = np.vstack([Z((2 * n + n * rho, m)), d["J2"].T] + ([d["Lz"]] if k else []))
-    diag = _diag_terms(S + d["r"] * U, -S, -kron_eye(rho, U, xp), v, d, xp)
+    diag = _diag_terms(S + d["r"] * U, -S, -f_kron(d, U, xp), v, d, xp)
     return sy(left @ right, xp) + diag + sy(gout @ crow, xp)
 
 
@@ -103,6 +103,19 @@ def _regular_cost(v, d, xp):
     return xp.trace(functional_block(v, d, xp)) + xp.trace(v["S"]) + xp.trace(v["U"])
 
 
+def _objective(slot, margin_bound):
+    """LMIProgram keywords: minimise gamma (or a trace, fixed supply), or — with
+    ``margin_bound`` — the margin problem max t, every block >= t I, trace <= bound (used to
+    certify a fixed gamma with room to spare, see :func:`krasovskii.dissipativity.solve_certified`)."""
+    if margin_bound is None:
+        return {"objective": "minimize",
+                "cost": _gamma_cost if slot["gamma_var"] else _regular_cost}
+    if slot["gamma_var"]:
+        raise ValueError("a margin problem needs a fixed supply rate (gamma given)")
+    return {"objective": "margin", "normalization": _regular_cost,
+            "normalization_bound": float(margin_bound)}
+
+
 def _system_data(system, slot):
     return {"A1": system.A1, "A2": system.A2, "B1": system.B1, "B2": system.B2,
             "C1": system.C1, "C2": system.C2, "D1": system.D1, "D2": system.D2,
@@ -110,7 +123,7 @@ def _system_data(system, slot):
             **slot}
 
 
-def dissipativity_program(system, supply) -> LMIProgram:
+def dissipativity_program(system, supply, *, margin_bound=None) -> LMIProgram:
     """Dissipativity analysis of a given system: (33) with (49) (Remark 3).
 
     For an L2 gain with gamma free, minimises gamma; otherwise a feasibility problem.
@@ -119,14 +132,13 @@ def dissipativity_program(system, supply) -> LMIProgram:
     supply.check_dimensions(system.m, system.q)
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
-    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
               Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
               Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("dissipation", psi_matrix, -1, True, "(33)"))
     variables = lyapunov_variables(n, rho) + _gamma_vars(slot)
     return LMIProgram(name="dissipativity", variables=variables, blocks=blocks,
-                      objective="minimize",
-                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      **_objective(slot, margin_bound),
                       constant_data=_system_data(system, slot), equations="(33), (49)")
 
 
@@ -174,7 +186,7 @@ def theta_matrix(v, d, xp):
     mrow = bmat([[Z((n * rho, n)), d["M0"], -d["Mr"], -d["Mhat"], Z((n * rho, q)), Z((n * rho, k))]], xp)
     crow = bmat([[Z((m, n)), d["C1"] @ X + d["D1"] @ V, d["C2"] @ X, d["C3"] @ IX, d["D2"], Z((m, k))]], xp)
     gout = np.vstack([Z((3 * n + n * rho, m)), d["J2"].T] + ([d["Lz"]] if k else []))
-    diag = _diag_terms(Sc + d["r"] * Uc, -Sc, -kron_eye(rho, Uc, xp), v, d, xp)
+    diag = _diag_terms(Sc + d["r"] * Uc, -Sc, -f_kron(d, Uc, xp), v, d, xp)
     diag = dsum([Z((n, n)), diag], xp)
     return sy(xp.transpose(Itil) @ Y + Ex @ top + qcol @ mrow + gout @ crow, xp) + diag
 
@@ -187,12 +199,12 @@ def synthesis_variables(n, rho, p, slot):
 
 
 def _synthesis_blocks():
-    return (Block("functional", functional_block, +1, True, "(21)", static=True),
+    return (Block("functional", functional_block, +1, True, "(21)"),
             Block("S", lambda v, d, xp: v["S"], +1, True, "(21)", static=True),
             Block("U", lambda v, d, xp: v["U"], +1, True, "(21)", static=True))
 
 
-def theorem1_program(system, supply) -> LMIProgram:
+def theorem1_program(system, supply, *, margin_bound=None) -> LMIProgram:
     """Theorem 1: (21) and (22); K = V X^{-1}.  Minimises gamma for an L2 gain.
 
     Data per solve: r, M0, Mr, Mhat, A3, C3 (orthonormal basis), eta1, eta2, eps.
@@ -205,8 +217,7 @@ def theorem1_program(system, supply) -> LMIProgram:
     blocks = _synthesis_blocks() + (Block("theta", theta_matrix, -1, True, "(22)"),)
     return LMIProgram(name="theorem1",
                       variables=synthesis_variables(system.n, system.rho, system.p, slot),
-                      blocks=blocks, objective="minimize",
-                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      blocks=blocks, **_objective(slot, margin_bound),
                       constant_data=_system_data(system, slot), equations="(21), (22)")
 
 
@@ -289,13 +300,16 @@ def mult_scale(A, s, xp):
     return kron_eye(A.shape[0], s, xp) @ A
 
 
-def theorem2_program(system, supply, uncertainty) -> LMIProgram:
+def theorem2_program(system, supply, uncertainty, *, margin_bound=None) -> LMIProgram:
     """Theorem 2: (21) and (62) as an exact LMI in lambda = 1/kappa_2 (PAPER-NOTES item 3).
 
     The well-posedness condition (the first matrix of (62)) does not involve the design
     variables; each block's (57) is checked when the uncertainty is built.
     """
     supply.check_dimensions(system.m, system.q)
+    if system.p == 0:
+        from ..errors import DimensionError
+        raise DimensionError("B1: synthesis needs a control input (B1 has no columns)")
     slot = supply_slot(supply, system.m, system.q)
 
     def robust(v, d, xp):
@@ -306,13 +320,12 @@ def theorem2_program(system, supply, uncertainty) -> LMIProgram:
         Block("robust theta", robust, -1, True, "(62)"),
         Block("lambda", lambda v, d, xp: v["lam"], +1, True, "(62)", static=True))
     variables = synthesis_variables(system.n, system.rho, system.p, slot) + (Var("lam", (1, 1), True),)
-    return LMIProgram(name="theorem2", variables=variables, blocks=blocks, objective="minimize",
-                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+    return LMIProgram(name="theorem2", variables=variables, blocks=blocks, **_objective(slot, margin_bound),
                       constant_data={**_system_data(system, slot), **uncertainty_data(uncertainty, system)},
                       equations="(21), (62)")
 
 
-def robust_analysis_program(system, supply, uncertainty, K) -> LMIProgram:
+def robust_analysis_program(system, supply, uncertainty, K, *, margin_bound=None) -> LMIProgram:
     """Robust dissipativity of the closed loop under a given K: (49) and Lemma 6 applied to
     (67)-(68) (Remark 9).  ``system`` is the OPEN loop; K enters Pi1, Omega1 and the B1/D1
     uncertainty (H2 K, H7 K)."""
@@ -325,7 +338,7 @@ def robust_analysis_program(system, supply, uncertainty, K) -> LMIProgram:
                        _H_matrix(v, d, xp, synthesis=False), d, xp, mult=v["kappa"],
                        congruent=False)
 
-    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
               Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
               Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("robust dissipation", robust, -1, True, "(67), (59)"),
@@ -333,8 +346,7 @@ def robust_analysis_program(system, supply, uncertainty, K) -> LMIProgram:
     variables = lyapunov_variables(system.n, system.rho) + _gamma_vars(slot) + (Var("kappa", (1, 1), True),)
     data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float)}
     return LMIProgram(name="robust analysis", variables=variables, blocks=blocks,
-                      objective="minimize",
-                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      **_objective(slot, margin_bound),
                       constant_data=data, equations="(49), (67), (59)")
 
 
@@ -354,7 +366,7 @@ def uncertainty_H_rows(unc_blocks, T, n):
     return tuple((b.on, b.H @ Tk if b.on in ("A3", "C3") else b.H) for b in unc_blocks)
 
 
-def slack_program(system, supply) -> LMIProgram:
+def slack_program(system, supply, *, margin_bound=None) -> LMIProgram:
     """(40) with the full slack W = col(W1, W2, W3, W4) for a fixed gain K (data X = I,
     V = K): by the Projection Lemma (Lemma 2) exactly as strong as (33) for that K.  Its
     solution gives the matrix tuning factors N1, N2, N3 for a redesign with Theorem 1."""
@@ -364,13 +376,12 @@ def slack_program(system, supply) -> LMIProgram:
     variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n))))
-    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
               Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
               Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("slack theta", theta_matrix, -1, True, "(40)"))
     return LMIProgram(name="slack analysis", variables=variables, blocks=blocks,
-                      objective="minimize",
-                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      **_objective(slot, margin_bound),
                       constant_data=_system_data(system, slot), equations="(40), (49)")
 
 
@@ -382,7 +393,7 @@ def tuning_from_slack(values, rho):
             "N3": values["W4"].T @ np.kron(np.eye(rho), X0)}
 
 
-def robust_slack_program(system, supply, uncertainty) -> LMIProgram:
+def robust_slack_program(system, supply, uncertainty, *, margin_bound=None) -> LMIProgram:
     """The robust counterpart of :func:`slack_program`: Lemma 6 (59) applied to (40) with
     the full slack W for a fixed K (data X = I, V = K).  With X, V fixed, H is constant and
     the kappa form of (59) is linear in (P, Q, R, S, U, W, kappa, gamma)."""
@@ -398,14 +409,13 @@ def robust_slack_program(system, supply, uncertainty) -> LMIProgram:
     variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n)), Var("kappa", (1, 1), True)))
-    blocks = (Block("functional", functional_block, +1, True, "(49)", static=True),
+    blocks = (Block("functional", functional_block, +1, True, "(49)"),
               Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
               Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
               Block("robust slack theta", robust, -1, True, "(40), (59)"),
               Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)", static=True))
     return LMIProgram(name="robust slack analysis", variables=variables, blocks=blocks,
-                      objective="minimize",
-                      cost=_gamma_cost if slot["gamma_var"] else _regular_cost,
+                      **_objective(slot, margin_bound),
                       constant_data={**_system_data(system, slot),
                                      **uncertainty_data(uncertainty, system)},
                       equations="(40), (49), (59)")

@@ -86,10 +86,12 @@ class LMIProgram:
     equations: str = ""
     #: data keys that change from solve to solve (cvxpy Parameters in the cvxpy engine);
     #: any other key given per solve is a constant of the compiled problem.
-    parameters: tuple = ("r", "M0", "Mr", "Mhat", "A3", "C3")
+    parameters: tuple = ("r", "M0", "Mr", "Mhat", "A3", "C3", "Fk")
     #: whether ``normalization`` / ``cost`` change with the per-solve data (they do not for
     #: the paper's programs: the data are in an orthonormal basis, F = I)
     objective_depends_on_data: bool = False
+    #: the right-hand side of the normalisation of margin problems (normalization <= bound)
+    normalization_bound: float = 1.0
 
     @property
     def decision_variables(self) -> int:
