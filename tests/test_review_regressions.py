@@ -69,3 +69,42 @@ def test_no_certificate_rests_on_F_equal_identity_for_short_windows():
     np.testing.assert_allclose(wd.F @ Finv, np.eye(3), atol=1e-9)
     # the analysis there agrees with the roots (stable near r = 0? no: 0.395 > 0)
     assert not analyze_stability(s41, 1e-3).feasible
+
+
+def test_replaced_basis_has_its_own_cache():
+    import dataclasses
+    b1 = KernelBasis(M=[[-1.0]], m0=[1.0])
+    b1.gram(1.0)
+    b2 = dataclasses.replace(b1, M=[[-3.0]])
+    # int_{-1}^0 e^{-6 tau} dtau = (e^6 - 1)/6 ; m(-1) = e^3  (closed forms)
+    assert b2.gram(1.0)[0, 0] == pytest.approx((np.exp(6) - 1) / 6, rel=1e-12)
+    assert b2.at_minus_r(1.0)[0] == pytest.approx(np.exp(3), rel=1e-12)
+
+
+def test_short_entries_cannot_demand_huge_bases():
+    import time
+    from krasovskii.errors import ExpressionError, KernelError
+    from krasovskii.kernels import derive_basis
+    five = "(sin(tau)+sin(2.1*tau)+sin(3.3*tau)+sin(4.7*tau)+sin(5.9*tau))"
+    t0 = time.perf_counter()
+    for entry in (five + "**8", "((1+sin(tau))**64)**64", five + "**4"):
+        with pytest.raises((ExpressionError, KernelError)):
+            derive_basis([entry])
+    assert time.perf_counter() - t0 < 10
+    assert derive_basis(["tau**20"])[0].rho == 21  # powers of tau itself stay allowed
+
+
+def test_abscissa_is_not_reported_stable_when_the_size_cap_is_hit():
+    # an oscillator at 40 rad/s with a long delay, n = 4: N hits its cap before the result
+    # is certified complete; the true abscissa is +0.0278 (unstable)
+    from scipy.linalg import block_diag
+    from krasovskii.spectrum import spectral_abscissa
+    w = 40.0
+    r = 2 * np.pi * 64 / w
+    A1 = block_diag([[-0.01, w], [-w, -0.01]], [[-1.0]], [[-1.0]])
+    A2 = block_diag(0.05 * np.eye(2), [[0.1]], [[0.1]])
+    s = DelaySystem(A1=A1, A2=A2, B2=np.ones((4, 1)), C1=np.ones((1, 4)))
+    a = spectral_abscissa(s, r)
+    assert not (a < 0)  # NaN ("unknown") or the true positive value, never "stable"
+    g = l2_gain(s, r)
+    assert g.gain == np.inf and g.status != "ok"

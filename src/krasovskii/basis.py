@@ -60,7 +60,9 @@ class KernelBasis:
     #: expm(M tau) m0 (e.g. Clenshaw for Legendre polynomials, where expm of the strongly
     #: non-normal M loses digits from degree ~12 on)
     evaluator: Optional[Callable] = field(default=None, repr=False, compare=False)
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    # per-instance cache (Gram matrices, m(-r), ...): init=False so that
+    # dataclasses.replace() gives the new basis its own, empty cache
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         M = as_matrix(self.M, "basis.M")

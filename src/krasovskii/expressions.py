@@ -36,6 +36,8 @@ _CONSTANTS = {"pi": sp.pi}
 _MAX_LENGTH = 4000
 _MAX_EXPONENT = 64
 _MAX_DIGITS = 300
+_MAX_FUNCTION_POWER = 12
+_MAX_EXPANDED_TERMS = 100
 
 _GRAMMAR = ("numbers, {vars}, pi, + - * / ** ^, parentheses and the functions "
             "sin, cos, exp, sinh, cosh")
@@ -86,6 +88,15 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
     return _build(tree.body, symbols, name, text, grammar)
 
 
+def _power_degree(expr) -> float:
+    """The largest product of exponents along nested powers in ``expr`` (1 if none)."""
+    best = 1.0
+    for p in expr.atoms(sp.Pow):
+        if p.exp.is_number and not p.base.is_number:
+            best = max(best, abs(complex(p.exp.evalf())) * _power_degree(p.base))
+    return best
+
+
 def _build(node, symbols, name, text, grammar):
     def fail(what):
         raise ExpressionError(f"{name}: {what} is not allowed in {text!r}; allowed: {grammar}")
@@ -124,6 +135,16 @@ def _build(node, symbols, name, text, grammar):
         if isinstance(node.op, ast.Pow) and right.is_number:
             if abs(complex(right.evalf())) > _MAX_EXPONENT:
                 fail(f"an exponent larger than {_MAX_EXPONENT}")
+            if not left.is_number and not left.is_Symbol:
+                # a power of a function of tau expands into many terms (kernels become
+                # exponential polynomials of growing size): bound the total degree,
+                # nested powers included, so a short entry cannot demand a huge basis
+                e = abs(complex(right.evalf()))
+                if e * _power_degree(left) > _MAX_FUNCTION_POWER:
+                    fail(f"a power of a function of tau of total degree above {_MAX_FUNCTION_POWER}")
+                if isinstance(left, sp.Add) and float(e).is_integer() and \
+                        math.comb(len(left.args) + int(e) - 1, int(e)) > _MAX_EXPANDED_TERMS:
+                    fail(f"a power that expands into more than {_MAX_EXPANDED_TERMS} terms")
             if left.is_number:
                 # bound the size of constant powers, so nesting cannot build huge numbers:
                 # log10 |left ** right| = right * log10 |left|

@@ -270,7 +270,8 @@ class L2GainResult:
         Where the supremum is reached; inf when it is the limit sigma_max(D2) at
         w -> infinity; nan when unstable.
     status : str
-        ``"ok"``; ``"unstable"`` (spectral abscissa >= 0, gain inf); ``"no channel"`` (no
+        ``"ok"``; ``"unstable"`` (spectral abscissa >= 0, gain inf); ``"stability unknown"``
+        (the roots could not be certified complete, gain inf); ``"no channel"`` (no
         disturbance or no output: gain 0); ``"tail uncertain"`` (the envelope above the
         searched band could not be brought below gain (1 + rtol)); ``"no root verified"``
         (the root computation failed: gain inf).
@@ -490,6 +491,11 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
         sp = spectrum(system, r, count=count)
     abscissa = sp.abscissa
     limit = _n2(system.D2) if system.D2.size else 0.0
+    if abscissa < 0 and not sp.complete:
+        # the discretisation could not certify that no root lies further right
+        return L2GainResult(gain=np.inf, peak_frequency=np.nan, status="stability unknown",
+                            abscissa=float("nan"), limit=limit, tail_bound=np.inf, band=0.0,
+                            evaluations=0, r=r)
     if not abscissa < 0:
         return L2GainResult(gain=np.inf, peak_frequency=np.nan,
                             status="unstable" if abscissa >= 0 else "no root verified",

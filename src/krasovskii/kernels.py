@@ -372,6 +372,10 @@ def _unsupported_message(name, expr, exc: _Unsupported) -> str:
 
 
 # ---------------------------------------------------------------------------- public API
+#: the largest derived basis (the LMIs grow like rho^2 n^2 decision variables)
+MAX_RHO = 120
+
+
 def derive_basis(entries: Sequence, *, names: Optional[Sequence[str]] = None,
                  scale_on: Optional[float] = None, include_constant: bool = True):
     """The smallest basis m(tau), closed under d/dtau, spanning the given kernel entries
@@ -486,6 +490,10 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
             for kind in kinds:
                 fns.append(_Fn(rm, k, kind))
     rho = len(fns)
+    if rho > MAX_RHO:
+        raise KernelError(f"the kernels need {rho} basis functions (more than {MAX_RHO}); "
+                          "simplify the kernel or give a smaller basis and project onto it "
+                          "(project_onto_basis)")
     index = {(f.mode, f.k, f.kind): i for i, f in enumerate(fns)}
 
     # d/dtau of tau^k e^{a tau} g(b tau):  k tau^{k-1} ... + a (same) + b (partner)

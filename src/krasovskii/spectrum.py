@@ -828,7 +828,9 @@ def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None)
 
     Same machinery with ``count=1``: one collocation eigenvalue problem (cached
     quadrature and differentiation matrices per basis, r and N) and a few vectorised Newton
-    steps on the exact characteristic equation.  NaN if no root could be verified.
+    steps on the exact characteristic equation.  NaN if no root could be verified, or if
+    (with the automatic N) the size cap was reached before the result was certified
+    complete: callers read NaN as "not known to be stable".
 
     Parameters
     ----------
@@ -842,8 +844,15 @@ def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None)
     -------
     float
     """
-    z, _, _, _, _, _ = _compute(system, r, 1, N)
-    return float(z[0].real) if z.size else float("nan")
+    z, _, _, _, _, complete = _compute(system, r, 1, N)
+    if not z.size:
+        return float("nan")
+    if not complete and N is None:
+        # the discretisation hit its size cap before it could certify that no root lies
+        # to the right of the one found: "unknown" (NaN), never a possibly false "stable".
+        # Every judge treats NaN as not stable.
+        return float("nan")
+    return float(z[0].real)
 
 
 def characteristic_matrix(system: DelaySystem, r: float, s, *, derivative: bool = False):
