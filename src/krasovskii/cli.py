@@ -27,40 +27,24 @@ class CLIError(Exception):
     """A usage error detected after parsing (bad flag value)."""
 
 
-def _positive(flag):
+def _number(kind, check, expected):
+    """An argparse converter: ``kind(text)`` that must satisfy ``check`` (argparse prefixes
+    the message with the flag's name)."""
     def conv(text):
         try:
-            v = float(text)
+            v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not math.isfinite(v) or v <= 0:
-            raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+        if not check(v):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
         return v
     return conv
 
 
-def _finite(flag):
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-        return v
-    return conv
-
-
-def _count(flag):
-    def conv(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-        return v
-    return conv
+_positive = _number(float, lambda v: math.isfinite(v) and v > 0, "a positive finite number")
+_finite = _number(float, math.isfinite, "a finite number")
+_count = _number(int, lambda v: v >= 1, "a positive integer")
 
 
 def _json_matrix(flag):
@@ -105,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     def common(sp, delay=True, solver=True):
         sp.add_argument("file", metavar="FILE", help="TOML system file")
         if delay:
-            sp.add_argument("--delay", type=_positive("--delay"), metavar="R",
+            sp.add_argument("--delay", type=_positive, metavar="R",
                             help="the delay r > 0 (default: [analysis] delay of the file)")
         if solver:
             sp.add_argument("--solver", default="CLARABEL", metavar="NAME",
@@ -116,17 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
     common(sp)
     sp = sub.add_parser("roots", help="rightmost characteristic roots at a delay")
     common(sp, solver=False)
-    sp.add_argument("--count", type=_count("--count"), default=6, metavar="K")
+    sp.add_argument("--count", type=_count, default=6, metavar="K")
     sp.add_argument("--plot", metavar="FILE.png", help="draw the roots in the complex plane")
     sp = sub.add_parser("sweep", help="stability intervals in the delay")
     common(sp, delay=False)
-    sp.add_argument("--from", dest="a", type=_positive("--from"), required=True, metavar="A")
-    sp.add_argument("--to", dest="b", type=_positive("--to"), required=True, metavar="B")
+    sp.add_argument("--from", dest="a", type=_positive, required=True, metavar="A")
+    sp.add_argument("--to", dest="b", type=_positive, required=True, metavar="B")
     sp.add_argument("--judge", choices=("lmi", "spectral"), default="lmi")
-    sp.add_argument("--tol", type=_positive("--tol"), default=1e-5, metavar="T")
-    sp.add_argument("--grid", type=_count("--grid"), default=None, metavar="N",
+    sp.add_argument("--tol", type=_positive, default=1e-5, metavar="T")
+    sp.add_argument("--grid", type=_count, default=None, metavar="N",
                     help="coarse grid points (default: spacing 0.01)")
-    sp.add_argument("--jobs", type=_count("--jobs"), default=1, metavar="N",
+    sp.add_argument("--jobs", type=_count, default=1, metavar="N",
                     help="worker processes (default 1: serial)")
     sp.add_argument("--plot", metavar="FILE.png", help="draw the stability diagram")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -136,14 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="analyse the closed loop under u = K x, K as a JSON array")
     sp = sub.add_parser("synthesize", help="state-feedback synthesis (Theorem 1 / 2)")
     common(sp)
-    sp.add_argument("--eta1", type=_finite("--eta1"), default=None, metavar="X")
-    sp.add_argument("--eta2", type=_finite("--eta2"), default=None, metavar="Y")
+    sp.add_argument("--eta1", type=_finite, default=None, metavar="X")
+    sp.add_argument("--eta2", type=_finite, default=None, metavar="Y")
     sp.add_argument("--eps", type=_floats("--eps"), default=None, metavar="a,b,c")
     sp.add_argument("--tune", action="store_true", help="search the tuning factors and re-certify")
     sp.add_argument("--robust", action="store_true", help="Theorem 2 with the file's [[uncertainty]]")
     sp = sub.add_parser("simulate", help="time response from an initial history")
     common(sp, solver=False)
-    sp.add_argument("--until", type=_positive("--until"), required=True, metavar="T")
+    sp.add_argument("--until", type=_positive, required=True, metavar="T")
     sp.add_argument("--gain", type=_json_matrix("--gain"), metavar="K_JSON")
     sp.add_argument("--history", type=_json_matrix("--history"), metavar="JSON",
                     help="constant initial history, e.g. '[1, -1]' (default: ones)")

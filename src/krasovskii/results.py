@@ -90,8 +90,7 @@ class AnalysisResult:
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
         if self.spectral_abscissa is not None:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
-        rows += [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}")
-                 for c in self.checks]
+        rows += _check_rows(self.checks)
         rows.append(("note", self.message))
         return format_table(f"Stability LMIs {self.equations}", rows)
 
@@ -142,10 +141,14 @@ class DissipativityResult:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         if self.l2_gain is not None:
             rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
-        rows += [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}")
-                 for c in self.checks]
+        rows += _check_rows(self.checks)
         rows.append(("note", self.message))
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _check_rows(checks):
+    """Table rows of the float64 certificate checks (min eigenvalue of sign * block)."""
+    return [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}") for c in checks]
 
 
 def format_table(title, rows) -> str:
