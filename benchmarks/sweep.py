@@ -17,11 +17,11 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from krasovskii.io import example_path, read_system_file  # noqa: E402
+from krasovskii.interface.files import example_path, read_system_file  # noqa: E402
 from krasovskii.lmi.data import window_data  # noqa: E402
-from krasovskii.spectrum import spectral_abscissa  # noqa: E402
-from krasovskii.stability import StabilityTest  # noqa: E402
-from krasovskii.sweep import LMIJudge, SpectralJudge, stability_intervals  # noqa: E402
+from krasovskii.judges.spectrum import spectral_abscissa  # noqa: E402
+from krasovskii.tasks.stability import StabilityTest  # noqa: E402
+from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, stability_intervals  # noqa: E402
 
 
 def median_ms(f, rs):

@@ -11,8 +11,8 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import statistics  # noqa: E402
 import time  # noqa: E402
 
-from krasovskii.io import example_path, read_system_file  # noqa: E402
-from krasovskii.synthesis import Designer, synthesize  # noqa: E402
+from krasovskii.interface.files import example_path, read_system_file  # noqa: E402
+from krasovskii.tasks.synthesis import Designer, synthesize  # noqa: E402
 
 
 def main():

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from krasovskii.io import example_path, read_system_file
+from krasovskii.interface.files import example_path, read_system_file
 
 
 @pytest.fixture(scope="session")

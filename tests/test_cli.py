@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from krasovskii import cli, paper
-from krasovskii.io import example_path
+from krasovskii import paper
+from krasovskii.interface import cli
+from krasovskii.interface.files import example_path
 
 EX41 = str(example_path("example_4_1"))
 SCRIPT = Path(sys.executable).with_name("krasovskii")

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from krasovskii.cli import main
-from krasovskii.io import example_path
+from krasovskii.interface.cli import main
+from krasovskii.interface.files import example_path
 from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
 
 

@@ -5,11 +5,11 @@ import pytest
 from dataclasses import replace
 
 from krasovskii import DelaySystem
-from krasovskii.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
-from krasovskii.io import example_path, read_system_file
+from krasovskii.tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
+from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.paper import EXAMPLE_4_2_1
-from krasovskii.results import Verdict
-from krasovskii.supply import SupplyRate
+from krasovskii.tasks.results import Verdict
+from krasovskii.model.supply import SupplyRate
 
 
 @pytest.fixture(scope="module")

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from krasovskii import cli
-from krasovskii.basis import KernelBasis
+from krasovskii.interface import cli
+from krasovskii.model.basis import KernelBasis
 from krasovskii.errors import ExpressionError, ValidationError
-from krasovskii.expressions import TAU, T, parse_expression
-from krasovskii.io import read_system_file
+from krasovskii.model.expressions import TAU, T, parse_expression
+from krasovskii.interface.files import read_system_file
 
 PAYLOAD = "__import__('os').system('touch pwned')"
 

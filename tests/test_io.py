@@ -10,7 +10,7 @@ import pytest
 
 from krasovskii.errors import (DimensionError, ExpressionError, KernelError, SystemFileError,
                                ValidationError)
-from krasovskii.io import example_path, parse_system, read_system_file, to_json
+from krasovskii.interface.files import example_path, parse_system, read_system_file, to_json
 
 GOOD = """\
 [system]

@@ -28,7 +28,7 @@ def test_first_block_prints_what_its_comments_say(capsys):
 
 
 def test_cli_lines_use_existing_commands():
-    from krasovskii.cli import build_parser
+    from krasovskii.interface.cli import build_parser
     parser = build_parser()
     commands = set(parser._subparsers._group_actions[0].choices)
     used = set(re.findall(r"^\s+krasovskii (\w+)", README.read_text(), flags=re.M))

@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from krasovskii.cli import main
+from krasovskii.interface.cli import main
 from krasovskii.paper import EXAMPLE_4_1, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
 
 pytest.importorskip("matplotlib")

@@ -5,13 +5,13 @@ import pytest
 
 from krasovskii import DelaySystem, KernelBasis
 from krasovskii.errors import DimensionError
-from krasovskii.frequency import l2_gain
-from krasovskii.io import example_path, read_system_file
+from krasovskii.judges.frequency import l2_gain
+from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.lmi.data import window_data
-from krasovskii.results import Verdict
-from krasovskii.stability import analyze_stability
-from krasovskii.supply import SupplyRate
-from krasovskii.synthesis import synthesize
+from krasovskii.tasks.results import Verdict
+from krasovskii.tasks.stability import analyze_stability
+from krasovskii.model.supply import SupplyRate
+from krasovskii.tasks.synthesis import synthesize
 
 
 def benign_system():
@@ -84,7 +84,7 @@ def test_replaced_basis_has_its_own_cache():
 def test_short_entries_cannot_demand_huge_bases():
     import time
     from krasovskii.errors import ExpressionError, KernelError
-    from krasovskii.kernels import derive_basis
+    from krasovskii.model.kernels import derive_basis
     five = "(sin(tau)+sin(2.1*tau)+sin(3.3*tau)+sin(4.7*tau)+sin(5.9*tau))"
     t0 = time.perf_counter()
     for entry in (five + "**8", "((1+sin(tau))**64)**64", five + "**4"):
@@ -98,7 +98,7 @@ def test_abscissa_is_not_reported_stable_when_the_size_cap_is_hit():
     # an oscillator at 40 rad/s with a long delay, n = 4: N hits its cap before the result
     # is certified complete; the true abscissa is +0.0278 (unstable)
     from scipy.linalg import block_diag
-    from krasovskii.spectrum import spectral_abscissa
+    from krasovskii.judges.spectrum import spectral_abscissa
     w = 40.0
     r = 2 * np.pi * 64 / w
     A1 = block_diag([[-0.01, w], [-w, -0.01]], [[-1.0]], [[-1.0]])

@@ -1,4 +1,4 @@
-"""Tests of krasovskii.simulate: the method of steps with the exact distributed term (27)."""
+"""Tests of krasovskii.judges.simulation: the method of steps with the exact distributed term (27)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import scipy.integrate as si
 
 from krasovskii import DelaySystem, KernelBasis
 from krasovskii.errors import ExpressionError, ValidationError
-from krasovskii.simulate import (SimulationResult, disturbance_from_expressions,
+from krasovskii.judges.simulation import (SimulationResult, disturbance_from_expressions,
                                  l2_gain_estimate, simulate, worst_case_sinusoid)
 
 K_PAPER = [[1.7839, -6.3792]]  # Example 4.2.1, Theorem 1

@@ -1,4 +1,4 @@
-"""Characteristic roots: collocation + Newton (krasovskii.spectrum)."""
+"""Characteristic roots: collocation + Newton (krasovskii.judges.spectrum)."""
 
 import dataclasses
 import json
@@ -13,9 +13,9 @@ from scipy.special import lambertw
 
 from krasovskii import DelaySystem, KernelBasis
 from krasovskii.errors import ValidationError
-from krasovskii.expressions import TAU
-from krasovskii.io import example_path, read_system_file
-from krasovskii.spectrum import (SpectrumResult, characteristic_matrix, spectral_abscissa,
+from krasovskii.model.expressions import TAU
+from krasovskii.interface.files import example_path, read_system_file
+from krasovskii.judges.spectrum import (SpectrumResult, characteristic_matrix, spectral_abscissa,
                                  spectrum)
 
 K_PAPER = [[1.7839, -6.3792]]

@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 
 from krasovskii import DelaySystem, KernelBasis, paper
 from krasovskii.errors import KrasovskiiError, ValidationError
-from krasovskii.results import Verdict
-from krasovskii.spectrum import spectral_abscissa
-from krasovskii.stability import DEFAULT_MARGIN_TOL, StabilityTest, analyze_stability
+from krasovskii.tasks.results import Verdict
+from krasovskii.judges.spectrum import spectral_abscissa
+from krasovskii.tasks.stability import DEFAULT_MARGIN_TOL, StabilityTest, analyze_stability
 
 EXACT = paper.exact_intervals_4_1(5)
 # midpoints of the exact stable intervals and of the gaps between them

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from krasovskii.errors import DimensionError, ValidationError
-from krasovskii.supply import SupplyRate
+from krasovskii.model.supply import SupplyRate
 
 
 def test_l2_matrices_give_gain_gamma():

@@ -9,8 +9,8 @@ import pytest
 
 from krasovskii import paper
 from krasovskii.errors import ValidationError
-from krasovskii.spectrum import spectral_abscissa
-from krasovskii.sweep import LMIJudge, SpectralJudge, make_judge, stability_intervals
+from krasovskii.judges.spectrum import spectral_abscissa
+from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, make_judge, stability_intervals
 
 A, B = paper.EXAMPLE_4_1["sweep"]
 TOL = 1e-5

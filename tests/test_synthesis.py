@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 from dataclasses import replace
 
-from krasovskii.dissipativity import analyze_dissipativity
-from krasovskii.frequency import l2_gain, transfer_function
-from krasovskii.io import example_path, read_system_file
+from krasovskii.tasks.dissipativity import analyze_dissipativity
+from krasovskii.judges.frequency import l2_gain, transfer_function
+from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
-from krasovskii.results import Verdict
-from krasovskii.spectrum import spectral_abscissa
-from krasovskii.supply import SupplyRate
-from krasovskii.synthesis import synthesize
+from krasovskii.tasks.results import Verdict
+from krasovskii.judges.spectrum import spectral_abscissa
+from krasovskii.model.supply import SupplyRate
+from krasovskii.tasks.synthesis import synthesize
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ import pytest
 
 from krasovskii import DelaySystem
 from krasovskii.errors import DimensionError, ValidationError
-from krasovskii.io import example_path, read_system_file
-from krasovskii.uncertainty import Uncertainty
+from krasovskii.interface.files import example_path, read_system_file
+from krasovskii.model.uncertainty import Uncertainty
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,7 @@
-"""LMI programs built from the Liapunov-Krasovskii functional (20).
+"""LMI programs built from the Liapunov-Krasovskii functional (20), and their solving.
 
-Pure construction lives here; :mod:`krasovskii.solve` solves a program and checks its
-certificate.
+Pure construction: ``blocks`` (shared algebra on three back ends), ``program`` (named
+variables and blocks), ``data`` (per-r window data), ``analysis`` (49), (52),
+``dissipative`` (33), Theorem 1, Theorem 2, (67), (40).  ``solve`` calls the solver and
+re-checks every block of the certificate in float64.  Imports the model layer only.
 """

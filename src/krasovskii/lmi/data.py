@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import as_positive
-from ..system import DelaySystem
+from ..model.system import DelaySystem
 
 __all__ = ["WindowData", "window_data"]
 

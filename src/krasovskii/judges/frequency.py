@@ -1,0 +1,563 @@
+"""Frequency response and L2 gain (H-infinity norm) of the disturbance channel w -> z.
+
+With u = 0 (apply :meth:`DelaySystem.closed_loop` first for a closed loop),
+
+    G(s) = C(s) (s I - A(s))^{-1} B2 + D2,
+    A(s) = A1 + A2 e^{-s r} + sum_i J_i(s) A3_i,
+    C(s) = C1 + C2 e^{-s r} + sum_i J_i(s) C3_i,
+    J(s) = int_{-r}^0 e^{s tau} m(tau) dtau      (closed form, no quadrature),
+
+and for an exponentially stable system the L2 gain is sup_w sigma_max(G(i w)).
+
+The supremum is searched in three parts:
+
+1. a dense grid on [0, w_hi] -- geometric from 1e-4 (times the smallest root modulus if
+   that is below 1), then linear with 12 points per period 2 pi / r of the factor
+   e^{-i w r} -- enriched around the imaginary part of every computed characteristic root
+   (narrow resonance peaks), followed by a bounded scalar optimisation of the largest local
+   maxima;
+2. above w_hi the factor z = e^{-i w r} is the only fast variable (J(i w) =
+   (i w I + M)^{-1}(m(0) - z m(-r))).  Treating z as a free point of the unit circle gives
+   the envelope f*(w) = max_{|z|=1} sigma_max F(w, z) >= sigma_max G(i w), which varies
+   slowly (on a log scale) and tends to sigma_max(D2).  Wherever f* exceeds the best value
+   found, the dense search is extended there;
+3. the limit: sigma_max G(i w) -> sigma_max(D2) as w -> infinity (the C2 e^{-i w r} term
+   multiplies (i w I - A)^{-1} B2 = O(1/w)).  When no finite frequency beats it, the gain
+   is sigma_max(D2) and ``peak_frequency`` is inf.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import as_positive
+from ..errors import ValidationError
+from .spectrum import _check_system, _transform, spectrum
+from ..model.system import DelaySystem
+
+__all__ = ["transfer_function", "l2_gain", "L2GainResult"]
+
+
+# ====================================================================== evaluation
+class _Channel:
+    """The matrices of w -> z at one delay, and fast batched evaluations of G."""
+
+    def __init__(self, system: DelaySystem, r: float):
+        self.r = r
+        self.n, self.m, self.q = system.n, system.m, system.q
+        n = self.n
+        self.A1, self.A2 = np.asarray(system.A1), np.asarray(system.A2)
+        self.B2 = np.asarray(system.B2)
+        self.C1, self.C2 = np.asarray(system.C1), np.asarray(system.C2)
+        self.D2 = np.asarray(system.D2)
+        A3b = np.asarray(system.kernel_blocks("A3"))  # (rho, n, n)
+        C3b = np.asarray(system.kernel_blocks("C3"))  # (rho, m, n)
+        self.rho = A3b.shape[0]
+        self.A3flat = A3b.reshape(self.rho, n * n)
+        self.C3flat = C3b.reshape(self.rho, self.m * n)
+        self.has_kernel = bool(np.any(A3b != 0) or np.any(C3b != 0))
+        self.basis = system.basis
+        self.tr = _transform(system.basis, r) if self.has_kernel else None
+        self.evaluations = 0
+        # norms for the high-frequency bounds: ||A(i w)|| <= a_bar, ||C(i w)|| <= c_bar
+        kA = kC = 0.0
+        if self.has_kernel:
+            tau, wq, mq = self.tr.norm_grid()
+            KA = mq @ self.A3flat
+            KC = mq @ self.C3flat
+            kA = 1.05 * float(np.sum(wq * np.sqrt(np.sum(KA ** 2, axis=1))))
+            kC = 1.05 * float(np.sum(wq * np.sqrt(np.sum(KC ** 2, axis=1))))
+        self.a_bar = _n2(self.A1) + _n2(self.A2) + kA
+        self.c_bar = _n2(self.C1) + _n2(self.C2) + kC
+        self.b_norm = _n2(self.B2)
+        # does G depend on z = e^{-i w r} at all (a delay or a kernel)?
+        self.delayed = bool(np.any(self.A2 != 0) or np.any(self.C2 != 0) or self.has_kernel)
+
+    # -------------------------------------------------------------- G(s)
+    def _assemble(self, s, J, E):
+        """(k, n, n) s I - A(s), (k, m, n) C(s) from J(s) (k, rho) and E = e^{-s r}."""
+        n, m = self.n, self.m
+        k = s.shape[0]
+        A = self.A1.ravel() + np.multiply.outer(E, self.A2.ravel())
+        C = self.C1.ravel() + np.multiply.outer(E, self.C2.ravel())
+        if J is not None:
+            A = A + J @ self.A3flat
+            C = C + J @ self.C3flat
+        A = A.reshape(k, n, n)
+        C = C.reshape(k, m, n)
+        Z = s[:, None, None] * np.eye(n) - A
+        return Z, C
+
+    def _finish(self, Z, C):
+        k = Z.shape[0]
+        if self.n <= 2:
+            with np.errstate(all="ignore"):
+                X = _solve_small(Z, self.B2)
+            X[~np.isfinite(X)] = np.nan  # s is a characteristic root
+            return C @ X + self.D2
+        B = np.broadcast_to(self.B2, (k,) + self.B2.shape)
+        try:
+            X = np.linalg.solve(Z, B)
+        except np.linalg.LinAlgError:
+            X = np.empty((k, self.n, self.q), complex)
+            for i in range(k):
+                try:
+                    X[i] = np.linalg.solve(Z[i], self.B2)
+                except np.linalg.LinAlgError:  # s is a characteristic root
+                    X[i] = np.nan
+        return C @ X + self.D2
+
+    def G(self, s) -> np.ndarray:
+        """G(s) for a 1-D array of s: (k, m, q)."""
+        s = np.asarray(s, dtype=complex).ravel()
+        self.evaluations += s.size
+        with np.errstate(over="ignore", invalid="ignore"):
+            E = np.exp(-self.r * s)
+            J = self.tr.J(s) if self.has_kernel else None
+            Z, C = self._assemble(s, J, E)
+        return self._finish(Z, C)
+
+    def gain_at(self, w) -> np.ndarray:
+        """sigma_max(G(i w)) for an array of frequencies."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        Gv = self.G(1j * w)
+        out = np.full(w.shape, np.nan)
+        ok = np.all(np.isfinite(Gv), axis=(1, 2))
+        if np.any(ok):
+            out[ok] = _smax(Gv[ok])
+        return out
+
+    # -------------------------------------------------------------- envelope F(w, z)
+    def envelope(self, w: np.ndarray, nz: int = 64):
+        """f*(w) = max over |z| = 1 of sigma_max F(w, z), with z in place of e^{-i w r}.
+
+        Valid for w above every |eig M| (J(i w) = (i w I + M)^{-1}(m(0) - z m(-r))).
+        Returns (f*, the maximising z angle).
+        """
+        w = np.asarray(w, dtype=float)
+        K = w.size
+        if not self.delayed:
+            nz = 1
+        phi = 2.0 * np.pi * np.arange(nz) / nz
+        z = np.exp(1j * phi)
+        s = 1j * w
+        n, m = self.n, self.m
+        a0 = np.broadcast_to(self.A1.ravel(), (K, n * n)).astype(complex)
+        a1 = np.broadcast_to(self.A2.ravel(), (K, n * n)).astype(complex)
+        c0 = np.broadcast_to(self.C1.ravel(), (K, m * n)).astype(complex)
+        c1 = np.broadcast_to(self.C2.ravel(), (K, m * n)).astype(complex)
+        if self.has_kernel:
+            M = self.basis.M
+            rho = self.rho
+            R = s[:, None, None] * np.eye(rho) + M  # (K, rho, rho)
+            rhs = np.stack([self.basis.m0, self.basis(-self.r)], axis=1)  # (rho, 2)
+            jj = np.linalg.solve(R, np.broadcast_to(rhs, (K, rho, 2)))  # (K, rho, 2)
+            j0, j1 = jj[:, :, 0], -jj[:, :, 1]  # J = j0 + z j1
+            a0 = a0 + j0 @ self.A3flat
+            a1 = a1 + j1 @ self.A3flat
+            c0 = c0 + j0 @ self.C3flat
+            c1 = c1 + j1 @ self.C3flat
+        # all (w, z) pairs
+        A = (a0[:, None, :] + z[None, :, None] * a1[:, None, :]).reshape(K * nz, n, n)
+        C = (c0[:, None, :] + z[None, :, None] * c1[:, None, :]).reshape(K * nz, m, n)
+        ss = np.repeat(s, nz)
+        Z = ss[:, None, None] * np.eye(n) - A
+        self.evaluations += K * nz
+        Gv = self._finish(Z, C)
+        sv = _smax(Gv).reshape(K, nz)
+        k = np.argmax(sv, axis=1)
+        rows = np.arange(K)
+        f0 = sv[rows, k]
+        if nz < 3:
+            return f0, phi[k]
+        fm = sv[rows, (k - 1) % nz]
+        fp = sv[rows, (k + 1) % nz]
+        # the maximum between the z-points: parabola through the three (an upper estimate)
+        curv = 2.0 * f0 - fm - fp
+        with np.errstate(all="ignore"):
+            bump = np.where(curv > 0, (fp - fm) ** 2 / (8.0 * curv), 0.0)
+        bump = np.minimum(np.nan_to_num(bump, nan=0.0, posinf=0.0),
+                          np.abs(f0 - fm) + np.abs(f0 - fp))
+        return f0 + bump, phi[k]
+
+    def tail_bound(self, w: float) -> float:
+        """sigma_max G(i w') <= sigma_max(D2) + this, for every w' >= w > a_bar."""
+        if w <= self.a_bar:
+            return np.inf
+        return self.c_bar * self.b_norm / (w - self.a_bar)
+
+
+def _solve_small(Z, B):
+    """Z^{-1} B for a stack of 1 x 1 or 2 x 2 matrices (Cramer; inf/nan where singular)."""
+    if Z.shape[1] == 1:
+        return B[None, :, :] / Z
+    a, b, c, d = Z[:, 0, 0], Z[:, 0, 1], Z[:, 1, 0], Z[:, 1, 1]
+    det = a * d - b * c
+    X = np.empty((Z.shape[0], 2, B.shape[1]), complex)
+    X[:, 0, :] = (d[:, None] * B[0] - b[:, None] * B[1]) / det[:, None]
+    X[:, 1, :] = (a[:, None] * B[1] - c[:, None] * B[0]) / det[:, None]
+    return X
+
+
+def _n2(X) -> float:
+    X = np.asarray(X)
+    if X.size == 0:
+        return 0.0
+    return float(np.linalg.norm(X, 2))
+
+
+def _smax(G: np.ndarray) -> np.ndarray:
+    """sigma_max of a stack of matrices (closed forms when one side is 1 or 2)."""
+    if G.shape[1] == 1 or G.shape[2] == 1:
+        return np.sqrt(np.sum(G.real ** 2 + G.imag ** 2, axis=(1, 2)))
+    if G.shape[1] == 2 or G.shape[2] == 2:
+        # the 2 x 2 Hermitian H = G^H G (or G G^H): lambda_max without cancellation
+        ax = 1 if G.shape[2] == 2 else 2
+        if ax == 1:
+            u, v = G[:, :, 0], G[:, :, 1]
+        else:
+            u, v = G[:, 0, :], G[:, 1, :]
+        a = np.sum(u.real ** 2 + u.imag ** 2, axis=1)
+        d = np.sum(v.real ** 2 + v.imag ** 2, axis=1)
+        b = np.sum(np.conj(u) * v, axis=1)
+        lam = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + (b.real ** 2 + b.imag ** 2))
+        return np.sqrt(lam)
+    return np.linalg.svd(G, compute_uv=False)[:, 0]
+
+
+def transfer_function(system: DelaySystem, r: float, s) -> np.ndarray:
+    """G(s) = C(s)(s I - A(s))^{-1} B2 + D2 of the channel w -> z (with u = 0).
+
+    A(s) = A1 + A2 e^{-s r} + sum_i J_i(s) A3_i and C(s) = C1 + C2 e^{-s r} +
+    sum_i J_i(s) C3_i, with J(s) = int_{-r}^0 e^{s tau} m(tau) dtau in closed form.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    r : float
+        The delay, > 0.
+    s : complex or array_like of complex
+        Points of the complex plane (use ``1j * omega`` for the frequency response).
+
+    Returns
+    -------
+    ndarray of complex, shape s.shape + (m, q)
+        NaN where s is a characteristic root.
+    """
+    _check_system(system)
+    r = as_positive(r, "r")
+    s_arr = np.asarray(s, dtype=complex)
+    if not np.all(np.isfinite(s_arr)):
+        raise ValidationError("s: expected finite complex numbers")
+    ch = _Channel(system, r)
+    out = ch.G(s_arr.ravel())
+    return out.reshape(s_arr.shape + (system.m, system.q))
+
+
+# ====================================================================== L2 gain
+@dataclass(frozen=True, eq=False)
+class L2GainResult:
+    """The L2 gain (H-infinity norm) of w -> z.
+
+    Attributes
+    ----------
+    gain : float
+        sup_w sigma_max(G(i w)); inf if the system is not exponentially stable.
+    peak_frequency : float
+        Where the supremum is reached; inf when it is the limit sigma_max(D2) at
+        w -> infinity; nan when unstable.
+    status : str
+        ``"ok"``; ``"unstable"`` (spectral abscissa >= 0, gain inf); ``"stability unknown"``
+        (the roots could not be certified complete, gain inf); ``"no channel"`` (no
+        disturbance or no output: gain 0); ``"tail uncertain"`` (the envelope above the
+        searched band could not be brought below gain (1 + rtol)); ``"no root verified"``
+        (the root computation failed: gain inf).
+    abscissa : float
+        The spectral abscissa.
+    limit : float
+        sigma_max(D2), the limit of sigma_max G(i w) as w -> infinity.
+    tail_bound : float
+        An upper bound of sigma_max G(i w) above the searched band (the envelope).
+    band : float
+        The upper end of the densely searched band.
+    evaluations : int
+        Number of evaluations of G (and of the envelope).
+    r : float
+    """
+
+    gain: float
+    peak_frequency: float
+    status: str
+    abscissa: float
+    limit: float
+    tail_bound: float
+    band: float
+    evaluations: int
+    r: float
+
+    def to_dict(self) -> dict:
+        """The fields as a dict of plain floats/ints/strings.
+
+        Non-finite values (an infinite gain or peak frequency) stay floats;
+        :func:`krasovskii.io.to_json` writes them as null.
+        """
+        return {"gain": float(self.gain), "peak_frequency": float(self.peak_frequency),
+                "status": self.status, "abscissa": float(self.abscissa),
+                "limit": float(self.limit), "tail_bound": float(self.tail_bound),
+                "band": float(self.band), "evaluations": int(self.evaluations),
+                "r": float(self.r)}
+
+    def __str__(self) -> str:
+        if self.status == "unstable":
+            return (f"L2 gain at r = {self.r:g}: inf (unstable, spectral abscissa "
+                    f"{self.abscissa:+.6g})")
+        where = ("as w -> inf" if math.isinf(self.peak_frequency)
+                 else f"at w = {self.peak_frequency:.8g}")
+        return (f"L2 gain at r = {self.r:g}: {self.gain:.10g} {where} [{self.status}]\n"
+                f"  sigma_max(D2) = {self.limit:.10g}, envelope above w = {self.band:.4g}: "
+                f"<= {self.tail_bound:.10g}; spectral abscissa {self.abscissa:+.6g}; "
+                f"{self.evaluations} evaluations")
+
+
+def _band_grid(w_lo: float, w_hi: float, rel: float, lin: float) -> np.ndarray:
+    """0, then geometric from w_lo with ratio 1 + rel until the step reaches lin, then linear."""
+    w_switch = lin / rel
+    pts = [np.array([0.0])]
+    if w_lo < min(w_switch, w_hi):
+        k = int(math.ceil(math.log(min(w_switch, w_hi) / w_lo) / math.log1p(rel)))
+        pts.append(w_lo * (1.0 + rel) ** np.arange(k + 1))
+    start = max(w_switch, w_lo)
+    if start < w_hi:
+        k = int(math.ceil((w_hi - start) / lin))
+        pts.append(start + lin * np.arange(k + 1))
+    return np.unique(np.concatenate(pts))
+
+
+_MAX_EXTENSION = 2e5  # most points of one extension of the dense band
+_ENVELOPE_PER_DECADE = 50
+
+
+def _tail_envelope(ch: "_Channel", lo: float, tol_abs: float, limit: float):
+    """Upper estimates of sigma_max G(i w) on [lo, w_top] and beyond.
+
+    w_top is where the crude bound ||G - D2|| <= c_bar ||B2|| / (w - a_bar) falls below
+    ``tol_abs``.  Between the log-spaced points the envelope is bounded by its value plus
+    half its second difference (it is smooth on a log scale).
+
+    Returns (w grid, upper estimates there, bound beyond w_top).
+    """
+    K = ch.c_bar * ch.b_norm
+    w_top = max(10.0 * lo, ch.a_bar + K / tol_abs) if K > 0 else 10.0 * lo
+    w_top = min(w_top, lo * 1e12)
+    npts = int(math.ceil(_ENVELOPE_PER_DECADE * math.log10(w_top / lo))) + 1
+    wt = np.geomspace(lo, w_top, npts)
+    f, _ = ch.envelope(wt)
+    d2 = np.zeros_like(f)
+    if f.size > 2:
+        d2[1:-1] = np.abs(f[2:] - 2 * f[1:-1] + f[:-2])
+        d2[0], d2[-1] = d2[1], d2[-2]
+        pad = np.concatenate([[d2[0]], d2, [d2[-1]]])
+        d2 = np.maximum(np.maximum(pad[:-2], pad[1:-1]), pad[2:])
+    U = f + 0.5 * d2
+    return wt, U, limit + ch.tail_bound(w_top)
+
+
+def _linear_grid(a: float, b: float, h: float) -> np.ndarray:
+    k = max(1, int(math.ceil((b - a) / h)))
+    return np.linspace(a, b, k + 1)
+
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+_MAX_PEAKS = 256  # local maxima refined per scan
+
+
+class _Search:
+    """Running maximum of sigma_max G(i w) over evaluated points."""
+
+    def __init__(self, ch: _Channel):
+        self.ch = ch
+        self.best = -np.inf
+        self.w_best = np.nan
+
+    def _g(self, w):
+        g = self.ch.gain_at(w)
+        return np.where(np.isfinite(g), g, -np.inf)
+
+    def scan(self, w: np.ndarray, chunk: int = 4096):
+        """Evaluate on the sorted grid w, then refine its promising local maxima.
+
+        A local maximum is refined unless its parabolic estimate (through it and its two
+        neighbours), plus twice the parabola's rise as a margin, is below the best estimate.
+        """
+        g = np.concatenate([self._g(w[i:i + chunk]) for i in range(0, w.size, chunk)])
+        self._update(w, g)
+        if w.size < 3:
+            return
+        left = np.concatenate([[-np.inf], g[:-1]])
+        right = np.concatenate([g[1:], [-np.inf]])
+        idx = np.flatnonzero((g >= left) & (g >= right) & np.isfinite(g))
+        if idx.size == 0:
+            return
+        est = g[idx].copy()
+        rise = np.zeros(idx.size)
+        inner = (idx > 0) & (idx < w.size - 1)
+        i = idx[inner]
+        ga, gb, gc = g[i - 1], g[i], g[i + 1]
+        curv = ga - 2 * gb + gc
+        with np.errstate(all="ignore"):
+            bump = np.where(curv < 0, (ga - gc) ** 2 / (-8.0 * curv), 0.0)
+        bump = np.minimum(np.nan_to_num(bump, nan=0.0, posinf=0.0), np.abs(gb))
+        est[inner] = gb + bump
+        rise[inner] = bump
+        top = float(np.max(est))
+        keep = est + 2.0 * rise >= top - 1e-12 * abs(top)
+        cand = idx[keep][np.argsort(-est[keep])][:_MAX_PEAKS]
+        lo = w[np.maximum(cand - 1, 0)]
+        hi = w[np.minimum(cand + 1, w.size - 1)]
+        self.refine(lo, hi)
+
+    def refine(self, a, b, iters: int = 48):
+        """Batched golden-section search for the maximum of sigma_max G on each [a_k, b_k]."""
+        a = np.array(a, dtype=float, ndmin=1)
+        b = np.array(b, dtype=float, ndmin=1)
+        ok = b > a
+        a, b = a[ok], b[ok]
+        if a.size == 0:
+            return
+        c = b - _GOLDEN * (b - a)
+        d = a + _GOLDEN * (b - a)
+        fc, fd = self._g(c), self._g(d)
+        self._update(c, fc)
+        self._update(d, fd)
+        for _ in range(iters):
+            left = fc >= fd  # the maximum is in [a, d]
+            b = np.where(left, d, b)
+            a = np.where(left, a, c)
+            c_new = np.where(left, b - _GOLDEN * (b - a), d)
+            d_new = np.where(left, c, a + _GOLDEN * (b - a))
+            x = np.where(left, c_new, d_new)  # the one new point of each bracket
+            fx = self._g(x)
+            self._update(x, fx)
+            fc, fd = np.where(left, fx, fd), np.where(left, fc, fx)
+            c, d = c_new, d_new
+            if np.all(b - a <= 1e-11 * np.maximum(1.0, np.abs(a) + np.abs(b))):
+                break
+
+    def _update(self, w, g):
+        k = int(np.argmax(g))
+        if g[k] > self.best:
+            self.best = float(g[k])
+            self.w_best = float(w[k])
+
+
+def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResult:
+    """The L2 gain sup_w sigma_max(G(i w)) of the disturbance channel w -> z (u = 0).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        Apply :meth:`DelaySystem.closed_loop` first to analyse a closed loop.
+    r : float
+        The delay, > 0.
+    rtol : float
+        Relative tolerance of the high-frequency check: the search stops when the
+        envelope above the band is below gain (1 + rtol).
+
+    Returns
+    -------
+    L2GainResult
+        ``gain = inf`` with ``status = "unstable"`` when the spectral abscissa is >= 0.
+
+    Notes
+    -----
+    The characteristic roots (:func:`spectrum`) decide stability and seed the search:
+    the imaginary part of each root is a candidate resonance.  See the module docstring
+    for the three parts of the search (band, envelope, limit).
+    """
+    _check_system(system)
+    r = as_positive(r, "r")
+    rtol = as_positive(rtol, "rtol")
+    lin = np.pi / (6.0 * r)  # 12 points per period of e^{-i w r}
+    # the roots decide stability and seed the search: every root closer to the axis than
+    # the grid step (a peak narrower than the grid) must be among them
+    count = max(12, 4 * system.n)
+    sp = spectrum(system, r, count=count)
+    while (sp.roots.size >= count and sp.roots[-1].real > -lin and count < 96
+           and sp.abscissa < 0):
+        count *= 2
+        sp = spectrum(system, r, count=count)
+    abscissa = sp.abscissa
+    limit = _n2(system.D2) if system.D2.size else 0.0
+    if abscissa < 0 and not sp.complete:
+        # the discretisation could not certify that no root lies further right
+        return L2GainResult(gain=np.inf, peak_frequency=np.nan, status="stability unknown",
+                            abscissa=float("nan"), limit=limit, tail_bound=np.inf, band=0.0,
+                            evaluations=0, r=r)
+    if not abscissa < 0:
+        return L2GainResult(gain=np.inf, peak_frequency=np.nan,
+                            status="unstable" if abscissa >= 0 else "no root verified",
+                            abscissa=abscissa, limit=limit, tail_bound=np.inf, band=0.0,
+                            evaluations=0, r=r)
+    if system.m == 0 or system.q == 0:
+        return L2GainResult(gain=0.0, peak_frequency=0.0, status="no channel",
+                            abscissa=abscissa, limit=0.0, tail_bound=0.0, band=0.0,
+                            evaluations=0, r=r)
+    ch = _Channel(system, r)
+    roots = np.asarray(sp.roots)
+    roots = roots[roots.imag >= 0]
+    mu_max = ch.tr.mu_max if ch.has_kernel else 0.0
+    im_max = float(np.max(roots.imag)) if roots.size else 0.0
+    scale = max(ch.a_bar, mu_max, im_max, 1.0 / r)
+    w_hi = 20.0 * scale
+    w_lo = 1e-4 * min(1.0, float(np.min(np.abs(roots))) if roots.size else 1.0)
+    w_lo = max(w_lo, 1e-12)
+    rel = 1.0 / 64
+
+    search = _Search(ch)
+    grid = _band_grid(w_lo, w_hi, rel, lin)
+    # resonances: points around the imaginary part of every root
+    seeds = [np.abs(z.imag) + abs(z.real) * np.array([-3, -1, -0.3, 0, 0.3, 1, 3])
+             for z in roots if z.imag > 0]
+    if seeds:
+        grid = np.unique(np.concatenate([grid] + seeds))
+        grid = grid[grid >= 0]
+    search.scan(grid)
+    # each resonance peak: between the half-power points around Im z (and twice as wide)
+    res_roots = roots[roots.imag > 0]
+    if res_roots.size:
+        search.refine(np.maximum(0.0, res_roots.imag - 2 * np.abs(res_roots.real)),
+                      res_roots.imag + 2 * np.abs(res_roots.real))
+    band = float(grid[-1])
+
+    # high frequencies: the envelope, extended search where it beats the best value
+    def tol():
+        return rtol * max(search.best, limit, 1e-300)
+
+    tail = np.inf
+    for _ in range(12):
+        wt, U, beyond = _tail_envelope(ch, band, tol(), limit)
+        tail = max(float(np.max(U)), beyond)
+        over = U > max(search.best, limit) + tol()
+        if not np.any(over):
+            break
+        # extend the dense band towards the last frequency where the envelope is too high
+        # (at most 4 times further each round: the best value, hence the region, changes)
+        k = int(np.max(np.flatnonzero(over)))
+        new_top = min(float(wt[min(k + 1, wt.size - 1)]), 4.0 * band,
+                      band + _MAX_EXTENSION * lin)
+        search.scan(_linear_grid(band, new_top, lin))
+        band = new_top
+    else:
+        wt, U, beyond = _tail_envelope(ch, band, tol(), limit)
+        tail = max(float(np.max(U)), beyond)
+
+    gain, peak = search.best, search.w_best
+    if limit >= gain:
+        gain, peak = limit, np.inf
+    status = "ok" if tail <= gain + tol() else "tail uncertain"
+    return L2GainResult(gain=float(gain), peak_frequency=float(peak), status=status,
+                        abscissa=float(abscissa), limit=float(limit), tail_bound=float(tail),
+                        band=float(band), evaluations=int(ch.evaluations), r=float(r))

@@ -1,0 +1,427 @@
+"""Kernel bases m(tau) with dm/dtau = M m (the paper's Assumption 1, eq 2).
+
+A :class:`KernelBasis` is fully described by the matrix ``M`` and the value
+``m(0)``: every other quantity follows exactly from them,
+
+* m(tau) = expm(M tau) m(0)                       (evaluation, no table of samples),
+* F^{-1} = int_{-r}^0 m m^T dtau                  (Gram matrix, eq 15, by Van Loan's block
+  matrix exponential, no quadrature),
+* int_{-r}^0 e^{s tau} m(tau) dtau                 (Laplace transform on the window, one block
+  exponential, stable where sI + M is singular).
+
+When the functions are known symbolically (constructed from expressions) they are kept
+as sympy expressions for display and files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import comb
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+import sympy as sp
+
+from .._validate import as_matrix, as_positive, frozen
+from ..errors import KernelError, ValidationError
+from .expressions import TAU, parse_expression
+
+__all__ = ["KernelBasis"]
+
+
+@dataclass(frozen=True, eq=False)
+class KernelBasis:
+    """The functions m(tau) in R^rho of Assumption 1, with dm/dtau = M m (eq 2).
+
+    Parameters
+    ----------
+    M : (rho, rho) array_like
+        The matrix of eq (2).
+    m0 : (rho,) array_like
+        The value m(0).
+    expressions : tuple of sympy.Expr, optional
+        The functions themselves, when known (display, files).
+    name : str
+        A short description.
+
+    Notes
+    -----
+    Use the constructors :meth:`from_expressions`, :meth:`legendre` and
+    :meth:`monomials` rather than the raw constructor when possible; they derive
+    ``M`` and ``m0`` and check Assumption 1 (closure under d/dtau, linear independence).
+    """
+
+    M: np.ndarray
+    m0: np.ndarray
+    expressions: Optional[tuple] = None
+    name: str = ""
+    #: optional numerically stable evaluator tau-array -> (len, rho) values, equal to
+    #: expm(M tau) m0 (e.g. Clenshaw for Legendre polynomials, where expm of the strongly
+    #: non-normal M loses digits from degree ~12 on)
+    evaluator: Optional[Callable] = field(default=None, repr=False, compare=False)
+    # per-instance cache (Gram matrices, m(-r), ...): init=False so that
+    # dataclasses.replace() gives the new basis its own, empty cache
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        M = as_matrix(self.M, "basis.M")
+        if M.shape[0] != M.shape[1] or M.shape[0] == 0:
+            raise ValidationError(
+                f"basis.M: expected a non-empty square matrix, got shape {M.shape}")
+        rho = M.shape[0]
+        m0 = as_matrix(np.ravel(np.asarray(self.m0, dtype=object)) if np.ndim(self.m0) else [self.m0],
+                       "basis.m0", (1, rho), allow_vector=True).ravel()
+        object.__setattr__(self, "M", M)
+        object.__setattr__(self, "m0", frozen(m0))
+        if self.expressions is not None:
+            if len(self.expressions) != rho:
+                raise ValidationError(
+                    f"basis.expressions: expected {rho} expressions, got {len(self.expressions)}")
+            object.__setattr__(self, "expressions", tuple(self.expressions))
+        # Assumption 1 needs the functions to be linearly independent: c^T e^{M tau} m0 = 0
+        # for all tau only for c = 0, i.e. the pair (M, m0) is controllable.  Checked by the
+        # Popov-Belevitch-Hautus test rank [M - lambda I, m0] = rho at every eigenvalue,
+        # which stays well conditioned where the Krylov matrix does not (tau^15, cos^12).
+        if not _independent(M, m0):
+            raise KernelError(
+                "basis: the functions m_i(tau) are linearly dependent (rank [M - lambda I, m(0)] "
+                "< rho for an eigenvalue lambda of M); remove the redundant functions")
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_expressions(cls, expressions: Sequence, *, name: str = "") -> "KernelBasis":
+        """Build a basis from expressions in ``tau`` and derive ``M`` (Remark 11).
+
+        Each entry goes through the whitelist parser of :mod:`krasovskii.expressions`
+        (never ``sympify``).  ``M`` is found by differentiating each function and solving
+        the linear system m'(tau_k) = M m(tau_k) on sample points; the result is accepted
+        only if the residual vanishes to rounding, i.e. the list is closed under d/dtau.
+
+        Parameters
+        ----------
+        expressions : sequence of str or sympy.Expr
+            For example ``["1", "sin(12*tau)", "cos(12*tau)"]`` (eq 70).
+
+        Raises
+        ------
+        KernelError
+            If the list is empty, contains a function that vanishes identically, is
+            linearly dependent, or is not closed under d/dtau.
+        ExpressionError
+            If an entry is outside the expression grammar.
+        """
+        if isinstance(expressions, (str, bytes)) or not isinstance(expressions, Sequence):
+            raise KernelError("basis: expected a list of expressions in tau")
+        if len(expressions) == 0:
+            raise KernelError("basis: expected at least one function")
+        exprs = []
+        for i, e in enumerate(expressions):
+            ex = e if isinstance(e, sp.Basic) else parse_expression(e, name=f"basis[{i}]")
+            free = ex.free_symbols - {TAU}
+            if free:
+                raise KernelError(f"basis[{i}]: unknown symbols {sorted(map(str, free))}")
+            exprs.append(sp.sympify(ex))
+        rho = len(exprs)
+        # sample points: Chebyshev points on [-1, 0] (functions are analytic, so
+        # independence / closure on any interval is the same as everywhere)
+        nsamp = max(4 * rho + 24, 40)
+        taus = -0.5 * (1.0 + np.cos(np.pi * (np.arange(nsamp) + 0.5) / nsamp))
+        values = np.empty((nsamp, rho))
+        derivs = np.empty((nsamp, rho))
+        for i, ex in enumerate(exprs):
+            f = sp.lambdify(TAU, ex, "numpy")
+            d = sp.lambdify(TAU, sp.diff(ex, TAU), "numpy")
+            with np.errstate(all="ignore"):
+                values[:, i] = np.broadcast_to(np.asarray(f(taus), dtype=float), (nsamp,))
+                derivs[:, i] = np.broadcast_to(np.asarray(d(taus), dtype=float), (nsamp,))
+        if not (np.all(np.isfinite(values)) and np.all(np.isfinite(derivs))):
+            raise KernelError("basis: a function is not finite on [-1, 0]")
+        scale = np.max(np.abs(values), axis=0)
+        for i in range(rho):
+            if scale[i] == 0:
+                raise KernelError(f"basis[{i}]: {exprs[i]} vanishes identically")
+        V = values / scale
+        sv = np.linalg.svd(V, compute_uv=False)
+        if sv[-1] < 1e-13 * sv[0]:
+            raise KernelError(
+                f"basis: the functions {[str(e) for e in exprs]} are linearly dependent")
+        # V diag(scale) M^T = derivs  ->  solve for M^T
+        Mt, *_ = np.linalg.lstsq(values, derivs, rcond=None)
+        resid = np.abs(values @ Mt - derivs)
+        dscale = np.maximum(np.max(np.abs(derivs), axis=0), scale)
+        for i in range(rho):
+            if np.max(resid[:, i]) > 1e-7 * dscale[i]:
+                raise KernelError(
+                    f"basis: not closed under d/dtau: the derivative of basis[{i}] = "
+                    f"{exprs[i]}, {sp.diff(exprs[i], TAU)}, is not a linear combination of "
+                    "the basis functions; add the missing functions (e.g. cos with sin, "
+                    "lower powers of tau)")
+        M = _snap(Mt.T)
+        m0 = np.array([float(ex.subs(TAU, 0).evalf()) for ex in exprs])
+        return cls(M=M, m0=m0, expressions=tuple(exprs),
+                   name=name or "[" + ", ".join(map(str, exprs)) + "]")
+
+    @classmethod
+    def monomials(cls, degree: int) -> "KernelBasis":
+        """The basis [1, tau, ..., tau^degree]."""
+        degree = _as_degree(degree)
+        rho = degree + 1
+        M = np.zeros((rho, rho))
+        for k in range(1, rho):
+            M[k, k - 1] = k
+        m0 = np.zeros(rho)
+        m0[0] = 1.0
+        exprs = tuple(TAU ** k for k in range(rho))
+        return cls(M=M, m0=m0, expressions=exprs, name=f"monomials(degree={degree})")
+
+    @classmethod
+    def legendre(cls, degree: int, r: float) -> "KernelBasis":
+        """Legendre polynomials l_0..l_degree on [-r, 0] (eq 17).
+
+        Their Gram matrix is diag(r / (2i + 1)) (Remark 2).
+        """
+        degree = _as_degree(degree)
+        r = as_positive(r, "r")
+        rho = degree + 1
+        x = (TAU + r) / r
+        exprs = []
+        C = np.zeros((rho, rho))  # l_d = sum_k C[d, k] x^k
+        for d in range(rho):
+            for k in range(d + 1):
+                C[d, k] = (-1) ** d * (-1) ** k * comb(d, k) * comb(d + k, k)
+            exprs.append(sp.expand(sum(sp.Float(C[d, k]) * x ** k for k in range(d + 1))))
+        # exact derivative recurrence of the shifted Legendre polynomials on [0, 1]:
+        # P~_n' = sum_{k < n, n - k odd} 2 (2k + 1) P~_k, and d/dtau = (1/r) d/dx
+        M = np.zeros((rho, rho))
+        for nn in range(rho):
+            for k in range(nn - 1, -1, -2):
+                M[nn, k] = 2.0 * (2 * k + 1) / r
+        m0 = np.ones(rho)  # P~_d(1) = 1
+        from numpy.polynomial import legendre as _npleg
+        eye = np.eye(rho)
+
+        def evaluator(tau):
+            t = np.atleast_1d(np.asarray(tau, dtype=float))
+            return _npleg.legval(2.0 * (t + r) / r - 1.0, eye).T  # Clenshaw: stable
+
+        return cls(M=M, m0=m0, expressions=tuple(exprs), evaluator=evaluator,
+                   name=f"legendre(degree={degree}, r={r:g})")
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def rho(self) -> int:
+        """The number of functions."""
+        return self.M.shape[0]
+
+    def _nilpotent(self) -> bool:
+        hit = self._cache.get("nilpotent")
+        if hit is None:
+            scale = max(1.0, float(np.max(np.abs(self.M), initial=0.0)))
+            P = np.linalg.matrix_power(self.M / scale, self.rho)
+            hit = bool(np.max(np.abs(P), initial=0.0) < 1e-12)
+            self._cache["nilpotent"] = hit
+        return hit
+
+    def __repr__(self):
+        return f"KernelBasis({self.name or 'rho=%d' % self.rho})"
+
+    # ------------------------------------------------------------------ evaluation
+    def __call__(self, tau):
+        """m(tau) = expm(M tau) m(0): shape (rho,) for a scalar, (len(tau), rho) for an array."""
+        tau_arr = np.asarray(tau, dtype=float)
+        if self.evaluator is not None:
+            vals = np.asarray(self.evaluator(tau_arr.ravel()), dtype=float)
+            return vals.reshape(tau_arr.shape + (self.rho,))
+        if tau_arr.ndim == 0:
+            return sla.expm(self.M * float(tau_arr)) @ self.m0
+        flat = tau_arr.ravel()
+        E = sla.expm(flat[:, None, None] * self.M[None, :, :])
+        return (E @ self.m0).reshape(tau_arr.shape + (self.rho,))
+
+    def at_minus_r(self, r: float) -> np.ndarray:
+        """m(-r) (shares the block exponential of :meth:`gram`)."""
+        return self._window(r)[1]
+
+    def gram(self, r: float) -> np.ndarray:
+        """F^{-1} = int_{-r}^0 m(tau) m(tau)^T dtau, in closed form (eq 15).
+
+        Van Loan's block exponential: with tau = -s, F^{-1} = int_0^r e^{-Ms} m0 m0^T
+        e^{-M^T s} ds is read off E = expm([[M, m0 m0^T], [0, -M^T]] r) as E22^T E12; the same
+        exponential gives m(-r) = E22^T m0.
+        """
+        return self._window(r)[0]
+
+    def _window(self, r: float):
+        r = as_positive(r, "r")
+        hit = self._cache.get(("window", r))
+        if hit is not None:
+            return hit
+        rho = self.rho
+        if self._nilpotent():
+            # polynomial basis: Gauss-Legendre with rho + 1 nodes integrates m m^T (degree
+            # <= 2 rho - 2) exactly; no exponential of the non-normal M is formed
+            x, w = np.polynomial.legendre.leggauss(rho + 1)
+            mv = self(0.5 * r * (x - 1.0))
+            G = (mv * (0.5 * r * w)[:, None]).T @ mv
+            out = (frozen(0.5 * (G + G.T)), frozen(self(-r)))
+            self._cache[("window", r)] = out
+            return out
+        blk = np.zeros((2 * rho, 2 * rho))
+        blk[:rho, :rho] = self.M
+        blk[:rho, rho:] = np.outer(self.m0, self.m0)
+        blk[rho:, rho:] = -self.M.T
+        E = sla.expm(blk * r)
+        Em = E[rho:, rho:].T  # expm(-M r)
+        G = Em @ E[:rho, rho:]
+        # Rounding in the product is about eps |Em| |E12|; for strongly non-normal M that
+        # cancels: recompute the same closed form in extended precision (rare: high-degree
+        # quasi-polynomial bases).
+        growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
+        # Nearly dependent functions on a short window (1, sin 12 tau, cos 12 tau at
+        # r = 1e-3) make F^{-1} ill-conditioned; its small eigenvalues then carry a relative
+        # error ~ eps cond(F^{-1}), which the orthonormalisation would turn into F != I.
+        # Both cases: recompute in extended precision (rare, cached per r).
+        with np.errstate(all="ignore"):
+            cond = np.linalg.cond(0.5 * (G + G.T))
+        if not np.isfinite(growth) or growth > 1e6 or not np.isfinite(cond) or cond > 1e6:
+            G, Em = _window_mp(blk, r, rho, max(growth, cond if np.isfinite(cond) else 1e30))
+        G = frozen(0.5 * (G + G.T))
+        out = (G, frozen(Em @ self.m0 if self.evaluator is None else self(-r)))
+        if len(self._cache) > 256:
+            self._cache.clear()
+        self._cache[("window", r)] = out
+        self._cache[("cond", r)] = float(cond)
+        return out
+
+    def gram_condition(self, r: float) -> float:
+        """The 2-norm condition number of the Gram matrix on [-r, 0] (cached)."""
+        G = self._window(r)[0]
+        c = self._cache.get(("cond", r))
+        if c is None:
+            with np.errstate(all="ignore"):
+                c = float(np.linalg.cond(G))
+            self._cache[("cond", r)] = c
+        return c
+
+    def gram_mp(self, r: float, dps: int = 40):
+        """F^{-1} and m(-r) as mpmath matrices computed at ``dps`` digits (the Van Loan
+        exponential of :meth:`gram` in extended precision), for ill-conditioned windows."""
+        import mpmath
+        r = as_positive(r, "r")
+        rho = self.rho
+        with mpmath.workdps(dps):
+            M = mpmath.matrix(self.M.tolist())
+            m0 = mpmath.matrix(self.m0.tolist())
+            blk = mpmath.zeros(2 * rho, 2 * rho)
+            for i in range(rho):
+                for j in range(rho):
+                    blk[i, j] = M[i, j] * r
+                    blk[i, rho + j] = m0[i] * m0[j] * r
+                    blk[rho + i, rho + j] = -M[j, i] * r
+            E = mpmath.expm(blk)
+            Em = E[rho:, rho:].T
+            G = Em * E[:rho, rho:]
+            mr = Em * m0
+        return G, mr
+
+    def laplace(self, s, r: float, *, derivative: bool = False):
+        """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.
+
+        Closed form through one block exponential of size rho + 2,
+        expm([[-(sI + M), m0, 0], [0, 0, 1], [0, 0, 0]] r): stable also where sI + M is
+        singular (s = -eig(M)), where naive formulas (sI + M)^{-1}(...) break down.
+
+        Parameters
+        ----------
+        s : complex or array of complex
+        r : float
+        derivative : bool
+            Also return dJ/ds = int tau e^{s tau} m dtau.
+
+        Returns
+        -------
+        J : (..., rho) complex array
+        dJ : (..., rho) complex array, if ``derivative``
+        """
+        s_arr = np.asarray(s, dtype=complex)
+        rho = self.rho
+        flat = s_arr.ravel()
+        blk = np.zeros((flat.size, rho + 2, rho + 2), dtype=complex)
+        blk[:, :rho, :rho] = -self.M[None, :, :]
+        idx = np.arange(rho)
+        blk[:, idx, idx] -= flat[:, None]
+        blk[:, :rho, rho] = self.m0
+        blk[:, rho, rho + 1] = 1.0
+        E = sla.expm(blk * r)
+        J = E[:, :rho, rho]
+        J = J.reshape(s_arr.shape + (rho,))
+        if not derivative:
+            return J
+        # int_0^r u e^{Bu} m0 du = r E12 - E13 ;  dJ/ds = -that
+        dJ = -(r * E[:, :rho, rho] - E[:, :rho, rho + 1])
+        return J, dJ.reshape(s_arr.shape + (rho,))
+
+    # ------------------------------------------------------------------ changes of basis
+    def transformed(self, T) -> "KernelBasis":
+        """The equivalent basis m~ = T m (T invertible): M~ = T M T^{-1}, m~(0) = T m(0)."""
+        T = as_matrix(T, "T", (self.rho, self.rho))
+        Tinv = np.linalg.inv(T)
+        # the symbolic functions are not carried over: the transformed basis is a
+        # numerical device (conditioning); its functions are T m(tau).
+        ev = None
+        if self.evaluator is not None:
+            base = self.evaluator
+            ev = lambda tau: np.asarray(base(tau)) @ T.T  # noqa: E731
+        return KernelBasis(M=T @ self.M @ Tinv, m0=T @ self.m0, expressions=None,
+                           evaluator=ev, name=f"T*{self.name}")
+
+    def orthonormalizer(self, r: float) -> np.ndarray:
+        """T such that m~ = T m is orthonormal on [-r, 0] (Remark 12): T = L^{-1}, F^{-1} = L L^T."""
+        G = self.gram(r)
+        L = np.linalg.cholesky(G)
+        return sla.solve_triangular(L, np.eye(self.rho), lower=True)
+
+    def orthonormalized(self, r: float) -> "KernelBasis":
+        """The equivalent orthonormal basis on [-r, 0] (its Gram matrix is the identity)."""
+        return self.transformed(self.orthonormalizer(r))
+
+
+def _window_mp(blk, r, rho, growth):
+    """The Van Loan exponential of :meth:`KernelBasis.gram` in extended precision."""
+    import mpmath
+    digits = 20 + int(np.ceil(np.log10(growth))) if np.isfinite(growth) else 60
+    with mpmath.workdps(min(max(digits, 30), 120)):
+        A = mpmath.matrix(blk.tolist()) * mpmath.mpf(r)
+        E = mpmath.expm(A)
+        Em = E[rho:, rho:].T
+        G = Em * E[:rho, rho:]
+        G = np.array(G.tolist(), dtype=float)
+        Em = np.array(Em.tolist(), dtype=float)
+    return G, Em
+
+
+def _independent(M: np.ndarray, m0: np.ndarray) -> bool:
+    rho = M.shape[0]
+    if not np.any(m0) and rho:
+        return False
+    scale = max(1.0, float(np.max(np.abs(M), initial=0.0)), float(np.max(np.abs(m0))))
+    for lam in np.linalg.eigvals(M):
+        B = np.hstack([M - lam * np.eye(rho), m0.reshape(-1, 1)])
+        if np.linalg.svd(B, compute_uv=False)[-1] <= 1e-10 * scale:
+            return False
+    return True
+
+
+def _as_degree(degree) -> int:
+    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
+        raise ValidationError(f"degree: expected a non-negative integer, got {degree!r}")
+    return int(degree)
+
+
+def _snap(M: np.ndarray) -> np.ndarray:
+    """Round entries that are integers up to rounding (derived M are exact otherwise)."""
+    R = np.round(M)
+    close = np.abs(M - R) <= 1e-10 * np.maximum(1.0, np.abs(M))
+    out = np.where(close, R, M)
+    return out + 0.0

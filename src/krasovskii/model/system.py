@@ -1,0 +1,205 @@
+"""Linear distributed-delay systems, eq (1) of the paper.
+
+    x'(t) = A1 x(t) + A2 x(t-r) + int_{-r}^0 A3 (m(tau) (x) I_n) x(t+tau) dtau + B1 u + B2 w
+    z(t)  = C1 x(t) + C2 x(t-r) + int_{-r}^0 C3 (m(tau) (x) I_n) x(t+tau) dtau + D1 u + D2 w
+
+The delay r is not a field: every analysis takes it as an argument, because sweeps vary it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Optional
+
+import numpy as np
+
+from .._validate import as_matrix
+from .basis import KernelBasis
+from ..errors import DimensionError, ValidationError
+
+__all__ = ["DelaySystem"]
+
+_FIELDS = ("A1", "A2", "A3", "B1", "B2", "C1", "C2", "C3", "D1", "D2")
+
+
+@dataclass(frozen=True, eq=False)
+class DelaySystem:
+    """A linear system with a discrete and a distributed delay (eq 1, Assumption 1).
+
+    Parameters
+    ----------
+    A1 : (n, n) array_like
+        Required.  All other matrices default to zero / absent.
+    A2 : (n, n) array_like, optional
+    A3 : (n, n*rho) array_like, optional
+        Coefficients of the kernel: A3~(tau) = A3 (m(tau) (x) I_n).
+    B1 : (n, p) array_like, optional
+        Control input matrix (p = 0 when absent).
+    B2 : (n, q) array_like, optional
+        Disturbance input matrix (q = 0 when absent).
+    C1, C2 : (m, n) array_like, optional
+        Output matrices (m = 0 when there is no output).
+    C3 : (m, n*rho) array_like, optional
+    D1 : (m, p) array_like, optional
+    D2 : (m, q) array_like, optional
+    basis : KernelBasis, optional
+        The functions m(tau).  Defaults to the constant basis [1] (with A3 = 0 when no
+        distributed term is given).
+
+    Notes
+    -----
+    Every matrix is validated on construction; errors name the field, the expected and
+    the received shape.  Arrays are stored as read-only float64 copies.
+    """
+
+    A1: np.ndarray
+    A2: Optional[np.ndarray] = None
+    A3: Optional[np.ndarray] = None
+    B1: Optional[np.ndarray] = None
+    B2: Optional[np.ndarray] = None
+    C1: Optional[np.ndarray] = None
+    C2: Optional[np.ndarray] = None
+    C3: Optional[np.ndarray] = None
+    D1: Optional[np.ndarray] = None
+    D2: Optional[np.ndarray] = None
+    basis: Optional[KernelBasis] = None
+
+    def __post_init__(self):
+        A1 = as_matrix(self.A1, "A1")
+        n = A1.shape[0]
+        if A1.shape != (n, n) or n == 0:
+            raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1.shape}")
+        basis = self.basis
+        if basis is None:
+            if self.A3 is not None and np.size(self.A3) and np.any(np.asarray(self.A3, dtype=object) != 0):
+                raise ValidationError("basis: a distributed term A3 needs a kernel basis")
+            basis = KernelBasis.from_expressions(["1"])
+        if not isinstance(basis, KernelBasis):
+            raise ValidationError(f"basis: expected a KernelBasis, got {type(basis).__name__}")
+        rho = basis.rho
+
+        def mat(name, shape, default_shape):
+            v = getattr(self, name)
+            if v is None:
+                return as_matrix(np.zeros(default_shape), name)
+            return as_matrix(v, name, shape)
+
+        A2 = mat("A2", (n, n), (n, n))
+        A3 = mat("A3", (n, n * rho), (n, n * rho))
+        B1 = _optional_cols(self.B1, "B1", n)
+        B2 = _optional_cols(self.B2, "B2", n)
+        p, q = B1.shape[1], B2.shape[1]
+        # the output: m is read off the first C/D matrix given
+        m = None
+        for name, cols in (("C1", n), ("C2", n), ("C3", n * rho), ("D1", p), ("D2", q)):
+            v = getattr(self, name)
+            if v is not None:
+                arr = as_matrix(v, name, (None, cols))
+                m = arr.shape[0]
+                break
+        m = 0 if m is None else m
+        C1 = mat("C1", (m, n), (m, n))
+        C2 = mat("C2", (m, n), (m, n))
+        C3 = mat("C3", (m, n * rho), (m, n * rho))
+        D1 = mat("D1", (m, p), (m, p))
+        D2 = mat("D2", (m, q), (m, q))
+        for name, val in zip(_FIELDS, (A1, A2, A3, B1, B2, C1, C2, C3, D1, D2)):
+            object.__setattr__(self, name, val)
+        object.__setattr__(self, "basis", basis)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return self.A1.shape[0]
+
+    @property
+    def p(self) -> int:
+        """Control input dimension."""
+        return self.B1.shape[1]
+
+    @property
+    def q(self) -> int:
+        """Disturbance dimension."""
+        return self.B2.shape[1]
+
+    @property
+    def m(self) -> int:
+        """Output dimension."""
+        return self.C1.shape[0]
+
+    @property
+    def rho(self) -> int:
+        """Number of kernel basis functions."""
+        return self.basis.rho
+
+    def __repr__(self):
+        return (f"DelaySystem(n={self.n}, p={self.p}, q={self.q}, m={self.m}, "
+                f"rho={self.rho}, basis={self.basis!r})")
+
+    # ------------------------------------------------------------------ kernels
+    def A3_tilde(self, tau):
+        """A3~(tau) = A3 (m(tau) (x) I_n): (n, n) for a scalar tau, (k, n, n) for k taus."""
+        return _kernel(self.A3, self.basis(tau), self.n)
+
+    def C3_tilde(self, tau):
+        """C3~(tau) = C3 (m(tau) (x) I_n): (m, n) for a scalar tau, (k, m, n) for k taus."""
+        return _kernel(self.C3, self.basis(tau), self.n)
+
+    def kernel_blocks(self, which: str = "A3") -> np.ndarray:
+        """The coefficient blocks [X_1, ..., X_rho] of A3 or C3 as a (rho, rows, n) array."""
+        X = getattr(self, which)
+        return X.reshape(X.shape[0], self.rho, self.n).transpose(1, 0, 2)
+
+    # ------------------------------------------------------------------ derived systems
+    def closed_loop(self, K) -> "DelaySystem":
+        """The closed loop (3) under u = K x: Pi1 = A1 + B1 K, Omega1 = C1 + D1 K."""
+        K = as_matrix(K, "K", (self.p, self.n))
+        return DelaySystem(A1=self.A1 + self.B1 @ K, A2=self.A2, A3=self.A3,
+                           B1=np.zeros((self.n, 0)), B2=self.B2,
+                           C1=self.C1 + self.D1 @ K, C2=self.C2, C3=self.C3,
+                           D1=np.zeros((self.m, 0)), D2=self.D2, basis=self.basis)
+
+    def with_basis(self, T) -> "DelaySystem":
+        """The same system written in the equivalent basis m~ = T m (no change of the model).
+
+        A3 (m (x) I) = A3 (T^{-1} (x) I)(m~ (x) I), so A3~ = A3 (T^{-1} (x) I_n), same for C3.
+        """
+        T = as_matrix(T, "T", (self.rho, self.rho))
+        Tk = np.kron(np.linalg.inv(T), np.eye(self.n))
+        return replace(self, A3=self.A3 @ Tk, C3=self.C3 @ Tk, basis=self.basis.transformed(T))
+
+    def without_output(self) -> "DelaySystem":
+        """The system with no disturbance and no output (for plain stability analysis)."""
+        return DelaySystem(A1=self.A1, A2=self.A2, A3=self.A3, B1=self.B1, basis=self.basis)
+
+    def to_dict(self) -> dict:
+        """The matrices as nested lists (JSON-ready)."""
+        return {k: getattr(self, k).tolist() for k in _FIELDS}
+
+    @classmethod
+    def from_kernels(cls, **kwargs) -> "DelaySystem":
+        """The system with kernels written as expressions, A3~(tau), C3~(tau) (Remark 11).
+
+        ``DelaySystem.from_kernels(A1=..., A3_tau=[["-5*cos(12*tau)"]], ...)`` derives the
+        smallest basis m(tau) and the coefficients A3, C3; see
+        :func:`krasovskii.kernels.system_from_kernels` for the arguments.
+        """
+        from .kernels import system_from_kernels
+        return system_from_kernels(**kwargs)
+
+
+def _optional_cols(v, name, n):
+    if v is None:
+        return as_matrix(np.zeros((n, 0)), name)
+    return as_matrix(v, name, (n, None))
+
+
+def _kernel(X, mvals, n):
+    mvals = np.asarray(mvals)
+    rows = X.shape[0]
+    rho = mvals.shape[-1]
+    blocks = X.reshape(rows, rho, n)  # rows x rho x n (works for rows = 0)
+    if mvals.ndim == 1:
+        return np.einsum("i,aib->ab", mvals, blocks)
+    return np.einsum("ki,aib->kab", mvals, blocks)

@@ -1,0 +1,204 @@
+"""Dissipativity analysis of a given system: (33) + (49), and robust analysis (Remark 9)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from .._validate import as_matrix, as_positive
+from ..errors import SolverFailure
+from ..lmi.data import window_data
+from ..lmi.dissipative import (dissipativity_program, robust_analysis_program,
+                              uncertainty_H_rows)
+from .results import DissipativityResult, Verdict
+from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
+from ..model.supply import SupplyRate
+from ..model.system import DelaySystem
+
+__all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
+           "solve_certified"]
+
+#: relative back-offs of gamma tried in turn when the minimiser's point fails the float64
+#: re-check (interior-point solvers can stop ~1e-3 below the true infimum on hard LMIs)
+GAMMA_BACKOFF = (1e-4, 1e-3, 1e-2)
+
+
+def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine="auto",
+                    options=None, first=None):
+    """Solve ``make_program(supply, margin_bound)`` and make its answer certifiable.
+
+    Minimising gamma (or a trace, for a fixed supply) drives the solution onto the boundary
+    of the strict LMIs, where an interior-point solver's rounding can leave it outside by
+    ~1e-6: solved, but not certifiable.  Then the problem is solved once more as a margin
+    problem (max t with every block >= t I) at the backed-off gamma* (1 + f), f = 1e-4,
+    1e-3, 1e-2 in turn (or at the fixed supply), with the normalisation bounded by 10x that
+    of the first answer, which puts the certificate well inside the feasible set.
+
+    ``first``: an already computed (program, solution) of the first step (compiled
+    programs solved many times).
+
+    Returns
+    -------
+    (program, solution, supply)
+        The program solved last, its solution (``values["gamma"]`` holds the certified
+        gamma also when it was fixed in the second solve), and the supply rate it used.
+    """
+    from ..lmi.blocks import NUMPY
+    from ..lmi.dissipative import _regular_cost
+    if first is None:
+        prog = make_program(supply, None)
+        sol = Solver(prog, solver=solver, engine=engine, options=options).solve(data)
+    else:
+        prog, sol = first
+    finite = sol.values and all(np.all(np.isfinite(v)) for v in sol.values.values())
+    if sol.certified or sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) \
+            or not finite:
+        return prog, sol, supply
+    dd = {**prog.constant_data, **data}
+    bound = max(1.0, 10.0 * float(_regular_cost(sol.values, dd, NUMPY)))
+    if supply.minimizes_gamma:
+        g = float(sol.values["gamma"][0, 0])
+        if not np.isfinite(g) or g <= 0:
+            return prog, sol, supply
+        trials = [SupplyRate.l2_gain(g * (1 + f) + 1e-12) for f in GAMMA_BACKOFF]
+    else:
+        trials = [supply]
+    for fixed in trials:
+        prog2 = make_program(fixed, bound)
+        try:
+            sol2 = Solver(prog2, solver=solver, engine=engine, options=options).solve(data)
+        except SolverFailure:
+            continue
+        if not (sol2.certified and sol2.margin > 0):
+            continue
+        if fixed.kind == "l2" and fixed.gamma is not None:
+            from dataclasses import replace
+            note = (f"; certified at gamma = {fixed.gamma:.9g}, backed off from the minimiser's "
+                    f"{sol.values['gamma'][0, 0]:.9g}" if supply.minimizes_gamma else "")
+            sol2 = replace(sol2, values={**sol2.values, "gamma": np.array([[fixed.gamma]])},
+                           message=sol2.message + note)
+        return prog2, sol2, supply
+    return prog, sol, supply
+
+
+def result_from_solution(sol, program, r, supply, *, equations) -> DissipativityResult:
+    """Map a :class:`~krasovskii.solve.Solution` to a verdict (certificate required)."""
+    gamma = None
+    if "gamma" in sol.values and np.all(np.isfinite(sol.values["gamma"])):
+        gamma = float(sol.values["gamma"][0, 0])
+    if sol.status == SolverStatus.INFEASIBLE:
+        verdict, msg = Verdict.INFEASIBLE, "the solver proved the LMIs infeasible"
+    elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE) and sol.certified:
+        verdict, msg = Verdict.FEASIBLE, "every block re-checked in float64"
+    elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
+        verdict, msg = Verdict.INCONCLUSIVE, (
+            f"solver answered but the float64 re-check failed (smallest margin "
+            f"{sol.min_check():.2e}); an interior-point solver (CLARABEL) or tighter "
+            "tolerances may decide it")
+    else:
+        verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value}"
+    if verdict != Verdict.FEASIBLE:
+        gamma = None
+    elif supply.kind == "l2" and supply.gamma is not None:
+        gamma = supply.gamma
+    return DissipativityResult(verdict=verdict, gamma=gamma,
+                               certified=verdict == Verdict.FEASIBLE, r=r,
+                               decision_variables=program.decision_variables,
+                               solver=sol.solver, engine=sol.engine,
+                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
+                               supply=supply.describe(), checks=sol.checks,
+                               variables=sol.values, message=f"{msg} ({sol.message})",
+                               equations=equations)
+
+
+def _failure(program, r, supply, exc, equations):
+    return DissipativityResult(verdict=Verdict.INCONCLUSIVE, gamma=None, certified=False, r=r,
+                               decision_variables=program.decision_variables, solver="?",
+                               engine="?", solve_time_s=float("nan"),
+                               wall_time_s=float("nan"), supply=supply.describe(),
+                               message=str(exc), equations=equations)
+
+
+def _with_checks(res, system, r, robust=False):
+    """Attach the independent judges: spectral abscissa and (L2) the true gain."""
+    from dataclasses import replace
+    from ..judges.spectrum import spectral_abscissa
+    a = float(spectral_abscissa(system, r))
+    gain = None
+    if a < 0 and system.m and system.q:
+        from ..judges.frequency import l2_gain
+        gain = float(l2_gain(system, r).gain)
+    res = replace(res, spectral_abscissa=a, l2_gain=gain)
+    bad = None
+    if res.feasible and a >= 0:
+        bad = "LMIs certified but the spectral abscissa is >= 0"
+    elif res.feasible and res.gamma is not None and gain is not None and gain > res.gamma * (1 + 1e-6):
+        bad = f"certified gamma {res.gamma:.6g} is below the true L2 gain {gain:.6g}"
+    if bad:
+        res = replace(res, verdict=Verdict.INCONCLUSIVE, certified=False, gamma=None,
+                      message=f"{bad}: contradiction, please report")
+    return res
+
+
+def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
+                          solver: str = DEFAULT_SOLVER, engine: str = "auto",
+                          options=None, check: bool = True) -> DissipativityResult:
+    """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        Open loop, or ``system.closed_loop(K)``.
+    supply : SupplyRate, optional
+        Default: L2 gain with gamma minimised.
+
+    check : bool
+        Also compute the spectral abscissa and, for a stable system with an output, the
+        true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).
+
+    Returns
+    -------
+    DissipativityResult
+        ``gamma`` is the smallest certified L2 gain bound (L2 supply), ``certified`` whether
+        every block re-checked in float64.
+    """
+    r = as_positive(r, "r")
+    supply = supply or SupplyRate.l2_gain()
+    program = dissipativity_program(system, supply)
+    data = window_data(system, r).as_dict()
+    try:
+        program, sol, _ = solve_certified(
+            lambda sup, bound: dissipativity_program(system, sup, margin_bound=bound),
+            supply, data, solver=solver, engine=engine, options=options)
+    except SolverFailure as exc:
+        return _failure(program, r, supply, exc, "(33), (49)")
+    res = result_from_solution(sol, program, r, supply, equations="(33), (49)")
+    return _with_checks(res, system, r) if check else res
+
+
+def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, K=None,
+                                 supply: Optional[SupplyRate] = None,
+                                 solver: str = DEFAULT_SOLVER, engine: str = "auto",
+                                 options=None, check: bool = True) -> DissipativityResult:
+    """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
+    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop."""
+    r = as_positive(r, "r")
+    supply = supply or SupplyRate.l2_gain()
+    if K is None:
+        K = np.zeros((system.p, system.n))
+    K = as_matrix(K, "K", (system.p, system.n))
+    program = robust_analysis_program(system, supply, uncertainty, K)
+    wd = window_data(system, r)
+    data = {**wd.as_dict(),
+            "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T, system.n)}
+    try:
+        program, sol, _ = solve_certified(
+            lambda sup, bound: robust_analysis_program(system, sup, uncertainty, K,
+                                                       margin_bound=bound),
+            supply, data, solver=solver, engine=engine, options=options)
+    except SolverFailure as exc:
+        return _failure(program, r, supply, exc, "(49), (67), (59)")
+    res = result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
+    # the nominal closed loop is one member of the set: its roots and gain must comply
+    return _with_checks(res, system.closed_loop(K), r) if check else res

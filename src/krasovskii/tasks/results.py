@@ -1,0 +1,230 @@
+"""Result types: one frozen dataclass per kind of answer, each with ``to_dict()``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Optional
+
+import numpy as np
+
+__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
+
+
+class Verdict(str, Enum):
+    """The answer to "do the LMIs hold?"."""
+
+    FEASIBLE = "feasible"
+    INFEASIBLE = "infeasible"
+    INCONCLUSIVE = "inconclusive"
+
+
+def _ro(a):
+    a = np.array(a, dtype=float, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class AnalysisResult:
+    """Stability analysis by (49) + (52) at one delay.
+
+    Attributes
+    ----------
+    verdict : Verdict
+    feasible : bool
+        True only when the margin t* exceeds ``margin_tol`` *and* the certificate checks.
+    certified : bool
+        Every block rebuilt in float64 from the solver's variables holds with margin.
+    margin : float
+        t*: the largest t with every block >= t I under the normalisation.
+    """
+
+    verdict: Verdict
+    feasible: bool
+    certified: bool
+    margin: float
+    margin_tol: float
+    r: float
+    decision_variables: int
+    solver: str
+    engine: str
+    solve_time_s: float
+    wall_time_s: float
+    checks: tuple = ()
+    variables: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    equations: str = "(49), (52)"
+    spectral_abscissa: Optional[float] = None
+
+    def to_dict(self) -> dict:
+        return {
+            "feasible": bool(self.feasible),
+            "certified": bool(self.certified),
+            "margin": float(self.margin),
+            "decision_variables": int(self.decision_variables),
+            "solver": self.solver,
+            "solve_time_s": float(self.solve_time_s),
+            "verdict": self.verdict.value,
+            "delay": float(self.r),
+            "engine": self.engine,
+            "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
+            "equations": self.equations,
+            "message": self.message,
+            "spectral_abscissa": self.spectral_abscissa,
+        }
+
+    def raise_for_status(self):
+        """Raise :class:`~krasovskii.errors.KrasovskiiError` unless feasible."""
+        from ..errors import KrasovskiiError
+        if not self.feasible:
+            raise KrasovskiiError(f"LMIs {self.equations} not certified at r={self.r:g}: {self.message}")
+        return self
+
+    def __str__(self):
+        rows = [("verdict", self.verdict.value), ("delay r", f"{self.r:g}"),
+                ("margin t*", f"{self.margin:.3e} (tol {self.margin_tol:.0e})"),
+                ("certified", str(self.certified)),
+                ("decision variables", str(self.decision_variables)),
+                ("solver", f"{self.solver} ({self.engine})"),
+                ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.spectral_abscissa is not None:
+            rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
+        rows += _check_rows(self.checks)
+        rows.append(("note", self.message))
+        return format_table(f"Stability LMIs {self.equations}", rows)
+
+
+@dataclass(frozen=True, eq=False)
+class DissipativityResult:
+    """Dissipativity analysis by (33) + (49) for a given system (open or closed loop)."""
+
+    verdict: Verdict
+    gamma: Optional[float]
+    certified: bool
+    r: float
+    decision_variables: int
+    solver: str
+    engine: str
+    solve_time_s: float
+    wall_time_s: float
+    supply: str
+    checks: tuple = ()
+    variables: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    equations: str = "(33), (49)"
+    spectral_abscissa: Optional[float] = None
+    l2_gain: Optional[float] = None
+
+    @property
+    def feasible(self) -> bool:
+        return self.verdict == Verdict.FEASIBLE
+
+    def to_dict(self) -> dict:
+        return {"gamma": self.gamma, "certified": bool(self.certified),
+                "decision_variables": int(self.decision_variables),
+                "verdict": self.verdict.value, "feasible": self.feasible,
+                "delay": float(self.r), "supply": self.supply, "solver": self.solver,
+                "solve_time_s": float(self.solve_time_s),
+                "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
+                "equations": self.equations, "message": self.message,
+                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain}
+
+    def __str__(self):
+        rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
+                ("gamma", "-" if self.gamma is None else f"{self.gamma:.6g}"),
+                ("certified", str(self.certified)), ("delay r", f"{self.r:g}"),
+                ("decision variables", str(self.decision_variables)),
+                ("solver", f"{self.solver} ({self.engine})"),
+                ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.spectral_abscissa is not None:
+            rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
+        if self.l2_gain is not None:
+            rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
+        rows += _check_rows(self.checks)
+        rows.append(("note", self.message))
+        return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _check_rows(checks):
+    """Table rows of the float64 certificate checks (min eigenvalue of sign * block)."""
+    return [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}") for c in checks]
+
+
+def format_table(title, rows) -> str:
+    """A two-column plain-text table."""
+    w = max((len(str(a)) for a, _ in rows), default=0)
+    lines = [title, "-" * max(len(title), 20)]
+    lines += [f"{str(a).ljust(w)}  {b}" for a, b in rows]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True, eq=False)
+class SynthesisResult:
+    """A state-feedback design u = K x (Theorem 1 or 2) and its checks.
+
+    Attributes
+    ----------
+    verdict : Verdict
+        FEASIBLE when the design LMIs were solved and certified.
+    K : ndarray or None
+    gamma : float or None
+        The smallest certified bound for the returned K: min(gamma_design, gamma_analysis).
+    gamma_design : float or None
+        The bound of the design LMIs (21)+(22) or (21)+(62) that produced K (None when K
+        came from a redesign whose own certificate failed but whose re-analysis holds).
+    gamma_analysis : float or None
+        The bound of the slack-free re-analysis (33)+(49) (or (67) when robust) of K.
+    certified : bool
+        The design certificate holds, the closed loop's spectral abscissa is negative, and
+        (for an L2 gain) gamma is not below the closed loop's true L2 gain.
+    """
+
+    verdict: Verdict
+    K: Optional[np.ndarray]
+    gamma: Optional[float]
+    gamma_design: Optional[float]
+    gamma_analysis: Optional[float]
+    certified: bool
+    closed_loop_abscissa: Optional[float]
+    closed_loop_l2_gain: Optional[float]
+    decision_variables: int
+    solve_time_s: float
+    wall_time_s: float
+    r: float
+    supply: str
+    robust: bool
+    solver: str
+    tuning: dict = field(default_factory=dict)
+    checks: tuple = ()
+    message: str = ""
+    equations: str = ""
+
+    def to_dict(self) -> dict:
+        return {"K": None if self.K is None else np.asarray(self.K).tolist(),
+                "gamma": self.gamma, "gamma_design": self.gamma_design,
+                "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
+                "closed_loop_abscissa": self.closed_loop_abscissa,
+                "closed_loop_l2_gain": self.closed_loop_l2_gain,
+                "decision_variables": int(self.decision_variables),
+                "solve_time_s": float(self.solve_time_s), "wall_time_s": float(self.wall_time_s),
+                "verdict": self.verdict.value, "delay": self.r, "supply": self.supply,
+                "robust": self.robust, "solver": self.solver, "tuning": self.tuning,
+                "equations": self.equations, "message": self.message}
+
+    def __str__(self):
+        f = lambda x: "-" if x is None else f"{x:.6g}"  # noqa: E731
+        K = "-" if self.K is None else np.array2string(np.asarray(self.K), precision=5)
+        rows = [("verdict", self.verdict.value), ("design", self.equations),
+                ("supply rate", self.supply), ("K", K), ("gamma (certified)", f(self.gamma)),
+                ("gamma design", f(self.gamma_design)), ("gamma re-analysis", f(self.gamma_analysis)),
+                ("certified", str(self.certified)),
+                ("closed-loop abscissa", f(self.closed_loop_abscissa)),
+                ("closed-loop L2 gain", f(self.closed_loop_l2_gain)),
+                ("decision variables", str(self.decision_variables)),
+                ("solve time", f"{self.solve_time_s * 1e3:.1f} ms"), ("delay r", f"{self.r:g}")]
+        if self.tuning:
+            rows.append(("tuning", ", ".join(f"{k}={v}" for k, v in self.tuning.items()
+                                            if k != "history")))
+        rows.append(("note", self.message))
+        return format_table("State-feedback synthesis", rows)

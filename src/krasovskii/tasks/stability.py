@@ -1,0 +1,116 @@
+"""Delay-dependent stability by the LMIs (49) + (52) (Remark 3)."""
+
+from __future__ import annotations
+
+from ..errors import SolverFailure
+from ..lmi.analysis import stability_program
+from ..lmi.data import window_data
+from .results import AnalysisResult, Verdict
+from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
+from ..model.system import DelaySystem
+from .._validate import as_positive
+
+__all__ = ["StabilityTest", "analyze_stability", "DEFAULT_MARGIN_TOL"]
+
+DEFAULT_MARGIN_TOL = 1e-7
+
+
+class StabilityTest:
+    """The stability LMIs of one system, compiled once and solved for any delay r.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The open-loop system (inputs and outputs are ignored).
+    solver : str
+        SDP solver name (default Clarabel).
+    engine : {"auto", "direct", "cvxpy"}
+        See :class:`~krasovskii.solve.Solver`.
+    margin_tol : float
+        A result is feasible only when t* > margin_tol (and the certificate checks).
+
+    Examples
+    --------
+    >>> from krasovskii.io import read_system_file, example_path
+    >>> test = StabilityTest(read_system_file(example_path("example_4_1")).system)
+    >>> test(0.13).feasible, test(0.3).feasible
+    (True, False)
+    """
+
+    def __init__(self, system: DelaySystem, *, solver: str = DEFAULT_SOLVER,
+                 engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL, options=None):
+        if not isinstance(system, DelaySystem):
+            from ..errors import ValidationError
+            raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
+        self.system = system
+        self.program = stability_program(system)
+        self.solver = Solver(self.program, solver=solver, engine=engine, options=options)
+        self.margin_tol = as_positive(margin_tol, "margin_tol")
+
+    @property
+    def decision_variables(self) -> int:
+        return self.program.decision_variables
+
+    def __call__(self, r: float) -> AnalysisResult:
+        r = as_positive(r, "r")
+        data = window_data(self.system, r).as_dict()
+        try:
+            sol = self.solver.solve(data)
+        except SolverFailure as exc:
+            return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
+                                  margin=float("nan"), margin_tol=self.margin_tol, r=r,
+                                  decision_variables=self.decision_variables,
+                                  solver=self.solver.solver, engine=self.solver.engine,
+                                  solve_time_s=float("nan"), wall_time_s=float("nan"),
+                                  message=str(exc))
+        certified = sol.certified
+        if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
+            verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value} ({sol.message})"
+        elif sol.margin > self.margin_tol and certified:
+            verdict, msg = Verdict.FEASIBLE, "t* > tolerance and every block re-checked in float64"
+        elif sol.margin > self.margin_tol:
+            verdict, msg = Verdict.INCONCLUSIVE, (
+                f"t* > tolerance but the float64 re-check failed (smallest margin "
+                f"{sol.min_check():.2e}); try an interior-point solver (CLARABEL)")
+        else:
+            verdict, msg = Verdict.INFEASIBLE, "no margin: t* <= tolerance"
+        return AnalysisResult(verdict=verdict, feasible=verdict == Verdict.FEASIBLE,
+                              certified=certified and verdict == Verdict.FEASIBLE,
+                              margin=sol.margin, margin_tol=self.margin_tol, r=r,
+                              decision_variables=self.decision_variables,
+                              solver=sol.solver, engine=sol.engine,
+                              solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
+                              checks=sol.checks, variables=sol.values, message=msg)
+
+
+def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
+                      engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
+                      options=None, check: bool = True) -> AnalysisResult:
+    """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
+
+    Parameters
+    ----------
+    check : bool
+        Also compute the spectral abscissa (the independent judge).  A feasible LMI with a
+        non-negative abscissa would contradict the theorem: the verdict is then
+        "inconclusive" and the message says why.
+
+    Returns
+    -------
+    AnalysisResult
+        ``feasible`` is True only when the margin t* > ``margin_tol`` and every block,
+        rebuilt in float64 from the solver's variables, holds (its eigenvalues checked).
+    """
+    res = StabilityTest(system, solver=solver, engine=engine, margin_tol=margin_tol,
+                        options=options)(r)
+    if not check:
+        return res
+    from dataclasses import replace
+    from ..judges.spectrum import spectral_abscissa
+    a = float(spectral_abscissa(system, res.r))
+    if res.feasible and a >= 0:
+        return replace(res, verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
+                       spectral_abscissa=a,
+                       message="LMIs certified but the spectral abscissa is >= 0: contradiction, "
+                               "please report")
+    return replace(res, spectral_abscissa=a)
