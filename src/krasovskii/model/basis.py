@@ -26,6 +26,7 @@ import sympy as sp
 from .._validate import as_matrix, as_positive, frozen
 from ..errors import KernelError, ValidationError
 from .expressions import TAU, parse_expression
+from .windows import gram_mp, laplace_window, van_loan_window
 
 __all__ = ["KernelBasis"]
 
@@ -267,25 +268,7 @@ class KernelBasis:
             out = (frozen(0.5 * (G + G.T)), frozen(self(-r)))
             self._cache[("window", r)] = out
             return out
-        blk = np.zeros((2 * rho, 2 * rho))
-        blk[:rho, :rho] = self.M
-        blk[:rho, rho:] = np.outer(self.m0, self.m0)
-        blk[rho:, rho:] = -self.M.T
-        E = sla.expm(blk * r)
-        Em = E[rho:, rho:].T  # expm(-M r)
-        G = Em @ E[:rho, rho:]
-        # Rounding in the product is about eps |Em| |E12|; for strongly non-normal M that
-        # cancels: recompute the same closed form in extended precision (rare: high-degree
-        # quasi-polynomial bases).
-        growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
-        # Nearly dependent functions on a short window (1, sin 12 tau, cos 12 tau at
-        # r = 1e-3) make F^{-1} ill-conditioned; its small eigenvalues then carry a relative
-        # error ~ eps cond(F^{-1}), which the orthonormalisation would turn into F != I.
-        # Both cases: recompute in extended precision (rare, cached per r).
-        with np.errstate(all="ignore"):
-            cond = np.linalg.cond(0.5 * (G + G.T))
-        if not np.isfinite(growth) or growth > 1e6 or not np.isfinite(cond) or cond > 1e6:
-            G, Em = _window_mp(blk, r, rho, max(growth, cond if np.isfinite(cond) else 1e30))
+        G, Em, cond = van_loan_window(self.M, self.m0, r)
         G = frozen(0.5 * (G + G.T))
         out = (G, frozen(Em @ self.m0 if self.evaluator is None else self(-r)))
         if len(self._cache) > 256:
@@ -307,23 +290,7 @@ class KernelBasis:
     def gram_mp(self, r: float, dps: int = 40):
         """F^{-1} and m(-r) as mpmath matrices computed at ``dps`` digits (the Van Loan
         exponential of :meth:`gram` in extended precision), for ill-conditioned windows."""
-        import mpmath
-        r = as_positive(r, "r")
-        rho = self.rho
-        with mpmath.workdps(dps):
-            M = mpmath.matrix(self.M.tolist())
-            m0 = mpmath.matrix(self.m0.tolist())
-            blk = mpmath.zeros(2 * rho, 2 * rho)
-            for i in range(rho):
-                for j in range(rho):
-                    blk[i, j] = M[i, j] * r
-                    blk[i, rho + j] = m0[i] * m0[j] * r
-                    blk[rho + i, rho + j] = -M[j, i] * r
-            E = mpmath.expm(blk)
-            Em = E[rho:, rho:].T
-            G = Em * E[:rho, rho:]
-            mr = Em * m0
-        return G, mr
+        return gram_mp(self.M, self.m0, as_positive(r, "r"), dps)
 
     def laplace(self, s, r: float, *, derivative: bool = False):
         """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.
@@ -344,23 +311,7 @@ class KernelBasis:
         J : (..., rho) complex array
         dJ : (..., rho) complex array, if ``derivative``
         """
-        s_arr = np.asarray(s, dtype=complex)
-        rho = self.rho
-        flat = s_arr.ravel()
-        blk = np.zeros((flat.size, rho + 2, rho + 2), dtype=complex)
-        blk[:, :rho, :rho] = -self.M[None, :, :]
-        idx = np.arange(rho)
-        blk[:, idx, idx] -= flat[:, None]
-        blk[:, :rho, rho] = self.m0
-        blk[:, rho, rho + 1] = 1.0
-        E = sla.expm(blk * r)
-        J = E[:, :rho, rho]
-        J = J.reshape(s_arr.shape + (rho,))
-        if not derivative:
-            return J
-        # int_0^r u e^{Bu} m0 du = r E12 - E13 ;  dJ/ds = -that
-        dJ = -(r * E[:, :rho, rho] - E[:, :rho, rho + 1])
-        return J, dJ.reshape(s_arr.shape + (rho,))
+        return laplace_window(self.M, self.m0, s, r, derivative=derivative)
 
     # ------------------------------------------------------------------ changes of basis
     def transformed(self, T) -> "KernelBasis":
@@ -385,20 +336,6 @@ class KernelBasis:
     def orthonormalized(self, r: float) -> "KernelBasis":
         """The equivalent orthonormal basis on [-r, 0] (its Gram matrix is the identity)."""
         return self.transformed(self.orthonormalizer(r))
-
-
-def _window_mp(blk, r, rho, growth):
-    """The Van Loan exponential of :meth:`KernelBasis.gram` in extended precision."""
-    import mpmath
-    digits = 20 + int(np.ceil(np.log10(growth))) if np.isfinite(growth) else 60
-    with mpmath.workdps(min(max(digits, 30), 120)):
-        A = mpmath.matrix(blk.tolist()) * mpmath.mpf(r)
-        E = mpmath.expm(A)
-        Em = E[rho:, rho:].T
-        G = Em * E[:rho, rho:]
-        G = np.array(G.tolist(), dtype=float)
-        Em = np.array(Em.tolist(), dtype=float)
-    return G, Em
 
 
 def _independent(M: np.ndarray, m0: np.ndarray) -> bool:
