@@ -33,6 +33,7 @@ _LAZY = {
     "ExpressionError": ("errors", "ExpressionError"),
     "SystemFileError": ("errors", "SystemFileError"),
     "SolverFailure": ("errors", "SolverFailure"),
+    "LimitError": ("limits", "LimitError"),
 }
 
 __all__ = sorted(_LAZY) + ["__version__"]
