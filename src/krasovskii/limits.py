@@ -84,7 +84,7 @@ _TABLE = [
     Limit("file_size", 1_000_000, "size of a system file", soft=False, unit=" bytes"),
     # ---- the delay and the grids
     Limit("delay", 1e4, "the delay r", soft=False),
-    Limit("delay_norm", 1e4, "||A1|| r + ||A2|| r + ||A3|| r^2 (sets the collocation size)",
+    Limit("delay_norm", 1e4, "(||A1|| + ||A2|| + ||A3|| r) r, which sets the collocation size",
           soft=False),
     Limit("grid_points", 100_000, "coarse grid points of a sweep", soft=True),
     Limit("bisection_tol", 1e-13, "--tol relative to the sweep interval (|B| + |A|)",
@@ -179,6 +179,7 @@ def describe() -> str:
     """The table of limits as Markdown (the README's list is this table)."""
     rows = ["| limit | value | bounds | lifted by --force |", "|---|---|---|---|"]
     for lim in _TABLE:
-        rows.append(f"| `{lim.name}` | {_fmt(lim.value)}{lim.unit} | {lim.what} | "
+        what = lim.what.replace("|", "\\|")
+        rows.append(f"| `{lim.name}` | {_fmt(lim.value)}{lim.unit} | {what} | "
                     f"{'yes' if lim.soft else 'no'} |")
     return "\n".join(rows)
