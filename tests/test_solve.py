@@ -7,9 +7,9 @@ from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.lmi.analysis import stability_program
 from krasovskii.lmi.blocks import CVXPY, NUMPY
 from krasovskii.lmi.data import window_data
-from krasovskii.lmi.dissipative import (dissipativity_program, robust_analysis_program,
-                                        robust_slack_program, slack_program, theorem1_program,
-                                        theorem2_program, uncertainty_H_rows)
+from krasovskii.lmi.dissipative import dissipativity_program, slack_program, theorem1_program
+from krasovskii.lmi.robust import (robust_analysis_program, robust_slack_program,
+                                   theorem2_program, uncertainty_H_rows)
 from krasovskii.lmi.solve import Solver, SolverStatus, _DirectClarabel, check_certificate
 from krasovskii.model.supply import SupplyRate
 

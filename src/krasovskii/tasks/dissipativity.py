@@ -9,8 +9,8 @@ import numpy as np
 from .._validate import as_matrix, as_positive
 from ..errors import SolverFailure
 from ..lmi.data import window_data
-from ..lmi.dissipative import (dissipativity_program, robust_analysis_program,
-                              uncertainty_H_rows)
+from ..lmi.dissipative import dissipativity_program
+from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
 from .results import DissipativityResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
 from ..model.supply import SupplyRate

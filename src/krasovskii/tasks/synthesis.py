@@ -28,10 +28,10 @@ from .._validate import as_positive, as_real
 from .dissipativity import result_from_solution, solve_certified
 from ..errors import SolverFailure, ValidationError
 from ..lmi.data import window_data
-from ..lmi.dissipative import (dissipativity_program, robust_analysis_program,
-                              robust_slack_program, slack_program,
-                              theorem1_program, theorem2_program, tuning_from_slack,
-                              uncertainty_H_rows)
+from ..lmi.dissipative import (dissipativity_program, slack_program, theorem1_program,
+                              tuning_from_slack)
+from ..lmi.robust import (robust_analysis_program, robust_slack_program, theorem2_program,
+                         uncertainty_H_rows)
 from .results import SynthesisResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
 from ..model.supply import SupplyRate

@@ -1,112 +1,27 @@
-"""Solve an :class:`~krasovskii.lmi.program.LMIProgram` and check its certificate.
+"""The ``direct`` engine (default with Clarabel).
 
-Two engines share one description of the program:
-
-* ``direct`` (default with Clarabel): the builders are evaluated once per solve on the
-  stacked unit vectors of the decision variables (:data:`~krasovskii.lmi.blocks.BATCH`),
-  which yields the conic data A x + s = b, s in K directly; Clarabel is called without a
-  modelling layer.  The variable layout, index maps and cones are compiled once.
-* ``cvxpy``: the program becomes a cvxpy problem whose data are cvxpy Parameters, compiled
-  once and re-solved for new data; any solver cvxpy knows (SCS, CVXOPT, MOSEK, ...).
-
-After every solve the blocks are rebuilt in float64 from the returned variables with the
-very builders that defined them, symmetrised, and their eigenvalues checked: only a
-program whose every strict block holds with a positive margin is *certified*.
+The builders are evaluated once per solve on the stacked unit vectors of the decision
+variables (:data:`~krasovskii.lmi.blocks.BATCH`), which yields the conic data
+A x + s = b, s in K directly; Clarabel is called without a modelling layer.  The variable
+layout, index maps and cones are compiled once.  The coefficient tensors of every block
+are kept for the certificate check (:meth:`_DirectClarabel.affine_checks`).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from enum import Enum
 
 import numpy as np
 import scipy.sparse as sps
 
-from ..errors import SolverFailure, ValidationError
-from .blocks import BATCH, CVXPY, NUMPY
-from .program import LMIProgram
-
-__all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
-           "check_certificate", "DEFAULT_SOLVER"]
-
-DEFAULT_SOLVER = "CLARABEL"
+from ...errors import SolverFailure, ValidationError
+from ..blocks import BATCH
+from ..program import LMIProgram
+from .cache import _same_data
+from .certificate import _block_check
+from .solution import Solution, SolverStatus
 
 
-class SolverStatus(str, Enum):
-    """What the solver said, in our words."""
-
-    SOLVED = "solved"
-    INACCURATE = "inaccurate"
-    INFEASIBLE = "infeasible"
-    UNBOUNDED = "unbounded"
-    ERROR = "error"
-
-
-@dataclass(frozen=True)
-class BlockCheck:
-    """The float64 re-check of one matrix inequality."""
-
-    name: str
-    equation: str
-    sign: int
-    min_eigenvalue: float  # of sign * B (must be > 0 for a strict block)
-    asymmetry: float
-    size: int
-
-    @property
-    def holds(self) -> bool:
-        return self.min_eigenvalue > 0
-
-
-@dataclass(frozen=True, eq=False)
-class Solution:
-    """The raw answer of one solve."""
-
-    status: SolverStatus
-    values: dict  # name -> float ndarray
-    objective: float
-    margin: float  # t* for margin problems, the strict margin used otherwise
-    solver: str
-    engine: str
-    solve_time_s: float  # the solver's own reported time
-    wall_time_s: float  # our call, data building included
-    message: str = ""
-    checks: tuple = field(default=())
-
-    @property
-    def certified(self) -> bool:
-        return bool(self.checks) and all(c.holds for c in self.checks)
-
-    def min_check(self) -> float:
-        return min((c.min_eigenvalue for c in self.checks), default=float("nan"))
-
-
-def check_certificate(program: LMIProgram, values: dict, data: dict, *,
-                      rel_tol: float = 1e-10) -> tuple:
-    """Rebuild every block from ``values`` in float64 and return its eigenvalue check.
-
-    The returned ``min_eigenvalue`` is that of ``sign * B`` minus ``rel_tol * max(1, |B|)``,
-    so a block *holds* only with that margin.
-    """
-    dd = {**program.constant_data, **data}
-    return tuple(_block_check(blk, np.asarray(blk.builder(values, dd, NUMPY), dtype=float), rel_tol)
-                 for blk in program.blocks)
-
-
-def _block_check(blk, B, rel_tol):
-    D = B - B.T
-    asym = float(np.abs(D).max()) if D.size else 0.0
-    Bs = (0.5 * blk.sign) * (B + B.T)
-    scale = max(1.0, float(np.abs(Bs).max())) if Bs.size else 1.0
-    ev = float(np.linalg.eigvalsh(Bs)[0]) if Bs.size else np.inf
-    if asym > 1e-8 * scale:
-        ev = -np.inf  # a builder that is not symmetric is a bug, never a certificate
-    return BlockCheck(blk.name, blk.equation, blk.sign,
-                      ev - (rel_tol * scale if blk.strict else 0.0), asym, B.shape[0])
-
-
-# ---------------------------------------------------------------------- engines
 def _svec_indices(k):
     iu, ju = [], []
     for j in range(k):
@@ -362,151 +277,3 @@ class _DirectClarabel:
                 X[jj, ii] = x[idx]
             values[v.name] = X
         return values
-
-
-class _Cvxpy:
-    engine = "cvxpy"
-
-    def __init__(self, program: LMIProgram, data_template: dict, strict_margin: float):
-        import cvxpy as cp
-        self.program = program
-        self.vars = {v.name: cp.Variable(v.shape, symmetric=v.symmetric, name=v.name)
-                     if v.symmetric else cp.Variable(v.shape, name=v.name)
-                     for v in program.variables}
-        self.params = {}
-        for key in program.parameters:
-            if key not in data_template:
-                continue
-            val = data_template[key]
-            if isinstance(val, np.ndarray):
-                self.params[key] = cp.Parameter(val.shape, name=key)
-            else:
-                self.params[key] = cp.Parameter(name=key)
-        self.fixed = {k: val for k, val in data_template.items() if k not in self.params}
-        dd = {**program.constant_data, **data_template, **self.params}
-        cons = []
-        self.t = cp.Variable(name="margin") if program.objective == "margin" else None
-        for blk in program.blocks:
-            E = blk.builder(self.vars, dd, CVXPY)
-            k = E.shape[0]
-            Es = blk.sign * (E + E.T) / 2
-            if blk.strict:
-                bound = self.t if self.t is not None else strict_margin
-                cons.append(Es >> bound * np.eye(k) if k > 1 else Es >= bound)
-            else:
-                cons.append(Es >> 0 if k > 1 else Es >= 0)
-        if self.t is not None:
-            cons.append(program.normalization(self.vars, dd, CVXPY) <= program.normalization_bound)
-            obj = cp.Maximize(self.t)
-        else:
-            obj = cp.Minimize(program.cost(self.vars, dd, CVXPY))
-        self.problem = cp.Problem(obj, cons)
-        self.strict_margin = strict_margin
-
-    def solve(self, data, *, solver, options):
-        import cvxpy as cp
-        t0 = time.perf_counter()
-        for key, p in self.params.items():
-            p.value = data[key]
-        try:
-            self.problem.solve(solver=solver, **(options or {}))
-        except cp.error.SolverError as exc:
-            raise SolverFailure(f"{solver} failed: {exc}") from exc
-        wall = time.perf_counter() - t0
-        st = self.problem.status
-        status = {"optimal": SolverStatus.SOLVED, "optimal_inaccurate": SolverStatus.INACCURATE,
-                  "infeasible": SolverStatus.INFEASIBLE,
-                  "infeasible_inaccurate": SolverStatus.INFEASIBLE,
-                  "unbounded": SolverStatus.UNBOUNDED,
-                  "unbounded_inaccurate": SolverStatus.UNBOUNDED}.get(st, SolverStatus.ERROR)
-        values = {k: (np.array(v.value, dtype=float) if v.value is not None
-                      else np.full(v.shape, np.nan)) for k, v in self.vars.items()}
-        stats = self.problem.solver_stats
-        solve_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else wall
-        if self.t is not None:
-            t = float(self.t.value) if self.t.value is not None else float("nan")
-        else:
-            t = self.strict_margin
-        obj = float(self.problem.value) if self.problem.value is not None else float("nan")
-        return Solution(status=status, values=values, objective=obj, margin=t,
-                        solver=str(solver).upper(), engine=self.engine,
-                        solve_time_s=solve_time, wall_time_s=wall, message=f"cvxpy: {st}")
-
-
-class Solver:
-    """A compiled program: solve it for new data without rebuilding.
-
-    Parameters
-    ----------
-    program : LMIProgram
-    solver : str
-        ``"CLARABEL"`` (default), ``"SCS"``, or any solver name cvxpy knows.
-    engine : {"auto", "direct", "cvxpy"}
-        ``"auto"``: the direct conic path for Clarabel, cvxpy otherwise.
-    strict_margin : float
-        For "minimize" programs, strict blocks are imposed as >= strict_margin I.
-    options : dict
-        Passed to the solver.
-    """
-
-    def __init__(self, program: LMIProgram, *, solver: str = DEFAULT_SOLVER,
-                 engine: str = "auto", strict_margin: float = 1e-6, options=None):
-        solver = (solver or DEFAULT_SOLVER).upper()
-        if engine not in ("auto", "direct", "cvxpy"):
-            raise ValidationError(f"engine: expected 'auto', 'direct' or 'cvxpy', got {engine!r}")
-        if engine == "direct" and solver != "CLARABEL":
-            raise ValidationError("engine 'direct' is only available with solver CLARABEL")
-        if solver != "CLARABEL" or engine == "cvxpy":
-            _check_solver_available(solver)
-        self.program = program
-        self.solver = solver
-        self.engine = "direct" if (engine == "auto" and solver == "CLARABEL") else (
-            "cvxpy" if engine == "auto" else engine)
-        self.strict_margin = float(strict_margin)
-        self.options = dict(options or {})
-        self._impl = _DirectClarabel(program) if self.engine == "direct" else None
-
-    def solve(self, data: dict) -> Solution:
-        """Solve for ``data`` and attach the certificate check."""
-        if self.engine == "direct":
-            sol = self._impl.solve(data, strict_margin=self.strict_margin, options=self.options)
-        else:
-            if self._impl is None or not _same_data(self._impl.fixed, data):
-                self._impl = _Cvxpy(self.program, data, self.strict_margin)
-            sol = self._impl.solve(data, solver=self.solver, options=self.options)
-        ok_values = all(np.all(np.isfinite(v)) for v in sol.values.values())
-        if not ok_values:
-            checks = ()
-        elif self.engine == "direct":
-            checks = self._impl.affine_checks(self._impl.last_x)
-        else:  # rebuilt by the builders themselves, independently of cvxpy's compilation
-            checks = check_certificate(self.program, sol.values, data)
-        return Solution(**{**sol.__dict__, "checks": checks})
-
-
-def _same_data(fixed, data):
-    for k, v in fixed.items():
-        w = data.get(k)
-        if isinstance(v, np.ndarray) or isinstance(w, np.ndarray):
-            if not (isinstance(v, np.ndarray) and isinstance(w, np.ndarray)
-                    and v.shape == w.shape and np.array_equal(v, w)):
-                return False
-        elif isinstance(v, tuple) and isinstance(w, tuple):
-            if len(v) != len(w) or not all(
-                    a[0] == b[0] and np.array_equal(a[1], b[1]) for a, b in zip(v, w)):
-                return False
-        elif v != w:
-            return False
-    return True
-
-
-def solve_program(program: LMIProgram, data: dict, **kwargs) -> Solution:
-    """One-shot solve (builds a :class:`Solver`)."""
-    return Solver(program, **kwargs).solve(data)
-
-
-def _check_solver_available(name):
-    import cvxpy as cp
-    if name not in cp.installed_solvers():
-        raise ValidationError(
-            f"solver {name!r}: not installed; available: {', '.join(sorted(cp.installed_solvers()))}")

@@ -1,0 +1,38 @@
+"""Solve an :class:`~krasovskii.lmi.program.LMIProgram` and check its certificate.
+
+Two engines share one description of the program:
+
+* ``direct`` (default with Clarabel): the builders are evaluated once per solve on the
+  stacked unit vectors of the decision variables (:data:`~krasovskii.lmi.blocks.BATCH`),
+  which yields the conic data A x + s = b, s in K directly; Clarabel is called without a
+  modelling layer.  The variable layout, index maps and cones are compiled once.
+* ``cvxpy``: the program becomes a cvxpy problem whose data are cvxpy Parameters, compiled
+  once and re-solved for new data; any solver cvxpy knows (SCS, CVXOPT, MOSEK, ...).
+
+After every solve the blocks are rebuilt in float64 from the returned variables with the
+very builders that defined them, symmetrised, and their eigenvalues checked: only a
+program whose every strict block holds with a positive margin is *certified*.
+
+Modules:
+
+* ``solution`` -- :class:`SolverStatus`, :class:`BlockCheck`, :class:`Solution`;
+* ``certificate`` -- the float64 re-check, :func:`check_certificate`;
+* ``clarabel_direct`` -- the direct Clarabel engine (``_DirectClarabel``);
+* ``cvxpy_engine`` -- the cvxpy engine (``_Cvxpy``);
+* ``cache`` -- the data-equality test that decides when compiled state is reused;
+* ``solver`` -- the :class:`Solver` front, :func:`solve_program`, ``DEFAULT_SOLVER``.
+
+Every name of the former single module ``krasovskii.lmi.solve`` is re-exported here.
+"""
+
+from __future__ import annotations
+
+from .cache import _same_data
+from .certificate import _block_check, check_certificate
+from .clarabel_direct import _DirectClarabel, _svec_indices
+from .cvxpy_engine import _Cvxpy
+from .solution import BlockCheck, Solution, SolverStatus
+from .solver import DEFAULT_SOLVER, Solver, _check_solver_available, solve_program
+
+__all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
+           "check_certificate", "DEFAULT_SOLVER"]
