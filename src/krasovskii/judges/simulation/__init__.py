@@ -1,0 +1,31 @@
+"""Time-domain simulation of the distributed-delay system (1) / closed loop (3).
+
+Modules, lowest first (each imports only those above it):
+
+* ``history`` -- the initial function phi on [-r, 0] and zeta(0);
+* ``trajectory`` -- the dense solution, segment by segment, and its quadrature nodes;
+* ``delayed_state`` -- x(t - r) from a finished segment, fast for scalar times;
+* ``result`` -- :class:`SimulationResult`;
+* ``integrator`` -- :func:`simulate`, the method of steps with the exact distributed
+  term (eq 27);
+* ``l2_estimate`` -- :func:`l2_gain_estimate`, ||z||_2 / ||w||_2 from zero history;
+* ``sinusoid_search`` -- :func:`worst_case_sinusoid` and :class:`SinusoidSearch`;
+* ``expression_signals`` -- :class:`ExpressionSignal` and
+  :func:`disturbance_from_expressions`.
+"""
+
+from .expression_signals import ExpressionSignal, disturbance_from_expressions
+from .integrator import simulate
+from .l2_estimate import l2_gain_estimate
+from .result import SimulationResult
+from .sinusoid_search import SinusoidSearch, worst_case_sinusoid
+
+__all__ = [
+    "SimulationResult",
+    "SinusoidSearch",
+    "ExpressionSignal",
+    "simulate",
+    "l2_gain_estimate",
+    "worst_case_sinusoid",
+    "disturbance_from_expressions",
+]

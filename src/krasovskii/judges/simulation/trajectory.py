@@ -1,0 +1,90 @@
+"""The dense solution of a simulation: the history on [-r, 0] and one segment per delay.
+
+:class:`_Trajectory` evaluates x, zeta and the output z of eq (1) anywhere in [-r, T]
+from the solver's dense output, and gives the Gauss-Legendre nodes (8 per solver step)
+on which L2 norms are integrated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Gauss-Legendre nodes on [0, 1] used to integrate over each solver step
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+class _Trajectory:
+    """Dense solution: the history on [-r, 0] and one OdeSolution per segment."""
+
+    def __init__(self, system, r, history, u, w):
+        self.system = system
+        self.r = r
+        self.history = history
+        self.u = u
+        self.w = w
+        self.n = system.n
+        self.segments = []  # (t0, t1, OdeSolution)
+        self.starts = np.zeros(0)
+
+    def add(self, t0, t1, sol):
+        self.segments.append((t0, t1, sol))
+        self.starts = np.array([s[0] for s in self.segments])
+
+    @property
+    def T(self):
+        return self.segments[-1][1] if self.segments else 0.0
+
+    def y_at(self, times):
+        """[x; zeta] at times in [0, T], shape (k, n (1 + rho))."""
+        times = np.asarray(times, dtype=float).ravel()
+        out = np.empty((times.size, self.n * (1 + self.system.rho)))
+        if times.size == 0:
+            return out
+        idx = np.clip(np.searchsorted(self.starts, times, side="right") - 1,
+                      0, len(self.segments) - 1)
+        for k in np.unique(idx):
+            sel = idx == k
+            t0, t1, sol = self.segments[k]
+            out[sel] = np.asarray(sol(np.clip(times[sel], t0, t1))).T.reshape(sel.sum(), -1)
+        return out
+
+    def x_at(self, times):
+        """x at times in [-r, T] (the history for negative times), shape (k, n)."""
+        times = np.asarray(times, dtype=float).ravel()
+        out = np.empty((times.size, self.n))
+        neg = times < 0
+        if np.any(neg):
+            out[neg] = self.history.values(np.maximum(times[neg], -self.r))
+        if np.any(~neg):
+            out[~neg] = self.y_at(times[~neg])[:, :self.n]
+        return out
+
+    def output_and_w(self, times):
+        """z(t) (eq 1) and w(t) at times in [0, T]."""
+        s = self.system
+        times = np.asarray(times, dtype=float).ravel()
+        y = self.y_at(times)
+        x, zeta = y[:, :self.n], y[:, self.n:]
+        xd = self.x_at(times - self.r)
+        z = x @ s.C1.T + xd @ s.C2.T + zeta @ s.C3.T
+        wv = np.zeros((times.size, s.q))
+        if self.w is not None:
+            wv = np.array([self.w(t) for t in times]).reshape(times.size, s.q)
+            z += wv @ s.D2.T
+        if self.u is not None:
+            uv = np.array([self.u(t) for t in times]).reshape(times.size, s.p)
+            z += uv @ s.D1.T
+        return z, wv
+
+    def quadrature_nodes(self):
+        """Gauss-Legendre nodes and weights (8 per solver step) covering [0, T]."""
+        nodes, weights = [], []
+        for t0, t1, sol in self.segments:
+            ts = np.asarray(sol.ts)
+            a, b = ts[:-1], ts[1:]
+            h = b - a
+            nodes.append((a[:, None] + h[:, None] * _GL_X[None, :]).ravel())
+            weights.append((h[:, None] * _GL_W[None, :]).ravel())
+        return np.concatenate(nodes), np.concatenate(weights)
