@@ -1,0 +1,21 @@
+"""Frequency response and L2 gain (H-infinity norm) of the disturbance channel w -> z.
+
+With u = 0 (apply :meth:`DelaySystem.closed_loop` first for a closed loop) the transfer
+function is G(s) = C(s) (s I - A(s))^{-1} B2 + D2, and for an exponentially stable system
+the L2 gain is sup_w sigma_max(G(i w)).
+
+Modules:
+
+``transfer``
+    The channel w -> z at one delay (batched G(s), the high-frequency envelope and tail
+    bound) and :func:`transfer_function`.
+``l2gain``
+    The search for the peak of sigma_max G(i w): :func:`l2_gain` and :class:`L2GainResult`.
+"""
+
+from __future__ import annotations
+
+from .l2gain import L2GainResult, l2_gain
+from .transfer import transfer_function
+
+__all__ = ["transfer_function", "l2_gain", "L2GainResult"]

@@ -1,0 +1,42 @@
+"""Characteristic roots of the open-loop system (u = w = 0).
+
+The characteristic matrix of eq (1) is
+
+    Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i,
+    J(s) = int_{-r}^0 e^{s tau} m(tau) dtau,
+
+(A3 = [A3_1, ..., A3_rho], the blocks of :meth:`DelaySystem.kernel_blocks`), and the
+characteristic roots are the zeros of det Delta(s).  Chebyshev collocation of the
+infinitesimal generator gives candidates, Newton's method on the exact equation refines
+them, and the number of nodes grows until a root bound certifies that no root to the
+right of the last one reported was missed.
+
+Modules, lowest first (each imports only modules above it in this list):
+
+``caches``
+    The LRU helper, the per-basis cache and the Gauss-Legendre cache.
+``transform``
+    The kernel transform: m(tau), J(s) and dJ/ds in closed form, one per (basis, r).
+``collocation``
+    Stage 1: Chebyshev nodes and differentiation matrix, kernel quadrature weights, and
+    the number of nodes N against the resolved |s| r.
+``characteristic``
+    The problem object (one system at one delay): Delta(s) and Delta'(s), relative
+    residuals, the root bound R(alpha), the collocation eigenvalues.
+``refine``
+    Stage 2: Newton refinement on det Delta(s) = 0, acceptance, dedupe and ordering.
+``result``
+    :class:`SpectrumResult`.
+``roots``
+    The public functions :func:`spectrum`, :func:`spectral_abscissa` and
+    :func:`characteristic_matrix`, and the loop that chooses N.
+"""
+
+from __future__ import annotations
+
+from .collocation import MAX_MATRIX_SIZE, N_MIN
+from .refine import RESIDUAL_TOL
+from .result import SpectrumResult
+from .roots import characteristic_matrix, spectral_abscissa, spectrum
+
+__all__ = ["SpectrumResult", "spectrum", "spectral_abscissa", "characteristic_matrix"]

@@ -1,0 +1,116 @@
+"""Stage 1: Chebyshev collocation of the infinitesimal generator of the solution semigroup.
+
+The nodes are theta_0 = 0 > ... > theta_N = -r (Breda, Maset & Vermiglio, "Pseudospectral
+differencing methods for characteristic roots of delay differential equations", SIAM J.
+Sci. Comput. 27 (2005) 482-495; and "Stability of linear delay differential equations",
+Springer 2015).  Rows 1..N of the matrix are the differentiation matrix (x) I_n; row 0 is
+the right-hand side of the equation applied to the interpolating polynomial:
+A1 at node 0, A2 at node N and sum_k [int_{-r}^0 A3~(tau) l_k(tau) dtau] at node k
+(l_k the Lagrange polynomials), the integrals by Gauss-Legendre quadrature.
+
+This module holds what depends only on (N, r) or (basis, r, N) -- nodes, differentiation
+matrix, block rows 1..N, the quadrature weights W[k, i] = int m_i l_k, all cached -- and
+the resolution: N intervals resolve every eigenvalue with |s| r up to about rho_max(N)
+(the Chebyshev interpolation error of e^{s theta} on [-r, 0] is below 1e-6 there).  Row 0
+and the eigenvalues are assembled by :meth:`_Problem.collocation_eigenvalues`
+(:mod:`.characteristic`), which knows the system.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+
+from ...model.basis import KernelBasis
+from .caches import _basis_cache, _gauss, _lru_get, _round_up
+from .transform import _transform
+
+
+#: smallest and largest number of collocation intervals chosen automatically
+N_MIN = 20
+MAX_MATRIX_SIZE = 800  # n (N + 1) <= this when N is chosen automatically
+#: Chebyshev interpolation error of e^{s theta} accepted inside the trusted region
+_RESOLUTION_TOL = 1e-6
+_CHEB_CACHE: OrderedDict = OrderedDict()
+
+
+def _chebyshev(N: int, r: float):
+    """Nodes theta_j = (r/2)(cos(j pi/N) - 1), the differentiation matrix, barycentric weights."""
+    def make():
+        j = np.arange(N + 1)
+        x = np.cos(np.pi * j / N)
+        c = np.ones(N + 1)
+        c[0] = c[-1] = 2.0
+        c *= (-1.0) ** j
+        dX = x[:, None] - x[None, :]
+        D = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
+        D -= np.diag(D.sum(axis=1))
+        w = (-1.0) ** j
+        w[0] *= 0.5
+        w[-1] *= 0.5
+        theta = 0.5 * r * (x - 1.0)
+        theta[0], theta[-1] = 0.0, -r
+        return theta, D * (2.0 / r), x, w
+    return _lru_get(_CHEB_CACHE, (N, r), make)
+
+
+def _lagrange_matrix(t, x, w):
+    """L[q, k] = l_k(t_q) for the nodes x with barycentric weights w (second form)."""
+    diff = t[:, None] - x[None, :]
+    exact = diff == 0
+    diff[exact] = 1.0
+    C = w[None, :] / diff
+    L = C / C.sum(axis=1, keepdims=True)
+    rows = np.flatnonzero(exact.any(axis=1))
+    for q in rows:
+        L[q] = exact[q].astype(float)
+    return L
+
+
+def _collocation_data(basis: KernelBasis, r: float, N: int):
+    """What depends only on (basis, r, N): nodes, D, W[k, i] = int m_i l_k, quadrature."""
+    def make():
+        theta, D, x, w = _chebyshev(N, r)
+        tr = _transform(basis, r)
+        # exact for polynomials of degree 2Q - 1 >= N + (degree resolving m on [-r, 0])
+        Q = _round_up(N + 24 + int(math.ceil(1.5 * r * tr.mu_max)))
+        xg, wg = _gauss(Q)
+        tau = 0.5 * r * (xg - 1.0)
+        wq = 0.5 * r * wg
+        L = _lagrange_matrix(xg, x, w)  # l_k at tau_q (same affine map)
+        mq = tr.m(tau)  # (Q, rho), all nodes at once
+        W = L.T @ (wq[:, None] * mq)  # (N+1, rho)
+        return {"theta": theta, "D": D, "W": W, "tau": tau, "wq": wq, "mq": mq}
+    return _lru_get(_basis_cache(basis), ("colloc", r, N), make)
+
+
+def _derivative_rows(N: int, r: float, n: int) -> np.ndarray:
+    """The collocation matrix with rows 1..N filled (D (x) I_n) and block row 0 zero."""
+    def make():
+        _, D, _, _ = _chebyshev(N, r)
+        A = np.zeros(((N + 1) * n, (N + 1) * n))
+        A[n:, :] = np.kron(D[1:, :], np.eye(n))
+        A.setflags(write=False)
+        return A
+    return _lru_get(_CHEB_CACHE, ("rows", N, r, n), make)
+
+
+# ====================================================================== resolution
+def _rho_max(N: int) -> float:
+    """The largest |s| r resolved by N intervals: (rho/4)^N / N! = tol."""
+    return 4.0 * math.exp((math.log(_RESOLUTION_TOL) + math.lgamma(N + 1)) / N)
+
+
+def _N_for(rho: float, n: int) -> int:
+    """The smallest N >= N_MIN resolving |s| r <= rho (capped by the matrix size)."""
+    N_cap = _N_cap(n)
+    N = N_MIN
+    while N < N_cap and _rho_max(N) < rho:
+        N = int(math.ceil(N * 1.15)) if _rho_max(int(math.ceil(N * 1.15))) < rho else N + 1
+    return min(N, N_cap)
+
+
+def _N_cap(n: int) -> int:
+    return max(N_MIN, MAX_MATRIX_SIZE // n - 1)
