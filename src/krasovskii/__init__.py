@@ -10,6 +10,10 @@ thread settings.
 
 __version__ = "0.1.0"
 
+from . import _compat
+
+_compat.install()  # the deprecated flat paths (krasovskii.spectrum, ...) as aliases
+
 _LAZY = {
     "KernelBasis": ("model.basis", "KernelBasis"),
     "DelaySystem": ("model.system", "DelaySystem"),

@@ -1,14 +1,19 @@
 """Deprecated import paths of the flat 0.1 layout, kept as aliases for one release.
 
-Each old module (``krasovskii.spectrum``, ``krasovskii.io``, ...) is a two-line file that
-calls :func:`alias`: the old name then *is* the new module (``sys.modules`` holds the same
-object under both names), so every name, private ones included, and every monkeypatch reach
-the same code.  A ``DeprecationWarning`` names the new path.  Removed in 0.3.
+``import krasovskii.spectrum`` (and every other old flat module of :data:`MOVED`) still
+works: a finder on ``sys.meta_path``, installed by ``krasovskii/__init__.py``, answers
+those names with the module at its new home, so the old name *is* the new module
+(``sys.modules`` holds the same object under both names) and every public name and every
+monkeypatch reach the same code.  A ``DeprecationWarning`` names the new path.  No file
+is left behind at the old place, so the package root shows only the layers.  Removed in
+krasovskii 0.3.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.abc
+import importlib.util
 import sys
 import warnings
 
@@ -26,12 +31,34 @@ MOVED = {
     "report": "interface.report", "reproduce": "interface.reproduce",
 }
 
+_PREFIX = "krasovskii."
 
-def alias(old_name: str) -> None:
-    """Make the module ``old_name`` (``krasovskii.<old>``) an alias of its new home."""
-    short = old_name.rsplit(".", 1)[1]
-    new_name = f"krasovskii.{MOVED[short]}"
-    warnings.warn(f"{old_name} is deprecated: import from {new_name} "
-                  f"(the old path is removed in krasovskii 0.3)",
-                  DeprecationWarning, stacklevel=3)
-    sys.modules[old_name] = importlib.import_module(new_name)
+
+class _AliasLoader(importlib.abc.Loader):
+    def __init__(self, new_name: str):
+        self.new_name = new_name
+
+    def create_module(self, spec):
+        warnings.warn(f"{spec.name} is deprecated: import from {self.new_name} "
+                      f"(the old path is removed in krasovskii 0.3)",
+                      DeprecationWarning, stacklevel=2)
+        return importlib.import_module(self.new_name)
+
+    def exec_module(self, module):
+        pass  # the new module is already executed
+
+
+class _AliasFinder(importlib.abc.MetaPathFinder):
+    def find_spec(self, fullname, path=None, target=None):
+        if not fullname.startswith(_PREFIX):
+            return None
+        new = MOVED.get(fullname[len(_PREFIX):])
+        if new is None:
+            return None
+        return importlib.util.spec_from_loader(fullname, _AliasLoader(_PREFIX + new))
+
+
+def install() -> None:
+    """Put the alias finder on ``sys.meta_path`` (once)."""
+    if not any(isinstance(f, _AliasFinder) for f in sys.meta_path):
+        sys.meta_path.append(_AliasFinder())

@@ -1,5 +1,0 @@
-"""Deprecated alias of :mod:`krasovskii.model.kernels` (moved in 0.2, removed in 0.3)."""
-
-from ._compat import alias
-
-alias(__name__)
