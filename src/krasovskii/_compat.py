@@ -4,6 +4,9 @@ Each old module (``krasovskii.spectrum``, ``krasovskii.io``, ...) is a two-line 
 calls :func:`alias`: the old name then *is* the new module (``sys.modules`` holds the same
 object under both names), so every name, private ones included, and every monkeypatch reach
 the same code.  A ``DeprecationWarning`` names the new path.  Removed in 0.3.
+
+``krasovskii.kernels`` is the exception: its ``system_from_kernels`` moved to
+``model.system``, so it is a module of re-exports (public names only) with the same warning.
 """
 
 from __future__ import annotations

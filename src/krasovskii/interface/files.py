@@ -34,7 +34,7 @@ except ModuleNotFoundError:  # pragma: no cover
 
 from ..model.basis import KernelBasis
 from ..errors import SystemFileError, ValidationError
-from ..model.system import DelaySystem
+from ..model.system import DelaySystem, system_from_kernels
 
 __all__ = ["SystemFile", "read_system_file", "parse_system", "example_path", "to_json"]
 
@@ -119,9 +119,9 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
         if "A3" in kern or "C3" in kern:
             raise SystemFileError("[kernel]: give either A3/C3 coefficients (with a basis) or "
                                   "the kernels A3_tau/C3_tau, not both")
-        from ..model.kernels import system_from_kernels  # kernels as expressions (Remark 11)
-        # an optional basis: the kernels are then written in it exactly (needed when
-        # uncertainty blocks on A3 / C3 refer to the coordinates of a given basis)
+        # kernels as expressions (Remark 11), with an optional basis: the kernels are then
+        # written in it exactly (needed when uncertainty blocks on A3 / C3 refer to the
+        # coordinates of a given basis)
         basis = KernelBasis.from_expressions(kern["basis"]) if "basis" in kern else None
         system = system_from_kernels(A3_tau=kern.get("A3_tau"), C3_tau=kern.get("C3_tau"),
                                      basis=basis, **mats)

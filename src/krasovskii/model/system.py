@@ -4,6 +4,8 @@
     z(t)  = C1 x(t) + C2 x(t-r) + int_{-r}^0 C3 (m(tau) (x) I_n) x(t+tau) dtau + D1 u + D2 w
 
 The delay r is not a field: every analysis takes it as an argument, because sweeps vary it.
+:func:`system_from_kernels` builds a system from kernels written as expressions (Remark 11),
+with the basis and coefficients of :func:`krasovskii.model.kernels.kernel_coefficients`.
 """
 
 from __future__ import annotations
@@ -16,8 +18,9 @@ import numpy as np
 from .._validate import as_matrix
 from .basis import KernelBasis
 from ..errors import DimensionError, ValidationError
+from .kernels import kernel_coefficients
 
-__all__ = ["DelaySystem"]
+__all__ = ["DelaySystem", "system_from_kernels"]
 
 _FIELDS = ("A1", "A2", "A3", "B1", "B2", "C1", "C2", "C3", "D1", "D2")
 
@@ -183,10 +186,77 @@ class DelaySystem:
 
         ``DelaySystem.from_kernels(A1=..., A3_tau=[["-5*cos(12*tau)"]], ...)`` derives the
         smallest basis m(tau) and the coefficients A3, C3; see
-        :func:`krasovskii.kernels.system_from_kernels` for the arguments.
+        :func:`system_from_kernels` for the arguments.
         """
-        from .kernels import system_from_kernels
         return system_from_kernels(**kwargs)
+
+
+def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=None,
+                        C1=None, C2=None, D1=None, D2=None,
+                        basis: Optional[KernelBasis] = None,
+                        scale_on: Optional[float] = None, include_constant: bool = True):
+    """A :class:`DelaySystem` from kernels written as expressions.
+
+    The distributed terms are given as the kernels themselves, A3~(tau) (n x n) and
+    C3~(tau) (m x n), instead of a basis and coefficients.  One basis m(tau) covering every
+    entry of both is derived (:func:`~krasovskii.model.kernels.derive_basis`, Remark 11)
+    and A3 = [A3_1 ... A3_rho], C3 likewise, are built so that
+    A3~(tau) = A3 (m(tau) (x) I_n).
+
+    Parameters
+    ----------
+    A3_tau : (n, n) nested list of str or number, optional
+        The kernel of the state equation, e.g. ``[["-5*cos(12*tau)"]]`` (eq 69).
+    C3_tau : (m, n) nested list of str or number, optional
+        The kernel of the output equation.
+    A1, A2, B1, B2, C1, C2, D1, D2 : array_like
+        As in :class:`DelaySystem`.
+    basis : KernelBasis, optional
+        Use this basis instead of deriving one; every entry must lie in its span exactly
+        (e.g. eq (70) for Example 4.1).  For an approximation use
+        :func:`~krasovskii.model.kernels.project_onto_basis`.
+    scale_on : float, optional
+        Passed to :func:`~krasovskii.model.kernels.derive_basis` (scale the derived
+        functions on [-r, 0]).
+    include_constant : bool
+        Passed to :func:`~krasovskii.model.kernels.derive_basis` (ignored with ``basis=``).
+
+    Returns
+    -------
+    DelaySystem
+
+    Raises
+    ------
+    KernelError
+        An entry is not an exponential polynomial or not in the span of ``basis``; the
+        message names the entry, e.g. ``A3_tau[0][1]``.  Also raised if the derived
+        representation fails the numerical check (relative 1e-12 on a grid of [-10, 0]).
+    ExpressionError
+        An entry is outside the expression grammar (nothing in it is ever executed).
+    DimensionError
+        A kernel is ragged, or its shape does not match A1 (n) or the output matrices (m).
+
+    Notes
+    -----
+    The basis and the coefficients come from
+    :func:`~krasovskii.model.kernels.kernel_coefficients`, which checks the derived kernels
+    A3 (m(tau) (x) I_n), evaluated through m(tau) = expm(M tau) m(0), against the parsed
+    expressions on 201 points of [-10, 0] (see its Notes for the tolerance).
+    """
+    A1m = as_matrix(A1, "A1")
+    n = A1m.shape[0]
+    if A1m.shape != (n, n) or n == 0:
+        raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1m.shape}")
+    m_other, m_from = None, None
+    for fname, val in (("C1", C1), ("C2", C2), ("D1", D1), ("D2", D2)):
+        if val is not None:
+            m_other, m_from = as_matrix(val, fname, (None, None)).shape[0], fname
+            break
+    the_basis, A3, C3 = kernel_coefficients(A3_tau=A3_tau, C3_tau=C3_tau, n=n, m=m_other,
+                                            m_from=m_from, basis=basis, scale_on=scale_on,
+                                            include_constant=include_constant)
+    return DelaySystem(A1=A1, A2=A2, A3=A3, B1=B1, B2=B2, C1=C1, C2=C2, C3=C3, D1=D1, D2=D2,
+                       basis=the_basis)
 
 
 def _optional_cols(v, name, n):
