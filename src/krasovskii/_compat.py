@@ -15,6 +15,7 @@ import importlib
 import importlib.abc
 import importlib.util
 import sys
+import types
 import warnings
 
 #: old module (under ``krasovskii``) -> its home in the layered layout
@@ -33,16 +34,36 @@ MOVED = {
 
 _PREFIX = "krasovskii."
 
+#: names an old module offered that now live elsewhere: old module -> {name: new module}
+#: (``system_from_kernels`` moved next to ``DelaySystem``, which breaks the old
+#: kernels <-> system import cycle)
+EXTRA = {"kernels": {"system_from_kernels": "model.system"}}
+
 
 class _AliasLoader(importlib.abc.Loader):
-    def __init__(self, new_name: str):
+    def __init__(self, new_name: str, extra: dict):
         self.new_name = new_name
+        self.extra = extra
 
     def create_module(self, spec):
-        warnings.warn(f"{spec.name} is deprecated: import from {self.new_name} "
+        homes = ", ".join([self.new_name] + [f"{_PREFIX}{m} ({n})"
+                                             for n, m in self.extra.items()])
+        warnings.warn(f"{spec.name} is deprecated: import from {homes} "
                       f"(the old path is removed in krasovskii 0.3)",
                       DeprecationWarning, stacklevel=2)
-        return importlib.import_module(self.new_name)
+        module = importlib.import_module(self.new_name)
+        if not self.extra:
+            return module
+        # a thin re-export: the new module's public names plus the ones that moved apart
+        alias = types.ModuleType(spec.name, module.__doc__)
+        public = getattr(module, "__all__", None) or [
+            n for n in vars(module) if not n.startswith("_")]
+        for name in public:
+            setattr(alias, name, getattr(module, name))
+        for name, home in self.extra.items():
+            setattr(alias, name, getattr(importlib.import_module(_PREFIX + home), name))
+        alias.__all__ = sorted(set(public) | set(self.extra))
+        return alias
 
     def exec_module(self, module):
         pass  # the new module is already executed
@@ -55,7 +76,9 @@ class _AliasFinder(importlib.abc.MetaPathFinder):
         new = MOVED.get(fullname[len(_PREFIX):])
         if new is None:
             return None
-        return importlib.util.spec_from_loader(fullname, _AliasLoader(_PREFIX + new))
+        short = fullname[len(_PREFIX):]
+        return importlib.util.spec_from_loader(
+            fullname, _AliasLoader(_PREFIX + new, EXTRA.get(short, {})))
 
 
 def install() -> None:
