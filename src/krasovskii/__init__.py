@@ -27,6 +27,7 @@ _LAZY = {
     "spectrum": ("judges.spectrum", "spectrum"),
     "spectral_abscissa": ("judges.spectrum", "spectral_abscissa"),
     "l2_gain": ("judges.frequency", "l2_gain"),
+    "frequency_response": ("judges.frequency", "frequency_response"),
     "stability_intervals": ("tasks.sweep", "stability_intervals"),
     "simulate": ("judges.simulation", "simulate"),
     "read_system_file": ("interface.files", "read_system_file"),

@@ -19,6 +19,7 @@ from .._validate import as_matrix
 from .basis import KernelBasis
 from ..errors import DimensionError, ValidationError
 from .kernels import kernel_coefficients
+from . import statespace as _statespace
 
 __all__ = ["DelaySystem", "system_from_kernels"]
 
@@ -189,6 +190,14 @@ class DelaySystem:
         :func:`system_from_kernels` for the arguments.
         """
         return system_from_kernels(**kwargs)
+
+    # ------------------------------------------------------------------ python-control
+    #: ``DelaySystem.from_statespace(ss, *, inputs, A2=None, A3=None, C2=None, C3=None,
+    #: basis=None)``: see :func:`krasovskii.model.statespace.from_statespace`.
+    from_statespace = classmethod(_statespace.from_statespace)
+    #: ``system.to_statespace()``: the delay-free part (A1, [B1 B2], C1, [D1 D2]) as a
+    #: ``control.StateSpace``; see :func:`krasovskii.model.statespace.to_statespace`.
+    to_statespace = _statespace.to_statespace
 
 
 def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=None,

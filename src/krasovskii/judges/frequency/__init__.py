@@ -11,11 +11,15 @@ Modules:
     bound) and :func:`transfer_function`.
 ``l2gain``
     The search for the peak of sigma_max G(i w): :func:`l2_gain` and :class:`L2GainResult`.
+``response``
+    :func:`frequency_response`: every input channel [u; w] -> z on a frequency grid, as
+    an array or a python-control ``FrequencyResponseData``.
 """
 
 from __future__ import annotations
 
 from .l2gain import L2GainResult, l2_gain
+from .response import frequency_response
 from .transfer import transfer_function
 
-__all__ = ["transfer_function", "l2_gain", "L2GainResult"]
+__all__ = ["transfer_function", "l2_gain", "L2GainResult", "frequency_response"]
