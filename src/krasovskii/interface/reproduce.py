@@ -38,11 +38,15 @@ class Section:
         return "\n".join(out)
 
     def markdown(self) -> str:
-        out = [f"## {self.title}", "", "| " + " | ".join(self.headers) + " |",
+        """The section as GitHub-flavoured Markdown: a heading, a table, the notes; every
+        cell escaped (``|`` in a header such as ``|LMI-exact|`` would split the cell)."""
+        from .report import md_escape
+        row = lambda cells: "| " + " | ".join(md_escape(c) for c in cells) + " |"  # noqa: E731
+        out = [f"## {md_escape(self.title)}", "", row(self.headers),
                "|" + "---|" * len(self.headers)]
-        out += ["| " + " | ".join(str(c) for c in r) + " |" for r in self.rows]
+        out += [row(r) for r in self.rows]
         if self.notes:
-            out += [""] + [f"- {n}" for n in self.notes]
+            out += [""] + [f"- {md_escape(n)}" for n in self.notes]
         return "\n".join(out) + "\n"
 
 
@@ -52,9 +56,12 @@ class Report:
     data: dict
     wall_time_s: float
     figures: list = field(default_factory=list)
+    #: what produced the report: versions, date, solver (:func:`.report.environment`)
+    environment: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {**self.data, "wall_time_s": self.wall_time_s, "figures": self.figures}
+        return {**self.data, "wall_time_s": self.wall_time_s, "figures": self.figures,
+                "environment": self.environment}
 
     def __str__(self):
         head = "krasovskii reproduce: Feng & Nguang, Section 4 (paper vs ours)\n"
@@ -62,12 +69,22 @@ class Report:
             f"\n\ntotal time {self.wall_time_s:.1f} s"
 
     def markdown(self) -> str:
+        from .report import md_escape
+        env = self.environment
         out = ["# krasovskii: reproduction of Feng & Nguang, Section 4", "",
                "Paper values against ours; reference numbers from the paper and from "
                "independent computations (`krasovskii.paper`).", ""]
+        if env:
+            out += [f"krasovskii {md_escape(env['krasovskii'])}, {md_escape(env['date'])}; "
+                    f"SDP solver {md_escape(env['solver'])} {md_escape(env['solver_version'])} "
+                    f"(cvxpy {md_escape(env['cvxpy'])}, numpy {md_escape(env['numpy'])}, "
+                    f"scipy {md_escape(env['scipy'])}, Python {md_escape(env['python'])}); "
+                    f"computed in {self.wall_time_s:.1f} s.", ""]
         out += [s.markdown() for s in self.sections]
+        if self.figures:
+            out += ["## Figures", ""]
         for title, fname in self.figures:
-            out += [f"## {title}", "", f"![{title}]({fname})", ""]
+            out += [f"### {md_escape(title)}", "", f"![{md_escape(title)}]({fname})", ""]
         return "\n".join(out)
 
 
@@ -75,6 +92,12 @@ def _say(progress, msg):
     if progress:
         sys.stderr.write(f"[reproduce] {msg}\n")
         sys.stderr.flush()
+
+
+def _gain(K) -> str:
+    """A gain as the paper prints it, ``[1.7839, -6.3792]`` (rows joined by ``;``)."""
+    rows = ["[" + ", ".join(f"{v:.4f}" for v in row) + "]" for row in np.atleast_2d(K)]
+    return rows[0] if len(rows) == 1 else "[" + "; ".join(rows) + "]"
 
 
 def _fmt(x, d=4):
@@ -140,7 +163,7 @@ def _example_4_2_1(progress, data, quick):
     anp = analyze_dissipativity(clp, r)
     rows = [["open-loop spectral abscissa", "unstable", f"{ol:+.4f}"],
              ["gamma, Theorem 1 (eta1=1, eta2=eps=0)", f"{ref['gamma_paper']:.4f}", _fmt(res.gamma_design)],
-             ["K", str(ref["K_paper"][0]), np.array2string(res.K[0], precision=4)],
+             ["K", str(ref["K_paper"][0]), _gain(res.K)],
              ["closed-loop abscissa", f"{ref['closed_loop_abscissa_paper']:+.4f}",
               f"{res.closed_loop_abscissa:+.4f} (paper's K: {ap:+.4f})"],
              ["true closed-loop L2 gain", "-", f"{res.closed_loop_l2_gain:.5f} (paper's K: {gp:.5f})"],
@@ -155,7 +178,7 @@ def _example_4_2_1(progress, data, quick):
         tuned = synthesize(s, r, tune=True)
         ratio = tuned.gamma / tuned.closed_loop_l2_gain
         rows += [["tuned + re-certified gamma (beyond)", "-", f"{tuned.gamma:.5f}"],
-                 ["  its K", "-", np.array2string(tuned.K[0], precision=4)],
+                 ["  its K", "-", _gain(tuned.K)],
                  ["  its true L2 gain / gamma gap", "-",
                   f"{tuned.closed_loop_l2_gain:.5f} / {100 * (ratio - 1):.2f}%"]]
         d["tuned"] = tuned.to_dict()
@@ -177,7 +200,7 @@ def _example_4_2_2(progress, data, quick):
     Kp = np.array(ref["K_paper"])
     ap = spectral_abscissa(s.closed_loop(Kp), r)
     rows = [["gamma, Theorem 2", f"{ref['gamma_paper']:.2f}", _fmt(res.gamma_design)],
-             ["K", str(ref["K_paper"][0]), np.array2string(res.K[0], precision=4)],
+             ["K", str(ref["K_paper"][0]), _gain(res.K)],
              ["nominal closed-loop abscissa", f"{ref['nominal_closed_loop_abscissa_paper']:+.4f}",
               f"{res.closed_loop_abscissa:+.4f} (paper's K: {ap:+.4f})"],
              ["nominal closed-loop L2 gain", "-", _fmt(res.closed_loop_l2_gain, 5)],
@@ -200,7 +223,7 @@ def _example_4_2_2(progress, data, quick):
         _say(progress, "Example 4.2.2: tuned robust design (beyond the paper)")
         tuned = synthesize(s, r, uncertainty=unc, tune=True)
         rows += [["tuned + re-certified robust gamma (beyond)", "-", _fmt(tuned.gamma, 5)],
-                 ["  its K", "-", np.array2string(tuned.K[0], precision=4)]]
+                 ["  its K", "-", _gain(tuned.K)]]
         d["tuned"] = tuned.to_dict()
     sec.notes.append("robust gamma holds for every Delta in the set (56); the nominal L2 gain is smaller")
     data["example_4_2_2"] = d
@@ -227,7 +250,9 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
     sections.append(s2)
     s3, ctx3 = _example_4_2_2(progress, data, quick)
     sections.append(s3)
-    rep = Report(sections=sections, data=data, wall_time_s=time.perf_counter() - t0)
+    from .report import environment
+    rep = Report(sections=sections, data=data, wall_time_s=time.perf_counter() - t0,
+                 environment=environment(ctx2[1].solver or "CLARABEL"))
     if report_dir is not None:
         from .report import write_report
         write_report(rep, report_dir, ctx1=ctx1, ctx2=ctx2, ctx3=ctx3)
