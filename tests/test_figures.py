@@ -1,0 +1,71 @@
+"""The report's figures draw what their captions say (read back from the matplotlib
+artists, not from pixels)."""
+
+import numpy as np
+import pytest
+
+from krasovskii.errors import ValidationError
+from krasovskii.interface import figures
+from krasovskii.interface.files import example_path, read_system_file
+from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
+
+
+@pytest.fixture(scope="module")
+def ex41():
+    return read_system_file(example_path("example_4_1")).system
+
+
+def _legend(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_abscissa_chart(ex41, tmp_path):
+    windows = exact_intervals_4_1(2)
+    fig = figures.plot_abscissa_chart(ex41, 0.01, 0.75, windows=windows, degree=2, points=60,
+                                      path=tmp_path / "c.png")
+    ax = fig.axes[0]
+    curve = next(line for line in ax.get_lines() if len(line.get_xdata()) > 2)
+    r, a = curve.get_xdata(), curve.get_ydata()
+    assert np.all(np.diff(r) > 0) and np.all(np.isfinite(a))
+    # the curve crosses zero exactly at the exact window ends (a root at s = 0 there)
+    for lo, hi in windows:
+        assert abs(np.interp(lo, r, a)) < 1e-6 and abs(np.interp(hi, r, a)) < 1e-6
+        assert np.interp(0.5 * (lo + hi), r, a) < 0
+    # PAPER-NOTES: rightmost root -0.02208026 at r = 0.13 (on the curve's grid? interpolate)
+    assert abs(np.interp(0.13, r, a) - (-0.02208026)) < 5e-3
+    spans = [p for p in ax.patches]
+    assert len(spans) == 2
+    legend = _legend(ax)
+    assert any("degree 2" in t for t in legend)
+    assert any("Re s = 0" in t for t in legend)
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sigma_plot_lines(tmp_path):
+    s = read_system_file(example_path("example_4_2_1")).system
+    K = np.array(EXAMPLE_4_2_1["K_paper"])
+    fig = figures.plot_sigma(s, 1.0, K=K, gamma=0.2708, omegas=np.logspace(-1, 2, 200))
+    ax = fig.axes[0]
+    hlines = {round(float(line.get_ydata()[0]), 5) for line in ax.get_lines()
+              if len(set(line.get_ydata())) == 1 and len(line.get_ydata()) == 2}
+    assert 0.2708 in hlines
+    assert round(float(np.linalg.norm(s.D2, 2)), 5) in hlines  # the floor
+    assert "K = [1.7839, -6.3792]" in ax.get_title() and "r = 1" in ax.get_title()
+    assert ax.get_xscale() == "log"
+    with pytest.raises(ValidationError, match="disturbance"):
+        figures.plot_sigma(read_system_file(example_path("example_4_1")).system, 0.13)
+
+
+def test_response_with_band_of_sampled_deltas(tmp_path):
+    f = read_system_file(example_path("example_4_2_2"))
+    K = np.array(EXAMPLE_4_2_2["K_paper"])
+    fig = figures.plot_disturbance_response(f.system, 1.0, K, uncertainty=f.uncertainty,
+                                            samples=3, T=12.0, path=tmp_path / "r.png")
+    ax_w, ax_z = fig.axes[:2]
+    assert len(ax_w.get_lines()) == 2  # w1, w2
+    w1 = ax_w.get_lines()[0].get_ydata()
+    assert w1.max() == pytest.approx(1.0, abs=1e-3)
+    bands = ax_z.collections
+    assert len(bands) == 2  # one band per output
+    assert any("3 sampled admissible" in t for t in _legend(ax_z))
+    assert "K = [3.2847, -16.774]" in fig.get_suptitle()
