@@ -4,7 +4,7 @@ Each block perturbs one of the ten matrices (A1 B1 A2 A3 B2 C1 D1 C2 C3 D2) by
 
     G_i (I - Delta_i F_i)^{-1} Delta_i H_i,
 
-with Delta_i in the set (55) [I; Delta]^T [[Xi^{-1}, Lambda], [*, Gamma]] [I; Delta] >= 0,
+with Delta_i in the set (55) ``[I; Delta]^T [[Xi^{-1}, Lambda], [*, Gamma]] [I; Delta] >= 0``,
 Xi > 0, Gamma <= 0 (read as printed, PAPER-NOTES item 4).  ``norm_bound = true`` is the
 shortcut ||Delta|| <= 1: Xi = I, Lambda = 0, Gamma = -I, F = 0.
 """
