@@ -68,7 +68,7 @@ def cli_reference(parser=None) -> str:
     out = ["```text", parser.format_usage().strip(), "```", "",
            _cell(parser.description or ""), "", "| command | what it does |", "|---|---|"]
     out += [f"| [`{name}`](#{name}) | {_cell(helps.get(name, ''))} |" for name in sub.choices]
-    out += ["", "```text", (parser.epilog or "").strip(), "```", ""]
+    out += ["", _cell(parser.epilog or ""), ""]
     for name, sp in sub.choices.items():
         out += [f"## `krasovskii {name}` {{ #{name} }}", "", _cell(helps.get(name, "")), ""]
         if sp.description:
@@ -80,7 +80,7 @@ def cli_reference(parser=None) -> str:
                 continue
             out.append("| " + " | ".join(_option_row(action)) + " |")
         if sp.epilog:
-            out += ["", "```text", sp.epilog.strip(), "```"]
+            out += ["", _cell(sp.epilog)]
         out.append("")
     return "\n".join(out)
 

@@ -29,6 +29,8 @@ plugins:
         python:
           paths: [../src]
           options:
+            extensions:
+              - griffe_rst_roles.py:RstRoles
             docstring_style: numpy
             show_source: false
             show_root_heading: true

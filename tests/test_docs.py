@@ -1,0 +1,85 @@
+"""The docs site's sources hang together (the site itself is built, strict, by
+``bash docs/build.sh``; that build runs every code block and draws every figure).
+
+Here, quickly: the command-line reference generated from argparse names every command and
+every option and renders as tables; every page in the navigation exists; every figure a
+page shows is drawn by the build hook; every snippet a page includes exists.
+"""
+
+import argparse
+import importlib.util
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+PAGES = DOCS / "pages"
+
+
+@pytest.fixture(scope="module")
+def hooks():
+    spec = importlib.util.spec_from_file_location("krasovskii_docs_hooks", DOCS / "hooks.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_cli_reference_covers_every_command_and_option(hooks):
+    from markdown_it import MarkdownIt
+
+    from krasovskii.interface.cli import build_parser
+    parser = build_parser()
+    text = hooks.cli_reference(parser)
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert sub.choices
+    for name, sp in sub.choices.items():
+        assert f"## `krasovskii {name}`" in text
+        for action in sp._actions:
+            for opt in action.option_strings:
+                if opt not in ("-h", "--help"):
+                    assert f"`{opt}`" in text, (name, opt)
+    tokens = MarkdownIt("commonmark").enable("table").parse(text)
+    tables = [t for t in tokens if t.type == "table_open"]
+    assert len(tables) == len(sub.choices) + 1  # the command list, then one per command
+    # every table line is inside a table (no row broken by an unescaped |)
+    covered = set()
+    for t in tables:
+        covered.update(range(*t.map))
+    for k, line in enumerate(text.splitlines()):
+        if line.startswith("|"):
+            assert k in covered, line
+
+
+def test_every_page_in_the_navigation_exists():
+    nav = re.findall(r":\s*([\w/.-]+\.md)\s*$", (DOCS / "mkdocs.yml").read_text(), flags=re.M)
+    assert len(nav) >= 15
+    for page in nav:
+        assert (PAGES / page).is_file(), page
+    on_disk = {str(p.relative_to(PAGES)) for p in PAGES.rglob("*.md")}
+    assert on_disk == set(nav), on_disk ^ set(nav)
+
+
+def test_every_figure_shown_is_drawn_by_the_hook():
+    drawn = set(re.findall(r'timed\("([\w.]+\.png)"', (DOCS / "hooks.py").read_text()))
+    shown = set()
+    for page in PAGES.rglob("*.md"):
+        shown |= set(re.findall(r"\]\((?:\.\./)?figures/([\w.]+\.png)\)", page.read_text()))
+    assert shown and shown == drawn, shown ^ drawn
+
+
+def test_every_included_snippet_exists():
+    bases = [PAGES, ROOT / "src" / "krasovskii" / "examples"]
+    for page in PAGES.rglob("*.md"):
+        for snip in re.findall(r'--8<-- "([^"]+)"', page.read_text()):
+            assert any((b / snip).is_file() for b in bases), (page.name, snip)
+
+
+def test_build_script_is_strict_and_executable():
+    script = DOCS / "build.sh"
+    assert os.access(script, os.X_OK)
+    text = script.read_text()
+    assert "--strict" in text and "mkdocs build" in text
+    assert re.search(r"^strict: true$", (DOCS / "mkdocs.yml").read_text(), flags=re.M)
