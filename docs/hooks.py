@@ -145,7 +145,7 @@ def _make_figures(folder: Path) -> list:
     timed("tutorial_sigma.png", lambda p: figures.plot_sigma(
         tut, 1.0, K=dt.K, gamma=dt.gamma, path=p, title="Oscillator with fading memory"))
     timed("tutorial_response.png", lambda p: figures.plot_disturbance_response(
-        tut, 1.0, dt.K, T=20.0, path=p, title="Oscillator with fading memory"))
+        tut, 1.0, dt.K, T=12.0, path=p, title="Oscillator with fading memory"))
     del np
     return made
 

@@ -1,4 +1,5 @@
 """The edges: system files and JSON (``files``), the command line (``cli``), plots
-(``plot``), reports (``report``) and the paper's Section 4 (``reproduce``).  Nothing in the
-layers below imports this package.
+(``plot``), the figures of reports and docs (``figures``), reports (``report``), the
+paper's Section 4 (``reproduce``) and python-control helpers (``control``).  Nothing in
+the layers below imports this package.
 """
