@@ -196,7 +196,7 @@ def test_rejection_message_states_the_grammar():
     (float("nan"), r"expected a finite number"),
     (float("inf"), r"expected a finite number"),
     (-float("inf"), r"expected a finite number"),
-    ("x" * 4001, r"longer than 4000 characters"),
+    ("x" * 4001, r"4001 characters exceeds the limit 4000 characters"),
 ])
 def test_rejected_non_expressions(value, message):
     with pytest.raises(ExpressionError, match=message):

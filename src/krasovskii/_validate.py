@@ -9,9 +9,20 @@ import numbers
 
 import numpy as np
 
+from . import limits
 from .errors import DimensionError, ValidationError
 
-__all__ = ["as_matrix", "as_real", "as_positive", "frozen"]
+__all__ = ["as_matrix", "as_real", "as_positive", "frozen", "check_magnitude", "short_repr"]
+
+
+def short_repr(value, width: int = 60) -> str:
+    """``repr(value)`` cut to about ``width`` characters, so that a message naming a bad
+    value stays short (a 1 MB string in a file field must not become a 1 MB message)."""
+    try:
+        r = repr(value)
+    except Exception:  # noqa: BLE001 - a hostile __repr__ must not replace the real error
+        r = f"<{type(value).__name__}>"
+    return r if len(r) <= width else r[:width - 3] + "..."
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -55,17 +66,20 @@ def as_matrix(value, name: str, shape=(None, None), *, symmetric: bool = False,
     if isinstance(value, (list, tuple, str)):
         bad = _first_non_numeric(value)
         if bad is not None:
-            raise ValidationError(f"{name}: expected numeric entries, got {bad!r}")
+            raise ValidationError(f"{name}: expected numeric entries, got {short_repr(bad)}")
     elif isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
         raise ValidationError(f"{name}: expected a numeric array, got dtype {value.dtype}")
     try:
         arr = np.array(value, dtype=float)
+    except OverflowError:
+        raise ValidationError(
+            f"{name}: expected finite entries, got an integer too large for a float") from None
     except (TypeError, ValueError):
         # ragged lists or non-numeric entries
         bad = _first_non_numeric(value)
         if bad is not None:
             raise ValidationError(
-                f"{name}: expected numeric entries, got {bad!r}") from None
+                f"{name}: expected numeric entries, got {short_repr(bad)}") from None
         raise DimensionError(
             f"{name}: expected a rectangular matrix, got ragged rows") from None
     if arr.ndim == 0:
@@ -120,14 +134,42 @@ def _first_non_numeric(value):
     return None
 
 
+def check_magnitude(arr: np.ndarray, name: str) -> None:
+    """Raise :class:`~krasovskii.limits.LimitError` (limit ``entry_magnitude``) naming the
+    largest entry of ``arr`` if its magnitude exceeds the limit (NaN counts as exceeding).
+
+    Used on the matrices of a model (system, basis, uncertainty, supply), not on every
+    matrix :func:`as_matrix` sees: a gain K or a certificate may be large legitimately.
+    """
+    a = np.asarray(arr, dtype=float)
+    if a.size == 0:
+        return
+    with np.errstate(invalid="ignore"):
+        mags = np.where(np.isnan(a), np.inf, np.abs(a))
+    k = int(np.argmax(mags))
+    big = float(mags.flat[k])
+    if big <= limits.value("entry_magnitude"):
+        return
+    idx = np.unravel_index(k, a.shape)
+    field = name + "".join(f"[{i}]" for i in idx)
+    limits.check("entry_magnitude", big, field)
+
+
 def as_real(value, name: str) -> float:
-    """Coerce ``value`` to a finite float."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+    """Coerce ``value`` to a finite float (booleans are refused)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValidationError(f"{name}: expected a real number, got a boolean ({value})")
+    if not isinstance(value, numbers.Real):
         try:
             value = float(value)
-        except (TypeError, ValueError):
-            raise ValidationError(f"{name}: expected a real number, got {value!r}") from None
-    value = float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise ValidationError(
+                f"{name}: expected a real number, got {short_repr(value)}") from None
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ValidationError(f"{name}: expected a finite number, got an integer too large "
+                              "for a float") from None
     if not np.isfinite(value):
         raise ValidationError(f"{name}: expected a finite number, got {value}")
     return value

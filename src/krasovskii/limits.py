@@ -27,10 +27,10 @@ import contextlib
 import contextvars
 from dataclasses import dataclass
 
-from .errors import ValidationError
+from .errors import ExpressionError, KernelError, ValidationError
 
-__all__ = ["Limit", "LimitError", "LIMITS", "check", "check_at_least", "lifted",
-           "is_lifted", "describe", "value"]
+__all__ = ["Limit", "LimitError", "ExpressionLimitError", "KernelLimitError", "LIMITS",
+           "check", "check_at_least", "lifted", "is_lifted", "describe", "value"]
 
 
 class LimitError(ValidationError):
@@ -40,6 +40,14 @@ class LimitError(ValidationError):
         super().__init__(message)
         self.limit = limit
         self.observed = observed
+
+
+class ExpressionLimitError(LimitError, ExpressionError):
+    """An expression exceeds a limit (length, depth, function nesting): both kinds."""
+
+
+class KernelLimitError(LimitError, KernelError):
+    """A kernel basis exceeds a limit (size, growth over the window): both kinds."""
 
 
 @dataclass(frozen=True)
@@ -70,17 +78,23 @@ class Limit:
 _TABLE = [
     # ---- the model (checked when a system or a file is read)
     Limit("state_dimension", 30, "the state dimension n", soft=True),
-    Limit("entry_magnitude", 1e8, "the magnitude of a system-matrix entry", soft=False),
+    Limit("entry_magnitude", 1e8,
+          "the magnitude of a model entry: A1..D2, A1 + B1 K, the basis M and m(0), kernel "
+          "coefficients and rates, uncertainty and supply matrices", soft=False),
     Limit("basis_size", 40, "kernel basis functions rho (given or derived)", soft=True),
     Limit("kernel_growth", 1e12,
-          "the growth max|m(tau)|/|m(0)| of the kernel basis over [-r, 0]", soft=False),
-    Limit("expression_length", 4000, "characters in one expression", soft=False),
-    Limit("expression_depth", 40, "nesting depth of one expression's syntax tree",
+          "the growth max ||m(tau)|| / ||m(0)|| of the kernel basis over [-r, 0] (33 points), "
+          "checked when window data for r are formed", soft=False),
+    Limit("expression_length", 4000, "the length of one expression", soft=False,
+          unit=" characters"),
+    Limit("expression_depth", 40,
+          "nesting depth of one expression (brackets, signs, operators; a chain a + b - c "
+          "or a * b / c counts once)", soft=False),
+    Limit("function_nesting", 8, "functions nested inside functions (sin(cos(...)) is 2)",
           soft=False),
-    Limit("function_nesting", 8, "functions nested inside functions (sin(cos(...)))",
-          soft=False),
-    Limit("file_nesting", 8, "nesting depth of arrays and tables in a system file",
-          soft=False),
+    Limit("file_nesting", 8,
+          "nesting depth of arrays and inline tables in a system file (read off the text "
+          "before the TOML parser; [[uncertainty]] is 2)", soft=False),
     Limit("file_size", 1_000_000, "size of a system file", soft=False, unit=" bytes"),
     # ---- the delay and the grids
     Limit("delay", 1e4, "the delay r", soft=False),
@@ -134,17 +148,17 @@ def _fmt(x) -> str:
     return f"{x:.4g}"
 
 
-def _fail(name, field, observed, relation, how_many=None):
+def _fail(name, field, observed, relation, how_many=None, error=None):
     lim = LIMITS[name]
     shown = _fmt(observed) if how_many is None else how_many
     msg = (f"{field}: {shown}{lim.unit} {relation} the limit {_fmt(lim.value)}{lim.unit} "
            f"({lim.what})")
     if lim.soft:
         msg += "; pass --force (Python: krasovskii.limits.lifted()) to lift it"
-    raise LimitError(msg, limit=lim, observed=observed)
+    raise (error or LimitError)(msg, limit=lim, observed=observed)
 
 
-def check(name: str, observed, field: str, *, shown: str = None) -> None:
+def check(name: str, observed, field: str, *, shown: str = None, error: type = None) -> None:
     """Raise :class:`LimitError` if ``observed`` exceeds the limit ``name``.
 
     Parameters
@@ -157,12 +171,15 @@ def check(name: str, observed, field: str, *, shown: str = None) -> None:
         The field or flag named in the message (``"--grid"``, ``"A1[0][1]"``).
     shown : str, optional
         How to show the value in the message (default: the number).
+    error : type, optional
+        A subclass of :class:`LimitError` to raise (e.g. :class:`ExpressionLimitError`,
+        which callers catching :class:`~krasovskii.errors.ExpressionError` also see).
     """
     lim = LIMITS[name]
     if lim.soft and is_lifted():
         return
     if not (observed <= lim.value):  # also catches NaN
-        _fail(name, field, observed, "exceeds", shown)
+        _fail(name, field, observed, "exceeds", shown, error)
 
 
 def check_at_least(name: str, observed, field: str, *, shown: str = None) -> None:

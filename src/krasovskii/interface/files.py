@@ -15,7 +15,12 @@ A system file::
     [analysis]          # optional: delay = 1.0 (a default for --delay)
 
 Every error is a :class:`~krasovskii.errors.SystemFileError` or a validation error with
-a one-line message naming the section and field.
+a one-line message naming the section and field.  The documented limits of
+:mod:`krasovskii.limits` are checked on the way in, before any work: the file size
+(``file_size``) and the nesting of its arrays and tables (``file_nesting``, read off the
+text before the TOML parser, whose recursion would otherwise overflow), then everything
+:class:`~krasovskii.model.system.DelaySystem` and the expression parser check (n, rho,
+entry magnitudes, expression length, depth and nesting).
 """
 
 from __future__ import annotations
@@ -32,11 +37,15 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
+from .. import limits
+from .._validate import short_repr
+from ..errors import KrasovskiiError, SystemFileError, ValidationError
+from ..limits import LimitError
 from ..model.basis import KernelBasis
-from ..errors import SystemFileError, ValidationError
 from ..model.system import DelaySystem, system_from_kernels
 
-__all__ = ["SystemFile", "read_system_file", "parse_system", "example_path", "to_json"]
+__all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text",
+           "example_path", "to_json"]
 
 _SYSTEM_KEYS = {"A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2"}
 _KERNEL_KEYS = {"basis", "A3", "C3", "A3_tau", "C3_tau"}
@@ -71,39 +80,171 @@ def read_system_file(path) -> SystemFile:
     ------
     SystemFileError
         Missing or unreadable file, malformed TOML, unknown or missing sections.
+    LimitError
+        The file is larger than ``file_size`` or nested deeper than ``file_nesting``, or
+        its model exceeds another documented limit (:mod:`krasovskii.limits`).
     ValidationError
         Wrong shapes, non-numeric or non-finite entries, an inadmissible basis, ...
+
+    Every message starts with the path and is one line.
     """
     p = Path(path)
-    if not p.exists():
-        raise SystemFileError(f"{p}: no such file")
-    if not p.is_file():
-        raise SystemFileError(f"{p}: not a file")
     try:
-        text = p.read_bytes().decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SystemFileError(f"{p}: cannot read ({exc})") from None
+        if not p.exists():
+            raise SystemFileError(f"{p}: no such file")
+        if not p.is_file():
+            raise SystemFileError(f"{p}: not a file")
+        size = p.stat().st_size
+    except OSError as exc:  # e.g. a name too long, permissions on a parent directory
+        raise SystemFileError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    limits.check("file_size", size, str(p))
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise SystemFileError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    try:
+        return parse_system_text(raw, source=str(p))
+    except KrasovskiiError as exc:
+        raise _prefixed(exc, f"{p}: ") from None
+
+
+def _prefixed(exc: KrasovskiiError, prefix: str) -> KrasovskiiError:
+    """The same error (same class, same limit data) with ``prefix`` before its message."""
+    msg = prefix + str(exc)
+    if isinstance(exc, LimitError):
+        return type(exc)(msg, limit=exc.limit, observed=exc.observed)
+    try:
+        return type(exc)(msg)
+    except TypeError:  # pragma: no cover - a subclass with another signature
+        return SystemFileError(msg)
+
+
+def parse_system_text(text, *, source: str = "") -> SystemFile:
+    """Read a system file from its text (``str``, or UTF-8 ``bytes``).
+
+    The limits ``file_size`` and ``file_nesting`` are checked on the text before the
+    TOML parser sees it; then :func:`parse_system`.
+    """
+    where = source or "system file"
+    if isinstance(text, (bytes, bytearray)):
+        limits.check("file_size", len(text), where)
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise SystemFileError(f"cannot read: not UTF-8 text ({exc.reason} at byte "
+                                  f"{exc.start})") from None
+    if not isinstance(text, str):
+        raise SystemFileError(f"expected the text of a system file, got {type(text).__name__}")
+    limits.check("file_size", len(text.encode("utf-8", "surrogatepass")), where)
+    limits.check("file_nesting", _text_nesting(text), where,
+                 shown=f"arrays/tables nested {_text_nesting(text)} deep")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SystemFileError(f"{p}: malformed TOML: {exc}") from None
-    try:
-        return parse_system(data, source=str(p))
-    except (SystemFileError, ValidationError) as exc:
-        raise type(exc)(f"{p}: {exc}") from None
+        raise SystemFileError(f"malformed TOML: {_one_line(exc)}") from None
+    except RecursionError:  # pragma: no cover - bounded by _text_nesting
+        raise LimitError(f"arrays or tables nested too deeply for the TOML reader (limit "
+                         f"{limits.value('file_nesting'):g})",
+                         limit=limits.LIMITS["file_nesting"]) from None
+    return parse_system(data, source=source)
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
+def _text_nesting(text: str) -> int:
+    """The deepest nesting of ``[ ]`` and ``{ }`` in TOML text, outside strings and comments.
+
+    A scan of the characters (no recursion): basic "..." and literal '...' strings, their
+    multi-line forms and comments are skipped, so brackets inside them do not count.
+    Table headers count too (``[[uncertainty]]`` is 2 deep).
+    """
+    depth = best = 0
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j + 1
+            continue
+        if c in "\"'":
+            triple = text.startswith(c * 3, i)
+            i += 3 if triple else 1
+            while i < n:
+                ch = text[i]
+                if c == '"' and ch == "\\":
+                    i += 2
+                    continue
+                if triple and text.startswith(c * 3, i):
+                    i += 3
+                    extra = 0
+                    while i < n and text[i] == c and extra < 2:  # """a"""" is legal TOML
+                        i += 1
+                        extra += 1
+                    break
+                if not triple and (ch == c or ch == "\n"):
+                    i += 1
+                    break
+                i += 1
+            continue
+        if c in "[{":
+            depth += 1
+            best = max(best, depth)
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+    return best
+
+
+def _data_nesting(data) -> int:
+    """How deep lists and dicts nest inside ``data`` (iterative; the document is 0)."""
+    best = 0
+    stack = [(data, 0)]
+    while stack:
+        v, d = stack.pop()
+        best = max(best, d)
+        if isinstance(v, dict):
+            stack.extend((x, d + 1) for x in v.values())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((x, d + 1) for x in v)
+    return best
 
 
 def parse_system(data: dict, *, source: str = "") -> SystemFile:
-    """Build a :class:`SystemFile` from an already parsed TOML document."""
+    """Build a :class:`SystemFile` from an already parsed TOML document.
+
+    The nesting of the document is bounded as for a file (``file_nesting``, plus the two
+    levels of the document and its sections), then every section is validated.
+    """
+    if not isinstance(data, dict):
+        raise SystemFileError(f"expected a TOML document (a table), got {type(data).__name__}")
+    depth = _data_nesting(data) - 2
+    limits.check("file_nesting", depth, "system data", shown=f"arrays/tables nested {depth} deep")
+    try:
+        return _parse(data, source)
+    except RecursionError:  # pragma: no cover - every known recursion is bounded before
+        raise LimitError("the system is nested too deeply to read (see the limits "
+                         "file_nesting, expression_depth)") from None
+
+
+def _names(keys) -> str:
+    """Unknown keys for a message: at most five, each cut short."""
+    keys = sorted(map(str, keys))
+    shown = ", ".join(short_repr(k, 40) for k in keys[:5])
+    return f"[{shown}{', ...' if len(keys) > 5 else ''}]"
+
+
+def _parse(data: dict, source: str) -> SystemFile:
     unknown = set(data) - _TOP_KEYS
     if unknown:
-        raise SystemFileError(f"unknown section(s) {sorted(unknown)}; expected {sorted(_TOP_KEYS)}")
+        raise SystemFileError(f"unknown section(s) {_names(unknown)}; expected {sorted(_TOP_KEYS)}")
     sysd = data.get("system")
     if not isinstance(sysd, dict):
         raise SystemFileError("missing [system] section")
     bad = set(sysd) - _SYSTEM_KEYS
     if bad:
-        raise SystemFileError(f"[system]: unknown field(s) {sorted(bad)}; expected some of "
+        raise SystemFileError(f"[system]: unknown field(s) {_names(bad)}; expected some of "
                               f"{sorted(_SYSTEM_KEYS)} (A3, C3 belong to [kernel])")
     if "A1" not in sysd:
         raise SystemFileError("[system]: missing required field A1")
@@ -112,8 +253,27 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
         raise SystemFileError("[kernel]: expected a table")
     bad = set(kern) - _KERNEL_KEYS
     if bad:
-        raise SystemFileError(f"[kernel]: unknown field(s) {sorted(bad)}; expected some of "
+        raise SystemFileError(f"[kernel]: unknown field(s) {_names(bad)}; expected some of "
                               f"{sorted(_KERNEL_KEYS)}")
+    delay = None
+    an = data.get("analysis", {})
+    if not isinstance(an, dict):
+        raise SystemFileError("[analysis]: expected a table")
+    bad = set(an) - {"delay"}
+    if bad:
+        raise SystemFileError(f"[analysis]: unknown field(s) {_names(bad)}; expected 'delay'")
+    if "delay" in an:
+        d = an["delay"]
+        try:
+            ok = not isinstance(d, bool) and isinstance(d, (int, float)) and \
+                math.isfinite(float(d)) and d > 0
+        except OverflowError:
+            ok = False
+        if not ok:
+            raise ValidationError(f"[analysis] delay: expected a positive number, got "
+                                  f"{short_repr(d)}")
+        delay = float(d)
+        limits.check("delay", delay, "[analysis] delay")
     mats = {k: sysd[k] for k in sysd}
     if "A3_tau" in kern or "C3_tau" in kern:
         if "A3" in kern or "C3" in kern:
@@ -140,18 +300,6 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
     if "uncertainty" in data:
         from ..model.uncertainty import Uncertainty
         uncertainty = Uncertainty.from_dicts(data["uncertainty"], system)
-    delay = None
-    an = data.get("analysis", {})
-    if not isinstance(an, dict):
-        raise SystemFileError("[analysis]: expected a table")
-    bad = set(an) - {"delay"}
-    if bad:
-        raise SystemFileError(f"[analysis]: unknown field(s) {sorted(bad)}; expected 'delay'")
-    if "delay" in an:
-        d = an["delay"]
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
-            raise ValidationError(f"[analysis] delay: expected a positive number, got {d!r}")
-        delay = float(d)
     return SystemFile(system=system, supply=supply, uncertainty=uncertainty, delay=delay,
                       source=source, raw=data)
 

@@ -23,10 +23,12 @@ import numpy as np
 import scipy.linalg as sla
 import sympy as sp
 
-from .._validate import as_matrix, as_positive, frozen
+from .. import limits
+from .._validate import as_matrix, as_positive, check_magnitude, frozen
 from ..errors import KernelError, ValidationError
+from ..limits import KernelLimitError
 from .expressions import TAU, parse_expression
-from .windows import gram_mp, laplace_window, van_loan_window
+from .windows import gram_mp, laplace_window, van_loan_window, window_growth
 
 __all__ = ["KernelBasis"]
 
@@ -71,8 +73,11 @@ class KernelBasis:
             raise ValidationError(
                 f"basis.M: expected a non-empty square matrix, got shape {M.shape}")
         rho = M.shape[0]
+        limits.check("basis_size", rho, "basis", shown=f"rho = {rho}", error=KernelLimitError)
+        check_magnitude(M, "basis.M")
         m0 = as_matrix(np.ravel(np.asarray(self.m0, dtype=object)) if np.ndim(self.m0) else [self.m0],
                        "basis.m0", (1, rho), allow_vector=True).ravel()
+        check_magnitude(m0, "basis.m0")
         object.__setattr__(self, "M", M)
         object.__setattr__(self, "m0", frozen(m0))
         if self.expressions is not None:
@@ -116,6 +121,8 @@ class KernelBasis:
             raise KernelError("basis: expected a list of expressions in tau")
         if len(expressions) == 0:
             raise KernelError("basis: expected at least one function")
+        limits.check("basis_size", len(expressions), "basis",
+                     shown=f"rho = {len(expressions)}", error=KernelLimitError)
         exprs = []
         for i, e in enumerate(expressions):
             ex = e if isinstance(e, sp.Basic) else parse_expression(e, name=f"basis[{i}]")
@@ -253,8 +260,46 @@ class KernelBasis:
         """
         return self._window(r)[0]
 
-    def _window(self, r: float):
+    def window_growth(self, r: float) -> float:
+        """log10 of the growth max ||m(tau)|| / ||m(0)|| over [-r, 0] (cached per r).
+
+        Read off 33 equispaced points of the window (with the exponential part taken out
+        analytically, so the value is finite even where m(tau) overflows a float).
+        """
         r = as_positive(r, "r")
+        hit = self._cache.get(("growth", r))
+        if hit is None:
+            hit = window_growth(self.M, self.m0, r, evaluator=self.evaluator)
+            if len(self._cache) > 1024:
+                self._cache.clear()
+            self._cache[("growth", r)] = hit
+        return hit
+
+    def check_window(self, r: float) -> float:
+        """Raise :class:`~krasovskii.limits.KernelLimitError` (limit ``kernel_growth``)
+        if the basis grows too much over [-r, 0]; returns ``r`` as a float.
+
+        A basis that grows by more than the limit over the window (``exp(-800*tau)`` at
+        r = 0.5 grows by e^400) has a Gram matrix (15) and m(-r) that overflow or lose
+        every digit in float64: no LMI or spectrum of it means anything.  Checked by
+        every method that forms window data (:meth:`gram`, :meth:`at_minus_r`,
+        :meth:`laplace`, :meth:`gram_mp`).
+        """
+        r = as_positive(r, "r")
+        g = self.window_growth(r)
+        lim = limits.value("kernel_growth")
+        if not g <= np.log10(lim):
+            name = self.name or f"rho={self.rho}"
+            if len(name) > 80:
+                name = name[:77] + "..."
+            shown = "inf" if not np.isfinite(g) else \
+                f"{10 ** (g - np.floor(g)):.2g}e+{int(np.floor(g))}"
+            limits.check("kernel_growth", np.inf, f"kernel basis {name} at r = {r:g}",
+                         shown=shown, error=KernelLimitError)
+        return r
+
+    def _window(self, r: float):
+        r = self.check_window(r)
         hit = self._cache.get(("window", r))
         if hit is not None:
             return hit
@@ -290,7 +335,7 @@ class KernelBasis:
     def gram_mp(self, r: float, dps: int = 40):
         """F^{-1} and m(-r) as mpmath matrices computed at ``dps`` digits (the Van Loan
         exponential of :meth:`gram` in extended precision), for ill-conditioned windows."""
-        return gram_mp(self.M, self.m0, as_positive(r, "r"), dps)
+        return gram_mp(self.M, self.m0, self.check_window(r), dps)
 
     def laplace(self, s, r: float, *, derivative: bool = False):
         """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.
@@ -311,7 +356,7 @@ class KernelBasis:
         J : (..., rho) complex array
         dJ : (..., rho) complex array, if ``derivative``
         """
-        return laplace_window(self.M, self.m0, s, r, derivative=derivative)
+        return laplace_window(self.M, self.m0, s, self.check_window(r), derivative=derivative)
 
     # ------------------------------------------------------------------ changes of basis
     def transformed(self, T) -> "KernelBasis":

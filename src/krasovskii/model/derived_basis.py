@@ -46,9 +46,11 @@ from typing import Optional, Sequence
 import numpy as np
 import sympy as sp
 
+from .. import limits
 from .._validate import as_positive
 from .basis import KernelBasis
 from ..errors import KernelError, ValidationError
+from ..limits import KernelLimitError
 from .expressions import TAU
 from .exppoly import (_Modes, _Unsupported, _decompose, _real_terms, _to_expr,
                       _unsupported_message)
@@ -83,7 +85,8 @@ def _round_sig(x: float, digits: int = 3) -> float:
     return round(x, -e + digits - 1)
 
 
-#: the largest derived basis (the LMIs grow like rho^2 n^2 decision variables)
+#: the largest derived basis even under ``limits.lifted()`` (the LMIs grow like
+#: rho^2 n^2 decision variables; the soft limit ``basis_size`` is checked first)
 MAX_RHO = 120
 
 
@@ -179,7 +182,9 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
             p = _decompose(ex, modes)
         except _Unsupported as exc:
             raise KernelError(_unsupported_message(nm, ex, exc)) from None
-        real.append(_real_terms(p, modes, rmodes, nm, ex))
+        terms = _real_terms(p, modes, rmodes, nm, ex)
+        _check_terms(terms, rmodes, nm, ex)
+        real.append(terms)
 
     # the largest power used per real mode
     kmax = {}
@@ -201,6 +206,9 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
             for kind in kinds:
                 fns.append(_Fn(rm, k, kind))
     rho = len(fns)
+    # checked before the basis is built and verified (that work grows like rho^3)
+    limits.check("basis_size", rho, "the kernel basis derived from the kernels",
+                 shown=f"rho = {rho}", error=KernelLimitError)
     if rho > MAX_RHO:
         raise KernelError(f"the kernels need {rho} basis functions (more than {MAX_RHO}); "
                           "simplify the kernel or give a smaller basis and project onto it "
@@ -232,8 +240,9 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
         taus = np.linspace(-scale_on, 0.0, 2001)
         w = np.ones(rho)
         for i, fe in enumerate(fexprs):
-            vals = np.broadcast_to(sp.lambdify(TAU, fe, "numpy")(taus), taus.shape)
-            mx = float(np.max(np.abs(vals)))
+            with np.errstate(all="ignore"):
+                vals = np.broadcast_to(sp.lambdify(TAU, fe, "numpy")(taus), taus.shape)
+                mx = float(np.max(np.abs(vals)))
             if not math.isfinite(mx) or mx <= 0:
                 raise KernelError(f"scale_on: basis function {fe} is not finite on [-{scale_on:g}, 0]")
             w[i] = _round_sig(mx)
@@ -261,12 +270,31 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
     return basis, C, list(blocks.values())
 
 
+def _check_terms(terms, rmodes, name, expr) -> None:
+    """The limit ``entry_magnitude`` on what the decomposition of one entry puts into the
+    model: its coefficients (entries of A3, C3) and its rates a, b (entries of M)."""
+    for (rm, k, kind), (c, _s) in terms.items():
+        a, b = rmodes[rm][:2]
+        if not np.isfinite(c):
+            raise KernelError(f"{name}: {expr} has a coefficient that overflows a float")
+        limits.check("entry_magnitude", abs(c), f"{name} (a coefficient of {expr})")
+        rate = f"{a:g}" if b == 0 else f"{a:g} +/- {abs(b):g}i"
+        limits.check("entry_magnitude", max(abs(a), abs(b)),
+                     f"{name} (the rate {rate} of {expr})")
+
+
 def _check_basis(basis: KernelBasis) -> None:
-    """Cross-check the analytic (M, m0) against the expressions on [-1, 0]."""
-    taus = np.linspace(-1.0, 0.0, 41)
-    ref = np.column_stack([np.broadcast_to(np.asarray(sp.lambdify(TAU, e, "numpy")(taus), float),
-                                           taus.shape) for e in basis.expressions])
-    got = basis(taus)
+    """Cross-check the analytic (M, m0) against the expressions on [-1, 0] (shorter
+    where a function would overflow there)."""
+    lam = np.abs(np.real(np.linalg.eigvals(basis.M)))
+    amax = float(np.max(lam)) if lam.size else 0.0
+    h = 1.0 if amax <= 300.0 else 300.0 / amax
+    taus = np.linspace(-h, 0.0, 41)
+    with np.errstate(all="ignore"):
+        ref = np.column_stack([
+            np.broadcast_to(np.asarray(sp.lambdify(TAU, e, "numpy")(taus), float), taus.shape)
+            for e in basis.expressions])
+        got = basis(taus)
     err = np.max(np.abs(got - ref), axis=0)
     scale = np.maximum(np.max(np.abs(ref), axis=0), 1e-300)
     if np.any(err > 1e-9 * scale):  # pragma: no cover - a bug, not a user error

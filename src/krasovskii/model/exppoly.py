@@ -69,6 +69,26 @@ def _number(x) -> complex:
     return v
 
 
+def _exp(x: float, part) -> float:
+    """math.exp, or _Unsupported if the value does not fit a float."""
+    try:
+        return math.exp(x)
+    except OverflowError:
+        raise _Unsupported(part, f"exp({x:g}) overflows a float") from None
+
+
+def _pow(c, e, part):
+    """c ** e for floats / complex numbers, or _Unsupported if it does not fit a float."""
+    try:
+        v = c ** e
+    except (OverflowError, ZeroDivisionError):
+        raise _Unsupported(part, "not a finite number") from None
+    v = complex(v)
+    if not (math.isfinite(v.real) and math.isfinite(v.imag)):
+        raise _Unsupported(part, "not a finite number")
+    return v
+
+
 def _real_number(x) -> float:
     v = _number(x)
     if abs(v.imag) > 1e-14 * max(abs(v.real), 1e-300):
@@ -203,7 +223,7 @@ def _decompose(expr, modes: _Modes) -> dict:
                 raise _Unsupported(expr, "a power with a variable exponent needs a positive base")
             alpha, beta = _linear(ex)
             lam = modes.index(beta * sp.log(base), sp.Integer(0))
-            v = c ** alpha
+            v = _pow(c, alpha, expr).real
             return {(0, lam): (complex(v), abs(v))}
         nval = _real_number(ex)
         p = _decompose(base, modes)
@@ -213,14 +233,15 @@ def _decompose(expr, modes: _Modes) -> dict:
         if single:
             (k, m), (c, s) = next(iter(p.items()))
             if nval == int(nval):  # (c e^{lambda tau})^(-n) = c^(-n) e^{-n lambda tau}
-                return {(0, modes.scaled(m, ex)): (c ** nval, abs(c) ** nval)}
+                return {(0, modes.scaled(m, ex)): (_pow(c, nval, expr),
+                                                   _pow(abs(c), nval, expr).real)}
             if modes.items[m][1] == 0 and abs(c.imag) <= 1e-15 * abs(c) and c.real > 0:
-                v = c.real ** nval
+                v = _pow(c.real, nval, expr).real
                 return {(0, modes.scaled(m, ex)): (complex(v), v)}
         raise _Unsupported(expr)
     if isinstance(expr, sp.exp):
         alpha, beta = _linear(expr.args[0])
-        v = math.exp(alpha)
+        v = _exp(alpha, expr)
         return {(0, modes.index(beta, sp.Integer(0))): (complex(v), v)}
     if isinstance(expr, (sp.sin, sp.cos)):
         alpha, beta = _linear(expr.args[0])
@@ -232,7 +253,7 @@ def _decompose(expr, modes: _Modes) -> dict:
     if isinstance(expr, (sp.sinh, sp.cosh)):
         alpha, beta = _linear(expr.args[0])
         up, dn = modes.index(beta, sp.Integer(0)), modes.index(-beta, sp.Integer(0))
-        e1, e2 = math.exp(alpha) / 2, math.exp(-alpha) / 2
+        e1, e2 = _exp(alpha, expr) / 2, _exp(-alpha, expr) / 2
         sign = -1.0 if isinstance(expr, sp.sinh) else 1.0
         return _add({(0, up): (complex(e1), e1)}, {(0, dn): (complex(sign * e2), e2)})
     raise _Unsupported(expr)

@@ -17,7 +17,8 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import as_matrix, as_positive, as_real
+from .. import limits
+from .._validate import as_matrix, as_positive, as_real, check_magnitude, short_repr
 from ..errors import DimensionError, ValidationError
 
 __all__ = ["SupplyRate"]
@@ -64,6 +65,8 @@ class SupplyRate:
     def sector(cls, alpha: float, beta: float) -> "SupplyRate":
         """Sector [alpha, beta] (eq 7, with J3 = alpha beta I; needs m = q)."""
         alpha, beta = as_real(alpha, "supply.alpha"), as_real(beta, "supply.beta")
+        limits.check("entry_magnitude", abs(alpha), "supply.alpha")
+        limits.check("entry_magnitude", abs(beta), "supply.beta")
         if alpha > beta:
             raise ValidationError(f"supply: expected alpha <= beta, got alpha={alpha:g}, beta={beta:g}")
         return cls(kind="sector", alpha=alpha, beta=beta)
@@ -76,6 +79,8 @@ class SupplyRate:
         J2 = as_matrix(J2, "supply.J2", (m, None))
         q = J2.shape[1]
         J3 = as_matrix(J3, "supply.J3", (q, q), symmetric=True)
+        for label, X in (("supply.J1inv", J1inv), ("supply.J2", J2), ("supply.J3", J3)):
+            check_magnitude(X, label)
         return cls(kind="general", J1inv=J1inv, J2=J2, J3=J3)
 
     @classmethod
@@ -86,7 +91,7 @@ class SupplyRate:
         allowed = {"type", "gamma", "alpha", "beta", "J1inv", "J2", "J3"}
         bad = set(d) - allowed
         if bad:
-            raise ValidationError(f"[supply]: unknown field(s) {sorted(bad)}; expected some of {sorted(allowed)}")
+            raise ValidationError(f"[supply]: unknown field(s) {sorted(short_repr(str(b), 40) for b in bad)[:5]}; expected some of {sorted(allowed)}")
         kind = d.get("type")
         if kind is None and {"J1inv", "J2", "J3"} & set(d):
             kind = "general"
@@ -105,7 +110,7 @@ class SupplyRate:
             s = cls.general(d["J1inv"], d["J2"], d["J3"])
         else:
             raise ValidationError(
-                f"[supply] type: expected 'l2', 'passivity' or 'sector' (or explicit J1inv, J2, J3), got {kind!r}")
+                f"[supply] type: expected 'l2', 'passivity' or 'sector' (or explicit J1inv, J2, J3), got {short_repr(kind)}")
         s.check_dimensions(m, q)
         return s
 

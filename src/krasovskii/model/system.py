@@ -15,7 +15,8 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import as_matrix
+from .. import limits
+from .._validate import as_matrix, check_magnitude
 from .basis import KernelBasis
 from ..errors import DimensionError, ValidationError
 from .kernels import kernel_coefficients
@@ -52,7 +53,12 @@ class DelaySystem:
     Notes
     -----
     Every matrix is validated on construction; errors name the field, the expected and
-    the received shape.  Arrays are stored as read-only float64 copies.
+    the received shape.  Arrays are stored as read-only float64 copies.  The documented
+    limits of :mod:`krasovskii.limits` are checked here, before any work: the state
+    dimension n (``state_dimension``), the number of basis functions rho
+    (``basis_size``) and the magnitude of every entry of every matrix
+    (``entry_magnitude``; beyond it float64 LMIs and spectra are meaningless).  Each
+    raises a :class:`~krasovskii.limits.LimitError` naming the field, e.g. ``A3[0][1]``.
     """
 
     A1: np.ndarray
@@ -68,10 +74,8 @@ class DelaySystem:
     basis: Optional[KernelBasis] = None
 
     def __post_init__(self):
-        A1 = as_matrix(self.A1, "A1")
+        A1 = _state_matrix(self.A1)
         n = A1.shape[0]
-        if A1.shape != (n, n) or n == 0:
-            raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1.shape}")
         basis = self.basis
         if basis is None:
             if self.A3 is not None and np.size(self.A3) and np.any(np.asarray(self.A3, dtype=object) != 0):
@@ -107,6 +111,7 @@ class DelaySystem:
         D1 = mat("D1", (m, p), (m, p))
         D2 = mat("D2", (m, q), (m, q))
         for name, val in zip(_FIELDS, (A1, A2, A3, B1, B2, C1, C2, C3, D1, D2)):
+            check_magnitude(val, name)
             object.__setattr__(self, name, val)
         object.__setattr__(self, "basis", basis)
 
@@ -156,11 +161,19 @@ class DelaySystem:
 
     # ------------------------------------------------------------------ derived systems
     def closed_loop(self, K) -> "DelaySystem":
-        """The closed loop (3) under u = K x: Pi1 = A1 + B1 K, Omega1 = C1 + D1 K."""
+        """The closed loop (3) under u = K x: Pi1 = A1 + B1 K, Omega1 = C1 + D1 K.
+
+        Raises :class:`~krasovskii.limits.LimitError` (``entry_magnitude``, field
+        ``A1 + B1 K`` or ``C1 + D1 K``) if the closed-loop matrices are too large.
+        """
         K = as_matrix(K, "K", (self.p, self.n))
-        return DelaySystem(A1=self.A1 + self.B1 @ K, A2=self.A2, A3=self.A3,
+        with np.errstate(all="ignore"):  # overflow is reported by the limit below
+            Pi1, Om1 = self.A1 + self.B1 @ K, self.C1 + self.D1 @ K
+        check_magnitude(Pi1, "A1 + B1 K")
+        check_magnitude(Om1, "C1 + D1 K")
+        return DelaySystem(A1=Pi1, A2=self.A2, A3=self.A3,
                            B1=np.zeros((self.n, 0)), B2=self.B2,
-                           C1=self.C1 + self.D1 @ K, C2=self.C2, C3=self.C3,
+                           C1=Om1, C2=self.C2, C3=self.C3,
                            D1=np.zeros((self.m, 0)), D2=self.D2, basis=self.basis)
 
     def with_basis(self, T) -> "DelaySystem":
@@ -243,10 +256,7 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
     A3 (m(tau) (x) I_n), evaluated through m(tau) = expm(M tau) m(0), against the parsed
     expressions on 201 points of [-10, 0] (see its Notes for the tolerance).
     """
-    A1m = as_matrix(A1, "A1")
-    n = A1m.shape[0]
-    if A1m.shape != (n, n) or n == 0:
-        raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1m.shape}")
+    n = _state_matrix(A1).shape[0]  # the limits on n and on A1, before the derivation
     m_other, m_from = None, None
     for fname, val in (("C1", C1), ("C2", C2), ("D1", D1), ("D2", D2)):
         if val is not None:
@@ -257,6 +267,17 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
                                             include_constant=include_constant)
     return DelaySystem(A1=A1, A2=A2, A3=A3, B1=B1, B2=B2, C1=C1, C2=C2, C3=C3, D1=D1, D2=D2,
                        basis=the_basis)
+
+
+def _state_matrix(A1) -> np.ndarray:
+    """A1 coerced, square and non-empty, within the limits on n and on its entries."""
+    A1m = as_matrix(A1, "A1")
+    n = A1m.shape[0]
+    if A1m.shape != (n, n) or n == 0:
+        raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1m.shape}")
+    limits.check("state_dimension", n, "A1", shown=f"n = {n}")
+    check_magnitude(A1m, "A1")
+    return A1m
 
 
 def _optional_cols(v, name, n):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._validate import as_matrix
+from .._validate import as_matrix, check_magnitude, short_repr
 from ..errors import DimensionError, ValidationError
 
 __all__ = ["UncertaintyBlock", "Uncertainty", "TARGETS", "STATE_TARGETS", "OUTPUT_TARGETS"]
@@ -109,9 +109,13 @@ class Uncertainty:
     def block(system, *, on, G, H, F=None, Xi=None, Lambda=None, Gamma=None,
               norm_bound=False, name=None) -> UncertaintyBlock:
         """Validate one block against ``system``."""
-        where = name or f"uncertainty on {on}"
-        if on not in TARGETS:
-            raise ValidationError(f"{where}: 'on' must be one of {', '.join(TARGETS)}, got {on!r}")
+        where = name or f"uncertainty on {short_repr(on)}"
+        if not isinstance(on, str) or on not in TARGETS:
+            raise ValidationError(f"{where}: 'on' must be one of {', '.join(TARGETS)}, got "
+                                  f"{short_repr(on)}")
+        if not isinstance(norm_bound, (bool, np.bool_)):
+            raise ValidationError(f"{where}: norm_bound: expected true or false, got "
+                                  f"{short_repr(norm_bound)}")
         target = getattr(system, on)
         rows, cols = target.shape
         G = as_matrix(G, f"{where}: G", (rows, None))
@@ -133,6 +137,11 @@ class Uncertainty:
         Lambda = as_matrix(np.zeros((p, mm)) if Lambda is None else Lambda,
                            f"{where}: Lambda", (p, mm))
         F = as_matrix(np.zeros((p, mm)) if F is None else F, f"{where}: F", (p, mm))
+        # the limit on model entries (krasovskii.limits, entry_magnitude): these enter the
+        # LMIs (67) as the system matrices do
+        for label, X in (("G", G), ("H", H), ("F", F), ("Xi", Xi), ("Lambda", Lambda),
+                         ("Gamma", Gamma)):
+            check_magnitude(X, f"{where}: {label}")
         blk = UncertaintyBlock(on=on, G=G, H=H, F=F, Xi=Xi, Lambda=Lambda, Gamma=Gamma)
         if not blk.is_well_posed():
             raise ValidationError(
@@ -194,11 +203,13 @@ def _keys(item, k):
     allowed = {"on", "G", "H", "F", "Xi", "Lambda", "Gamma", "norm_bound"}
     bad = set(item) - allowed
     if bad:
-        raise ValidationError(f"[[uncertainty]] #{k + 1}: unknown field(s) {sorted(bad)}; "
+        raise ValidationError(f"[[uncertainty]] #{k + 1}: unknown field(s) "
+                              f"{sorted(short_repr(str(b), 40) for b in bad)[:5]}; "
                               f"expected some of {sorted(allowed)}")
     for req in ("on", "G", "H"):
         if req not in item:
             raise ValidationError(f"[[uncertainty]] #{k + 1}: missing field {req!r}")
     out = dict(item)
-    out["name"] = f"[[uncertainty]] #{k + 1} (on {item['on']})"
+    on = item["on"]
+    out["name"] = f"[[uncertainty]] #{k + 1} (on {on if on in TARGETS else short_repr(on)})"
     return out

@@ -5,7 +5,9 @@ the choice of method per basis live in :class:`~krasovskii.model.basis.KernelBas
 
 * the Gram matrix F^{-1} = int_{-r}^0 m m^T dtau (eq 15) and m(-r), by Van Loan's block
   exponential, recomputed in extended precision when the product cancels;
-* J(s) = int_{-r}^0 e^{s tau} m(tau) dtau by one block exponential of size rho + 2.
+* J(s) = int_{-r}^0 e^{s tau} m(tau) dtau by one block exponential of size rho + 2;
+* the growth max ||m(tau)|| / ||m(0)|| over the window (the limit ``kernel_growth`` of
+  :mod:`krasovskii.limits`, checked by the basis before any of the above).
 """
 
 from __future__ import annotations
@@ -13,7 +15,36 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["van_loan_window", "gram_mp", "laplace_window"]
+__all__ = ["van_loan_window", "gram_mp", "laplace_window", "window_growth"]
+
+_GROWTH_POINTS = 33
+
+
+def window_growth(M: np.ndarray, m0: np.ndarray, r: float, *, evaluator=None) -> float:
+    """log10 of max_{tau in [-r, 0]} ||m(tau)|| / ||m(0)|| (2-norms), on 33 points.
+
+    m(-t) = e^{-M t} m0 = e^{alpha t} e^{-(M + alpha I) t} m0 with alpha the largest real
+    part of the eigenvalues of -M (at least 0): the exponential factor is taken out
+    analytically, so the result is finite (and the check cheap) even where m(-r) itself
+    overflows a float.  With ``evaluator`` (a stable evaluation of m, e.g. Clenshaw for
+    Legendre polynomials) the values come from it.  Returns inf if even the scaled values
+    overflow (polynomial growth beyond 1e308).
+    """
+    t = np.linspace(0.0, r, _GROWTH_POINTS)
+    n0 = float(np.linalg.norm(m0))
+    with np.errstate(all="ignore"):
+        if evaluator is not None:
+            vals = np.asarray(evaluator(-t), dtype=float)
+            logs = np.log10(np.linalg.norm(vals, axis=1))
+        else:
+            lam = np.linalg.eigvals(M)
+            alpha = max(0.0, float(np.max(-lam.real))) if lam.size else 0.0
+            shifted = M + alpha * np.eye(M.shape[0])
+            E = sla.expm((-t)[:, None, None] * shifted[None, :, :])
+            logs = alpha * t / np.log(10.0) + np.log10(np.linalg.norm(E @ m0, axis=1))
+    if not np.all(np.isfinite(logs[1:])) or not np.isfinite(n0) or n0 == 0:
+        return float("inf")
+    return float(max(0.0, np.max(logs) - np.log10(n0)))
 
 
 def van_loan_window(M: np.ndarray, m0: np.ndarray, r: float):
@@ -36,13 +67,21 @@ def van_loan_window(M: np.ndarray, m0: np.ndarray, r: float):
     blk[:rho, :rho] = M
     blk[:rho, rho:] = np.outer(m0, m0)
     blk[rho:, rho:] = -M.T
-    E = sla.expm(blk * r)
-    Em = E[rho:, rho:].T  # expm(-M r)
-    G = Em @ E[:rho, rho:]
-    # Rounding in the product is about eps |Em| |E12|; for strongly non-normal M that
-    # cancels: recompute the same closed form in extended precision (rare: high-degree
-    # quasi-polynomial bases).
-    growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
+    with np.errstate(all="ignore"):
+        E = sla.expm(blk * r)
+        Em = E[rho:, rho:].T  # expm(-M r)
+        G = Em @ E[:rho, rho:]
+        # Rounding in the product is about eps |Em| |E12|; for strongly non-normal M that
+        # cancels: recompute the same closed form in extended precision (rare: high-degree
+        # quasi-polynomial bases).
+        growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
+    if not (np.all(np.isfinite(E)) and np.all(np.isfinite(G))):
+        # expm(M r) overflows although m decays over the window (e^{800 tau} at r = 1:
+        # E11 = e^{800}); the extended-precision exponent range holds it
+        G, Em = _window_mp(blk, r, rho, np.inf)
+        with np.errstate(all="ignore"):
+            cond = np.linalg.cond(0.5 * (G + G.T)) if np.all(np.isfinite(G)) else np.inf
+        return G, Em, float(cond)
     # Nearly dependent functions on a short window (1, sin 12 tau, cos 12 tau at
     # r = 1e-3) make F^{-1} ill-conditioned; its small eigenvalues then carry a relative
     # error ~ eps cond(F^{-1}), which the orthonormalisation would turn into F != I.
