@@ -28,7 +28,7 @@ from .._validate import as_matrix, as_positive, check_magnitude, frozen
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
 from .expressions import TAU, parse_expression
-from .windows import gram_mp, laplace_window, van_loan_window, window_growth
+from .windows import check_growth, gram_mp, laplace_window, van_loan_window, window_growth
 
 __all__ = ["KernelBasis"]
 
@@ -277,25 +277,14 @@ class KernelBasis:
 
     def check_window(self, r: float) -> float:
         """Raise :class:`~krasovskii.limits.KernelLimitError` (limit ``kernel_growth``)
-        if the basis grows too much over [-r, 0]; returns ``r`` as a float.
+        if the basis grows too much over [-r, 0] (see
+        :func:`~krasovskii.model.windows.check_growth`); returns ``r`` as a float.
 
-        A basis that grows by more than the limit over the window (``exp(-800*tau)`` at
-        r = 0.5 grows by e^400) has a Gram matrix (15) and m(-r) that overflow or lose
-        every digit in float64: no LMI or spectrum of it means anything.  Checked by
-        every method that forms window data (:meth:`gram`, :meth:`at_minus_r`,
+        Checked by every method that forms window data (:meth:`gram`, :meth:`at_minus_r`,
         :meth:`laplace`, :meth:`gram_mp`).
         """
         r = as_positive(r, "r")
-        g = self.window_growth(r)
-        lim = limits.value("kernel_growth")
-        if not g <= np.log10(lim):
-            name = self.name or f"rho={self.rho}"
-            if len(name) > 80:
-                name = name[:77] + "..."
-            shown = "inf" if not np.isfinite(g) else \
-                f"{10 ** (g - np.floor(g)):.2g}e+{int(np.floor(g))}"
-            limits.check("kernel_growth", np.inf, f"kernel basis {name} at r = {r:g}",
-                         shown=shown, error=KernelLimitError)
+        check_growth(self.window_growth(r), self.name or f"rho={self.rho}", r)
         return r
 
     def _window(self, r: float):

@@ -15,7 +15,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["van_loan_window", "gram_mp", "laplace_window", "window_growth"]
+from .. import limits
+from ..limits import KernelLimitError
+
+__all__ = ["van_loan_window", "gram_mp", "laplace_window", "window_growth", "check_growth"]
 
 _GROWTH_POINTS = 33
 
@@ -45,6 +48,24 @@ def window_growth(M: np.ndarray, m0: np.ndarray, r: float, *, evaluator=None) ->
     if not np.all(np.isfinite(logs[1:])) or not np.isfinite(n0) or n0 == 0:
         return float("inf")
     return float(max(0.0, np.max(logs) - np.log10(n0)))
+
+
+def check_growth(log10_growth: float, name: str, r: float) -> None:
+    """Raise :class:`~krasovskii.limits.KernelLimitError` naming the basis and r if the
+    growth 10^log10_growth exceeds the limit ``kernel_growth``.
+
+    A basis that grows by more than the limit over the window (``exp(-800*tau)`` at
+    r = 0.5 grows by e^400) has a Gram matrix (15) and m(-r) that overflow or lose every
+    digit in float64: no LMI or spectrum of it means anything.
+    """
+    if log10_growth <= np.log10(limits.value("kernel_growth")):
+        return
+    if len(name) > 80:
+        name = name[:77] + "..."
+    g = log10_growth
+    shown = "inf" if not np.isfinite(g) else f"{10 ** (g - np.floor(g)):.2g}e+{int(np.floor(g))}"
+    limits.check("kernel_growth", np.inf, f"kernel basis {name} at r = {r:g}", shown=shown,
+                 error=KernelLimitError)
 
 
 def van_loan_window(M: np.ndarray, m0: np.ndarray, r: float):
