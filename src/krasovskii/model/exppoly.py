@@ -162,10 +162,13 @@ def _mul(p: dict, q: dict, modes: _Modes, part) -> dict:
                 out[key] = (c1 * c2, s1 * s2)
     if len(out) > _MAX_TERMS:
         raise _Unsupported(part, f"its expansion has more than {_MAX_TERMS} terms")
-    return _clean(out)
+    return _clean(out, part)
 
 
-def _clean(p: dict) -> dict:
+def _clean(p: dict, part=None) -> dict:
+    for c, s in p.values():
+        if not (math.isfinite(s) and math.isfinite(c.real) and math.isfinite(c.imag)):
+            raise _Unsupported(part, "a coefficient overflows a float")
     return {key: (c, s) for key, (c, s) in p.items() if abs(c) > _DROP * s}
 
 
@@ -204,7 +207,7 @@ def _decompose(expr, modes: _Modes) -> dict:
         out = {}
         for a in expr.args:
             out = _add(out, _decompose(a, modes))
-        return _clean(out)
+        return _clean(out, expr)
     if expr.is_Mul:
         out = _const(1.0)
         for a in expr.args:
