@@ -327,8 +327,7 @@ def test_issue12_toml_arrays_nested_500_deep(tmp_path):
     p.write_text(text)
     with pytest.raises(LimitError) as info:
         read_system_file(p)
-    assert _limit(info, "file_nesting").startswith(f"{p}: {p}: arrays/tables nested 500") or \
-        _limit(info, "file_nesting").startswith(f"{p}: ")
+    assert _limit(info, "file_nesting").startswith(f"{p}: arrays/tables nested 500 deep")
 
 
 def test_file_nesting_at_the_limit():
@@ -477,16 +476,17 @@ def _expr_strategy():
     return st.one_of(st.recursive(base, extend, max_leaves=12), st.sampled_from(_HOSTILE_EXPR))
 
 
-def _number_text():
+def _number_text(hostile=0.3):
+    """Numbers as TOML text: mostly moderate, else magnitudes 1e-300..1e300 and junk."""
     mag = st.floats(1e-300, 1e300, allow_nan=False, allow_infinity=False)
-    return st.one_of(
+    wild = st.one_of(
         st.tuples(st.sampled_from(["", "-"]), mag).map(lambda t: t[0] + repr(t[1])),
-        st.floats(-10.0, 10.0, allow_nan=False).map(repr),
-        st.integers(-10 ** 6, 10 ** 6).map(str),
         st.sampled_from(["nan", "inf", "-inf", "+inf", "1e400", "-1e400", "true", "false",
                          "1" + "0" * 400, "0x10", "1_000", '"1.5"', '"abc"', "[]", "{}",
-                         "1979-05-27", '"\u00e9"']),
-    )
+                         "1979-05-27", '"\u00e9"', "1e9", "-3e8", "1e-320"]))
+    tame = st.one_of(st.floats(-10.0, 10.0, allow_nan=False).map(repr),
+                     st.integers(-100, 100).map(str))
+    return st.floats(0, 1).flatmap(lambda u: wild if u < hostile else tame)
 
 
 def _toml_string(s):
@@ -503,70 +503,146 @@ def _toml_string(s):
 
 
 @st.composite
-def _matrix_text(draw, entries=None):
+def _matrix_text(draw, shape=None, entries=None):
+    """A TOML matrix: of ``shape`` (rows, cols) mostly, else random, ragged or deep."""
     entries = entries if entries is not None else _number_text()
-    kind = draw(st.integers(0, 9))
+    kind = draw(st.integers(0, 39))
     if kind == 0:
         depth = draw(st.sampled_from([3, 8, 9, 12, 500]))
         return "[" * depth + draw(entries) + "]" * depth
-    if kind == 1:
+    if kind <= 2:
         return draw(st.sampled_from(["[]", "[[]]", "1.0", '"A"', "{a = 1}", "[1, 2]",
                                      "[[1], [1, 2]]"]))
-    rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    if shape is None or kind <= 6:
+        shape = (draw(st.integers(1, 4)), draw(st.integers(1, 4)))
+    rows, cols = shape
     body = ", ".join("[" + ", ".join(draw(entries) for _ in range(cols)) + "]"
                      for _ in range(rows))
     return "[" + body + "]"
 
 
-_ON = ['"A1"', '"A3"', '"C1"', '"Q"', "1"]
-_BOUND = ["true", "false", '"yes"', "1"]
+_ON = ['"A1"', '"A2"', '"A3"', '"C1"', '"B2"', '"Q"', "1"]
+_BOUND = ["true", "true", "false", '"yes"', "1"]
+_SUPPLY = ['"l2"', '"l2"', '"sector"', '"passivity"', '"bogus"', "true", "3"]
 
 
 @st.composite
 def system_file_texts(draw):
     """TOML texts of system files: valid-ish and hostile (shapes, magnitudes 1e-300..1e300,
-    nan/inf, booleans, deep nesting, long and nested expressions, unknown keys)."""
-    n = draw(st.integers(1, 3))
+    nan/inf, booleans, deep nesting, long and nested expressions, unknown keys).
+
+    A third of the texts are clean (consistent shapes, moderate numbers, expressions of
+    the grammar), a third have one hostile spot, a third are hostile throughout.
+    """
+    mode = draw(st.sampled_from(["clean", "one", "wild"]))
+    spot = draw(st.sampled_from(["A1", "matrix", "key", "kernel", "supply", "uncertainty",
+                                 "delay", "section", "damage", "size", "big"])) \
+        if mode == "one" else None
+
+    def hostile(where):
+        return mode == "wild" or spot == where
+
+    def numbers(where):
+        return _number_text(0.5 if hostile(where) else 0.0)
+
+    def matrix(shape, where, entries=None):
+        if hostile(where):
+            return draw(_matrix_text(shape, entries if entries is not None else numbers(where)))
+        rows, cols = shape
+        ent = entries if entries is not None else numbers(where)
+        return "[" + ", ".join("[" + ", ".join(draw(ent) for _ in range(cols)) + "]"
+                               for _ in range(rows)) + "]"
+
+    def sometimes(where):
+        return draw(st.booleans()) if not hostile(where) else draw(st.booleans())
+
+    n = draw(st.sampled_from([1, 2, 3, 31])) if hostile("big") else draw(st.integers(1, 3))
+    p, q, m = draw(st.integers(1, 2)), draw(st.integers(1, 2)), draw(st.integers(1, 2))
+    shapes = {"A1": (n, n), "A2": (n, n), "B1": (n, p), "B2": (n, q), "C1": (m, n),
+              "C2": (m, n), "D1": (m, p), "D2": (m, q)}
     lines = ["[system]"]
-    small = st.floats(-5.0, 5.0, allow_nan=False).map(repr)
-    a1_entries = draw(st.sampled_from(["small", "any"]))
-    if draw(st.integers(0, 9)):
-        ent = small if a1_entries == "small" else _number_text()
-        lines.append("A1 = [" + ", ".join(
-            "[" + ", ".join(draw(ent) for _ in range(n)) + "]" for _ in range(n)) + "]")
-    for key in draw(st.lists(st.sampled_from(["A2", "B1", "B2", "C1", "C2", "D1", "D2",
-                                              "A3", "zeta", "A1"]), max_size=4, unique=True)):
-        lines.append(f"{key} = {draw(_matrix_text())}")
-    expr = _expr_strategy().map(_toml_string)
-    choice = draw(st.integers(0, 4))
-    if choice == 1:
-        lines += ["[kernel]", "A3_tau = " + draw(_matrix_text(entries=expr))]
-    elif choice == 2:
-        k = draw(st.integers(1, 4))
-        lines += ["[kernel]", "basis = [" + ", ".join(draw(expr) for _ in range(k)) + "]",
-                  "A3 = " + draw(_matrix_text())]
-    elif choice == 3:
-        lines += ["[kernel]", f'A3_tau = [{", ".join(draw(expr) for _ in range(n))}]',
-                  "C3_tau = " + draw(_matrix_text(entries=expr)),
-                  "basis = [" + draw(expr) + "]"]
-    if draw(st.booleans()):
-        kind = draw(st.sampled_from(['"l2"', '"sector"', '"passivity"', '"bogus"', "true", "3"]))
-        lines += ["[supply]", f"type = {kind}", f"gamma = {draw(_number_text())}",
-                  f"alpha = {draw(_number_text())}", f"beta = {draw(_number_text())}"]
-    if draw(st.booleans()):
-        on = draw(st.sampled_from(_ON))
-        bound = draw(st.sampled_from(_BOUND))
-        lines += ["[[uncertainty]]", f"on = {on}", f"G = {draw(_matrix_text())}",
-                  f"H = {draw(_matrix_text())}", f"norm_bound = {bound}"]
+    if not (hostile("A1") and draw(st.integers(0, 4)) == 4):
+        lines.append("A1 = " + matrix(shapes["A1"], "A1"))
+    if hostile("matrix"):
+        keys = draw(st.lists(st.sampled_from(["A2", "B1", "B2", "C1", "C2", "D1", "D2"]),
+                             max_size=5, unique=True))
+    else:  # a consistent plant: inputs, disturbances, outputs with matching sizes
+        keys = [k for k, on in (("A2", draw(st.booleans())), ("B1", draw(st.booleans())))
+                if on]
         if draw(st.booleans()):
-            lines += [f"Xi = {draw(_matrix_text())}", f"Gamma = {draw(_matrix_text())}",
-                      f"F = {draw(_matrix_text())}"]
-    if draw(st.booleans()):
-        lines += ["[analysis]", f"delay = {draw(_number_text())}"]
-    if draw(st.integers(0, 9)) == 0:
+            q = m  # a sector or passivity supply needs m = q
+            keys += ["B2", "C1"] + (["C2"] if draw(st.booleans()) else []) + \
+                (["D2"] if draw(st.booleans()) else []) + \
+                (["D1"] if "B1" in keys and draw(st.booleans()) else [])
+            shapes.update({"B2": (n, q), "D2": (m, q)})
+    for key in keys:
+        lines.append(f"{key} = {matrix(shapes[key], 'matrix')}")
+    if hostile("key"):
+        lines.append(draw(st.sampled_from(['zeta = 1', 'A3 = [[1]]', 'a1 = 1', '"A1 " = 1'])))
+    expr = (_expr_strategy() if hostile("kernel") else
+            st.recursive(st.sampled_from(["tau", "1", "2.5", "pi", "0.5"]),
+                         lambda inner: st.one_of(
+                             st.tuples(inner, inner).map(lambda t: f"({t[0]}+{t[1]})"),
+                             st.tuples(inner, inner).map(lambda t: f"{t[0]}*{t[1]}"),
+                             st.tuples(st.sampled_from(["sin", "cos", "exp"]), inner,
+                                       st.integers(-20, 20)).map(
+                                 lambda t: f"{t[0]}({t[2]}*{t[1]})")),
+                         max_leaves=4)).map(_toml_string)
+    choice = draw(st.integers(0, 3))
+    if choice == 1:
+        lines += ["[kernel]", "A3_tau = " + matrix((n, n), "kernel", expr)]
+    elif choice == 2:
+        k = draw(st.integers(1, 3))
+        basis = draw(st.sampled_from([['"1"'], ['"1"', '"tau"'],
+                                      ['"1"', '"sin(12*tau)"', '"cos(12*tau)"']]))
+        if hostile("kernel"):
+            basis = [draw(expr) for _ in range(k)]
+        if hostile("big"):
+            basis = [f'"tau**{j}"' for j in range(draw(st.sampled_from([3, 41])))]
+        lines += ["[kernel]", "basis = [" + ", ".join(basis) + "]",
+                  "A3 = " + matrix((n, n * len(basis)), "kernel")]
+    elif choice == 3:
+        lines += ["[kernel]", "A3_tau = " + matrix((n, n), "kernel", expr),
+                  "C3_tau = " + matrix((m, n), "kernel", expr)]
+    if hostile("supply"):
+        lines += ["[supply]", f"type = {draw(st.sampled_from(_SUPPLY))}"]
+        for key in draw(st.lists(st.sampled_from(["gamma", "alpha", "beta"]), unique=True)):
+            lines.append(f"{key} = {draw(numbers('supply'))}")
+    elif "C1" in keys and draw(st.booleans()):
+        kind = draw(st.sampled_from(["l2", "sector", "passivity"]))
+        lines += ["[supply]", f'type = "{kind}"']
+        if kind == "l2" and draw(st.booleans()):
+            lines.append(f"gamma = {draw(st.floats(0.1, 10.0))!r}")
+        if kind == "sector":
+            a, b = sorted(draw(st.lists(st.floats(-5.0, 5.0), min_size=2, max_size=2)))
+            lines += [f"alpha = {a!r}", f"beta = {b!r}"]
+    if draw(st.booleans()) or hostile("uncertainty"):
+        on = draw(st.sampled_from(_ON if hostile("uncertainty") else _ON[:2]))
+        rows, cols = {'"A1"': (n, n), '"A2"': (n, n), '"C1"': (m, n),
+                      '"B2"': (n, q)}.get(on, (n, n))
+        k = draw(st.integers(1, 2))
+        lines += ["[[uncertainty]]", f"on = {on}",
+                  f"G = {matrix((rows, k), 'uncertainty')}",
+                  f"H = {matrix((k, cols), 'uncertainty')}"]
+        if draw(st.booleans()):
+            bounds = _BOUND if hostile("uncertainty") else ["true"]
+            lines.append(f"norm_bound = {draw(st.sampled_from(bounds))}")
+        else:
+            eye = "[" + ", ".join("[" + ", ".join("1.0" if i == j else "0.0" for j in range(k))
+                                  + "]" for i in range(k)) + "]"
+            xi = matrix((k, k), "uncertainty") if hostile("uncertainty") else eye
+            gam = matrix((k, k), "uncertainty") if hostile("uncertainty") else \
+                eye.replace("1.0", "-1.0")
+            lines += [f"Xi = {xi}", f"Gamma = {gam}"]
+    if draw(st.booleans()) or hostile("delay"):
+        delay = draw(numbers("delay")) if hostile("delay") else repr(draw(st.floats(0.01, 5.0)))
+        lines += ["[analysis]", f"delay = {delay}"]
+    if hostile("section"):
         lines += [f"[{draw(st.sampled_from(['bogus', 'system.x', 'a.b.c', 'kernel']))}]", "x = 1"]
     text = "\n".join(lines) + "\n"
-    if draw(st.integers(0, 9)) == 0:                      # damage the text
+    if hostile("size") and draw(st.booleans()):
+        text += "# " + "x" * int(limits.value("file_size")) + "\n"
+    if hostile("damage") and draw(st.booleans()):
         i = draw(st.integers(0, len(text)))
         text = text[:i] + draw(st.sampled_from(["[", "]", '"', "\x00", "\u00e9", "{", "#",
                                                 "=", "\n"])) + text[i:]
@@ -604,3 +680,42 @@ def check_one(text):
 @given(text=system_file_texts())
 def test_fuzz_system_files_give_answers_or_one_line_errors(text):
     check_one(text)
+
+
+# ------------------------------------------------------------------ through the CLI
+_CLI_REPRODUCERS = {
+    "A3_1e100": ('[system]\nA1 = [[1.175]]\nA2 = [[1.111]]\n[kernel]\nbasis = ["1", "tau"]\n'
+                 "A3 = [[1e100, 1e100]]\n", ["--delay", "1"], "entry_magnitude"),
+    "A2_1e308": ("[system]\nA1 = [[1.175]]\nA2 = [[1e308]]\n", ["--delay", "1"],
+                 "entry_magnitude"),
+    "toml_500": ("[system]\nA1 = " + "[" * 500 + "1" + "]" * 500 + "\n", ["--delay", "1"],
+                 "file_nesting"),
+    "usub_3000": ('[system]\nA1 = [[-1.0]]\n[kernel]\nA3_tau = [["' + "-" * 3000 + 'tau"]]\n',
+                  ["--delay", "1"], "expression_depth"),
+    "sin_199": ('[system]\nA1 = [[-1.0]]\n[kernel]\nA3_tau = [["' + "sin(" * 199 + "tau"
+                + ")" * 199 + '"]]\n', ["--delay", "1"], "expression_depth"),
+    "exp800": ('[system]\nA1 = [[1.0]]\n[kernel]\nA3_tau = [["exp(-800*tau)"]]\n',
+               ["--delay", "0.5"], "kernel_growth"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_CLI_REPRODUCERS))
+@pytest.mark.parametrize("command", ["stability", "roots"])
+def test_issue12_reproducers_exit_2_with_one_line(tmp_path, capsys, name, command):
+    from krasovskii.interface.cli.main import main
+    text, extra, limit = _CLI_REPRODUCERS[name]
+    p = tmp_path / f"{name}.toml"
+    p.write_text(text)
+    code = main([command, str(p), *extra])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("krasovskii: error: ")
+    assert f"({limits.LIMITS[limit].what})" in err      # the limit, by its table row
+
+
+def test_issue12_sum_of_1000_terms_through_the_cli(tmp_path, capsys):
+    from krasovskii.interface.cli.main import main
+    p = tmp_path / "plus.toml"
+    p.write_text('[system]\nA1 = [[-2000.0]]\n[kernel]\nA3_tau = [["' + "1+" * 1000
+                 + 'tau"]]\n')
+    assert main(["roots", str(p), "--delay", "0.001"]) == 0, capsys.readouterr().err

@@ -12,7 +12,8 @@ import numpy as np
 from . import limits
 from .errors import DimensionError, ValidationError
 
-__all__ = ["as_matrix", "as_real", "as_positive", "frozen", "check_magnitude", "short_repr"]
+__all__ = ["as_matrix", "as_real", "as_positive", "frozen", "check_magnitude", "short_repr",
+           "as_invertible"]
 
 
 def short_repr(value, width: int = 60) -> str:
@@ -153,6 +154,20 @@ def check_magnitude(arr: np.ndarray, name: str) -> None:
     idx = np.unravel_index(k, a.shape)
     field = name + "".join(f"[{i}]" for i in idx)
     limits.check("entry_magnitude", big, field)
+
+
+def as_invertible(value, name: str, shape):
+    """``(T, T^{-1})`` for a square matrix ``value``; ValidationError if it is singular."""
+    T = as_matrix(value, name, shape)
+    with np.errstate(all="ignore"):
+        try:
+            Tinv = np.linalg.inv(T)
+        except np.linalg.LinAlgError:
+            Tinv = None
+        if Tinv is None or not np.all(np.isfinite(Tinv)) or np.linalg.cond(T) > 1e15:
+            raise ValidationError(f"{name}: expected an invertible matrix, got a singular "
+                                  "(or numerically singular) one")
+    return T, Tinv
 
 
 def as_real(value, name: str) -> float:

@@ -105,6 +105,8 @@ def read_system_file(path) -> SystemFile:
     try:
         return parse_system_text(raw, source=str(p))
     except KrasovskiiError as exc:
+        if str(exc).startswith(f"{p}: "):  # a limit on the text names the file already
+            raise
         raise _prefixed(exc, f"{p}: ") from None
 
 
@@ -136,8 +138,8 @@ def parse_system_text(text, *, source: str = "") -> SystemFile:
     if not isinstance(text, str):
         raise SystemFileError(f"expected the text of a system file, got {type(text).__name__}")
     limits.check("file_size", len(text.encode("utf-8", "surrogatepass")), where)
-    limits.check("file_nesting", _text_nesting(text), where,
-                 shown=f"arrays/tables nested {_text_nesting(text)} deep")
+    depth = _text_nesting(text)
+    limits.check("file_nesting", depth, where, shown=f"arrays/tables nested {depth} deep")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -24,7 +24,7 @@ import scipy.linalg as sla
 import sympy as sp
 
 from .. import limits
-from .._validate import as_matrix, as_positive, check_magnitude, frozen
+from .._validate import as_invertible, as_matrix, as_positive, check_magnitude, frozen
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
 from .expressions import TAU, parse_expression
@@ -350,8 +350,7 @@ class KernelBasis:
     # ------------------------------------------------------------------ changes of basis
     def transformed(self, T) -> "KernelBasis":
         """The equivalent basis m~ = T m (T invertible): M~ = T M T^{-1}, m~(0) = T m(0)."""
-        T = as_matrix(T, "T", (self.rho, self.rho))
-        Tinv = np.linalg.inv(T)
+        T, Tinv = as_invertible(T, "T", (self.rho, self.rho))
         # the symbolic functions are not carried over: the transformed basis is a
         # numerical device (conditioning); its functions are T m(tau).
         ev = None
@@ -363,8 +362,11 @@ class KernelBasis:
 
     def orthonormalizer(self, r: float) -> np.ndarray:
         """T such that m~ = T m is orthonormal on [-r, 0] (Remark 12): T = L^{-1}, F^{-1} = L L^T."""
-        G = self.gram(r)
-        L = np.linalg.cholesky(G)
+        try:
+            L = np.linalg.cholesky(self.gram(r))
+        except np.linalg.LinAlgError:
+            raise KernelError(f"basis {self.name}: the Gram matrix on [-{r:g}, 0] is not "
+                              "numerically positive definite (nearly dependent functions)") from None
         return sla.solve_triangular(L, np.eye(self.rho), lower=True)
 
     def orthonormalized(self, r: float) -> "KernelBasis":

@@ -79,6 +79,7 @@ def project_onto_basis(entries: Sequence, basis: KernelBasis, r: float, *,
     r = as_positive(r, "r")
     if not isinstance(basis, KernelBasis):
         raise ValidationError(f"basis: expected a KernelBasis, got {type(basis).__name__}")
+    basis.check_window(r)  # the limit kernel_growth, before the basis is sampled
     if isinstance(entries, (str, bytes)) or not isinstance(entries, (Sequence, np.ndarray)):
         raise KernelError("entries: expected a list of expressions in tau")
     entries = list(entries)
@@ -116,7 +117,11 @@ def project_onto_basis(entries: Sequence, basis: KernelBasis, r: float, *,
         if done:
             break
     G = basis.gram(r)
-    coef = np.linalg.solve(G, b).T                      # (entries, rho)
+    try:
+        coef = np.linalg.solve(G, b).T                  # (entries, rho)
+    except np.linalg.LinAlgError:
+        raise KernelError(f"basis {basis.name}: the Gram matrix on [-{r:g}, 0] is singular "
+                          "(nearly dependent functions)") from None
     # the error from the residual itself (ff - b.c would cancel catastrophically)
     mv, F, w = nodes
     resid = F - mv @ coef.T

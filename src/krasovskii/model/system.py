@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from .. import limits
-from .._validate import as_matrix, check_magnitude
+from .._validate import as_invertible, as_matrix, check_magnitude
 from .basis import KernelBasis
 from ..errors import DimensionError, ValidationError
 from .kernels import kernel_coefficients
@@ -78,7 +78,7 @@ class DelaySystem:
         n = A1.shape[0]
         basis = self.basis
         if basis is None:
-            if self.A3 is not None and np.size(self.A3) and np.any(np.asarray(self.A3, dtype=object) != 0):
+            if self.A3 is not None and np.any(as_matrix(self.A3, "A3") != 0):
                 raise ValidationError("basis: a distributed term A3 needs a kernel basis")
             basis = KernelBasis.from_expressions(["1"])
         if not isinstance(basis, KernelBasis):
@@ -181,8 +181,8 @@ class DelaySystem:
 
         A3 (m (x) I) = A3 (T^{-1} (x) I)(m~ (x) I), so A3~ = A3 (T^{-1} (x) I_n), same for C3.
         """
-        T = as_matrix(T, "T", (self.rho, self.rho))
-        Tk = np.kron(np.linalg.inv(T), np.eye(self.n))
+        T, Tinv = as_invertible(T, "T", (self.rho, self.rho))
+        Tk = np.kron(Tinv, np.eye(self.n))
         return replace(self, A3=self.A3 @ Tk, C3=self.C3 @ Tk, basis=self.basis.transformed(T))
 
     def without_output(self) -> "DelaySystem":
