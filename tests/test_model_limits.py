@@ -352,6 +352,31 @@ def test_brackets_in_strings_and_comments_do_not_count():
         parse_system_text(text)                                # a syntax error, not a limit
 
 
+_NESTED = st.recursive(
+    st.one_of(st.integers(-5, 5), st.text(alphabet="[]{}#'\"\\ab\n", max_size=6)),
+    lambda inner: st.lists(inner, max_size=3), max_leaves=10)
+
+
+def _toml_value(v):
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return _toml_string(v) if isinstance(v, str) else str(v)
+
+
+def _list_depth(v):
+    return 1 + max((_list_depth(x) for x in v), default=0) if isinstance(v, list) else 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(value=_NESTED, comment=st.text(alphabet="[]{}\"'#ab", max_size=8))
+def test_text_nesting_counts_only_real_brackets(value, comment):
+    from krasovskii.interface.files import _text_nesting
+    import tomllib
+    text = f"# {comment}\n[section]\nx = {_toml_value(value)}  # {comment}\n"
+    assert tomllib.loads(text)["section"]["x"] == value          # the text is valid TOML
+    assert _text_nesting(text) == max(1, _list_depth(value))
+
+
 def test_deep_dotted_tables_and_inline_tables():
     with pytest.raises(LimitError) as info:
         parse_system_text("[system]\nA1 = [[1]]\n[" + ".".join(["a"] * 600) + "]\nx = 1\n")
@@ -521,6 +546,16 @@ def _matrix_text(draw, shape=None, entries=None):
     return "[" + body + "]"
 
 
+_CLEAN_EXPRESSIONS = st.recursive(
+    st.one_of(st.sampled_from(["tau", "1", "2.5", "pi", "0.5"]),
+              st.integers(-60, 60).map(lambda k: f"exp({k}*tau)")),
+    lambda inner: st.one_of(
+        st.tuples(inner, inner).map(lambda t: f"({t[0]}+{t[1]})"),
+        st.tuples(inner, inner).map(lambda t: f"{t[0]}*{t[1]}"),
+        st.tuples(st.sampled_from(["sin", "cos", "exp"]), inner,
+                  st.integers(-20, 20)).map(lambda t: f"{t[0]}({t[2]}*{t[1]})")),
+    max_leaves=4).map(_toml_string)
+_HOSTILE_EXPRESSIONS = _expr_strategy().map(_toml_string)
 _ON = ['"A1"', '"A2"', '"A3"', '"C1"', '"B2"', '"Q"', "1"]
 _BOUND = ["true", "true", "false", '"yes"', "1"]
 _SUPPLY = ['"l2"', '"l2"', '"sector"', '"passivity"', '"bogus"', "true", "3"]
@@ -535,12 +570,12 @@ def system_file_texts(draw):
     the grammar), a third have one hostile spot, a third are hostile throughout.
     """
     mode = draw(st.sampled_from(["clean", "one", "wild"]))
-    spot = draw(st.sampled_from(["A1", "matrix", "key", "kernel", "supply", "uncertainty",
-                                 "delay", "section", "damage", "size", "big"])) \
+    spot = draw(st.sampled_from(["A1", "matrix", "key", "kernel", "kernel", "supply",
+                                 "uncertainty", "delay", "section", "damage", "size", "big"])) \
         if mode == "one" else None
 
     def hostile(where):
-        return mode == "wild" or spot == where
+        return spot == where or (mode == "wild" and where not in ("size", "big"))
 
     def numbers(where):
         return _number_text(0.5 if hostile(where) else 0.0)
@@ -579,15 +614,7 @@ def system_file_texts(draw):
         lines.append(f"{key} = {matrix(shapes[key], 'matrix')}")
     if hostile("key"):
         lines.append(draw(st.sampled_from(['zeta = 1', 'A3 = [[1]]', 'a1 = 1', '"A1 " = 1'])))
-    expr = (_expr_strategy() if hostile("kernel") else
-            st.recursive(st.sampled_from(["tau", "1", "2.5", "pi", "0.5"]),
-                         lambda inner: st.one_of(
-                             st.tuples(inner, inner).map(lambda t: f"({t[0]}+{t[1]})"),
-                             st.tuples(inner, inner).map(lambda t: f"{t[0]}*{t[1]}"),
-                             st.tuples(st.sampled_from(["sin", "cos", "exp"]), inner,
-                                       st.integers(-20, 20)).map(
-                                 lambda t: f"{t[0]}({t[2]}*{t[1]})")),
-                         max_leaves=4)).map(_toml_string)
+    expr = _HOSTILE_EXPRESSIONS if hostile("kernel") else _CLEAN_EXPRESSIONS
     choice = draw(st.integers(0, 3))
     if choice == 1:
         lines += ["[kernel]", "A3_tau = " + matrix((n, n), "kernel", expr)]

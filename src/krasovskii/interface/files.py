@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -155,48 +156,70 @@ def _one_line(exc) -> str:
     return " ".join(str(exc).split())
 
 
+_TOKEN = re.compile(r"[#\"'\[\]{}]")
+_IN_BASIC = re.compile(r'[\\"\n]')
+_IN_LITERAL = re.compile(r"['\n]")
+
+
 def _text_nesting(text: str) -> int:
     """The deepest nesting of ``[ ]`` and ``{ }`` in TOML text, outside strings and comments.
 
-    A scan of the characters (no recursion): basic "..." and literal '...' strings, their
-    multi-line forms and comments are skipped, so brackets inside them do not count.
-    Table headers count too (``[[uncertainty]]`` is 2 deep).
+    A scan of the text (no recursion, jumping from one interesting character to the next):
+    basic "..." and literal '...' strings, their multi-line forms and comments are skipped,
+    so brackets inside them do not count.  Table headers count too (``[[uncertainty]]``
+    is 2 deep).
     """
     depth = best = 0
     i, n = 0, len(text)
-    while i < n:
+    while True:
+        m = _TOKEN.search(text, i)
+        if m is None:
+            return best
+        i = m.start()
         c = text[i]
         if c == "#":
             j = text.find("\n", i)
             i = n if j < 0 else j + 1
-            continue
-        if c in "\"'":
-            triple = text.startswith(c * 3, i)
-            i += 3 if triple else 1
-            while i < n:
-                ch = text[i]
-                if c == '"' and ch == "\\":
-                    i += 2
-                    continue
-                if triple and text.startswith(c * 3, i):
-                    i += 3
-                    extra = 0
-                    while i < n and text[i] == c and extra < 2:  # """a"""" is legal TOML
-                        i += 1
-                        extra += 1
-                    break
-                if not triple and (ch == c or ch == "\n"):
-                    i += 1
-                    break
-                i += 1
-            continue
-        if c in "[{":
+        elif c in "\"'":
+            i = _skip_string(text, i, c)
+        elif c in "[{":
             depth += 1
             best = max(best, depth)
-        elif c in "]}":
+            i += 1
+        else:
             depth = max(depth - 1, 0)
-        i += 1
-    return best
+            i += 1
+
+
+def _skip_string(text: str, i: int, quote: str) -> int:
+    """The index after the string that starts at ``text[i] == quote``."""
+    n = len(text)
+    triple = text.startswith(quote * 3, i)
+    i += 3 if triple else 1
+    stops = _IN_BASIC if quote == '"' else _IN_LITERAL
+    while True:
+        m = stops.search(text, i)
+        if m is None:
+            return n
+        i = m.start()
+        ch = text[i]
+        if ch == "\\":
+            i += 2
+        elif ch == "\n":
+            if not triple:  # an unterminated one-line string: the TOML parser reports it
+                return i + 1
+            i += 1
+        elif triple:
+            if text.startswith(quote * 3, i):
+                i += 3
+                extra = 0
+                while i < n and text[i] == quote and extra < 2:  # """a"""" is legal TOML
+                    i += 1
+                    extra += 1
+                return i
+            i += 1
+        else:
+            return i + 1
 
 
 def _data_nesting(data) -> int:
