@@ -15,6 +15,10 @@ a soft limit the flag that lifts it::
 
     --grid: 1e+12 grid points exceed the limit 100000 (coarse grid points of a sweep); pass --force to lift it
 
+Limits on an expression raise :class:`ExpressionLimitError` and limits on a kernel basis
+:class:`KernelLimitError`: both are LimitErrors and also the ExpressionError / KernelError
+that callers of the model layer already catch.
+
 The table is printed by ``python -c "from krasovskii import limits; print(limits.describe())"``
 and listed in the README.  :func:`lifted` uses a :mod:`contextvars` variable, so it is
 local to the thread (and task) that sets it: a Dask worker thread never sees another

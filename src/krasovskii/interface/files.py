@@ -89,26 +89,32 @@ def read_system_file(path) -> SystemFile:
 
     Every message starts with the path and is one line.
     """
-    p = Path(path)
     try:
-        if not p.exists():
-            raise SystemFileError(f"{p}: no such file")
-        if not p.is_file():
-            raise SystemFileError(f"{p}: not a file")
-        size = p.stat().st_size
-    except OSError as exc:  # e.g. a name too long, permissions on a parent directory
-        raise SystemFileError(f"{p}: cannot read ({exc.strerror or exc})") from None
-    limits.check("file_size", size, str(p))
+        p = Path(path)
+    except TypeError:
+        raise SystemFileError(f"expected a path, got {type(path).__name__}") from None
+    shown = str(p) if str(p).isprintable() and len(str(p)) <= 200 else short_repr(str(p), 80)
+    try:
+        exists, is_file = p.exists(), p.is_file()
+        size = p.stat().st_size if is_file else 0
+    except (OSError, ValueError) as exc:  # a name too long, a null byte, permissions
+        raise SystemFileError(f"{shown}: cannot read "
+                              f"({getattr(exc, 'strerror', None) or exc})") from None
+    if not exists:
+        raise SystemFileError(f"{shown}: no such file")
+    if not is_file:
+        raise SystemFileError(f"{shown}: not a file")
+    limits.check("file_size", size, shown)
     try:
         raw = p.read_bytes()
     except OSError as exc:
-        raise SystemFileError(f"{p}: cannot read ({exc.strerror or exc})") from None
+        raise SystemFileError(f"{shown}: cannot read ({exc.strerror or exc})") from None
     try:
-        return parse_system_text(raw, source=str(p))
+        return parse_system_text(raw, source=shown)
     except KrasovskiiError as exc:
-        if str(exc).startswith(f"{p}: "):  # a limit on the text names the file already
+        if str(exc).startswith(f"{shown}: "):  # a limit on the text names the file already
             raise
-        raise _prefixed(exc, f"{p}: ") from None
+        raise _prefixed(exc, f"{shown}: ") from None
 
 
 def _prefixed(exc: KrasovskiiError, prefix: str) -> KrasovskiiError:

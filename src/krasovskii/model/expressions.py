@@ -123,8 +123,9 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
 
 
 def _lexical_depth(src: str) -> int:
-    """A lower bound of the syntax-tree depth read off the text: the deepest bracket
-    nesting plus the longest run of signs (each a unary operator)."""
+    """The depth read off the text before parsing: the deepest bracket nesting plus the
+    longest run of signs (each a unary operator).  It bounds how deeply ``ast.parse``
+    recurses (redundant brackets count, although the syntax tree drops them)."""
     depth = best = run = 0
     for ch in src:
         if ch in "([{":
