@@ -32,6 +32,7 @@ class _KernelTransform:
     """
 
     def __init__(self, basis: KernelBasis, r: float):
+        basis.check_window(r)  # the limit kernel_growth (krasovskii.limits), before any work
         self.basis = basis
         self.r = r
         self.rho = basis.rho
