@@ -20,7 +20,11 @@ Modules:
 * ``clarabel_direct`` -- the direct Clarabel engine (``_DirectClarabel``);
 * ``cvxpy_engine`` -- the cvxpy engine (``_Cvxpy``);
 * ``cache`` -- the data-equality test that decides when compiled state is reused;
-* ``solver`` -- the :class:`Solver` front, :func:`solve_program`, ``DEFAULT_SOLVER``.
+* ``choice`` -- which solvers can solve an SDP: :func:`check_solver`, :func:`sdp_solvers`;
+* ``size`` -- the size of a program before it is built: :func:`sdp_size`,
+  :func:`check_sdp_size` (limits ``sdp_variables``, ``sdp_memory``);
+* ``failures`` -- solver trouble as a status with a message;
+* ``solver`` -- the :class:`Solver` front (thread-safe, picklable), :func:`solve_program`.
 
 Every name of the former single module ``krasovskii.lmi.solve`` is re-exported here.
 """
@@ -29,10 +33,13 @@ from __future__ import annotations
 
 from .cache import _same_data
 from .certificate import _block_check, check_certificate
+from .choice import check_solver, sdp_solvers
 from .clarabel_direct import _DirectClarabel, _svec_indices
 from .cvxpy_engine import _Cvxpy
 from .solution import BlockCheck, Solution, SolverStatus
+from .size import SDPSize, check_sdp_size, sdp_size
 from .solver import DEFAULT_SOLVER, Solver, _check_solver_available, solve_program
 
 __all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
-           "check_certificate", "DEFAULT_SOLVER"]
+           "check_certificate", "DEFAULT_SOLVER", "check_solver", "sdp_solvers",
+           "SDPSize", "sdp_size", "check_sdp_size"]

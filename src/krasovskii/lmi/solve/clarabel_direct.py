@@ -14,7 +14,7 @@ import time
 import numpy as np
 import scipy.sparse as sps
 
-from ...errors import SolverFailure, ValidationError
+from ...errors import ValidationError
 from ..blocks import BATCH
 from ..program import LMIProgram
 from .cache import _same_data
@@ -48,16 +48,7 @@ class _DirectClarabel:
         self.nvar = off
         self.margin_index = off if program.objective == "margin" else None
         self.nx = off + (1 if self.margin_index is not None else 0)
-        N = self.nvar
-        self.units = {}
-        for v in program.variables:
-            arr = np.zeros((N + 1,) + tuple(v.shape))
-            base = self.offsets[v.name]
-            for k, (i, j) in enumerate(v.coordinates()):
-                arr[1 + base + k, i, j] = 1.0
-                if v.symmetric:
-                    arr[1 + base + k, j, i] = 1.0
-            self.units[v.name] = arr
+        self._units = None  # built at the first solve, after the size check of Solver
         self._svec = {}
         self._objective = None
         self.last_coeffs = ()
@@ -66,6 +57,30 @@ class _DirectClarabel:
         self._options = None
         self._static = {}
         self._tables = {}
+
+    @property
+    def units(self):
+        """The stacked unit vectors of the decision variables, per variable:
+        (N + 1, rows, cols) with slice 0 all zeros (the constant term)."""
+        if self._units is None:
+            N = self.nvar
+            units = {}
+            for v in self.program.variables:
+                arr = np.zeros((N + 1,) + tuple(v.shape))
+                base = self.offsets[v.name]
+                for k, (i, j) in enumerate(v.coordinates()):
+                    arr[1 + base + k, i, j] = 1.0
+                    if v.symmetric:
+                        arr[1 + base + k, j, i] = 1.0
+                units[v.name] = arr
+            self._units = units
+        return self._units
+
+    def reset(self):
+        """Forget the persistent solver (after a crash its state is not trusted)."""
+        self._solver = None
+        self._pattern = None
+        self._options = None
 
     #: largest table (entries) kept for the bilinear evaluation of a block
     TABLE_MAX_ENTRIES = 2_000_000
@@ -217,9 +232,11 @@ class _DirectClarabel:
             else:
                 P = sps.csc_matrix((self.nx, self.nx))
                 sol = clarabel.DefaultSolver(P, q, sps.csc_matrix(A), b, cones, settings).solve()
-        except Exception as exc:  # a crash, not an answer
-            self._solver = None
-            raise SolverFailure(f"Clarabel failed: {exc}") from exc
+        except BaseException:
+            # a crash, not an answer (Solver.solve turns it into a status; a pyo3
+            # PanicException is a BaseException): the persistent state is not trusted
+            self.reset()
+            raise
         wall = time.perf_counter() - t0
         st = str(sol.status)
         status = {"Solved": SolverStatus.SOLVED, "AlmostSolved": SolverStatus.INACCURATE,

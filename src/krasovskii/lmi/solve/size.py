@@ -1,0 +1,110 @@
+"""The size of an LMI program, estimated before anything large is allocated.
+
+The direct engine evaluates every block builder on the stacked unit vectors of the
+decision variables: a block of order k costs (N + 1) k^2 floats for N decision variables,
+and the unit vectors themselves (N + 1) sum(rows x cols) floats; the conic matrix A is
+built dense (rows x N).  Measured with :mod:`tracemalloc` on the stability program (49) +
+(52) of random systems with rho = 3, n = 8 and n = 10 (600 and 930 decision variables),
+the peak was 8 (N + 1) (sum rows x cols + 3.4 sum k^2) bytes within 1 %; the estimate
+below uses 4 in place of 3.4.  A 40 x 40 system (14,520 decision variables, a block of
+order 200) would need ~2e10 bytes: refused by the limit ``sdp_memory`` in a line, instead
+of being killed at 24 GB.
+
+The cvxpy engine's compilation is of the same order (its coefficient tensors have a
+column per decision variable and a row per entry of every block), so the same estimate is
+checked for both engines.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ... import limits
+from ..blocks import NUMPY
+from ..program import LMIProgram
+
+__all__ = ["SDPSize", "sdp_size", "check_sdp_size"]
+
+#: floats per entry of a block in the batch evaluation (temporaries included), measured
+_BLOCK_FACTOR = 4.0
+
+
+@dataclass(frozen=True)
+class SDPSize:
+    """The estimated size of one LMI program.
+
+    Attributes
+    ----------
+    variables : int
+        Scalar decision variables N (the paper's NDV).
+    block_orders : tuple of int
+        The order k of every matrix inequality.
+    rows : int
+        Conic rows, sum of k (k + 1) / 2.
+    memory_bytes : float
+        Estimated peak memory of building the program's conic data.
+    """
+
+    variables: int
+    block_orders: tuple
+    rows: int
+    memory_bytes: float
+
+
+def _block_orders(program: LMIProgram, data: dict) -> tuple:
+    """The order of every block, from a float64 evaluation at zero variables (cheap:
+    one k x k matrix per block)."""
+    zeros = {v.name: np.zeros(v.shape) for v in program.variables}
+    dd = {**program.constant_data, **data}
+    out = []
+    for blk in program.blocks:
+        B = np.asarray(blk.builder(zeros, dd, NUMPY), dtype=float)
+        out.append(int(B.shape[0]) if B.ndim else 1)
+    return tuple(out)
+
+
+def sdp_size(program: LMIProgram, data: dict) -> SDPSize:
+    """Estimate the size of ``program`` for the per-solve ``data`` (see the module)."""
+    N = program.decision_variables
+    orders = _block_orders(program, data)
+    rows = sum(k * (k + 1) // 2 for k in orders)
+    entries = sum(int(np.prod(v.shape)) for v in program.variables)
+    mem = 8.0 * (N + 1) * (entries + _BLOCK_FACTOR * sum(k * k for k in orders)) \
+        + 8.0 * rows * (N + 1)
+    return SDPSize(variables=N, block_orders=orders, rows=rows, memory_bytes=mem)
+
+
+def _describe(program: LMIProgram) -> str:
+    eq = f" {program.equations}" if program.equations else ""
+    return f"the {program.name} LMIs{eq}"
+
+
+def check_variables(program: LMIProgram) -> None:
+    """Raise :class:`~krasovskii.limits.LimitError` if the program has more decision
+    variables than the limit ``sdp_variables`` (needs no data)."""
+    limits.check("sdp_variables", program.decision_variables,
+                 f"{_describe(program)}: decision variables")
+
+
+def check_sdp_size(program: LMIProgram, data: dict) -> SDPSize:
+    """Check the limits ``sdp_variables`` and ``sdp_memory`` before building the program.
+
+    Returns
+    -------
+    SDPSize
+
+    Raises
+    ------
+    LimitError
+        One line naming the program, its size and the limit (both limits are soft:
+        ``--force`` / :func:`krasovskii.limits.lifted` lifts them).
+    """
+    check_variables(program)
+    size = sdp_size(program, data)
+    limits.check("sdp_memory", size.memory_bytes,
+                 f"{_describe(program)} ({size.variables} decision variables, largest "
+                 f"block of order {max(size.block_orders, default=0)}): estimated memory",
+                 shown=f"{size.memory_bytes:.3g}")
+    return size
