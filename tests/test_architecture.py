@@ -83,7 +83,7 @@ def test_the_import_walk_sees_the_known_arrows():
     assert "krasovskii.model.basis" in GRAPH["krasovskii.model.system"]
     assert "krasovskii.errors" in GRAPH["krasovskii.model.expressions"]
     assert any(t.startswith("krasovskii.judges.spectrum")
-               for t in GRAPH["krasovskii.tasks.stability"])  # a function-level import
+               for t in GRAPH["krasovskii.tasks.checks"])  # a function-level import
 
 
 def test_no_import_cycles():

@@ -116,8 +116,8 @@ def test_persistent_solver_gives_the_same_answer_as_a_fresh_one(progs):
 def test_unknown_solver_and_option_are_clear_errors(progs):
     from krasovskii.errors import ValidationError
     prog, data = progs["stability"]
-    with pytest.raises(ValidationError, match=r"^solver: 'NOPE' is not a solver cvxpy knows; "
-                                              r"installed solvers with the PSD cone"):
+    with pytest.raises(ValidationError, match=r"^solver 'NOPE': not installed \(cvxpy knows no "
+                                              r"such solver\); installed solvers with the PSD cone"):
         Solver(prog, solver="nope")
     with pytest.raises(ValidationError, match="not a Clarabel setting"):
         Solver(prog, options={"no_such_setting": 1}).solve(data)

@@ -143,7 +143,7 @@ def test_bad_arguments(ex41_system):
         StabilityTest(ex41_system, engine="fast")
     with pytest.raises(ValidationError, match=r"engine 'direct' is only available with solver CLARABEL"):
         StabilityTest(ex41_system, engine="direct", solver="SCS")
-    with pytest.raises(ValidationError, match=r"solver: 'NOSUCHSOLVER' is not a solver cvxpy knows"):
+    with pytest.raises(ValidationError, match=r"solver 'NOSUCHSOLVER': not installed"):
         StabilityTest(ex41_system, solver="nosuchsolver")
 
 

@@ -7,12 +7,13 @@ from typing import Optional
 import numpy as np
 
 from .._validate import as_matrix, as_positive
-from ..errors import SolverFailure
+from ..errors import KrasovskiiError, SolverFailure
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
+from .checks import gain_check, spectral_check
 from .results import DissipativityResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
+from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 
@@ -112,6 +113,11 @@ def result_from_solution(sol, program, r, supply, *, equations) -> Dissipativity
                                equations=equations)
 
 
+def _data_failure(exc, r) -> str:
+    return (f"the LMI data at r = {r:g} could not be computed ({type(exc).__name__}: {exc}); "
+            "the system's numbers are probably ill-scaled")
+
+
 def _failure(program, r, supply, exc, equations):
     return DissipativityResult(verdict=Verdict.INCONCLUSIVE, gamma=None, certified=False, r=r,
                                decision_variables=program.decision_variables, solver="?",
@@ -121,23 +127,45 @@ def _failure(program, r, supply, exc, equations):
 
 
 def _with_checks(res, system, r, robust=False):
-    """Attach the independent judges: spectral abscissa and (L2) the true gain."""
+    """Attach the independent judges: spectral abscissa and (L2) the true gain.
+
+    Only *known* judges count (:mod:`.checks`): a certificate against a known abscissa
+    >= 0, or a certified gamma below a known true gain, is a contradiction ("please
+    report"); an unknown judge is said so, with its reason, and changes no verdict.  An
+    uncertified answer for a system with a known abscissa >= 0 is the exact answer
+    "unstable: no finite gamma": (33) with (49) implies stability (w = 0), so no supply
+    rate can be certified for it.
+    """
     from dataclasses import replace
-    from ..judges.spectrum import spectral_abscissa
-    a = float(spectral_abscissa(system, r))
+    spec = spectral_check(system, r)
     gain = None
-    if a < 0 and system.m and system.q:
-        from ..judges.frequency import l2_gain
-        gain = float(l2_gain(system, r).gain)
-    res = replace(res, spectral_abscissa=a, l2_gain=gain)
+    notes = []
+    if not spec.known:
+        notes.append(spec.describe("spectrum"))
+    elif spec.stable and system.m and system.q:
+        g = gain_check(system, r, spec)
+        if g.known:
+            gain = g.gain
+        else:
+            notes.append(f"true L2 gain unknown: {g.reason}")
+    res = replace(res, spectral_abscissa=spec.abscissa, l2_gain=gain)
     bad = None
-    if res.feasible and a >= 0:
-        bad = "LMIs certified but the spectral abscissa is >= 0"
+    if res.feasible and spec.unstable:
+        bad = "LMIs certified but the spectral abscissa is >= 0 (a verified root of a complete spectrum)"
     elif res.feasible and res.gamma is not None and gain is not None and gain > res.gamma * (1 + 1e-6):
         bad = f"certified gamma {res.gamma:.6g} is below the true L2 gain {gain:.6g}"
     if bad:
-        res = replace(res, verdict=Verdict.INCONCLUSIVE, certified=False, gamma=None,
-                      message=f"{bad}: contradiction, please report")
+        return replace(res, verdict=Verdict.INCONCLUSIVE, certified=False, gamma=None,
+                       message=f"{bad}: contradiction, please report")
+    if not res.feasible and spec.unstable:
+        what = "no finite gamma" if res.supply.startswith("L2") else "not dissipative"
+        who = "the nominal closed loop" if robust else "the system"
+        return replace(res, verdict=Verdict.INFEASIBLE, certified=False, gamma=None,
+                       message=f"unstable: {what} ({who} has a verified characteristic root "
+                               f"with Re s = {spec.abscissa:+.6g} >= 0, and the LMIs "
+                               f"{res.equations} imply stability)")
+    if notes:
+        res = replace(res, message=f"{res.message}; " + "; ".join(notes))
     return res
 
 
@@ -152,10 +180,14 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         Open loop, or ``system.closed_loop(K)``.
     supply : SupplyRate, optional
         Default: L2 gain with gamma minimised.
-
+    solver : str
+        An installed solver with the PSD cone (checked first).
     check : bool
         Also compute the spectral abscissa and, for a stable system with an output, the
-        true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).
+        true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).  A
+        system whose abscissa is known to be >= 0 gets the verdict "infeasible" with the
+        message "unstable: no finite gamma" (the LMIs imply stability); unknown judges are
+        reported with their reason, never as a contradiction.
 
     Returns
     -------
@@ -164,9 +196,15 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         every block re-checked in float64.
     """
     r = as_positive(r, "r")
+    solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     program = dissipativity_program(system, supply)
-    data = window_data(system, r).as_dict()
+    try:
+        data = window_data(system, r).as_dict()
+    except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # ill-scaled data: a status, not a crash
+        return _failure(program, r, supply, _data_failure(exc, r), "(33), (49)")
     try:
         program, sol, _ = solve_certified(
             lambda sup, bound: dissipativity_program(system, sup, margin_bound=bound),
@@ -184,12 +222,18 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
     Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop."""
     r = as_positive(r, "r")
+    solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     if K is None:
         K = np.zeros((system.p, system.n))
     K = as_matrix(K, "K", (system.p, system.n))
     program = robust_analysis_program(system, supply, uncertainty, K)
-    wd = window_data(system, r)
+    try:
+        wd = window_data(system, r)
+    except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # ill-scaled data: a status, not a crash
+        return _failure(program, r, supply, _data_failure(exc, r), "(49), (67), (59)")
     data = {**wd.as_dict(),
             "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T, system.n)}
     try:

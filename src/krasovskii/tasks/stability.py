@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from ..errors import SolverFailure
+from ..errors import KrasovskiiError
 from ..lmi.analysis import stability_program
 from ..lmi.data import window_data
+from .checks import spectral_check
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
 from ..model.system import DelaySystem
@@ -46,6 +47,17 @@ class StabilityTest:
         self.program = stability_program(system)
         self.solver = Solver(self.program, solver=solver, engine=engine, options=options)
         self.margin_tol = as_positive(margin_tol, "margin_tol")
+        self._args = {"solver": self.solver.solver, "engine": engine, "margin_tol": margin_tol,
+                      "options": options}
+
+    # Thread-safe: the only state is the Solver, whose compiled engines are per thread.
+    # Pickled as its system and arguments (the program's builders are closures): the copy
+    # rebuilds the program once and compiles on its first solve.
+    def __getstate__(self):
+        return {"system": self.system, "args": self._args}
+
+    def __setstate__(self, st):
+        self.__init__(st["system"], **st["args"])
 
     @property
     def decision_variables(self) -> int:
@@ -53,16 +65,18 @@ class StabilityTest:
 
     def __call__(self, r: float) -> AnalysisResult:
         r = as_positive(r, "r")
-        data = window_data(self.system, r).as_dict()
         try:
-            sol = self.solver.solve(data)
-        except SolverFailure as exc:
-            return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
-                                  margin=float("nan"), margin_tol=self.margin_tol, r=r,
-                                  decision_variables=self.decision_variables,
-                                  solver=self.solver.solver, engine=self.solver.engine,
-                                  solve_time_s=float("nan"), wall_time_s=float("nan"),
-                                  message=str(exc))
+            data = window_data(self.system, r).as_dict()
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except KrasovskiiError:
+            raise
+        except Exception as exc:  # ill-scaled data: a status, not a crash
+            return self._unsolved(r, f"the LMI data at r = {r:g} could not be computed "
+                                     f"({type(exc).__name__}: {exc})")
+        sol = self.solver.solve(data)  # solver trouble is a status (error), never a raise
+        if sol.status == SolverStatus.ERROR and not sol.checks:
+            return self._unsolved(r, f"solver status error ({sol.message})", sol)
         certified = sol.certified
         if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
             verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value} ({sol.message})"
@@ -82,6 +96,15 @@ class StabilityTest:
                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
                               checks=sol.checks, variables=sol.values, message=msg)
 
+    def _unsolved(self, r, message, sol=None):
+        return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
+                              margin=float("nan"), margin_tol=self.margin_tol, r=r,
+                              decision_variables=self.decision_variables,
+                              solver=self.solver.solver, engine=self.solver.engine,
+                              solve_time_s=float("nan"),
+                              wall_time_s=sol.wall_time_s if sol is not None else float("nan"),
+                              message=message)
+
 
 def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
                       engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
@@ -90,10 +113,16 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
 
     Parameters
     ----------
+    solver : str
+        An installed solver with the PSD cone (checked first: see
+        :func:`~krasovskii.lmi.solve.check_solver`).
     check : bool
-        Also compute the spectral abscissa (the independent judge).  A feasible LMI with a
-        non-negative abscissa would contradict the theorem: the verdict is then
-        "inconclusive" and the message says why.
+        Also compute the spectral abscissa (the independent judge,
+        :func:`~krasovskii.tasks.checks.spectral_check`).  A feasible LMI with a *known*
+        non-negative abscissa (a verified root of a spectrum certified complete) would
+        contradict the theorem: the verdict is then "inconclusive" and the message says
+        so.  An unknown spectrum (NaN) is never a contradiction; the message says why it
+        is unknown.
 
     Returns
     -------
@@ -106,11 +135,15 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
     if not check:
         return res
     from dataclasses import replace
-    from ..judges.spectrum import spectral_abscissa
-    a = float(spectral_abscissa(system, res.r))
-    if res.feasible and a >= 0:
+    spec = spectral_check(system, res.r)
+    if res.feasible and spec.unstable:
+        # a real contradiction: a complete spectrum with a verified root Re s >= 0 against
+        # a float64-checked certificate
         return replace(res, verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
-                       spectral_abscissa=a,
-                       message="LMIs certified but the spectral abscissa is >= 0: contradiction, "
-                               "please report")
-    return replace(res, spectral_abscissa=a)
+                       spectral_abscissa=spec.abscissa,
+                       message="LMIs certified but the spectral abscissa is >= 0 (a verified "
+                               "root of a complete spectrum): contradiction, please report")
+    if not spec.known:
+        return replace(res, spectral_abscissa=spec.abscissa,
+                       message=f"{res.message}; {spec.describe()}")
+    return replace(res, spectral_abscissa=spec.abscissa)

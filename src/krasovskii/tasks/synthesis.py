@@ -32,8 +32,10 @@ from ..lmi.dissipative import (dissipativity_program, slack_program, theorem1_pr
                               tuning_from_slack)
 from ..lmi.robust import (robust_analysis_program, robust_slack_program, theorem2_program,
                          uncertainty_H_rows)
+from .checks import gain_check, spectral_check
+from .tuning import _kernel_integrals, check_tuning_factors
 from .results import SynthesisResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
+from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 
@@ -64,7 +66,7 @@ class Designer:
         self.wd = window_data(system, self.r)
         self.base = self.wd.as_dict()
         kw = dict(solver=solver, engine=engine, options=options)
-        self.solver_name = (solver or DEFAULT_SOLVER).upper()
+        self.solver_name = solver = check_solver(solver)
         if uncertainty is None:
             self._design_factory = lambda sup, bound: theorem1_program(system, sup, margin_bound=bound)
         else:
@@ -184,7 +186,13 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         Linear-fractional uncertainty (54)-(56): robust design by Theorem 2.
     eta1, eta2, eps : float, float, sequence of float
         Tuning factors of (23) (defaults 1, 0, 0 as in the paper); ``eps`` in the basis of
-        the system (one per basis function).
+        the system (one per basis function).  Any real values are a valid sufficient
+        condition, but those with eta1 + eta2 + sum_i eps_i int_{-r}^0 m_i <= 0 (with
+        eta2 = eps = 0: eta1 <= 0) make (22) infeasible for every system and are refused
+        with a one-line :class:`~krasovskii.errors.ValidationError` before any solve (the
+        proof is in :func:`check_tuning_factors`); the tuning search skips them.
+    solver : str
+        An installed solver with the PSD cone (checked first).
     tune : bool
         Search the tuning factors (Nelder-Mead within ``tune_budget`` SDP solves), then
         alternate analysis and redesign for ``rounds`` rounds.
@@ -205,6 +213,9 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     eps = np.asarray([as_real(e, "eps") for e in eps], float)
     if eps.shape != (rho,):
         raise ValidationError(f"eps: expected {rho} values (one per basis function), got {eps.size}")
+    solver = check_solver(solver)
+    r = as_positive(r, "r")
+    check_tuning_factors(system, r, eta1, eta2, eps)
     des = Designer(system, r, supply=supply, uncertainty=uncertainty, solver=solver,
                    engine=engine, options=options)
     supply = des.supply
@@ -261,8 +272,12 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         x0 = np.concatenate([[eta1, eta2], eps_int])
         cache = {}
 
+        J0 = _kernel_integrals(system, des.r, internal=des)
+
         def f(x):
             key = tuple(np.round(x, 12))
+            if key not in cache and not x[0] + x[1] + float(np.dot(x[2:], J0)) > 0:
+                cache[key] = (np.inf, None)  # cannot work (see check_tuning_factors)
             if key not in cache:
                 s_ = des.design(eta1=x[0], eta2=x[1], eps=x[2:])
                 g = _gamma_of(s_)
@@ -342,17 +357,23 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     ok = True
     msg = f"K from {source}"
     if check:
-        from ..judges.spectrum import spectral_abscissa
+        # the independent judges; unknown is never "certified" and never a contradiction
         cl = system.closed_loop(K)
-        abscissa = float(spectral_abscissa(cl, des.r))
-        ok = abscissa < 0
-        if cl.m and cl.q and ok:
-            from ..judges.frequency import l2_gain
-            l2 = float(l2_gain(cl, des.r).gain)
-            if gamma is not None and l2 > gamma * (1 + 1e-6):
-                ok = False
-                msg += f"; WARNING: true L2 gain {l2:.6g} exceeds the certified gamma"
-        if not ok and abscissa >= 0:
+        spec = spectral_check(cl, des.r)
+        abscissa = spec.abscissa
+        ok = spec.stable
+        if not spec.known:
+            msg += f"; {spec.describe('closed-loop spectrum')}"
+        elif cl.m and cl.q and ok:
+            g = gain_check(cl, des.r, spec)
+            if not g.known:
+                msg += f"; closed-loop L2 gain unknown: {g.reason}"
+            else:
+                l2 = g.gain
+                if gamma is not None and l2 > gamma * (1 + 1e-6):
+                    ok = False
+                    msg += f"; WARNING: true L2 gain {l2:.6g} exceeds the certified gamma"
+        if spec.unstable:
             msg += "; WARNING: closed loop not stable by its characteristic roots"
     return SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
                            gamma_design=gamma_design if has_gamma else fixed_gamma,

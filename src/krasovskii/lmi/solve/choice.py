@@ -113,8 +113,8 @@ def check_solver(solver, field: str = "solver") -> str:
             f"(semidefinite programs) and {name} solves {other[name]} only; installed "
             f"solvers with the {REQUIRED_CONE} cone: {have}")
     if name not in installed:
-        what = "not installed" if name in cones else "not a solver cvxpy knows"
+        what = "not installed" if name in cones else "not installed (cvxpy knows no such solver)"
         raise ValidationError(
-            f"{field}: {name!r} is {what}; installed solvers with the {REQUIRED_CONE} cone "
+            f"{field} {name!r}: {what}; installed solvers with the {REQUIRED_CONE} cone "
             f"(semidefinite programs): {have}")
     return name
