@@ -135,7 +135,7 @@ def test_tables_are_used_only_for_bilinear_blocks():
                 Block("decay", lambda v, d, xp: (d["r"] ** 2 - 1.0) * v["P"], -1, True)),
         objective="margin", normalization=lambda v, d, xp: xp.trace(v["P"]),
         parameters=("r",))
-    persistent = Solver(prog)
+    persistent = Solver(prog, reuse=True)
     for r in (0.5, 0.9, 1.5, 0.7, 2.0):
         t1 = persistent.solve({"r": r}).margin
         t2 = Solver(prog).solve({"r": r}).margin

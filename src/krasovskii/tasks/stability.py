@@ -45,7 +45,8 @@ class StabilityTest:
             raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
         self.system = system
         self.program = stability_program(system)
-        self.solver = Solver(self.program, solver=solver, engine=engine, options=options)
+        self.solver = Solver(self.program, solver=solver, engine=engine, options=options,
+                             reuse=True)
         self.margin_tol = as_positive(margin_tol, "margin_tol")
         self._args = {"solver": self.solver.solver, "engine": engine, "margin_tol": margin_tol,
                       "options": options}

@@ -3,9 +3,12 @@
 A coarse grid over [a, b] first, then bisection of every change of verdict down to a
 tolerance.  Intervals that do not contain 0 are found like any other (Example 4.1 has
 five).  Points may be evaluated in parallel by any executor with a ``map`` method
-(``concurrent.futures.ProcessPoolExecutor``, a Dask client's executor, ...); the default
-is serial, which is the fastest for small problems because every worker process must
-import the solver and compile the LMIs once.
+(``concurrent.futures.ThreadPoolExecutor`` or ``ProcessPoolExecutor``, a Dask client's
+executor, ...): the judges are thread-safe and cheap to pickle (a judge compiles its
+LMIs once per worker process).  The default is serial, which is the fastest for small
+problems because every worker process must import the solver and compile the LMIs once.
+A judge that cannot decide a delay (value NaN) counts as "not stable" there, and the
+result says so (``unknown``, ``unknown_reason``).
 """
 
 from __future__ import annotations
@@ -14,49 +17,110 @@ from .._threads import with_single_threaded_blas  # noqa: I001
 
 import math
 import sys
+import threading
 import time
+import uuid
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
+from .. import limits
 from .._validate import as_positive, as_real
 from ..errors import ValidationError
 from ..model.system import DelaySystem
+from .checks import spectral_check
 
 __all__ = ["LMIJudge", "SpectralJudge", "SweepResult", "stability_intervals", "make_judge"]
+
+
+#: compiled stability tests of this process, by judge token: a judge pickled to a worker
+#: compiles its program once per worker process, not once per point
+_COMPILED: "OrderedDict[str, object]" = OrderedDict()
+_COMPILED_LOCK = threading.Lock()
+_COMPILED_MAX = 16
 
 
 class LMIJudge:
     """Verdict of the LMIs (49) + (52): stable iff feasible and certified.
 
-    Picklable: the compiled program is rebuilt lazily in each process.
+    Thread-safe: one :class:`~krasovskii.tasks.stability.StabilityTest` shared by every
+    thread, whose solver compiles one engine per thread.  Cheap to pickle: the compiled
+    test is dropped (``__getstate__``); in a worker process the copies of one judge share
+    one compiled test (a per-process cache keyed by the judge's token), so the program
+    compiles once per worker.
+
+    The value returned beside the verdict is t*, or NaN when the LMIs could not be decided
+    (solver trouble, a failed float64 re-check): unknown, read as not stable.
     """
 
     name = "lmi"
 
     def __init__(self, system: DelaySystem, *, solver: str = "CLARABEL", engine: str = "auto",
                  margin_tol: Optional[float] = None):
-        self.system, self.solver_name, self.engine = system, solver, engine
+        from ..lmi.solve import check_solver
+        self.system, self.solver_name, self.engine = system, check_solver(solver), engine
         self.margin_tol = margin_tol
+        self._token = uuid.uuid4().hex
         self._test = None
+        self._lock = threading.Lock()
 
     def __getstate__(self):
         st = dict(self.__dict__)
         st["_test"] = None
+        st.pop("_lock", None)
         return st
 
+    def __setstate__(self, st):
+        self.__dict__.update(st)
+        self._lock = threading.Lock()
+        self._shared = True  # a copy: share the compiled test of this process
+
+    def _compiled(self):
+        test = self._test
+        if test is not None:
+            return test
+        with self._lock:
+            if self._test is None:
+                shared = getattr(self, "_shared", False)
+                if shared:
+                    with _COMPILED_LOCK:
+                        test = _COMPILED.get(self._token)
+                if test is None:
+                    from .stability import DEFAULT_MARGIN_TOL, StabilityTest
+                    test = StabilityTest(self.system, solver=self.solver_name,
+                                         engine=self.engine,
+                                         margin_tol=self.margin_tol or DEFAULT_MARGIN_TOL)
+                    if shared:
+                        with _COMPILED_LOCK:
+                            _COMPILED[self._token] = test
+                            while len(_COMPILED) > _COMPILED_MAX:
+                                _COMPILED.popitem(last=False)
+                self._test = test
+            return self._test
+
+    def result(self, r: float):
+        """The full :class:`~krasovskii.tasks.results.AnalysisResult` at ``r``."""
+        return self._compiled()(r)
+
     def __call__(self, r: float):
-        if self._test is None:
-            from .stability import DEFAULT_MARGIN_TOL, StabilityTest
-            self._test = StabilityTest(self.system, solver=self.solver_name, engine=self.engine,
-                                       margin_tol=self.margin_tol or DEFAULT_MARGIN_TOL)
-        res = self._test(r)
+        from .results import Verdict
+        res = self.result(r)
+        if res.verdict == Verdict.INCONCLUSIVE:
+            return False, float("nan")
         return bool(res.feasible), float(res.margin)
+
+    def explain(self, r: float) -> str:
+        """Why the verdict at ``r`` is what it is (the result's message)."""
+        return self.result(r).message
 
 
 class SpectralJudge:
-    """Verdict of the characteristic roots: stable iff the spectral abscissa is < 0."""
+    """Verdict of the characteristic roots: stable iff the spectral abscissa is known and
+    < 0.  The value is the abscissa, NaN when unknown (the roots could not be certified
+    complete, the data exceed a limit, ...): read as not stable.  Stateless, so safe to
+    share between threads and cheap to pickle."""
 
     name = "spectral"
 
@@ -64,13 +128,18 @@ class SpectralJudge:
         self.system = system
 
     def __call__(self, r: float):
-        from ..judges.spectrum import spectral_abscissa
-        a = float(spectral_abscissa(self.system, r))
-        return a < 0.0, a
+        chk = spectral_check(self.system, r)
+        return chk.stable, chk.abscissa
+
+    def explain(self, r: float) -> str:
+        chk = spectral_check(self.system, r)
+        return chk.describe() if not chk.known else f"spectral abscissa {chk.abscissa:+.6g}"
 
 
 def make_judge(system: DelaySystem, judge: str, *, solver: str = "CLARABEL"):
-    """``"lmi"`` or ``"spectral"`` -> a judge object."""
+    """``"lmi"`` or ``"spectral"`` -> a judge object (the solver is checked for both)."""
+    from ..lmi.solve import check_solver
+    solver = check_solver(solver)
     if judge == "lmi":
         return LMIJudge(system, solver=solver)
     if judge == "spectral":
@@ -89,11 +158,16 @@ class SweepResult:
         <= ``tol`` (ends are rounded inwards), or the sweep's own end.
     grid, verdicts, values : ndarray
         The coarse grid, its verdicts, and the judge's value there (t* for the LMIs,
-        the spectral abscissa for the roots).
+        the spectral abscissa for the roots; NaN where the judge could not decide).
     evaluations : int
         Judge calls in all (grid and bisection).
     wall_time_s : float
         The sweep's own computation time (no start-up, no import).
+    unknown : tuple of float
+        The delays (grid and bisection) where the judge could not decide (value NaN);
+        they count as not stable.
+    unknown_reason : str
+        Why, at the first of them (from the judge's ``explain``), or "".
     """
 
     intervals: list
@@ -107,13 +181,16 @@ class SweepResult:
     verdicts: np.ndarray = field(repr=False)
     values: np.ndarray = field(repr=False)
     boundaries: list = field(default_factory=list, repr=False)
+    unknown: tuple = ()
+    unknown_reason: str = ""
 
     def to_dict(self) -> dict:
         return {"intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
                 "judge": self.judge, "evaluations": int(self.evaluations),
                 "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
                 "tol": self.tol,
-                "brackets": [[float(x), float(y)] for x, y in self.boundaries]}
+                "brackets": [[float(x), float(y)] for x, y in self.boundaries],
+                "unknown": len(self.unknown), "unknown_reason": self.unknown_reason}
 
     def __str__(self):
         lines = [f"Stability intervals in r over [{self.a:g}, {self.b:g}] "
@@ -122,6 +199,10 @@ class SweepResult:
             lines.append("  none found")
         for k, (lo, hi) in enumerate(self.intervals, 1):
             lines.append(f"  {k}: ({lo:.6f}, {hi:.6f})")
+        if self.unknown:
+            lines.append(f"  {len(self.unknown)} of the evaluated delays are unknown (read as "
+                         f"not stable), first r = {min(self.unknown):g}: "
+                         f"{self.unknown_reason or 'the judge could not decide'}")
         lines.append(f"evaluations: {self.evaluations}   wall time: {self.wall_time_s:.3f} s")
         return "\n".join(lines)
 
@@ -148,17 +229,42 @@ class _Progress:
 
 
 def _bisect(args):
+    """Bisect [lo, hi] (verdict ``v_lo`` at lo, the other at hi) down to ``tol``; stops
+    also when the midpoint rounds to an end (a bracket one float step wide), so it ends
+    for every tolerance.  Returns (lo, hi, evaluations, unknown delays)."""
     judge, lo, hi, v_lo, tol = args
     n = 0
+    unknown = []
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        v, _ = judge(mid)
+        if not lo < mid < hi:
+            break
+        v, x = judge(mid)
         n += 1
+        if x != x:  # NaN: the judge could not decide (not stable)
+            unknown.append(float(mid))
         if v == v_lo:
             lo = mid
         else:
             hi = mid
-    return lo, hi, n
+    return lo, hi, n, unknown
+
+
+def _grid_size(a, b, grid):
+    """The number of coarse grid points, checked against the limit ``grid_points``."""
+    if grid is None:
+        npts = max(101, int(math.ceil((b - a) / 0.01)) + 1)
+        shown = f"{npts:.6g} (the default spacing 0.01 over [{a:g}, {b:g}])"
+        hint = "; or give fewer points with --grid N (Python: grid=N)"
+    else:
+        if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
+            raise ValidationError(f"grid: expected an integer >= 2, got {grid!r}")
+        npts, shown, hint = int(grid), None, ""
+    try:
+        limits.check("grid_points", npts, "grid", shown=shown)
+    except limits.LimitError as exc:
+        raise limits.LimitError(f"{exc}{hint}", limit=exc.limit, observed=exc.observed) from None
+    return npts
 
 
 @with_single_threaded_blas
@@ -175,28 +281,35 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     a, b : float
         0 < a < b.
     tol : float
-        Width of the final bisection brackets.
+        Width of the final bisection brackets; at least 1e-13 (|a| + |b|) (limit
+        ``bisection_tol``: below it the brackets would be a few float steps wide).  The
+        bisection also stops when a midpoint rounds to an end, so it always terminates.
     grid : int, optional
-        Number of coarse grid points (default: spacing 0.01, at least 101 points).  Stable
-        intervals narrower than the spacing may be missed; refine the grid if in doubt.
+        Number of coarse grid points (default: spacing 0.01, at least 101 points), at most
+        the limit ``grid_points`` (soft: lifted by ``--force`` / ``limits.lifted()``).
+        Stable intervals narrower than the spacing may be missed; refine the grid if in
+        doubt.
     executor : object with ``map``, optional
-        Evaluates grid points and bisections in parallel (e.g. a ProcessPoolExecutor).
+        Evaluates grid points and bisections in parallel (a ThreadPoolExecutor, a
+        ProcessPoolExecutor, a Dask client's executor); the judges of this module give the
+        serial answer exactly from any of them.
     progress : bool
         Show a progress bar on a terminal (stderr).
 
     Returns
     -------
     SweepResult
+        Delays where the judge could not decide count as not stable and are listed in
+        ``unknown`` with the reason at the first of them.
     """
     a = as_positive(a, "from")
     b = as_real(b, "to")
     if not b > a:
         raise ValidationError(f"to: expected a number greater than from={a:g}, got {b:g}")
     tol = as_positive(tol, "tol")
-    if grid is None:
-        grid = max(101, int(math.ceil((b - a) / 0.01)) + 1)
-    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
-        raise ValidationError(f"grid: expected an integer >= 2, got {grid!r}")
+    limits.check_at_least("bisection_tol", tol / (abs(a) + abs(b)), "tol",
+                          shown=f"{tol:g} / (|from| + |to|) = {tol / (abs(a) + abs(b)):.3g}")
+    grid = _grid_size(a, b, grid)
     name = getattr(judge, "name", "custom")
     t0 = time.perf_counter()
     rs = np.linspace(a, b, int(grid))
@@ -209,11 +322,13 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     verdicts = np.array([v for v, _ in out], dtype=bool)
     values = np.array([x for _, x in out], dtype=float)
     evaluations = len(rs)
+    unknown = [float(r) for r, x in zip(rs, values) if x != x]
     jobs = [(judge, rs[i], rs[i + 1], bool(verdicts[i]), tol)
             for i in range(len(rs) - 1) if verdicts[i] != verdicts[i + 1]]
     brackets = []
-    for (lo, hi, n), job in zip(mapper(_bisect, jobs), jobs):
+    for (lo, hi, n, unk), job in zip(mapper(_bisect, jobs), jobs):
         evaluations += n
+        unknown.extend(unk)
         brackets.append((lo, hi, job[3]))
     bar.close()
     # assemble intervals: the stable end of each bracket
@@ -227,8 +342,17 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     if start is not None:
         intervals.append((start, b))
     intervals = [(float(lo), float(hi)) for lo, hi in intervals]
+    reason = ""
+    if unknown and hasattr(judge, "explain"):
+        try:
+            reason = str(judge.explain(min(unknown)))
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as exc:  # the explanation is a courtesy, never a crash
+            reason = f"the judge could not say why ({type(exc).__name__}: {exc})"
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
-                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets])
+                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
+                       unknown=tuple(sorted(unknown)), unknown_reason=reason)

@@ -76,6 +76,8 @@ class Designer:
         if uncertainty is not None:
             self.base["unc_H"] = uncertainty_H_rows(
                 self.design_program.constant_data["unc_blocks"], self.wd.T, system.n)
+        # not reuse=True: the tuning factors are fixed data that change from solve to solve
+        # (a table would be rebuilt every time)
         self._design = Solver(self.design_program, **kw)
         self._kw = kw
         self.solves = 0

@@ -16,7 +16,7 @@ import scipy.sparse as sps
 
 from ...errors import ValidationError
 from ..blocks import BATCH
-from ..program import LMIProgram
+from ..program import Block, LMIProgram
 from .cache import _same_data
 from .certificate import _block_check
 from .solution import Solution, SolverStatus
@@ -35,11 +35,12 @@ def _svec_indices(k):
 
 class _DirectClarabel:
     engine = "direct"
-    #: conic rows up to which a persistent solver with data updates is used
-    PERSISTENT_MAX_ROWS = 400
+    #: conic rows up to which the settings of small programs are used (see _solve_small)
+    SMALL_MAX_ROWS = 400
 
-    def __init__(self, program: LMIProgram):
+    def __init__(self, program: LMIProgram, *, tabulate: bool = True):
         self.program = program
+        self.tabulate = bool(tabulate)
         self.offsets = {}
         off = 0
         for v in program.variables:
@@ -52,9 +53,6 @@ class _DirectClarabel:
         self._svec = {}
         self._objective = None
         self.last_coeffs = ()
-        self._solver = None
-        self._pattern = None
-        self._options = None
         self._static = {}
         self._tables = {}
 
@@ -77,10 +75,9 @@ class _DirectClarabel:
         return self._units
 
     def reset(self):
-        """Forget the persistent solver (after a crash its state is not trusted)."""
-        self._solver = None
-        self._pattern = None
-        self._options = None
+        """Forget the data-dependent state (after a crash it is not trusted)."""
+        self._tables = {}
+        self._objective = None
 
     #: largest table (entries) kept for the bilinear evaluation of a block
     TABLE_MAX_ENTRIES = 2_000_000
@@ -91,8 +88,10 @@ class _DirectClarabel:
         The blocks are bilinear in (per-solve parameters, decision variables): the
         parameters only multiply variables or constants (as in cvxpy's DPP).  So B(x; p)
         is tabulated once at the unit vectors of p and contracted per solve, instead of
-        re-running the builder.  The table is checked against a direct evaluation when it
-        is made, and rebuilt when the other data change; None when not applicable.
+        re-running the builder.  The table is made at the first solve of an engine built
+        with ``tabulate=True`` (programs solved many times: sweeps, tuning), checked against
+        a direct evaluation, and rebuilt when the other data change; None when not
+        applicable (``tabulate=False``, not bilinear, too large).
         """
         pkeys = tuple(k for k in self.program.parameters if k in data)
         fixed = {k: v for k, v in data.items() if k not in pkeys}
@@ -101,15 +100,14 @@ class _DirectClarabel:
             return None
         pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
         pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
-        same = state is not None and _same_data(state[0], fixed)
-        if same and state[1] is not None:
+        layout = tuple((k, v.shape) for k, v in zip(pkeys, pvals))
+        if state is not None and state[2] == layout and _same_data(state[0], fixed):
             B = state[1][0] + np.tensordot(pvec, state[1][1:], axes=1)
             return B[0], B[1:] - B[0]
         B = np.asarray(blk.builder(self.units, dd, BATCH), dtype=float)
-        if not same:
-            # first solve with these data: evaluate directly; tabulate only when the
-            # program is solved again (one-off solves do not pay for the table)
-            self._tables[i] = (fixed, None)
+        if not self.tabulate:
+            # one-off programs: evaluate directly, always (no table to pay for)
+            self._tables[i] = "direct"
             return B[0], B[1:] - B[0]
         if B.ndim != 3 or B.size * (pvec.size + 1) > self.TABLE_MAX_ENTRIES:
             self._tables[i] = "direct"
@@ -125,12 +123,23 @@ class _DirectClarabel:
                 dj = {**dd, **zero, k: unit.reshape(v.shape) if v.ndim else 1.0}
                 table[1 + j] = np.asarray(blk.builder(self.units, dj, BATCH), dtype=float) - table[0]
                 j += 1
-        approx = table[0] + np.tensordot(pvec, table[1:], axes=1)
-        scale = max(1.0, float(np.abs(B).max()))
-        if np.allclose(approx, B, rtol=0, atol=1e-12 * scale):
-            self._tables[i] = (fixed, table)
-        else:
-            self._tables[i] = "direct"  # not bilinear: evaluate directly from now on
+        # bilinear?  Checked at fixed pseudo-random parameters (seeded), not at the data
+        # of this solve, so that the decision, like the table, never depends on which data
+        # came first (or in which thread): every solve of a compiled program then takes the
+        # same arithmetic path and its answer depends on its data only
+        rng = np.random.default_rng(20240611)
+        probe = [rng.uniform(0.5, 1.5, v.shape) if v.ndim else float(rng.uniform(0.5, 1.5))
+                 for v in pvals]
+        pprobe = np.concatenate([np.ravel(v) for v in probe]) if probe else np.zeros(0)
+        Bp = np.asarray(blk.builder(self.units, {**dd, **dict(zip(pkeys, probe))}, BATCH),
+                        dtype=float)
+        approx = table[0] + np.tensordot(pprobe, table[1:], axes=1)
+        scale = max(1.0, float(np.abs(Bp).max()))
+        if Bp.shape == approx.shape and np.allclose(approx, Bp, rtol=0, atol=1e-12 * scale):
+            self._tables[i] = (fixed, table, layout)
+            B = table[0] + np.tensordot(pvec, table[1:], axes=1)  # the contraction, also now
+            return B[0], B[1:] - B[0]
+        self._tables[i] = "direct"  # not bilinear: evaluate directly from now on
         return B[0], B[1:] - B[0]
 
     def _coeffs(self, fn, dd):
@@ -175,9 +184,10 @@ class _DirectClarabel:
             rows_b.append(b)
             cones.append(clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1))
         self.last_coeffs = coeffs
-        if self._objective is None or prog.objective_depends_on_data:
-            self._objective = self._objective_rows(dd)
-        q, extra_row, extra_b = self._objective
+        # recomputed for every solve (through its table: cheap), even when the program
+        # says it does not depend on the data: the trace normalisation contains F (x) S,
+        # and F = I only up to rounding, which differs from r to r
+        q, extra_row, extra_b = self._objective_rows(dd, data)
         if extra_row is not None:
             rows_A.append(extra_row)
             rows_b.append(extra_b)
@@ -186,16 +196,22 @@ class _DirectClarabel:
         b = np.concatenate(rows_b)
         return q, A, b, cones
 
-    def _objective_rows(self, dd):
+    def _objective_rows(self, dd, data):
         prog = self.program
+        if self._objective is None:
+            fn = prog.normalization if self.margin_index is not None else prog.cost
+            self._objective = Block("objective", lambda v, d, xp: np.reshape(fn(v, d, xp),
+                                                                             (-1, 1, 1)))
+        got = self._bilinear_coeffs("objective", self._objective, dd, data)
+        if got is None or got[1].shape[0] != self.nvar:
+            got = self._coeffs(self._objective.builder, dd)
+        c0, ck = got
         q = np.zeros(self.nx)
         if self.margin_index is not None:
-            n0, nk = self._coeffs(lambda v, d, xp: np.reshape(prog.normalization(v, d, xp), (-1, 1, 1)), dd)
             row = np.zeros((1, self.nx))
-            row[0, :self.nvar] = nk[:, 0, 0]
+            row[0, :self.nvar] = ck[:, 0, 0]
             q[self.margin_index] = -1.0
-            return q, row, np.array([prog.normalization_bound - n0[0, 0]])
-        c0, ck = self._coeffs(lambda v, d, xp: np.reshape(prog.cost(v, d, xp), (-1, 1, 1)), dd)
+            return q, row, np.array([prog.normalization_bound - c0[0, 0]])
         q[:self.nvar] = ck[:, 0, 0]
         return q, None, None
 
@@ -221,20 +237,19 @@ class _DirectClarabel:
             if not hasattr(settings, key):
                 raise ValidationError(f"solver option {key!r}: not a Clarabel setting")
             setattr(settings, key, val)
-        # Small programs solved many times (sweeps): a persistent solver whose numbers are
-        # overwritten (Clarabel's data update, which needs presolve, zero-dropping and
-        # chordal decomposition off) skips the setup.  Large programs keep Clarabel's
+        # Small programs solved many times (sweeps): presolve, zero-dropping and chordal
+        # decomposition off (see _solve_small).  Large programs keep Clarabel's
         # defaults: chordal decomposition of the sparse LMI blocks (Lemma 6) is worth far
         # more there (measured 0.2 s against 6 s for Theorem 2's robust slack program).
         try:
-            if A.shape[0] <= self.PERSISTENT_MAX_ROWS:
-                sol = self._solve_persistent(q, A, b, cones, settings, options)
+            if A.shape[0] <= self.SMALL_MAX_ROWS:
+                sol = self._solve_small(q, A, b, cones, settings)
             else:
                 P = sps.csc_matrix((self.nx, self.nx))
                 sol = clarabel.DefaultSolver(P, q, sps.csc_matrix(A), b, cones, settings).solve()
         except BaseException:
             # a crash, not an answer (Solver.solve turns it into a status; a pyo3
-            # PanicException is a BaseException): the persistent state is not trusted
+            # PanicException is a BaseException): the tables are not trusted
             self.reset()
             raise
         wall = time.perf_counter() - t0
@@ -254,27 +269,26 @@ class _DirectClarabel:
                         solve_time_s=float(sol.solve_time), wall_time_s=wall,
                         message=f"Clarabel: {st}")
 
-    def _solve_persistent(self, q, A, b, cones, settings, options):
+    def _solve_small(self, q, A, b, cones, settings):
+        """A fresh Clarabel solver with the settings of small programs (no presolve, no
+        zero-dropping, no chordal decomposition) on the exact sparsity pattern of ``A``.
+
+        Deliberately not Clarabel's data update of a persistent solver: that keeps the
+        equilibration of the first data it saw, so its answers depend on the order of the
+        solves (measured: up to 1e-2 in x, 5e-10 in t* on Example 4.1) and a sweep on a
+        thread pool would not give the serial answer.  A fresh solver costs ~0.3-0.6 ms
+        more per solve there (2.5-2.8 against 2.1-2.6 ms, all included)."""
         import clarabel
         mask = A != 0
-        if (self._solver is not None and self._options == options
-                and self._pattern.shape == mask.shape and not np.any(mask & ~self._pattern)):
-            cols, rows = np.nonzero(self._pattern.T)
-            self._solver.update(q=q, A=A[rows, cols], b=b)
-        else:
-            pattern = mask if self._pattern is None or self._pattern.shape != mask.shape \
-                else (mask | self._pattern)
-            cols, rows = np.nonzero(pattern.T)
-            indptr = np.concatenate([[0], np.cumsum(pattern.sum(axis=0))])
-            Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
-            settings.presolve_enable = False
-            settings.input_sparse_dropzeros = False
-            if hasattr(settings, "chordal_decomposition_enable"):
-                settings.chordal_decomposition_enable = False
-            P = sps.csc_matrix((self.nx, self.nx))
-            self._solver = clarabel.DefaultSolver(P, q, Acsc, b, cones, settings)
-            self._pattern, self._options = pattern, dict(options or {})
-        return self._solver.solve()
+        cols, rows = np.nonzero(mask.T)
+        indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
+        Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
+        settings.presolve_enable = False
+        settings.input_sparse_dropzeros = False
+        if hasattr(settings, "chordal_decomposition_enable"):
+            settings.chordal_decomposition_enable = False
+        P = sps.csc_matrix((self.nx, self.nx))
+        return clarabel.DefaultSolver(P, q, Acsc, b, cones, settings).solve()
 
     def unpack(self, x):
         if not hasattr(self, "_unpack_maps"):

@@ -58,6 +58,12 @@ class Solver:
         For "minimize" programs, strict blocks are imposed as >= strict_margin I.
     options : dict
         Passed to the solver.
+    reuse : bool
+        The program will be solved for many data (sweeps, searches): the direct engine
+        tabulates its bilinear blocks at the first solve and contracts the tables after
+        (faster from the second solve on).  Either way every solve takes the same
+        arithmetic path, so the answer depends on the data only, not on the order of the
+        solves or the thread.
 
     Notes
     -----
@@ -70,7 +76,8 @@ class Solver:
     """
 
     def __init__(self, program: LMIProgram, *, solver: str = DEFAULT_SOLVER,
-                 engine: str = "auto", strict_margin: float = 1e-6, options=None):
+                 engine: str = "auto", strict_margin: float = 1e-6, options=None,
+                 reuse: bool = False):
         solver = check_solver(solver)
         if engine not in ("auto", "direct", "cvxpy"):
             raise ValidationError(f"engine: expected 'auto', 'direct' or 'cvxpy', got {engine!r}")
@@ -86,6 +93,7 @@ class Solver:
             "cvxpy" if engine == "auto" else engine)
         self.strict_margin = float(strict_margin)
         self.options = dict(options or {})
+        self.reuse = bool(reuse)
         self._local = threading.local()
         self._size_lock = threading.Lock()
         self._sized = None  # block orders whose size passed the check
@@ -107,7 +115,7 @@ class Solver:
         """This thread's compiled engine (None before its first solve with cvxpy)."""
         impl = getattr(self._local, "impl", None)
         if impl is None and self.engine == "direct":
-            impl = self._local.impl = _DirectClarabel(self.program)
+            impl = self._local.impl = _DirectClarabel(self.program, tabulate=self.reuse)
         return impl
 
     def _check_size(self, data):
