@@ -88,8 +88,8 @@ def main(argv=None):
     times = {k: [] for k in kinds}
     ref = None
     with single_threaded_blas():
-        for _ in range(args.repeat):
-            for k in kinds:
+        for rep in range(args.repeat):
+            for k in kinds[rep % len(kinds):] + kinds[:rep % len(kinds)]:  # rotate the order
                 wall, out = _run(k, system, rs, args.threads)
                 ref = out if ref is None else ref
                 same = [a == b or (a[1] != a[1] and b[1] != b[1] and a[0] == b[0])
