@@ -10,8 +10,22 @@ threadpoolctl when it is installed.
 from __future__ import annotations
 
 import contextlib
+import threading
 
-__all__ = ["single_threaded_blas"]
+__all__ = ["single_threaded_blas", "mpmath_workdps", "MPMATH_LOCK"]
+
+#: mpmath keeps its working precision in one global context (``mpmath.mp``): two threads
+#: that change it at once corrupt each other's digits.  Every extended-precision block of
+#: the library holds this lock (re-entrant: such blocks nest).
+MPMATH_LOCK = threading.RLock()
+
+
+@contextlib.contextmanager
+def mpmath_workdps(dps: int):
+    """``mpmath.workdps(dps)`` holding :data:`MPMATH_LOCK` (thread-safe precision)."""
+    import mpmath
+    with MPMATH_LOCK, mpmath.workdps(dps):
+        yield
 
 
 @contextlib.contextmanager

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .blocks import bmat, dsum, f_kron, sy
-from .program import Block, LMIProgram, Var
+from .program import Block, LMIProgram, Var, variable
 
 __all__ = ["lyapunov_variables", "functional_block", "stability_phi", "stability_program"]
 
@@ -68,8 +68,8 @@ def stability_program(system) -> LMIProgram:
     n, rho = system.n, system.rho
     blocks = (
         Block("functional", functional_block, +1, True, "(49)"),
-        Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-        Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
+        Block("S", variable("S"), +1, True, "(49)", static=True),
+        Block("U", variable("U"), +1, True, "(49)", static=True),
         Block("derivative", stability_phi, -1, True, "(52)"),
     )
     return LMIProgram(name="stability", variables=lyapunov_variables(n, rho), blocks=blocks,

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import mpmath_workdps
 from .._validate import as_positive
 from ..model.system import DelaySystem
 
@@ -103,7 +104,7 @@ def _orthonormal_mp(system, r, cond):
     b = system.basis
     n = system.n
     dps = 30 + int(np.ceil(np.log10(cond))) if np.isfinite(cond) else 80
-    with mpmath.workdps(dps):
+    with mpmath_workdps(dps):  # thread-safe: holds the mpmath lock
         G, mr_mp = b.gram_mp(r, dps=dps)
         Lm = mpmath.cholesky(G)
         T = np.array((Lm ** -1).tolist(), dtype=float)

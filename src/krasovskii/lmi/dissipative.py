@@ -18,7 +18,7 @@ import numpy as np
 
 from .analysis import functional_block, lyapunov_variables
 from .blocks import bmat, dsum, f_kron, kron_eye, sy
-from .program import Block, LMIProgram, Var
+from .program import Block, LMIProgram, Var, variable
 
 __all__ = ["supply_slot", "dissipativity_program", "theorem1_program"]
 
@@ -133,8 +133,8 @@ def dissipativity_program(system, supply, *, margin_bound=None) -> LMIProgram:
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
+              Block("S", variable("S"), +1, True, "(49)", static=True),
+              Block("U", variable("U"), +1, True, "(49)", static=True),
               Block("dissipation", psi_matrix, -1, True, "(33)"))
     variables = lyapunov_variables(n, rho) + _gamma_vars(slot)
     return LMIProgram(name="dissipativity", variables=variables, blocks=blocks,
@@ -200,8 +200,8 @@ def synthesis_variables(n, rho, p, slot):
 
 def _synthesis_blocks():
     return (Block("functional", functional_block, +1, True, "(21)"),
-            Block("S", lambda v, d, xp: v["S"], +1, True, "(21)", static=True),
-            Block("U", lambda v, d, xp: v["U"], +1, True, "(21)", static=True))
+            Block("S", variable("S"), +1, True, "(21)", static=True),
+            Block("U", variable("U"), +1, True, "(21)", static=True))
 
 
 def theorem1_program(system, supply, *, margin_bound=None) -> LMIProgram:
@@ -233,8 +233,8 @@ def slack_program(system, supply, *, margin_bound=None) -> LMIProgram:
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n))))
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
+              Block("S", variable("S"), +1, True, "(49)", static=True),
+              Block("U", variable("U"), +1, True, "(49)", static=True),
               Block("slack theta", theta_matrix, -1, True, "(40)"))
     return LMIProgram(name="slack analysis", variables=variables, blocks=blocks,
                       **_objective(slot, margin_bound),

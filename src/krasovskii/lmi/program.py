@@ -9,11 +9,25 @@ answer for the certificate check (``xp = NUMPY``).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 
-__all__ = ["Var", "Block", "LMIProgram"]
+__all__ = ["Var", "Block", "LMIProgram", "variable"]
+
+
+def _variable(name, v, d, xp):
+    return v[name]
+
+
+def variable(name: str) -> Callable:
+    """The builder of a block that is one decision variable, ``v[name]`` (``S > 0``).
+
+    A :func:`functools.partial` of a module-level function rather than a lambda, so that
+    programs (and a :class:`~krasovskii.lmi.solve.Solver` holding one) can be pickled.
+    """
+    return functools.partial(_variable, name)
 
 
 @dataclass(frozen=True)

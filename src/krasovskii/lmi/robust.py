@@ -14,7 +14,7 @@ from .analysis import functional_block, lyapunov_variables
 from .blocks import bmat, kron_eye
 from .dissipative import (_gamma_vars, _I_tilde, _objective, _synthesis_blocks, _system_data,
                           _zcols, psi_matrix, supply_slot, synthesis_variables, theta_matrix)
-from .program import Block, LMIProgram, Var
+from .program import Block, LMIProgram, Var, variable
 
 __all__ = ["theorem2_program", "robust_analysis_program"]
 
@@ -98,6 +98,27 @@ def mult_scale(A, s, xp):
     return kron_eye(A.shape[0], s, xp) @ A
 
 
+# the robust blocks (module-level functions, so that the programs can be pickled)
+def _robust_theta(v, d, xp):
+    """(62) in lambda = 1/kappa_2: Lemma 6 on Theta of (22)."""
+    return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
+                   _H_matrix(v, d, xp, synthesis=True), d, xp, mult=v["lam"], congruent=True)
+
+
+def _robust_psi(v, d, xp):
+    """(67) with Lemma 6 (59): Psi of (33) of the closed loop."""
+    return _lemma6(psi_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=False),
+                   _H_matrix(v, d, xp, synthesis=False), d, xp, mult=v["kappa"],
+                   congruent=False)
+
+
+def _robust_slack(v, d, xp):
+    """(40) with Lemma 6 (59), X = I and V = K fixed."""
+    return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
+                   _H_matrix(v, d, xp, synthesis=True), d, xp, mult=v["kappa"],
+                   congruent=False)
+
+
 def theorem2_program(system, supply, uncertainty, *, margin_bound=None) -> LMIProgram:
     """Theorem 2: (21) and (62) as an exact LMI in lambda = 1/kappa_2 (PAPER-NOTES item 3).
 
@@ -109,14 +130,9 @@ def theorem2_program(system, supply, uncertainty, *, margin_bound=None) -> LMIPr
         from ..errors import DimensionError
         raise DimensionError("B1: synthesis needs a control input (B1 has no columns)")
     slot = supply_slot(supply, system.m, system.q)
-
-    def robust(v, d, xp):
-        return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
-                       _H_matrix(v, d, xp, synthesis=True), d, xp, mult=v["lam"], congruent=True)
-
     blocks = _synthesis_blocks() + (
-        Block("robust theta", robust, -1, True, "(62)"),
-        Block("lambda", lambda v, d, xp: v["lam"], +1, True, "(62)", static=True))
+        Block("robust theta", _robust_theta, -1, True, "(62)"),
+        Block("lambda", variable("lam"), +1, True, "(62)", static=True))
     variables = synthesis_variables(system.n, system.rho, system.p, slot) + (Var("lam", (1, 1), True),)
     return LMIProgram(name="theorem2", variables=variables, blocks=blocks, **_objective(slot, margin_bound),
                       constant_data={**_system_data(system, slot), **uncertainty_data(uncertainty, system)},
@@ -130,17 +146,11 @@ def robust_analysis_program(system, supply, uncertainty, K, *, margin_bound=None
     supply.check_dimensions(system.m, system.q)
     slot = supply_slot(supply, system.m, system.q)
     cl = system.closed_loop(K)
-
-    def robust(v, d, xp):
-        return _lemma6(psi_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=False),
-                       _H_matrix(v, d, xp, synthesis=False), d, xp, mult=v["kappa"],
-                       congruent=False)
-
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
-              Block("robust dissipation", robust, -1, True, "(67), (59)"),
-              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)", static=True))
+              Block("S", variable("S"), +1, True, "(49)", static=True),
+              Block("U", variable("U"), +1, True, "(49)", static=True),
+              Block("robust dissipation", _robust_psi, -1, True, "(67), (59)"),
+              Block("kappa", variable("kappa"), +1, True, "(59)", static=True))
     variables = lyapunov_variables(system.n, system.rho) + _gamma_vars(slot) + (Var("kappa", (1, 1), True),)
     data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float)}
     return LMIProgram(name="robust analysis", variables=variables, blocks=blocks,
@@ -172,20 +182,14 @@ def robust_slack_program(system, supply, uncertainty, *, margin_bound=None) -> L
     supply.check_dimensions(system.m, system.q)
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
-
-    def robust(v, d, xp):
-        return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
-                       _H_matrix(v, d, xp, synthesis=True), d, xp, mult=v["kappa"],
-                       congruent=False)
-
     variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n)), Var("kappa", (1, 1), True)))
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
-              Block("robust slack theta", robust, -1, True, "(40), (59)"),
-              Block("kappa", lambda v, d, xp: v["kappa"], +1, True, "(59)", static=True))
+              Block("S", variable("S"), +1, True, "(49)", static=True),
+              Block("U", variable("U"), +1, True, "(49)", static=True),
+              Block("robust slack theta", _robust_slack, -1, True, "(40), (59)"),
+              Block("kappa", variable("kappa"), +1, True, "(59)", static=True))
     return LMIProgram(name="robust slack analysis", variables=variables, blocks=blocks,
                       **_objective(slot, margin_bound),
                       constant_data={**_system_data(system, slot),

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from .._threads import mpmath_workdps
+
 __all__ = ["van_loan_window", "gram_mp", "laplace_window"]
 
 
@@ -58,7 +60,7 @@ def _window_mp(blk, r, rho, growth):
     """The Van Loan exponential of :func:`van_loan_window` in extended precision."""
     import mpmath
     digits = 20 + int(np.ceil(np.log10(growth))) if np.isfinite(growth) else 60
-    with mpmath.workdps(min(max(digits, 30), 120)):
+    with mpmath_workdps(min(max(digits, 30), 120)):
         A = mpmath.matrix(blk.tolist()) * mpmath.mpf(r)
         E = mpmath.expm(A)
         Em = E[rho:, rho:].T
@@ -72,7 +74,7 @@ def gram_mp(M: np.ndarray, m0: np.ndarray, r: float, dps: int = 40):
     """F^{-1} and m(-r) as mpmath matrices at ``dps`` digits (Van Loan, extended precision)."""
     import mpmath
     rho = M.shape[0]
-    with mpmath.workdps(dps):
+    with mpmath_workdps(dps):
         Mm = mpmath.matrix(M.tolist())
         m0m = mpmath.matrix(m0.tolist())
         blk = mpmath.zeros(2 * rho, 2 * rho)
