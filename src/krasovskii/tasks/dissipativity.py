@@ -245,4 +245,4 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
         return _failure(program, r, supply, exc, "(49), (67), (59)")
     res = result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
     # the nominal closed loop is one member of the set: its roots and gain must comply
-    return _with_checks(res, system.closed_loop(K), r) if check else res
+    return _with_checks(res, system.closed_loop(K), r, robust=True) if check else res

@@ -25,147 +25,18 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .._validate import as_positive, as_real
-from .dissipativity import result_from_solution, solve_certified
-from ..errors import SolverFailure, ValidationError
-from ..lmi.data import window_data
-from ..lmi.dissipative import (dissipativity_program, slack_program, theorem1_program,
-                              tuning_from_slack)
-from ..lmi.robust import (robust_analysis_program, robust_slack_program, theorem2_program,
-                         uncertainty_H_rows)
-from .checks import gain_check, spectral_check
-from .tuning import _kernel_integrals, check_tuning_factors
-from .results import SynthesisResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
+from ..errors import KrasovskiiError, ValidationError
+from ..lmi.dissipative import theorem1_program
+from ..lmi.robust import theorem2_program
+from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
+from .checks import gain_check, spectral_check
+from .designer import Designer, _gamma_of
+from .results import SynthesisResult, Verdict
+from .tuning import _kernel_integrals, check_tuning_factors
 
 __all__ = ["synthesize", "Designer"]
-
-
-class Designer:
-    """The design programs of one system at one delay, compiled once.
-
-    Parameters
-    ----------
-    system : DelaySystem
-        The open loop (needs B1).
-    r : float
-    supply : SupplyRate, optional
-        Default: L2 gain, gamma minimised.
-    uncertainty : Uncertainty, optional
-        Theorem 2 when given, Theorem 1 otherwise.
-    """
-
-    def __init__(self, system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
-                 uncertainty=None, solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                 options=None):
-        self.system = system
-        self.r = as_positive(r, "r")
-        self.supply = supply or SupplyRate.l2_gain()
-        self.uncertainty = uncertainty
-        self.wd = window_data(system, self.r)
-        self.base = self.wd.as_dict()
-        kw = dict(solver=solver, engine=engine, options=options)
-        self.solver_name = solver = check_solver(solver)
-        if uncertainty is None:
-            self._design_factory = lambda sup, bound: theorem1_program(system, sup, margin_bound=bound)
-        else:
-            self._design_factory = lambda sup, bound: theorem2_program(system, sup, uncertainty,
-                                                                       margin_bound=bound)
-        self.design_program = self._design_factory(self.supply, None)
-        if uncertainty is not None:
-            self.base["unc_H"] = uncertainty_H_rows(
-                self.design_program.constant_data["unc_blocks"], self.wd.T, system.n)
-        # not reuse=True: the tuning factors are fixed data that change from solve to solve
-        # (a table would be rebuilt every time)
-        self._design = Solver(self.design_program, **kw)
-        self._kw = kw
-        self.solves = 0
-        self.solve_time = 0.0
-
-    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps
-    def eps_internal(self, eps):
-        return np.linalg.solve(self.wd.T.T, np.asarray(eps, float))
-
-    def eps_user(self, eps_internal):
-        return self.wd.T.T @ np.asarray(eps_internal, float)
-
-    def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None):
-        """Solve the design LMIs; ``eps`` in the orthonormal basis, or matrices ``N``."""
-        data = dict(self.base)
-        if N is not None:
-            data.update(N)
-        else:
-            data.update(eta1=float(eta1), eta2=float(eta2),
-                        eps=np.zeros(self.system.rho) if eps is None else np.asarray(eps, float))
-        try:
-            sol = self._design.solve(data)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        if not sol.certified:  # back off gamma and certify with a margin (see solve_certified)
-            _, sol, _ = solve_certified(self._design_factory, self.supply, data,
-                                        first=(self.design_program, sol), **self._kw)
-            self.solves += 1
-        return sol
-
-    @staticmethod
-    def gain(sol):
-        return sol.values["V"] @ np.linalg.inv(sol.values["X"])
-
-    def _solve_once(self, factory, data):
-        """Solve a one-off program ``factory(supply, margin_bound)`` with the certified
-        back-off (counted in the cost); (program, solution) or None if the solver crashed."""
-        try:
-            prog, sol, _ = solve_certified(factory, self.supply, data, **self._kw)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        return prog, sol
-
-    def analyze(self, K):
-        """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""
-        if self.uncertainty is None:
-            cl = self.system.closed_loop(K)
-            factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
-            eq = "(33), (49)"
-        else:
-            factory = lambda sup, b: robust_analysis_program(  # noqa: E731
-                self.system, sup, self.uncertainty, K, margin_bound=b)
-            eq = "(49), (67), (59)"
-        got = self._solve_once(factory, dict(self.base))
-        if got is None:
-            return None
-        prog, sol = got
-        return result_from_solution(sol, prog, self.r, self.supply, equations=eq)
-
-    def slack_tuning(self, K):
-        """Matrix tuning factors from the full-slack condition (40) at K (with Lemma 6 when
-        robust)."""
-        if self.uncertainty is None:
-            factory = lambda sup, b: slack_program(self.system, sup, margin_bound=b)  # noqa: E731
-        else:
-            factory = lambda sup, b: robust_slack_program(  # noqa: E731
-                self.system, sup, self.uncertainty, margin_bound=b)
-        data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
-        got = self._solve_once(factory, data)
-        if got is None:
-            return None
-        sol = got[1]
-        if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) or not sol.certified:
-            return None
-        return tuning_from_slack(sol.values, self.system.rho)
-
-
-def _gamma_of(sol):
-    if sol is None or sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) \
-            or not sol.certified:
-        return None
-    if "gamma" in sol.values:
-        return float(sol.values["gamma"][0, 0])
-    return 0.0
 
 
 @with_single_threaded_blas
@@ -218,10 +89,25 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     solver = check_solver(solver)
     r = as_positive(r, "r")
     check_tuning_factors(system, r, eta1, eta2, eps)
-    des = Designer(system, r, supply=supply, uncertainty=uncertainty, solver=solver,
-                   engine=engine, options=options)
-    supply = des.supply
     eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
+    try:
+        des = Designer(system, r, supply=supply, uncertainty=uncertainty, solver=solver,
+                       engine=engine, options=options)
+    except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # the LMI data cannot be computed (ill-scaled): a status
+        sup = supply or SupplyRate.l2_gain()
+        prog = (theorem1_program(system, sup) if uncertainty is None
+                else theorem2_program(system, sup, uncertainty))
+        return SynthesisResult(verdict=Verdict.INCONCLUSIVE, K=None, gamma=None,
+                               gamma_design=None, gamma_analysis=None, certified=False,
+                               closed_loop_abscissa=None, closed_loop_l2_gain=None,
+                               decision_variables=prog.decision_variables, solve_time_s=0.0,
+                               wall_time_s=time.perf_counter() - t0, r=r,
+                               supply=sup.describe(), robust=uncertainty is not None,
+                               solver=solver, message=f"the LMI data at r = {r:g} could not "
+                               f"be computed ({type(exc).__name__}: {exc})", equations=eq)
+    supply = des.supply
     history = []
     best = None  # (gamma, K, source)
 
