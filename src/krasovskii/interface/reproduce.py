@@ -71,8 +71,40 @@ class Report:
         return "\n".join(out)
 
 
+class _Steps:
+    """Progress of ``reproduce``: a bar on a terminal (each step names what runs next),
+    one ``[reproduce] ...`` line per step otherwise; silent when not ``enabled``."""
+
+    def __init__(self, total, enabled):
+        from .._display import progress_bar
+        self.enabled = bool(enabled)
+        self.bar = progress_bar(total, "reproduce", enabled=enabled, unit="step")
+        self.live = self.enabled and hasattr(self.bar, "refresh")
+        self.started = False
+
+    def __bool__(self):
+        return self.enabled
+
+    def say(self, msg):
+        if self.started:
+            self.bar.update()
+        self.started = True
+        if self.live:
+            self.bar.set_description_str(f"reproduce: {msg}")
+        elif self.enabled:
+            sys.stderr.write(f"[reproduce] {msg}\n")
+            sys.stderr.flush()
+
+    def close(self):
+        if self.started:
+            self.bar.update()
+        self.bar.close()
+
+
 def _say(progress, msg):
-    if progress:
+    if isinstance(progress, _Steps):
+        progress.say(msg)
+    elif progress:
         sys.stderr.write(f"[reproduce] {msg}\n")
         sys.stderr.flush()
 
@@ -221,6 +253,8 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
     t0 = time.perf_counter()
     data = {}
     sections = []
+    # steps: 2 sweeps, 2 designs (+ 2 tuned ones), the figures and report.md
+    progress = _Steps(4 + (0 if quick else 2) + (5 if report_dir is not None else 0), progress)
     s1, ctx1 = _example_4_1(progress, data)
     sections.append(s1)
     s2, ctx2 = _example_4_2_1(progress, data, quick)
@@ -230,5 +264,7 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
     rep = Report(sections=sections, data=data, wall_time_s=time.perf_counter() - t0)
     if report_dir is not None:
         from .report import write_report
-        write_report(rep, report_dir, ctx1=ctx1, ctx2=ctx2, ctx3=ctx3)
+        write_report(rep, report_dir, ctx1=ctx1, ctx2=ctx2, ctx3=ctx3,
+                     say=lambda msg: _say(progress, msg))
+    progress.close()
     return rep

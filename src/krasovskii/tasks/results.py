@@ -214,7 +214,8 @@ class SynthesisResult:
 
     def __str__(self):
         f = lambda x: "-" if x is None else f"{x:.6g}"  # noqa: E731
-        K = "-" if self.K is None else np.array2string(np.asarray(self.K), precision=5)
+        from .._display import format_matrix
+        K = "-" if self.K is None else format_matrix(self.K)
         rows = [("verdict", self.verdict.value), ("design", self.equations),
                 ("supply rate", self.supply), ("K", K), ("gamma (certified)", f(self.gamma)),
                 ("gamma design", f(self.gamma_design)), ("gamma re-analysis", f(self.gamma_analysis)),

@@ -13,13 +13,13 @@ from __future__ import annotations
 from .._threads import with_single_threaded_blas  # noqa: I001
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
+from .._display import progress_bar
 from .._validate import as_positive, as_real
 from ..errors import ValidationError
 from ..model.system import DelaySystem
@@ -126,27 +126,6 @@ class SweepResult:
         return "\n".join(lines)
 
 
-class _Progress:
-    def __init__(self, total, enabled):
-        self.total, self.done = total, 0
-        self.enabled = enabled and sys.stderr.isatty()
-        self.t0 = time.perf_counter()
-
-    def step(self, k=1):
-        self.done += k
-        if self.enabled:
-            frac = self.done / max(1, self.total)
-            bar = "#" * int(30 * frac)
-            sys.stderr.write(f"\rsweep [{bar:<30}] {self.done}/{self.total} "
-                             f"{time.perf_counter() - self.t0:5.1f}s")
-            sys.stderr.flush()
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def _bisect(args):
     judge, lo, hi, v_lo, tol = args
     n = 0
@@ -182,7 +161,7 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     executor : object with ``map``, optional
         Evaluates grid points and bisections in parallel (e.g. a ProcessPoolExecutor).
     progress : bool
-        Show a progress bar on a terminal (stderr).
+        Show a progress bar on a terminal (stderr), for the grid and the bisection phase.
 
     Returns
     -------
@@ -200,21 +179,25 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     name = getattr(judge, "name", "custom")
     t0 = time.perf_counter()
     rs = np.linspace(a, b, int(grid))
-    bar = _Progress(len(rs), progress)
+    bar = progress_bar(len(rs), f"sweep ({name}): grid", enabled=progress, unit="r")
     mapper = executor.map if executor is not None else map
     out = []
     for res in mapper(judge, rs):
         out.append(res)
-        bar.step()
+        bar.update()
     verdicts = np.array([v for v, _ in out], dtype=bool)
     values = np.array([x for _, x in out], dtype=float)
     evaluations = len(rs)
     jobs = [(judge, rs[i], rs[i + 1], bool(verdicts[i]), tol)
             for i in range(len(rs) - 1) if verdicts[i] != verdicts[i + 1]]
     brackets = []
+    steps = max(1, math.ceil(math.log2(max(rs[1] - rs[0], tol) / tol))) if len(rs) > 1 else 1
+    bar.total = len(rs) + len(jobs) * steps  # one bar, so a 1 s job shows it whole
+    bar.set_description_str(f"sweep ({name}): bisection")
     for (lo, hi, n), job in zip(mapper(_bisect, jobs), jobs):
         evaluations += n
         brackets.append((lo, hi, job[3]))
+        bar.update(n)
     bar.close()
     # assemble intervals: the stable end of each bracket
     intervals, start = [], (a if verdicts[0] else None)

@@ -24,6 +24,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from .._display import progress_bar
 from .._validate import as_positive, as_real
 from .dissipativity import result_from_solution, solve_certified
 from ..errors import SolverFailure, ValidationError
@@ -169,7 +170,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                uncertainty=None, eta1: Optional[float] = None, eta2: Optional[float] = None,
                eps: Optional[Sequence[float]] = None, tune: bool = False,
                tune_budget: int = 40, rounds: int = 3, solver: str = DEFAULT_SOLVER,
-               engine: str = "auto", options=None, check: bool = True) -> SynthesisResult:
+               engine: str = "auto", options=None, check: bool = True,
+               progress: bool = False) -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
 
     Parameters
@@ -190,6 +192,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         alternate analysis and redesign for ``rounds`` rounds.
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
+    progress : bool
+        Show a progress bar of the tuning's SDP solves on a terminal (stderr).
 
     Returns
     -------
@@ -256,6 +260,9 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
              "design")
     has_gamma = supply.minimizes_gamma
 
+    bar = progress_bar(int(tune_budget) + 2 + 2 * int(rounds),
+                       "robust tuning" if uncertainty is not None else "tuning",
+                       enabled=progress and tune and has_gamma, unit="solve")
     if tune and has_gamma:
         from scipy.optimize import minimize
         x0 = np.concatenate([[eta1, eta2], eps_int])
@@ -267,6 +274,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                 s_ = des.design(eta1=x[0], eta2=x[1], eps=x[2:])
                 g = _gamma_of(s_)
                 cache[key] = (np.inf if g is None else g, s_)
+                bar.update()
             return cache[key][0]
 
         step = np.full(x0.size, 0.25)
@@ -290,6 +298,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     candidates = [(K0, "initial")] + ([(best[1], "tuned")] if best[1] is not K0 else [])
     for Kc, label in candidates:
         a = des.analyze(Kc)
+        bar.update()
         ga = a.gamma if a is not None and a.certified else None
         if has_gamma and ga is not None:
             consider(ga, Kc, ("re-analysis (33)+(49)" if uncertainty is None
@@ -315,6 +324,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             consider(g, Kn, f"redesign round {j + 1} (matrix factors)", "design")
             # the gain is a candidate either way: its own certificate is the re-analysis
             a = des.analyze(Kn)
+            bar.update(2)
             ga = a.gamma if a is not None and a.certified else None
             consider(ga, Kn, f"re-analysis round {j + 1}", "analysis")
             done += 1
@@ -326,6 +336,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                 gamma_design = min(gamma_design, g)
             K = Kn
         tuning["rounds"] = done
+    bar.close()
     tuning["solves"] = des.solves
     fixed_gamma = supply.gamma if supply.kind == "l2" and not has_gamma else None
     if has_gamma:

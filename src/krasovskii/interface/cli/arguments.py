@@ -2,6 +2,16 @@
 
 Converters raise ``argparse.ArgumentTypeError``; argparse prefixes the message with the
 flag's name, so every usage error reads ``krasovskii: error: argument --delay: ...``.
+Checks made after parsing raise :class:`CLIError` with a message that starts with the flag.
+
+Shared pieces:
+
+* FILE: a path, or the name of a bundled example (:func:`resolve_system_file`);
+* ``--gain K_JSON`` / ``--gain-file K.json``: the closed loop u = K x (:func:`closed_loop`);
+  the gain file is the JSON written by ``synthesize --save`` (:data:`GAIN_FILE_FORMAT`);
+* output paths (``--plot``, ``--save``, ``--report``) checked before any work
+  (:func:`check_outputs`), and reported on stderr once written (:func:`wrote`);
+* ``--no-progress`` and :func:`progress`.
 """
 
 from __future__ import annotations
@@ -9,6 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import sys
+from pathlib import Path
 
 
 class CLIError(Exception):
@@ -65,29 +78,262 @@ def floats(text):
     return vals
 
 
+# ------------------------------------------------------------------ FILE
+FILE_HELP = ("TOML system file (format: README 'System files'), or the name of a bundled "
+             "example such as example_4_1 ('krasovskii examples' lists them)")
+
+
 def add_common(sp, *, delay=True, solver=True):
-    """The options every system command has: FILE, ``--delay``, ``--solver``, ``--json``."""
-    sp.add_argument("file", metavar="FILE", help="TOML system file")
+    """The options every system command has: FILE, ``--delay``, ``--solver``, ``--json``,
+    ``--no-progress``."""
+    sp.add_argument("file", metavar="FILE", help=FILE_HELP)
     if delay:
         sp.add_argument("--delay", type=positive, metavar="R",
-                        help="the delay r > 0 (default: [analysis] delay of the file)")
+                        help="the delay r > 0 (default: the gain file's delay, else the "
+                             "system file's [analysis] delay)")
     if solver:
         sp.add_argument("--solver", default="CLARABEL", metavar="NAME",
-                        help="SDP solver: CLARABEL (default), SCS, or any solver cvxpy has")
-    sp.add_argument("--json", action="store_true", help="print one JSON object")
+                        help="SDP solver (default: CLARABEL; SCS or any solver cvxpy knows)")
+    add_output_options(sp)
+
+
+def add_output_options(sp):
+    """``--json`` and ``--no-progress`` (for commands without a FILE, too)."""
+    sp.add_argument("--json", action="store_true",
+                    help="print one JSON object on stdout instead of a table (no progress "
+                         "bar) (default: off)")
+    sp.add_argument("--no-progress", action="store_true",
+                    help="no progress bar on stderr (default: a bar for jobs over ~1 s when "
+                         "stderr is a terminal)")
+
+
+def bundled_examples() -> dict:
+    """name -> path of every example shipped with the package (sorted by name)."""
+    from importlib import resources
+    base = Path(str(resources.files("krasovskii") / "examples"))
+    return {p.stem: p for p in sorted(base.glob("*.toml"))}
+
+
+def resolve_system_file(text: str) -> Path:
+    """FILE as given: an existing path first, then the name of a bundled example.
+
+    ``example_4_1`` and ``example_4_1.toml`` both name the bundled file; a path that exists
+    always wins over a bundled name.
+    """
+    p = Path(text)
+    if p.exists():
+        return p
+    name = p.name[:-5] if p.name.endswith(".toml") else p.name
+    examples = bundled_examples()
+    if str(p.parent) in ("", ".") and name in examples:
+        return examples[name]
+    raise CLIError(f"FILE {text!r}: no such file, and no bundled example of that name "
+                   f"(bundled: {', '.join(examples)}; 'krasovskii examples' lists them)")
 
 
 def load(args):
-    """The system file named by ``args.file``."""
+    """The system file named by ``args.file`` (a path or a bundled example's name)."""
     from ..files import read_system_file
-    return read_system_file(args.file)
+    return read_system_file(resolve_system_file(args.file))
 
 
-def delay(args, sf):
-    """``--delay``, or the file's ``[analysis] delay``."""
+def delay(args, sf, gain=None):
+    """``--delay``, else the delay of the ``--gain-file``, else the file's ``[analysis] delay``."""
     r = getattr(args, "delay", None)
+    if r is None and gain is not None:
+        r = gain.delay
     if r is None:
         r = sf.delay
     if r is None:
         raise CLIError("--delay: required (the file has no [analysis] delay)")
     return r
+
+
+# ------------------------------------------------------------------ gains
+#: the JSON object written by ``synthesize --save`` and read by ``--gain-file``
+GAIN_FILE_FORMAT = "krasovskii-gain/1"
+GAIN_FILE_KEYS = """\
+{"format": "krasovskii-gain/1", "K": [[...]] (inputs x states, required),
+ "gamma": certified bound or null, "delay": the design delay r, "file": the system file,
+ "robust": bool, "certified": bool, "equations": "Theorem 1: (21), (22)"}"""
+
+
+def add_gain(sp, *, required=False):
+    """``--gain K_JSON`` or ``--gain-file K.json`` (one of them)."""
+    g = sp.add_mutually_exclusive_group(required=required)
+    g.add_argument("--gain", type=json_matrix, metavar="K_JSON",
+                   help="analyse the closed loop u = K x, K a JSON array (inputs x states) "
+                        "such as '[[1.7839, -6.3792]]' (default: the open loop)")
+    g.add_argument("--gain-file", metavar="K.json",
+                   help="like --gain, K read from a JSON file written by 'synthesize --save' "
+                        "(its delay is the default --delay)")
+
+
+class Gain:
+    """A gain K given on the command line, with what its file said about it."""
+
+    def __init__(self, K, *, flag, gamma=None, delay=None, source=None, meta=None):
+        self.K, self.flag, self.gamma, self.delay = K, flag, gamma, delay
+        self.source, self.meta = source, meta or {}
+
+    def to_dict(self):
+        return {"K": self.K.tolist(), "flag": self.flag, "gamma": self.gamma,
+                "delay": self.delay, "source": self.source}
+
+
+def _read_gain_file(text):
+    flag = "--gain-file"
+    p = Path(text)
+    if not p.exists():
+        raise CLIError(f"{flag}: {text}: no such file")
+    if not p.is_file():
+        raise CLIError(f"{flag}: {text}: not a file")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CLIError(f"{flag}: {text}: cannot read ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise CLIError(f"{flag}: {text}: not JSON ({exc}); expected the object written by "
+                       "'synthesize --save', e.g. {\"K\": [[1.7839, -6.3792]]}") from None
+    if isinstance(data, list):
+        return data, {}
+    if not isinstance(data, dict) or "K" not in data:
+        raise CLIError(f"{flag}: {text}: expected a JSON object with a key \"K\" (as written "
+                       "by 'synthesize --save'), e.g. {\"K\": [[1.7839, -6.3792]]}")
+    return data["K"], data
+
+
+def _optional_float(meta, key, flag, text):
+    v = meta.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise CLIError(f"{flag}: {text}: \"{key}\" must be a finite number or null, got {v!r}")
+    return float(v)
+
+
+def gain(args, system):
+    """The gain of ``--gain`` / ``--gain-file`` checked against ``system``, or None.
+
+    Raises
+    ------
+    CLIError
+        The file is missing or not JSON, K is not numeric, or its shape is not
+        (inputs, states) of the system; the message names the flag.
+    """
+    import numpy as np
+
+    text = getattr(args, "gain", None)
+    path = getattr(args, "gain_file", None)
+    if text is None and path is None:
+        return None
+    if path is not None:
+        flag, (raw, meta) = "--gain-file", _read_gain_file(path)
+    else:
+        flag, raw, meta = "--gain", text, {}
+    where = f"{flag}: {path}: K" if path is not None else flag
+    n, p = system.n, system.p
+    if p == 0:
+        raise CLIError(f"{flag}: the system has no control input (no B1), so u = K x has no "
+                       "effect; give B1 in [system]")
+    try:
+        K = np.array(raw, dtype=float)
+    except (TypeError, ValueError):
+        raise CLIError(f"{where}: expected a numeric {p} x {n} matrix (inputs x states) such "
+                       f"as {_example_gain(p, n)}, got {json.dumps(raw)[:80]}") from None
+    if K.ndim == 1 and p == 1:
+        K = K.reshape(1, -1)  # a row given as a flat list
+    if K.shape != (p, n):
+        raise CLIError(f"{where}: expected a {p} x {n} matrix (inputs x states) such as "
+                       f"{_example_gain(p, n)}, got shape "
+                       f"{' x '.join(map(str, K.shape)) or 'scalar'}")
+    if not np.all(np.isfinite(K)):
+        raise CLIError(f"{where}: expected finite entries, got {json.dumps(raw)[:80]}")
+    src = path if path is not None else "command line"
+    return Gain(K, flag=flag, gamma=_optional_float(meta, "gamma", flag, path),
+                delay=_optional_float(meta, "delay", flag, path) if meta else None,
+                source=src, meta=meta)
+
+
+def _example_gain(p, n):
+    return "[" + ", ".join("[" + ", ".join(["0"] * n) + "]" for _ in range(p)) + "]"
+
+
+def closed_loop(args, sf):
+    """``(system, gain)``: the closed loop of ``--gain``/``--gain-file``, or the open loop."""
+    g = gain(args, sf.system)
+    if g is None:
+        return sf.system, None
+    return sf.system.closed_loop(g.K), g
+
+
+# ------------------------------------------------------------------ outputs
+#: file formats matplotlib writes (by extension)
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff",
+                "webp", "pgf")
+
+
+def check_output(path, flag, *, directory=False, plot=False):
+    """Check that ``path`` can be written, before any work is done.
+
+    A file: its folder exists and is writable, and the path is not a folder.  A directory
+    (``directory=True``, e.g. ``--report DIR``): it is a writable folder, or its parent is.
+    A plot also needs matplotlib and a known image extension.
+
+    Raises
+    ------
+    CLIError
+        Naming the flag, the path and what is wrong.
+    """
+    if path is None:
+        return
+    p = Path(path)
+    if directory:
+        if p.exists():
+            if not p.is_dir():
+                raise CLIError(f"{flag}: {path}: exists and is not a folder")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise CLIError(f"{flag}: {path}: the folder is not writable")
+            return
+        parent = p.parent
+    else:
+        if p.is_dir() or str(path).endswith(("/", os.sep)):
+            raise CLIError(f"{flag}: {path}: is a folder; expected a file name")
+        parent = p.parent
+        if p.exists() and not os.access(p, os.W_OK):
+            raise CLIError(f"{flag}: {path}: the file exists and is not writable")
+    parent = parent if str(parent) else Path(".")
+    if not parent.exists():
+        raise CLIError(f"{flag}: {path}: the folder {parent} does not exist")
+    if not parent.is_dir():
+        raise CLIError(f"{flag}: {path}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CLIError(f"{flag}: {path}: the folder {parent} is not writable")
+    if plot:
+        ext = p.suffix.lower().lstrip(".")
+        if ext and ext not in PLOT_FORMATS:
+            raise CLIError(f"{flag}: {path}: unknown image format {ext!r}; expected one of "
+                           f"{', '.join(PLOT_FORMATS)}")
+        import importlib.util
+        if importlib.util.find_spec("matplotlib") is None:
+            raise CLIError(f"{flag}: plots need matplotlib: pip install 'krasovskii[plot]'")
+
+
+def check_outputs(args):
+    """Check every output path the command was given (``--plot``, ``--save``, ``--report``,
+    ``--out``) before any work."""
+    check_output(getattr(args, "plot", None), "--plot", plot=True)
+    check_output(getattr(args, "save", None), "--save")
+    check_output(getattr(args, "out", None), "--out")
+    check_output(getattr(args, "report", None), "--report", directory=True)
+
+
+def wrote(path, what="") -> None:
+    """Say on stderr which file was written."""
+    sys.stderr.write(f"krasovskii: wrote {what + ' ' if what else ''}{path}\n")
+
+
+def progress(args) -> bool:
+    """Whether a progress bar may be shown (not with ``--json`` or ``--no-progress``; the bar
+    itself also stays off when stderr is not a terminal)."""
+    return not (getattr(args, "json", False) or getattr(args, "no_progress", False))

@@ -1,20 +1,27 @@
 """``krasovskii dissipativity``: the LMIs (33)+(49) of a system or a closed loop."""
 
-from ..arguments import add_common, delay, json_matrix, load
+from ..arguments import add_common, add_gain, check_outputs, closed_loop, delay, load
+from ._common import gain_lines
 
 
 def register(sub):
-    sp = sub.add_parser("dissipativity", help="dissipativity LMIs (33)+(49) of a system")
+    sp = sub.add_parser("dissipativity", help="dissipativity LMIs (33)+(49) of a system",
+                        description="Solve the dissipativity LMIs (33)+(49) for the file's "
+                                    "[supply] (default: L2 gain, gamma minimised) at one "
+                                    "delay, open loop or closed loop.")
     add_common(sp)
-    sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
-                    help="analyse the closed loop under u = K x, K as a JSON array")
+    add_gain(sp)
 
 
 def run(args):
     from ....tasks.dissipativity import analyze_dissipativity
+    check_outputs(args)
     sf = load(args)
-    system = sf.system
-    if args.gain is not None:
-        system = system.closed_loop(args.gain)
-    res = analyze_dissipativity(system, delay(args, sf), supply=sf.supply, solver=args.solver)
-    return res.to_dict(), str(res)
+    system, g = closed_loop(args, sf)
+    res = analyze_dissipativity(system, delay(args, sf, g), supply=sf.supply,
+                                solver=args.solver)
+    payload, text = res.to_dict(), str(res)
+    if g is not None:
+        payload["K"] = g.K.tolist()
+        text += gain_lines(g)
+    return payload, text

@@ -1,20 +1,53 @@
 """``krasovskii roots``: the rightmost characteristic roots at one delay."""
 
-from ..arguments import add_common, count, delay, load
+from ..arguments import (add_common, add_gain, check_outputs, closed_loop, count, delay, load,
+                         wrote)
+from ._common import gain_lines
 
 
 def register(sub):
-    sp = sub.add_parser("roots", help="rightmost characteristic roots at a delay")
+    sp = sub.add_parser("roots", help="rightmost characteristic roots at a delay",
+                        description="The rightmost characteristic roots (Chebyshev collocation "
+                                    "refined by Newton on the exact characteristic equation), "
+                                    "open loop or closed loop.  Conjugate pairs are never cut: "
+                                    "K roots, or K + 1 when the K-th root has its partner next.")
     add_common(sp, solver=False)
-    sp.add_argument("--count", type=count, default=6, metavar="K")
-    sp.add_argument("--plot", metavar="FILE.png", help="draw the roots in the complex plane")
+    add_gain(sp)
+    sp.add_argument("--count", type=count, default=6, metavar="K",
+                    help="how many roots, rightmost first, whole conjugate pairs (default: 6)")
+    sp.add_argument("--plot", metavar="FILE.png",
+                    help="draw the roots in the complex plane (default: no plot)")
+
+
+def whole_pairs(res, k: int):
+    """The first ``k`` roots of ``res``, plus the partner of a cut conjugate pair.
+
+    ``res`` must hold at least ``k + 1`` roots when available (its pairs are adjacent,
+    positive imaginary part first).
+    """
+    from dataclasses import replace
+
+    z = res.roots
+    take = min(k, len(z))
+    if 0 < take < len(z) and z[take - 1].imag > 0 and abs(z[take] - z[take - 1].conjugate()) <= \
+            1e-8 * max(1.0, abs(z[take])):
+        take += 1
+    return replace(res, roots=z[:take], residuals=res.residuals[:take])
 
 
 def run(args):
     from ....judges.spectrum import spectrum
+    check_outputs(args)
     sf = load(args)
-    res = spectrum(sf.system, delay(args, sf), count=args.count)
+    system, g = closed_loop(args, sf)
+    r = delay(args, sf, g)
+    res = whole_pairs(spectrum(system, r, count=args.count + 1), args.count)
+    payload, text = res.to_dict(), str(res)
+    if g is not None:
+        payload["K"] = g.K.tolist()
+        text += gain_lines(g)
     if args.plot:
         from ...plot import plot_roots
-        plot_roots(res, path=args.plot)
-    return res.to_dict(), str(res)
+        plot_roots(res, path=args.plot, K=None if g is None else g.K)
+        wrote(args.plot, "the roots plot")
+    return payload, text

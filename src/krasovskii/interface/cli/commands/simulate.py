@@ -2,25 +2,34 @@
 
 import json
 
-from ..arguments import CLIError, add_common, delay, json_matrix, load, positive
+from ..arguments import (CLIError, add_common, add_gain, check_outputs, delay, gain, json_matrix,
+                         load, positive, wrote)
+from ._common import gain_lines
 
 
 def register(sub):
-    sp = sub.add_parser("simulate", help="time response from an initial history")
+    sp = sub.add_parser("simulate", help="time response from an initial history",
+                        description="Integrate the system (open loop, or closed loop with "
+                                    "--gain) from a constant initial history on [-r, 0].")
     add_common(sp, solver=False)
-    sp.add_argument("--until", type=positive, required=True, metavar="T")
-    sp.add_argument("--gain", type=json_matrix, metavar="K_JSON")
+    sp.add_argument("--until", type=positive, required=True, metavar="T",
+                    help="final time T > 0 (required)")
+    add_gain(sp)
     sp.add_argument("--history", type=json_matrix, metavar="JSON",
-                    help="constant initial history, e.g. '[1, -1]' (default: ones)")
+                    help="constant initial history on [-r, 0], e.g. '[1, -1]' "
+                         "(default: all ones)")
     sp.add_argument("--disturbance", metavar="EXPR",
-                    help="JSON list of expressions in t, one per disturbance component")
-    sp.add_argument("--plot", metavar="FILE.png", help="draw the response")
+                    help="JSON list of expressions in t, one per disturbance component, "
+                         "e.g. '[\"sin(t)\", \"0\"]' (default: w = 0)")
+    sp.add_argument("--plot", metavar="FILE.png", help="draw the response (default: no plot)")
 
 
 def run(args):
     import numpy as np
     from ....judges.simulation import disturbance_from_expressions, simulate
+    check_outputs(args)
     sf = load(args)
+    g = gain(args, sf.system)
     w = None
     if args.disturbance is not None:
         try:
@@ -30,7 +39,13 @@ def run(args):
                            "e.g. '[\"sin(t)\", \"0\"]'") from None
         w = disturbance_from_expressions(exprs, q=sf.system.q)
     history = args.history if args.history is not None else np.ones(sf.system.n)
-    res = simulate(sf.system, delay(args, sf), args.until, K=args.gain, history=history, w=w)
+    res = simulate(sf.system, delay(args, sf, g), args.until,
+                   K=None if g is None else g.K, history=history, w=w)
+    payload, text = res.to_dict(), str(res)
+    if g is not None:
+        payload["K"] = g.K.tolist()
+        text += gain_lines(g)
     if args.plot:
         res.plot(path=args.plot)
-    return res.to_dict(), str(res)
+        wrote(args.plot, "the response plot")
+    return payload, text

@@ -1,15 +1,32 @@
-"""``krasovskii stability``: the LMIs (49)+(52) at one delay."""
+"""``krasovskii stability``: the LMIs (49)+(52) at one delay, open or closed loop."""
 
-from ..arguments import add_common, delay, load
+from ..arguments import add_common, add_gain, check_outputs, closed_loop, delay, load
+from ._common import gain_lines, lmi_sufficient_only
 
 
 def register(sub):
-    sp = sub.add_parser("stability", help="stability LMIs (49)+(52) at a delay")
+    sp = sub.add_parser("stability", help="stability LMIs (49)+(52) at a delay",
+                        description="Solve the stability LMIs (49)+(52) at one delay, re-check "
+                                    "the certificate in float64, and compare with the "
+                                    "characteristic roots.")
     add_common(sp)
+    add_gain(sp)
 
 
 def run(args):
     from ....tasks.stability import analyze_stability
+    check_outputs(args)
     sf = load(args)
-    res = analyze_stability(sf.system, delay(args, sf), solver=args.solver)
-    return res.to_dict(), str(res)
+    system, g = closed_loop(args, sf)
+    res = analyze_stability(system, delay(args, sf, g), solver=args.solver)
+    payload, text = res.to_dict(), str(res)
+    if g is not None:
+        payload["K"] = g.K.tolist()
+        text += gain_lines(g)
+    a = res.spectral_abscissa
+    if not res.feasible and a is not None and a < 0:
+        note = lmi_sufficient_only(f"the characteristic roots say stable at r = {res.r:g} "
+                                   f"(spectral abscissa {a:+.4g})")
+        payload["hint"] = note
+        text += "\n" + note
+    return payload, text

@@ -1,41 +1,75 @@
 """``krasovskii sweep``: stability intervals in the delay."""
 
-from ..arguments import CLIError, add_common, count, load, positive
+from ..arguments import (CLIError, add_common, add_gain, check_outputs, closed_loop, count, load,
+                         positive, progress, wrote)
+from ._common import gain_lines, lmi_sufficient_only
 
 
 def register(sub):
-    sp = sub.add_parser("sweep", help="stability intervals in the delay")
+    sp = sub.add_parser("sweep", help="stability intervals in the delay",
+                        description="Stability intervals in r over [A, B]: a coarse grid, "
+                                    "then bisection of every change of verdict down to --tol.")
     add_common(sp, delay=False)
-    sp.add_argument("--from", dest="a", type=positive, required=True, metavar="A")
-    sp.add_argument("--to", dest="b", type=positive, required=True, metavar="B")
-    sp.add_argument("--judge", choices=("lmi", "spectral"), default="lmi")
-    sp.add_argument("--tol", type=positive, default=1e-5, metavar="T")
+    add_gain(sp)
+    sp.add_argument("--from", dest="a", type=positive, required=True, metavar="A",
+                    help="smallest delay of the sweep, > 0 (required)")
+    sp.add_argument("--to", dest="b", type=positive, required=True, metavar="B",
+                    help="largest delay of the sweep, > A (required)")
+    sp.add_argument("--judge", choices=("lmi", "spectral"), default="lmi",
+                    help="lmi: the LMIs (49)+(52), a certificate; spectral: the sign of the "
+                         "rightmost characteristic root (default: lmi)")
+    sp.add_argument("--tol", type=positive, default=1e-5, metavar="T",
+                    help="width of the final bisection brackets (default: 1e-5)")
     sp.add_argument("--grid", type=count, default=None, metavar="N",
-                    help="coarse grid points (default: spacing 0.01)")
+                    help="coarse grid points (default: spacing 0.01, at least 101 points)")
     sp.add_argument("--jobs", type=count, default=1, metavar="N",
-                    help="worker processes (default 1: serial)")
-    sp.add_argument("--plot", metavar="FILE.png", help="draw the stability diagram")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+                    help="worker processes (default: 1, serial)")
+    sp.add_argument("--plot", metavar="FILE.png",
+                    help="draw the stability diagram (default: no plot)")
+
+
+def _spectral_gap(system, res):
+    """Points of the LMI sweep's coarse grid where the LMIs fail but the roots say stable
+    (a root computation each, ~1 ms)."""
+    import math
+
+    from ....judges.spectrum import spectral_abscissa
+    pts = [float(r) for r, v in zip(res.grid, res.verdicts) if not v]
+    return [r for r in pts if math.isfinite(a := spectral_abscissa(system, r)) and a < 0]
 
 
 def run(args):
     from ....tasks.sweep import make_judge, stability_intervals
-    sf = load(args)
+    check_outputs(args)
     if args.b <= args.a:
         raise CLIError(f"--to: expected a number greater than --from={args.a:g}, got {args.b:g}")
-    judge = make_judge(sf.system, args.judge, solver=args.solver)
+    sf = load(args)
+    system, g = closed_loop(args, sf)
+    judge = make_judge(system, args.judge, solver=args.solver)
     executor = None
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
         executor = ProcessPoolExecutor(args.jobs)
     try:
         res = stability_intervals(judge, args.a, args.b, tol=args.tol, grid=args.grid,
-                                  executor=executor,
-                                  progress=not (args.json or args.no_progress))
+                                  executor=executor, progress=progress(args))
     finally:
         if executor is not None:
             executor.shutdown()
+    payload, text = res.to_dict(), str(res)
+    if g is not None:
+        payload["K"] = g.K.tolist()
+        text += gain_lines(g)
+    if args.judge == "lmi":
+        gap = _spectral_gap(system, res)
+        if gap:
+            note = lmi_sufficient_only(
+                f"the characteristic roots say stable at {len(gap)} checked delays "
+                f"(e.g. r = {gap[0]:.6g})")
+            payload["hint"] = note
+            text += "\n" + note
     if args.plot:
         from ...plot import plot_stability_diagram
-        plot_stability_diagram(sf.system, res, path=args.plot)
-    return res.to_dict(), str(res)
+        plot_stability_diagram(system, res, path=args.plot)
+        wrote(args.plot, "the stability diagram")
+    return payload, text

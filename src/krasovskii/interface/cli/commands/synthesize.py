@@ -1,25 +1,63 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
-from ..arguments import CLIError, add_common, delay, finite, floats, load
+from ..arguments import (GAIN_FILE_FORMAT, CLIError, add_common, check_outputs, delay, finite,
+                         floats, load, progress, wrote)
 
 
 def register(sub):
-    sp = sub.add_parser("synthesize", help="state-feedback synthesis (Theorem 1 / 2)")
+    sp = sub.add_parser("synthesize", help="state-feedback synthesis (Theorem 1 / 2)",
+                        description="Design u = K x by Theorem 1 (or Theorem 2 with --robust), "
+                                    "re-certify gamma by the slack-free analysis, and check "
+                                    "the closed loop's roots and true L2 gain.  --save writes K "
+                                    "for --gain-file.")
     add_common(sp)
-    sp.add_argument("--eta1", type=finite, default=None, metavar="X")
-    sp.add_argument("--eta2", type=finite, default=None, metavar="Y")
-    sp.add_argument("--eps", type=floats, default=None, metavar="a,b,c")
-    sp.add_argument("--tune", action="store_true", help="search the tuning factors and re-certify")
-    sp.add_argument("--robust", action="store_true", help="Theorem 2 with the file's [[uncertainty]]")
+    sp.add_argument("--eta1", type=finite, default=None, metavar="X",
+                    help="tuning factor eta1 of (23) (default: 1, as in the paper)")
+    sp.add_argument("--eta2", type=finite, default=None, metavar="Y",
+                    help="tuning factor eta2 of (23) (default: 0)")
+    sp.add_argument("--eps", type=floats, default=None, metavar="a,b,c",
+                    help="tuning factors epsilon of (23), one per basis function "
+                         "(default: all 0)")
+    sp.add_argument("--tune", action="store_true",
+                    help="search the tuning factors (Nelder-Mead, 40 solves) then alternate "
+                         "analysis and redesign, and re-certify (default: off)")
+    sp.add_argument("--robust", action="store_true",
+                    help="Theorem 2 with the file's [[uncertainty]] blocks (default: off, "
+                         "Theorem 1)")
+    sp.add_argument("--save", metavar="K.json",
+                    help="write K, gamma and the delay to a JSON file for --gain-file "
+                         "(default: not written)")
+
+
+def gain_file_payload(res, source: str) -> dict:
+    """The JSON object ``--save`` writes (format :data:`GAIN_FILE_FORMAT`)."""
+    return {"format": GAIN_FILE_FORMAT, "K": res.K.tolist(), "gamma": res.gamma,
+            "delay": float(res.r), "file": source, "robust": bool(res.robust),
+            "certified": bool(res.certified), "equations": res.equations,
+            "supply": res.supply}
 
 
 def run(args):
     from ....tasks.synthesis import synthesize
+    check_outputs(args)
     sf = load(args)
     if args.robust and sf.uncertainty is None:
         raise CLIError("--robust: the file has no [[uncertainty]] blocks")
     res = synthesize(sf.system, delay(args, sf), supply=sf.supply,
                      uncertainty=sf.uncertainty if args.robust else None,
                      eta1=args.eta1, eta2=args.eta2, eps=args.eps, tune=args.tune,
-                     solver=args.solver)
-    return res.to_dict(), str(res)
+                     solver=args.solver, progress=progress(args))
+    payload, text = res.to_dict(), str(res)
+    if args.save and res.K is None:  # an infeasible design is an answer, not an error
+        import sys
+        sys.stderr.write(f"krasovskii: --save: nothing written, no gain ({res.message})\n")
+    elif args.save:
+        from ...files import to_json
+        try:
+            with open(args.save, "w", encoding="utf-8") as fh:
+                fh.write(to_json(gain_file_payload(res, str(sf.source))) + "\n")
+        except OSError as exc:
+            raise CLIError(f"--save: cannot write {args.save}: {exc.strerror}") from None
+        wrote(args.save, "the gain")
+        payload["saved"] = str(args.save)
+    return payload, text

@@ -1,0 +1,17 @@
+"""Pieces of text and payload shared by the command modules."""
+
+from ...._display import format_matrix
+
+
+def gain_lines(g) -> str:
+    """The lines a closed-loop table ends with: K (pasteable) and where it came from."""
+    text = f"\nclosed loop u = K x, K = {format_matrix(g.K)} (from {g.source})"
+    if g.gamma is not None:
+        text += f"\n  certified gamma of the design: {g.gamma:.6g}"
+    return text
+
+
+def lmi_sufficient_only(evidence: str) -> str:
+    """The note shown when the LMIs miss stability the roots see."""
+    return (f"note: {evidence} where the LMIs are infeasible: the LMI test is sufficient "
+            "only; a richer Liapunov-Krasovskii functional (--degree N) may close the gap")
