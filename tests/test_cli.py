@@ -86,7 +86,8 @@ def test_roots_json(capsys):
     d = run_json(["roots", EX41, "--delay", "0.3", "--count", "4"], capsys)
     assert d["abscissa"] == pytest.approx(paper.EXAMPLE_4_1["abscissa"][0.3], abs=1e-8)
     roots = d["roots"]
-    assert len(roots) == 4
+    # one real root, then two conjugate pairs: the 4th root's partner is listed too
+    assert len(roots) == 5 and roots[3][0] == roots[4][0] and roots[3][1] == -roots[4][1] > 0
     assert all(isinstance(z, list) and len(z) == 2 for z in roots)
     re_parts = [z[0] for z in roots]
     assert re_parts == sorted(re_parts, reverse=True)  # rightmost first

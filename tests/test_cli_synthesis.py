@@ -59,7 +59,8 @@ def test_dissipativity_with_gain(capsys):
     (["synthesize", "{f421}", "--delay", "1", "--robust"], "--robust: the file has no"),
     (["synthesize", "{f421}", "--delay", "1", "--eps", "1,2"], "eps: expected 3 values"),
     (["synthesize", "{f421}", "--delay", "1", "--eps", "a,b"], "--eps"),
-    (["dissipativity", "{f421}", "--delay", "1", "--gain", "[[1, 2, 3]]"], r"K: expected shape \(1, 2\)"),
+    (["dissipativity", "{f421}", "--delay", "1", "--gain", "[[1, 2, 3]]"],
+     r"--gain: expected a 1 x 2 matrix \(inputs x states\) such as \[\[0, 0\]\], got shape 1 x 3"),
     (["dissipativity", "{f421}", "--delay", "1", "--gain", "nope"], "--gain: expected a JSON array"),
 ])
 def test_bad_input_is_one_line(capsys, args, message):

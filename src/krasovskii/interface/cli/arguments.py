@@ -127,8 +127,8 @@ def resolve_system_file(text: str) -> Path:
     examples = bundled_examples()
     if str(p.parent) in ("", ".") and name in examples:
         return examples[name]
-    raise CLIError(f"FILE {text!r}: no such file, and no bundled example of that name "
-                   f"(bundled: {', '.join(examples)}; 'krasovskii examples' lists them)")
+    raise CLIError(f"{text}: no such file, nor a bundled example of that name (bundled: "
+                   f"{', '.join(examples)}; 'krasovskii examples' lists them)")
 
 
 def load(args):
