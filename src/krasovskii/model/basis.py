@@ -21,11 +21,11 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 import scipy.linalg as sla
-import sympy as sp
 
 from .._validate import as_matrix, as_positive, frozen
 from ..errors import KernelError, ValidationError
-from .expressions import TAU, parse_expression
+from .closure import _closure, _from_simple_texts, _sample_points
+from .expressions import LazyExpressions, parse_expression
 from .windows import gram_mp, laplace_window, van_loan_window
 
 __all__ = ["KernelBasis"]
@@ -79,7 +79,8 @@ class KernelBasis:
             if len(self.expressions) != rho:
                 raise ValidationError(
                     f"basis.expressions: expected {rho} expressions, got {len(self.expressions)}")
-            object.__setattr__(self, "expressions", tuple(self.expressions))
+            if not isinstance(self.expressions, LazyExpressions):  # parsed when first read
+                object.__setattr__(self, "expressions", tuple(self.expressions))
         # Assumption 1 needs the functions to be linearly independent: c^T e^{M tau} m0 = 0
         # for all tau only for c = 0, i.e. the pair (M, m0) is controllable.  Checked by the
         # Popov-Belevitch-Hautus test rank [M - lambda I, m0] = rho at every eigenvalue,
@@ -116,6 +117,12 @@ class KernelBasis:
             raise KernelError("basis: expected a list of expressions in tau")
         if len(expressions) == 0:
             raise KernelError("basis: expected at least one function")
+        fast = _from_simple_texts(cls, expressions, name)  # numpy only: sympy not loaded
+        if fast is not None:
+            return fast
+        import sympy as sp
+
+        from .expressions import TAU
         exprs = []
         for i, e in enumerate(expressions):
             ex = e if isinstance(e, sp.Basic) else parse_expression(e, name=f"basis[{i}]")
@@ -124,10 +131,8 @@ class KernelBasis:
                 raise KernelError(f"basis[{i}]: unknown symbols {sorted(map(str, free))}")
             exprs.append(sp.sympify(ex))
         rho = len(exprs)
-        # sample points: Chebyshev points on [-1, 0] (functions are analytic, so
-        # independence / closure on any interval is the same as everywhere)
-        nsamp = max(4 * rho + 24, 40)
-        taus = -0.5 * (1.0 + np.cos(np.pi * (np.arange(nsamp) + 0.5) / nsamp))
+        taus = _sample_points(rho)
+        nsamp = taus.size
         values = np.empty((nsamp, rho))
         derivs = np.empty((nsamp, rho))
         for i, ex in enumerate(exprs):
@@ -136,29 +141,21 @@ class KernelBasis:
             with np.errstate(all="ignore"):
                 values[:, i] = np.broadcast_to(np.asarray(f(taus), dtype=float), (nsamp,))
                 derivs[:, i] = np.broadcast_to(np.asarray(d(taus), dtype=float), (nsamp,))
-        if not (np.all(np.isfinite(values)) and np.all(np.isfinite(derivs))):
+        problem, M = _closure(values, derivs)
+        if problem == "not finite":
             raise KernelError("basis: a function is not finite on [-1, 0]")
-        scale = np.max(np.abs(values), axis=0)
-        for i in range(rho):
-            if scale[i] == 0:
-                raise KernelError(f"basis[{i}]: {exprs[i]} vanishes identically")
-        V = values / scale
-        sv = np.linalg.svd(V, compute_uv=False)
-        if sv[-1] < 1e-13 * sv[0]:
+        if problem == "vanishes":
+            raise KernelError(f"basis[{M}]: {exprs[M]} vanishes identically")
+        if problem == "dependent":
             raise KernelError(
                 f"basis: the functions {[str(e) for e in exprs]} are linearly dependent")
-        # V diag(scale) M^T = derivs  ->  solve for M^T
-        Mt, *_ = np.linalg.lstsq(values, derivs, rcond=None)
-        resid = np.abs(values @ Mt - derivs)
-        dscale = np.maximum(np.max(np.abs(derivs), axis=0), scale)
-        for i in range(rho):
-            if np.max(resid[:, i]) > 1e-7 * dscale[i]:
-                raise KernelError(
-                    f"basis: not closed under d/dtau: the derivative of basis[{i}] = "
-                    f"{exprs[i]}, {sp.diff(exprs[i], TAU)}, is not a linear combination of "
-                    "the basis functions; add the missing functions (e.g. cos with sin, "
-                    "lower powers of tau)")
-        M = _snap(Mt.T)
+        if problem == "not closed":
+            i = M
+            raise KernelError(
+                f"basis: not closed under d/dtau: the derivative of basis[{i}] = "
+                f"{exprs[i]}, {sp.diff(exprs[i], TAU)}, is not a linear combination of "
+                "the basis functions; add the missing functions (e.g. cos with sin, "
+                "lower powers of tau)")
         m0 = np.array([float(ex.subs(TAU, 0).evalf()) for ex in exprs])
         return cls(M=M, m0=m0, expressions=tuple(exprs),
                    name=name or "[" + ", ".join(map(str, exprs)) + "]")
@@ -166,6 +163,7 @@ class KernelBasis:
     @classmethod
     def monomials(cls, degree: int) -> "KernelBasis":
         """The basis [1, tau, ..., tau^degree]."""
+        from .expressions import TAU
         degree = _as_degree(degree)
         rho = degree + 1
         M = np.zeros((rho, rho))
@@ -182,6 +180,9 @@ class KernelBasis:
 
         Their Gram matrix is diag(r / (2i + 1)) (Remark 2).
         """
+        import sympy as sp
+
+        from .expressions import TAU
         degree = _as_degree(degree)
         r = as_positive(r, "r")
         rho = degree + 1
@@ -354,11 +355,3 @@ def _as_degree(degree) -> int:
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
         raise ValidationError(f"degree: expected a non-negative integer, got {degree!r}")
     return int(degree)
-
-
-def _snap(M: np.ndarray) -> np.ndarray:
-    """Round entries that are integers up to rounding (derived M are exact otherwise)."""
-    R = np.round(M)
-    close = np.abs(M - R) <= 1e-10 * np.maximum(1.0, np.abs(M))
-    out = np.where(close, R, M)
-    return out + 0.0

@@ -18,7 +18,6 @@ import numpy as np
 from .._validate import as_matrix
 from .basis import KernelBasis
 from ..errors import DimensionError, ValidationError
-from .kernels import kernel_coefficients
 
 __all__ = ["DelaySystem", "system_from_kernels"]
 
@@ -252,6 +251,7 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
         if val is not None:
             m_other, m_from = as_matrix(val, fname, (None, None)).shape[0], fname
             break
+    from .kernels import kernel_coefficients  # sympy: loaded only for kernels as expressions
     the_basis, A3, C3 = kernel_coefficients(A3_tau=A3_tau, C3_tau=C3_tau, n=n, m=m_other,
                                             m_from=m_from, basis=basis, scale_on=scale_on,
                                             include_constant=include_constant)

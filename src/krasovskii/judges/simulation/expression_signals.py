@@ -8,10 +8,14 @@ from typing import Optional
 import numpy as np
 
 from ...errors import ValidationError
-from ...model.expressions import T as _T_SYMBOL
 from ...model.expressions import parse_expression
 
 __all__ = ["ExpressionSignal", "disturbance_from_expressions"]
+
+
+def _T_SYMBOL():
+    from ...model.expressions import T  # the sympy symbol t (sympy loads on first use)
+    return T
 
 
 class ExpressionSignal:
@@ -85,5 +89,5 @@ def disturbance_from_expressions(exprs, *, q: Optional[int] = None) -> Expressio
     for i, e in enumerate(exprs):
         ex = parse_expression(e, variables=("t",), name=f"disturbance[{i}]")
         parsed.append(ex)
-        funcs.append(sp.lambdify(_T_SYMBOL, ex, modules="numpy"))
+        funcs.append(sp.lambdify(_T_SYMBOL(), ex, modules="numpy"))
     return ExpressionSignal(parsed, funcs)

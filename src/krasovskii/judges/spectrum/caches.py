@@ -11,7 +11,7 @@ from __future__ import annotations
 import weakref
 from collections import OrderedDict
 
-from scipy.special import roots_legendre
+import numpy as np
 
 from ...model.basis import KernelBasis
 
@@ -46,7 +46,37 @@ _GAUSS_CACHE: OrderedDict = OrderedDict()
 
 def _gauss(Q: int):
     """Gauss-Legendre nodes and weights on [-1, 1] (cached)."""
-    return _lru_get(_GAUSS_CACHE, Q, lambda: roots_legendre(Q))
+    return _lru_get(_GAUSS_CACHE, Q, lambda: gauss_legendre(Q))
+
+
+def _legendre_and_derivative(Q: int, x):
+    """P_Q(x) and P_Q'(x) by the three-term recurrence (|x| < 1)."""
+    p0, p1 = np.ones_like(x), x.copy()
+    for k in range(2, Q + 1):
+        p0, p1 = p1, ((2 * k - 1) * x * p1 - (k - 1) * p0) / k
+    return p1, Q * (x * p1 - p0) / (x * x - 1.0)
+
+
+def gauss_legendre(Q: int):
+    """Gauss-Legendre nodes and weights on [-1, 1], without scipy.special (~0.1 s to import).
+
+    Golub-Welsch: the nodes are the eigenvalues of the Jacobi matrix (tridiagonal,
+    off-diagonal k / sqrt(4 k^2 - 1)), polished by two Newton steps on P_Q; the weights
+    are 2 / ((1 - x^2) P_Q'(x)^2).  Moments of degree < 2Q are integrated to ~1e-15
+    (as accurate as ``scipy.special.roots_legendre``, which it replaces).
+    """
+    from scipy.linalg import eigh_tridiagonal
+    Q = int(Q)
+    if Q == 1:
+        return np.zeros(1), np.full(1, 2.0)
+    k = np.arange(1, Q)
+    x = eigh_tridiagonal(np.zeros(Q), k / np.sqrt(4.0 * k * k - 1.0), eigvals_only=True)
+    for _ in range(2):
+        p, dp = _legendre_and_derivative(Q, x)
+        x = x - p / dp
+    x = 0.5 * (x - x[::-1])  # exactly symmetric
+    _, dp = _legendre_and_derivative(Q, x)
+    return x, 2.0 / ((1.0 - x * x) * dp * dp)
 
 
 def _round_up(Q: int, k: int = 16) -> int:

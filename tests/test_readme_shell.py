@@ -1,0 +1,129 @@
+"""Every shell line of the README runs verbatim and exits 0 (issue 9: a fresh clone).
+
+The lines are taken from the README's code blocks (indented blocks and ``sh``/``bash``
+fences): every line that starts with ``krasovskii`` or ``python``.  They run with bash in a
+temporary folder holding a copy of the repository's top-level files (no ``examples/``
+folder, as in a fresh clone), in README order, with ``krasovskii`` on PATH as a wrapper of
+``python -m krasovskii`` for the tree under test.  The two install lines keep their second
+half: ``python -m pip install ...`` is CI's own job and ``python -m pytest`` is the suite
+that runs this test, so both are left out of a line, and what remains runs.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+SKIPPED_PARTS = (re.compile(r"^python -m pip install\b"), re.compile(r"^python -m pytest\b"))
+#: lines that take a while and depend on no other line: run beside the others
+SLOW = re.compile(r"^krasovskii reproduce\b")
+
+
+def shell_lines(text: str) -> list:
+    """The shell lines of the README's code blocks, in order."""
+    lines, fence = [], None
+    for raw in text.splitlines():
+        m = re.match(r"^```(\w*)", raw)
+        if m:
+            fence = None if fence is not None else m.group(1)
+            continue
+        if fence is not None:
+            code = raw if fence in ("sh", "bash", "shell", "console") else None
+        else:
+            code = raw[4:] if raw.startswith("    ") and raw.strip() else None
+        if code is not None:
+            code = code.strip()
+            if code.startswith("$ "):
+                code = code[2:]
+            if re.match(r"^(krasovskii|python)\b", code):
+                lines.append(code)
+    return lines
+
+
+def runnable(line: str) -> str:
+    """The line without the parts CI runs itself (install, the test suite)."""
+    parts = [p.strip() for p in line.split("&&")]
+    keep = [p for p in parts if not any(rx.match(p) for rx in SKIPPED_PARTS)]
+    return " && ".join(keep)
+
+
+LINES = shell_lines(README.read_text(encoding="utf-8"))
+
+
+def test_the_readme_has_the_lines_the_issue_names():
+    cli = [ln for ln in LINES if ln.startswith("krasovskii ")]
+    assert len(cli) >= 10
+    commands = {ln.split()[1] for ln in cli}
+    assert {"examples", "stability", "roots", "sweep", "dissipativity", "synthesize",
+            "simulate", "l2gain", "reproduce"} <= commands
+    assert "python -m krasovskii --help" in LINES
+    # the install lines are there, and only their pip / pytest parts are left to CI
+    assert runnable('python -m pip install ".[test]" && python -m pytest') == ""
+    assert runnable('python -m pip install ".[plot]" && krasovskii reproduce') == \
+        "krasovskii reproduce"
+
+
+@pytest.fixture(scope="module")
+def fresh_clone(tmp_path_factory):
+    """A folder like a fresh clone's root (top-level files, no examples/), and a PATH with a
+    ``krasovskii`` that runs the tree under test."""
+    root = tmp_path_factory.mktemp("clone")
+    for p in ROOT.iterdir():
+        if p.is_file() and not p.name.startswith("."):
+            shutil.copy2(p, root / p.name)
+    assert not (root / "examples").exists()
+    bindir = tmp_path_factory.mktemp("bin")
+    wrapper = bindir / "krasovskii"
+    wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m krasovskii "$@"\n')
+    wrapper.chmod(0o755)
+    pydir = Path(sys.executable).parent
+    env = dict(os.environ)
+    env["PATH"] = f"{bindir}{os.pathsep}{pydir}{os.pathsep}{env.get('PATH', '')}"
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src")] +
+                                        [p for p in [env.get("PYTHONPATH")] if p])
+    env["MPLBACKEND"] = "Agg"
+    return root, env
+
+
+def _run(line, root, env):
+    cmd = runnable(line)
+    if not cmd:
+        return line, 0, "", ""
+    p = subprocess.run(["bash", "-c", cmd], cwd=root, env=env, capture_output=True,
+                       text=True, timeout=600, stdin=subprocess.DEVNULL)
+    return line, p.returncode, p.stdout, p.stderr
+
+
+def test_every_readme_shell_line_exits_0(fresh_clone):
+    root, env = fresh_clone
+    slow = [ln for ln in LINES if SLOW.match(runnable(ln))]
+    results, threads = {}, []
+    for ln in slow:  # independent of the other lines: beside them, one thread each
+        t = threading.Thread(target=lambda ln=ln: results.__setitem__(ln, _run(ln, root, env)))
+        t.start()
+        threads.append(t)
+    failed = []
+    for ln in LINES:
+        if ln in slow:
+            continue
+        line, code, out, err = _run(ln, root, env)
+        if code != 0:
+            failed.append(f"{line!r} -> exit {code}: {err.strip()[-300:]}")
+    for t in threads:
+        t.join()
+    for line, code, out, err in results.values():
+        if code != 0:
+            failed.append(f"{line!r} -> exit {code}: {err.strip()[-300:]}")
+    assert not failed, "README lines that fail as written:\n" + "\n".join(failed)
+    # what the lines wrote is where they said
+    assert (root / "K.json").is_file() and (root / "sigma.png").stat().st_size > 10_000
+    assert (root / "roots.png").is_file() and (root / "report" / "report.md").is_file()
