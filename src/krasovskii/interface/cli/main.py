@@ -29,8 +29,10 @@ EPILOG = """\
 exit codes: 0 answer printed (also "infeasible"/"unstable"/"unknown"), 1 internal error
 (please report; --debug shows the traceback), 2 bad input or a documented limit exceeded
 (--force lifts the soft limits), 130 interrupted.
-System files: TOML, see README.md "System files"; bundled examples live in
-krasovskii/examples/."""
+System files: TOML; the format reference is README.md "System files".
+Examples: 'krasovskii examples' lists the bundled files; FILE may be a bundled name,
+e.g. 'krasovskii stability example_4_1 --delay 0.13'.  COMMAND --help lists every
+option with its default."""
 
 
 def build_parser() -> Parser:

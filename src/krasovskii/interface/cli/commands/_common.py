@@ -13,5 +13,5 @@ def gain_lines(g) -> str:
 
 def lmi_sufficient_only(evidence: str) -> str:
     """The note shown when the LMIs miss stability the roots see."""
-    return (f"note: {evidence} where the LMIs are infeasible: the LMI test is sufficient "
-            "only; a richer Liapunov-Krasovskii functional (--degree N) may close the gap")
+    return (f"{evidence} where the LMIs are infeasible: the LMI test is sufficient only; a "
+            "richer Liapunov-Krasovskii functional (--degree N) may close the gap")

@@ -28,5 +28,5 @@ def run(args):
         note = lmi_sufficient_only(f"the characteristic roots say stable at r = {res.r:g} "
                                    f"(spectral abscissa {a:+.4g})")
         payload["hint"] = note
-        text += "\n" + note
+        text += "\nnote: " + note
     return payload, text

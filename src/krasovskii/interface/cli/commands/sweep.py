@@ -67,7 +67,7 @@ def run(args):
                 f"the characteristic roots say stable at {len(gap)} checked delays "
                 f"(e.g. r = {gap[0]:.6g})")
             payload["hint"] = note
-            text += "\n" + note
+            text += "\nnote: " + note
     if args.plot:
         from ...plot import plot_stability_diagram
         plot_stability_diagram(system, res, path=args.plot)
