@@ -93,10 +93,12 @@ def test_every_option_has_help_and_its_default():
             elif a.option_strings and not isinstance(a, argparse._StoreTrueAction) \
                     and not a.required and "default" not in a.help:
                 missing.append(f"{name} {flag}: no default in {a.help!r}")
-            elif a.default not in (None, False) and (
-                    f"{a.default:g}" if isinstance(a.default, float) else str(a.default)) \
-                    not in a.help:
-                missing.append(f"{name} {flag}: default {a.default!r} not in {a.help!r}")
+            elif a.default not in (None, False):
+                m = re.search(r"default: ([\w.+-]+)", a.help)
+                said = m and (float(m.group(1)) == a.default if isinstance(a.default, (int, float))
+                              else m.group(1) == str(a.default))
+                if not said:
+                    missing.append(f"{name} {flag}: default {a.default!r} not in {a.help!r}")
     assert not missing, "\n".join(missing)
 
 
