@@ -19,6 +19,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3, say=None) -> Path:
     initial history [1, -1].  ``say(msg)``, when given, is told before each figure.
     """
     say = say or (lambda msg: None)
+    from .._display import format_matrix
     from .plot import new_axes, plot_roots, plot_stability_diagram
     from ..judges.simulation import simulate
     from ..judges.spectrum import spectrum
@@ -39,7 +40,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3, say=None) -> Path:
     cl = s421.closed_loop(d421.K)
     say("closed-loop roots of 4.2.1")
     plot_roots(spectrum(cl, d421.r, count=12), path=out / "roots_4_2_1_closed_loop.png",
-               title="Example 4.2.1: rightmost closed-loop roots")
+               title="Example 4.2.1: rightmost closed-loop roots", K=d421.K)
     figures.append(("Example 4.2.1: rightmost closed-loop roots", "roots_4_2_1_closed_loop.png"))
     for label, (system, design), fname in (
             ("Example 4.2.1", (s421, d421), "response_4_2_1.png"),
@@ -48,7 +49,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3, say=None) -> Path:
         sim = simulate(system, design.r, 30.0, K=design.K, history=np.array([1.0, -1.0]))
         ax = new_axes(out / fname, (7, 3.6))
         sim.plot(ax=ax)
-        ax.set_title(f"{label}: closed loop with K = {np.array2string(design.K[0], precision=4)}, "
+        ax.set_title(f"{label}: closed loop with K = {format_matrix(design.K, 5)}, "
                      "history [1, -1]")
         ax.figure.savefig(str(out / fname), dpi=130, bbox_inches="tight")
         figures.append((f"{label}: closed-loop response", fname))

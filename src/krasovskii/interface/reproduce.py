@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import paper
+from .._display import format_matrix
 from .files import example_path, read_system_file
 
 __all__ = ["Report", "reproduce"]
@@ -172,7 +173,7 @@ def _example_4_2_1(progress, data, quick):
     anp = analyze_dissipativity(clp, r)
     rows = [["open-loop spectral abscissa", "unstable", f"{ol:+.4f}"],
              ["gamma, Theorem 1 (eta1=1, eta2=eps=0)", f"{ref['gamma_paper']:.4f}", _fmt(res.gamma_design)],
-             ["K", str(ref["K_paper"][0]), np.array2string(res.K[0], precision=4)],
+             ["K", str(ref["K_paper"][0]), format_matrix(res.K[0], 5)],
              ["closed-loop abscissa", f"{ref['closed_loop_abscissa_paper']:+.4f}",
               f"{res.closed_loop_abscissa:+.4f} (paper's K: {ap:+.4f})"],
              ["true closed-loop L2 gain", "-", f"{res.closed_loop_l2_gain:.5f} (paper's K: {gp:.5f})"],
@@ -187,7 +188,7 @@ def _example_4_2_1(progress, data, quick):
         tuned = synthesize(s, r, tune=True)
         ratio = tuned.gamma / tuned.closed_loop_l2_gain
         rows += [["tuned + re-certified gamma (beyond)", "-", f"{tuned.gamma:.5f}"],
-                 ["  its K", "-", np.array2string(tuned.K[0], precision=4)],
+                 ["  its K", "-", format_matrix(tuned.K[0], 5)],
                  ["  its true L2 gain / gamma gap", "-",
                   f"{tuned.closed_loop_l2_gain:.5f} / {100 * (ratio - 1):.2f}%"]]
         d["tuned"] = tuned.to_dict()
@@ -209,7 +210,7 @@ def _example_4_2_2(progress, data, quick):
     Kp = np.array(ref["K_paper"])
     ap = spectral_abscissa(s.closed_loop(Kp), r)
     rows = [["gamma, Theorem 2", f"{ref['gamma_paper']:.2f}", _fmt(res.gamma_design)],
-             ["K", str(ref["K_paper"][0]), np.array2string(res.K[0], precision=4)],
+             ["K", str(ref["K_paper"][0]), format_matrix(res.K[0], 5)],
              ["nominal closed-loop abscissa", f"{ref['nominal_closed_loop_abscissa_paper']:+.4f}",
               f"{res.closed_loop_abscissa:+.4f} (paper's K: {ap:+.4f})"],
              ["nominal closed-loop L2 gain", "-", _fmt(res.closed_loop_l2_gain, 5)],
@@ -232,7 +233,7 @@ def _example_4_2_2(progress, data, quick):
         _say(progress, "Example 4.2.2: tuned robust design (beyond the paper)")
         tuned = synthesize(s, r, uncertainty=unc, tune=True)
         rows += [["tuned + re-certified robust gamma (beyond)", "-", _fmt(tuned.gamma, 5)],
-                 ["  its K", "-", np.array2string(tuned.K[0], precision=4)]]
+                 ["  its K", "-", format_matrix(tuned.K[0], 5)]]
         d["tuned"] = tuned.to_dict()
     sec.notes.append("robust gamma holds for every Delta in the set (56); the nominal L2 gain is smaller")
     data["example_4_2_2"] = d
