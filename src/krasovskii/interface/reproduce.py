@@ -73,14 +73,13 @@ class Report:
 
 
 class _Steps:
-    """Progress of ``reproduce``: a bar on a terminal (each step names what runs next),
-    one ``[reproduce] ...`` line per step otherwise; silent when not ``enabled``."""
+    """Progress of ``reproduce``: a bar on stderr when it is a terminal, each step naming
+    what runs next; silent otherwise or when not ``enabled``."""
 
     def __init__(self, total, enabled):
         from .._display import progress_bar
         self.enabled = bool(enabled)
         self.bar = progress_bar(total, "reproduce", enabled=enabled, unit="step")
-        self.live = self.enabled and hasattr(self.bar, "refresh")
         self.started = False
 
     def __bool__(self):
@@ -90,11 +89,7 @@ class _Steps:
         if self.started:
             self.bar.update()
         self.started = True
-        if self.live:
-            self.bar.set_description_str(f"reproduce: {msg}")
-        elif self.enabled:
-            sys.stderr.write(f"[reproduce] {msg}\n")
-            sys.stderr.flush()
+        self.bar.set_description_str(f"reproduce: {msg}")
 
     def close(self):
         if self.started:
