@@ -145,6 +145,8 @@ def test_closed_loop_table_prints_K_as_a_pasteable_matrix(capsys):
     (["--gain", "[[1, 2, 3]]"], r"--gain: expected a 1 x 2 matrix \(inputs x states\)"),
     (["--gain", "[[1], [2]]"], r"--gain: expected a 1 x 2 matrix .*got shape 2 x 1"),
     (["--gain", "[[1, \"a\"]]"], r"--gain: expected a numeric 1 x 2 matrix"),
+    (["--gain", "[[1, \"2\"]]"], r"--gain: expected a numeric 1 x 2 matrix"),
+    (["--gain", "[[true, 2]]"], r"--gain: expected a numeric 1 x 2 matrix"),
     (["--gain", "nope"], r"--gain: expected a JSON array"),
     (["--gain-file", "{missing}"], r"--gain-file: .*missing\.json: no such file"),
     (["--gain-file", "{notjson}"], r"--gain-file: .*notjson\.json: not JSON"),

@@ -237,6 +237,8 @@ def gain(args, system):
         raise CLIError(f"{flag}: the system has no control input (no B1), so u = K x has no "
                        "effect; give B1 in [system]")
     try:
+        if not _numbers_only(raw):
+            raise TypeError
         K = np.array(raw, dtype=float)
     except (TypeError, ValueError):
         raise CLIError(f"{where}: expected a numeric {p} x {n} matrix (inputs x states) such "
@@ -253,6 +255,13 @@ def gain(args, system):
     return Gain(K, flag=flag, gamma=_optional_float(meta, "gamma", flag, path),
                 delay=_optional_float(meta, "delay", flag, path) if meta else None,
                 source=src, meta=meta)
+
+
+def _numbers_only(v) -> bool:
+    """True when every leaf of the nested lists is a JSON number (no strings, booleans)."""
+    if isinstance(v, list):
+        return all(_numbers_only(x) for x in v)
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _example_gain(p, n):
