@@ -56,13 +56,15 @@ def environment(solver: str = "CLARABEL") -> dict:
             "scipy": _version("scipy"), "python": platform.python_version()}
 
 
-def write_report(rep, directory, *, ctx1, ctx2, ctx3) -> Path:
+def write_report(rep, directory, *, ctx1, ctx2, ctx3, say=None) -> Path:
     """Write ``report.md`` and the PNG figures into ``directory``; return the report path.
 
     ``ctx1`` = (system 4.1, LMI sweep, spectral sweep), ``ctx2`` = (system 4.2.1, its
     Theorem 1 design, the tuned design as a dict or None), ``ctx3`` = (system file 4.2.2's
     system, its Theorem 2 design); the uncertainty of 4.2.2 is read from its example file.
+    ``say(msg)``, when given, is told before each figure.
     """
+    say = say or (lambda msg: None)
     from . import figures
     from .files import example_path, read_system_file
     from .plot import plot_roots
@@ -76,6 +78,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3) -> Path:
         raise KrasovskiiError(f"--report: cannot create {out}: {exc}") from None
     figs = []
     s41, lmi, _spec = ctx1
+    say("figure 1 (spectral abscissa against r)")
     figures.plot_abscissa_chart(
         s41, lmi.a, lmi.b, windows=lmi.intervals, degree=getattr(lmi, "degree", 0),
         path=out / "figure1_stability_diagram.png",
@@ -84,6 +87,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3) -> Path:
                  "LMI-certified windows shaded", "figure1_stability_diagram.png"))
     s421, d421, _tuned = ctx2
     cl = s421.closed_loop(d421.K)
+    say("closed-loop roots of 4.2.1")
     roots = spectrum(cl, d421.r, count=12)
     plot_roots(roots, path=out / "roots_4_2_1_closed_loop.png",
                title=(f"Example 4.2.1: rightmost closed-loop roots, K = "
@@ -92,6 +96,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3) -> Path:
     figs.append(("Example 4.2.1: rightmost closed-loop roots", "roots_4_2_1_closed_loop.png"))
     s422, d422 = ctx3
     unc = read_system_file(example_path(paper.EXAMPLE_4_2_2["file"])).uncertainty
+    say("sigma plots")
     figures.plot_sigma(s421, d421.r, K=d421.K, gamma=d421.gamma, path=out / "sigma_4_2_1.png",
                        title="Example 4.2.1, Theorem 1")
     figs.append(("Example 4.2.1: sigma_max of the closed loop, the certified gamma and the "
@@ -102,6 +107,7 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3) -> Path:
     figs.append(("Example 4.2.2: sigma_max of the nominal closed loop, the band of "
                  f"{BAND_SAMPLES} sampled admissible Deltas and the certified robust gamma",
                  "sigma_4_2_2.png"))
+    say("disturbance responses")
     figures.plot_disturbance_response(s421, d421.r, d421.K, path=out / "response_4_2_1.png",
                                       title="Example 4.2.1, Theorem 1")
     figs.append(("Example 4.2.1: closed-loop output under a disturbance pulse on each "

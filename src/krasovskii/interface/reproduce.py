@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import paper
+from .._display import format_matrix
 from .files import example_path, read_system_file
 
 __all__ = ["Report", "reproduce"]
@@ -88,8 +89,35 @@ class Report:
         return "\n".join(out)
 
 
+class _Steps:
+    """Progress of ``reproduce``: a bar on stderr when it is a terminal, each step naming
+    what runs next; silent otherwise or when not ``enabled``."""
+
+    def __init__(self, total, enabled):
+        from .._display import progress_bar
+        self.enabled = bool(enabled)
+        self.bar = progress_bar(total, "reproduce", enabled=enabled, unit="step")
+        self.started = False
+
+    def __bool__(self):
+        return self.enabled
+
+    def say(self, msg):
+        if self.started:
+            self.bar.update()
+        self.started = True
+        self.bar.set_description_str(f"reproduce: {msg}")
+
+    def close(self):
+        if self.started:
+            self.bar.update()
+        self.bar.close()
+
+
 def _say(progress, msg):
-    if progress:
+    if isinstance(progress, _Steps):
+        progress.say(msg)
+    elif progress:
         sys.stderr.write(f"[reproduce] {msg}\n")
         sys.stderr.flush()
 
@@ -244,6 +272,8 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
     t0 = time.perf_counter()
     data = {}
     sections = []
+    # steps: 2 sweeps, 2 designs (+ 2 tuned ones), the figures and report.md
+    progress = _Steps(4 + (0 if quick else 2) + (5 if report_dir is not None else 0), progress)
     s1, ctx1 = _example_4_1(progress, data)
     sections.append(s1)
     s2, ctx2 = _example_4_2_1(progress, data, quick)
@@ -255,5 +285,7 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
                  environment=environment(ctx2[1].solver or "CLARABEL"))
     if report_dir is not None:
         from .report import write_report
-        write_report(rep, report_dir, ctx1=ctx1, ctx2=ctx2, ctx3=ctx3)
+        write_report(rep, report_dir, ctx1=ctx1, ctx2=ctx2, ctx3=ctx3,
+                     say=lambda msg: _say(progress, msg))
+    progress.close()
     return rep
