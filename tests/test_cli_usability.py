@@ -244,7 +244,8 @@ def test_small_commands_do_not_import_the_heavy_modules():
 def test_numeric_function_agrees_with_sympy(text):
     import sympy as sp
 
-    from krasovskii.model.expressions import TAU, numeric_function, parse_expression
+    from krasovskii.model.expressions import TAU, parse_expression
+    from krasovskii.model.numeric_expressions import numeric_function
     f = numeric_function(text)
     assert f is not None
     ex = parse_expression(text)
@@ -262,7 +263,7 @@ def test_numeric_function_agrees_with_sympy(text):
     "tau.real", "abs(tau)", "1e400", "10**20*tau", "sin(tau, 1)", "", "1j*tau",
 ])
 def test_numeric_function_leaves_the_rest_to_the_full_parser(text):
-    from krasovskii.model.expressions import numeric_function
+    from krasovskii.model.numeric_expressions import numeric_function
     assert numeric_function(text) is None
 
 

@@ -27,7 +27,8 @@ from .._validate import as_invertible, as_matrix, as_positive, check_magnitude, 
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
 from .closure import _closure, _from_simple_texts, _sample_points
-from .expressions import LazyExpressions, parse_expression
+from .expressions import parse_expression
+from .numeric_expressions import LazyExpressions
 from .windows import check_growth, gram_mp, laplace_window, van_loan_window, window_growth
 
 __all__ = ["KernelBasis"]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import KernelError, ValidationError
-from .expressions import LazyExpressions, numeric_function
+from .numeric_expressions import LazyExpressions, numeric_function
 
 __all__ = []
 
