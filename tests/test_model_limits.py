@@ -141,12 +141,12 @@ def test_state_dimension_is_a_soft_limit():
 
 
 def test_state_dimension_is_checked_before_a_kernel_derivation(monkeypatch):
-    import krasovskii.model.system as system_mod
+    import krasovskii.model.kernels as kernels_mod
 
     def boom(**kwargs):
         raise AssertionError("the derivation ran before the limit on n")
 
-    monkeypatch.setattr(system_mod, "kernel_coefficients", boom)
+    monkeypatch.setattr(kernels_mod, "kernel_coefficients", boom)
     with pytest.raises(LimitError, match=r"^A1: n = 31"):
         system_from_kernels(A1=np.eye(31), A3_tau=[["cos(tau)"] * 31] * 31)
 
