@@ -1,5 +1,12 @@
 """Caches shared by the spectrum modules: an LRU helper, per-basis and quadrature caches.
 
+The quadrature rules on [-1, 1] (:func:`_gauss`): Gauss-Legendre up to
+:data:`_GAUSS_MAX` nodes (scipy's ``roots_legendre`` costs O(Q^2): 2 s at Q = 10^4, minutes
+at 10^5), Clenshaw-Curtis with 2 Q intervals above (weights by one FFT, Waldvogel 2006,
+O(Q log Q)): exact for polynomials of degree 2 Q, like Gauss with Q nodes, and as accurate
+for the entire integrands used here.  The size is checked against the documented limit
+``quadrature_size`` before anything is allocated.
+
 Everything cached depends only on immutable inputs (a :class:`KernelBasis`, a delay, a
 number of nodes or a quadrature order), so no entry is ever invalidated.  The per-basis
 dictionaries live in a weak dictionary and disappear with their basis; the others are
@@ -11,8 +18,10 @@ from __future__ import annotations
 import weakref
 from collections import OrderedDict
 
+import numpy as np
 from scipy.special import roots_legendre
 
+from ... import limits
 from ...model.basis import KernelBasis
 
 _BASIS_CACHE: "weakref.WeakKeyDictionary[KernelBasis, OrderedDict]" = weakref.WeakKeyDictionary()
@@ -42,11 +51,40 @@ def _basis_cache(basis: KernelBasis) -> OrderedDict:
 
 
 _GAUSS_CACHE: OrderedDict = OrderedDict()
+_CC_CACHE: OrderedDict = OrderedDict()  # large rules: few kept
 
 
-def _gauss(Q: int):
-    """Gauss-Legendre nodes and weights on [-1, 1] (cached)."""
-    return _lru_get(_GAUSS_CACHE, Q, lambda: roots_legendre(Q))
+#: largest Gauss-Legendre rule; Clenshaw-Curtis above
+_GAUSS_MAX = 1024
+
+
+def _gauss(Q: int, field: str = "quadrature"):
+    """A rule on [-1, 1] as accurate as Gauss-Legendre with Q nodes (cached).
+
+    Gauss-Legendre for Q <= :data:`_GAUSS_MAX`, Clenshaw-Curtis with 2 Q intervals above.
+    Raises :class:`~krasovskii.limits.LimitError` (limit ``quadrature_size``) first when
+    the rule would be too large.
+    """
+    limits.check("quadrature_size", Q, field, shown=f"{Q} nodes")
+    if Q <= _GAUSS_MAX:
+        return _lru_get(_GAUSS_CACHE, Q, lambda: roots_legendre(Q))
+    return _lru_get(_CC_CACHE, Q, lambda: _clenshaw_curtis(2 * Q), size=4)
+
+
+def _clenshaw_curtis(n: int):
+    """Clenshaw-Curtis nodes cos(k pi / n), k = 0..n, and weights (Waldvogel's FFT form)."""
+    odd = np.arange(1, n, 2)
+    l = odd.size
+    m = n - l
+    v0 = np.concatenate([2.0 / odd / (odd - 2), [1.0 / odd[-1]], np.zeros(m)])
+    v2 = -v0[:-1] - v0[:0:-1]
+    g0 = -np.ones(n)
+    g0[l] += n
+    g0[m] += n
+    w = np.fft.ifft(v2 + g0 / (n * n - 1 + n % 2)).real
+    w = np.append(w, w[0])
+    x = np.cos(np.pi * np.arange(n + 1) / n)
+    return x[::-1].copy(), w[::-1].copy()
 
 
 def _round_up(Q: int, k: int = 16) -> int:

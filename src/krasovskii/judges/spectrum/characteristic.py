@@ -5,7 +5,13 @@
 :class:`_Problem` gathers the system matrices (cached per system in :class:`_SystemData`),
 evaluates Delta(s) and Delta'(s) vectorised over s, the relative residual
 sigma_min(Delta(s)) / scale(s) by which roots are accepted, the a-priori root bound
-R(alpha), and the eigenvalues of the collocation matrix.
+R(alpha) (norm bounds and a Bauer-Fike bound around the eigenvalues of A1), an upper
+bound of the spectral abscissa, and the eigenvalues of the collocation matrix.
+
+Every norm is computed scaled (entries up to the float64 maximum do not overflow) and
+everything non-finite becomes a status: an infinite residual (not a root), an infinite
+bound (completeness out of reach) or :class:`_NumericalTrouble` (the eigenvalue problem
+failed), never a numpy warning or a LAPACK message.
 """
 
 from __future__ import annotations
@@ -17,14 +23,73 @@ import numpy as np
 
 from ...errors import ValidationError
 from ...model.system import DelaySystem
-from .collocation import _collocation_data, _derivative_rows
+from .collocation import _RESOLUTION_TOL, _collocation_data, _derivative_rows
 from .transform import _transform
 
 
+class _NumericalTrouble(Exception):
+    """The collocation eigenvalue problem failed; ``str(exc)`` says what happened."""
+
+
 def _norm2(X: np.ndarray) -> float:
+    """The 2-norm, scaled so that entries near the float64 maximum do not overflow
+    (inf if the norm itself is beyond it)."""
+    X = np.asarray(X)
+    if X.size == 0:
+        return 0.0
     if X.shape == (1, 1):
         return abs(float(X[0, 0]))
-    return float(np.linalg.norm(X, 2))
+    big = float(np.max(np.abs(X)))
+    if big == 0.0 or not math.isfinite(big):
+        return big
+    with np.errstate(all="ignore"):
+        try:
+            v = float(np.linalg.svd(X / big, compute_uv=False)[0]) * big
+        except (np.linalg.LinAlgError, ValueError):  # pragma: no cover - a finite matrix
+            v = _fro(X)
+    return v if math.isfinite(v) else math.inf
+
+
+def _fro(X: np.ndarray) -> float:
+    """The Frobenius norm, scaled like :func:`_norm2`."""
+    X = np.asarray(X)
+    if X.size == 0:
+        return 0.0
+    big = float(np.max(np.abs(X)))
+    if big == 0.0 or not math.isfinite(big):
+        return big
+    with np.errstate(all="ignore"):
+        v = float(np.linalg.norm(X / big)) * big
+    return v if math.isfinite(v) else math.inf
+
+
+def _eigen_data(A1: np.ndarray):
+    """(eig A1, kappa(V), ||A1 - V Lambda V^{-1}||) for the Bauer-Fike bound, or None.
+
+    With A1 = V Lambda V^{-1} + F (F the rounding of the computed decomposition,
+    ||F|| <= ||A1 V - V Lambda|| ||V^{-1}||), every eigenvalue of A1 + P lies within
+    kappa(V) (||F|| + ||P||) of an eigenvalue of A1.
+    """
+    n = A1.shape[0]
+    if n == 1:
+        return np.array([complex(A1[0, 0])]), 1.0, 0.0
+    try:
+        with np.errstate(all="ignore"):
+            big = float(np.max(np.abs(A1)))
+            if big == 0.0:
+                return np.zeros(n, complex), 1.0, 0.0
+            lam, V = np.linalg.eig(A1 / big)
+            sv = np.linalg.svd(V, compute_uv=False)
+            kappa = float(sv[0] / sv[-1])
+            res = float(np.linalg.svd(A1 / big @ V - V * lam[None, :], compute_uv=False)[0])
+            fres = res / float(sv[-1]) * big
+            lam = lam.astype(complex) * big
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not (math.isfinite(kappa) and kappa < 1e12 and math.isfinite(fres)
+            and np.all(np.isfinite(lam))):
+        return None
+    return lam, kappa, fres
 
 
 class _SystemData:
@@ -41,11 +106,14 @@ class _SystemData:
         self.I = np.eye(n)
         self.nA1 = _norm2(self.A1)
         self.nA2 = _norm2(self.A2)
-        self.fA1 = float(np.linalg.norm(self.A1))
-        self.fA2 = float(np.linalg.norm(self.A2))
-        self.fA3 = np.sqrt(np.sum(self.A3b ** 2, axis=(1, 2)))  # (rho,)
-        # ||A3~(tau)||_F^2 = m(tau)^T G m(tau), G_ij = <A3_i, A3_j>_F
-        self.G3 = np.einsum("iab,jab->ij", self.A3b, self.A3b)
+        self.fA1 = _fro(self.A1)
+        self.fA2 = _fro(self.A2)
+        self.fA3 = np.array([_fro(B) for B in self.A3b])  # (rho,)
+        # ||A3~(tau)||_F^2 = s3^2 m(tau)^T G m(tau), G_ij = <A3_i, A3_j>_F / s3^2 (scaled)
+        self.s3 = float(np.max(np.abs(self.A3b))) if self.A3b.size else 0.0
+        A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
+        self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
+        self.eigen = _eigen_data(self.A1)
         self.Iflat = self.I.ravel().astype(complex)
         self.A1flat = self.A1.ravel()
         self.A2flat = self.A2.ravel()
@@ -74,7 +142,7 @@ class _Problem:
         self.A1, self.A2, self.A3b, self.I = d.A1, d.A2, d.A3b, d.I
         self.has_delay, self.has_kernel, self.basis = d.has_delay, d.has_kernel, d.basis
         self.nA1, self.nA2, self.fA1, self.fA2, self.fA3 = d.nA1, d.nA2, d.fA1, d.fA2, d.fA3
-        self.G3 = d.G3
+        self.G3, self.s3, self.eigen = d.G3, d.s3, d.eigen
         self.Iflat, self.A1flat, self.A2flat, self.A3flat = d.Iflat, d.A1flat, d.A2flat, d.A3flat
         if d.n == 1:
             self.a1, self.a2, self.a3 = float(d.A1[0, 0]), float(d.A2[0, 0]), d.A3flat[:, 0]
@@ -150,41 +218,134 @@ class _Problem:
                 ok = np.all(np.isfinite(D), axis=(1, 2))
                 smin = np.full(s.shape, np.inf)
                 if np.any(ok):
-                    smin[ok] = np.linalg.svd(D[ok], compute_uv=False)[:, -1]
-            res = smin / self.scale(s, J)
-        res[~np.isfinite(res)] = np.inf
+                    smin[ok] = _smallest_singular_values(D[ok])
+            sc = self.scale(s, J)
+            res = smin / sc
+        # an overflowing scale would make any point look like a root: not a root
+        res[~np.isfinite(res) | ~np.isfinite(sc) | ~np.isfinite(smin)] = np.inf
         return res
 
     # -------------------------------------------------------------- root bound
+    def _kernel_terms(self, alpha: float):
+        """(K0, K1) of :meth:`bound` (0, 0 without a kernel), for every alpha.
+
+        ||A3~|| and ||A3~'|| (Frobenius) are sampled on a fine Gauss-Legendre grid of
+        [-r, 0] plus its ends (the kernel is smooth and the grid resolves it); on each
+        panel between neighbouring nodes the norm is bounded by 1.05 times the larger end
+        value and e^{alpha tau} is integrated exactly, so the bound holds for every alpha
+        (a quadrature of the product would miss the spike of e^{alpha tau} at tau = 0 for
+        large alpha).
+        """
+        if not self.has_kernel:
+            return 0.0, 0.0
+        r = self.r
+        if self._kernel_norms is None:
+            tau, _, mq = self.tr.norm_grid()
+            with np.errstate(all="ignore"):
+                t = np.concatenate([[-r], tau, [0.0]])
+                order = np.argsort(t)
+                t = t[order]
+                mt = np.concatenate([self.tr.m(np.array([-r])), mq,
+                                     self.tr.m(np.array([0.0]))])[order]
+                quad = lambda X: self.s3 * np.sqrt(
+                    np.maximum(np.einsum("qi,ij,qj->q", X, self.G3, X), 0.0))
+                kn, dkn = quad(mt), quad(mt @ self.basis.M.T)
+                pk = 1.05 * np.maximum(kn[1:], kn[:-1])  # panel maxima
+                pdk = 1.05 * np.maximum(dkn[1:], dkn[:-1])
+            self._kernel_norms = (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]))
+        right, h, pk, pdk, k_0, k_r = self._kernel_norms
+        with np.errstate(all="ignore"):
+            # int over [right - h, right] of e^{alpha tau} = e^{alpha right} h g(alpha h),
+            # g(y) = (1 - e^{-y}) / y
+            y = alpha * h
+            g = np.where(np.abs(y) < 1e-8, 1.0 - 0.5 * y, -np.expm1(-y) / np.where(y == 0, 1, y))
+            E = np.exp(alpha * right) * h * g
+            K0 = float(np.sum(pk * E))
+            K1 = k_0 + _times_exp(k_r, -alpha * r) + float(np.sum(pdk * E))
+        return _finite_or_inf(K0), _finite_or_inf(K1)
+
+    def _bounds(self, alpha: float):
+        """(R(alpha), the largest real part allowed by the Bauer-Fike discs)."""
+        r = self.r
+        c2 = _times_exp(self.nA2, -alpha * r)
+        K0, K1 = self._kernel_terms(alpha)
+        c = _finite_or_inf(self.nA1 + c2)
+        R = _finite_or_inf(c + K0)
+        if self.has_kernel:
+            R1 = 0.5 * (c + math.sqrt(c * c + 4.0 * K1)) if math.isfinite(c * c + 4.0 * K1) \
+                else math.inf
+            R = min(R, R1)
+        re_max = math.inf
+        if self.eigen is not None:
+            # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
+            lam, kappa, fres = self.eigen
+            rad = 1.01 * kappa * (fres + c2 + K0) + 1e-12 * (1.0 + self.nA1)
+            if math.isfinite(rad):
+                sel = lam.real + rad >= alpha
+                if not np.any(sel):
+                    return 0.0, -math.inf  # no root at all with Re s >= alpha
+                R = min(R, float(np.max(np.abs(lam[sel]))) + rad)
+                re_max = float(np.max(lam.real[sel])) + rad
+        return R, min(R, re_max)
+
     def bound(self, alpha: float) -> float:
-        """R(alpha): every root with Re s >= alpha has |s| <= R(alpha).
+        """R(alpha): every root with Re s >= alpha has |s| <= R(alpha) (non-increasing).
 
         From s v = A(s) v: |s| <= c + K0 with c = ||A1|| + ||A2|| e^{-alpha r} and
         K0 = int ||A3~(tau)|| e^{alpha tau} dtau; and, integrating the kernel term by parts,
         |s| <= c + K1 / |s| with K1 = ||A3~(0)|| + ||A3~(-r)|| e^{-alpha r} +
-        int ||A3~'(tau)|| e^{alpha tau} dtau.  The smaller of the two bounds is returned.
+        int ||A3~'(tau)|| e^{alpha tau} dtau.  And (Bauer-Fike) s is an eigenvalue of
+        A1 + P(s) with ||P(s)|| <= ||A2|| e^{-alpha r} + K0 =: p: it lies within
+        kappa(V) p of an eigenvalue of A1 = V Lambda V^{-1}, which confines the roots near
+        the eigenvalues of A1 that are not far to the left (large stable gains).  The
+        smallest of the three bounds is returned (inf when it overflows).
+        """
+        return self._bounds(alpha)[0]
+
+    def resolution_tol(self, alpha: float) -> float:
+        """The interpolation error of e^{s theta} to accept for roots with Re s >= alpha.
+
+        The collocation replaces e^{s theta} by a polynomial whose error is relative to
+        max |e^{s theta}| = max(1, e^{-Re(s) r}); the delayed terms turn it into an error
+        (||A2|| + int ||A3~||) max(1, e^{-alpha r}) tol in Delta, which must stay small
+        against the roots, |s| <= R(alpha).  So tol = 1e-6 min(1, R / that scale): 1e-6
+        for data of the size of the roots, smaller (a larger N) when the delayed terms
+        are much larger (a large ||A2|| balanced by e^{-s r}).
+        """
+        S = _times_exp(self.nA2 + self._kernel_terms(0.0)[0], max(-alpha * self.r, 0.0))
+        R = self.bound(alpha)
+        if not (S > 0 and R > 0) or R >= S:
+            return _RESOLUTION_TOL
+        return _RESOLUTION_TOL * (R / S) if math.isfinite(S) else 0.0
+
+    def abscissa_bound(self) -> float:
+        """alpha*: every root has Re s <= alpha* (-inf when there is no root at all).
+
+        A root s satisfies Re s <= u(Re s) with u(alpha) = min(R(alpha), the largest real
+        part of the Bauer-Fike discs reaching Re s >= alpha), a non-increasing function, so
+        Re s <= alpha* = sup {alpha : alpha <= u(alpha)} (bisection).
         """
         r = self.r
-        c = self.nA1 + self.nA2 * math.exp(min(-alpha * r, 700.0))
-        if not self.has_kernel:
-            return c
-        if self._kernel_norms is None:
-            # Frobenius norms of A3~ and A3~' = A3 ((M m) (x) I) on a fine Gauss-Legendre
-            # grid (the kernel is smooth), and at the ends
-            tau, wq, mq = self.tr.norm_grid()
-            dmq = mq @ self.basis.M.T
-            quad = lambda X: np.sqrt(np.maximum(np.einsum("qi,ij,qj->q", X, self.G3, X), 0.0))
-            ends = self.tr.m(np.array([0.0, -r]))
-            self._kernel_norms = (tau, wq, quad(mq), quad(dmq), quad(ends))
-        tau, wq, kn, dkn, ends = self._kernel_norms
-        with np.errstate(over="ignore"):
-            weight = wq * np.exp(np.maximum(alpha * tau, -700.0))
-            K0 = 1.05 * float(np.sum(weight * kn))
-            K1 = (float(ends[0]) + float(ends[1]) * math.exp(min(-alpha * r, 700.0))
-                  + 1.05 * float(np.sum(weight * dkn)))
-        R0 = c + K0
-        R1 = 0.5 * (c + math.sqrt(c * c + 4.0 * K1))
-        return min(R0, R1)
+        u = lambda a: self._bounds(a)[1]
+        hi = max(self.bound(0.0), 0.0) + 1.0
+        if not math.isfinite(hi):
+            return math.inf
+        lo = -1.0 / r
+        while lo > u(lo):  # every root lies left of lo: go further left
+            if lo < -700.0 / r:
+                return lo
+            lo *= 2.0
+        for _ in range(200):  # bisection in asinh: the bracket may span 600 decades
+            mid = math.sinh(0.5 * (math.asinh(lo) + math.asinh(hi)))
+            if not lo < mid < hi:
+                break
+            if mid <= u(mid):
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-9 * (1.0 + abs(lo)):
+                break
+        return hi
 
     # -------------------------------------------------------------- collocation
     def collocation_eigenvalues(self, N: int) -> np.ndarray:
@@ -205,8 +366,46 @@ class _Problem:
                     n, (N + 1) * n)
             row0[:, :n] += self.A1
             row0[:, N * n:] += self.A2
-        ev = np.linalg.eigvals(A)
-        return ev if ev.dtype == complex else ev.astype(complex)
+        if not np.all(np.isfinite(A)):
+            raise _NumericalTrouble(
+                f"the collocation matrix of order {A.shape[0]} has entries beyond the float64 "
+                f"range (ill-scaled data)")
+        try:
+            with np.errstate(all="ignore"):
+                ev = np.linalg.eigvals(A)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise _NumericalTrouble(
+                f"the eigenvalue problem of the collocation matrix (order {A.shape[0]}) "
+                f"failed in LAPACK ({exc}); ill-scaled data?") from None
+        ev = ev if ev.dtype == complex else ev.astype(complex)
+        return ev[np.isfinite(ev)]
+
+
+def _times_exp(a: float, x: float) -> float:
+    """a e^x for a >= 0 without overflow errors (inf beyond the float64 range)."""
+    if a == 0.0:
+        return 0.0
+    if x > 700.0:
+        return math.inf
+    return _finite_or_inf(a * math.exp(x))
+
+
+def _finite_or_inf(x: float) -> float:
+    return x if x == x and x != -math.inf else math.inf  # NaN (inf - inf, 0 inf) -> inf
+
+
+def _smallest_singular_values(D: np.ndarray) -> np.ndarray:
+    """sigma_min of a stack of finite matrices (inf where LAPACK does not converge)."""
+    try:
+        return np.linalg.svd(D, compute_uv=False)[:, -1]
+    except np.linalg.LinAlgError:
+        out = np.full(D.shape[0], np.inf)
+        for i, Di in enumerate(D):
+            try:
+                out[i] = np.linalg.svd(Di, compute_uv=False)[-1]
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _check_system(system):

@@ -23,14 +23,23 @@ from collections import OrderedDict
 
 import numpy as np
 
+from ... import limits
 from ...model.basis import KernelBasis
 from .caches import _basis_cache, _gauss, _lru_get, _round_up
 from .transform import _transform
 
 
-#: smallest and largest number of collocation intervals chosen automatically
+#: smallest number of collocation intervals chosen automatically
 N_MIN = 20
-MAX_MATRIX_SIZE = 800  # n (N + 1) <= this when N is chosen automatically
+#: n (N + 1) of the first automatic try, and of the search for unstable roots when the
+#: root bound shows that completeness is out of reach
+FIRST_MATRIX_SIZE = 800
+#: n (N + 1) <= this when N is chosen automatically (inside ``limits.lifted()``: the
+#: documented limit ``collocation_size``).  The cost of the dense eigenvalue problem
+#: (LAPACK geev, ~25 m^3 flops) measured on the project's 2-core machine
+#: (``benchmarks/spectrum_collocation.py``): about 0.5 s at m = 800, 4 s at 1600, 30 s
+#: at 4000 (unloaded; several times more when the machine is shared).
+MAX_MATRIX_SIZE = 1600
 #: Chebyshev interpolation error of e^{s theta} accepted inside the trusted region
 _RESOLUTION_TOL = 1e-6
 _CHEB_CACHE: OrderedDict = OrderedDict()
@@ -76,13 +85,17 @@ def _collocation_data(basis: KernelBasis, r: float, N: int):
         tr = _transform(basis, r)
         # exact for polynomials of degree 2Q - 1 >= N + (degree resolving m on [-r, 0])
         Q = _round_up(N + 24 + int(math.ceil(1.5 * r * tr.mu_max)))
-        xg, wg = _gauss(Q)
+        xg, wg = _gauss(Q, f"collocation quadrature at r = {r:g}, N = {N}")
         tau = 0.5 * r * (xg - 1.0)
         wq = 0.5 * r * wg
-        L = _lagrange_matrix(xg, x, w)  # l_k at tau_q (same affine map)
         mq = tr.m(tau)  # (Q, rho), all nodes at once
-        W = L.T @ (wq[:, None] * mq)  # (N+1, rho)
-        return {"theta": theta, "D": D, "W": W, "tau": tau, "wq": wq, "mq": mq}
+        W = np.zeros((N + 1, mq.shape[1]))
+        # l_k at tau_q (same affine map), a block of nodes at a time (bounded memory)
+        step = max(1, (1 << 22) // (N + 1))
+        for a in range(0, xg.size, step):
+            L = _lagrange_matrix(xg[a:a + step], x, w)
+            W += L.T @ (wq[a:a + step, None] * mq[a:a + step])  # (N+1, rho)
+        return {"theta": theta, "D": D, "W": W}
     return _lru_get(_basis_cache(basis), ("colloc", r, N), make)
 
 
@@ -98,19 +111,53 @@ def _derivative_rows(N: int, r: float, n: int) -> np.ndarray:
 
 
 # ====================================================================== resolution
-def _rho_max(N: int) -> float:
-    """The largest |s| r resolved by N intervals: (rho/4)^N / N! = tol."""
-    return 4.0 * math.exp((math.log(_RESOLUTION_TOL) + math.lgamma(N + 1)) / N)
+def _rho_max(N: float, tol: float = _RESOLUTION_TOL) -> float:
+    """The largest |s| r resolved by N intervals: (rho/4)^N / N! = tol.
+
+    ``tol`` is the accepted interpolation error of e^{s theta} relative to its maximum on
+    [-r, 0]; the default suits data of the size of the roots, :meth:`_Problem.resolution_tol`
+    is smaller when the delayed terms are much larger than the roots.
+    """
+    return 4.0 * math.exp((math.log(tol) + math.lgamma(N + 1.0)) / N)
 
 
-def _N_for(rho: float, n: int) -> int:
-    """The smallest N >= N_MIN resolving |s| r <= rho (capped by the matrix size)."""
-    N_cap = _N_cap(n)
+def _N_for(rho: float, n: int, N_cap: int = None, tol: float = _RESOLUTION_TOL) -> int:
+    """The smallest N >= N_MIN resolving |s| r <= rho (capped by ``N_cap``)."""
+    if N_cap is None:
+        N_cap = _N_cap(n)
+    if not rho <= _rho_max(N_cap, tol):  # also NaN
+        return N_cap
     N = N_MIN
-    while N < N_cap and _rho_max(N) < rho:
-        N = int(math.ceil(N * 1.15)) if _rho_max(int(math.ceil(N * 1.15))) < rho else N + 1
+    while N < N_cap and _rho_max(N, tol) < rho:
+        N1 = int(math.ceil(N * 1.15))
+        N = N1 if _rho_max(N1, tol) < rho else N + 1
     return min(N, N_cap)
 
 
-def _N_cap(n: int) -> int:
-    return max(N_MIN, MAX_MATRIX_SIZE // n - 1)
+def _N_needed(rho: float, tol: float = _RESOLUTION_TOL) -> float:
+    """The smallest N (a float, not capped) with rho_max(N) >= rho; inf if rho is not finite."""
+    if not math.isfinite(rho):
+        return math.inf
+    if rho <= _rho_max(N_MIN, tol):
+        return float(N_MIN)
+    lo, hi = float(N_MIN), max(2.0 * N_MIN, rho)
+    while _rho_max(hi, tol) < rho:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _rho_max(mid, tol) < rho:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 0.5:
+            break
+    return float(math.ceil(hi))
+
+
+def _N_cap(n: int, size: int = None) -> int:
+    """The largest automatic N for state dimension n: n (N + 1) <= size (default: the
+    automatic cap, :data:`MAX_MATRIX_SIZE`, or the documented limit ``collocation_size``
+    inside ``limits.lifted()``)."""
+    if size is None:
+        size = int(limits.value("collocation_size")) if limits.is_lifted() else MAX_MATRIX_SIZE
+    return max(N_MIN, size // n - 1)

@@ -32,6 +32,13 @@ class SpectrumResult:
         True when the root bound R(alpha) certifies that no root to the right of the last
         reported one was missed by the discretisation; False when N hit its cap or was
         fixed too small by the caller.
+    verdict : str
+        ``"stable"`` (complete and abscissa < 0), ``"unstable"`` (a root with Re s >= 0
+        passed the residual check on the exact equation: true even when incomplete) or
+        ``"unknown"``.  An incomplete list is never "stable".
+    reason : str
+        Why the verdict is unknown (the collocation size cap, ill-scaled data, a failed
+        eigenvalue problem); empty when it is settled.
     """
 
     roots: np.ndarray
@@ -41,9 +48,31 @@ class SpectrumResult:
     N: int
     r: float
     complete: bool = True
+    verdict: str = ""
+    reason: str = ""
+
+    def __post_init__(self):
+        if not self.verdict:  # built by hand: derive it (never "stable" if incomplete)
+            if self.roots.size and self.abscissa >= 0:
+                v = "unstable"
+            elif self.roots.size and self.complete and self.abscissa < 0:
+                v = "stable"
+            else:
+                v = "unknown"
+            object.__setattr__(self, "verdict", v)
+        if self.verdict not in ("stable", "unstable", "unknown"):
+            raise ValueError(f"verdict: expected 'stable', 'unstable' or 'unknown', got "
+                             f"{self.verdict!r}")
+
+    @property
+    def stable(self):
+        """True / False when settled, None when unknown."""
+        return None if self.verdict == "unknown" else self.verdict == "stable"
 
     def to_dict(self) -> dict:
-        """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", ...}."""
+        """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", "residuals",
+        "N", "r", "complete", "stable" (true / false / null = unknown), "verdict", "reason"}.
+        """
         return {
             "abscissa": float(self.abscissa),
             "roots": [[float(z.real), float(z.imag)] for z in self.roots],
@@ -52,15 +81,26 @@ class SpectrumResult:
             "N": int(self.N),
             "r": float(self.r),
             "complete": bool(self.complete),
-            "stable": bool(self.abscissa < 0),
+            "stable": self.stable,
+            "verdict": self.verdict,
+            "reason": self.reason,
         }
 
     def __str__(self) -> str:
-        lines = [f"characteristic roots at r = {self.r:g} (N = {self.N}, "
-                 f"{self.dropped_spurious} spurious dropped"
-                 + ("" if self.complete else ", NOT certified complete") + ")",
-                 f"  spectral abscissa {self.abscissa:+.10g} "
-                 f"({'stable' if self.abscissa < 0 else 'unstable'})"]
+        head = (f"characteristic roots at r = {self.r:g} (N = {self.N}, "
+                f"{self.dropped_spurious} spurious dropped"
+                + ("" if self.complete else ", NOT certified complete") + ")")
+        if self.verdict == "unknown":
+            found = ("no root verified" if not self.roots.size else
+                     f"spectral abscissa of the roots found {self.abscissa:+.10g}")
+            tail = f"  {found}: stability unknown ({self.reason})" if self.reason else \
+                f"  {found}: stability unknown"
+        elif self.complete:
+            tail = f"  spectral abscissa {self.abscissa:+.10g} ({self.verdict})"
+        else:
+            tail = (f"  spectral abscissa >= {self.abscissa:+.10g} (unstable: a verified "
+                    f"root with Re s >= 0; the list is incomplete)")
+        lines = [head, tail]
         for z, e in zip(self.roots, self.residuals):
             im = f"{z.imag:+.10g}i" if z.imag != 0 else ""
             lines.append(f"  {z.real:+18.10g} {im:<19s} residual {e:.1e}")

@@ -1,4 +1,4 @@
-"""The public functions: spectrum, spectral_abscissa, characteristic_matrix.
+"""The public functions: spectrum, spectral_verdict, spectral_abscissa, characteristic_matrix.
 
 The number of nodes N is chosen from an a-priori bound: a root with Re s >= alpha satisfies
 |s| <= ||A(s)|| <= ||A1|| + ||A2|| e^{-alpha r} + int ||A3~(tau)|| e^{alpha tau} dtau =: R(alpha),
@@ -6,67 +6,187 @@ and the collocation resolves every eigenvalue with |s| r up to about rho_max(N) 
 Chebyshev interpolation error of e^{s theta} on [-r, 0] is below 1e-6 there).  N is
 increased until R(alpha) r <= rho_max(N) for alpha the real part of the last reported root,
 so that no root to the right of it is missed (``complete``).
+
+The work is bounded before anything is allocated: r, ``count`` and an explicit N are
+checked against the documented limits (``delay``, ``root_count``, ``collocation_size``,
+``collocation_memory``); the automatic N stops at the cap of
+:func:`~.collocation._N_cap`.  An upper bound alpha* of the abscissa gives a lower bound
+R(alpha*) r of what completeness needs: when even that is beyond the cap (ill-scaled data,
+gains far beyond the delay's time scale), one moderate collocation looks for unstable roots
+and the verdict says why the rest is unknown -- no time is spent on a hopeless growth.
+
+Verdicts (:func:`spectral_verdict`, :attr:`SpectrumResult.verdict`): "stable" only when
+complete with abscissa < 0; "unstable" when a root with Re s >= 0 passed the residual
+check (found roots are real even when the list is incomplete); "unknown" otherwise, with
+the reason.
 """
 
 from __future__ import annotations
 
-from numbers import Integral
-from typing import Optional
+import math
+from typing import NamedTuple, Optional
 
 import numpy as np
 
-from ..._validate import as_positive
-from ...errors import ValidationError
 from ...model.system import DelaySystem
-from .characteristic import _Problem, _check_system
-from .collocation import _N_cap, _N_for
-from .refine import _order, _roots_at
+from .._checks import check_collocation, check_count, check_delay
+from .characteristic import _NumericalTrouble, _Problem, _check_system
+from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, _N_cap, _N_for, _N_needed,
+                          _rho_max)
+from .refine import RESIDUAL_TOL, _dedupe, _order, _refine, _roots_at, _with_conjugates
 from .result import SpectrumResult
 
-__all__ = ["spectrum", "spectral_abscissa", "characteristic_matrix"]
+__all__ = ["spectrum", "spectral_abscissa", "spectral_verdict", "characteristic_matrix",
+           "SpectralVerdict"]
+
+
+class SpectralVerdict(NamedTuple):
+    """What the characteristic roots say about exponential stability.
+
+    ``abscissa`` is the spectral abscissa when settled (``verdict`` "stable", or
+    "unstable": then the real part of a verified root with Re s >= 0, a lower bound of
+    the abscissa when the list is incomplete) and NaN when ``verdict`` is "unknown";
+    ``reason`` says why it is unknown (empty otherwise).
+    """
+
+    abscissa: float
+    verdict: str
+    reason: str
+
+
+class _Outcome(NamedTuple):
+    roots: np.ndarray
+    residuals: np.ndarray
+    dropped: int
+    N: int
+    r: float
+    complete: bool
+    verdict: str
+    reason: str
 
 
 def _ode_roots(P: _Problem):
-    ev = np.linalg.eigvals(P.A1).astype(complex)
+    try:
+        ev = np.linalg.eigvals(P.A1).astype(complex)
+    except (np.linalg.LinAlgError, ValueError):
+        raise _NumericalTrouble("the eigenvalues of A1 did not converge in LAPACK "
+                                "(ill-scaled data?)") from None
     real = np.abs(ev.imag) <= 1e-14 * (1 + np.abs(ev))
     ev[real] = ev[real].real
     res = P.residual(ev)
+    keep = np.isfinite(ev) & (res <= RESIDUAL_TOL)
+    ev, res = ev[keep], res[keep]
     o = _order(ev)
     return ev[o], res[o]
 
 
-def _check_N(N):
-    if N is None:
-        return None
-    if isinstance(N, bool) or not isinstance(N, Integral) or N < 2:
-        raise ValidationError(f"N: expected an integer >= 2 (collocation intervals), got {N!r}")
-    return int(N)
+def _verdict(z, complete, reason):
+    """"stable" only when complete with abscissa < 0; "unstable" when a verified root has
+    Re s >= 0 (found roots are real even when the list is incomplete); else "unknown"."""
+    if z.size == 0:
+        return "unknown", reason or ("no collocation eigenvalue refined to a root of the "
+                                     "exact characteristic equation (ill-scaled data?)")
+    if z[0].real >= 0:
+        return "unstable", ""
+    if complete:
+        return "stable", ""
+    return "unknown", reason
 
 
-def _compute(system, r, count, N):
+def _fmt(x: float) -> str:
+    return f"{x:.3g}" if math.isfinite(x) else "inf"
+
+
+def _cap_reason(P, N, need, N_cap, tol):
+    m, m_cap = P.n * (N + 1), P.n * (N_cap + 1)
+    if not math.isfinite(need):
+        return (f"the root bound is not finite in float64 (ill-scaled data); searched with "
+                f"n (N + 1) = {m}")
+    N_need = _N_needed(need, tol)
+    if N >= N_cap:
+        return (f"collocation size cap n (N + 1) = {m} reached; completeness needs "
+                f"N ~ {_fmt(N_need)} (root bound |s| r <= {_fmt(need)})")
+    return (f"completeness needs N ~ {_fmt(N_need)} (root bound |s| r <= {_fmt(need)}), "
+            f"beyond the collocation size cap n (N + 1) <= {m_cap}; searched with "
+            f"n (N + 1) = {m} for unstable roots")
+
+
+#: below this interpolation tolerance the collocation cannot resolve the roots in float64
+_TOL_FLOOR = 1e-14
+
+
+def _compute(system, r, count, N) -> _Outcome:
     _check_system(system)
-    r = as_positive(r, "r")
-    if isinstance(count, bool) or not isinstance(count, Integral) or count < 1:
-        raise ValidationError(f"count: expected a positive integer, got {count!r}")
-    N = _check_N(N)
+    r = check_delay(r)
+    count = check_count(count)
+    if N is not None:
+        N = check_collocation(N, system.n)
+    with np.errstate(all="ignore"):
+        try:
+            return _compute_checked(system, r, count, N)
+        except _NumericalTrouble as exc:
+            return _Outcome(np.zeros(0, complex), np.zeros(0), 0, int(N or 0), r, False,
+                            "unknown", str(exc))
+
+
+def _need(P, z):
+    """(what completeness needs in |s| r, the interpolation tolerance) at the last root."""
+    if not z.size:
+        return math.inf, _RESOLUTION_TOL
+    a = float(z[-1].real)
+    return P.bound(a) * P.r * 1.1, max(P.resolution_tol(a), _TOL_FLOOR)
+
+
+def _compute_checked(system, r, count, N) -> _Outcome:
     P = _Problem(system, r)
     if not (P.has_delay or P.has_kernel):
         z, e = _ode_roots(P)
         z, e = z[:count], e[:count]
-        return z, e, 0, 0, r, True
-    auto = N is None
-    if auto:
-        N = _N_for(P.bound(-1.0 / r) * r * 1.1, P.n)
+        complete = z.size == min(count, P.n)
+        verdict, reason = _verdict(z, complete, "" if complete else
+                                   "an eigenvalue of A1 failed the residual check")
+        return _Outcome(z, e, 0, 0, r, complete, verdict, reason)
+    if N is not None:  # fixed by the caller
+        z, e, dropped, _ = _roots_at(P, N, count, trusted_only=False)
+        z, e = z[:count], e[:count]
+        need, tol = _need(P, z)
+        rho_max = _rho_max(N, tol)
+        complete = need <= rho_max
+        reason = "" if complete else (
+            f"N = {N} (given) resolves |s| r <= {_fmt(rho_max)}; completeness needs "
+            f"|s| r <= {_fmt(need)} (N ~ {_fmt(_N_needed(need, tol))})")
+        verdict, reason = _verdict(z, complete, reason)
+        return _Outcome(z, e, dropped, N, r, complete, verdict, reason)
     N_cap = _N_cap(P.n)
+    N_first = _N_cap(P.n, FIRST_MATRIX_SIZE)
+    # a lower bound of what completeness needs: every root has Re s <= alpha*, and the
+    # root bound is non-increasing, so the last reported root needs at least R(alpha*) r
+    alpha_star = P.abscissa_bound()
+    need_min = P.bound(alpha_star) * r * 1.1 if math.isfinite(alpha_star) else math.inf
+    tol_star = P.resolution_tol(alpha_star) if math.isfinite(alpha_star) else _RESOLUTION_TOL
+    if tol_star < _TOL_FLOOR:
+        return _ill_scaled(P, count, alpha_star, tol_star)
+    if not need_min <= _rho_max(N_cap, tol_star):
+        # completeness is out of reach: look for unstable roots (real even when the list
+        # is incomplete) with a moderate N -- enough to resolve every root with Re s >= 0
+        # when R(0) allows -- and say why the rest is unknown
+        N = _N_for(P.bound(0.0) * r * 1.1, P.n, N_first, tol_star)
+        z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
+        z, e = z[:count], e[:count]
+        verdict, reason = _verdict(z, False, _cap_reason(P, N, need_min, N_cap, tol_star))
+        return _Outcome(z, e, dropped, N, r, False, verdict, reason)
+    # first try: the bound at alpha = -1/r (at most the first-try size), or the lower bound
+    guess = min(P.bound(-1.0 / r) * r * 1.1, _rho_max(N_first, tol_star))
+    N = _N_for(max(need_min, guess), P.n, N_cap, tol_star)
     looked_further = 0
     while True:
-        z, e, dropped, rho_max = _roots_at(P, N, count, trusted_only=auto)
+        z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
         z, e = z[:count], e[:count]
         # complete: the root bound at the last reported root lies in the resolved disc,
         # so every root to its right has been found
-        need = P.bound(float(z[-1].real)) * r * 1.1 if z.size else np.inf
-        complete = need <= rho_max
-        if not auto or N >= N_cap:
+        need, tol = _need(P, z)
+        complete = need <= _rho_max(N, tol)
+        if N >= N_cap:
             break
         if complete:
             if z.size >= count or looked_further >= 2:
@@ -77,9 +197,33 @@ def _compute(system, r, count, N):
             continue
         # grow at most geometrically: a larger N may find roots further right, which
         # lowers the bound
-        N_new = _N_for(need, P.n) if np.isfinite(need) else 2 * N
+        N_new = _N_for(need, P.n, N_cap, tol) if math.isfinite(need) else 2 * N
         N = min(max(N_new, N + 1), 2 * N, N_cap)
-    return z, e, dropped, N, r, bool(complete)
+    reason = "" if complete else _cap_reason(P, N, need, N_cap, tol)
+    verdict, reason = _verdict(z, complete, reason)
+    return _Outcome(z, e, dropped, N, r, bool(complete), verdict, reason)
+
+
+def _ill_scaled(P, count, alpha_star, tol):
+    """The delayed terms dwarf the roots: no collocation can resolve them in float64.
+
+    Newton on the exact equation from the abscissa bound alpha* and from the eigenvalues
+    of A1 may still find roots (real ones: unstable if Re s >= 0); the rest is unknown.
+    """
+    try:
+        ev = np.linalg.eigvals(P.A1).astype(complex)
+    except (np.linalg.LinAlgError, ValueError):
+        ev = np.zeros(0, complex)
+    start = np.concatenate([[complex(alpha_star)], ev[np.isfinite(ev) & (ev.imag >= 0)]])
+    s, res, acc = _refine(P, start, start)
+    found, fres = _dedupe(s[acc], res[acc])
+    z, e = _with_conjugates(found, fres)
+    z, e = z[:count], e[:count]
+    reason = (f"ill-scaled data: the delayed terms are {_fmt(1e-6 / tol)} times larger than "
+              f"the roots (|s| <= {_fmt(P.bound(alpha_star))}), beyond what a collocation "
+              f"resolves in float64")
+    verdict, reason = _verdict(z, False, reason)
+    return _Outcome(z, e, 0, 0, P.r, False, verdict, reason)
 
 
 def spectrum(system: DelaySystem, r: float, *, count: int = 6,
@@ -120,14 +264,50 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     >>> spectrum(sys, 0.13).abscissa                                  # doctest: +SKIP
     -0.0220802...
     """
-    z, e, dropped, N, r, complete = _compute(system, r, count, N)
-    roots = np.array(z, dtype=complex)
-    res = np.array(e, dtype=float)
+    out = _compute(system, r, count, N)
+    roots = np.array(out.roots, dtype=complex)
+    res = np.array(out.residuals, dtype=float)
     roots.setflags(write=False)
     res.setflags(write=False)
     abscissa = float(roots[0].real) if roots.size else float("nan")
-    return SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(dropped),
-                          residuals=res, N=int(N), r=float(r), complete=complete)
+    return SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(out.dropped),
+                          residuals=res, N=int(out.N), r=float(out.r),
+                          complete=bool(out.complete), verdict=out.verdict,
+                          reason=out.reason)
+
+
+def spectral_verdict(system: DelaySystem, r: float, *,
+                     N: Optional[int] = None) -> SpectralVerdict:
+    """Is the system exponentially stable at delay r, by its characteristic roots?
+
+    The fast path of :func:`spectrum` (``count=1``).  ``"stable"`` only when the root bound
+    certifies that no root lies to the right of the one found and that root has
+    Re s < 0; ``"unstable"`` when a root with Re s >= 0 passed the residual check on the
+    exact characteristic equation; ``"unknown"`` otherwise, with the reason (the
+    collocation size cap, a root bound beyond float64, a failed eigenvalue problem).
+
+    Parameters
+    ----------
+    system : DelaySystem
+    r : float
+        The delay, 0 < r <= the documented limit ``delay``.
+    N : int, optional
+        Number of collocation intervals (chosen automatically by default).
+
+    Returns
+    -------
+    SpectralVerdict
+        ``(abscissa, verdict, reason)``; abscissa NaN when unknown.
+
+    Raises
+    ------
+    ValidationError, LimitError
+        For invalid arguments (r, N) or limits they exceed.
+    """
+    out = _compute(system, r, 1, N)
+    if out.verdict == "unknown":
+        return SpectralVerdict(float("nan"), "unknown", out.reason)
+    return SpectralVerdict(float(out.roots[0].real), out.verdict, "")
 
 
 def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None) -> float:
@@ -135,9 +315,11 @@ def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None)
 
     Same machinery with ``count=1``: one collocation eigenvalue problem (cached
     quadrature and differentiation matrices per basis, r and N) and a few vectorised Newton
-    steps on the exact characteristic equation.  NaN if no root could be verified, or if
-    (with the automatic N) the size cap was reached before the result was certified
-    complete: callers read NaN as "not known to be stable".
+    steps on the exact characteristic equation.  NaN when the verdict is "unknown" (no
+    root verified, or the root bound could not certify that no root lies to the right of
+    the one found): callers read NaN as "not known to be stable".  When the list is
+    incomplete but a root with Re s >= 0 was verified, its real part (a lower bound of the
+    abscissa, still >= 0).  :func:`spectral_verdict` also says why it is unknown.
 
     Parameters
     ----------
@@ -151,15 +333,7 @@ def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None)
     -------
     float
     """
-    z, _, _, _, _, complete = _compute(system, r, 1, N)
-    if not z.size:
-        return float("nan")
-    if not complete and N is None:
-        # the discretisation hit its size cap before it could certify that no root lies
-        # to the right of the one found: "unknown" (NaN), never a possibly false "stable".
-        # Every judge treats NaN as not stable.
-        return float("nan")
-    return float(z[0].real)
+    return spectral_verdict(system, r, N=N).abscissa
 
 
 def characteristic_matrix(system: DelaySystem, r: float, s, *, derivative: bool = False):
@@ -178,10 +352,11 @@ def characteristic_matrix(system: DelaySystem, r: float, s, *, derivative: bool 
     (..., n, n) complex array (and its derivative)
     """
     _check_system(system)
-    r = as_positive(r, "r")
+    r = check_delay(r)
     s_arr = np.asarray(s, dtype=complex)
     P = _Problem(system, r)
-    D, Dp, _ = P.delta(s_arr.ravel(), derivative=derivative)
+    with np.errstate(all="ignore"):
+        D, Dp, _ = P.delta(s_arr.ravel(), derivative=derivative)
     shape = s_arr.shape + (P.n, P.n)
     if derivative:
         return D.reshape(shape), np.array(Dp).reshape(shape)

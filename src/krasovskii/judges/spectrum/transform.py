@@ -56,7 +56,7 @@ class _KernelTransform:
         """A fine Gauss-Legendre grid on [-r, 0] with m at its nodes (root bounds)."""
         if self._norm_grid is None:
             Q = _round_up(64 + int(math.ceil(2.0 * self.r * self.mu_max)))
-            xg, wg = _gauss(Q)
+            xg, wg = _gauss(Q, f"kernel norm quadrature at r = {self.r:g}")
             tau = 0.5 * self.r * (xg - 1.0)
             self._norm_grid = (tau, 0.5 * self.r * wg, self.m(tau))
         return self._norm_grid
