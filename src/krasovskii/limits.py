@@ -101,6 +101,9 @@ _TABLE = [
           soft=True),
     Limit("simulation_horizon", 1e5, "the simulated time T (--until)", soft=True),
     Limit("simulation_delays", 2e4, "delay intervals simulated, T / r", soft=True),
+    Limit("simulation_steps", 1e6,
+          "least explicit solver steps of one simulation, ||A_aug|| T / 6 (stiff data)",
+          soft=True),
     # ---- the SDP
     Limit("sdp_variables", 20_000, "decision variables of one LMI program", soft=True),
     Limit("sdp_memory", 4e9, "estimated memory of one LMI program", soft=True,

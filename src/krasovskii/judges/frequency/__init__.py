@@ -9,13 +9,16 @@ Modules:
 ``transfer``
     The channel w -> z at one delay (batched G(s), the high-frequency envelope and tail
     bound) and :func:`transfer_function`.
+``result``
+    :class:`L2GainResult` (gain, status and the reason when it is not "ok").
 ``l2gain``
-    The search for the peak of sigma_max G(i w): :func:`l2_gain` and :class:`L2GainResult`.
+    The search for the peak of sigma_max G(i w): :func:`l2_gain`.
 """
 
 from __future__ import annotations
 
-from .l2gain import L2GainResult, l2_gain
+from .l2gain import l2_gain
+from .result import L2GainResult
 from .transfer import transfer_function
 
 __all__ = ["transfer_function", "l2_gain", "L2GainResult"]

@@ -21,81 +21,30 @@ searched in three parts:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 import numpy as np
 
+from ... import limits
 from ..._validate import as_positive
 from ...model.system import DelaySystem
+from .._checks import check_delay
 from ..spectrum.characteristic import _check_system
 from ..spectrum.roots import spectrum
+from .result import L2GainResult
 from .transfer import _Channel, _n2
 
 __all__ = ["l2_gain", "L2GainResult"]
 
 
-@dataclass(frozen=True, eq=False)
-class L2GainResult:
-    """The L2 gain (H-infinity norm) of w -> z.
-
-    Attributes
-    ----------
-    gain : float
-        sup_w sigma_max(G(i w)); inf if the system is not exponentially stable.
-    peak_frequency : float
-        Where the supremum is reached; inf when it is the limit sigma_max(D2) at
-        w -> infinity; nan when unstable.
-    status : str
-        ``"ok"``; ``"unstable"`` (spectral abscissa >= 0, gain inf); ``"stability unknown"``
-        (the roots could not be certified complete, gain inf); ``"no channel"`` (no
-        disturbance or no output: gain 0); ``"tail uncertain"`` (the envelope above the
-        searched band could not be brought below gain (1 + rtol)); ``"no root verified"``
-        (the root computation failed: gain inf).
-    abscissa : float
-        The spectral abscissa.
-    limit : float
-        sigma_max(D2), the limit of sigma_max G(i w) as w -> infinity.
-    tail_bound : float
-        An upper bound of sigma_max G(i w) above the searched band (the envelope).
-    band : float
-        The upper end of the densely searched band.
-    evaluations : int
-        Number of evaluations of G (and of the envelope).
-    r : float
-    """
-
-    gain: float
-    peak_frequency: float
-    status: str
-    abscissa: float
-    limit: float
-    tail_bound: float
-    band: float
-    evaluations: int
-    r: float
-
-    def to_dict(self) -> dict:
-        """The fields as a dict of plain floats/ints/strings.
-
-        Non-finite values (an infinite gain or peak frequency) stay floats;
-        :func:`krasovskii.io.to_json` writes them as null.
-        """
-        return {"gain": float(self.gain), "peak_frequency": float(self.peak_frequency),
-                "status": self.status, "abscissa": float(self.abscissa),
-                "limit": float(self.limit), "tail_bound": float(self.tail_bound),
-                "band": float(self.band), "evaluations": int(self.evaluations),
-                "r": float(self.r)}
-
-    def __str__(self) -> str:
-        if self.status == "unstable":
-            return (f"L2 gain at r = {self.r:g}: inf (unstable, spectral abscissa "
-                    f"{self.abscissa:+.6g})")
-        where = ("as w -> inf" if math.isinf(self.peak_frequency)
-                 else f"at w = {self.peak_frequency:.8g}")
-        return (f"L2 gain at r = {self.r:g}: {self.gain:.10g} {where} [{self.status}]\n"
-                f"  sigma_max(D2) = {self.limit:.10g}, envelope above w = {self.band:.4g}: "
-                f"<= {self.tail_bound:.10g}; spectral abscissa {self.abscissa:+.6g}; "
-                f"{self.evaluations} evaluations")
+def _band_size(w_lo: float, w_hi: float, rel: float, lin: float) -> float:
+    """The number of points :func:`_band_grid` would make (without making them)."""
+    w_switch = lin / rel
+    size = 1.0
+    if w_lo < min(w_switch, w_hi):
+        size += math.ceil(math.log(min(w_switch, w_hi) / w_lo) / math.log1p(rel)) + 1
+    start = max(w_switch, w_lo)
+    if start < w_hi:
+        size += math.ceil((w_hi - start) / lin) + 1
+    return size
 
 
 def _band_grid(w_lo: float, w_hi: float, rel: float, lin: float) -> np.ndarray:
@@ -245,7 +194,15 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     Returns
     -------
     L2GainResult
-        ``gain = inf`` with ``status = "unstable"`` when the spectral abscissa is >= 0.
+        ``gain = inf`` with ``status = "unstable"`` when a characteristic root has
+        Re s >= 0; ``gain = NaN`` with ``status = "stability unknown"`` when the roots
+        cannot settle stability (``reason`` says why).
+
+    Raises
+    ------
+    ValidationError, LimitError
+        For an invalid r or rtol, r beyond the limit ``delay``, or a dense band of more
+        than ``frequency_points`` frequencies (checked before any evaluation).
 
     Notes
     -----
@@ -254,29 +211,43 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     for the three parts of the search (band, envelope, limit).
     """
     _check_system(system)
-    r = as_positive(r, "r")
+    r = check_delay(r)
     rtol = as_positive(rtol, "rtol")
+    with np.errstate(all="ignore"):
+        return _l2_gain(system, r, rtol)
+
+
+def _unsettled(sp, limit, r) -> "L2GainResult":
+    """The result when the roots do not say "stable": inf (unstable) or NaN (unknown)."""
+    if sp.verdict == "unstable":
+        z = sp.roots[0]
+        where = f"{z.real:+.6g}" + (f" {z.imag:+.6g}i" if z.imag else "")
+        return L2GainResult(gain=np.inf, peak_frequency=np.nan, status="unstable",
+                            abscissa=float(sp.abscissa), limit=limit, tail_bound=np.inf,
+                            band=0.0, evaluations=0, r=r,
+                            reason=f"characteristic root {where} with Re s >= 0: not "
+                                   f"exponentially stable, no finite L2 gain")
+    return L2GainResult(gain=np.nan, peak_frequency=np.nan, status="stability unknown",
+                        abscissa=np.nan, limit=limit, tail_bound=np.inf, band=0.0,
+                        evaluations=0, r=r,
+                        reason=f"the characteristic roots could not settle stability: "
+                               f"{sp.reason}")
+
+
+def _l2_gain(system, r, rtol):
     lin = np.pi / (6.0 * r)  # 12 points per period of e^{-i w r}
     # the roots decide stability and seed the search: every root closer to the axis than
     # the grid step (a peak narrower than the grid) must be among them
     count = max(12, 4 * system.n)
     sp = spectrum(system, r, count=count)
     while (sp.roots.size >= count and sp.roots[-1].real > -lin and count < 96
-           and sp.abscissa < 0):
+           and sp.verdict == "stable"):
         count *= 2
         sp = spectrum(system, r, count=count)
-    abscissa = sp.abscissa
     limit = _n2(system.D2) if system.D2.size else 0.0
-    if abscissa < 0 and not sp.complete:
-        # the discretisation could not certify that no root lies further right
-        return L2GainResult(gain=np.inf, peak_frequency=np.nan, status="stability unknown",
-                            abscissa=float("nan"), limit=limit, tail_bound=np.inf, band=0.0,
-                            evaluations=0, r=r)
-    if not abscissa < 0:
-        return L2GainResult(gain=np.inf, peak_frequency=np.nan,
-                            status="unstable" if abscissa >= 0 else "no root verified",
-                            abscissa=abscissa, limit=limit, tail_bound=np.inf, band=0.0,
-                            evaluations=0, r=r)
+    if sp.verdict != "stable":
+        return _unsettled(sp, limit, r)
+    abscissa = sp.abscissa
     if system.m == 0 or system.q == 0:
         return L2GainResult(gain=0.0, peak_frequency=0.0, status="no channel",
                             abscissa=abscissa, limit=0.0, tail_bound=0.0, band=0.0,
@@ -293,6 +264,11 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     rel = 1.0 / 64
 
     search = _Search(ch)
+    # the size of the dense band, checked before anything is evaluated
+    planned = _band_size(w_lo, w_hi, rel, lin)
+    limits.check("frequency_points", planned, f"L2-gain search at r = {r:g}",
+                 shown=f"{planned:.3g} frequencies (up to w = {w_hi:.3g}, step {lin:.3g})")
+    budget = limits.value("frequency_points") if not limits.is_lifted() else math.inf
     grid = _band_grid(w_lo, w_hi, rel, lin)
     # resonances: points around the imaginary part of every root
     seeds = [np.abs(z.imag) + abs(z.real) * np.array([-3, -1, -0.3, 0, 0.3, 1, 3])
@@ -313,6 +289,7 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
         return rtol * max(search.best, limit, 1e-300)
 
     tail = np.inf
+    reason = ""
     for _ in range(12):
         wt, U, beyond = _tail_envelope(ch, band, tol(), limit)
         tail = max(float(np.max(U)), beyond)
@@ -324,7 +301,12 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
         k = int(np.max(np.flatnonzero(over)))
         new_top = min(float(wt[min(k + 1, wt.size - 1)]), 4.0 * band,
                       band + _MAX_EXTENSION * lin)
-        search.scan(_linear_grid(band, new_top, lin))
+        ext = _linear_grid(band, new_top, lin)
+        if ch.evaluations + ext.size > budget:
+            reason = (f"the frequency budget ({_fmt_int(budget)} evaluations, limit "
+                      f"frequency_points) ran out at w = {band:.4g}")
+            break
+        search.scan(ext)
         band = new_top
     else:
         wt, U, beyond = _tail_envelope(ch, band, tol(), limit)
@@ -334,6 +316,19 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     if limit >= gain:
         gain, peak = limit, np.inf
     status = "ok" if tail <= gain + tol() else "tail uncertain"
+    if status == "ok":
+        reason = ""
+    elif not reason:
+        reason = (f"the envelope above w = {band:.4g} stays at {tail:.6g} > the gain found "
+                  f"(1 + rtol)")
+    if not (math.isfinite(gain) and gain >= 0):
+        status, gain = "tail uncertain", np.nan
+        reason = "the frequency response is not finite in float64 (ill-scaled data)"
     return L2GainResult(gain=float(gain), peak_frequency=float(peak), status=status,
                         abscissa=float(abscissa), limit=float(limit), tail_bound=float(tail),
-                        band=float(band), evaluations=int(ch.evaluations), r=float(r))
+                        band=float(band), evaluations=int(ch.evaluations), r=float(r),
+                        reason=reason)
+
+
+def _fmt_int(x) -> str:
+    return f"{int(x)}" if x < 1e7 else f"{x:.3g}"

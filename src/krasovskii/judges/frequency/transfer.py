@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..._validate import as_positive
 from ...errors import ValidationError
 from ...model.system import DelaySystem
-from ..spectrum.characteristic import _check_system
+from .._checks import check_delay
+from ..spectrum.characteristic import _check_system, _norm2
 from ..spectrum.transform import _transform
 
 __all__ = ["transfer_function"]
@@ -49,10 +49,9 @@ class _Channel:
         kA = kC = 0.0
         if self.has_kernel:
             tau, wq, mq = self.tr.norm_grid()
-            KA = mq @ self.A3flat
-            KC = mq @ self.C3flat
-            kA = 1.05 * float(np.sum(wq * np.sqrt(np.sum(KA ** 2, axis=1))))
-            kC = 1.05 * float(np.sum(wq * np.sqrt(np.sum(KC ** 2, axis=1))))
+            with np.errstate(all="ignore"):
+                kA = 1.05 * float(np.sum(wq * _row_norms(mq @ self.A3flat)))
+                kC = 1.05 * float(np.sum(wq * _row_norms(mq @ self.C3flat)))
         self.a_bar = _n2(self.A1) + _n2(self.A2) + kA
         self.c_bar = _n2(self.C1) + _n2(self.C2) + kC
         self.b_norm = _n2(self.B2)
@@ -137,7 +136,10 @@ class _Channel:
             rho = self.rho
             R = s[:, None, None] * np.eye(rho) + M  # (K, rho, rho)
             rhs = np.stack([self.basis.m0, self.basis(-self.r)], axis=1)  # (rho, 2)
-            jj = np.linalg.solve(R, np.broadcast_to(rhs, (K, rho, 2)))  # (K, rho, 2)
+            try:
+                jj = np.linalg.solve(R, np.broadcast_to(rhs, (K, rho, 2)))  # (K, rho, 2)
+            except np.linalg.LinAlgError:  # i w = -eig M exactly: no bound there
+                jj = np.full((K, rho, 2), np.inf + 0j)
             j0, j1 = jj[:, :, 0], -jj[:, :, 1]  # J = j0 + z j1
             a0 = a0 + j0 @ self.A3flat
             a1 = a1 + j1 @ self.A3flat
@@ -173,6 +175,14 @@ class _Channel:
         return self.c_bar * self.b_norm / (w - self.a_bar)
 
 
+def _row_norms(X: np.ndarray) -> np.ndarray:
+    """Euclidean norms of the rows, scaled (inf only beyond the float64 range)."""
+    big = float(np.max(np.abs(X))) if X.size else 0.0
+    if big == 0.0 or not np.isfinite(big):
+        return np.full(X.shape[0], big)
+    return big * np.sqrt(np.sum((X / big) ** 2, axis=1))
+
+
 def _solve_small(Z, B):
     """Z^{-1} B for a stack of 1 x 1 or 2 x 2 matrices (Cramer; inf/nan where singular)."""
     if Z.shape[1] == 1:
@@ -186,10 +196,8 @@ def _solve_small(Z, B):
 
 
 def _n2(X) -> float:
-    X = np.asarray(X)
-    if X.size == 0:
-        return 0.0
-    return float(np.linalg.norm(X, 2))
+    """The 2-norm, scaled (no overflow for entries near the float64 maximum)."""
+    return _norm2(np.asarray(X, dtype=float))
 
 
 def _smax(G: np.ndarray) -> np.ndarray:
@@ -208,7 +216,18 @@ def _smax(G: np.ndarray) -> np.ndarray:
         b = np.sum(np.conj(u) * v, axis=1)
         lam = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + (b.real ** 2 + b.imag ** 2))
         return np.sqrt(lam)
-    return np.linalg.svd(G, compute_uv=False)[:, 0]
+    out = np.full(G.shape[0], np.inf)  # an upper estimate where G is not finite
+    ok = np.all(np.isfinite(G), axis=(1, 2))
+    if np.any(ok):
+        try:
+            out[ok] = np.linalg.svd(G[ok], compute_uv=False)[:, 0]
+        except np.linalg.LinAlgError:  # LAPACK did not converge: one at a time
+            for i in np.flatnonzero(ok):
+                try:
+                    out[i] = np.linalg.svd(G[i], compute_uv=False)[0]
+                except np.linalg.LinAlgError:
+                    pass
+    return out
 
 
 def transfer_function(system: DelaySystem, r: float, s) -> np.ndarray:
@@ -231,10 +250,14 @@ def transfer_function(system: DelaySystem, r: float, s) -> np.ndarray:
         NaN where s is a characteristic root.
     """
     _check_system(system)
-    r = as_positive(r, "r")
-    s_arr = np.asarray(s, dtype=complex)
+    r = check_delay(r)
+    try:
+        s_arr = np.asarray(s, dtype=complex)
+    except (TypeError, ValueError):
+        raise ValidationError("s: expected complex numbers") from None
     if not np.all(np.isfinite(s_arr)):
         raise ValidationError("s: expected finite complex numbers")
-    ch = _Channel(system, r)
-    out = ch.G(s_arr.ravel())
+    with np.errstate(all="ignore"):
+        ch = _Channel(system, r)
+        out = ch.G(s_arr.ravel())
     return out.reshape(s_arr.shape + (system.m, system.q))

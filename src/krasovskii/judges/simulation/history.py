@@ -128,9 +128,12 @@ class _History:
 
         Exact (closed form, basis.laplace(0, r) = int m) for a constant history; otherwise
         adaptive Gauss-Kronrod (21 points, scipy ``quad_vec``) with epsrel = rtol and
-        epsabs = atol, splitting at the sample points of a sampled history.
+        epsabs = atol, splitting at the sample points of a sampled history.  Its error
+        estimate and whether it reached the tolerance are kept in ``zeta0_error`` and
+        ``zeta0_converged`` (the simulation's ``stats``), not warned about.
         """
         r = self.r
+        self.zeta0_error, self.zeta0_converged = 0.0, True
         if self.constant is not None:
             if not np.any(self.constant):
                 return np.zeros(basis.rho * self.n)
@@ -141,10 +144,14 @@ class _History:
             return np.kron(basis(tau), self(tau))
 
         pts = None if self.knots is None or self.knots.size <= 2 else tuple(self.knots[1:-1])
-        res, err, info = si.quad_vec(f, -r, 0.0, epsabs=atol, epsrel=rtol, norm="max",
-                                     points=pts, full_output=True, limit=10000)
-        if not info.success:
-            warnings.warn(f"history: the quadrature of zeta(0) did not reach the tolerance "
-                          f"(error estimate {err:.2e}); is phi smooth?", RuntimeWarning,
-                          stacklevel=3)
-        return np.asarray(res, dtype=float)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res, err, info = si.quad_vec(f, -r, 0.0, epsabs=atol, epsrel=rtol, norm="max",
+                                         points=pts, full_output=True, limit=10000)
+        self.zeta0_error = float(err)
+        self.zeta0_converged = bool(info.success)
+        res = np.asarray(res, dtype=float)
+        if not np.all(np.isfinite(res)):
+            raise ValidationError("history: the integral zeta(0) of phi against the kernel "
+                                  "basis is not finite")
+        return res

@@ -34,8 +34,10 @@ from typing import Callable, Optional
 import numpy as np
 import scipy.integrate as si
 
+from ... import limits
 from ..._validate import as_positive, frozen
 from ...errors import SolverFailure, ValidationError
+from .._checks import check_delay
 from ...model.system import DelaySystem
 from .delayed_state import _delayed_from
 from .history import _History
@@ -146,8 +148,7 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     """
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
-    r = as_positive(r, "r")
-    T = as_positive(T, "T")
+    r, T = check_horizon(r, T)
     rtol = as_positive(rtol, "rtol")
     atol = as_positive(atol, "atol")
     if K is not None:
@@ -172,8 +173,36 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     return _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync)
 
 
+def check_horizon(r, T, field: str = "T"):
+    """(r, T) checked: 0 < r <= the limit ``delay``, 0 < T <= ``simulation_horizon`` and
+    T / r <= ``simulation_delays`` (one-line errors, before any work)."""
+    r = check_delay(r)
+    T = as_positive(T, field)
+    limits.check("simulation_horizon", T, field)
+    limits.check("simulation_delays", T / r, f"{field} / r", shown=f"{T / r:.4g}")
+    return r, T
+
+
+def _check_steps(Ay, Bd, T):
+    """The least number of explicit steps, ||A_aug|| T / 6 (DOP853 is stable for
+    |h lambda| up to about 6 on the negative axis), against ``simulation_steps``."""
+    big = float(max(np.max(np.abs(Ay), initial=0.0), np.max(np.abs(Bd), initial=0.0)))
+    if big == 0.0:
+        return
+    with np.errstate(all="ignore"):
+        size = big * (np.linalg.norm(Ay / big, 2) + np.linalg.norm(Bd / big, 2))
+    limits.check("simulation_steps", float(size) * T / 6.0, "T",
+                 shown=f"||A_aug|| T / 6 = {float(size) * T / 6.0:.3g} steps")
+
+
 def _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync=None):
-    """The method of steps on validated arguments (see :func:`simulate`)."""
+    """The method of steps on validated arguments (see :func:`simulate`); numerical
+    overflow ends as :class:`SolverFailure`, never as a numpy warning."""
+    with np.errstate(all="ignore"):
+        return _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync)
+
+
+def _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync):
     n, rho = system.n, system.rho
     basis = system.basis
     In = np.eye(n)
@@ -189,13 +218,15 @@ def _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync=None):
     Bd = np.vstack([system.A2, -np.kron(mr[:, None], In)])
     Bu = np.vstack([system.B1, np.zeros((n * rho, system.p))])
     Bw = np.vstack([system.B2, np.zeros((n * rho, system.q))])
+    _check_steps(Ay, Bd, T)
     if resync is None:
         resync = bool(np.max(np.real(np.linalg.eigvals(-basis.M))) > 1e-12)
 
     y0 = np.concatenate([hist(0.0), hist.zeta0(basis, rtol, atol)])
     traj = _Trajectory(system, r, hist, u, w)
     stats = {"segments": 0, "steps": 0, "nfev": 0, "rtol": rtol, "atol": atol,
-             "resync": resync}
+             "resync": resync, "zeta0_error": hist.zeta0_error,
+             "zeta0_converged": hist.zeta0_converged}
     # the last segment ends at T; a remainder below rounding is merged into it
     nseg = max(1, int(np.ceil(T / r * (1.0 - 1e-12))))
     for k in range(nseg):

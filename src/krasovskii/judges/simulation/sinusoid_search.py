@@ -17,7 +17,7 @@ from ..._validate import as_positive, frozen
 from ...errors import ValidationError
 from ...model.system import DelaySystem
 from .history import _History
-from .integrator import _integrate
+from .integrator import _integrate, check_horizon
 from .l2_estimate import _check_io, _l2_norms
 
 __all__ = ["SinusoidSearch", "worst_case_sinusoid"]
@@ -139,8 +139,7 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
     SinusoidSearch
     """
     _check_io(system)
-    r = as_positive(r, "r")
-    T = as_positive(T, "T")
+    r, T = check_horizon(r, T)
     rtol = as_positive(rtol, "rtol")
     atol = as_positive(atol, "atol")
     if isinstance(candidates, bool) or not isinstance(candidates, numbers.Integral) \
@@ -166,10 +165,35 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
             raise ValidationError("frequencies: expected positive finite frequencies")
         om = np.unique(om)
 
-    def sigma(o):
-        return float(np.linalg.svd(_frequency_response(system, r, [o])[0], compute_uv=False)[0])
+    with np.errstate(all="ignore"):
+        return _search(system, r, om, T, candidates, rtol, atol)
 
-    gains = np.linalg.svd(_frequency_response(system, r, om), compute_uv=False)[:, 0]
+
+def _sigma_max(G: np.ndarray) -> np.ndarray:
+    """sigma_max of a stack of matrices; -inf where G is not finite (a root on the axis)
+    or LAPACK's SVD does not converge."""
+    out = np.full(G.shape[0], -np.inf)
+    ok = np.flatnonzero(np.all(np.isfinite(G), axis=(1, 2)))
+    if ok.size:
+        try:
+            out[ok] = np.linalg.svd(G[ok], compute_uv=False)[:, 0]
+        except np.linalg.LinAlgError:
+            for i in ok:
+                try:
+                    out[i] = np.linalg.svd(G[i], compute_uv=False)[0]
+                except np.linalg.LinAlgError:
+                    pass
+    return out
+
+
+def _search(system, r, om, T, candidates, rtol, atol):
+    def sigma(o):
+        return float(_sigma_max(_frequency_response(system, r, [o]))[0])
+
+    gains = _sigma_max(_frequency_response(system, r, om))
+    if not np.any(np.isfinite(gains)):
+        raise ValidationError("frequencies: the frequency response is not finite at any "
+                              "of them (ill-scaled data, or roots on the imaginary axis)")
     peaks = [i for i in range(om.size)
              if (i == 0 or gains[i] >= gains[i - 1])
              and (i == om.size - 1 or gains[i] >= gains[i + 1])]
@@ -188,7 +212,10 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
     hist = _History(0.0, None, system.n, r)
     tried, best = [], None
     for _, o in refined[:candidates]:
-        _, sv, Vh = np.linalg.svd(_frequency_response(system, r, [o])[0])
+        try:
+            _, sv, Vh = np.linalg.svd(_frequency_response(system, r, [o])[0])
+        except (np.linalg.LinAlgError, ValueError):
+            continue  # not finite at this frequency
         v = Vh[0].conj()
         v = v / np.linalg.norm(v)
         amp, ph = np.abs(v), np.angle(v)
@@ -202,6 +229,8 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
         tried.append((o, float(ratio)))
         if best is None or ratio > best[0]:
             best = (float(ratio), o, v, float(sv[0]))
+    if best is None:
+        raise ValidationError("frequencies: no candidate frequency has a finite response")
     return SinusoidSearch(ratio=best[0], frequency=best[1], direction=np.array(best[2]),
                           peak_gain=best[3], frequencies=frozen(om), gains=frozen(gains),
                           candidates=tuple(tried), T=T)

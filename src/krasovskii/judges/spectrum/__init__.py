@@ -28,8 +28,9 @@ Modules, lowest first (each imports only modules above it in this list):
 ``result``
     :class:`SpectrumResult`.
 ``roots``
-    The public functions :func:`spectrum`, :func:`spectral_abscissa` and
-    :func:`characteristic_matrix`, and the loop that chooses N.
+    The public functions :func:`spectrum`, :func:`spectral_verdict`,
+    :func:`spectral_abscissa` and :func:`characteristic_matrix`, and the loop that
+    chooses N.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ from __future__ import annotations
 from .collocation import MAX_MATRIX_SIZE, N_MIN
 from .refine import RESIDUAL_TOL
 from .result import SpectrumResult
-from .roots import characteristic_matrix, spectral_abscissa, spectrum
+from .roots import (SpectralVerdict, characteristic_matrix, spectral_abscissa,
+                    spectral_verdict, spectrum)
 
-__all__ = ["SpectrumResult", "spectrum", "spectral_abscissa", "characteristic_matrix"]
+__all__ = ["SpectrumResult", "SpectralVerdict", "spectrum", "spectral_abscissa",
+           "spectral_verdict", "characteristic_matrix"]
