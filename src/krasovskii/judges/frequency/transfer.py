@@ -19,7 +19,8 @@ import numpy as np
 from ...errors import ValidationError
 from ...model.system import DelaySystem
 from .._checks import check_delay
-from ..spectrum.characteristic import _check_system, _norm2
+from ..spectrum.characteristic import _check_system
+from ..spectrum.norms import _norm2
 from ..spectrum.transform import _transform
 
 __all__ = ["transfer_function"]

@@ -20,6 +20,9 @@ Modules, lowest first (each imports only modules above it in this list):
 ``collocation``
     Stage 1: Chebyshev nodes and differentiation matrix, kernel quadrature weights, and
     the number of nodes N against the resolved |s| r.
+``norms``
+    Scaled norms and overflow-safe arithmetic; the eigen-decomposition of A1 behind the
+    Bauer-Fike root bound.
 ``characteristic``
     The problem object (one system at one delay): Delta(s) and Delta'(s), relative
     residuals, the root bound R(alpha), the collocation eigenvalues.

@@ -36,9 +36,11 @@ N_MIN = 20
 FIRST_MATRIX_SIZE = 800
 #: n (N + 1) <= this when N is chosen automatically (inside ``limits.lifted()``: the
 #: documented limit ``collocation_size``).  The cost of the dense eigenvalue problem
-#: (LAPACK geev, ~25 m^3 flops) measured on the project's 2-core machine
-#: (``benchmarks/spectrum_collocation.py``): about 0.5 s at m = 800, 4 s at 1600, 30 s
-#: at 4000 (unloaded; several times more when the machine is shared).
+#: (LAPACK geev, ~25 m^3 flops), CPU seconds on one core of the project's machine
+#: (``benchmarks/spectrum_collocation.py``): 0.3 s at m = 800, 2 s at 1600, 7 s at 2400,
+#: 30 s at 4000 (the wall time was 3-5 times that with the machine shared).  1600 is the
+#: cost accepted without asking (``--force`` accepts 4000); it is never tried when the
+#: lower bound R(alpha*) r of what completeness needs already shows it cannot suffice.
 MAX_MATRIX_SIZE = 1600
 #: Chebyshev interpolation error of e^{s theta} accepted inside the trusted region
 _RESOLUTION_TOL = 1e-6

@@ -111,6 +111,8 @@ def _cap_reason(P, N, need, N_cap, tol):
             f"n (N + 1) = {m} for unstable roots")
 
 
+#: N is chosen for this multiple of the need (the roots found move the need a little)
+_MARGIN = 1.1
 #: below this interpolation tolerance the collocation cannot resolve the roots in float64
 _TOL_FLOOR = 1e-14
 
@@ -162,7 +164,9 @@ def _compute_checked(system, r, count, N) -> _Outcome:
     # a lower bound of what completeness needs: every root has Re s <= alpha*, and the
     # root bound is non-increasing, so the last reported root needs at least R(alpha*) r
     alpha_star = P.abscissa_bound()
-    need_min = P.bound(alpha_star) * r * 1.1 if math.isfinite(alpha_star) else math.inf
+    # (just left of alpha*: the Bauer-Fike bound jumps where a disc stops reaching alpha)
+    a_low = alpha_star - 1e-6 * (1.0 + abs(alpha_star))
+    need_min = P.bound(a_low) * r * 1.1 if math.isfinite(alpha_star) else math.inf
     tol_star = P.resolution_tol(alpha_star) if math.isfinite(alpha_star) else _RESOLUTION_TOL
     if tol_star < _TOL_FLOOR:
         return _ill_scaled(P, count, alpha_star, tol_star)
@@ -175,9 +179,19 @@ def _compute_checked(system, r, count, N) -> _Outcome:
         z, e = z[:count], e[:count]
         verdict, reason = _verdict(z, False, _cap_reason(P, N, need_min, N_cap, tol_star))
         return _Outcome(z, e, dropped, N, r, False, verdict, reason)
-    # first try: the bound at alpha = -1/r (at most the first-try size), or the lower bound
+    # the usual first try: the bound at alpha = -1/r (at most the first-try size), or the
+    # lower bound; before it, a much cheaper try at the lower bound itself when that is
+    # far smaller (a large delayed gain: the rightmost roots sit near alpha*)
     guess = min(P.bound(-1.0 / r) * r * 1.1, _rho_max(N_first, tol_star))
-    N = _N_for(max(need_min, guess), P.n, N_cap, tol_star)
+    N = _N_for(max(_MARGIN * need_min, guess), P.n, N_cap, tol_star)
+    N_small = _N_for(_MARGIN * need_min, P.n, N_cap, tol_star)
+    if 2 * N_small < N:
+        z, e, dropped, _ = _roots_at(P, N_small, count, trusted_only=True)
+        z, e = z[:count], e[:count]
+        need, tol = _need(P, z)
+        if z.size >= count and need <= _rho_max(N_small, tol):
+            verdict, reason = _verdict(z, True, "")
+            return _Outcome(z, e, dropped, N_small, r, True, verdict, reason)
     looked_further = 0
     while True:
         z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
@@ -195,9 +209,13 @@ def _compute_checked(system, r, count, N) -> _Outcome:
             looked_further += 1
             N = min(2 * N, N_cap)
             continue
+        if not need <= _rho_max(N_cap, tol):
+            # even the cap cannot certify the roots found (a larger N could only help by
+            # finding roots further right): unknown, without the cost of the cap
+            break
         # grow at most geometrically: a larger N may find roots further right, which
         # lowers the bound
-        N_new = _N_for(need, P.n, N_cap, tol) if math.isfinite(need) else 2 * N
+        N_new = _N_for(_MARGIN * need, P.n, N_cap, tol) if math.isfinite(need) else 2 * N
         N = min(max(N_new, N + 1), 2 * N, N_cap)
     reason = "" if complete else _cap_reason(P, N, need, N_cap, tol)
     verdict, reason = _verdict(z, complete, reason)
