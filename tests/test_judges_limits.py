@@ -6,9 +6,11 @@ s = a + b e^{-s r} are a + W_k(b r e^{-a r}) / r, the principal branch the right
 from decoupled systems whose characteristic determinant factors.
 """
 
+import contextlib
 import json
 import math
 import warnings
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -22,6 +24,8 @@ from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.judges.frequency import l2_gain
 from krasovskii.judges.simulation import simulate, worst_case_sinusoid
 from krasovskii.judges.spectrum import spectral_abscissa, spectral_verdict, spectrum
+from krasovskii.judges.spectrum import collocation
+from krasovskii.judges.spectrum import roots as roots_module
 from krasovskii.judges.spectrum.caches import _gauss
 from krasovskii.limits import LimitError
 
@@ -187,12 +191,13 @@ def test_eigenvalue_failure_is_a_verdict_not_a_lapack_message(monkeypatch):
     def fail(*a, **k):
         raise np.linalg.LinAlgError("Eigenvalues did not converge")
     S = DelaySystem(A1=[[0.0, 1.0], [-2.0, -0.3]], A2=[[0.1, 0.0], [0.0, 0.2]])
+    S_io = DelaySystem(A1=S.A1, A2=S.A2, B2=np.eye(2), C1=np.eye(2))
     monkeypatch.setattr(np.linalg, "eigvals", fail)
     res = spectrum(S, 1.0)
     assert res.verdict == "unknown"
     assert "collocation matrix" in res.reason and "did not converge" in res.reason
     assert "Eigenvalues did not converge" not in res.reason
-    g = l2_gain(DelaySystem(A1=S.A1, A2=S.A2, B2=np.eye(2), C1=np.eye(2)), 1.0)
+    g = l2_gain(S_io, 1.0)
     assert g.status == "stability unknown" and math.isnan(g.gain) and g.reason
 
 
@@ -228,10 +233,15 @@ _BASES = [None, ["1"], ["1", "tau"], ["exp(tau)*sin(3*tau)", "exp(tau)*cos(3*tau
 
 @st.composite
 def systems(draw):
+    """Small systems: half with moderate entries and a stable-leaning A1 (many "stable"
+    verdicts to check), half with extreme magnitudes (1e-300 ... 1e307)."""
     n = draw(st.integers(1, 2))
-    mat = lambda cols: [[draw(_MAG) for _ in range(cols)] for _ in range(n)]
+    moderate = draw(st.booleans())
+    entry = st.floats(-2.0, 2.0) if moderate else _MAG
+    mat = lambda cols: [[draw(entry) for _ in range(cols)] for _ in range(n)]
     basis = draw(st.sampled_from(_BASES))
-    kw = {"A1": mat(n), "A2": mat(n)}
+    A1 = np.array(mat(n)) - (3.0 * np.eye(n) if moderate else 0.0)
+    kw = {"A1": A1, "A2": mat(n)}
     if basis is not None:
         kw["basis"] = KernelBasis.from_expressions(basis)
         kw["A3"] = mat(n * len(basis))
@@ -242,11 +252,21 @@ _PROPERTY = settings(max_examples=30, deadline=None, derandomize=True,
                      suppress_health_check=[HealthCheck.too_slow])
 
 
+@contextlib.contextmanager
+def small_caps():
+    """Smaller collocation caps (the invariants hold for any cap): quick examples."""
+    with mock.patch.object(collocation, "MAX_MATRIX_SIZE", 400), \
+            mock.patch.object(roots_module, "FIRST_MATRIX_SIZE", 200), \
+            mock.patch.object(roots_module, "SEARCH_MATRIX_SIZE", 100), \
+            warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        yield
+
+
 @_PROPERTY
 @given(systems(), st.sampled_from([0.05, 0.5, 1.0, 3.0]), st.integers(1, 6))
 def test_stable_only_when_complete_and_no_runtime_warning(system, r, count):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
+    with small_caps():
         try:
             res = spectrum(system, r, count=count)
             v = spectral_verdict(system, r)
@@ -271,8 +291,7 @@ def test_stable_only_when_complete_and_no_runtime_warning(system, r, count):
        st.sampled_from([0.01, 0.3, 1.0, 4.0]))
 def test_scalar_verdicts_agree_with_lambert_w(a, b, r):
     ref = _lambert_abscissa(a, b, r)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
+    with small_caps():
         res = spectrum(DelaySystem(A1=[[a]], A2=[[b]]), r, count=1)
     if ref is None:
         assert res.verdict != "stable" or res.complete

@@ -37,6 +37,8 @@ __all__ = ["l2_gain", "L2GainResult"]
 
 def _band_size(w_lo: float, w_hi: float, rel: float, lin: float) -> float:
     """The number of points :func:`_band_grid` would make (without making them)."""
+    if not (math.isfinite(w_hi) and w_lo > 0):
+        return math.inf
     w_switch = lin / rel
     size = 1.0
     if w_lo < min(w_switch, w_hi):

@@ -98,11 +98,13 @@ class _Problem:
         if n == 1:
             return self._delta_scalar(s, derivative)
         with np.errstate(over="ignore", invalid="ignore"):
-            E = np.exp(-r * s)
-            D = np.multiply.outer(s, self.Iflat) - self.A1flat - np.multiply.outer(E, self.A2flat)
-            Dp = None
-            if derivative:
-                Dp = self.Iflat + np.multiply.outer(r * E, self.A2flat)
+            D = np.multiply.outer(s, self.Iflat) - self.A1flat
+            Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
+            if self.has_delay:  # (no 0 * inf where e^{-s r} overflows without a delay)
+                E = np.exp(-r * s)
+                D = D - np.multiply.outer(E, self.A2flat)
+                if derivative:
+                    Dp = Dp + np.multiply.outer(r * E, self.A2flat)
             J = None
             if self.has_kernel:
                 if derivative:
@@ -119,9 +121,13 @@ class _Problem:
     def _delta_scalar(self, s, derivative):
         r = self.r
         with np.errstate(over="ignore", invalid="ignore"):
-            E = np.exp(-r * s)
-            D = s - self.a1 - self.a2 * E
-            Dp = 1.0 + (r * self.a2) * E if derivative else None
+            D = s - self.a1
+            Dp = np.ones(s.shape, complex) if derivative else None
+            if self.has_delay:
+                E = np.exp(-r * s)
+                D = D - self.a2 * E
+                if derivative:
+                    Dp = Dp + (r * self.a2) * E
             J = None
             if self.has_kernel:
                 if derivative:
@@ -138,7 +144,9 @@ class _Problem:
     def scale(self, s: np.ndarray, J) -> np.ndarray:
         """The size of the terms of Delta(s): residuals are relative to it."""
         with np.errstate(over="ignore", invalid="ignore"):
-            sc = np.abs(s) + self.fA1 + self.fA2 * np.exp(-s.real * self.r)
+            sc = np.abs(s) + self.fA1
+            if self.has_delay:
+                sc = sc + self.fA2 * np.exp(-s.real * self.r)
             if J is not None:
                 sc = sc + np.abs(J) @ self.fA3
         return np.maximum(sc, np.finfo(float).tiny)
@@ -277,7 +285,10 @@ class _Problem:
                 return lo
             lo *= 2.0
         for _ in range(200):  # bisection in asinh: the bracket may span 600 decades
-            mid = math.sinh(0.5 * (math.asinh(lo) + math.asinh(hi)))
+            try:
+                mid = math.sinh(0.5 * (math.asinh(lo) + math.asinh(hi)))
+            except OverflowError:  # pragma: no cover - a bracket at the float64 maximum
+                break
             if not lo < mid < hi:
                 break
             if mid <= u(mid):

@@ -31,9 +31,11 @@ from .transform import _transform
 
 #: smallest number of collocation intervals chosen automatically
 N_MIN = 20
-#: n (N + 1) of the first automatic try, and of the search for unstable roots when the
-#: root bound shows that completeness is out of reach
+#: n (N + 1) of the first automatic try
 FIRST_MATRIX_SIZE = 800
+#: n (N + 1) of the search for unstable roots when the root bound shows that completeness
+#: is out of reach
+SEARCH_MATRIX_SIZE = 400
 #: n (N + 1) <= this when N is chosen automatically (inside ``limits.lifted()``: the
 #: documented limit ``collocation_size``).  The cost of the dense eigenvalue problem
 #: (LAPACK geev, ~25 m^3 flops), CPU seconds on one core of the project's machine
@@ -142,6 +144,8 @@ def _N_needed(rho: float, tol: float = _RESOLUTION_TOL) -> float:
         return math.inf
     if rho <= _rho_max(N_MIN, tol):
         return float(N_MIN)
+    if rho > 1e12:  # (N!)^(1/N) ~ N / e: rho_max(N) ~ 4 N / e
+        return float(math.ceil(rho * math.e / 4.0))
     lo, hi = float(N_MIN), max(2.0 * N_MIN, rho)
     while _rho_max(hi, tol) < rho:
         hi *= 2.0

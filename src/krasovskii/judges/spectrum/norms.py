@@ -62,6 +62,8 @@ def _eigen_data(A1: np.ndarray):
                 return np.zeros(n, complex), 1.0, 0.0
             lam, V = np.linalg.eig(A1 / big)
             sv = np.linalg.svd(V, compute_uv=False)
+            if not sv[-1] > 0:  # defective A1: no Bauer-Fike bound
+                return None
             kappa = float(sv[0] / sv[-1])
             res = float(np.linalg.svd(A1 / big @ V - V * lam[None, :], compute_uv=False)[0])
             fres = res / float(sv[-1]) * big

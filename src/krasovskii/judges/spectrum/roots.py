@@ -31,8 +31,8 @@ import numpy as np
 from ...model.system import DelaySystem
 from .._checks import check_collocation, check_count, check_delay
 from .characteristic import _NumericalTrouble, _Problem, _check_system
-from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, _N_cap, _N_for, _N_needed,
-                          _rho_max)
+from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, SEARCH_MATRIX_SIZE, _N_cap,
+                          _N_for, _N_needed, _rho_max)
 from .refine import RESIDUAL_TOL, _dedupe, _order, _refine, _roots_at, _with_conjugates
 from .result import SpectrumResult
 
@@ -174,7 +174,7 @@ def _compute_checked(system, r, count, N) -> _Outcome:
         # completeness is out of reach: look for unstable roots (real even when the list
         # is incomplete) with a moderate N -- enough to resolve every root with Re s >= 0
         # when R(0) allows -- and say why the rest is unknown
-        N = _N_for(P.bound(0.0) * r * 1.1, P.n, N_first, tol_star)
+        N = _N_for(P.bound(0.0) * r * 1.1, P.n, _N_cap(P.n, SEARCH_MATRIX_SIZE), tol_star)
         z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
         z, e = z[:count], e[:count]
         verdict, reason = _verdict(z, False, _cap_reason(P, N, need_min, N_cap, tol_star))
@@ -237,8 +237,9 @@ def _ill_scaled(P, count, alpha_star, tol):
     found, fres = _dedupe(s[acc], res[acc])
     z, e = _with_conjugates(found, fres)
     z, e = z[:count], e[:count]
-    reason = (f"ill-scaled data: the delayed terms are {_fmt(1e-6 / tol)} times larger than "
-              f"the roots (|s| <= {_fmt(P.bound(alpha_star))}), beyond what a collocation "
+    ratio = _RESOLUTION_TOL / tol if tol > 0 else math.inf
+    reason = (f"ill-scaled data: the delayed terms are {_fmt(ratio)} times larger than the "
+              f"roots (|s| <= {_fmt(P.bound(alpha_star))}), beyond what a collocation "
               f"resolves in float64")
     verdict, reason = _verdict(z, False, reason)
     return _Outcome(z, e, 0, 0, P.r, False, verdict, reason)
