@@ -22,6 +22,7 @@ _LAZY = {
     "synthesize": ("tasks.synthesis", "synthesize"),
     "spectrum": ("judges.spectrum", "spectrum"),
     "spectral_abscissa": ("judges.spectrum", "spectral_abscissa"),
+    "spectral_verdict": ("judges.spectrum", "spectral_verdict"),
     "l2_gain": ("judges.frequency", "l2_gain"),
     "stability_intervals": ("tasks.sweep", "stability_intervals"),
     "simulate": ("judges.simulation", "simulate"),

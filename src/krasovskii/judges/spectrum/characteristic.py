@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections import OrderedDict
 
 import numpy as np
 
 from ...errors import ValidationError
 from ...model.system import DelaySystem
+from .caches import _lru_get
 from .collocation import _RESOLUTION_TOL, _collocation_data, _derivative_rows
 from .norms import (_eigen_data, _finite_or_inf, _fro, _norm2, _smallest_singular_values,
                     _times_exp)
@@ -55,6 +57,7 @@ class _SystemData:
         A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
         self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
         self.eigen = _eigen_data(self.A1)
+        self.colloc_ev = OrderedDict()  # (r, N) -> collocation eigenvalues (a few kept)
         self.Iflat = self.I.ravel().astype(complex)
         self.A1flat = self.A1.ravel()
         self.A2flat = self.A2.ravel()
@@ -84,6 +87,7 @@ class _Problem:
         self.has_delay, self.has_kernel, self.basis = d.has_delay, d.has_kernel, d.basis
         self.nA1, self.nA2, self.fA1, self.fA2, self.fA3 = d.nA1, d.nA2, d.fA1, d.fA2, d.fA3
         self.G3, self.s3, self.eigen = d.G3, d.s3, d.eigen
+        self._colloc_ev = d.colloc_ev
         self.Iflat, self.A1flat, self.A2flat, self.A3flat = d.Iflat, d.A1flat, d.A2flat, d.A3flat
         if d.n == 1:
             self.a1, self.a2, self.a3 = float(d.A1[0, 0]), float(d.A2[0, 0]), d.A3flat[:, 0]
@@ -301,6 +305,12 @@ class _Problem:
 
     # -------------------------------------------------------------- collocation
     def collocation_eigenvalues(self, N: int) -> np.ndarray:
+        """The eigenvalues of the collocation matrix with N intervals (cached per system,
+        r and N: spectral_abscissa, then l2_gain at the same delay pay once)."""
+        return _lru_get(self._colloc_ev, (self.r, N), lambda: self._collocation_eigenvalues(N),
+                        size=4)
+
+    def _collocation_eigenvalues(self, N: int) -> np.ndarray:
         n, r = self.n, self.r
         A = _derivative_rows(N, r, n).copy()
         if n == 1:
@@ -330,7 +340,9 @@ class _Problem:
                 f"the eigenvalues of the collocation matrix (order {A.shape[0]}) did not "
                 f"converge in LAPACK (ill-scaled data?)") from None
         ev = ev if ev.dtype == complex else ev.astype(complex)
-        return ev[np.isfinite(ev)]
+        ev = ev[np.isfinite(ev)]
+        ev.setflags(write=False)
+        return ev
 
 
 def _check_system(system):

@@ -87,8 +87,9 @@ class SpectrumResult:
         }
 
     def __str__(self) -> str:
-        head = (f"characteristic roots at r = {self.r:g} (N = {self.N}, "
-                f"{self.dropped_spurious} spurious dropped"
+        head = (f"characteristic roots at r = {self.r:g} ("
+                + (f"N = {self.N}, " if self.N else "")
+                + f"{self.dropped_spurious} spurious dropped"
                 + ("" if self.complete else ", NOT certified complete") + ")")
         if self.verdict == "unknown":
             found = ("no root verified" if not self.roots.size else
