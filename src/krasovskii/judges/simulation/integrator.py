@@ -135,6 +135,10 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     ------
     ValidationError
         For invalid arguments (the message names the argument).
+    LimitError
+        Checked before any work: r beyond the limit ``delay``, T beyond
+        ``simulation_horizon``, T / r beyond ``simulation_delays``, or at least
+        ||A_aug|| T / 6 explicit steps beyond ``simulation_steps`` (stiff data).
     SolverFailure
         If the integrator fails on a segment; ``exc.result`` holds the trajectory up to the
         last completed segment.

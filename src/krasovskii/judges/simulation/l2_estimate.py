@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from ...errors import ValidationError
+from ...errors import SolverFailure, ValidationError
 from ...model.system import DelaySystem
 from .integrator import simulate
 
@@ -42,12 +42,19 @@ def l2_gain_estimate(system: DelaySystem, r, w: Callable, T, *, K=None,
 
     Raises
     ------
-    ValidationError
-        Invalid arguments, or w vanishing on [0, T].
+    ValidationError, LimitError
+        Invalid arguments (or beyond the documented limits of :func:`simulate`), or w
+        vanishing on [0, T].
+    SolverFailure
+        If the integration fails or the norms overflow.
     """
     _check_io(system)
     res = simulate(system, r, T, K=K, w=w, rtol=rtol, atol=atol, t_eval=[T])
-    zn, wn = _l2_norms(res._trajectory)
+    with np.errstate(all="ignore"):
+        zn, wn = _l2_norms(res._trajectory)
+    if not (np.isfinite(zn) and np.isfinite(wn)):
+        raise SolverFailure("l2_gain_estimate: ||z||_2 or ||w||_2 on [0, T] is beyond the "
+                            "float64 range", result=res)
     if wn == 0:
         raise ValidationError("w: the disturbance is identically zero on [0, T]")
     return zn / wn

@@ -34,7 +34,9 @@ class SimulationResult:
         The system that was integrated (the closed loop when a gain K was given).
     stats : dict
         ``segments``, ``steps`` (accepted solver steps), ``nfev`` (right-hand side
-        evaluations), ``rtol``, ``atol``, ``resync``.
+        evaluations), ``rtol``, ``atol``, ``resync``, ``zeta0_error`` and
+        ``zeta0_converged`` (the quadrature of zeta(0) for a non-constant history: its
+        error estimate and whether it met the tolerance -- reported here, not warned).
 
     All arrays are read-only.  :meth:`state_at`, :meth:`zeta_at` and :meth:`output_at`
     evaluate the dense solution anywhere in [0, T] (the state also on [-r, 0]).

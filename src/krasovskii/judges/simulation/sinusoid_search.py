@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from ... import limits
 from ..._validate import as_positive, frozen
 from ...errors import ValidationError
 from ...model.system import DelaySystem
@@ -209,6 +210,10 @@ def _search(system, r, om, T, candidates, rtol, atol):
                 o, g = float(opt.x), float(-opt.fun)
         refined.append((g, o))
     refined.sort(reverse=True)
+    # the explicit steps follow the input too: about omega T / 6 more (checked first)
+    fastest = max((o for _, o in refined[:candidates]), default=0.0)
+    limits.check("simulation_steps", fastest * T / 6.0, "T",
+                 shown=f"omega T / 6 = {fastest * T / 6.0:.3g} steps")
     hist = _History(0.0, None, system.n, r)
     tried, best = [], None
     for _, o in refined[:candidates]:

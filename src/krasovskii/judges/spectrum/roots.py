@@ -252,7 +252,9 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     Pseudospectral (Chebyshev) collocation of the infinitesimal generator (Breda, Maset &
     Vermiglio 2005) gives candidates; each is refined by Newton's method on the exact
     characteristic equation det Delta(s) = 0 with the kernel transform in closed form, and
-    kept only if its relative residual is at rounding level.
+    kept only if its relative residual is at rounding level.  The result's ``verdict`` is
+    "stable" only when the list is certified complete with abscissa < 0, "unstable" when
+    a verified root has Re s >= 0, else "unknown" with the ``reason``.
 
     Parameters
     ----------
@@ -260,12 +262,15 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
         Only A1, A2, A3 and the basis are used (apply :meth:`DelaySystem.closed_loop`
         first for a closed loop).
     r : float
-        The delay, > 0.
+        The delay, 0 < r <= the documented limit ``delay``.
     count : int
-        How many roots (conjugates counted separately) to return.
+        How many roots (conjugates counted separately) to return, at most the limit
+        ``root_count``.
     N : int, optional
         Number of collocation intervals.  By default it is chosen, and increased, until the
-        root bound certifies that no root to the right of the last one returned is missed.
+        root bound certifies that no root to the right of the last one returned is missed
+        (up to the cap of the module docstring).  Given, n (N + 1) is checked against the
+        limits ``collocation_size`` and ``collocation_memory`` first.
 
     Returns
     -------
@@ -275,6 +280,9 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     ------
     ValidationError
         If ``r`` is not a finite positive number, or ``count``/``N`` are not valid.
+    LimitError
+        If r, count or N exceed their documented limits, or a kernel quadrature would
+        exceed ``quadrature_size`` (checked before anything is allocated).
 
     Examples
     --------
