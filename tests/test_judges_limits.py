@@ -302,3 +302,69 @@ def test_scalar_verdicts_agree_with_lambert_w(a, b, r):
         assert ref >= res.abscissa - 1e-9 * (1 + abs(ref))  # a found root: at most the abscissa
     if res.complete and res.verdict != "unknown":
         assert res.abscissa == pytest.approx(ref, abs=1e-8 * (1 + abs(ref)))
+
+
+# ---------------------------------------------------------------- independent count
+def _det_delta(A1, A2, A3, r, s):
+    """det Delta(s) for a constant kernel A3 (J(s) = (1 - e^{-s r}) / s), written out here."""
+    s = np.asarray(s, dtype=complex)
+    with np.errstate(all="ignore"):
+        J = np.where(np.abs(s * r) < 1e-8, r, -np.expm1(-s * r) / np.where(s == 0, 1, s))
+    D = (s[:, None, None] * np.eye(A1.shape[0]) - A1 - np.exp(-s * r)[:, None, None] * A2
+         - J[:, None, None] * A3)
+    return np.linalg.det(D)
+
+
+def _winding(f, path, t0=0.0, t1=1.0, depth=0):
+    """Change of arg f(path(t)) over [t0, t1] / (2 pi), subdividing where it turns fast;
+    None if a zero sits (nearly) on the path."""
+    ts = np.linspace(t0, t1, 65)
+    v = f(path(ts))
+    if not np.all(np.isfinite(v)) or np.min(np.abs(v)) == 0:
+        return None
+    d = np.angle(v[1:] / v[:-1])
+    if np.max(np.abs(d)) < 0.3:
+        return float(np.sum(d)) / (2 * np.pi)
+    if depth > 12:
+        return None
+    total = 0.0
+    for a, b in zip(ts[:-1], ts[1:]):
+        w = _winding(f, path, a, b, depth + 1)
+        if w is None:
+            return None
+        total += w
+    return total
+
+
+def _rhp_roots(A1, A2, A3, r, R):
+    """Number of roots in {Re s >= 0, |s| <= R}: the argument principle on its boundary."""
+    f = lambda s: _det_delta(A1, A2, A3, r, s)
+    arc = _winding(f, lambda t: R * np.exp(1j * np.pi * (t - 0.5)))
+    axis = _winding(f, lambda t: 1j * R * (1 - 2 * t))
+    if arc is None or axis is None:
+        return None
+    return round(arc + axis)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(-2.0, 2.0), min_size=12, max_size=12),
+       st.sampled_from([0.2, 0.7, 1.5]))
+def test_verdicts_agree_with_the_argument_principle(entries, r):
+    # an independent count of the roots with Re s >= 0 (every one has |s| <= R below)
+    A1 = np.reshape(entries[:4], (2, 2)) - 1.5 * np.eye(2)
+    A2 = np.reshape(entries[4:8], (2, 2))
+    A3 = np.reshape(entries[8:], (2, 2))
+    S = DelaySystem(A1=A1, A2=A2, A3=A3, basis=KernelBasis.from_expressions(["1"]))
+    with small_caps():
+        res = spectrum(S, r, count=1)
+    if res.roots.size and abs(res.abscissa) < 1e-6:
+        return  # a root on the axis: the count is ill-posed
+    R = 1.0 + np.linalg.norm(A1, 2) + np.linalg.norm(A2, 2) + r * np.linalg.norm(A3, 2)
+    count = _rhp_roots(A1, A2, A3, r, R)
+    if count is None:
+        return
+    if res.verdict == "stable":
+        assert count == 0
+    if res.verdict == "unstable":
+        assert count >= 1
