@@ -9,8 +9,10 @@ Modules:
 ``transfer``
     The channel w -> z at one delay (batched G(s), the high-frequency envelope and tail
     bound) and :func:`transfer_function`.
+``result``
+    :class:`L2GainResult` (gain, status and the reason when it is not "ok").
 ``l2gain``
-    The search for the peak of sigma_max G(i w): :func:`l2_gain` and :class:`L2GainResult`.
+    The search for the peak of sigma_max G(i w): :func:`l2_gain`.
 ``response``
     :func:`frequency_response`: every input channel [u; w] -> z on a frequency grid, as
     an array or a python-control ``FrequencyResponseData``.
@@ -18,8 +20,9 @@ Modules:
 
 from __future__ import annotations
 
-from .l2gain import L2GainResult, l2_gain
+from .l2gain import l2_gain
 from .response import frequency_response
+from .result import L2GainResult
 from .transfer import transfer_function
 
 __all__ = ["transfer_function", "l2_gain", "L2GainResult", "frequency_response"]
