@@ -481,6 +481,8 @@ _HOSTILE_EXPR = [
     "cosh(1e3+tau)", "1e308*1e308*tau", "sin(1e300*tau)", "exp(1e10*tau)", "tau**65",
     "(1+tau)**(1/3)", "1/0", "cos(12*tau)*exp(tau)", "nan", "inf", "", "   ",
     "2**(1e300*tau)", "(tau+1)**12", "sin(tau)" + "*sin(tau)" * 40,
+    "sin(" * 9 + "tau" + ")" * 9, "cos(" * 8 + "tau" + ")" * 8, "(" * 41 + "tau" + ")" * 41,
+    "+".join(f"cos({j}*tau)" for j in range(1, 25)), "exp(-100*tau)*cos(tau)",
 ]
 
 
@@ -498,7 +500,9 @@ def _expr_strategy():
                 lambda t: f"{t[0]}*exp({t[1]!r}*tau)"),
         )
 
-    return st.one_of(st.recursive(base, extend, max_leaves=12), st.sampled_from(_HOSTILE_EXPR))
+    listed = st.sampled_from(_HOSTILE_EXPR)
+    return st.sampled_from([0, 1, 2]).flatmap(
+        lambda k: st.recursive(base, extend, max_leaves=12) if k == 2 else listed)
 
 
 def _number_text(hostile=0.3):
@@ -591,7 +595,7 @@ def system_file_texts(draw):
     def sometimes(where):
         return draw(st.booleans()) if not hostile(where) else draw(st.booleans())
 
-    n = draw(st.sampled_from([1, 2, 3, 31])) if hostile("big") else draw(st.integers(1, 3))
+    n = draw(st.sampled_from([31, 2])) if hostile("big") else draw(st.integers(1, 3))
     p, q, m = draw(st.integers(1, 2)), draw(st.integers(1, 2)), draw(st.integers(1, 2))
     shapes = {"A1": (n, n), "A2": (n, n), "B1": (n, p), "B2": (n, q), "C1": (m, n),
               "C2": (m, n), "D1": (m, p), "D2": (m, q)}
