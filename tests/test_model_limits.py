@@ -31,6 +31,14 @@ from krasovskii.model.system import DelaySystem, system_from_kernels
 from krasovskii.model.windows import window_growth
 
 
+def _warnings_are_errors():
+    """Inside ``warnings.catch_warnings()``: every warning is an error (RuntimeWarnings from
+    numpy above all), except the import machinery's own (a lazy import may run here)."""
+    warnings.simplefilter("error")
+    for cat in (ImportWarning, DeprecationWarning, PendingDeprecationWarning):
+        warnings.simplefilter("ignore", cat)
+
+
 def _one_line(exc):
     msg = str(exc)
     assert msg and "\n" not in msg and "\r" not in msg, msg
@@ -98,7 +106,7 @@ def test_closed_loop_A1_plus_B1_K_is_bounded():
         S.closed_loop([[1e5]])                               # 1e9 in A1 + B1 K
     assert _limit(info, "entry_magnitude").startswith("A1 + B1 K[0][0]: 1e+09")
     with pytest.raises(LimitError, match=r"^A1 \+ B1 K"), warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         S.closed_loop([[1e305]])                             # overflows: inf, no warning
 
 
@@ -307,7 +315,7 @@ def test_decaying_basis_window_does_not_overflow():
     # e^{800 tau} at r = 1: expm(M r) alone overflows float64, the Gram matrix does not
     S = system_from_kernels(A1=[[-1.0]], A3_tau=[["exp(800*tau)"]])
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         G = S.basis.gram(1.0)
         mr = S.basis.at_minus_r(1.0)
     a = 800.0
@@ -446,7 +454,7 @@ def test_file_size_is_checked_before_reading(tmp_path, monkeypatch):
 ])
 def test_hostile_values_in_a_file(text, error, fragment):
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         with pytest.raises(error, match=fragment) as info:
             parse_system_text(text)
     assert len(_one_line(info.value)) < 600
@@ -691,7 +699,7 @@ def check_one(text):
     too (the limit ``kernel_growth``).  Returns the outcome's name.
     """
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         try:
             sf = parse_system_text(text)
             r = sf.delay or 1.0

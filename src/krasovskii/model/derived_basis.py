@@ -273,14 +273,17 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
 def _check_terms(terms, rmodes, name, expr) -> None:
     """The limit ``entry_magnitude`` on what the decomposition of one entry puts into the
     model: its coefficients (entries of A3, C3) and its rates a, b (entries of M)."""
+    lim = limits.value("entry_magnitude")
     for (rm, k, kind), (c, _s) in terms.items():
         a, b = rmodes[rm][:2]
         if not np.isfinite(c):
             raise KernelError(f"{name}: {expr} has a coefficient that overflows a float")
-        limits.check("entry_magnitude", abs(c), f"{name} (a coefficient of {expr})")
-        rate = f"{a:g}" if b == 0 else f"{a:g} +/- {abs(b):g}i"
-        limits.check("entry_magnitude", max(abs(a), abs(b)),
-                     f"{name} (the rate {rate} of {expr})")
+        if abs(c) > lim:  # the message (which prints expr) only when it fires
+            limits.check("entry_magnitude", abs(c), f"{name} (a coefficient of {expr})")
+        if max(abs(a), abs(b)) > lim:
+            rate = f"{a:g}" if b == 0 else f"{a:g} +/- {abs(b):g}i"
+            limits.check("entry_magnitude", max(abs(a), abs(b)),
+                         f"{name} (the rate {rate} of {expr})")
 
 
 def _check_basis(basis: KernelBasis) -> None:
