@@ -84,7 +84,8 @@ _TABLE = [
     Limit("state_dimension", 30, "the state dimension n", soft=True),
     Limit("entry_magnitude", 1e8,
           "the magnitude of a model entry: A1..D2, A1 + B1 K, the basis M and m(0), kernel "
-          "coefficients and rates, uncertainty and supply matrices", soft=False),
+          "coefficients and rates, uncertainty matrices, supply J matrices and sector bounds",
+          soft=False),
     Limit("basis_size", 40, "kernel basis functions rho (given or derived)", soft=True),
     Limit("kernel_growth", 1e12,
           "the growth max ||m(tau)|| / ||m(0)|| of the kernel basis over [-r, 0] (33 points), "
@@ -97,8 +98,9 @@ _TABLE = [
     Limit("function_nesting", 8, "functions nested inside functions (sin(cos(...)) is 2)",
           soft=False),
     Limit("file_nesting", 8,
-          "nesting depth of arrays and inline tables in a system file (read off the text "
-          "before the TOML parser; [[uncertainty]] is 2)", soft=False),
+          "nesting depth of arrays and tables in a system file, read off the text before "
+          "the TOML parser ([[uncertainty]] is 2; dotted tables a.b.c count each level)",
+          soft=False),
     Limit("file_size", 1_000_000, "size of a system file", soft=False, unit=" bytes"),
     # ---- the delay and the grids
     Limit("delay", 1e4, "the delay r", soft=False),

@@ -43,7 +43,9 @@ from .._validate import short_repr
 from ..errors import KrasovskiiError, SystemFileError, ValidationError
 from ..limits import LimitError
 from ..model.basis import KernelBasis
+from ..model.supply import SupplyRate
 from ..model.system import DelaySystem, system_from_kernels
+from ..model.uncertainty import Uncertainty
 
 __all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text",
            "example_path", "to_json"]
@@ -325,11 +327,9 @@ def _parse(data: dict, source: str) -> SystemFile:
         system = DelaySystem(**mats, A3=kern.get("A3"), C3=kern.get("C3"), basis=basis)
     supply = None
     if "supply" in data:
-        from ..model.supply import SupplyRate
         supply = SupplyRate.from_dict(data["supply"], m=system.m, q=system.q)
     uncertainty = None
     if "uncertainty" in data:
-        from ..model.uncertainty import Uncertainty
         uncertainty = Uncertainty.from_dicts(data["uncertainty"], system)
     return SystemFile(system=system, supply=supply, uncertainty=uncertainty, delay=delay,
                       source=source, raw=data)
