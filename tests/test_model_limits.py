@@ -31,6 +31,14 @@ from krasovskii.model.system import DelaySystem, system_from_kernels
 from krasovskii.model.windows import window_growth
 
 
+def _warnings_are_errors():
+    """Inside ``warnings.catch_warnings()``: every warning is an error (RuntimeWarnings from
+    numpy above all), except the import machinery's own (a lazy import may run here)."""
+    warnings.simplefilter("error")
+    for cat in (ImportWarning, DeprecationWarning, PendingDeprecationWarning):
+        warnings.simplefilter("ignore", cat)
+
+
 def _one_line(exc):
     msg = str(exc)
     assert msg and "\n" not in msg and "\r" not in msg, msg
@@ -98,7 +106,7 @@ def test_closed_loop_A1_plus_B1_K_is_bounded():
         S.closed_loop([[1e5]])                               # 1e9 in A1 + B1 K
     assert _limit(info, "entry_magnitude").startswith("A1 + B1 K[0][0]: 1e+09")
     with pytest.raises(LimitError, match=r"^A1 \+ B1 K"), warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         S.closed_loop([[1e305]])                             # overflows: inf, no warning
 
 
@@ -307,7 +315,7 @@ def test_decaying_basis_window_does_not_overflow():
     # e^{800 tau} at r = 1: expm(M r) alone overflows float64, the Gram matrix does not
     S = system_from_kernels(A1=[[-1.0]], A3_tau=[["exp(800*tau)"]])
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         G = S.basis.gram(1.0)
         mr = S.basis.at_minus_r(1.0)
     a = 800.0
@@ -446,7 +454,7 @@ def test_file_size_is_checked_before_reading(tmp_path, monkeypatch):
 ])
 def test_hostile_values_in_a_file(text, error, fragment):
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         with pytest.raises(error, match=fragment) as info:
             parse_system_text(text)
     assert len(_one_line(info.value)) < 600
@@ -481,6 +489,8 @@ _HOSTILE_EXPR = [
     "cosh(1e3+tau)", "1e308*1e308*tau", "sin(1e300*tau)", "exp(1e10*tau)", "tau**65",
     "(1+tau)**(1/3)", "1/0", "cos(12*tau)*exp(tau)", "nan", "inf", "", "   ",
     "2**(1e300*tau)", "(tau+1)**12", "sin(tau)" + "*sin(tau)" * 40,
+    "sin(" * 9 + "tau" + ")" * 9, "cos(" * 8 + "tau" + ")" * 8, "(" * 41 + "tau" + ")" * 41,
+    "+".join(f"cos({j}*tau)" for j in range(1, 25)), "exp(-100*tau)*cos(tau)",
 ]
 
 
@@ -498,7 +508,9 @@ def _expr_strategy():
                 lambda t: f"{t[0]}*exp({t[1]!r}*tau)"),
         )
 
-    return st.one_of(st.recursive(base, extend, max_leaves=12), st.sampled_from(_HOSTILE_EXPR))
+    listed = st.sampled_from(_HOSTILE_EXPR)
+    return st.sampled_from([0, 1, 2]).flatmap(
+        lambda k: st.recursive(base, extend, max_leaves=12) if k == 2 else listed)
 
 
 def _number_text(hostile=0.3):
@@ -591,7 +603,7 @@ def system_file_texts(draw):
     def sometimes(where):
         return draw(st.booleans()) if not hostile(where) else draw(st.booleans())
 
-    n = draw(st.sampled_from([1, 2, 3, 31])) if hostile("big") else draw(st.integers(1, 3))
+    n = draw(st.sampled_from([31, 2])) if hostile("big") else draw(st.integers(1, 3))
     p, q, m = draw(st.integers(1, 2)), draw(st.integers(1, 2)), draw(st.integers(1, 2))
     shapes = {"A1": (n, n), "A2": (n, n), "B1": (n, p), "B2": (n, q), "C1": (m, n),
               "C2": (m, n), "D1": (m, p), "D2": (m, q)}
@@ -687,7 +699,7 @@ def check_one(text):
     too (the limit ``kernel_growth``).  Returns the outcome's name.
     """
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        _warnings_are_errors()
         try:
             sf = parse_system_text(text)
             r = sf.delay or 1.0
