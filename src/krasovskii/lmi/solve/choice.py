@@ -95,6 +95,8 @@ def check_solver(solver, field: str = "solver") -> str:
         raise ValidationError(
             f"{field}: expected a solver name such as 'CLARABEL' or 'SCS', got {solver!r}")
     name = solver.strip().upper()
+    if name == DEFAULT_SOLVER and _clarabel_importable():
+        return name  # the direct engine's solver: no need for cvxpy's tables (~1 s import)
     with _LOCK:
         installed, cones, other = _catalogue()
     have = ", ".join(sdp_solvers()) or "none"
