@@ -94,6 +94,8 @@ _TABLE = [
     Limit("simulation_horizon", 1e5, "the simulated time T (--until)", soft=True),
     Limit("simulation_delays", 2e4, "delay intervals simulated, T / r", soft=True),
     # ---- the SDP
+    Limit("lmi_degree", 20, "the Legendre degree of the LMI functional (--degree, --max-degree)",
+          soft=True),
     Limit("sdp_variables", 20_000, "decision variables of one LMI program", soft=True),
     Limit("sdp_memory", 4e9, "estimated memory of one LMI program", soft=True,
           unit=" bytes"),

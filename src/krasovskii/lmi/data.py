@@ -18,7 +18,7 @@ import numpy as np
 from .._validate import as_positive
 from ..model.system import DelaySystem
 
-__all__ = ["WindowData", "window_data"]
+__all__ = ["WindowData", "window_data", "user_window"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,7 +29,9 @@ class WindowData:
     ----------
     r : float
     T : ndarray (rho, rho)
-        The change of basis m~ = T m from the user's basis.
+        The change of basis m~ = T m from the user's basis (for ``degree`` >= 1: of the
+        first rho functions of the basis used, which are m~; the ``added`` others carry
+        zero kernel coefficients).
     M0, Mr : ndarray (n rho, n)
         M(0) = m~(0) (x) I_n and M(-r) = m~(-r) (x) I_n.
     Mhat : ndarray (n rho, n rho)
@@ -51,20 +53,53 @@ class WindowData:
     A3: np.ndarray
     C3: np.ndarray
     Fk: np.ndarray
+    #: the Legendre degree of the augmentation (0: the kernel's own basis, the paper's)
+    degree: int = 0
+    #: functions added to the kernel basis m (the constant if absent, l_{k+1} ... l_d)
+    added: int = 0
 
     def as_dict(self) -> dict:
         return {"r": self.r, "M0": self.M0, "Mr": self.Mr, "Mhat": self.Mhat,
                 "A3": self.A3, "C3": self.C3, "Fk": self.Fk}
 
 
-def window_data(system: DelaySystem, r: float) -> WindowData:
+def window_data(system: DelaySystem, r: float, *, degree: int = 0) -> WindowData:
     """Compute the :class:`WindowData` of ``system`` at delay ``r``.
 
     Always in the basis orthonormal on [-r, 0]: the LMI builders rely on F = I (there is
     deliberately no option to keep the user's basis, which would need F in every block).
+
+    Parameters
+    ----------
+    degree : int
+        0 (default): the kernel's own basis m(tau), as in the paper.  d >= 1: the basis
+        [m; 1 if absent; l_1 ... l_d] (Legendre polynomials on [-r, 0], zero kernel
+        coefficients), see :mod:`krasovskii.lmi.augmented`; build the programs from
+        :func:`~krasovskii.lmi.augmented.augmented_system` of the same degree.
     """
     r = as_positive(r, "r")
-    n, rho = system.n, system.rho
+    if degree:
+        from .augmented import augmented_window_data
+        return augmented_window_data(system, r, degree)
+    T, Mt, m0, mr, A3, C3, F, _ = user_window(system, r)
+    n = system.n
+    I = np.eye(n)
+    kron = (lambda X: np.asarray(X, float)) if n == 1 else (lambda X: np.kron(X, I))  # noqa: E731
+    return WindowData(r=r, T=T, M0=kron(m0.reshape(-1, 1)), Mr=kron(mr.reshape(-1, 1)),
+                      Mhat=kron(Mt), F=F, A3=A3, C3=C3, Fk=kron(F))
+
+
+def user_window(system: DelaySystem, r: float):
+    """The kernel basis m of ``system`` orthonormalised on [-r, 0], at the level of rho.
+
+    Returns
+    -------
+    (T, Mt, m0, mr, A3, C3, F, G)
+        m~ = T m; M~ = T M T^{-1}; m~(0), m~(-r); A3 (T^{-1} (x) I), C3 (T^{-1} (x) I);
+        F, the exact inverse Gram matrix of m~ (identity up to rounding), and G, the Gram
+        matrix of m~ (None when computed in extended precision, then G = F^{-1}).
+    """
+    n = system.n
     b = system.basis
     I = np.eye(n)
     mr = b.at_minus_r(r)
@@ -77,13 +112,13 @@ def window_data(system: DelaySystem, r: float) -> WindowData:
         m0, mr = T @ b.m0, T @ mr
         Tk = L if n == 1 else np.kron(L, I)
         A3, C3 = system.A3 @ Tk, system.C3 @ Tk
-        F = np.linalg.inv(T @ G0 @ T.T)
+        G = T @ G0 @ T.T
+        F = np.linalg.inv(G)
     else:
         T, L, Mt, m0, mr, A3, C3, F = _orthonormal_mp(system, r, cond)
+        G = None
     F = 0.5 * (F + F.T)
-    kron = (lambda X: np.asarray(X, float)) if n == 1 else (lambda X: np.kron(X, I))  # noqa: E731
-    return WindowData(r=r, T=T, M0=kron(m0.reshape(-1, 1)), Mr=kron(mr.reshape(-1, 1)),
-                      Mhat=kron(Mt), F=F, A3=A3, C3=C3, Fk=kron(F))
+    return T, Mt, m0, mr, A3, C3, F, G
 
 
 #: condition number of the Gram matrix above which the basis change is done in extended

@@ -56,9 +56,14 @@ class AnalysisResult:
     message: str = ""
     equations: str = "(49), (52)"
     spectral_abscissa: Optional[float] = None
+    #: the Legendre degree of the functional used (0: the paper's (20))
+    degree: int = 0
+    #: the degrees tried (``degree="auto"``: 0, 1, ... up to the one used or the cap)
+    degrees_tried: tuple = ()
 
     def to_dict(self) -> dict:
-        return {
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
             "feasible": bool(self.feasible),
             "certified": bool(self.certified),
             "margin": float(self.margin),
@@ -85,6 +90,7 @@ class AnalysisResult:
         rows = [("verdict", self.verdict.value), ("delay r", f"{self.r:g}"),
                 ("margin t*", f"{self.margin:.3e} (tol {self.margin_tol:.0e})"),
                 ("certified", str(self.certified)),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
@@ -144,6 +150,14 @@ class DissipativityResult:
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _degree_text(degree, tried) -> str:
+    """"2" or "2 (tried 0, 1, 2)" for the degree row of a table."""
+    tried = tuple(tried or ())
+    if len(tried) > 1:
+        return f"{degree} (tried {', '.join(str(d) for d in tried)})"
+    return str(degree)
 
 
 def _check_rows(checks):

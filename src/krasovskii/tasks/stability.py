@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import time
+from dataclasses import replace
+
+from .. import limits
 from ..errors import SolverFailure
 from ..lmi.analysis import stability_program
+from ..lmi.augmented import MAX_AUTO_DEGREE, added_functions, as_degree, augmented_system
 from ..lmi.data import window_data
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
@@ -12,7 +17,7 @@ from .._validate import as_positive
 
 __all__ = ["StabilityTest", "analyze_stability", "DEFAULT_MARGIN_TOL"]
 
-DEFAULT_MARGIN_TOL = 1e-7
+DEFAULT_MARGIN_TOL = 1e-9
 
 
 class StabilityTest:
@@ -28,6 +33,10 @@ class StabilityTest:
         See :class:`~krasovskii.solve.Solver`.
     margin_tol : float
         A result is feasible only when t* > margin_tol (and the certificate checks).
+    degree : int
+        The Legendre degree of the functional (0, the default, is the paper's (20)); the
+        LMIs use the basis [m; 1 if absent; l_1 ... l_d] with zero kernel coefficients
+        (:mod:`krasovskii.lmi.augmented`).  The feasible set grows with the degree.
 
     Examples
     --------
@@ -38,12 +47,16 @@ class StabilityTest:
     """
 
     def __init__(self, system: DelaySystem, *, solver: str = DEFAULT_SOLVER,
-                 engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL, options=None):
+                 engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL, options=None,
+                 degree: int = 0):
         if not isinstance(system, DelaySystem):
             from ..errors import ValidationError
             raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
         self.system = system
-        self.program = stability_program(system)
+        self.degree = as_degree(degree, allow_auto=False)
+        self.program = stability_program(augmented_system(system, self.degree))
+        limits.check("sdp_variables", self.program.decision_variables, "degree",
+                     shown=f"degree {self.degree}: {self.program.decision_variables} variables")
         self.solver = Solver(self.program, solver=solver, engine=engine, options=options)
         self.margin_tol = as_positive(margin_tol, "margin_tol")
 
@@ -53,7 +66,7 @@ class StabilityTest:
 
     def __call__(self, r: float) -> AnalysisResult:
         r = as_positive(r, "r")
-        data = window_data(self.system, r).as_dict()
+        data = window_data(self.system, r, degree=self.degree).as_dict()
         try:
             sol = self.solver.solve(data)
         except SolverFailure as exc:
@@ -62,7 +75,8 @@ class StabilityTest:
                                   decision_variables=self.decision_variables,
                                   solver=self.solver.solver, engine=self.solver.engine,
                                   solve_time_s=float("nan"), wall_time_s=float("nan"),
-                                  message=str(exc))
+                                  message=str(exc), degree=self.degree,
+                                  degrees_tried=(self.degree,))
         certified = sol.certified
         if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
             verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value} ({sol.message})"
@@ -80,12 +94,15 @@ class StabilityTest:
                               decision_variables=self.decision_variables,
                               solver=sol.solver, engine=sol.engine,
                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
-                              checks=sol.checks, variables=sol.values, message=msg)
+                              checks=sol.checks, variables=sol.values, message=msg,
+                              degree=self.degree, degrees_tried=(self.degree,))
 
 
 def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
                       engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
-                      options=None, check: bool = True) -> AnalysisResult:
+                      options=None, check: bool = True, degree=0,
+                      max_degree: int = MAX_AUTO_DEGREE,
+                      time_budget: float = None) -> AnalysisResult:
     """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
 
     Parameters
@@ -94,6 +111,12 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         Also compute the spectral abscissa (the independent judge).  A feasible LMI with a
         non-negative abscissa would contradict the theorem: the verdict is then
         "inconclusive" and the message says why.
+    degree : int or "auto"
+        The Legendre degree of the functional (see :class:`StabilityTest`).  ``"auto"``:
+        d = 0, 1, 2, ... until the certificate holds, up to ``max_degree`` or until
+        ``time_budget`` seconds are spent; the result reports the degree used and the
+        degrees tried.  An LMI can only prove: at the cap the answer is "not certified
+        up to degree d", never "unstable".
 
     Returns
     -------
@@ -101,11 +124,15 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         ``feasible`` is True only when the margin t* > ``margin_tol`` and every block,
         rebuilt in float64 from the solver's variables, holds (its eigenvalues checked).
     """
-    res = StabilityTest(system, solver=solver, engine=engine, margin_tol=margin_tol,
-                        options=options)(r)
+    kw = dict(solver=solver, engine=engine, margin_tol=margin_tol, options=options)
+    degree = as_degree(degree)
+    if degree == "auto":
+        res = _auto_degree(system, r, as_degree(max_degree, "max_degree", allow_auto=False),
+                           time_budget, kw)
+    else:
+        res = StabilityTest(system, degree=degree, **kw)(r)
     if not check:
         return res
-    from dataclasses import replace
     from ..judges.spectrum import spectral_abscissa
     a = float(spectral_abscissa(system, res.r))
     if res.feasible and a >= 0:
@@ -114,3 +141,36 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
                        message="LMIs certified but the spectral abscissa is >= 0: contradiction, "
                                "please report")
     return replace(res, spectral_abscissa=a)
+
+
+def auto_degrees(system: DelaySystem, max_degree: int) -> list:
+    """The degrees 0 ... max_degree that give different LMIs (a degree adding no new
+    function, e.g. below the order of a polynomial kernel basis, is the same as the last)."""
+    out, seen = [], set()
+    for d in range(int(max_degree) + 1):
+        key = len(added_functions(system.basis, d))
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out
+
+
+def _auto_degree(system, r, max_degree, time_budget, kw):
+    r = as_positive(r, "r")
+    degrees = auto_degrees(system, max_degree)
+    # the largest program must fit the documented limits before any work starts
+    StabilityTest(system, degree=degrees[-1], **kw)
+    t0 = time.perf_counter()
+    tried, res = [], None
+    for d in degrees:
+        res = StabilityTest(system, degree=d, **kw)(r)
+        tried.append(d)
+        if res.feasible:
+            return replace(res, degrees_tried=tuple(tried))
+        if time_budget is not None and time.perf_counter() - t0 > time_budget:
+            break
+    note = (f"not certified up to degree {tried[-1]} (degrees tried {tried}"
+            + ("" if tried[-1] == degrees[-1] else f"; time budget {time_budget:g} s spent")
+            + "); the LMIs can only prove stability, this is not a proof of instability. "
+            f"Last: {res.message}")
+    return replace(res, degrees_tried=tuple(tried), message=note)
