@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["EXAMPLE_4_1", "EXAMPLE_4_2_1", "EXAMPLE_4_2_2", "exact_intervals_4_1"]
+__all__ = ["EXAMPLE_4_1", "EXAMPLE_4_2_1", "EXAMPLE_4_2_2", "exact_intervals_4_1", "CLASSIC_GKC",
+           "exact_margin_gkc"]
 
 
 def exact_intervals_4_1(count: int = 5):
@@ -53,4 +54,29 @@ EXAMPLE_4_2_2 = {
     "gamma_paper": 0.62,
     "gamma_independent": 0.621,
     "nominal_closed_loop_abscissa_paper": -0.1773,
+}
+
+
+def exact_margin_gkc() -> float:
+    """Exact delay margin of the classic benchmark of Gu, Kharitonov & Chen (independent).
+
+    A1 = [[-2, 0], [0, -0.9]] and A2 = [[-1, 0], [-1, -1]] are lower triangular, so the
+    characteristic function factors into (s + 2 + e^{-sr})(s + 0.9 + e^{-sr}); only the
+    second factor has roots on the imaginary axis, s = +-i w with |i w + 0.9| = 1, i.e.
+    w = sqrt(0.19), first at r* = (pi - arccos 0.9) / sqrt(0.19).
+    """
+    return (math.pi - math.acos(0.9)) / math.sqrt(0.19)
+
+
+CLASSIC_GKC = {
+    "file": "classic_gkc",
+    # K. Gu, V. L. Kharitonov, J. Chen, Stability of Time-Delay Systems (Birkhauser 2003):
+    # the benchmark; exact margin in closed form (independent, see exact_margin_gkc)
+    "exact_margin": 6.1725813712,
+    # the functional (20) with m = [1] (Jensen's inequality): the classic 4.47
+    "margin_degree_0_literature": 4.47,
+    # issue 8's prototype (orthonormal Legendre basis, Clarabel), independent of this code:
+    # certified margin per Legendre degree
+    "margins_prototype": {0: 4.472, 1: 6.0593, 2: 6.1689, 3: 6.17250, 4: 6.172580},
+    "decision_variables_prototype": {4: 84},
 }

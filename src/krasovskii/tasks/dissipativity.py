@@ -6,8 +6,12 @@ from typing import Optional
 
 import numpy as np
 
+from dataclasses import replace
+
+from .. import limits
 from .._validate import as_matrix, as_positive
 from ..errors import SolverFailure
+from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
@@ -15,6 +19,7 @@ from .results import DissipativityResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
+from .floors import feedthrough_floor, robust_feedthrough_floor
 
 __all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
            "solve_certified"]
@@ -143,7 +148,9 @@ def _with_checks(res, system, r, robust=False):
 
 def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                           solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                          options=None, check: bool = True) -> DissipativityResult:
+                          options=None, check: bool = True, degree=0,
+                          max_degree: int = MAX_AUTO_DEGREE,
+                          time_budget: Optional[float] = None) -> DissipativityResult:
     """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
 
     Parameters
@@ -152,53 +159,109 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         Open loop, or ``system.closed_loop(K)``.
     supply : SupplyRate, optional
         Default: L2 gain with gamma minimised.
-
     check : bool
         Also compute the spectral abscissa and, for a stable system with an output, the
         true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).
+    degree : int or "auto"
+        The Legendre degree of the functional (:mod:`krasovskii.lmi.augmented`; 0 is the
+        paper's).  ``"auto"``: 0, 1, ... until gamma reaches its floor sigma_max(D2)
+        within 0.1 %, stops improving, ``max_degree`` or ``time_budget`` seconds (for a
+        fixed supply: until certified).
 
     Returns
     -------
     DissipativityResult
         ``gamma`` is the smallest certified L2 gain bound (L2 supply), ``certified`` whether
-        every block re-checked in float64.
+        every block re-checked in float64; ``gamma_floor`` = sigma_max(D2) for L2 supplies.
     """
     r = as_positive(r, "r")
     supply = supply or SupplyRate.l2_gain()
-    program = dissipativity_program(system, supply)
-    data = window_data(system, r).as_dict()
-    try:
-        program, sol, _ = solve_certified(
-            lambda sup, bound: dissipativity_program(system, sup, margin_bound=bound),
-            supply, data, solver=solver, engine=engine, options=options)
-    except SolverFailure as exc:
-        return _failure(program, r, supply, exc, "(33), (49)")
-    res = result_from_solution(sol, program, r, supply, equations="(33), (49)")
+    floor = feedthrough_floor(system) if supply.kind == "l2" and system.m and system.q else None
+
+    def run_at(d):
+        lsys = augmented_system(system, d)
+        program = dissipativity_program(lsys, supply)
+        _check_size(program, d)
+        data = window_data(system, r, degree=d).as_dict()
+        try:
+            program, sol, _ = solve_certified(
+                lambda sup, bound: dissipativity_program(lsys, sup, margin_bound=bound),
+                supply, data, solver=solver, engine=engine, options=options)
+        except SolverFailure as exc:
+            return replace(_failure(program, r, supply, exc, "(33), (49)"), degree=d)
+        return replace(result_from_solution(sol, program, r, supply, equations="(33), (49)"),
+                       degree=d, degrees_tried=(d,))
+
+    res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
+    res = replace(res, gamma_floor=floor)
     return _with_checks(res, system, r) if check else res
 
 
 def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, K=None,
                                  supply: Optional[SupplyRate] = None,
                                  solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                                 options=None, check: bool = True) -> DissipativityResult:
+                                 options=None, check: bool = True, degree=0,
+                                 max_degree: int = MAX_AUTO_DEGREE,
+                                 time_budget: Optional[float] = None,
+                                 multipliers: str = "block") -> DissipativityResult:
     """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
-    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop."""
+    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop.
+
+    ``multipliers``: ``"block"`` (default) one kappa_i per uncertainty block (Lemma 6
+    block by block), ``"single"`` the paper's one kappa.  ``degree`` as in
+    :func:`analyze_dissipativity`; the floor is the worst admissible feedthrough as
+    omega -> infinity (:func:`~krasovskii.tasks.floors.robust_feedthrough_floor`).
+    """
     r = as_positive(r, "r")
     supply = supply or SupplyRate.l2_gain()
     if K is None:
         K = np.zeros((system.p, system.n))
     K = as_matrix(K, "K", (system.p, system.n))
-    program = robust_analysis_program(system, supply, uncertainty, K)
-    wd = window_data(system, r)
-    data = {**wd.as_dict(),
-            "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T, system.n)}
-    try:
-        program, sol, _ = solve_certified(
-            lambda sup, bound: robust_analysis_program(system, sup, uncertainty, K,
-                                                       margin_bound=bound),
-            supply, data, solver=solver, engine=engine, options=options)
-    except SolverFailure as exc:
-        return _failure(program, r, supply, exc, "(49), (67), (59)")
-    res = result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
+    floor = (robust_feedthrough_floor(system, uncertainty)
+             if supply.kind == "l2" and system.m and system.q else None)
+
+    def run_at(d):
+        lsys = augmented_system(system, d)
+        program = robust_analysis_program(lsys, supply, uncertainty, K, multipliers=multipliers)
+        _check_size(program, d)
+        wd = window_data(system, r, degree=d)
+        data = {**wd.as_dict(),
+                "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T,
+                                            system.n, added=wd.added)}
+        try:
+            program, sol, _ = solve_certified(
+                lambda sup, bound: robust_analysis_program(lsys, sup, uncertainty, K,
+                                                           margin_bound=bound,
+                                                           multipliers=multipliers),
+                supply, data, solver=solver, engine=engine, options=options)
+        except SolverFailure as exc:
+            return replace(_failure(program, r, supply, exc, "(49), (67), (59)"), degree=d)
+        return replace(result_from_solution(sol, program, r, supply,
+                                            equations="(49), (67), (59)"),
+                       degree=d, degrees_tried=(d,))
+
+    res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
+    res = replace(res, gamma_floor=floor)
     # the nominal closed loop is one member of the set: its roots and gain must comply
     return _with_checks(res, system.closed_loop(K), r) if check else res
+
+
+def _check_size(program, d):
+    limits.check("sdp_variables", program.decision_variables, "degree",
+                 shown=f"degree {d}: {program.decision_variables} variables")
+
+
+def _run_degrees(run_at, system, degree, max_degree, time_budget, floor):
+    """One degree, or ``"auto"`` through :func:`~krasovskii.tasks.degree.auto_gamma`."""
+    degree = as_degree(degree)
+    if degree != "auto":
+        return run_at(degree)
+    from .degree import auto_gamma
+    from .stability import auto_degrees
+    degrees = auto_degrees(system, as_degree(max_degree, "max_degree", allow_auto=False))
+    best, tried, history = auto_gamma(run_at, degrees, floor=floor, time_budget=time_budget)
+    msg = best.message
+    if not best.certified:
+        msg = (f"not certified up to degree {tried[-1]} (degrees tried {tried}); the LMIs can "
+               f"only prove, this is not a refutation. Last: {msg}")
+    return replace(best, degrees_tried=tuple(tried), degree_history=tuple(history), message=msg)

@@ -121,13 +121,25 @@ class DissipativityResult:
     equations: str = "(33), (49)"
     spectral_abscissa: Optional[float] = None
     l2_gain: Optional[float] = None
+    #: the Legendre degree of the functional used (0: the paper's (20)), the degrees
+    #: tried (``degree="auto"``) and one record per degree tried
+    degree: int = 0
+    degrees_tried: tuple = ()
+    degree_history: tuple = ()
+    #: no certified L2 gain can be below it: sigma_max(D2), or for robust analysis the
+    #: worst admissible feedthrough as omega -> infinity (None for other supplies)
+    gamma_floor: Optional[float] = None
 
     @property
     def feasible(self) -> bool:
         return self.verdict == Verdict.FEASIBLE
 
     def to_dict(self) -> dict:
-        return {"gamma": self.gamma, "certified": bool(self.certified),
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+                "degree_history": list(self.degree_history),
+                "gamma_floor": self.gamma_floor,
+                "gamma": self.gamma, "certified": bool(self.certified),
                 "decision_variables": int(self.decision_variables),
                 "verdict": self.verdict.value, "feasible": self.feasible,
                 "delay": float(self.r), "supply": self.supply, "solver": self.solver,
@@ -140,6 +152,7 @@ class DissipativityResult:
         rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
                 ("gamma", "-" if self.gamma is None else f"{self.gamma:.6g}"),
                 ("certified", str(self.certified)), ("delay r", f"{self.r:g}"),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
@@ -147,6 +160,8 @@ class DissipativityResult:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         if self.l2_gain is not None:
             rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
+        if self.gamma_floor is not None:
+            rows.append(("gamma floor (w -> inf)", f"{self.gamma_floor:.6g}"))
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
         return format_table(f"Dissipativity LMIs {self.equations}", rows)

@@ -30,28 +30,66 @@ __all__ = ["LMIJudge", "SpectralJudge", "SweepResult", "stability_intervals", "m
 class LMIJudge:
     """Verdict of the LMIs (49) + (52): stable iff feasible and certified.
 
-    Picklable: the compiled program is rebuilt lazily in each process.
+    ``degree``: the Legendre degree of the functional (see
+    :class:`~krasovskii.tasks.stability.StabilityTest`), or ``"auto"``: certified at the
+    smallest degree 0, 1, ... ``max_degree`` that holds (the feasible sets are nested, so
+    this is "certified at ``max_degree``", reached as cheaply as possible).
+
+    Picklable: the compiled programs are rebuilt lazily in each process.
     """
 
     name = "lmi"
 
     def __init__(self, system: DelaySystem, *, solver: str = "CLARABEL", engine: str = "auto",
-                 margin_tol: Optional[float] = None):
+                 margin_tol: Optional[float] = None, degree=0, max_degree: int = None):
+        from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
         self.system, self.solver_name, self.engine = system, solver, engine
         self.margin_tol = margin_tol
-        self._test = None
+        self.degree = as_degree(degree)
+        self.max_degree = as_degree(MAX_AUTO_DEGREE if max_degree is None else max_degree,
+                                    "max_degree", allow_auto=False)
+        self._tests = {}
+        self.degrees_used = {}
+        for d in self._degrees()[-1:]:
+            self._get(d)  # the largest program must fit the documented limits
+
+    def _degrees(self):
+        if self.degree == "auto":
+            from .stability import auto_degrees
+            return auto_degrees(self.system, self.max_degree)
+        return [self.degree]
+
+    def _get(self, d):
+        test = self._tests.get(d)
+        if test is None:
+            from .stability import DEFAULT_MARGIN_TOL, StabilityTest
+            test = StabilityTest(self.system, solver=self.solver_name, engine=self.engine,
+                                 margin_tol=self.margin_tol or DEFAULT_MARGIN_TOL, degree=d)
+            self._tests[d] = test
+        return test
 
     def __getstate__(self):
         st = dict(self.__dict__)
-        st["_test"] = None
+        st["_tests"] = {}
         return st
 
+    def info(self) -> dict:
+        """What the sweep result reports about this judge (degree, program size)."""
+        degs = self._degrees()
+        out = {"degree": self.degree,
+               "decision_variables": self._get(degs[-1]).decision_variables}
+        if self.degree == "auto":
+            out["max_degree"] = self.max_degree
+            out["degrees_used"] = {str(k): v for k, v in sorted(self.degrees_used.items())}
+        return out
+
     def __call__(self, r: float):
-        if self._test is None:
-            from .stability import DEFAULT_MARGIN_TOL, StabilityTest
-            self._test = StabilityTest(self.system, solver=self.solver_name, engine=self.engine,
-                                       margin_tol=self.margin_tol or DEFAULT_MARGIN_TOL)
-        res = self._test(r)
+        res = None
+        for d in self._degrees():
+            res = self._get(d)(r)
+            if res.feasible:
+                self.degrees_used[d] = self.degrees_used.get(d, 0) + 1
+                break
         return bool(res.feasible), float(res.margin)
 
 
@@ -69,10 +107,11 @@ class SpectralJudge:
         return a < 0.0, a
 
 
-def make_judge(system: DelaySystem, judge: str, *, solver: str = "CLARABEL"):
-    """``"lmi"`` or ``"spectral"`` -> a judge object."""
+def make_judge(system: DelaySystem, judge: str, *, solver: str = "CLARABEL", degree=0,
+               max_degree: int = None):
+    """``"lmi"`` or ``"spectral"`` -> a judge object (``degree``: of the LMIs)."""
     if judge == "lmi":
-        return LMIJudge(system, solver=solver)
+        return LMIJudge(system, solver=solver, degree=degree, max_degree=max_degree)
     if judge == "spectral":
         return SpectralJudge(system)
     raise ValidationError(f"judge: expected 'lmi' or 'spectral', got {judge!r}")
@@ -107,13 +146,16 @@ class SweepResult:
     verdicts: np.ndarray = field(repr=False)
     values: np.ndarray = field(repr=False)
     boundaries: list = field(default_factory=list, repr=False)
+    #: what the judge reports about itself (LMI judge: degree, decision variables)
+    judge_info: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
         return {"intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
                 "judge": self.judge, "evaluations": int(self.evaluations),
                 "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
                 "tol": self.tol,
-                "brackets": [[float(x), float(y)] for x, y in self.boundaries]}
+                "brackets": [[float(x), float(y)] for x, y in self.boundaries],
+                **self.judge_info}
 
     def __str__(self):
         lines = [f"Stability intervals in r over [{self.a:g}, {self.b:g}] "
@@ -123,6 +165,12 @@ class SweepResult:
         for k, (lo, hi) in enumerate(self.intervals, 1):
             lines.append(f"  {k}: ({lo:.6f}, {hi:.6f})")
         lines.append(f"evaluations: {self.evaluations}   wall time: {self.wall_time_s:.3f} s")
+        if "degree" in self.judge_info:
+            info = self.judge_info
+            lines.append(f"degree: {info['degree']}"
+                         + (f" (max {info['max_degree']}, used {info.get('degrees_used')})"
+                            if info["degree"] == "auto" else "")
+                         + f"   decision variables: {info['decision_variables']}")
         return "\n".join(lines)
 
 
@@ -231,4 +279,5 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
-                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets])
+                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
+                       judge_info=judge.info() if hasattr(judge, "info") else {})

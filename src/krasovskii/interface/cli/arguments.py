@@ -41,6 +41,47 @@ finite = number(float, math.isfinite, "a finite number")
 count = number(int, lambda v: v >= 1, "a positive integer")
 
 
+def degree(text):
+    """``--degree``: a non-negative integer or ``auto``."""
+    t = text.strip().lower()
+    if t == "auto":
+        return "auto"
+    try:
+        v = int(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a non-negative integer or 'auto', got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(
+            f"expected a non-negative integer or 'auto', got {text!r}")
+    return v
+
+
+def add_degree(sp):
+    """``--degree N|auto`` and ``--max-degree D`` (the Legendre degree of the LMIs)."""
+    sp.add_argument("--degree", type=degree, default=0, metavar="N|auto",
+                    help="Legendre degree of the LMI functional: 0 (default, the paper's), "
+                         "N >= 1 adds l_1..l_N on [-r, 0] (and the constant if absent) with "
+                         "zero kernel coefficients; auto: 0, 1, ... until certified")
+    sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
+                    default=None, metavar="D",
+                    help="cap of --degree auto (default 6)")
+
+
+def max_degree(args):
+    """``--max-degree``, or the default cap of ``--degree auto``; both flags checked
+    against the documented ``lmi_degree`` limit (the message names the flag)."""
+    from ... import limits
+    from ...lmi.augmented import MAX_AUTO_DEGREE
+    d = getattr(args, "degree", 0)
+    if d != "auto":
+        limits.check("lmi_degree", d, "--degree")
+    v = getattr(args, "max_degree", None)
+    v = MAX_AUTO_DEGREE if v is None else v
+    limits.check("lmi_degree", v, "--max-degree")
+    return v
+
+
 def json_matrix(text):
     """A JSON array (or number) such as ``'[[1.7839, -6.3792]]'``."""
     try:

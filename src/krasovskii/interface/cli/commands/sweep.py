@@ -1,6 +1,6 @@
 """``krasovskii sweep``: stability intervals in the delay."""
 
-from ..arguments import CLIError, add_common, count, load, positive
+from ..arguments import CLIError, add_common, add_degree, count, load, max_degree, positive
 
 
 def register(sub):
@@ -16,6 +16,7 @@ def register(sub):
                     help="worker processes (default 1: serial)")
     sp.add_argument("--plot", metavar="FILE.png", help="draw the stability diagram")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_degree(sp)
 
 
 def run(args):
@@ -23,7 +24,8 @@ def run(args):
     sf = load(args)
     if args.b <= args.a:
         raise CLIError(f"--to: expected a number greater than --from={args.a:g}, got {args.b:g}")
-    judge = make_judge(sf.system, args.judge, solver=args.solver)
+    judge = make_judge(sf.system, args.judge, solver=args.solver, degree=args.degree,
+                       max_degree=max_degree(args))
     executor = None
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor

@@ -1,0 +1,68 @@
+"""``degree="auto"`` for the gamma problems: raise the Legendre degree of the LMIs until
+the certified gamma reaches its floor, stops improving, or the budget is spent.
+
+The feasible sets are nested (degree d contains d - 1), so the certified gamma can only
+improve with the degree; an LMI can only prove, so the answer at the cap is the best
+certified one ("not certified up to degree d" when none holds), never a refutation.
+"""
+
+from __future__ import annotations
+
+import time
+
+__all__ = ["FLOOR_REL", "STALL_REL", "auto_gamma"]
+
+#: gamma within this relative distance of its floor is taken as the floor (0.1 %)
+FLOOR_REL = 1e-3
+#: a degree improving gamma by less than this (relative) ends the search: converged
+STALL_REL = 1e-4
+
+
+def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
+    """Run ``run_at(d)`` for d in ``degrees`` in turn and keep the best certified answer.
+
+    Parameters
+    ----------
+    run_at : callable
+        ``run_at(d)`` -> a result with ``certified`` and ``gamma`` (None unless an L2
+        bound was certified).
+    degrees : sequence of int
+    floor : float, optional
+        No certified gamma can be below it (:mod:`.floors`); reaching it within
+        :data:`FLOOR_REL` ends the search.
+    time_budget : float, optional
+        Seconds; no new degree is started once they are spent.
+
+    Returns
+    -------
+    (best, tried, history)
+        The best certified result (the last one when none is certified), the degrees
+        tried, and one ``{"degree", "gamma", "certified", "decision_variables",
+        "time_s"}`` per degree.
+    """
+    t0 = time.perf_counter()
+    best = last = None
+    tried, history = [], []
+    prev = None
+    for d in degrees:
+        t1 = time.perf_counter()
+        res = run_at(d)
+        last = res
+        tried.append(d)
+        g = res.gamma if res.certified else None
+        history.append({"degree": d, "gamma": g, "certified": bool(res.certified),
+                        "decision_variables": int(res.decision_variables),
+                        "time_s": time.perf_counter() - t1})
+        if res.certified:
+            if best is None or (g is not None and best.gamma is not None and g < best.gamma):
+                best = res
+            if g is None:  # a feasibility question: the first certificate answers it
+                break
+            if floor is not None and g <= floor * (1 + FLOOR_REL):
+                break
+            if prev is not None and g > prev * (1 - STALL_REL):
+                break
+            prev = g if prev is None else min(prev, g)
+        if time_budget is not None and time.perf_counter() - t0 > time_budget:
+            break
+    return (best if best is not None else last), tried, history
