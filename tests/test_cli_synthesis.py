@@ -32,9 +32,13 @@ def test_synthesize_robust_and_table(capsys):
     code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--delay", "1", "--robust")
     assert code == 0, err
     assert "Theorem 2" in out and "gamma design" in out
-    code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--robust", "--json")
+    code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--robust", "--json",
+                         "--multipliers", "single")
     d = json.loads(out)  # delay from the file's [analysis] section
     assert abs(d["gamma_design"] - EXAMPLE_4_2_2["gamma_independent"]) < 5e-3 and d["robust"]
+    # one multiplier per uncertainty block (the default) contains the paper's single one
+    code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--robust", "--json")
+    assert json.loads(out)["gamma_design"] <= d["gamma_design"] * (1 + 1e-6)
 
 
 def test_synthesize_explicit_factors(capsys):

@@ -30,8 +30,8 @@ def design421(s421):
 
 
 @pytest.fixture(scope="module")
-def design422(f422):
-    return synthesize(f422.system, 1.0, uncertainty=f422.uncertainty)
+def design422(f422):  # the paper's Theorem 2: one multiplier kappa_2 for all blocks
+    return synthesize(f422.system, 1.0, uncertainty=f422.uncertainty, multipliers="single")
 
 
 def test_theorem1_reproduces_example_4_2_1(s421, design421):

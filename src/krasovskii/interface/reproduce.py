@@ -173,7 +173,7 @@ def _example_4_2_2(progress, data, quick):
     sf = read_system_file(example_path(ref["file"]))
     s, unc, r = sf.system, sf.uncertainty, ref["r"]
     _say(progress, "Example 4.2.2: Theorem 2")
-    res = synthesize(s, r, uncertainty=unc)
+    res = synthesize(s, r, uncertainty=unc, multipliers="single")  # the paper's one kappa
     Kp = np.array(ref["K_paper"])
     ap = spectral_abscissa(s.closed_loop(Kp), r)
     rows = [["gamma, Theorem 2", f"{ref['gamma_paper']:.2f}", _fmt(res.gamma_design)],

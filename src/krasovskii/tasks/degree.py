@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import time
 
-__all__ = ["FLOOR_REL", "STALL_REL", "auto_gamma"]
+__all__ = ["FLOOR_REL", "STALL_REL", "auto_gamma", "synthesize_auto"]
 
 #: gamma within this relative distance of its floor is taken as the floor (0.1 %)
 FLOOR_REL = 1e-3
 #: a degree improving gamma by less than this (relative) ends the search: converged
-STALL_REL = 1e-4
+STALL_REL = 1e-3
 
 
 def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
@@ -66,3 +66,27 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
         if time_budget is not None and time.perf_counter() - t0 > time_budget:
             break
     return (best if best is not None else last), tried, history
+
+
+def synthesize_auto(synthesize, system, r, args: dict):
+    """``synthesize(..., degree="auto")``: the whole design (tuning and alternation
+    included) at 0, 1, ... through :func:`auto_gamma`, with the design's floor."""
+    from dataclasses import replace
+
+    from ..lmi.augmented import as_degree
+    from ..model.supply import SupplyRate
+    from .floors import gamma_floor
+    from .stability import auto_degrees
+    from .synthesis import Designer
+    kw = {k: v for k, v in args.items()
+          if k not in ("system", "r", "degree", "max_degree", "time_budget")}
+    degrees = auto_degrees(system, as_degree(args["max_degree"], "max_degree",
+                                             allow_auto=False))
+    # the largest design must fit the documented limits before any work starts
+    Designer(system, r, supply=kw["supply"], uncertainty=kw["uncertainty"],
+             solver=kw["solver"], engine=kw["engine"], options=kw["options"],
+             degree=degrees[-1], multipliers=kw["multipliers"])
+    floor = gamma_floor(system, kw["supply"] or SupplyRate.l2_gain(), kw["uncertainty"])
+    best, tried, history = auto_gamma(lambda d: synthesize(system, r, degree=d, **kw),
+                                      degrees, floor=floor, time_budget=args["time_budget"])
+    return replace(best, degrees_tried=tuple(tried), degree_history=tuple(history))

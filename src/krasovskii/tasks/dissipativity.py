@@ -19,7 +19,7 @@ from .results import DissipativityResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
-from .floors import feedthrough_floor, robust_feedthrough_floor
+from .floors import gamma_floor
 
 __all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
            "solve_certified"]
@@ -176,7 +176,7 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
     """
     r = as_positive(r, "r")
     supply = supply or SupplyRate.l2_gain()
-    floor = feedthrough_floor(system) if supply.kind == "l2" and system.m and system.q else None
+    floor = gamma_floor(system, supply)
 
     def run_at(d):
         lsys = augmented_system(system, d)
@@ -217,8 +217,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     if K is None:
         K = np.zeros((system.p, system.n))
     K = as_matrix(K, "K", (system.p, system.n))
-    floor = (robust_feedthrough_floor(system, uncertainty)
-             if supply.kind == "l2" and system.m and system.q else None)
+    floor = gamma_floor(system, supply, uncertainty)
 
     def run_at(d):
         lsys = augmented_system(system, d)

@@ -25,7 +25,16 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["feedthrough_floor", "robust_feedthrough_floor"]
+__all__ = ["feedthrough_floor", "robust_feedthrough_floor", "gamma_floor"]
+
+
+def gamma_floor(system, supply, uncertainty=None):
+    """The floor of a certified gamma for ``supply`` (None unless an L2 gain with an
+    output and a disturbance): nominal, or robust under ``uncertainty``."""
+    if supply is None or supply.kind != "l2" or not (system.m and system.q):
+        return None
+    return (feedthrough_floor(system) if uncertainty is None
+            else robust_feedthrough_floor(system, uncertainty))
 
 
 def feedthrough_floor(system) -> float:

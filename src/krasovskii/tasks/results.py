@@ -228,9 +228,19 @@ class SynthesisResult:
     checks: tuple = ()
     message: str = ""
     equations: str = ""
+    #: the Legendre degree of every LMI of the design (0: the paper's), the degrees tried
+    #: (``degree="auto"``) with one record each, and the floor no gamma can beat
+    degree: int = 0
+    degrees_tried: tuple = ()
+    degree_history: tuple = ()
+    gamma_floor: Optional[float] = None
 
     def to_dict(self) -> dict:
-        return {"K": None if self.K is None else np.asarray(self.K).tolist(),
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+                "degree_history": list(self.degree_history),
+                "gamma_floor": self.gamma_floor,
+                "K": None if self.K is None else np.asarray(self.K).tolist(),
                 "gamma": self.gamma, "gamma_design": self.gamma_design,
                 "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
                 "closed_loop_abscissa": self.closed_loop_abscissa,
@@ -247,7 +257,9 @@ class SynthesisResult:
         rows = [("verdict", self.verdict.value), ("design", self.equations),
                 ("supply rate", self.supply), ("K", K), ("gamma (certified)", f(self.gamma)),
                 ("gamma design", f(self.gamma_design)), ("gamma re-analysis", f(self.gamma_analysis)),
+                ("gamma floor (w -> inf)", f(self.gamma_floor)),
                 ("certified", str(self.certified)),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
                 ("closed-loop abscissa", f(self.closed_loop_abscissa)),
                 ("closed-loop L2 gain", f(self.closed_loop_l2_gain)),
                 ("decision variables", str(self.decision_variables)),

@@ -24,8 +24,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from .. import limits
 from .._validate import as_positive, as_real
 from .dissipativity import result_from_solution, solve_certified
+from .floors import gamma_floor
+from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..errors import SolverFailure, ValidationError
 from ..lmi.data import window_data
 from ..lmi.dissipative import (dissipativity_program, slack_program, theorem1_program,
@@ -52,39 +55,52 @@ class Designer:
         Default: L2 gain, gamma minimised.
     uncertainty : Uncertainty, optional
         Theorem 2 when given, Theorem 1 otherwise.
+    degree : int
+        Legendre degree of the functional (:mod:`krasovskii.lmi.augmented`): every program
+        is built from the augmented system, every datum at that degree.
+    multipliers : {"block", "single"}
+        Lemma 6 with one multiplier per uncertainty block, or the paper's single one.
     """
 
     def __init__(self, system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                  uncertainty=None, solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                 options=None):
+                 options=None, degree: int = 0, multipliers: str = "block"):
         self.system = system
         self.r = as_positive(r, "r")
         self.supply = supply or SupplyRate.l2_gain()
         self.uncertainty = uncertainty
-        self.wd = window_data(system, self.r)
+        self.degree, self.multipliers = as_degree(degree, allow_auto=False), multipliers
+        self.lmi_system = lsys = augmented_system(system, self.degree)
+        self.wd = window_data(system, self.r, degree=self.degree)
         self.base = self.wd.as_dict()
         kw = dict(solver=solver, engine=engine, options=options)
         self.solver_name = (solver or DEFAULT_SOLVER).upper()
         if uncertainty is None:
-            self._design_factory = lambda sup, bound: theorem1_program(system, sup, margin_bound=bound)
+            self._design_factory = lambda sup, bound: theorem1_program(lsys, sup, margin_bound=bound)
         else:
-            self._design_factory = lambda sup, bound: theorem2_program(system, sup, uncertainty,
-                                                                       margin_bound=bound)
+            self._design_factory = lambda sup, bound: theorem2_program(
+                lsys, sup, uncertainty, margin_bound=bound, multipliers=multipliers)
         self.design_program = self._design_factory(self.supply, None)
+        limits.check("sdp_variables", self.design_program.decision_variables, "degree",
+                     shown=f"degree {self.degree}: {self.design_program.decision_variables} "
+                           "variables")
         if uncertainty is not None:
             self.base["unc_H"] = uncertainty_H_rows(
-                self.design_program.constant_data["unc_blocks"], self.wd.T, system.n)
+                self.design_program.constant_data["unc_blocks"], self.wd.T, system.n,
+                added=self.wd.added)
         self._design = Solver(self.design_program, **kw)
         self._kw = kw
         self.solves = 0
         self.solve_time = 0.0
 
-    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps
+    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps (zero on the
+    # functions added by the degree)
     def eps_internal(self, eps):
-        return np.linalg.solve(self.wd.T.T, np.asarray(eps, float))
+        return np.concatenate([np.linalg.solve(self.wd.T.T, np.asarray(eps, float)),
+                               np.zeros(self.wd.added)])
 
     def eps_user(self, eps_internal):
-        return self.wd.T.T @ np.asarray(eps_internal, float)
+        return self.wd.T.T @ np.asarray(eps_internal, float)[:self.system.rho]
 
     def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None):
         """Solve the design LMIs; ``eps`` in the orthonormal basis, or matrices ``N``."""
@@ -92,8 +108,9 @@ class Designer:
         if N is not None:
             data.update(N)
         else:
-            data.update(eta1=float(eta1), eta2=float(eta2),
-                        eps=np.zeros(self.system.rho) if eps is None else np.asarray(eps, float))
+            eps = np.zeros(0) if eps is None else np.asarray(eps, float)
+            eps = np.concatenate([eps, np.zeros(self.lmi_system.rho - eps.size)])
+            data.update(eta1=float(eta1), eta2=float(eta2), eps=eps)
         try:
             sol = self._design.solve(data)
         except SolverFailure:
@@ -124,12 +141,13 @@ class Designer:
     def analyze(self, K):
         """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""
         if self.uncertainty is None:
-            cl = self.system.closed_loop(K)
+            cl = self.lmi_system.closed_loop(K)
             factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
             eq = "(33), (49)"
         else:
             factory = lambda sup, b: robust_analysis_program(  # noqa: E731
-                self.system, sup, self.uncertainty, K, margin_bound=b)
+                self.lmi_system, sup, self.uncertainty, K, margin_bound=b,
+                multipliers=self.multipliers)
             eq = "(49), (67), (59)"
         got = self._solve_once(factory, dict(self.base))
         if got is None:
@@ -141,10 +159,11 @@ class Designer:
         """Matrix tuning factors from the full-slack condition (40) at K (with Lemma 6 when
         robust)."""
         if self.uncertainty is None:
-            factory = lambda sup, b: slack_program(self.system, sup, margin_bound=b)  # noqa: E731
+            factory = lambda sup, b: slack_program(self.lmi_system, sup, margin_bound=b)  # noqa: E731
         else:
             factory = lambda sup, b: robust_slack_program(  # noqa: E731
-                self.system, sup, self.uncertainty, margin_bound=b)
+                self.lmi_system, sup, self.uncertainty, margin_bound=b,
+                multipliers=self.multipliers)
         data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
         got = self._solve_once(factory, data)
         if got is None:
@@ -152,7 +171,7 @@ class Designer:
         sol = got[1]
         if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) or not sol.certified:
             return None
-        return tuning_from_slack(sol.values, self.system.rho)
+        return tuning_from_slack(sol.values, self.lmi_system.rho)
 
 
 def _gamma_of(sol):
@@ -168,9 +187,19 @@ def _gamma_of(sol):
 def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                uncertainty=None, eta1: Optional[float] = None, eta2: Optional[float] = None,
                eps: Optional[Sequence[float]] = None, tune: bool = False,
-               tune_budget: int = 40, rounds: int = 3, solver: str = DEFAULT_SOLVER,
-               engine: str = "auto", options=None, check: bool = True) -> SynthesisResult:
+               tune_budget: int = 40, rounds: Optional[int] = None,
+               solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None,
+               check: bool = True, degree=0, max_degree: int = MAX_AUTO_DEGREE,
+               time_budget: Optional[float] = None, multipliers: str = "block") -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
+
+    ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, the
+    tuning and the alternation (:mod:`krasovskii.lmi.augmented`; 0 is the paper's);
+    ``"auto"`` runs the whole design at 0, 1, ... and keeps the best certified gamma,
+    stopping when it reaches its floor within 0.1 % (sigma_max(D2), robust: the worst
+    admissible feedthrough, :mod:`.floors`), stops improving, or at ``max_degree`` /
+    after ``time_budget`` seconds.  ``multipliers``: Lemma 6 with one multiplier per
+    uncertainty block (default) or the paper's single kappa.
 
     Parameters
     ----------
@@ -187,7 +216,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         the system (one per basis function).
     tune : bool
         Search the tuning factors (Nelder-Mead within ``tune_budget`` SDP solves), then
-        alternate analysis and redesign for ``rounds`` rounds.
+        alternate analysis and redesign for ``rounds`` rounds (default 3 at degree 0, 6
+        above it, where the larger functional lets the alternation approach the floor).
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
 
@@ -196,8 +226,13 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     SynthesisResult
         An infeasible design is a status (``verdict``), not an exception.
     """
+    degree = as_degree(degree)
+    if degree == "auto":
+        from .degree import synthesize_auto
+        return synthesize_auto(synthesize, system, r, locals())
     t0 = time.perf_counter()
     rho = system.rho
+    rounds = (3 if degree == 0 else 6) if rounds is None else rounds
     eta1 = 1.0 if eta1 is None else as_real(eta1, "eta1")
     eta2 = 0.0 if eta2 is None else as_real(eta2, "eta2")
     if eps is None:
@@ -206,7 +241,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     if eps.shape != (rho,):
         raise ValidationError(f"eps: expected {rho} values (one per basis function), got {eps.size}")
     des = Designer(system, r, supply=supply, uncertainty=uncertainty, solver=solver,
-                   engine=engine, options=options)
+                   engine=engine, options=options, degree=degree, multipliers=multipliers)
     supply = des.supply
     eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
     history = []
@@ -248,7 +283,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                                solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
                                r=des.r, supply=supply.describe(), robust=uncertainty is not None,
                                solver=des.solver_name, checks=design_checks, message=msg,
-                               equations=eq)
+                               equations=eq, degree=des.degree, degrees_tried=(des.degree,),
+                               gamma_floor=gamma_floor(system, supply, uncertainty))
     K0 = des.gain(sol)
     gamma_design = g0
     tuning = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
@@ -258,7 +294,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
 
     if tune and has_gamma:
         from scipy.optimize import minimize
-        x0 = np.concatenate([[eta1, eta2], eps_int])
+        x0 = np.concatenate([[eta1, eta2], eps_int[:rho]])  # the kernel's own functions
         cache = {}
 
         def f(x):
@@ -362,4 +398,6 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                            solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
                            r=des.r, supply=supply.describe(), robust=uncertainty is not None,
                            solver=des.solver_name, tuning=tuning, checks=design_checks,
-                           message=msg, equations=eq)
+                           message=msg, equations=eq, degree=des.degree,
+                           degrees_tried=(des.degree,),
+                           gamma_floor=gamma_floor(system, supply, uncertainty))

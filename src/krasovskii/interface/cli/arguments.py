@@ -66,6 +66,8 @@ def add_degree(sp):
     sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
                     default=None, metavar="D",
                     help="cap of --degree auto (default 6)")
+    sp.add_argument("--time-budget", type=positive, default=None, metavar="S",
+                    help="--degree auto starts no new degree after S seconds")
 
 
 def max_degree(args):

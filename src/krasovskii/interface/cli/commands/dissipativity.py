@@ -1,6 +1,6 @@
 """``krasovskii dissipativity``: the LMIs (33)+(49) of a system or a closed loop."""
 
-from ..arguments import add_common, delay, json_matrix, load
+from ..arguments import add_common, add_degree, delay, json_matrix, load, max_degree
 
 
 def register(sub):
@@ -8,6 +8,7 @@ def register(sub):
     add_common(sp)
     sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
                     help="analyse the closed loop under u = K x, K as a JSON array")
+    add_degree(sp)
 
 
 def run(args):
@@ -16,5 +17,7 @@ def run(args):
     system = sf.system
     if args.gain is not None:
         system = system.closed_loop(args.gain)
-    res = analyze_dissipativity(system, delay(args, sf), supply=sf.supply, solver=args.solver)
+    res = analyze_dissipativity(system, delay(args, sf), supply=sf.supply, solver=args.solver,
+                                degree=args.degree, max_degree=max_degree(args),
+                                time_budget=args.time_budget)
     return res.to_dict(), str(res)

@@ -13,5 +13,6 @@ def run(args):
     from ....tasks.stability import analyze_stability
     sf = load(args)
     res = analyze_stability(sf.system, delay(args, sf), solver=args.solver,
-                            degree=args.degree, max_degree=max_degree(args))
+                            degree=args.degree, max_degree=max_degree(args),
+                            time_budget=args.time_budget)
     return res.to_dict(), str(res)

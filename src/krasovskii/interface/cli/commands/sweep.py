@@ -24,6 +24,8 @@ def run(args):
     sf = load(args)
     if args.b <= args.a:
         raise CLIError(f"--to: expected a number greater than --from={args.a:g}, got {args.b:g}")
+    if args.judge != "lmi" and args.degree != 0:
+        raise CLIError("--degree: only for --judge lmi (the roots never see the added functions)")
     judge = make_judge(sf.system, args.judge, solver=args.solver, degree=args.degree,
                        max_degree=max_degree(args))
     executor = None

@@ -1,6 +1,6 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
-from ..arguments import CLIError, add_common, delay, finite, floats, load
+from ..arguments import CLIError, add_common, add_degree, delay, finite, floats, load, max_degree
 
 
 def register(sub):
@@ -11,6 +11,10 @@ def register(sub):
     sp.add_argument("--eps", type=floats, default=None, metavar="a,b,c")
     sp.add_argument("--tune", action="store_true", help="search the tuning factors and re-certify")
     sp.add_argument("--robust", action="store_true", help="Theorem 2 with the file's [[uncertainty]]")
+    add_degree(sp)
+    sp.add_argument("--multipliers", choices=("block", "single"), default="block",
+                    help="Lemma 6 with one multiplier per uncertainty block (default) or the "
+                         "paper's single kappa")
 
 
 def run(args):
@@ -21,5 +25,6 @@ def run(args):
     res = synthesize(sf.system, delay(args, sf), supply=sf.supply,
                      uncertainty=sf.uncertainty if args.robust else None,
                      eta1=args.eta1, eta2=args.eta2, eps=args.eps, tune=args.tune,
-                     solver=args.solver)
+                     solver=args.solver, degree=args.degree, max_degree=max_degree(args),
+                     time_budget=args.time_budget, multipliers=args.multipliers)
     return res.to_dict(), str(res)
