@@ -49,9 +49,10 @@ __all__ = ["as_degree", "polynomial_chain", "added_functions", "augmented_system
 MAX_AUTO_DEGREE = 6
 
 #: the smallest eigenvalue of the Gram matrix of the added functions' residuals (outside
-#: span(m)) for which the orthonormalisation is done in float64 (it amplifies rounding
-#: by at most its inverse); below it, extended precision
-PIVOT_MIN = 1e-2
+#: span(m)) for which the orthonormalisation is done in float64 (its errors, amplified by
+#: the inverse, only degrade the conditioning: F is computed from the final data); below
+#: it, extended precision
+PIVOT_MIN = 1e-9
 
 
 def as_degree(degree, field: str = "degree", *, allow_auto: bool = True):
@@ -244,7 +245,7 @@ def augmented_window_data(system: DelaySystem, r: float, degree: int):
     coupling = [sum((L[j, i] * (Fm @ C[:, i]) for i in range(k + 1)), np.zeros(rho))
                 for j in J]
     Mb, b0, br = _blocks(Mt, m0t, mrt, coupling, L, l0, lr, J)
-    out = _assemble_float(Mb, b0, br, Fm, Gm, C[:, list(J)]) if (ok or poly) else None
+    out = _assemble_float(Mb, b0, br, r, Fm, Gm, C[:, list(J)]) if (ok or poly) else None
     if out is None:  # cancellation in the exponential, or a nearly dependent window
         out = _assemble_mp(Mb, b0, rho, r)
     Mu, b0, br, F = out
@@ -268,27 +269,90 @@ def _blocks(Mt, m0t, mrt, coupling, L, l0, lr, J):
     return Mb, np.concatenate([m0t, l0[Jl]]), np.concatenate([mrt, lr[Jl]])
 
 
-def _assemble_float(Mb, b0, br, Fm, Gm, CJ):
+def _assemble_float(Mb, b0, br, r, Fm, Gm, CJ):
     """Orthonormalise [m~; l^_J] (derivative matrix ``Mb``, values ``b0``, ``br``) against
-    m~: l~ = L2^{-1} (l^_J - P^T m~), P = F CJ, L2 L2^T = I - CJ^T P.  None when a residual
-    is too small for float64 (then :func:`_assemble_mp`)."""
+    m~: l~ = L2^{-1} (l^_J - P^T m~), P = F CJ, L2 L2^T = I - CJ^T P.
+
+    The orthonormalisation only has to be good enough to condition the LMIs; exactness
+    comes after it: F and b(-r) are those of the final (rounded) data themselves, by
+    Van Loan's exponential (in extended precision when it cancels,
+    :func:`~krasovskii.model.windows.van_loan_window`).  None when the residuals are too
+    close to span(m~) for float64 (then :func:`_assemble_mp`).
+    """
     rho, a = Gm.shape[0], CJ.shape[1]
-    if not np.any(CJ):  # polynomial kernel basis: already orthonormal
+    if not np.any(CJ):  # polynomial kernel basis: already orthonormal, data in closed form
         return Mb, b0, br, np.linalg.inv(sla.block_diag(Gm, np.eye(a)))
     P = Fm @ CJ
     R = np.eye(a) - CJ.T @ P
     R = 0.5 * (R + R.T)
-    if float(np.linalg.eigvalsh(R)[0]) < PIVOT_MIN:  # rounding would be amplified 1/that
+    if float(np.linalg.eigvalsh(R)[0]) < PIVOT_MIN:
         return None
     L2 = np.linalg.cholesky(R)
     L2i = sla.solve_triangular(L2, np.eye(a), lower=True)
     T2 = np.block([[np.eye(rho), np.zeros((rho, a))], [-L2i @ P.T, L2i]])
     T2i = np.block([[np.eye(rho), np.zeros((rho, a))], [P.T, L2]])
-    G = np.block([[Gm, CJ], [CJ.T, np.eye(a)]])
-    Gb = T2 @ G @ T2.T
     Mu = T2 @ Mb @ T2i
-    Mu[:rho, rho:] = 0.0
-    return Mu, T2 @ b0, T2 @ br, np.linalg.inv(0.5 * (Gb + Gb.T))
+    bu = T2 @ b0
+    Mu[:rho, :rho], Mu[:rho, rho:], bu[:rho] = Mb[:rho, :rho], 0.0, b0[:rho]
+    G, bru = _final_window(Mu, bu, r)
+    return Mu, bu, bru, np.linalg.inv(0.5 * (G + G.T))
+
+
+#: cancellation (|e^{-M r}| |E12| / |G|) of the float64 Van Loan product accepted for the
+#: final data: rounding then stays near 1e-12, far under the certificate's margins
+GROWTH_MAX = 1e4
+
+
+def _final_window(M, b0, r):
+    """Gram matrix and b(-r) of the functions e^{M tau} b0 described by the final data:
+    Van Loan in float64, or in extended precision when the product cancels."""
+    k = M.shape[0]
+    blk = np.zeros((2 * k, 2 * k))
+    blk[:k, :k] = M
+    blk[:k, k:] = np.outer(b0, b0)
+    blk[k:, k:] = -M.T
+    E = sla.expm(blk * r)
+    Em = E[k:, k:].T
+    G = Em @ E[:k, k:]
+    growth = np.linalg.norm(Em) * np.linalg.norm(E[:k, k:]) / max(np.linalg.norm(G), 1e-300)
+    if np.isfinite(growth) and growth <= GROWTH_MAX:
+        return G, Em @ b0
+    dps = 30 + (int(np.ceil(np.log10(growth))) if np.isfinite(growth) else 30)
+    try:
+        return _van_loan_arb(M, b0, r, dps)
+    except ImportError:  # pragma: no cover - python-flint is a dependency
+        pass
+    import mpmath
+    with mpmath.workdps(dps):
+        mp = lambda Z: mpmath.matrix(np.atleast_2d(Z).tolist())  # noqa: E731
+        Gm, bm = _van_loan_mp(mp(M), mp(b0.reshape(-1, 1)), mpmath.mpf(r))
+        return np.array(Gm.tolist(), dtype=float), np.array(bm.tolist(), dtype=float).ravel()
+
+
+def _van_loan_arb(M, b0, r, dps):
+    """:func:`_final_window`'s Gram matrix and b(-r) in ball arithmetic (python-flint)."""
+    import flint
+    k = M.shape[0]
+    old = flint.ctx.prec
+    flint.ctx.prec = int(dps * 3.33) + 16
+    try:
+        blk = np.zeros((2 * k, 2 * k))
+        blk[:k, :k], blk[k:, k:] = M, -M.T
+        A = flint.arb_mat(2 * k, 2 * k, [float(x) for x in blk.ravel()])
+        bb = flint.arb_mat(k, 1, [float(x) for x in b0])
+        Q = bb * bb.transpose()
+        for i in range(k):  # the exact product b0 b0^T, not its float rounding
+            for j in range(k):
+                A[i, k + j] = Q[i, j]
+        E = (A * flint.arb(r)).exp()
+        Em = flint.arb_mat(k, k, [E[k + j, k + i] for i in range(k) for j in range(k)])
+        E12 = flint.arb_mat(k, k, [E[i, k + j] for i in range(k) for j in range(k)])
+        G, br = Em * E12, Em * bb
+        tof = lambda X: np.array([[float(X[i, j].mid()) for j in range(X.ncols())]  # noqa: E731
+                                  for i in range(X.nrows())])
+        return tof(G), tof(br).ravel()
+    finally:
+        flint.ctx.prec = old
 
 
 def _van_loan_mp(M, b0, r):
@@ -311,17 +375,16 @@ def _assemble_mp(Mb, b0, rho, r):
     """The orthonormalisation of :func:`_assemble_float` in extended precision, for
     nearly dependent windows.
 
-    Every Gram matrix is that of the functions the numbers describe: first of [m~; l^_J]
-    as given by their derivative matrix ``Mb`` and values ``b0`` (float64, taken as
-    exact), then -- after the orthonormalised data are rounded to float64 -- F and b(-r)
-    of the final data themselves, so the data are exact for the basis they describe
-    whatever the conditioning of the window.
+    The Gram matrix of [m~; l^_J] as given by their derivative matrix ``Mb`` and values
+    ``b0`` (float64, taken as exact) is computed at 40 digits, enough to orthonormalise
+    residuals down to ~1e-30; F and b(-r) are then those of the final (rounded) data, as
+    in :func:`_assemble_float`.
     """
     import mpmath
     a = Mb.shape[0] - rho
     mp = lambda Z: mpmath.matrix(np.atleast_2d(Z).tolist())  # noqa: E731
     tof = lambda Z: np.array(Z.tolist(), dtype=float)  # noqa: E731
-    with mpmath.workdps(60):
+    with mpmath.workdps(40):
         rr = mpmath.mpf(r)
         Mm, bm = mp(Mb), mp(b0.reshape(-1, 1))
         G, _ = _van_loan_mp(Mm, bm, rr)
@@ -331,7 +394,7 @@ def _assemble_mp(Mb, b0, rho, r):
         R = (R + R.T) / 2
         try:
             L2 = mpmath.cholesky(R)
-            small = min(L2[i, i] for i in range(a)) ** 2 < mpmath.mpf(10) ** -40
+            small = min(L2[i, i] for i in range(a)) ** 2 < mpmath.mpf(10) ** -30
         except (ValueError, ZeroDivisionError):
             small = True
         if small:
@@ -350,6 +413,6 @@ def _assemble_mp(Mb, b0, rho, r):
                 T2i[rho + t, i] = P[i, t]
         Mu = tof(T2 * Mm * T2i)
         bu = tof(T2 * bm).ravel()
-        Mu[:rho, :rho], Mu[:rho, rho:], bu[:rho] = Mb[:rho, :rho], 0.0, b0[:rho]
-        Gu, bru = _van_loan_mp(mp(Mu), mp(bu.reshape(-1, 1)), rr)
-        return Mu, bu, tof(bru).ravel(), tof(Gu ** -1)
+    Mu[:rho, :rho], Mu[:rho, rho:], bu[:rho] = Mb[:rho, :rho], 0.0, b0[:rho]
+    G, bru = _final_window(Mu, bu, r)
+    return Mu, bu, bru, np.linalg.inv(0.5 * (G + G.T))

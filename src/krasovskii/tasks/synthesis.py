@@ -228,8 +228,9 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     """
     degree = as_degree(degree)
     if degree == "auto":
+        args = dict(locals())
         from .degree import synthesize_auto
-        return synthesize_auto(synthesize, system, r, locals())
+        return synthesize_auto(synthesize, system, r, args)
     t0 = time.perf_counter()
     rho = system.rho
     rounds = (3 if degree == 0 else 6) if rounds is None else rounds
