@@ -1,0 +1,32 @@
+"""``krasovskii certify``: stability windows found by the roots, proved by the LMIs at the
+smallest Legendre degree that reaches them."""
+
+from ..arguments import CLIError, add_common, count, load, number, positive
+
+
+def register(sub):
+    sp = sub.add_parser("certify", help="stability windows by the roots, each proved by the "
+                                        "LMIs at the smallest degree that reaches it")
+    add_common(sp, delay=False)
+    sp.add_argument("--from", dest="a", type=positive, required=True, metavar="A")
+    sp.add_argument("--to", dest="b", type=positive, required=True, metavar="B")
+    sp.add_argument("--tol", type=positive, default=1e-5, metavar="T",
+                    help="a degree is enough when both certified ends are within T of the "
+                         "spectral ones (default 1e-5)")
+    sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
+                    default=None, metavar="D", help="highest Legendre degree tried (default 6)")
+    sp.add_argument("--grid", type=count, default=None, metavar="N",
+                    help="coarse grid points of the spectral sweep (default: spacing 0.01)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args):
+    from ....tasks.certify import certify_windows
+    from ..arguments import max_degree
+    sf = load(args)
+    if args.b <= args.a:
+        raise CLIError(f"--to: expected a number greater than --from={args.a:g}, got {args.b:g}")
+    res = certify_windows(sf.system, args.a, args.b, tol=args.tol, max_degree=max_degree(args),
+                          grid=args.grid, solver=args.solver,
+                          progress=not (args.json or args.no_progress))
+    return res.to_dict(), str(res)
