@@ -207,6 +207,33 @@ def _example_4_2_2(progress, data, quick):
     return sec, (s, res)
 
 
+def _hierarchy(progress, data, quick):
+    """Beyond the paper: the Legendre hierarchy of the classic benchmark (our Table 2)."""
+    from ..tasks.hierarchy import margin_hierarchy
+    ref = paper.CLASSIC_GKC
+    s = read_system_file(example_path(ref["file"])).system
+    exact = paper.exact_margin_gkc()
+    degrees = range(4 if quick else 6)
+    _say(progress, f"Classic benchmark: certified margin, degrees 0..{degrees[-1]}")
+    rows_ = margin_hierarchy(s, degrees, lo=1.0, hi=7.0, tol=1e-7)
+    proto = ref["margins_prototype"]
+    rows = [[r.degree, r.decision_variables, f"{r.margin:.7f}", f"{exact - r.margin:.1e}",
+             f"{proto[r.degree]}" if r.degree in proto else "-", f"{r.ms_per_solve:.1f}"]
+            for r in rows_]
+    sec = Section("Beyond the paper: the Legendre hierarchy of the classic benchmark "
+                  "(Gu, Kharitonov & Chen), our Table 2",
+                  ["degree", "NDV", "certified margin", "gap to exact", "issue 8 prototype",
+                   "ms per solve"], rows)
+    sec.notes.append(f"exact margin (pi - arccos 0.9)/sqrt(0.19) = {exact:.7f}; degree 0 is the "
+                     f"paper's functional (20) with m = [1] (literature: "
+                     f"{ref['margin_degree_0_literature']})")
+    sec.notes.append("degree d: basis [m; 1 if absent; l_1 ... l_d] on [-r, 0] with zero "
+                     "kernel coefficients; the feasible sets are nested, the margins converge "
+                     "from below")
+    data["hierarchy"] = {"exact_margin": exact, "rows": [r.to_dict() for r in rows_]}
+    return sec
+
+
 @with_single_threaded_blas
 def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) -> Report:
     """Run the paper's examples and compare with the paper.
@@ -227,6 +254,7 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
     sections.append(s2)
     s3, ctx3 = _example_4_2_2(progress, data, quick)
     sections.append(s3)
+    sections.append(_hierarchy(progress, data, quick))
     rep = Report(sections=sections, data=data, wall_time_s=time.perf_counter() - t0)
     if report_dir is not None:
         from .report import write_report
