@@ -17,6 +17,7 @@ import numpy as np
 
 from .._validate import as_positive
 from ..model.system import DelaySystem
+from .augmented import added_functions, augmented_window_data
 
 __all__ = ["WindowData", "window_data", "user_window"]
 
@@ -78,15 +79,15 @@ def window_data(system: DelaySystem, r: float, *, degree: int = 0) -> WindowData
         :func:`~krasovskii.lmi.augmented.augmented_system` of the same degree.
     """
     r = as_positive(r, "r")
-    if degree:
-        from .augmented import augmented_window_data
-        return augmented_window_data(system, r, degree)
-    T, Mt, m0, mr, A3, C3, F, _ = user_window(system, r)
+    base = user_window(system, r)
+    if degree and added_functions(system.basis, degree):
+        return WindowData(r=r, **augmented_window_data(system, r, degree, base))
+    T, Mt, m0, mr, A3, C3, F, _ = base
     n = system.n
     I = np.eye(n)
     kron = (lambda X: np.asarray(X, float)) if n == 1 else (lambda X: np.kron(X, I))  # noqa: E731
     return WindowData(r=r, T=T, M0=kron(m0.reshape(-1, 1)), Mr=kron(mr.reshape(-1, 1)),
-                      Mhat=kron(Mt), F=F, A3=A3, C3=C3, Fk=kron(F))
+                      Mhat=kron(Mt), F=F, A3=A3, C3=C3, Fk=kron(F), degree=int(degree))
 
 
 def user_window(system: DelaySystem, r: float):

@@ -18,7 +18,7 @@ from .._threads import with_single_threaded_blas
 from .._validate import as_positive
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
 from ..model.system import DelaySystem
-from .stability import auto_degrees
+from .degree import auto_degrees
 from .sweep import LMIJudge, SpectralJudge, stability_intervals
 
 __all__ = ["CertifyResult", "certify_windows"]

@@ -10,12 +10,33 @@ from __future__ import annotations
 
 import time
 
-__all__ = ["FLOOR_REL", "STALL_REL", "auto_gamma", "synthesize_auto"]
+__all__ = ["FLOOR_REL", "STALL_REL", "auto_degrees", "auto_gamma", "synthesize_auto",
+           "check_program_size"]
 
 #: gamma within this relative distance of its floor is taken as the floor (0.1 %)
 FLOOR_REL = 1e-3
 #: a degree improving gamma by less than this (relative) ends the search: converged
 STALL_REL = 1e-3
+
+
+def auto_degrees(system: DelaySystem, max_degree: int) -> list:
+    """The degrees 0 ... max_degree that give different LMIs (a degree adding no new
+    function, e.g. below the order of a polynomial kernel basis, is the same as the last)."""
+    from ..lmi.augmented import added_functions
+    out, seen = [], set()
+    for d in range(int(max_degree) + 1):
+        key = len(added_functions(system.basis, d))
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out
+
+
+def check_program_size(program, degree) -> None:
+    """The documented ``sdp_variables`` limit on a program of the given degree."""
+    from .. import limits
+    limits.check("sdp_variables", program.decision_variables, "degree",
+                 shown=f"degree {degree}: {program.decision_variables} variables")
 
 
 def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
@@ -68,22 +89,22 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
     return (best if best is not None else last), tried, history
 
 
-def synthesize_auto(synthesize, system, r, args: dict):
+def synthesize_auto(synthesize, designer, system, r, args: dict):
     """``synthesize(..., degree="auto")``: the whole design (tuning and alternation
-    included) at 0, 1, ... through :func:`auto_gamma`, with the design's floor."""
+    included) at 0, 1, ... through :func:`auto_gamma`, with the design's floor.
+    ``synthesize`` and ``designer`` are :func:`~krasovskii.tasks.synthesis.synthesize` and
+    its ``Designer`` (passed in: this module sits below the synthesis)."""
     from dataclasses import replace
 
     from ..lmi.augmented import as_degree
     from ..model.supply import SupplyRate
     from .floors import gamma_floor
-    from .stability import auto_degrees
-    from .synthesis import Designer
     kw = {k: v for k, v in args.items()
           if k not in ("system", "r", "degree", "max_degree", "time_budget")}
     degrees = auto_degrees(system, as_degree(args["max_degree"], "max_degree",
                                              allow_auto=False))
     # the largest design must fit the documented limits before any work starts
-    Designer(system, r, supply=kw["supply"], uncertainty=kw["uncertainty"],
+    designer(system, r, supply=kw["supply"], uncertainty=kw["uncertainty"],
              solver=kw["solver"], engine=kw["engine"], options=kw["options"],
              degree=degrees[-1], multipliers=kw["multipliers"])
     floor = gamma_floor(system, kw["supply"] or SupplyRate.l2_gain(), kw["uncertainty"])

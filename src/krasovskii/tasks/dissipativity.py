@@ -8,7 +8,6 @@ import numpy as np
 
 from dataclasses import replace
 
-from .. import limits
 from .._validate import as_matrix, as_positive
 from ..errors import SolverFailure
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
@@ -19,6 +18,7 @@ from .results import DissipativityResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
+from .degree import check_program_size
 from .floors import gamma_floor
 
 __all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
@@ -181,7 +181,7 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
     def run_at(d):
         lsys = augmented_system(system, d)
         program = dissipativity_program(lsys, supply)
-        _check_size(program, d)
+        check_program_size(program, d)
         data = window_data(system, r, degree=d).as_dict()
         try:
             program, sol, _ = solve_certified(
@@ -222,7 +222,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     def run_at(d):
         lsys = augmented_system(system, d)
         program = robust_analysis_program(lsys, supply, uncertainty, K, multipliers=multipliers)
-        _check_size(program, d)
+        check_program_size(program, d)
         wd = window_data(system, r, degree=d)
         data = {**wd.as_dict(),
                 "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T,
@@ -245,18 +245,13 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     return _with_checks(res, system.closed_loop(K), r) if check else res
 
 
-def _check_size(program, d):
-    limits.check("sdp_variables", program.decision_variables, "degree",
-                 shown=f"degree {d}: {program.decision_variables} variables")
-
-
 def _run_degrees(run_at, system, degree, max_degree, time_budget, floor):
     """One degree, or ``"auto"`` through :func:`~krasovskii.tasks.degree.auto_gamma`."""
     degree = as_degree(degree)
     if degree != "auto":
         return run_at(degree)
     from .degree import auto_gamma
-    from .stability import auto_degrees
+    from .degree import auto_degrees
     degrees = auto_degrees(system, as_degree(max_degree, "max_degree", allow_auto=False))
     best, tried, history = auto_gamma(run_at, degrees, floor=floor, time_budget=time_budget)
     msg = best.message

@@ -5,11 +5,11 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from .. import limits
 from ..errors import SolverFailure
 from ..lmi.analysis import stability_program
-from ..lmi.augmented import MAX_AUTO_DEGREE, added_functions, as_degree, augmented_system
+from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.data import window_data
+from .degree import auto_degrees, check_program_size
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
 from ..model.system import DelaySystem
@@ -55,8 +55,7 @@ class StabilityTest:
         self.system = system
         self.degree = as_degree(degree, allow_auto=False)
         self.program = stability_program(augmented_system(system, self.degree))
-        limits.check("sdp_variables", self.program.decision_variables, "degree",
-                     shown=f"degree {self.degree}: {self.program.decision_variables} variables")
+        check_program_size(self.program, self.degree)
         self.solver = Solver(self.program, solver=solver, engine=engine, options=options)
         self.margin_tol = as_positive(margin_tol, "margin_tol")
 
@@ -141,18 +140,6 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
                        message="LMIs certified but the spectral abscissa is >= 0: contradiction, "
                                "please report")
     return replace(res, spectral_abscissa=a)
-
-
-def auto_degrees(system: DelaySystem, max_degree: int) -> list:
-    """The degrees 0 ... max_degree that give different LMIs (a degree adding no new
-    function, e.g. below the order of a polynomial kernel basis, is the same as the last)."""
-    out, seen = [], set()
-    for d in range(int(max_degree) + 1):
-        key = len(added_functions(system.basis, d))
-        if key not in seen:
-            seen.add(key)
-            out.append(d)
-    return out
 
 
 def _auto_degree(system, r, max_degree, time_budget, kw):

@@ -55,7 +55,7 @@ class LMIJudge:
 
     def _degrees(self):
         if self.degree == "auto":
-            from .stability import auto_degrees
+            from .degree import auto_degrees
             return auto_degrees(self.system, self.max_degree)
         return [self.degree]
 

@@ -24,9 +24,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .. import limits
 from .._validate import as_positive, as_real
 from .dissipativity import result_from_solution, solve_certified
+from .degree import check_program_size
 from .floors import gamma_floor
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..errors import SolverFailure, ValidationError
@@ -81,9 +81,7 @@ class Designer:
             self._design_factory = lambda sup, bound: theorem2_program(
                 lsys, sup, uncertainty, margin_bound=bound, multipliers=multipliers)
         self.design_program = self._design_factory(self.supply, None)
-        limits.check("sdp_variables", self.design_program.decision_variables, "degree",
-                     shown=f"degree {self.degree}: {self.design_program.decision_variables} "
-                           "variables")
+        check_program_size(self.design_program, self.degree)
         if uncertainty is not None:
             self.base["unc_H"] = uncertainty_H_rows(
                 self.design_program.constant_data["unc_blocks"], self.wd.T, system.n,
@@ -193,13 +191,11 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                time_budget: Optional[float] = None, multipliers: str = "block") -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
 
-    ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, the
-    tuning and the alternation (:mod:`krasovskii.lmi.augmented`; 0 is the paper's);
-    ``"auto"`` runs the whole design at 0, 1, ... and keeps the best certified gamma,
-    stopping when it reaches its floor within 0.1 % (sigma_max(D2), robust: the worst
-    admissible feedthrough, :mod:`.floors`), stops improving, or at ``max_degree`` /
-    after ``time_budget`` seconds.  ``multipliers``: Lemma 6 with one multiplier per
-    uncertainty block (default) or the paper's single kappa.
+    ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, tuning
+    and alternation (:mod:`krasovskii.lmi.augmented`; 0 is the paper's); ``"auto"`` keeps
+    the best certified gamma of degrees 0, 1, ... (:func:`.degree.auto_gamma`: until the
+    floor of :mod:`.floors` within 0.1 %, no improvement, ``max_degree`` or
+    ``time_budget`` s).  ``multipliers``: Lemma 6 per uncertainty block, or "single".
 
     Parameters
     ----------
@@ -230,7 +226,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     if degree == "auto":
         args = dict(locals())
         from .degree import synthesize_auto
-        return synthesize_auto(synthesize, system, r, args)
+        return synthesize_auto(synthesize, Designer, system, r, args)
     t0 = time.perf_counter()
     rho = system.rho
     rounds = (3 if degree == 0 else 6) if rounds is None else rounds
