@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import threading
 import time
+import weakref
 from dataclasses import replace
 
 from ..errors import SolverFailure
@@ -129,7 +131,7 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         res = _auto_degree(system, r, as_degree(max_degree, "max_degree", allow_auto=False),
                            time_budget, kw)
     else:
-        res = StabilityTest(system, degree=degree, **kw)(r)
+        res = compiled_test(system, degree, **kw)(r)
     if not check:
         return res
     from ..judges.spectrum import spectral_abscissa
@@ -146,11 +148,11 @@ def _auto_degree(system, r, max_degree, time_budget, kw):
     r = as_positive(r, "r")
     degrees = auto_degrees(system, max_degree)
     # the largest program must fit the documented limits before any work starts
-    StabilityTest(system, degree=degrees[-1], **kw)
+    compiled_test(system, degrees[-1], **kw)
     t0 = time.perf_counter()
     tried, res = [], None
     for d in degrees:
-        res = StabilityTest(system, degree=d, **kw)(r)
+        res = compiled_test(system, d, **kw)(r)
         tried.append(d)
         if res.feasible:
             return replace(res, degrees_tried=tuple(tried))
@@ -161,3 +163,31 @@ def _auto_degree(system, r, max_degree, time_budget, kw):
             + "); the LMIs can only prove stability, this is not a proof of instability. "
             f"Last: {res.message}")
     return replace(res, degrees_tried=tuple(tried), message=note)
+
+
+_COMPILED = threading.local()
+
+
+def compiled_test(system: DelaySystem, degree: int, **kw) -> StabilityTest:
+    """The :class:`StabilityTest` of ``system`` at ``degree``, compiled once per thread.
+
+    :func:`analyze_stability` called in a loop (a delay at a time, or degree after degree)
+    reuses the compiled program and its data-update path instead of recompiling.  The
+    cache is local to the calling thread (a compiled solver is not shared between
+    threads) and holds the system weakly; options that are not hashable bypass it.
+    """
+    try:
+        key = (int(degree), tuple(sorted(kw.items(), key=lambda kv: kv[0])))
+        hash(key)
+    except TypeError:
+        return StabilityTest(system, degree=degree, **kw)
+    cache = getattr(_COMPILED, "tests", None)
+    if cache is None:
+        cache = _COMPILED.tests = weakref.WeakKeyDictionary()
+    per_system = cache.setdefault(system, {})
+    test = per_system.get(key)
+    if test is None:
+        if len(per_system) > 16:
+            per_system.clear()
+        test = per_system[key] = StabilityTest(system, degree=degree, **kw)
+    return test

@@ -35,16 +35,28 @@ class LMIJudge:
     smallest degree 0, 1, ... ``max_degree`` that holds (the feasible sets are nested, so
     this is "certified at ``max_degree``", reached as cheaply as possible).
 
+    ``reuse`` (default True): before solving at r, the last certificate found is
+    re-checked with the data at r (every block rebuilt in float64 and its eigenvalues
+    checked, as after a solve); if it holds with the margin it is a certificate at r and
+    no SDP is solved.  Neighbouring points of a sweep share most certificates, so only
+    the points near a boundary and the uncertified ones cost a solve.  Sound either way
+    (a verdict "stable" always rests on a checked certificate at that very r); the value
+    returned is then the re-checked smallest eigenvalue instead of t*.
+
     Picklable: the compiled programs are rebuilt lazily in each process.
     """
 
     name = "lmi"
 
     def __init__(self, system: DelaySystem, *, solver: str = "CLARABEL", engine: str = "auto",
-                 margin_tol: Optional[float] = None, degree=0, max_degree: int = None):
+                 margin_tol: Optional[float] = None, degree=0, max_degree: int = None,
+                 reuse: bool = True):
         from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
         self.system, self.solver_name, self.engine = system, solver, engine
         self.margin_tol = margin_tol
+        self.reuse = bool(reuse)
+        self._last = {}  # degree -> the variables of the last certificate
+        self.reused = 0
         self.degree = as_degree(degree)
         self.max_degree = as_degree(MAX_AUTO_DEGREE if max_degree is None else max_degree,
                                     "max_degree", allow_auto=False)
@@ -71,13 +83,27 @@ class LMIJudge:
     def __getstate__(self):
         st = dict(self.__dict__)
         st["_tests"] = {}
+        st["_last"] = {}
         return st
+
+    def _reused(self, d, test, r):
+        """The last certificate of degree ``d`` re-checked at ``r``: its margin, or None."""
+        values = self._last.get(d)
+        if values is None:
+            return None
+        from ..lmi.data import window_data
+        from ..lmi.solve import check_certificate
+        data = window_data(self.system, r, degree=d).as_dict()
+        checks = check_certificate(test.program, values, data)
+        margin = min(c.min_eigenvalue for c in checks)
+        return margin if margin > test.margin_tol else None
 
     def info(self) -> dict:
         """What the sweep result reports about this judge (degree, program size)."""
         degs = self._degrees()
         out = {"degree": self.degree,
-               "decision_variables": self._get(degs[-1]).decision_variables}
+               "decision_variables": self._get(degs[-1]).decision_variables,
+               "certificates_reused": self.reused}
         if self.degree == "auto":
             out["max_degree"] = self.max_degree
             out["degrees_used"] = {str(k): v for k, v in sorted(self.degrees_used.items())}
@@ -86,8 +112,17 @@ class LMIJudge:
     def __call__(self, r: float):
         res = None
         for d in self._degrees():
-            res = self._get(d)(r)
+            test = self._get(d)
+            if self.reuse:
+                margin = self._reused(d, test, r)
+                if margin is not None:
+                    self.reused += 1
+                    self.degrees_used[d] = self.degrees_used.get(d, 0) + 1
+                    return True, float(margin)
+            res = test(r)
             if res.feasible:
+                if self.reuse:
+                    self._last[d] = res.variables
                 self.degrees_used[d] = self.degrees_used.get(d, 0) + 1
                 break
         return bool(res.feasible), float(res.margin)
