@@ -62,13 +62,16 @@ def ratio(system, degree=4, count=25):
 
 
 def sweep(system):
+    judge = LMIJudge(system, degree=4)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = stability_intervals(LMIJudge(system, degree=4), 0.1, 7.0, tol=1e-6)
+    res = stability_intervals(judge, 0.1, 7.0, tol=1e-6)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     end = res.intervals[-1][1]
     print(f"sweep --from 0.1 --to 7 --degree 4 --tol 1e-6: {res.intervals}, right end "
           f"{end:.7f} (exact - end = {paper.exact_margin_gkc() - end:.1e}), "
-          f"{res.evaluations} solves, {wall:.1f} s wall, {cpu:.1f} s CPU\n")
+          f"{res.evaluations} evaluations ({res.evaluations - judge.reused} SDP solves, "
+          f"{judge.reused} certificates re-checked at the next delay), {wall:.1f} s wall, "
+          f"{cpu:.1f} s CPU = {1e3 * cpu / res.evaluations:.1f} ms CPU per evaluation\n")
 
 
 def scaling():
