@@ -116,7 +116,8 @@ def test_persistent_solver_gives_the_same_answer_as_a_fresh_one(progs):
 def test_unknown_solver_and_option_are_clear_errors(progs):
     from krasovskii.errors import ValidationError
     prog, data = progs["stability"]
-    with pytest.raises(ValidationError, match="solver 'NOPE': not installed"):
+    with pytest.raises(ValidationError, match=r"^solver 'NOPE': not installed \(cvxpy knows no "
+                                              r"such solver\); installed solvers with the PSD cone"):
         Solver(prog, solver="nope")
     with pytest.raises(ValidationError, match="not a Clarabel setting"):
         Solver(prog, options={"no_such_setting": 1}).solve(data)
@@ -134,7 +135,7 @@ def test_tables_are_used_only_for_bilinear_blocks():
                 Block("decay", lambda v, d, xp: (d["r"] ** 2 - 1.0) * v["P"], -1, True)),
         objective="margin", normalization=lambda v, d, xp: xp.trace(v["P"]),
         parameters=("r",))
-    persistent = Solver(prog)
+    persistent = Solver(prog, reuse=True)
     for r in (0.5, 0.9, 1.5, 0.7, 2.0):
         t1 = persistent.solve({"r": r}).margin
         t2 = Solver(prog).solve({"r": r}).margin

@@ -15,6 +15,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as sla
 
+from .._threads import MPMATH_LOCK, mpmath_workdps
 from ..errors import KernelError
 
 __all__ = ["legendre_window", "cross_gram", "blocks", "assemble_float", "assemble_mp",
@@ -49,7 +50,7 @@ def legendre_window(D: int, r: float):
 def _shift_back(D: int) -> np.ndarray:
     """expm(-(L r)^T), independent of r (L r is), computed once in extended precision."""
     import mpmath
-    with mpmath.workdps(40):
+    with mpmath_workdps(40):
         Lr = mpmath.zeros(D + 1, D + 1)
         for jj in range(D + 1):
             for ii in range(jj - 1, -1, -2):
@@ -152,7 +153,7 @@ def _final_window(M, b0, r):
     except ImportError:  # pragma: no cover - python-flint is a dependency
         pass
     import mpmath
-    with mpmath.workdps(dps):
+    with mpmath_workdps(dps):
         mp = lambda Z: mpmath.matrix(np.atleast_2d(Z).tolist())  # noqa: E731
         Gm, bm = _van_loan_mp(mp(M), mp(b0.reshape(-1, 1)), mpmath.mpf(r))
         return np.array(Gm.tolist(), dtype=float), np.array(bm.tolist(), dtype=float).ravel()
@@ -162,6 +163,7 @@ def _van_loan_arb(M, b0, r, dps):
     """:func:`_final_window`'s Gram matrix and b(-r) in ball arithmetic (python-flint)."""
     import flint
     k = M.shape[0]
+    MPMATH_LOCK.acquire()  # flint keeps its precision globally too
     old = flint.ctx.prec
     flint.ctx.prec = int(dps * 3.33) + 16
     try:
@@ -182,6 +184,7 @@ def _van_loan_arb(M, b0, r, dps):
         return tof(G), tof(br).ravel()
     finally:
         flint.ctx.prec = old
+        MPMATH_LOCK.release()
 
 
 def _van_loan_mp(M, b0, r):
@@ -213,7 +216,7 @@ def assemble_mp(Mb, b0, rho, r):
     a = Mb.shape[0] - rho
     mp = lambda Z: mpmath.matrix(np.atleast_2d(Z).tolist())  # noqa: E731
     tof = lambda Z: np.array(Z.tolist(), dtype=float)  # noqa: E731
-    with mpmath.workdps(40):
+    with mpmath_workdps(40):
         rr = mpmath.mpf(r)
         Mm, bm = mp(Mb), mp(b0.reshape(-1, 1))
         G, _ = _van_loan_mp(Mm, bm, rr)

@@ -14,7 +14,7 @@ from .analysis import functional_block, lyapunov_variables
 from .blocks import bmat, dsum, kron_eye
 from .dissipative import (_gamma_vars, _I_tilde, _objective, _synthesis_blocks, _system_data,
                           _zcols, psi_matrix, supply_slot, synthesis_variables, theta_matrix)
-from .program import Block, LMIProgram, Var
+from .program import Block, LMIProgram, Var, variable
 
 __all__ = ["theorem2_program", "robust_analysis_program"]
 
@@ -135,13 +135,34 @@ def _multiplier_vars(name, uncertainty, multipliers):
     return tuple(Var(nm, (1, 1), True) for nm in names)
 
 
-def _mult(v, vars_):
-    return [v[x.name] for x in vars_]
+def _mult(v, d):
+    """The multipliers of Lemma 6 (names in the program's data ``unc_mult``)."""
+    return [v[nm] for nm in d["unc_mult"]]
 
 
 def _positivity(vars_, equation):
-    return tuple(Block(x.name, (lambda nm: lambda v, d, xp: v[nm])(x.name), +1, True, equation,
-                       static=True) for x in vars_)
+    return tuple(Block(x.name, variable(x.name), +1, True, equation, static=True) for x in vars_)
+
+
+# the robust blocks (module-level functions, so that the programs can be pickled)
+def _robust_theta(v, d, xp):
+    """(62) in lambda_i = 1/kappa_i: Lemma 6 on Theta of (22)."""
+    return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
+                   _H_matrix(v, d, xp, synthesis=True), d, xp, mult=_mult(v, d), congruent=True)
+
+
+def _robust_psi(v, d, xp):
+    """(67) with Lemma 6 (59): Psi of (33) of the closed loop."""
+    return _lemma6(psi_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=False),
+                   _H_matrix(v, d, xp, synthesis=False), d, xp, mult=_mult(v, d),
+                   congruent=False)
+
+
+def _robust_slack(v, d, xp):
+    """(40) with Lemma 6 (59), X = I and V = K fixed."""
+    return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
+                   _H_matrix(v, d, xp, synthesis=True), d, xp, mult=_mult(v, d),
+                   congruent=False)
 
 
 def theorem2_program(system, supply, uncertainty, *, margin_bound=None,
@@ -158,19 +179,13 @@ def theorem2_program(system, supply, uncertainty, *, margin_bound=None,
         from ..errors import DimensionError
         raise DimensionError("B1: synthesis needs a control input (B1 has no columns)")
     slot = supply_slot(supply, system.m, system.q)
-
     lams = _multiplier_vars("lam", uncertainty, multipliers)
-
-    def robust(v, d, xp):
-        return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
-                       _H_matrix(v, d, xp, synthesis=True), d, xp, mult=_mult(v, lams),
-                       congruent=True)
-
-    blocks = _synthesis_blocks() + (Block("robust theta", robust, -1, True, "(62)"),) \
+    blocks = _synthesis_blocks() + (Block("robust theta", _robust_theta, -1, True, "(62)"),) \
         + _positivity(lams, "(62)")
     variables = synthesis_variables(system.n, system.rho, system.p, slot) + lams
     return LMIProgram(name="theorem2", variables=variables, blocks=blocks, **_objective(slot, margin_bound),
-                      constant_data={**_system_data(system, slot), **uncertainty_data(uncertainty, system)},
+                      constant_data={**_system_data(system, slot), **uncertainty_data(uncertainty, system),
+                                     "unc_mult": tuple(x.name for x in lams)},
                       equations="(21), (62)")
 
 
@@ -182,21 +197,15 @@ def robust_analysis_program(system, supply, uncertainty, K, *, margin_bound=None
     supply.check_dimensions(system.m, system.q)
     slot = supply_slot(supply, system.m, system.q)
     cl = system.closed_loop(K)
-
     kaps = _multiplier_vars("kappa", uncertainty, multipliers)
-
-    def robust(v, d, xp):
-        return _lemma6(psi_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=False),
-                       _H_matrix(v, d, xp, synthesis=False), d, xp, mult=_mult(v, kaps),
-                       congruent=False)
-
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
-              Block("robust dissipation", robust, -1, True, "(67), (59)")) \
+              Block("S", variable("S"), +1, True, "(49)", static=True),
+              Block("U", variable("U"), +1, True, "(49)", static=True),
+              Block("robust dissipation", _robust_psi, -1, True, "(67), (59)")) \
         + _positivity(kaps, "(59)")
     variables = lyapunov_variables(system.n, system.rho) + _gamma_vars(slot) + kaps
-    data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float)}
+    data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float),
+            "unc_mult": tuple(x.name for x in kaps)}
     return LMIProgram(name="robust analysis", variables=variables, blocks=blocks,
                       **_objective(slot, margin_bound),
                       constant_data=data, equations="(49), (67), (59)")
@@ -234,22 +243,17 @@ def robust_slack_program(system, supply, uncertainty, *, margin_bound=None,
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
     kaps = _multiplier_vars("kappa", uncertainty, multipliers)
-
-    def robust(v, d, xp):
-        return _lemma6(theta_matrix(v, d, xp), _G_matrix(v, d, xp, synthesis=True),
-                       _H_matrix(v, d, xp, synthesis=True), d, xp, mult=_mult(v, kaps),
-                       congruent=False)
-
     variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n))) + kaps)
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
-              Block("S", lambda v, d, xp: v["S"], +1, True, "(49)", static=True),
-              Block("U", lambda v, d, xp: v["U"], +1, True, "(49)", static=True),
-              Block("robust slack theta", robust, -1, True, "(40), (59)")) \
+              Block("S", variable("S"), +1, True, "(49)", static=True),
+              Block("U", variable("U"), +1, True, "(49)", static=True),
+              Block("robust slack theta", _robust_slack, -1, True, "(40), (59)")) \
         + _positivity(kaps, "(59)")
     return LMIProgram(name="robust slack analysis", variables=variables, blocks=blocks,
                       **_objective(slot, margin_bound),
                       constant_data={**_system_data(system, slot),
-                                     **uncertainty_data(uncertainty, system)},
+                                     **uncertainty_data(uncertainty, system),
+                                     "unc_mult": tuple(x.name for x in kaps)},
                       equations="(40), (49), (59)")

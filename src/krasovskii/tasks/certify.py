@@ -136,7 +136,7 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
 
     def judge(d):
         if d not in judges:
-            judges[d] = _Counted(LMIJudge(system, solver=solver, degree=d))
+            judges[d] = _Counted(LMIJudge(system, solver=solver, degree=d, reuse=True))
         return judges[d]
 
     judge(degrees[-1])  # the largest program must fit the documented limits first

@@ -9,17 +9,18 @@ import numpy as np
 from dataclasses import replace
 
 from .._validate import as_matrix, as_positive
-from ..errors import SolverFailure
+from ..errors import KrasovskiiError, SolverFailure
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
-from .results import DissipativityResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus
-from ..model.supply import SupplyRate
-from ..model.system import DelaySystem
+from .checks import gain_check, spectral_check
 from .degree import check_program_size
 from .floors import gamma_floor
+from .results import DissipativityResult, Verdict
+from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
+from ..model.supply import SupplyRate
+from ..model.system import DelaySystem
 
 __all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
            "solve_certified"]
@@ -117,6 +118,11 @@ def result_from_solution(sol, program, r, supply, *, equations) -> Dissipativity
                                equations=equations)
 
 
+def _data_failure(exc, r) -> str:
+    return (f"the LMI data at r = {r:g} could not be computed ({type(exc).__name__}: {exc}); "
+            "the system's numbers are probably ill-scaled")
+
+
 def _failure(program, r, supply, exc, equations):
     return DissipativityResult(verdict=Verdict.INCONCLUSIVE, gamma=None, certified=False, r=r,
                                decision_variables=program.decision_variables, solver="?",
@@ -126,23 +132,45 @@ def _failure(program, r, supply, exc, equations):
 
 
 def _with_checks(res, system, r, robust=False):
-    """Attach the independent judges: spectral abscissa and (L2) the true gain."""
+    """Attach the independent judges: spectral abscissa and (L2) the true gain.
+
+    Only *known* judges count (:mod:`.checks`): a certificate against a known abscissa
+    >= 0, or a certified gamma below a known true gain, is a contradiction ("please
+    report"); an unknown judge is said so, with its reason, and changes no verdict.  An
+    uncertified answer for a system with a known abscissa >= 0 is the exact answer
+    "unstable: no finite gamma": (33) with (49) implies stability (w = 0), so no supply
+    rate can be certified for it.
+    """
     from dataclasses import replace
-    from ..judges.spectrum import spectral_abscissa
-    a = float(spectral_abscissa(system, r))
+    spec = spectral_check(system, r)
     gain = None
-    if a < 0 and system.m and system.q:
-        from ..judges.frequency import l2_gain
-        gain = float(l2_gain(system, r).gain)
-    res = replace(res, spectral_abscissa=a, l2_gain=gain)
+    notes = []
+    if not spec.known:
+        notes.append(spec.describe("spectrum"))
+    elif spec.stable and system.m and system.q:
+        g = gain_check(system, r, spec)
+        if g.known:
+            gain = g.gain
+        else:
+            notes.append(f"true L2 gain unknown: {g.reason}")
+    res = replace(res, spectral_abscissa=spec.abscissa, l2_gain=gain)
     bad = None
-    if res.feasible and a >= 0:
-        bad = "LMIs certified but the spectral abscissa is >= 0"
+    if res.feasible and spec.unstable:
+        bad = "LMIs certified but the spectral abscissa is >= 0 (a verified root of a complete spectrum)"
     elif res.feasible and res.gamma is not None and gain is not None and gain > res.gamma * (1 + 1e-6):
         bad = f"certified gamma {res.gamma:.6g} is below the true L2 gain {gain:.6g}"
     if bad:
-        res = replace(res, verdict=Verdict.INCONCLUSIVE, certified=False, gamma=None,
-                      message=f"{bad}: contradiction, please report")
+        return replace(res, verdict=Verdict.INCONCLUSIVE, certified=False, gamma=None,
+                       message=f"{bad}: contradiction, please report")
+    if not res.feasible and spec.unstable:
+        what = "no finite gamma" if res.supply.startswith("L2") else "not dissipative"
+        who = "the nominal closed loop" if robust else "the system"
+        return replace(res, verdict=Verdict.INFEASIBLE, certified=False, gamma=None,
+                       message=f"unstable: {what} ({who} has a verified characteristic root "
+                               f"with Re s = {spec.abscissa:+.6g} >= 0, and the LMIs "
+                               f"{res.equations} imply stability)")
+    if notes:
+        res = replace(res, message=f"{res.message}; " + "; ".join(notes))
     return res
 
 
@@ -159,9 +187,14 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         Open loop, or ``system.closed_loop(K)``.
     supply : SupplyRate, optional
         Default: L2 gain with gamma minimised.
+    solver : str
+        An installed solver with the PSD cone (checked first).
     check : bool
         Also compute the spectral abscissa and, for a stable system with an output, the
-        true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).
+        true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).  A
+        system whose abscissa is known to be >= 0 gets the verdict "infeasible" with the
+        message "unstable: no finite gamma" (the LMIs imply stability); unknown judges are
+        reported with their reason, never as a contradiction.
     degree : int or "auto"
         The Legendre degree of the functional (:mod:`krasovskii.lmi.augmented`; 0 is the
         paper's).  ``"auto"``: 0, 1, ... until gamma reaches its floor sigma_max(D2)
@@ -175,6 +208,7 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         every block re-checked in float64; ``gamma_floor`` = sigma_max(D2) for L2 supplies.
     """
     r = as_positive(r, "r")
+    solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     floor = gamma_floor(system, supply)
 
@@ -182,7 +216,13 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         lsys = augmented_system(system, d)
         program = dissipativity_program(lsys, supply)
         check_program_size(program, d)
-        data = window_data(system, r, degree=d).as_dict()
+        try:
+            data = window_data(system, r, degree=d).as_dict()
+        except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as exc:  # ill-scaled data: a status, not a crash
+            return replace(_failure(program, r, supply, _data_failure(exc, r), "(33), (49)"),
+                           degree=d)
         try:
             program, sol, _ = solve_certified(
                 lambda sup, bound: dissipativity_program(lsys, sup, margin_bound=bound),
@@ -213,6 +253,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     omega -> infinity (:func:`~krasovskii.tasks.floors.robust_feedthrough_floor`).
     """
     r = as_positive(r, "r")
+    solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     if K is None:
         K = np.zeros((system.p, system.n))
@@ -223,7 +264,13 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
         lsys = augmented_system(system, d)
         program = robust_analysis_program(lsys, supply, uncertainty, K, multipliers=multipliers)
         check_program_size(program, d)
-        wd = window_data(system, r, degree=d)
+        try:
+            wd = window_data(system, r, degree=d)
+        except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as exc:  # ill-scaled data: a status, not a crash
+            return replace(_failure(program, r, supply, _data_failure(exc, r),
+                                    "(49), (67), (59)"), degree=d)
         data = {**wd.as_dict(),
                 "unc_H": uncertainty_H_rows(program.constant_data["unc_blocks"], wd.T,
                                             system.n, added=wd.added)}
@@ -242,7 +289,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
     res = replace(res, gamma_floor=floor)
     # the nominal closed loop is one member of the set: its roots and gain must comply
-    return _with_checks(res, system.closed_loop(K), r) if check else res
+    return _with_checks(res, system.closed_loop(K), r, robust=True) if check else res
 
 
 def _run_degrees(run_at, system, degree, max_degree, time_budget, floor):
