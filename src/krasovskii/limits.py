@@ -125,6 +125,8 @@ _TABLE = [
           "least explicit solver steps of one simulation, ||A_aug|| T / 6 (stiff data)",
           soft=True),
     # ---- the SDP
+    Limit("lmi_degree", 20, "the Legendre degree of the LMI functional (--degree, --max-degree)",
+          soft=True),
     Limit("sdp_variables", 20_000, "decision variables of one LMI program", soft=True),
     Limit("sdp_memory", 4e9, "estimated memory of one LMI program", soft=True,
           unit=" bytes"),

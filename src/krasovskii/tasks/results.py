@@ -56,9 +56,14 @@ class AnalysisResult:
     message: str = ""
     equations: str = "(49), (52)"
     spectral_abscissa: Optional[float] = None
+    #: the Legendre degree of the functional used (0: the paper's (20))
+    degree: int = 0
+    #: the degrees tried (``degree="auto"``: 0, 1, ... up to the one used or the cap)
+    degrees_tried: tuple = ()
 
     def to_dict(self) -> dict:
-        return {
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
             "feasible": bool(self.feasible),
             "certified": bool(self.certified),
             "margin": float(self.margin),
@@ -85,6 +90,7 @@ class AnalysisResult:
         rows = [("verdict", self.verdict.value), ("delay r", f"{self.r:g}"),
                 ("margin t*", f"{self.margin:.3e} (tol {self.margin_tol:.0e})"),
                 ("certified", str(self.certified)),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
@@ -115,13 +121,25 @@ class DissipativityResult:
     equations: str = "(33), (49)"
     spectral_abscissa: Optional[float] = None
     l2_gain: Optional[float] = None
+    #: the Legendre degree of the functional used (0: the paper's (20)), the degrees
+    #: tried (``degree="auto"``) and one record per degree tried
+    degree: int = 0
+    degrees_tried: tuple = ()
+    degree_history: tuple = ()
+    #: no certified L2 gain can be below it: sigma_max(D2), or for robust analysis the
+    #: worst admissible feedthrough as omega -> infinity (None for other supplies)
+    gamma_floor: Optional[float] = None
 
     @property
     def feasible(self) -> bool:
         return self.verdict == Verdict.FEASIBLE
 
     def to_dict(self) -> dict:
-        return {"gamma": self.gamma, "certified": bool(self.certified),
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+                "degree_history": list(self.degree_history),
+                "gamma_floor": self.gamma_floor,
+                "gamma": self.gamma, "certified": bool(self.certified),
                 "decision_variables": int(self.decision_variables),
                 "verdict": self.verdict.value, "feasible": self.feasible,
                 "delay": float(self.r), "supply": self.supply, "solver": self.solver,
@@ -134,6 +152,7 @@ class DissipativityResult:
         rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
                 ("gamma", "-" if self.gamma is None else f"{self.gamma:.6g}"),
                 ("certified", str(self.certified)), ("delay r", f"{self.r:g}"),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
@@ -141,9 +160,19 @@ class DissipativityResult:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         if self.l2_gain is not None:
             rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
+        if self.gamma_floor is not None:
+            rows.append(("gamma floor (w -> inf)", f"{self.gamma_floor:.6g}"))
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _degree_text(degree, tried) -> str:
+    """"2" or "2 (tried 0, 1, 2)" for the degree row of a table."""
+    tried = tuple(tried or ())
+    if len(tried) > 1:
+        return f"{degree} (tried {', '.join(str(d) for d in tried)})"
+    return str(degree)
 
 
 def _check_rows(checks):
@@ -199,9 +228,19 @@ class SynthesisResult:
     checks: tuple = ()
     message: str = ""
     equations: str = ""
+    #: the Legendre degree of every LMI of the design (0: the paper's), the degrees tried
+    #: (``degree="auto"``) with one record each, and the floor no gamma can beat
+    degree: int = 0
+    degrees_tried: tuple = ()
+    degree_history: tuple = ()
+    gamma_floor: Optional[float] = None
 
     def to_dict(self) -> dict:
-        return {"K": None if self.K is None else np.asarray(self.K).tolist(),
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+                "degree_history": list(self.degree_history),
+                "gamma_floor": self.gamma_floor,
+                "K": None if self.K is None else np.asarray(self.K).tolist(),
                 "gamma": self.gamma, "gamma_design": self.gamma_design,
                 "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
                 "closed_loop_abscissa": self.closed_loop_abscissa,
@@ -219,7 +258,9 @@ class SynthesisResult:
         rows = [("verdict", self.verdict.value), ("design", self.equations),
                 ("supply rate", self.supply), ("K", K), ("gamma (certified)", f(self.gamma)),
                 ("gamma design", f(self.gamma_design)), ("gamma re-analysis", f(self.gamma_analysis)),
+                ("gamma floor (w -> inf)", f(self.gamma_floor)),
                 ("certified", str(self.certified)),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
                 ("closed-loop abscissa", f(self.closed_loop_abscissa)),
                 ("closed-loop L2 gain", f(self.closed_loop_l2_gain)),
                 ("decision variables", str(self.decision_variables)),

@@ -16,10 +16,7 @@ from __future__ import annotations
 from .._threads import with_single_threaded_blas  # noqa: I001
 
 import math
-import threading
 import time
-import uuid
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -31,89 +28,9 @@ from .._validate import as_positive, as_real
 from ..errors import ValidationError
 from ..model.system import DelaySystem
 from .checks import spectral_check
+from .lmi_judge import _COMPILED, LMIJudge  # noqa: F401 (the per-process cache)
 
 __all__ = ["LMIJudge", "SpectralJudge", "SweepResult", "stability_intervals", "make_judge"]
-
-
-#: compiled stability tests of this process, by judge token: a judge pickled to a worker
-#: compiles its program once per worker process, not once per point
-_COMPILED: "OrderedDict[str, object]" = OrderedDict()
-_COMPILED_LOCK = threading.Lock()
-_COMPILED_MAX = 16
-
-
-class LMIJudge:
-    """Verdict of the LMIs (49) + (52): stable iff feasible and certified.
-
-    Thread-safe: one :class:`~krasovskii.tasks.stability.StabilityTest` shared by every
-    thread, whose solver compiles one engine per thread.  Cheap to pickle: the compiled
-    test is dropped (``__getstate__``); in a worker process the copies of one judge share
-    one compiled test (a per-process cache keyed by the judge's token), so the program
-    compiles once per worker.
-
-    The value returned beside the verdict is t*, or NaN when the LMIs could not be decided
-    (solver trouble, a failed float64 re-check): unknown, read as not stable.
-    """
-
-    name = "lmi"
-
-    def __init__(self, system: DelaySystem, *, solver: str = "CLARABEL", engine: str = "auto",
-                 margin_tol: Optional[float] = None):
-        from ..lmi.solve import check_solver
-        self.system, self.solver_name, self.engine = system, check_solver(solver), engine
-        self.margin_tol = margin_tol
-        self._token = uuid.uuid4().hex
-        self._test = None
-        self._lock = threading.Lock()
-
-    def __getstate__(self):
-        st = dict(self.__dict__)
-        st["_test"] = None
-        st.pop("_lock", None)
-        return st
-
-    def __setstate__(self, st):
-        self.__dict__.update(st)
-        self._lock = threading.Lock()
-        self._shared = True  # a copy: share the compiled test of this process
-
-    def _compiled(self):
-        test = self._test
-        if test is not None:
-            return test
-        with self._lock:
-            if self._test is None:
-                shared = getattr(self, "_shared", False)
-                if shared:
-                    with _COMPILED_LOCK:
-                        test = _COMPILED.get(self._token)
-                if test is None:
-                    from .stability import DEFAULT_MARGIN_TOL, StabilityTest
-                    test = StabilityTest(self.system, solver=self.solver_name,
-                                         engine=self.engine,
-                                         margin_tol=self.margin_tol or DEFAULT_MARGIN_TOL)
-                    if shared:
-                        with _COMPILED_LOCK:
-                            _COMPILED[self._token] = test
-                            while len(_COMPILED) > _COMPILED_MAX:
-                                _COMPILED.popitem(last=False)
-                self._test = test
-            return self._test
-
-    def result(self, r: float):
-        """The full :class:`~krasovskii.tasks.results.AnalysisResult` at ``r``."""
-        return self._compiled()(r)
-
-    def __call__(self, r: float):
-        from .results import Verdict
-        res = self.result(r)
-        if res.verdict == Verdict.INCONCLUSIVE:
-            return False, float("nan")
-        return bool(res.feasible), float(res.margin)
-
-    def explain(self, r: float) -> str:
-        """Why the verdict at ``r`` is what it is (the result's message)."""
-        return self.result(r).message
 
 
 class SpectralJudge:
@@ -136,12 +53,15 @@ class SpectralJudge:
         return chk.describe() if not chk.known else f"spectral abscissa {chk.abscissa:+.6g}"
 
 
-def make_judge(system: DelaySystem, judge: str, *, solver: str = "CLARABEL"):
-    """``"lmi"`` or ``"spectral"`` -> a judge object (the solver is checked for both)."""
+def make_judge(system: DelaySystem, judge: str, *, solver: str = "CLARABEL", degree=0,
+               max_degree: int = None, reuse: bool = False):
+    """``"lmi"`` or ``"spectral"`` -> a judge object (the solver is checked for both);
+    ``degree``, ``max_degree`` and ``reuse`` of the LMI judge."""
     from ..lmi.solve import check_solver
     solver = check_solver(solver)
     if judge == "lmi":
-        return LMIJudge(system, solver=solver)
+        return LMIJudge(system, solver=solver, degree=degree, max_degree=max_degree,
+                        reuse=reuse)
     if judge == "spectral":
         return SpectralJudge(system)
     raise ValidationError(f"judge: expected 'lmi' or 'spectral', got {judge!r}")
@@ -183,6 +103,8 @@ class SweepResult:
     boundaries: list = field(default_factory=list, repr=False)
     unknown: tuple = ()
     unknown_reason: str = ""
+    #: what the judge reports about itself (LMI judge: degree, decision variables)
+    judge_info: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
         return {"intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
@@ -190,7 +112,8 @@ class SweepResult:
                 "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
                 "tol": self.tol,
                 "brackets": [[float(x), float(y)] for x, y in self.boundaries],
-                "unknown": len(self.unknown), "unknown_reason": self.unknown_reason}
+                "unknown": len(self.unknown), "unknown_reason": self.unknown_reason,
+                **self.judge_info}
 
     def __str__(self):
         lines = [f"Stability intervals in r over [{self.a:g}, {self.b:g}] "
@@ -204,6 +127,12 @@ class SweepResult:
                          f"not stable), first r = {min(self.unknown):g}: "
                          f"{self.unknown_reason or 'the judge could not decide'}")
         lines.append(f"evaluations: {self.evaluations}   wall time: {self.wall_time_s:.3f} s")
+        if "degree" in self.judge_info:
+            info = self.judge_info
+            lines.append(f"degree: {info['degree']}"
+                         + (f" (max {info['max_degree']}, used {info.get('degrees_used')})"
+                            if info["degree"] == "auto" else "")
+                         + f"   decision variables: {info['decision_variables']}")
         return "\n".join(lines)
 
 
@@ -338,4 +267,5 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
                        boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
-                       unknown=tuple(sorted(unknown)), unknown_reason=reason)
+                       unknown=tuple(sorted(unknown)), unknown_reason=reason,
+                       judge_info=judge.info() if hasattr(judge, "info") else {})

@@ -1,6 +1,7 @@
 """``krasovskii dissipativity``: the LMIs (33)+(49) of a system or a closed loop."""
 
-from ..arguments import add_common, add_gain, check_outputs, closed_loop, delay, load
+from ..arguments import (add_common, add_degree, add_gain, check_outputs, closed_loop, delay, load,
+                         max_degree)
 from ._common import gain_lines
 
 
@@ -11,6 +12,7 @@ def register(sub):
                                     "delay, open loop or closed loop.")
     add_common(sp)
     add_gain(sp)
+    add_degree(sp)
 
 
 def run(args):
@@ -19,7 +21,8 @@ def run(args):
     sf = load(args)
     system, g = closed_loop(args, sf)
     res = analyze_dissipativity(system, delay(args, sf, g), supply=sf.supply,
-                                solver=args.solver)
+                                solver=args.solver, degree=args.degree,
+                                max_degree=max_degree(args), time_budget=args.time_budget)
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()

@@ -1,6 +1,7 @@
 """``krasovskii stability``: the LMIs (49)+(52) at one delay, open or closed loop."""
 
-from ..arguments import add_common, add_gain, check_outputs, closed_loop, delay, load
+from ..arguments import (add_common, add_degree, add_gain, check_outputs, closed_loop, delay, load,
+                         max_degree)
 from ._common import gain_lines, lmi_sufficient_only
 
 
@@ -11,6 +12,7 @@ def register(sub):
                                     "characteristic roots.")
     add_common(sp)
     add_gain(sp)
+    add_degree(sp)
 
 
 def run(args):
@@ -18,7 +20,8 @@ def run(args):
     check_outputs(args)
     sf = load(args)
     system, g = closed_loop(args, sf)
-    res = analyze_stability(system, delay(args, sf, g), solver=args.solver)
+    res = analyze_stability(system, delay(args, sf, g), solver=args.solver, degree=args.degree,
+                            max_degree=max_degree(args), time_budget=args.time_budget)
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()

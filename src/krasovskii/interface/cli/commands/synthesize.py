@@ -1,7 +1,7 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
-from ..arguments import (GAIN_FILE_FORMAT, CLIError, add_common, check_outputs, delay, finite,
-                         floats, load, progress, wrote)
+from ..arguments import (GAIN_FILE_FORMAT, CLIError, add_common, add_degree, check_outputs, delay,
+                         finite, floats, load, max_degree, progress, wrote)
 
 
 def register(sub):
@@ -27,6 +27,10 @@ def register(sub):
     sp.add_argument("--save", metavar="K.json",
                     help="write K, gamma and the delay to a JSON file for --gain-file "
                          "(default: not written)")
+    add_degree(sp)
+    sp.add_argument("--multipliers", choices=("block", "single"), default="block",
+                    help="Lemma 6 with one multiplier per uncertainty block, or the paper's "
+                         "single kappa (default: block)")
 
 
 def gain_file_payload(res, source: str) -> dict:
@@ -46,7 +50,9 @@ def run(args):
     res = synthesize(sf.system, delay(args, sf), supply=sf.supply,
                      uncertainty=sf.uncertainty if args.robust else None,
                      eta1=args.eta1, eta2=args.eta2, eps=args.eps, tune=args.tune,
-                     solver=args.solver, progress=progress(args))
+                     solver=args.solver, progress=progress(args), degree=args.degree,
+                     max_degree=max_degree(args), time_budget=args.time_budget,
+                     multipliers=args.multipliers)
     payload, text = res.to_dict(), str(res)
     if args.save and res.K is None:  # an infeasible design is an answer, not an error
         import sys
