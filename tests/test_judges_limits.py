@@ -47,9 +47,16 @@ def _runtime_warnings_are_errors():
 
 
 # ---------------------------------------------------------------- issue 12 reproducers
+def lifted_system(**kwargs):
+    """A DelaySystem with entries beyond the (soft) entry-magnitude limit of the model: the
+    judges must stay honest on data the model door would refuse by default."""
+    with limits.lifted():
+        return DelaySystem(**kwargs)
+
+
 def huge_kernel():
     basis = KernelBasis.from_expressions(["1", "tau"])
-    return DelaySystem(A1=[[1.175]], A2=[[1.111]], A3=[[1e100, 1e100]], basis=basis,
+    return lifted_system(A1=[[1.175]], A2=[[1.111]], A3=[[1e100, 1e100]], basis=basis,
                        B2=[[1.0]], C1=[[1.0]])
 
 
@@ -71,7 +78,7 @@ def test_huge_kernel_is_not_stable():
 def test_huge_delayed_gain_gives_the_true_abscissa_or_unknown():
     # x' = 1e308 x(t - 1): the rightmost root is W0(1e308) = 702.64 (was 27.29 "final")
     ref = float(lambertw(1e308).real)
-    res = spectrum(DelaySystem(A1=[[0.0]], A2=[[1e308]]), 1.0)
+    res = spectrum(lifted_system(A1=[[0.0]], A2=[[1e308]]), 1.0)
     assert res.verdict in ("unstable", "unknown")
     if res.verdict == "unstable":
         assert res.abscissa == pytest.approx(ref, rel=1e-9)
@@ -245,7 +252,7 @@ def systems(draw):
     if basis is not None:
         kw["basis"] = KernelBasis.from_expressions(basis)
         kw["A3"] = mat(n * len(basis))
-    return DelaySystem(**kw)
+    return lifted_system(**kw)
 
 
 _PROPERTY = settings(max_examples=30, deadline=None, derandomize=True,

@@ -218,7 +218,8 @@ def test_a_40_by_40_system_is_refused_in_a_line_before_building():
 def test_too_many_decision_variables_are_refused_at_construction():
     with limits.lifted():
         big = _random_system(48)  # 20880 decision variables
-    with pytest.raises(limits.LimitError, match=r"decision variables: 20880 exceeds the "
+    # the degree layer sizes the program first (degree 0: the paper's functional)
+    with pytest.raises(limits.LimitError, match=r"20880 (decision )?variables:? exceeds the "
                                                 r"limit 20000"):
         StabilityTest(big)
 

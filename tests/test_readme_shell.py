@@ -23,7 +23,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-SKIPPED_PARTS = (re.compile(r"^python -m pip install\b"), re.compile(r"^python -m pytest\b"))
+# installs and the test run are what CI itself does; the docs build is run by .ci/run
+SKIPPED_PARTS = (re.compile(r"^python -m pip install\b"), re.compile(r"^python -m pytest\b"),
+                 re.compile(r"^bash docs/build\.sh\b"))
 #: lines that take a while and depend on no other line: run beside the others
 SLOW = re.compile(r"^krasovskii reproduce\b")
 

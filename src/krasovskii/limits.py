@@ -85,7 +85,7 @@ _TABLE = [
     Limit("entry_magnitude", 1e8,
           "the magnitude of a model entry: A1..D2, A1 + B1 K, the basis M and m(0), kernel "
           "coefficients and rates, uncertainty matrices, supply J matrices and sector bounds",
-          soft=False),
+          soft=True),
     Limit("basis_size", 40, "kernel basis functions rho (given or derived)", soft=True),
     Limit("kernel_growth", 1e12,
           "the growth max ||m(tau)|| / ||m(0)|| of the kernel basis over [-r, 0] (33 points), "
