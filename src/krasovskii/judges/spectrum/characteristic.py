@@ -56,7 +56,10 @@ class _SystemData:
         self.s3 = float(np.max(np.abs(self.A3b))) if self.A3b.size else 0.0
         A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
         self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
-        self.eigen = _eigen_data(self.A1)
+        eig = _eigen_data(self.A1)
+        # (plain lists: the root bound is evaluated some 30 times per call)
+        self.eigen = None if eig is None else (eig[0].real.tolist(), np.abs(eig[0]).tolist(),
+                                               eig[1], eig[2])
         self.colloc_ev = OrderedDict()  # (r, N) -> collocation eigenvalues (a few kept)
         self.Iflat = self.I.ravel().astype(complex)
         self.A1flat = self.A1.ravel()
@@ -93,6 +96,7 @@ class _Problem:
             self.a1, self.a2, self.a3 = float(d.A1[0, 0]), float(d.A2[0, 0]), d.A3flat[:, 0]
         self.tr = _transform(d.basis, r) if d.has_kernel else None
         self._kernel_norms = None
+        self._K00 = None
 
     # -------------------------------------------------------------- Delta(s)
     def delta(self, s: np.ndarray, derivative: bool = False):
@@ -208,13 +212,14 @@ class _Problem:
             self._kernel_norms = (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]))
         right, h, pk, pdk, k_0, k_r = self._kernel_norms
         with np.errstate(all="ignore"):
-            # int over [right - h, right] of e^{alpha tau} = e^{alpha right} h g(alpha h),
-            # g(y) = (1 - e^{-y}) / y
-            y = alpha * h
-            g = np.where(np.abs(y) < 1e-8, 1.0 - 0.5 * y, -np.expm1(-y) / np.where(y == 0, 1, y))
-            E = np.exp(alpha * right) * h * g
-            K0 = float(np.sum(pk * E))
-            K1 = k_0 + _times_exp(k_r, -alpha * r) + float(np.sum(pdk * E))
+            # int over [right - h, right] of e^{alpha tau} = e^{alpha right} (1 - e^{-alpha h})
+            # / alpha (h > 0, so the quotient is exact for every alpha != 0)
+            if alpha == 0.0:
+                E = h
+            else:
+                E = np.exp(alpha * right) * (-np.expm1(-alpha * h) / alpha)
+            K0 = float(pk @ E)
+            K1 = k_0 + _times_exp(k_r, -alpha * r) + float(pdk @ E)
         return _finite_or_inf(K0), _finite_or_inf(K1)
 
     def _bounds(self, alpha: float):
@@ -231,14 +236,14 @@ class _Problem:
         re_max = math.inf
         if self.eigen is not None:
             # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
-            lam, kappa, fres = self.eigen
+            lam_re, lam_abs, kappa, fres = self.eigen
             rad = 1.01 * kappa * (fres + c2 + K0) + 1e-12 * (1.0 + self.nA1)
             if math.isfinite(rad):
-                sel = lam.real + rad >= alpha
-                if not np.any(sel):
+                sel = [i for i, x in enumerate(lam_re) if x + rad >= alpha]
+                if not sel:
                     return 0.0, -math.inf  # no root at all with Re s >= alpha
-                R = min(R, float(np.max(np.abs(lam[sel]))) + rad)
-                re_max = float(np.max(lam.real[sel])) + rad
+                R = min(R, max(lam_abs[i] for i in sel) + rad)
+                re_max = max(lam_re[i] for i in sel) + rad
         return R, min(R, re_max)
 
     def bound(self, alpha: float) -> float:
@@ -265,7 +270,9 @@ class _Problem:
         for data of the size of the roots, smaller (a larger N) when the delayed terms
         are much larger (a large ||A2|| balanced by e^{-s r}).
         """
-        S = _times_exp(self.nA2 + self._kernel_terms(0.0)[0], max(-alpha * self.r, 0.0))
+        if self._K00 is None:
+            self._K00 = self._kernel_terms(0.0)[0]
+        S = _times_exp(self.nA2 + self._K00, max(-alpha * self.r, 0.0))
         R = self.bound(alpha)
         if not (S > 0 and R > 0) or R >= S:
             return _RESOLUTION_TOL
@@ -299,7 +306,7 @@ class _Problem:
                 lo = mid
             else:
                 hi = mid
-            if hi - lo <= 1e-9 * (1.0 + abs(lo)):
+            if hi - lo <= 1e-6 * (1.0 + abs(lo)):  # ample: it only steers the work
                 break
         return hi
 

@@ -165,7 +165,7 @@ def _compute_checked(system, r, count, N) -> _Outcome:
     # root bound is non-increasing, so the last reported root needs at least R(alpha*) r
     alpha_star = P.abscissa_bound()
     # (just left of alpha*: the Bauer-Fike bound jumps where a disc stops reaching alpha)
-    a_low = alpha_star - 1e-6 * (1.0 + abs(alpha_star))
+    a_low = alpha_star - 2e-6 * (1.0 + abs(alpha_star))
     need_min = P.bound(a_low) * r * 1.1 if math.isfinite(alpha_star) else math.inf
     tol_star = P.resolution_tol(alpha_star) if math.isfinite(alpha_star) else _RESOLUTION_TOL
     if tol_star < _TOL_FLOOR:
