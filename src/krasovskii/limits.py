@@ -95,7 +95,7 @@ _TABLE = [
           "estimated memory of one collocation eigenvalue problem, 24 (n (N + 1))^2",
           soft=False, unit=" bytes"),
     Limit("quadrature_size", 200_000,
-          "quadrature nodes of one kernel integral on [-r, 0] (about N + 1.5 r max|eig M|)",
+          "quadrature nodes of one kernel integral on [-r, 0] (about 2 r max|eig M| + N)",
           soft=True),
     Limit("frequency_points", 2_000_000, "frequencies evaluated by one L2-gain search",
           soft=True),
