@@ -215,6 +215,21 @@ def test_a_40_by_40_system_is_refused_in_a_line_before_building():
     assert peak < 200e6  # refused before the dense conic data (~GB) were allocated
 
 
+def test_more_than_the_machine_has_is_refused_even_with_force():
+    import os
+    ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    with limits.lifted():
+        for n in (40, 80, 160, 320):  # ~3.5e10 bytes at n = 40, x16 per doubling
+            big = _random_system(n)
+            if sdp_size(stability_program(big), window_data(big, 1.0).as_dict()) \
+                    .memory_bytes > ram:
+                break
+        with pytest.raises(limits.LimitError) as e:
+            StabilityTest(big)(1.0)
+    assert e.value.observed > ram
+    assert "exceeds this machine's memory" in _one_line(e.value)
+
+
 def test_too_many_decision_variables_are_refused_at_construction():
     with limits.lifted():
         big = _random_system(48)  # 20880 decision variables

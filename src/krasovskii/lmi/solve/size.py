@@ -99,12 +99,27 @@ def check_sdp_size(program: LMIProgram, data: dict) -> SDPSize:
     ------
     LimitError
         One line naming the program, its size and the limit (both limits are soft:
-        ``--force`` / :func:`krasovskii.limits.lifted` lifts them).
+        ``--force`` / :func:`krasovskii.limits.lifted` lifts them); and, lifted or not,
+        when the estimate exceeds the machine's physical memory.
     """
     check_variables(program)
     size = sdp_size(program, data)
-    limits.check("sdp_memory", size.memory_bytes,
-                 f"{_describe(program)} ({size.variables} decision variables, largest "
-                 f"block of order {max(size.block_orders, default=0)}): estimated memory",
-                 shown=f"{size.memory_bytes:.3g}")
+    field = (f"{_describe(program)} ({size.variables} decision variables, largest block of "
+             f"order {max(size.block_orders, default=0)}): estimated memory")
+    limits.check("sdp_memory", size.memory_bytes, field, shown=f"{size.memory_bytes:.3g}")
+    ram = _physical_memory()
+    if ram and size.memory_bytes > ram:  # cannot finish here, --force or not
+        raise limits.LimitError(
+            f"{field}: {size.memory_bytes:.3g} bytes exceeds this machine's memory "
+            f"({ram:.3g} bytes); no flag lifts that", limit=limits.LIMITS["sdp_memory"],
+            observed=size.memory_bytes)
     return size
+
+
+def _physical_memory() -> float:
+    """Total physical memory in bytes (0 when unknown)."""
+    import os
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return 0.0
