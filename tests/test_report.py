@@ -74,7 +74,7 @@ def test_report_renders_every_table_as_a_table(report):
     every row of a table has as many cells as its header (an unescaped | would add one)."""
     text = (report / "report.md").read_text(encoding="utf-8")
     tables, tokens = _tables(text)
-    assert len(tables) == 3  # Example 4.1, 4.2.1, 4.2.2
+    assert len(tables) == 4  # Example 4.1, 4.2.1, 4.2.2, the Legendre hierarchy (issue 8)
     covered = set()
     for t in tables:
         covered.update(range(*t["map"]))

@@ -33,10 +33,17 @@ def auto_degrees(system: DelaySystem, max_degree: int) -> list:
 
 
 def check_program_size(program, degree) -> None:
-    """The documented ``sdp_variables`` limit on a program of the given degree."""
+    """The documented ``sdp_variables`` limit on a program of the given degree (the
+    message of :func:`~krasovskii.lmi.solve.size.check_variables`, with the degree)."""
     from .. import limits
-    limits.check("sdp_variables", program.decision_variables, "degree",
-                 shown=f"degree {degree}: {program.decision_variables} variables")
+    from ..lmi.solve.size import check_variables
+    try:
+        check_variables(program)
+    except limits.LimitError as exc:
+        if not degree:
+            raise
+        raise limits.LimitError(f"{exc} (at Legendre degree {degree}: try a lower --degree)",
+                                limit=exc.limit, observed=exc.observed) from None
 
 
 def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):

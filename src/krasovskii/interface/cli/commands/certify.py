@@ -14,11 +14,12 @@ def register(sub):
                     help="largest delay of the sweep, > A (required)")
     sp.add_argument("--tol", type=positive, default=1e-5, metavar="T",
                     help="a degree is enough when both certified ends are within T of the "
-                         "spectral ones (default 1e-5)")
+                         "spectral ones (default: 1e-05)")
     sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
                     default=None, metavar="D", help="highest Legendre degree tried (default: 6)")
     sp.add_argument("--grid", type=count, default=None, metavar="N",
-                    help="coarse grid points of the spectral sweep (default: spacing 0.01)")
+                    help="coarse grid points of the spectral sweep (default: spacing 0.01, at "
+                         "least 101 points)")
 
 
 def run(args):
