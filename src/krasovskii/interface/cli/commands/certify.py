@@ -18,7 +18,8 @@ def register(sub):
     sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
                     default=None, metavar="D", help="highest Legendre degree tried (default: 6)")
     sp.add_argument("--grid", type=count, default=None, metavar="N",
-                    help="coarse grid points of the spectral sweep (default: spacing 0.01)")
+                    help="coarse grid points of the spectral sweep (default: spacing 0.01, at "
+                         "least 101 points)")
 
 
 def run(args):
