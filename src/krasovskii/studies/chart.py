@@ -1,0 +1,324 @@
+"""2-D stability charts: the spectral abscissa and LMI certificates on a (r, parameter) grid.
+
+The grid r_1..r_N x p_1..p_M is cut into chunks; each chunk is one task (on Dask, or
+serial).  A chunk builds, for each parameter value it holds, the system once and -- for the
+LMI judge -- compiles its stability program (49) + (52) once, then evaluates every delay of
+the chunk: no judge object is shared between threads, and nothing is compiled per point.
+
+Variables of the chart (dimensions ``r`` and the parameter's name, e.g. ``A1[0,0]``):
+
+``abscissa`` (float64)
+    max Re s over the characteristic roots (the spectral judge); NaN where the roots could
+    not be certified complete (read: not known to be stable) or where the spectral judge
+    was not asked for.
+``certified`` (bool)
+    The LMIs (49) + (52) are feasible *and* every block re-checked in float64 (the LMI
+    judge).  False where not certified or not computed; with ``judge="both"`` the LMIs
+    are only tried where the abscissa is not >= 0 (a certificate there is impossible).
+``degree`` (int8)
+    The smallest degree d <= ``degree`` of the (Legendre-augmented) functional that
+    certified the cell; -1 where no certificate.  Degree 0 is the paper's functional.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import limits
+from .._threads import single_threaded_blas
+from ..errors import ValidationError
+from ..model.system import DelaySystem
+from .cluster import dask_client, run_chunks
+from .spec import ParamEntry, check_gain, parse_entry
+from .store import Layout, Variable, open_store, spec_hash
+
+__all__ = ["stability_chart", "chart_study", "ChartRun", "JUDGES", "chart_chunk",
+           "degree_available"]
+
+JUDGES = ("spectral", "lmi", "both")
+
+#: points per chunk by judge (a chunk takes ~0.5-1 s on one core)
+CHUNK_POINTS = {"spectral": 400, "lmi": 50, "both": 100}
+
+VARIABLES = (
+    Variable("abscissa", "float64", np.nan,
+             "spectral abscissa max Re s of the characteristic roots (NaN: not known)"),
+    Variable("certified", "bool", False,
+             "LMIs (49)+(52) feasible and every block re-checked in float64"),
+    Variable("degree", "int8", -1,
+             "smallest degree of the functional that certified the cell (-1: none)"),
+)
+
+
+def degree_available() -> bool:
+    """True when the LMI layer takes a ``degree`` (the Legendre-augmented functional)."""
+    from ..tasks.stability import StabilityTest
+    return "degree" in inspect.signature(StabilityTest).parameters
+
+
+def _check_degree(degree, judge, field="degree"):
+    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
+        raise ValidationError(f"{field}: expected an integer >= 0, got {degree!r}")
+    degree = int(degree)
+    if degree > 0 and judge == "spectral":
+        raise ValidationError(f"{field}: a degree applies to the LMI judge; use judge 'lmi' "
+                              "or 'both'")
+    if degree > 0 and not degree_available():
+        raise ValidationError(f"{field}: degree > 0 is not available in this version (the "
+                              "LMI layer has only the paper's functional, degree 0)")
+    return degree
+
+
+@dataclass(frozen=True)
+class ChartTask:
+    """One chunk of a chart: everything a worker needs (picklable, no compiled state)."""
+
+    index: int
+    system: DelaySystem
+    entry: ParamEntry
+    gain: object
+    rs: np.ndarray
+    ps: np.ndarray
+    judge: str
+    degree: int
+    solver: str
+    lifted: bool
+
+
+def chart_chunk(task: ChartTask) -> dict:
+    """Evaluate one chunk: returns its index, the three arrays and the seconds spent."""
+    if task.lifted:
+        with limits.lifted():
+            return _chart_chunk(task)
+    return _chart_chunk(task)
+
+
+def _chart_chunk(task: ChartTask) -> dict:
+    from ..judges.spectrum import spectral_abscissa
+    t0 = time.perf_counter()
+    nr, npar = len(task.rs), len(task.ps)
+    absc = np.full((nr, npar), np.nan)
+    cert = np.zeros((nr, npar), dtype=bool)
+    deg = np.full((nr, npar), -1, dtype=np.int8)
+    for j, p in enumerate(task.ps):
+        system = task.entry.system_at(task.system, float(p), task.gain)
+        tests = {}  # degree -> StabilityTest, compiled once per chunk and parameter value
+        for i, r in enumerate(task.rs):
+            r = float(r)
+            if task.judge != "lmi":
+                absc[i, j] = spectral_abscissa(system, r)
+            if task.judge == "spectral" or absc[i, j] >= 0:
+                continue
+            for d in range(task.degree + 1):
+                if d not in tests:
+                    tests[d] = _stability_test(system, d, task.solver)
+                if tests[d](r).feasible:
+                    cert[i, j], deg[i, j] = True, d
+                    break
+    return {"index": task.index, "abscissa": absc, "certified": cert, "degree": deg,
+            "seconds": time.perf_counter() - t0}
+
+
+def _stability_test(system, degree, solver):
+    from ..tasks.stability import StabilityTest
+    if degree:
+        return StabilityTest(system, solver=solver, degree=degree)
+    return StabilityTest(system, solver=solver)
+
+
+@dataclass(frozen=True, eq=False)
+class ChartRun:
+    """A computed chart and how it was computed.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+        Coordinates ``r`` and the parameter; variables ``abscissa``, ``certified``,
+        ``degree`` (see the module docstring).
+    store : str or None
+        The zarr directory, when one was used.
+    points, chunks_computed, chunks_reused : int
+        Grid points; chunks computed by this run; chunks found done in the store.
+    wall_time_s : float
+        This run's time (cluster start-up included).
+    """
+
+    dataset: object
+    store: object
+    points: int
+    chunks_computed: int
+    chunks_reused: int
+    wall_time_s: float
+    judge: str
+    param: str
+
+    def to_dict(self) -> dict:
+        ds = self.dataset
+        a = ds["abscissa"].values
+        return {"store": self.store, "points": int(self.points),
+                "chunks_computed": int(self.chunks_computed),
+                "chunks_reused": int(self.chunks_reused),
+                "wall_time_s": float(self.wall_time_s), "judge": self.judge,
+                "param": self.param, "stable_points": int(np.sum(a < 0)),
+                "unknown_points": int(np.sum(np.isnan(a))) if self.judge != "lmi" else None,
+                "certified_points": int(np.sum(ds["certified"].values))}
+
+    def __str__(self) -> str:
+        d = self.to_dict()
+        ds = self.dataset
+        rs, ps = ds["r"].values, ds[self.param].values
+        lines = [f"Stability chart over r in [{rs[0]:g}, {rs[-1]:g}] ({rs.size} points) x "
+                 f"{self.param} in [{ps[0]:g}, {ps[-1]:g}] ({ps.size} points), "
+                 f"judge: {self.judge}", "-" * 60]
+        if self.judge != "lmi":
+            lines.append(f"  stable (abscissa < 0):  {d['stable_points']} of {d['points']} "
+                         f"points ({d['unknown_points']} unknown)")
+        if self.judge != "spectral":
+            lines.append(f"  LMI certified:          {d['certified_points']} points")
+        lines.append(f"  chunks: {d['chunks_computed']} computed, {d['chunks_reused']} reused"
+                     f"   wall time: {d['wall_time_s']:.2f} s")
+        if self.store:
+            lines.append(f"  store: {self.store}")
+        return "\n".join(lines)
+
+
+def _grid(values, name, field):
+    try:
+        v = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{field}: expected a sequence of numbers for {name}") from None
+    if v.size == 0 or not np.all(np.isfinite(v)):
+        raise ValidationError(f"{field}: expected finite numbers for {name}")
+    return v
+
+
+def _default_chunks(judge, nr, npar):
+    target = CHUNK_POINTS[judge]
+    cr = min(nr, target)
+    return cr, max(1, min(npar, target // cr))
+
+
+def _spec(system, entry, gain, rs, ps, judge, degree, solver, chunks):
+    basis = system.basis
+    return {"study": "stability chart", "format": 1,
+            "system": system.to_dict(),
+            "basis": {"M": np.asarray(basis.M).tolist(), "m0": np.asarray(basis.m0).tolist()},
+            "r": rs.tolist(), "param": entry.name, "values": ps.tolist(),
+            "gain": None if gain is None else np.asarray(gain).tolist(),
+            "judge": judge, "degree": degree, "solver": solver, "chunks": list(chunks)}
+
+
+def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
+                client=None, gain=None, degree: int = 0, solver: str = "CLARABEL",
+                store=None, chunks=None, progress: bool = False, scheduler=None,
+                dashboard: bool = False, connect_options=None, fields=None) -> ChartRun:
+    """Compute (or resume) a stability chart; see :func:`stability_chart`.
+
+    ``scheduler``, ``dashboard`` and ``connect_options`` choose the cluster when
+    ``client`` is None (:func:`krasovskii.studies.cluster.dask_client`); ``fields`` renames
+    the fields in error messages (the command line names its flags).
+
+    Returns
+    -------
+    ChartRun
+        The Dataset and the run's counts (chunks computed and reused, wall time).
+    """
+    t0 = time.perf_counter()
+    f = {"param": "param", "delays": "delays", "values": "values", "grid": "grid",
+         "gain": "gain", "degree": "degree", "store": "store", **(fields or {})}
+    if not isinstance(system, DelaySystem):
+        raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
+    if judge not in JUDGES:
+        raise ValidationError(f"judge: expected one of {', '.join(JUDGES)}, got {judge!r}")
+    degree = _check_degree(degree, judge, f["degree"])
+    entry = parse_entry(param, f["param"])
+    gain = check_gain(system, gain, f["gain"])
+    entry.check(system, gain, f["param"])
+    rs = _grid(delays, "r", f["delays"])
+    if np.any(rs <= 0):
+        raise ValidationError(f"{f['delays']}: expected delays r > 0")
+    limits.check("delay", float(np.max(rs)), f["delays"])
+    ps = _grid(values, entry.name, f["values"])
+    limits.check("chart_points", rs.size * ps.size, f["grid"],
+                 shown=f"{rs.size} x {ps.size} = {rs.size * ps.size}")
+    chunks = _default_chunks(judge, rs.size, ps.size) if chunks is None else tuple(chunks)
+    if len(chunks) != 2 or any(isinstance(c, bool) or int(c) < 1 for c in chunks):
+        raise ValidationError(f"chunks: expected two positive integers, got {chunks!r}")
+    chunks = (min(int(chunks[0]), rs.size), min(int(chunks[1]), ps.size))
+    layout = Layout((rs.size, ps.size), chunks)
+    spec = _spec(system, entry, gain, rs, ps, judge, degree, solver, chunks)
+    attrs = {"study": "stability chart", "judge": judge, "param": entry.name,
+             "degree_max": degree, "spec_sha256": spec_hash(spec),
+             "spec": json.dumps(spec, sort_keys=True)}
+    st = open_store(store, layout, ("r", entry.name), VARIABLES,
+                    {"r": rs, entry.name: ps}, attrs, field=f["store"])
+    todo = [k for k in range(layout.count) if not st.done[k]]
+    reused = layout.count - len(todo)
+    lifted = limits.is_lifted()
+    tasks = [ChartTask(k, system, entry, gain, rs[layout.region(k)[0]],
+                       ps[layout.region(k)[1]], judge, degree, solver, lifted) for k in todo]
+
+    def write(res):
+        st.write(res["index"], {name: res[name] for name in ("abscissa", "certified", "degree")})
+
+    if tasks:
+        with single_threaded_blas(), dask_client(
+                client, scheduler=scheduler, dashboard=dashboard,
+                **(connect_options or {})) as c:
+            run_chunks(c, chart_chunk, tasks, write, progress=progress, label="chart")
+    return ChartRun(dataset=st.dataset(), store=None if store is None else str(store),
+                    points=int(rs.size * ps.size), chunks_computed=len(tasks),
+                    chunks_reused=reused, wall_time_s=time.perf_counter() - t0, judge=judge,
+                    param=entry.name)
+
+
+def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
+                    client=None, gain=None, degree: int = 0, solver: str = "CLARABEL",
+                    store=None, chunks=None, progress: bool = False):
+    """The stability chart of ``system`` over delays x values of one matrix entry.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The open loop (eq 1).
+    delays : array_like
+        The delays r > 0 (the first dimension).
+    param : str or ParamEntry
+        The entry varied, ``"A1[0,0]"`` or a gain entry ``"K[0,1]"`` (the second dimension).
+    values : array_like
+        Its values.
+    judge : {"spectral", "lmi", "both"}
+        Characteristic roots, the LMIs (49) + (52), or both.
+    client : distributed.Client, "serial" or None
+        None (default): an embedded in-process LocalCluster, started for this call.
+    gain : (p, n) array_like, optional
+        Analyse the closed loop under u = K x (the base K for a gain entry; 0 by default).
+    degree : int
+        Largest degree of the augmented functional tried per cell (needs the LMI judge).
+    store : path, optional
+        A zarr directory: chunks are written as they finish, and a second call with the
+        same arguments computes only the chunks missing (resume).
+    chunks : (int, int), optional
+        Points per chunk along r and along the parameter.
+
+    Returns
+    -------
+    xarray.Dataset
+        Coordinates ``r`` and the parameter; variables ``abscissa``, ``certified``,
+        ``degree`` (see :mod:`krasovskii.studies.chart`).
+
+    Examples
+    --------
+    >>> ds = stability_chart(system, np.linspace(0.01, 2.6, 400), "A1[0,0]",
+    ...                      np.linspace(0.195, 0.595, 101))     # doctest: +SKIP
+    >>> ds.abscissa.sel({"A1[0,0]": 0.395}, method="nearest")    # doctest: +SKIP
+    """
+    return chart_study(system, delays, param, values, judge=judge, client=client, gain=gain,
+                       degree=degree, solver=solver, store=store, chunks=chunks,
+                       progress=progress).dataset
+
