@@ -1,0 +1,65 @@
+"""``krasovskii chart``: a 2-D stability chart over (r, one matrix entry), on Dask."""
+
+from ..arguments import CLIError, add_common, json_matrix, load, number
+from ..dask_options import add_dask_options, dask_options, progress
+
+_degree = number(int, lambda v: v >= 0, "an integer >= 0")
+
+
+def _chunks(text):
+    import argparse
+    try:
+        a, b = (int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected two positive integers R,P such as 100,1, got {text!r}") from None
+    if a < 1 or b < 1:
+        raise argparse.ArgumentTypeError(f"expected two positive integers, got {text!r}")
+    return a, b
+
+
+def register(sub):
+    sp = sub.add_parser("chart", help="stability chart over the delay and one matrix entry")
+    add_common(sp, delay=False)
+    sp.add_argument("--delay", required=True, metavar="A:B:N",
+                    help="N delays from A to B (both included)")
+    sp.add_argument("--param", required=True, metavar="'X[i,j]=LO:HI:M'",
+                    help="the entry varied: a matrix of the file (A1 ... D2) or of the gain "
+                         "K, indices from 0, e.g. 'A1[0,0]=0.195:0.595:101' or 'K[0,1]=-8:-4:41'")
+    sp.add_argument("--judge", choices=("spectral", "lmi", "both"), default="spectral",
+                    help="characteristic roots (default), the LMIs (49)+(52), or both")
+    sp.add_argument("--degree", type=_degree, default=0, metavar="D",
+                    help="largest degree of the augmented functional tried (LMI judge)")
+    sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
+                    help="the closed loop under u = K x (the base K of a K[i,j] parameter)")
+    sp.add_argument("--out", required=True, metavar="X.zarr",
+                    help="the zarr store; re-running the same command resumes it")
+    sp.add_argument("--plot", metavar="X.png", help="draw the chart")
+    sp.add_argument("--chunks", type=_chunks, default=None, metavar="R,P",
+                    help="points per chunk along r and along the parameter")
+    add_dask_options(sp)
+
+
+def run(args):
+    from ....studies.chart import chart_study
+    from ....studies.spec import parse_delays, parse_param
+    sf = load(args)
+    rs = parse_delays(args.delay, "--delay")
+    entry, values = parse_param(args.param, "--param")
+    if not args.out.rstrip("/").endswith(".zarr"):
+        raise CLIError(f"--out: expected a directory name ending in .zarr, got {args.out!r}")
+    res = chart_study(sf.system, rs, entry, values, judge=args.judge, gain=args.gain,
+                      degree=args.degree, solver=args.solver, store=args.out,
+                      chunks=args.chunks, progress=progress(args),
+                      fields={"param": "--param", "delays": "--delay", "values": "--param",
+                              "grid": "--delay x --param", "gain": "--gain",
+                              "degree": "--degree", "store": "--out"},
+                      **dask_options(args))
+    payload = res.to_dict()
+    text = str(res)
+    if args.plot:
+        from ...chart_plot import plot_chart
+        plot_chart(res.dataset, path=args.plot)
+        payload["plot"] = args.plot
+        text += f"\n  plot: {args.plot}"
+    return payload, text

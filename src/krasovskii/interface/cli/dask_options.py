@@ -1,0 +1,49 @@
+"""The options of the commands that run on Dask (``chart``, ``montecarlo``).
+
+No option: an embedded in-process cluster (localhost only, dashboard off).  ``--scheduler
+tls://HOST:PORT`` uses an existing cluster, with ``--tls-ca-file/--tls-cert/--tls-key`` or
+dask's TLS configuration; plain ``tcp://`` to another host needs
+``--insecure-local-network``.
+"""
+
+from __future__ import annotations
+
+from .arguments import count, positive
+
+
+def add_dask_options(sp):
+    """Add ``--scheduler``, the TLS options, ``--dashboard``, ``--threads``, ``--no-progress``."""
+    g = sp.add_argument_group("where it runs (default: an embedded local cluster)")
+    g.add_argument("--scheduler", metavar="tls://HOST:PORT",
+                   help="an existing Dask scheduler (TLS required unless loopback or "
+                        "--insecure-local-network)")
+    g.add_argument("--tls-ca-file", metavar="FILE", help="CA certificate for --scheduler")
+    g.add_argument("--tls-cert", metavar="FILE", help="client certificate for --scheduler")
+    g.add_argument("--tls-key", metavar="FILE", help="client private key for --scheduler")
+    g.add_argument("--insecure-local-network", action="store_true",
+                   help="allow plain tcp:// to a scheduler on another host (trusted network)")
+    g.add_argument("--connect-timeout", type=positive, default=10.0, metavar="S",
+                   help="seconds to wait for --scheduler (default 10)")
+    g.add_argument("--dashboard", action="store_true",
+                   help="serve the dashboard of the embedded cluster on http://127.0.0.1:8787")
+    g.add_argument("--threads", type=count, default=None, metavar="N",
+                   help="worker threads of the embedded cluster (default: the cores)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def dask_options(args) -> dict:
+    """Keyword arguments for the studies' ``scheduler``/``dashboard``/``connect_options``."""
+    connect = {}
+    if args.scheduler:
+        connect = dict(tls_ca_file=args.tls_ca_file, tls_cert=args.tls_cert,
+                       tls_key=args.tls_key, insecure_local_network=args.insecure_local_network,
+                       timeout=args.connect_timeout, field="--scheduler")
+    elif args.threads is not None:
+        connect = {"threads": args.threads}
+    return {"scheduler": args.scheduler or None, "dashboard": bool(args.dashboard),
+            "connect_options": connect}
+
+
+def progress(args) -> bool:
+    """A progress bar unless ``--json`` or ``--no-progress`` (and only on a terminal)."""
+    return not (getattr(args, "json", False) or args.no_progress)

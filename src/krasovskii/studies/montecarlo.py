@@ -1,0 +1,340 @@
+"""Robustness populations: admissible Delta sampled, each closed loop judged (eq 54).
+
+For samples k = 0 .. N-1 (the samplers of :mod:`krasovskii.studies.sampling`) the
+perturbed system (54) is closed under u = K x and judged independently of the LMIs:
+
+* its spectral abscissa (characteristic roots), and
+* its true L2 gain sup_w sigma_max G(i w) of w -> z (:func:`krasovskii.judges.frequency.l2_gain`),
+  whose search includes the limit w -> infinity, sigma_max(D2(Delta)) (``feedthrough``).
+
+Beside the population: the certified robust gamma of the same K over the whole set, by
+the LMIs (49), (67), (59) (Remark 9), and the worst admissible feedthrough (a floor under
+the worst L2 gain of the set).  A sound certificate has every sample's gain below it.
+
+Samples are computed in chunks on Dask and written to the store as they finish; the Delta
+of every sample are stored with it, so the worst one is rebuilt from the store alone.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import limits
+from .._threads import single_threaded_blas
+from .._validate import as_matrix, as_positive
+from ..errors import ValidationError
+from ..model.system import DelaySystem
+from .cluster import dask_client, run_chunks
+from .sampling import feedthrough_supremum, geometry, sample_deltas
+from .store import Layout, Variable, open_store, spec_hash
+
+__all__ = ["monte_carlo", "MonteCarloResult", "QUANTILES", "STATUS_CODES"]
+
+#: quantile levels reported (each quantile is a sample value: numpy method "higher")
+QUANTILES = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
+#: status of :class:`~krasovskii.judges.frequency.L2GainResult` -> stored code
+STATUS_CODES = {"ok": 0, "unstable": 1, "stability unknown": 2, "no channel": 3,
+                "tail uncertain": 4, "no root verified": 5}
+SAMPLES_PER_CHUNK = 8
+
+
+@dataclass(frozen=True)
+class SampleTask:
+    """Samples start .. stop-1 (picklable)."""
+
+    index: int
+    system: DelaySystem
+    uncertainty: object
+    K: np.ndarray
+    r: float
+    seed: int
+    start: int
+    stop: int
+    boundary: bool
+    lifted: bool
+
+    def __call__(self):
+        from ..judges.frequency import l2_gain
+        t0 = time.perf_counter()
+        geos = [geometry(b) for b in self.uncertainty.blocks]
+        n = self.stop - self.start
+        out = {name: np.full(n, np.nan) for name in ("abscissa", "l2_gain", "feedthrough",
+                                                      "peak_frequency")}
+        out["status"] = np.zeros(n, dtype=np.int8)
+        deltas = [np.zeros((n,) + g.shape) for g in geos]
+        for i, k in enumerate(range(self.start, self.stop)):
+            ds = sample_deltas(geos, self.seed, k, boundary=self.boundary)
+            closed = self.uncertainty.perturbed(self.system, ds).closed_loop(self.K)
+            res = l2_gain(closed, self.r)
+            out["abscissa"][i], out["l2_gain"][i] = res.abscissa, res.gain
+            out["feedthrough"][i], out["peak_frequency"][i] = res.limit, res.peak_frequency
+            out["status"][i] = STATUS_CODES.get(res.status, 5)
+            for j, d in enumerate(ds):
+                deltas[j][i] = d
+        for j, d in enumerate(deltas):
+            out[_delta_name(j, self.uncertainty.blocks[j])] = d
+        return {"kind": "samples", "index": self.index, "values": out,
+                "seconds": time.perf_counter() - t0}
+
+
+@dataclass(frozen=True)
+class GammaTask:
+    """The certified robust gamma of K over the set: LMIs (49), (67), (59)."""
+
+    system: DelaySystem
+    uncertainty: object
+    K: np.ndarray
+    r: float
+    solver: str
+    lifted: bool
+
+    def __call__(self):
+        from ..model.supply import SupplyRate
+        from ..tasks.dissipativity import analyze_robust_dissipativity
+        res = analyze_robust_dissipativity(self.system, self.r, self.uncertainty, K=self.K,
+                                           supply=SupplyRate.l2_gain(), solver=self.solver)
+        gamma = res.gamma if (res.certified and res.gamma is not None) else math.nan
+        return {"kind": "gamma", "gamma": gamma,
+                "nominal": math.nan if res.l2_gain is None else res.l2_gain}
+
+
+def _run(task):
+    if task.lifted:
+        with limits.lifted():
+            return task()
+    return task()
+
+
+def _delta_name(j, block):
+    return f"delta{j + 1}_{block.on}"
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """A robustness population and its summary.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+        Dimension ``sample``: ``abscissa``, ``l2_gain`` (inf: unstable or unknown),
+        ``feedthrough`` (sigma_max of the perturbed D2, the w -> inf limit of the gain),
+        ``peak_frequency`` (inf: the limit), ``status`` (:data:`STATUS_CODES`) and the
+        Delta of every block (``delta1_A1``, ...).
+    worst_l2_gain, worst_abscissa : float
+        The largest over the samples.
+    worst_sample : int
+        The sample with the largest gain (an unstable one: the largest abscissa).
+    quantiles, abscissa_quantiles : dict
+        Level (as a string) -> sample value, levels :data:`QUANTILES`.
+    certified_gamma : float
+        The certified robust gamma of K (NaN: not certified).
+    feedthrough_sup : float or None
+        The worst admissible feedthrough (None when not computable: F != 0 on D2).
+    nominal_l2_gain : float
+        The L2 gain of the nominal closed loop.
+    worst_system : DelaySystem
+        The perturbed closed loop of the worst sample (its reproducer).
+    """
+
+    dataset: object
+    samples: int
+    boundary: bool
+    seed: int
+    r: float
+    K: np.ndarray
+    worst_l2_gain: float
+    worst_abscissa: float
+    worst_sample: int
+    quantiles: dict
+    abscissa_quantiles: dict
+    unstable_samples: int
+    certified_gamma: float
+    feedthrough_sup: object
+    nominal_l2_gain: float
+    worst_system: DelaySystem
+    worst_deltas: list
+    store: object
+    chunks_computed: int
+    chunks_reused: int
+    wall_time_s: float
+
+    def to_dict(self) -> dict:
+        return {"worst_l2_gain": self.worst_l2_gain, "worst_abscissa": self.worst_abscissa,
+                "quantiles": self.quantiles, "abscissa_quantiles": self.abscissa_quantiles,
+                "worst_sample": self.worst_sample, "unstable_samples": self.unstable_samples,
+                "certified_gamma": self.certified_gamma,
+                "feedthrough_sup": self.feedthrough_sup,
+                "nominal_l2_gain": self.nominal_l2_gain, "samples": self.samples,
+                "boundary": self.boundary, "seed": self.seed, "r": self.r,
+                "K": np.asarray(self.K).tolist(), "store": self.store,
+                "chunks_computed": self.chunks_computed, "chunks_reused": self.chunks_reused,
+                "wall_time_s": self.wall_time_s}
+
+    def __str__(self) -> str:
+        def f(x):
+            return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.6g}"
+        kind = "boundary" if self.boundary else "uniform"
+        lines = [f"Monte Carlo: {self.samples} {kind} samples of the uncertainty set at "
+                 f"r = {self.r:g} (seed {self.seed})", "-" * 60,
+                 f"  worst L2 gain              {f(self.worst_l2_gain)}  (sample "
+                 f"{self.worst_sample})",
+                 f"  worst spectral abscissa    {f(self.worst_abscissa)}",
+                 f"  unstable or unknown        {self.unstable_samples}",
+                 "  L2 gain quantiles          " + "  ".join(
+                     f"{k}: {f(v)}" for k, v in self.quantiles.items()),
+                 f"  certified robust gamma     {f(self.certified_gamma)}  (LMIs (49), (67), "
+                 "(59))",
+                 f"  worst admissible feedthrough (w -> inf)  {f(self.feedthrough_sup)}",
+                 f"  nominal closed-loop L2 gain {f(self.nominal_l2_gain)}",
+                 f"  chunks: {self.chunks_computed} computed, {self.chunks_reused} reused   "
+                 f"wall time: {self.wall_time_s:.2f} s"]
+        if self.store:
+            lines.append(f"  store: {self.store}")
+        return "\n".join(lines)
+
+
+def _quantiles(x):
+    return {f"{q:g}": float(np.quantile(x, q, method="higher")) for q in QUANTILES}
+
+
+def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: int,
+                boundary: bool = False, seed: int = 0, client=None, store=None,
+                solver: str = "CLARABEL", chunk: int = SAMPLES_PER_CHUNK,
+                progress: bool = False, scheduler=None, dashboard: bool = False,
+                connect_options=None, fields=None) -> MonteCarloResult:
+    """A Monte Carlo population of the closed loop under u = K x over the set (56).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The open loop.
+    uncertainty : Uncertainty
+        The blocks (54)-(56) of the system file.
+    r : float
+        The delay.
+    K : (p, n) array_like, optional
+        The gain (default 0: the open loop).
+    samples : int
+        N.
+    boundary : bool
+        Boundary samples (extreme points) instead of uniform ones
+        (:mod:`krasovskii.studies.sampling`).
+    seed : int
+        Sample k uses ``numpy.random.default_rng([seed, k])``.
+    client, store, progress, scheduler, dashboard, connect_options
+        As for :func:`krasovskii.studies.chart.chart_study`.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    t0 = time.perf_counter()
+    f = {"samples": "samples", "K": "K", "r": "r", "store": "store", "seed": "seed",
+         **(fields or {})}
+    if not isinstance(system, DelaySystem):
+        raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
+    if uncertainty is None or not getattr(uncertainty, "blocks", None):
+        raise ValidationError("uncertainty: the system has no [[uncertainty]] blocks to sample")
+    r = as_positive(r, f["r"])
+    limits.check("delay", r, f["r"])
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ValidationError(f"{f['samples']}: expected a positive integer, got {samples!r}")
+    limits.check("montecarlo_samples", int(samples), f["samples"])
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValidationError(f"{f['seed']}: expected an integer >= 0, got {seed!r}")
+    K = np.zeros((system.p, system.n)) if K is None else as_matrix(K, f["K"],
+                                                                   (system.p, system.n))
+    if system.m == 0 or system.q == 0:
+        raise ValidationError("system: the L2 gain needs a disturbance B2 and an output "
+                              "(C1/C2/C3/D1/D2)")
+    geos = [geometry(b) for b in uncertainty.blocks]  # fails early if a set cannot be sampled
+    samples, seed = int(samples), int(seed)
+    layout = Layout((samples,), (min(int(chunk), samples),))
+    variables = [Variable(n, "float64", np.nan, d) for n, d in (
+        ("abscissa", "spectral abscissa of the perturbed closed loop"),
+        ("l2_gain", "true L2 gain sup_w sigma_max G(iw) of w -> z (inf: not stable)"),
+        ("feedthrough", "sigma_max of the perturbed D2: the limit of the gain as w -> inf"),
+        ("peak_frequency", "frequency of the peak (inf: the limit w -> inf)"))]
+    variables.append(Variable("status", "int8", -1,
+                              "L2 gain status: " + json.dumps(STATUS_CODES)))
+    for j, (b, g) in enumerate(zip(uncertainty.blocks, geos)):
+        name = _delta_name(j, b)
+        variables.append(Variable(name, "float64", np.nan, f"Delta of block {j + 1} (on {b.on})",
+                                  extra=((f"{name}_row", g.shape[0]), (f"{name}_col", g.shape[1]))))
+    spec = {"study": "monte carlo", "format": 1, "system": system.to_dict(),
+            "basis": {"M": np.asarray(system.basis.M).tolist(),
+                      "m0": np.asarray(system.basis.m0).tolist()},
+            "uncertainty": [{k: np.asarray(getattr(b, k)).tolist() if k != "on" else b.on
+                             for k in ("on", "G", "H", "F", "Xi", "Lambda", "Gamma")}
+                            for b in uncertainty.blocks],
+            "r": r, "K": K.tolist(), "samples": samples, "boundary": bool(boundary),
+            "seed": seed, "solver": solver, "chunk": layout.chunks[0]}
+    attrs = {"study": "monte carlo", "r": r, "boundary": bool(boundary), "seed": seed,
+             "sampler": "boundary: Q = polar factor of a Gaussian matrix; uniform: Q uniform "
+                        "on ||Q|| <= 1 by rejection; Delta = C + N Q W (studies.sampling)",
+             "spec_sha256": spec_hash(spec), "spec": json.dumps(spec, sort_keys=True)}
+    st = open_store(store, layout, ("sample",), variables,
+                    {"sample": np.arange(samples, dtype=np.int64)}, attrs,
+                    scalars=("certified_gamma", "nominal_l2_gain"), field=f["store"])
+    lifted = limits.is_lifted()
+    todo = [k for k in range(layout.count) if not st.done[k]]
+    tasks = []
+    if st.get_scalar("certified_gamma") is None:
+        tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted))
+    for k in todo:
+        reg = layout.region(k)[0]
+        tasks.append(SampleTask(k, system, uncertainty, K, r, seed, reg.start, reg.stop,
+                                bool(boundary), lifted))
+
+    def write(res):
+        if res["kind"] == "gamma":
+            st.put_scalar("nominal_l2_gain", res["nominal"])
+            st.put_scalar("certified_gamma", res["gamma"])
+        else:
+            st.write(res["index"], res["values"])
+
+    if tasks:
+        with single_threaded_blas(), dask_client(client, scheduler=scheduler,
+                                                 dashboard=dashboard,
+                                                 **(connect_options or {})) as c:
+            run_chunks(c, _run, tasks, write, progress=progress, label="montecarlo")
+    ds = st.dataset()
+    sup, _ = feedthrough_supremum(system, uncertainty)
+    return _summary(ds, system, uncertainty, K, r, samples, bool(boundary), seed, st, sup,
+                    chunks_computed=len(todo), chunks_reused=layout.count - len(todo),
+                    wall=time.perf_counter() - t0)
+
+
+def _summary(ds, system, uncertainty, K, r, samples, boundary, seed, st, sup, *,
+             chunks_computed, chunks_reused, wall):
+    gains = ds["l2_gain"].values
+    absc = ds["abscissa"].values
+    bad = ~(np.isfinite(gains))
+    if np.any(bad):  # the worst: not stable; among those the largest abscissa
+        a = np.where(bad, np.nan_to_num(absc, nan=np.inf), -np.inf)
+        worst = int(np.argmax(a))
+    else:
+        worst = int(np.argmax(gains))
+    deltas = [ds[_delta_name(j, b)].values[worst] for j, b in enumerate(uncertainty.blocks)]
+    worst_system = uncertainty.perturbed(system, deltas).closed_loop(K)
+    finite_a = absc[np.isfinite(absc)]
+    return MonteCarloResult(
+        dataset=ds, samples=samples, boundary=boundary, seed=seed, r=r, K=K,
+        worst_l2_gain=float(np.max(gains)) if not np.any(bad) else math.inf,
+        worst_abscissa=float(np.max(absc)) if finite_a.size == absc.size else math.nan,
+        worst_sample=worst, quantiles=_quantiles(gains),
+        abscissa_quantiles=_quantiles(np.where(np.isfinite(absc), absc, np.inf)),
+        unstable_samples=int(np.sum(bad)), certified_gamma=_nan(st.get_scalar("certified_gamma")),
+        feedthrough_sup=sup, nominal_l2_gain=_nan(st.get_scalar("nominal_l2_gain")),
+        worst_system=worst_system, worst_deltas=deltas,
+        store=None if st.path is None else str(st.path), chunks_computed=chunks_computed,
+        chunks_reused=chunks_reused, wall_time_s=wall)
+
+
+def _nan(x):
+    return math.nan if x is None else float(x)
