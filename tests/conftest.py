@@ -27,3 +27,17 @@ def ex421_system():
 def ex422_file():
     """Example 4.2.2: the SystemFile (``.system``, ``.uncertainty``, ``.supply``, ``.delay``)."""
     return read_system_file(example_path("example_4_2_2"))
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """One small embedded cluster (the default of krasovskii.studies: in-process, threads,
+    localhost only) shared by the tests that run on Dask; started on first use."""
+    from distributed import Client
+
+    from krasovskii.studies.cluster import embedded_cluster
+    cluster = embedded_cluster()
+    client = Client(cluster, set_as_default=False)
+    yield client
+    client.close()
+    cluster.close()

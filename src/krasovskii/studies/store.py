@@ -91,7 +91,7 @@ class _Base:
         for name, vals in self.coords.items():
             if str(vals.dtype) not in ("float64", "int64") or vals.ndim != 1:
                 raise ValidationError(f"coordinate {name}: expected a 1-D float64 or int64 array")
-        self.attrs = attrs
+        self.attrs = {"krasovskii_store": STORE_FORMAT, **attrs}
         self.scalar_names = tuple(scalars)
 
     def _shape(self, v):
@@ -158,7 +158,7 @@ class ZarrStore(_Base):
     # ------------------------------------------------------------------ creating
     def _create(self, zarr):
         g = zarr.open_group(self.path, mode="w-", zarr_format=3,
-                            attributes={"krasovskii_store": STORE_FORMAT, **self.attrs})
+                            attributes=self.attrs)
         for name, vals in self.coords.items():
             vals = np.asarray(vals)
             a = g.create_array(name, shape=vals.shape, dtype=str(vals.dtype), fill_value=0,
@@ -183,59 +183,74 @@ class ZarrStore(_Base):
     def _fail(self, why):
         raise ValidationError(f"{self.field}: {self.path}: {why}")
 
+    def _json(self, *parts):
+        path = os.path.join(self.path, *parts, "zarr.json")
+        try:
+            with open(path, "rb") as fh:
+                doc = json.loads(fh.read().decode("utf-8"))
+        except FileNotFoundError:
+            where = "/".join(parts) or "the group"
+            self._fail(f"has no metadata for {where} (not a krasovskii study store, or damaged)")
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            self._fail(f"unreadable metadata {os.path.relpath(path, self.path)} "
+                       f"({type(exc).__name__})")
+        if not isinstance(doc, dict) or doc.get("zarr_format") != 3:
+            self._fail(f"{os.path.relpath(path, self.path)} is not zarr format 3 metadata")
+        return doc
+
     def _open_existing(self, zarr):
         if not os.path.isdir(self.path) or not os.path.isfile(os.path.join(self.path, "zarr.json")):
             self._fail("exists and is not a krasovskii study store (zarr format 3); choose "
                        "another path or remove it")
-        try:
-            g = zarr.open_group(self.path, mode="r+", use_consolidated=False)
-            attrs = dict(g.attrs)
-        except Exception as exc:  # noqa: BLE001 -- any unreadable metadata is a bad store
-            self._fail(f"unreadable store metadata ({type(exc).__name__}: "
-                       f"{' '.join(str(exc).split())[:120]})")
-        if attrs.get("krasovskii_store") != STORE_FORMAT:
+        # plain JSON first: nothing of the store reaches zarr before it is checked
+        top = self._json()
+        attrs = top.get("attributes") or {}
+        if top.get("node_type") != "group" or attrs.get("krasovskii_store") != STORE_FORMAT:
             self._fail(f"is not a krasovskii study store (format {STORE_FORMAT}); choose "
                        "another path or remove it")
         if attrs.get("spec_sha256") != self.attrs.get("spec_sha256"):
-            old = attrs.get("study", "?")
+            old = attrs.get("study", "study")
             self._fail(f"holds a different {old} (its system, grid or options differ from "
                        "this one); choose another --out or remove the store to start over")
-        expected = {name: ((len(vals),), (len(vals),), str(np.asarray(vals).dtype))
+        expected = {(name,): ((len(vals),), (len(vals),), str(np.asarray(vals).dtype))
                     for name, vals in self.coords.items()}
         for v in self.variables.values():
-            expected[v.name] = (self._shape(v), self._chunks(v), v.dtype)
-        try:
-            prog = g["_progress"]
-        except KeyError:
-            self._fail("has no _progress group (damaged store)")
-        self._check_array(g, expected)
-        pexp = {"done": (self.layout.grid, (1,) * len(self.layout.grid), "bool")}
+            expected[(v.name,)] = (self._shape(v), self._chunks(v), v.dtype)
+        expected[("_progress", "done")] = (self.layout.grid, (1,) * len(self.layout.grid),
+                                           "bool")
         for name in self.scalar_names:
-            pexp[name] = ((), (), "float64")
-            pexp[name + "_done"] = ((), (), "bool")
-        self._check_array(prog, pexp)
-        return g
+            expected[("_progress", name)] = ((), (), "float64")
+            expected[("_progress", name + "_done")] = ((), (), "bool")
+        consolidated = (top.get("consolidated_metadata") or {}).get("metadata") or {}
+        for parts, want in expected.items():
+            self._check_array("/".join(parts), self._json(*parts), want)
+            if "/".join(parts) in consolidated:  # the copy xarray.open_zarr reads
+                self._check_array("/".join(parts), consolidated["/".join(parts)], want)
+        try:
+            return zarr.open_group(self.path, mode="r+", use_consolidated=False)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable metadata is a bad store
+            self._fail(f"unreadable store ({type(exc).__name__}: "
+                       f"{' '.join(str(exc).split())[:120]})")
 
-    def _check_array(self, group, expected):
-        for name, (shape, chunks, dtype) in expected.items():
-            try:
-                a = group[name]
-            except KeyError:
-                self._fail(f"has no array {name!r} (damaged store)")
-            meta = a.metadata
-            if getattr(meta, "zarr_format", None) != 3:
-                self._fail(f"array {name!r} is not zarr format 3")
-            d = meta.to_dict()
-            codecs = {c.get("name") if isinstance(c, dict) else str(c)
-                      for c in d.get("codecs", [])}
-            if not codecs <= _CODECS:
-                self._fail(f"array {name!r} uses codecs {sorted(codecs - _CODECS)} outside "
-                           f"{sorted(_CODECS)}; refusing to read it")
-            if str(a.dtype) not in _DTYPES or str(a.dtype) != dtype:
-                self._fail(f"array {name!r} has dtype {a.dtype}, expected {dtype}")
-            if tuple(a.shape) != tuple(shape) or tuple(a.chunks) != tuple(chunks):
-                self._fail(f"array {name!r} has shape {a.shape} and chunks {a.chunks}, "
-                           f"expected {tuple(shape)} and {tuple(chunks)}")
+    def _check_array(self, name, doc, want):
+        shape, chunks, dtype = want
+        if not isinstance(doc, dict) or doc.get("node_type") != "array":
+            self._fail(f"{name!r} is not an array (damaged store)")
+        codecs = doc.get("codecs")
+        names = {c.get("name") if isinstance(c, dict) else repr(c)
+                 for c in codecs} if isinstance(codecs, list) else {repr(codecs)}
+        if not names <= _CODECS:
+            self._fail(f"array {name!r} uses codecs {sorted(names - _CODECS)} outside "
+                       f"{sorted(_CODECS)}; refusing to read it")
+        dt = doc.get("data_type")
+        if not isinstance(dt, str) or dt not in _DTYPES or dt != dtype:
+            self._fail(f"array {name!r} has data type {dt!r}, expected {dtype}")
+        grid = doc.get("chunk_grid") or {}
+        got_chunks = (grid.get("configuration") or {}).get("chunk_shape")
+        if (grid.get("name") != "regular" or list(doc.get("shape") or ()) != list(shape)
+                or list(got_chunks or ()) != list(chunks)):
+            self._fail(f"array {name!r} has shape {doc.get('shape')} and chunks {got_chunks}, "
+                       f"expected {list(shape)} and {list(chunks)}")
 
     # ------------------------------------------------------------------ writing
     def write(self, k, values: dict):
