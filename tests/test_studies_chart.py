@@ -187,9 +187,9 @@ def _done_count(store):
 
 def test_a_killed_run_resumes_to_the_identical_dataset(ex41_system, tmp_path, dask_client):
     store = tmp_path / "kill.zarr"
-    args = ["chart", EX41, "--delay", "0.01:1.3:60", "--param", "A1[0,0]=0.2:0.6:30",
+    args = ["chart", EX41, "--delay", "0.01:1.3:60", "--param", "A1[0,0]=0.2:0.6:20",
             "--chunks", "60,1", "--out", str(store), "--json"]
-    proc = _cli(*args)
+    proc = _cli(*args, "--threads", "1")  # one thread: slow enough to be caught half way
     t0 = time.monotonic()
     while not (store.exists() and _done_count(store) >= 3):
         assert proc.poll() is None, f"finished before it could be killed: {proc.stderr.read()}"
@@ -199,16 +199,16 @@ def test_a_killed_run_resumes_to_the_identical_dataset(ex41_system, tmp_path, da
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
     killed_at = _done_count(store)
-    assert 3 <= killed_at < 30
+    assert 3 <= killed_at < 20
     second = _cli(*args)
     out, err = second.communicate(timeout=300)
     assert second.returncode == 0, err
     summary = json.loads(out)
     assert summary["chunks_reused"] == killed_at
-    assert summary["chunks_computed"] == 30 - killed_at
-    assert summary["points"] == 1800
+    assert summary["chunks_computed"] == 20 - killed_at
+    assert summary["points"] == 1200
     fresh = stability_chart(ex41_system, np.linspace(0.01, 1.3, 60), "A1[0,0]",
-                            np.linspace(0.2, 0.6, 30), chunks=(60, 1), client=dask_client)
+                            np.linspace(0.2, 0.6, 20), chunks=(60, 1), client=dask_client)
     xr.testing.assert_identical(xr.open_zarr(store).load(), fresh)
 
 
@@ -235,8 +235,8 @@ def test_chart_command_json_and_plot(tmp_path, capsys):
     (["--param", "A1[3,0]=0.1:0.2:3"], r"--param: A1\[3,0\] is outside A1"),
     (["--param", "A1[0,0]=0.1:0.2:2000000", "--delay", "0.1:1:2"],
      "--delay x --param: 2 x 2000000 = 4000000 exceeds the limit 1000000.*--force"),
-    (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler: cannot reach the scheduler at "
-                                           "tcp://127.0.0.1:9 within 1 s"),
+    (["--scheduler", "tcp://127.0.0.1:PORT"], "--scheduler: cannot reach the scheduler at "
+                                              "tcp://127.0.0.1:PORT within 1 s"),
     (["--scheduler", "tcp://10.1.2.3:8786"], "--scheduler: tcp://10.1.2.3:8786 is not "
                                              "encrypted"),
     (["--scheduler", "tls://10.1.2.3:8786"], "needs TLS credentials"),
@@ -247,6 +247,13 @@ def test_chart_bad_input_is_one_line_exit_2(extra, match, tmp_path, capsys):
     args = ["chart", EX41, "--delay", "0.1:0.2:3", "--param", "A1[0,0]=0.3:0.4:2",
             "--out", str(tmp_path / "x.zarr"), "--connect-timeout", "1"]
     # later flags win in argparse, so the extra ones replace the defaults above
+    if any("PORT" in x for x in extra):  # a port nothing listens on
+        import socket
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", 0))
+            port = str(sock.getsockname()[1])
+        extra = [x.replace("PORT", port) for x in extra]
+        match = match.replace("PORT", port)
     assert main(args + extra) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("krasovskii: error: ")

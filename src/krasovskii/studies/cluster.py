@@ -180,6 +180,9 @@ def connect(address: str, *, security=None, tls_ca_file=None, tls_cert=None, tls
         why = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise ValidationError(f"{field}: cannot reach the scheduler at {address} within "
                               f"{timeout:g} s ({why})") from None
+    except Exception as exc:  # noqa: BLE001 -- e.g. MemoryError: another service answered
+        raise ValidationError(f"{field}: {address} did not answer as a Dask scheduler "
+                              f"({type(exc).__name__})") from None
 
 
 @contextlib.contextmanager
