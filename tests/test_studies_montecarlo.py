@@ -82,7 +82,10 @@ def test_population_gains_include_the_limit_and_stay_below_the_certificate(popul
     assert np.all(np.isfinite(g)) and population.unstable_samples == 0
     assert np.all(g >= f)                      # the w -> inf limit is part of every gain
     assert population.worst_l2_gain == g.max()
-    assert 0.28 < population.worst_l2_gain <= population.feedthrough_sup + 1e-3
+    assert population.worst_l2_gain > 0.28
+    # the worst admissible feedthrough is a floor under the set's worst gain, not a ceiling
+    # of the samples: each gain approaches its limit from above (peaks near w ~ 1e3)
+    assert population.feedthrough_sup >= f.max()
     # the certified robust gamma of the paper's K (Remark 9) bounds every sample
     assert population.certified_gamma == pytest.approx(0.4578, abs=1e-3)
     assert population.worst_l2_gain < population.certified_gamma
