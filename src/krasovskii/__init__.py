@@ -24,6 +24,8 @@ _LAZY = {
     "spectral_abscissa": ("judges.spectrum", "spectral_abscissa"),
     "l2_gain": ("judges.frequency", "l2_gain"),
     "stability_intervals": ("tasks.sweep", "stability_intervals"),
+    "stability_chart": ("studies.chart", "stability_chart"),
+    "monte_carlo": ("studies.montecarlo", "monte_carlo"),
     "simulate": ("judges.simulation", "simulate"),
     "read_system_file": ("interface.files", "read_system_file"),
     "KrasovskiiError": ("errors", "KrasovskiiError"),

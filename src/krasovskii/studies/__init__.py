@@ -25,6 +25,7 @@ Modules, lowest first:
 
 from .chart import ChartRun, chart_study, stability_chart
 from .cluster import SERIAL, connect, embedded_cluster
+from .montecarlo import MonteCarloResult, monte_carlo
 
-__all__ = ["stability_chart", "chart_study", "ChartRun", "embedded_cluster", "connect",
-           "SERIAL"]
+__all__ = ["stability_chart", "chart_study", "ChartRun", "monte_carlo", "MonteCarloResult",
+           "embedded_cluster", "connect", "SERIAL"]

@@ -33,7 +33,7 @@ from .. import limits
 from .._threads import single_threaded_blas
 from ..errors import ValidationError
 from ..model.system import DelaySystem
-from .cluster import dask_client, run_chunks
+from .cluster import dask_client, require_dependencies, run_chunks
 from .spec import ParamEntry, check_gain, parse_entry
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -229,6 +229,7 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
         The Dataset and the run's counts (chunks computed and reused, wall time).
     """
     t0 = time.perf_counter()
+    require_dependencies()
     f = {"param": "param", "delays": "delays", "values": "values", "grid": "grid",
          "gain": "gain", "degree": "degree", "store": "store", **(fields or {})}
     if not isinstance(system, DelaySystem):

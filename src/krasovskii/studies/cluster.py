@@ -29,12 +29,24 @@ import sys
 
 from ..errors import ValidationError
 
-__all__ = ["embedded_cluster", "connect", "dask_client", "run_chunks", "SERIAL"]
+__all__ = ["embedded_cluster", "connect", "dask_client", "run_chunks", "SERIAL",
+           "require_dependencies"]
 
 #: the ``client`` value that runs the chunks in the calling thread, without Dask
 SERIAL = "serial"
 
 DEFAULT_CONNECT_TIMEOUT = 10.0
+
+
+def require_dependencies() -> None:
+    """Raise a one-line error when dask.distributed, zarr or xarray is missing."""
+    import importlib.util
+    missing = [m for m in ("distributed", "zarr", "xarray")
+               if importlib.util.find_spec(m) is None]
+    if missing:
+        from ..errors import KrasovskiiError
+        raise KrasovskiiError(f"charts and Monte Carlo studies need {', '.join(missing)}: "
+                              "pip install 'krasovskii[studies]'")
 
 
 def _machine_threads() -> int:

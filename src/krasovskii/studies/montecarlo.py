@@ -29,7 +29,7 @@ from .._threads import single_threaded_blas
 from .._validate import as_matrix, as_positive
 from ..errors import ValidationError
 from ..model.system import DelaySystem
-from .cluster import dask_client, run_chunks
+from .cluster import dask_client, require_dependencies, run_chunks
 from .sampling import feedthrough_supremum, geometry, sample_deltas
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -234,6 +234,7 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     MonteCarloResult
     """
     t0 = time.perf_counter()
+    require_dependencies()
     f = {"samples": "samples", "K": "K", "r": "r", "store": "store", "seed": "seed",
          **(fields or {})}
     if not isinstance(system, DelaySystem):
