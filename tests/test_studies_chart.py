@@ -258,3 +258,20 @@ def test_chart_bad_input_is_one_line_exit_2(extra, match, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("krasovskii: error: ")
     assert __import__("re").search(match, err), err
+
+
+def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypatch):
+    import krasovskii.tasks.stability as stab
+    made = []
+    original = stab.StabilityTest.__init__
+
+    def counting(self, *args, **kwargs):
+        made.append(1)
+        original(self, *args, **kwargs)
+    monkeypatch.setattr(stab.StabilityTest, "__init__", counting)
+    run = chart_study(ex41_system, np.linspace(0.1, 0.16, 8), "A1[0,0]", [0.3, 0.395],
+                      judge="lmi", chunks=(4, 2), client="serial")
+    assert run.dataset["certified"].values.sum() > 0
+    assert len(made) == 2 * 2  # two chunks x two parameter values, for 16 points
+    assert np.all(np.isnan(run.dataset["abscissa"].values))  # the roots were not asked for
+    assert run.to_dict()["stable_points"] is None

@@ -79,7 +79,9 @@ def plot_chart(ds, *, path=None, title=None):
         ax.set_xlim(rs[0], rs[-1])
     if ps.size > 1:
         ax.set_ylim(ps[0], ps[-1])
-    ax.set_title(title or f"Stability chart: spectral abscissa over (r, {param})")
+    default = (f"Stability chart: spectral abscissa over (r, {param})" if finite.size else
+               f"Stability chart: LMI-certified cells over (r, {param}), roots not computed")
+    ax.set_title(title or default)
     if handles:
         ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
     return _finish(ax, path)

@@ -164,7 +164,8 @@ class ChartRun:
                 "chunks_computed": int(self.chunks_computed),
                 "chunks_reused": int(self.chunks_reused),
                 "wall_time_s": float(self.wall_time_s), "judge": self.judge,
-                "param": self.param, "stable_points": int(np.sum(a < 0)),
+                "param": self.param,
+                "stable_points": int(np.sum(a < 0)) if self.judge != "lmi" else None,
                 "unknown_points": int(np.sum(np.isnan(a))) if self.judge != "lmi" else None,
                 "certified_points": int(np.sum(ds["certified"].values))}
 
