@@ -112,7 +112,7 @@ def main():
     def pool():
         with ProcessPoolExecutor(2) as ex:
             list(ex.map(chart_chunk, ts))
-    rows.append(("process pool (2), same chunks, pool start-up included", timed(pool, n)))
+    rows.append(("process pool (2), same chunks (a new pool per run)", timed(pool, n)))
     rows.append(("process pool (2), per point (sweep --jobs style)",
                  timed(lambda: per_point_pool(system), n)))
 

@@ -27,6 +27,7 @@ _LAZY = {
     "spectrum": ("judges.spectrum", "spectrum"),
     "spectral_abscissa": ("judges.spectrum", "spectral_abscissa"),
     "l2_gain": ("judges.frequency", "l2_gain"),
+    "frequency_response": ("judges.frequency", "frequency_response"),
     "stability_intervals": ("tasks.sweep", "stability_intervals"),
     "stability_chart": ("studies.chart", "stability_chart"),
     "monte_carlo": ("studies.montecarlo", "monte_carlo"),
