@@ -2,11 +2,11 @@
 ``(payload, text)`` — the JSON object and the readable table.  ``_common`` holds pieces of
 text shared by several commands."""
 
-from . import (certify, dissipativity, examples, l2gain, reproduce, roots, simulate, stability,
-               sweep, synthesize)
+from . import (certify, chart, dissipativity, examples, l2gain, montecarlo, reproduce, roots,
+               simulate, stability, sweep, synthesize)
 
 #: command name -> its module, in the order ``--help`` lists them
-COMMANDS = {"stability": stability, "roots": roots, "sweep": sweep,
+COMMANDS = {"stability": stability, "roots": roots, "sweep": sweep, "certify": certify,
             "dissipativity": dissipativity, "l2gain": l2gain, "synthesize": synthesize,
-            "simulate": simulate, "reproduce": reproduce, "examples": examples,
-            "certify": certify}
+            "simulate": simulate, "chart": chart, "montecarlo": montecarlo,
+            "reproduce": reproduce, "examples": examples}
