@@ -16,19 +16,20 @@ def add_dask_options(sp):
     g = sp.add_argument_group("where it runs (default: an embedded local cluster)")
     g.add_argument("--scheduler", metavar="tls://HOST:PORT",
                    help="an existing Dask scheduler (TLS required unless loopback or "
-                        "--insecure-local-network)")
-    g.add_argument("--tls-ca-file", metavar="FILE", help="CA certificate for --scheduler")
-    g.add_argument("--tls-cert", metavar="FILE", help="client certificate for --scheduler")
-    g.add_argument("--tls-key", metavar="FILE", help="client private key for --scheduler")
+                        "--insecure-local-network; default: none, an embedded local cluster)")
+    g.add_argument("--tls-ca-file", metavar="FILE", help="CA certificate for --scheduler (default: none)")
+    g.add_argument("--tls-cert", metavar="FILE", help="client certificate for --scheduler (default: none)")
+    g.add_argument("--tls-key", metavar="FILE", help="client private key for --scheduler (default: none)")
     g.add_argument("--insecure-local-network", action="store_true",
                    help="allow plain tcp:// to a scheduler on another host (trusted network)")
     g.add_argument("--connect-timeout", type=positive, default=10.0, metavar="S",
-                   help="seconds to wait for --scheduler (default 10)")
+                   help="seconds to wait for --scheduler (default: 10)")
     g.add_argument("--dashboard", action="store_true",
                    help="serve the dashboard of the embedded cluster on http://127.0.0.1:8787")
     g.add_argument("--threads", type=count, default=None, metavar="N",
                    help="worker threads of the embedded cluster (default: the cores)")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    if "--no-progress" not in sp._option_string_actions:  # add_common may have added it
+        g.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def dask_options(args) -> dict:

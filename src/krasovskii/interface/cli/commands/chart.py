@@ -27,16 +27,16 @@ def register(sub):
                     help="the entry varied: a matrix of the file (A1 ... D2) or of the gain "
                          "K, indices from 0, e.g. 'A1[0,0]=0.195:0.595:101' or 'K[0,1]=-8:-4:41'")
     sp.add_argument("--judge", choices=("spectral", "lmi", "both"), default="spectral",
-                    help="characteristic roots (default), the LMIs (49)+(52), or both")
+                    help="characteristic roots, the LMIs (49)+(52), or both (default: spectral)")
     sp.add_argument("--degree", type=_degree, default=0, metavar="D",
-                    help="largest degree of the augmented functional tried (LMI judge)")
+                    help="largest degree of the augmented functional tried (LMI judge; default: 0)")
     sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
-                    help="the closed loop under u = K x (the base K of a K[i,j] parameter)")
+                    help="the closed loop under u = K x (the base K of a K[i,j] parameter; default: none, the open loop)")
     sp.add_argument("--out", required=True, metavar="X.zarr",
                     help="the zarr store; re-running the same command resumes it")
-    sp.add_argument("--plot", metavar="X.png", help="draw the chart")
+    sp.add_argument("--plot", metavar="X.png", help="draw the chart (default: none)")
     sp.add_argument("--chunks", type=_chunks, default=None, metavar="R,P",
-                    help="points per chunk along r and along the parameter")
+                    help="points per chunk along r and along the parameter (default: none, chosen from the grid)")
     add_dask_options(sp)
 
 

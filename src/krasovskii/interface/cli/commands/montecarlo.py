@@ -13,8 +13,9 @@ def register(sub):
     sp = sub.add_parser("montecarlo", help="robustness population over the uncertainty set")
     add_common(sp)
     sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
-                    help="the state feedback u = K x (default 0: the open loop)")
-    sp.add_argument("--samples", type=count, required=True, metavar="N")
+                    help="the state feedback u = K x (default: none, the open loop)")
+    sp.add_argument("--samples", type=count, required=True, metavar="N",
+                    help="admissible Deltas sampled (required)")
     sp.add_argument("--boundary", action="store_true",
                     help="sample the boundary of the set (extreme points) instead of the "
                          "whole set uniformly")
