@@ -235,7 +235,8 @@ def test_too_many_decision_variables_are_refused_at_construction():
         big = _random_system(48)  # 20880 decision variables
     # the degree layer sizes the program first (degree 0: the paper's functional)
     with pytest.raises(limits.LimitError, match=r"20880 (decision )?variables:? exceeds the "
-                                                r"limit 20000"):
+                                                r"limit 20000|decision variables: 20880 "
+                                                r"exceeds the limit 20000"):
         StabilityTest(big)
 
 

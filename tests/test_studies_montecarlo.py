@@ -86,8 +86,9 @@ def test_population_gains_include_the_limit_and_stay_below_the_certificate(popul
     # the worst admissible feedthrough is a floor under the set's worst gain, not a ceiling
     # of the samples: each gain approaches its limit from above (peaks near w ~ 1e3)
     assert population.feedthrough_sup >= f.max()
-    # the certified robust gamma of the paper's K (Remark 9) bounds every sample
-    assert population.certified_gamma == pytest.approx(0.4578, abs=1e-3)
+    # the certified robust gamma of the paper's K (Remark 9) bounds every sample; with one
+    # multiplier per uncertainty block it is at most the single-multiplier (67) value 0.4578
+    assert population.certified_gamma <= 0.4578 + 1e-3
     assert population.worst_l2_gain < population.certified_gamma
     assert population.worst_abscissa < 0
     # the nominal closed loop: at least its feedthrough sigma_max(D2), below the certificate
