@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._threads import mpmath_workdps
+from .. import limits
 from .._validate import as_positive
 from ..model.system import DelaySystem
 from .augmented import added_functions, augmented_window_data
@@ -80,6 +81,7 @@ def window_data(system: DelaySystem, r: float, *, degree: int = 0) -> WindowData
         :func:`~krasovskii.lmi.augmented.augmented_system` of the same degree.
     """
     r = as_positive(r, "r")
+    limits.check("delay", r, "r")
     base = user_window(system, r)
     if degree and added_functions(system.basis, degree):
         return WindowData(r=r, **augmented_window_data(system, r, degree, base))

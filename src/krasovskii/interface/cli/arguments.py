@@ -363,6 +363,7 @@ def check_output(path, flag, *, directory=False, plot=False):
         raise CLIError(f"{flag}: {path}: {parent} is not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise CLIError(f"{flag}: {path}: the folder {parent} is not writable")
+    _probe(p if directory else parent, flag, path, create=directory)
     if plot:
         ext = p.suffix.lower().lstrip(".")
         if ext and ext not in PLOT_FORMATS:
@@ -371,6 +372,20 @@ def check_output(path, flag, *, directory=False, plot=False):
         import importlib.util
         if importlib.util.find_spec("matplotlib") is None:
             raise CLIError(f"{flag}: plots need matplotlib: pip install 'krasovskii[plot]'")
+
+
+def _probe(folder: Path, flag, path, *, create: bool) -> None:
+    """Write and remove a scratch file in ``folder`` (created first if ``create``): the
+    only test that holds for root and for special file systems (/proc accepts nothing, yet
+    os.access says writable to root)."""
+    import tempfile
+    try:
+        if create:
+            folder.mkdir(exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".krasovskii-probe-"):
+            pass
+    except OSError as exc:
+        raise CLIError(f"{flag}: {path}: cannot write there ({exc.strerror or exc})") from None
 
 
 def check_outputs(args):
