@@ -241,7 +241,7 @@ def test_chart_command_json_and_plot(tmp_path, capsys):
                                              "encrypted"),
     (["--scheduler", "tls://10.1.2.3:8786"], "needs TLS credentials"),
     (["--scheduler", "http://x:1"], "expected the scheme tls://"),
-    (["--gain", "[[1, 2]]"], "--gain: expected shape"),
+    (["--gain", "[[1, 2]]"], "--gain: the system has no control input"),
 ])
 def test_chart_bad_input_is_one_line_exit_2(extra, match, tmp_path, capsys):
     args = ["chart", EX41, "--delay", "0.1:0.2:3", "--param", "A1[0,0]=0.3:0.4:2",

@@ -79,7 +79,7 @@ def test_population_gains_include_the_limit_and_stay_below_the_certificate(popul
                                                                         ex422_file):
     ds = population.dataset
     g, f = ds["l2_gain"].values, ds["feedthrough"].values
-    assert np.all(np.isfinite(g)) and population.unstable_samples == 0
+    assert np.all(np.isfinite(g)) and population.not_stable_samples == 0
     assert np.all(g >= f)                      # the w -> inf limit is part of every gain
     assert population.worst_l2_gain == g.max()
     assert population.worst_l2_gain > 0.28
@@ -138,7 +138,7 @@ def test_montecarlo_command_and_its_reproducer(tmp_path, capsys):
 @pytest.mark.parametrize("args, match", [
     (["--samples", "0"], "--samples: expected a positive integer"),
     (["--samples", "200000"], "--samples: 200000 exceeds the limit 100000.*--force"),
-    (["--gain", "[[1]]"], "--gain: expected shape"),
+    (["--gain", "[[1]]"], "--gain: expected a numeric 1 x 2 matrix"),
     (["--seed", "-1"], "--seed: expected an integer >= 0"),
 ])
 def test_montecarlo_bad_input_is_one_line_exit_2(args, match, tmp_path, capsys):

@@ -99,7 +99,7 @@ def chart_chunk(task: ChartTask) -> dict:
 
 
 def _chart_chunk(task: ChartTask) -> dict:
-    from ..judges.spectrum import spectral_abscissa
+    from ..tasks.checks import spectral_check
     t0 = time.perf_counter()
     nr, npar = len(task.rs), len(task.ps)
     absc = np.full((nr, npar), np.nan)
@@ -110,8 +110,8 @@ def _chart_chunk(task: ChartTask) -> dict:
         tests = {}  # degree -> StabilityTest, compiled once per chunk and parameter value
         for i, r in enumerate(task.rs):
             r = float(r)
-            if task.judge != "lmi":
-                absc[i, j] = spectral_abscissa(system, r)
+            if task.judge != "lmi":  # NaN when unknown (incomplete roots, a limit, ...)
+                absc[i, j] = spectral_check(system, r).abscissa
             if task.judge == "spectral" or absc[i, j] >= 0:
                 continue
             for d in range(task.degree + 1):
@@ -248,6 +248,8 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
     ps = _grid(values, entry.name, f["values"])
     limits.check("chart_points", rs.size * ps.size, f["grid"],
                  shown=f"{rs.size} x {ps.size} = {rs.size * ps.size}")
+    if judge != "spectral":  # the LMI program of the base system: its limits fire here
+        _stability_test(entry.system_at(system, float(ps[0]), gain), degree, solver)
     chunks = _default_chunks(judge, rs.size, ps.size) if chunks is None else tuple(chunks)
     if len(chunks) != 2 or any(isinstance(c, bool) or int(c) < 1 for c in chunks):
         raise ValidationError(f"chunks: expected two positive integers, got {chunks!r}")

@@ -238,8 +238,9 @@ def run_chunks(client, fn, tasks, on_result, *, progress: bool = False, label: s
     the calling thread, so writes to a store never race.  On an error or an interrupt the
     tasks not yet finished are cancelled and the exception propagates.
     """
+    from .._display import progress_bar
     tasks = list(tasks)
-    bar = _bar(len(tasks), progress, label)
+    bar = progress_bar(len(tasks), label, enabled=progress, unit="chunk")
     try:
         if client == SERIAL:
             for t in tasks:
@@ -257,21 +258,3 @@ def run_chunks(client, fn, tasks, on_result, *, progress: bool = False, label: s
             raise
     finally:
         bar.close()
-
-
-class _NoBar:
-    def update(self, k):
-        pass
-
-    def close(self):
-        pass
-
-
-def _bar(total, progress, label):
-    if not (progress and sys.stderr.isatty()):
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return _NoBar()
-    return tqdm(total=total, unit="chunk", desc=label, file=sys.stderr, leave=False)

@@ -39,7 +39,7 @@ __all__ = ["monte_carlo", "MonteCarloResult", "QUANTILES", "STATUS_CODES"]
 QUANTILES = (0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99)
 #: status of :class:`~krasovskii.judges.frequency.L2GainResult` -> stored code
 STATUS_CODES = {"ok": 0, "unstable": 1, "stability unknown": 2, "no channel": 3,
-                "tail uncertain": 4, "no root verified": 5}
+                "tail uncertain": 4, "no root verified": 5, "failed": 6}
 SAMPLES_PER_CHUNK = 8
 
 
@@ -70,10 +70,17 @@ class SampleTask:
         for i, k in enumerate(range(self.start, self.stop)):
             ds = sample_deltas(geos, self.seed, k, boundary=self.boundary)
             closed = self.uncertainty.perturbed(self.system, ds).closed_loop(self.K)
-            res = l2_gain(closed, self.r)
+            out["feedthrough"][i] = np.linalg.norm(closed.D2, 2)
+            try:
+                res = l2_gain(closed, self.r)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception:  # noqa: BLE001 -- a judge that cannot answer: unknown
+                out["l2_gain"][i], out["status"][i] = np.inf, STATUS_CODES["failed"]
+                continue
             out["abscissa"][i], out["l2_gain"][i] = res.abscissa, res.gain
-            out["feedthrough"][i], out["peak_frequency"][i] = res.limit, res.peak_frequency
-            out["status"][i] = STATUS_CODES.get(res.status, 5)
+            out["peak_frequency"][i] = res.peak_frequency
+            out["status"][i] = STATUS_CODES.get(res.status, STATUS_CODES["failed"])
             for j, d in enumerate(ds):
                 deltas[j][i] = d
         for j, d in enumerate(deltas):
@@ -121,7 +128,8 @@ class MonteCarloResult:
     Attributes
     ----------
     dataset : xarray.Dataset
-        Dimension ``sample``: ``abscissa``, ``l2_gain`` (inf: unstable or unknown),
+        Dimension ``sample``: ``abscissa`` (NaN: unknown), ``l2_gain`` (inf: unstable or
+        not known to be stable; "tail uncertain" gains are lower bounds),
         ``feedthrough`` (sigma_max of the perturbed D2, the w -> inf limit of the gain),
         ``peak_frequency`` (inf: the limit), ``status`` (:data:`STATUS_CODES`) and the
         Delta of every block (``delta1_A1``, ...).
@@ -129,6 +137,8 @@ class MonteCarloResult:
         The largest over the samples.
     worst_sample : int
         The sample with the largest gain (an unstable one: the largest abscissa).
+    not_stable_samples : int
+        Samples unstable or not known to be stable (gain inf).
     quantiles, abscissa_quantiles : dict
         Level (as a string) -> sample value, levels :data:`QUANTILES`.
     certified_gamma : float
@@ -152,7 +162,7 @@ class MonteCarloResult:
     worst_sample: int
     quantiles: dict
     abscissa_quantiles: dict
-    unstable_samples: int
+    not_stable_samples: int
     certified_gamma: float
     feedthrough_sup: object
     nominal_l2_gain: float
@@ -166,7 +176,7 @@ class MonteCarloResult:
     def to_dict(self) -> dict:
         return {"worst_l2_gain": self.worst_l2_gain, "worst_abscissa": self.worst_abscissa,
                 "quantiles": self.quantiles, "abscissa_quantiles": self.abscissa_quantiles,
-                "worst_sample": self.worst_sample, "unstable_samples": self.unstable_samples,
+                "worst_sample": self.worst_sample, "not_stable_samples": self.not_stable_samples,
                 "certified_gamma": self.certified_gamma,
                 "feedthrough_sup": self.feedthrough_sup,
                 "nominal_l2_gain": self.nominal_l2_gain, "samples": self.samples,
@@ -184,7 +194,7 @@ class MonteCarloResult:
                  f"  worst L2 gain              {f(self.worst_l2_gain)}  (sample "
                  f"{self.worst_sample})",
                  f"  worst spectral abscissa    {f(self.worst_abscissa)}",
-                 f"  unstable or unknown        {self.unstable_samples}",
+                 f"  unstable or unknown        {self.not_stable_samples}",
                  "  L2 gain quantiles          " + "  ".join(
                      f"{k}: {f(v)}" for k, v in self.quantiles.items()),
                  f"  certified robust gamma     {f(self.certified_gamma)}  (LMIs (49), (67), "
@@ -330,7 +340,7 @@ def _summary(ds, system, uncertainty, K, r, samples, boundary, seed, st, sup, *,
         worst_abscissa=float(np.max(absc)) if finite_a.size == absc.size else math.nan,
         worst_sample=worst, quantiles=_quantiles(gains),
         abscissa_quantiles=_quantiles(np.where(np.isfinite(absc), absc, np.inf)),
-        unstable_samples=int(np.sum(bad)), certified_gamma=_nan(st.get_scalar("certified_gamma")),
+        not_stable_samples=int(np.sum(bad)), certified_gamma=_nan(st.get_scalar("certified_gamma")),
         feedthrough_sup=sup, nominal_l2_gain=_nan(st.get_scalar("nominal_l2_gain")),
         worst_system=worst_system, worst_deltas=deltas,
         store=None if st.path is None else str(st.path), chunks_computed=chunks_computed,

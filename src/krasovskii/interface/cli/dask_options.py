@@ -12,23 +12,29 @@ from .arguments import count, positive
 
 
 def add_dask_options(sp):
-    """Add ``--scheduler``, the TLS options, ``--dashboard``, ``--threads``, ``--no-progress``."""
+    """Add ``--scheduler``, the TLS options, ``--connect-timeout``, ``--dashboard``,
+    ``--threads``."""
     g = sp.add_argument_group("where it runs (default: an embedded local cluster)")
     g.add_argument("--scheduler", metavar="tls://HOST:PORT",
-                   help="an existing Dask scheduler (TLS required unless loopback or "
-                        "--insecure-local-network)")
-    g.add_argument("--tls-ca-file", metavar="FILE", help="CA certificate for --scheduler")
-    g.add_argument("--tls-cert", metavar="FILE", help="client certificate for --scheduler")
-    g.add_argument("--tls-key", metavar="FILE", help="client private key for --scheduler")
+                   help="an existing Dask scheduler; TLS is required unless the host is "
+                        "loopback or --insecure-local-network is given (default: an embedded "
+                        "in-process cluster on localhost)")
+    g.add_argument("--tls-ca-file", metavar="FILE",
+                   help="CA certificate for --scheduler (default: dask's TLS configuration)")
+    g.add_argument("--tls-cert", metavar="FILE",
+                   help="client certificate for --scheduler (default: dask's TLS "
+                        "configuration)")
+    g.add_argument("--tls-key", metavar="FILE",
+                   help="client private key for --scheduler (default: dask's TLS "
+                        "configuration)")
     g.add_argument("--insecure-local-network", action="store_true",
-                   help="allow plain tcp:// to a scheduler on another host (trusted network)")
+                   help="allow plain tcp:// to a scheduler on another host (a trusted network)")
     g.add_argument("--connect-timeout", type=positive, default=10.0, metavar="S",
-                   help="seconds to wait for --scheduler (default 10)")
+                   help="seconds to wait for --scheduler (default: 10)")
     g.add_argument("--dashboard", action="store_true",
-                   help="serve the dashboard of the embedded cluster on http://127.0.0.1:8787")
+                   help="serve the embedded cluster's dashboard on http://127.0.0.1:8787")
     g.add_argument("--threads", type=count, default=None, metavar="N",
-                   help="worker threads of the embedded cluster (default: the cores)")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+                   help="worker threads of the embedded cluster (default: the cores available)")
 
 
 def dask_options(args) -> dict:
@@ -42,8 +48,3 @@ def dask_options(args) -> dict:
         connect = {"threads": args.threads}
     return {"scheduler": args.scheduler or None, "dashboard": bool(args.dashboard),
             "connect_options": connect}
-
-
-def progress(args) -> bool:
-    """A progress bar unless ``--json`` or ``--no-progress`` (and only on a terminal)."""
-    return not (getattr(args, "json", False) or args.no_progress)

@@ -1,7 +1,8 @@
 """``krasovskii chart``: a 2-D stability chart over (r, one matrix entry), on Dask."""
 
-from ..arguments import CLIError, add_common, json_matrix, load, number
-from ..dask_options import add_dask_options, dask_options, progress
+from ..arguments import (CLIError, add_common, add_gain, check_output, gain, load, number,
+                         progress, wrote)
+from ..dask_options import add_dask_options, dask_options
 
 _degree = number(int, lambda v: v >= 0, "an integer >= 0")
 
@@ -19,38 +20,48 @@ def _chunks(text):
 
 
 def register(sub):
-    sp = sub.add_parser("chart", help="stability chart over the delay and one matrix entry")
+    sp = sub.add_parser("chart", help="stability chart over the delay and one matrix entry",
+                        description="The spectral abscissa (and the LMI-certified cells) on a "
+                                    "grid of delays x values of one matrix entry, computed in "
+                                    "chunks on Dask and stored in zarr as they finish; the "
+                                    "same command again resumes.")
     add_common(sp, delay=False)
+    add_gain(sp)
     sp.add_argument("--delay", required=True, metavar="A:B:N",
-                    help="N delays from A to B (both included)")
+                    help="N delays from A to B, both included (required)")
     sp.add_argument("--param", required=True, metavar="'X[i,j]=LO:HI:M'",
-                    help="the entry varied: a matrix of the file (A1 ... D2) or of the gain "
-                         "K, indices from 0, e.g. 'A1[0,0]=0.195:0.595:101' or 'K[0,1]=-8:-4:41'")
+                    help="the entry varied, M values from LO to HI: a matrix of the file "
+                         "(A1 ... D2) or of the gain K, indices from 0, e.g. "
+                         "'A1[0,0]=0.195:0.595:101' or 'K[0,1]=-8:-4:41' (required)")
     sp.add_argument("--judge", choices=("spectral", "lmi", "both"), default="spectral",
-                    help="characteristic roots (default), the LMIs (49)+(52), or both")
+                    help="spectral: the characteristic roots; lmi: the LMIs (49)+(52); both "
+                         "(default: spectral)")
     sp.add_argument("--degree", type=_degree, default=0, metavar="D",
-                    help="largest degree of the augmented functional tried (LMI judge)")
-    sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
-                    help="the closed loop under u = K x (the base K of a K[i,j] parameter)")
+                    help="largest degree of the augmented functional tried per cell, LMI "
+                         "judge (default: 0)")
     sp.add_argument("--out", required=True, metavar="X.zarr",
-                    help="the zarr store; re-running the same command resumes it")
-    sp.add_argument("--plot", metavar="X.png", help="draw the chart")
+                    help="the zarr store; the same command again resumes it (required)")
+    sp.add_argument("--plot", metavar="X.png", help="draw the chart (default: no plot)")
     sp.add_argument("--chunks", type=_chunks, default=None, metavar="R,P",
-                    help="points per chunk along r and along the parameter")
+                    help="points per chunk along r and along the parameter (default: about "
+                         "400 points a chunk for the roots, 50-100 with the LMIs)")
     add_dask_options(sp)
 
 
 def run(args):
     from ....studies.chart import chart_study
     from ....studies.spec import parse_delays, parse_param
-    sf = load(args)
-    rs = parse_delays(args.delay, "--delay")
-    entry, values = parse_param(args.param, "--param")
+    check_output(args.plot, "--plot", plot=True)
+    check_output(args.out, "--out", directory=True)
     if not args.out.rstrip("/").endswith(".zarr"):
         raise CLIError(f"--out: expected a directory name ending in .zarr, got {args.out!r}")
-    res = chart_study(sf.system, rs, entry, values, judge=args.judge, gain=args.gain,
-                      degree=args.degree, solver=args.solver, store=args.out,
-                      chunks=args.chunks, progress=progress(args),
+    rs = parse_delays(args.delay, "--delay")
+    entry, values = parse_param(args.param, "--param")
+    sf = load(args)
+    g = gain(args, sf.system)
+    res = chart_study(sf.system, rs, entry, values, judge=args.judge,
+                      gain=None if g is None else g.K, degree=args.degree, solver=args.solver,
+                      store=args.out, chunks=args.chunks, progress=progress(args),
                       fields={"param": "--param", "delays": "--delay", "values": "--param",
                               "grid": "--delay x --param", "gain": "--gain",
                               "degree": "--degree", "store": "--out"},
@@ -61,5 +72,5 @@ def run(args):
         from ...chart_plot import plot_chart
         plot_chart(res.dataset, path=args.plot)
         payload["plot"] = args.plot
-        text += f"\n  plot: {args.plot}"
+        wrote(args.plot, "the chart")
     return payload, text

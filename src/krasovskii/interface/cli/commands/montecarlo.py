@@ -3,28 +3,34 @@ L2 gain on Dask, the certified robust gamma beside them, the worst sample as a f
 
 import os
 
-from ..arguments import CLIError, add_common, count, delay, json_matrix, load, number
-from ..dask_options import add_dask_options, dask_options, progress
+from ..arguments import (CLIError, add_common, add_gain, check_output, count, delay, gain, load,
+                         number, progress, wrote)
+from ..dask_options import add_dask_options, dask_options
 
 _seed = number(int, lambda v: v >= 0, "an integer >= 0")
 
 
 def register(sub):
-    sp = sub.add_parser("montecarlo", help="robustness population over the uncertainty set")
+    sp = sub.add_parser("montecarlo", help="robustness population over the uncertainty set",
+                        description="Admissible Delta sampled from the file's "
+                                    "[[uncertainty]] set; each perturbed closed loop's "
+                                    "spectral abscissa and true L2 gain (w -> inf included), "
+                                    "on Dask; the certified robust gamma of K beside them; "
+                                    "the worst sample written as a system file.")
     add_common(sp)
-    sp.add_argument("--gain", type=json_matrix, metavar="K_JSON",
-                    help="the state feedback u = K x (default 0: the open loop)")
-    sp.add_argument("--samples", type=count, required=True, metavar="N")
+    add_gain(sp)
+    sp.add_argument("--samples", type=count, required=True, metavar="N",
+                    help="number of samples (required)")
     sp.add_argument("--boundary", action="store_true",
-                    help="sample the boundary of the set (extreme points) instead of the "
+                    help="sample the boundary of the set (its extreme points) instead of the "
                          "whole set uniformly")
     sp.add_argument("--seed", type=_seed, default=0, metavar="S",
-                    help="sample k uses numpy.random.default_rng([S, k]) (default 0)")
+                    help="sample k uses numpy.random.default_rng([S, k]) (default: 0)")
     sp.add_argument("--out", required=True, metavar="X.zarr",
-                    help="the zarr store; re-running the same command resumes it")
+                    help="the zarr store; the same command again resumes it (required)")
     sp.add_argument("--reproducer", metavar="FILE.toml",
-                    help="where the worst sample is written (default: next to --out, "
-                         "X-worst.toml)")
+                    help="where the worst sample is written (default: X-worst.toml next to "
+                         "--out)")
     add_dask_options(sp)
 
 
@@ -41,19 +47,22 @@ def run(args):
 
     from ....studies.montecarlo import monte_carlo
     from ...system_writer import write_system_file
+    check_output(args.out, "--out", directory=True)
+    if not args.out.rstrip("/").endswith(".zarr"):
+        raise CLIError(f"--out: expected a directory name ending in .zarr, got {args.out!r}")
+    path = _reproducer_path(args)
+    check_output(path, "--reproducer")
     sf = load(args)
     if sf.uncertainty is None:
         raise CLIError(f"FILE: {args.file} has no [[uncertainty]] blocks to sample")
-    if not args.out.rstrip("/").endswith(".zarr"):
-        raise CLIError(f"--out: expected a directory name ending in .zarr, got {args.out!r}")
-    r = delay(args, sf)
-    res = monte_carlo(sf.system, sf.uncertainty, r, K=args.gain, samples=args.samples,
-                      boundary=args.boundary, seed=args.seed, solver=args.solver,
-                      store=args.out, progress=progress(args),
+    g = gain(args, sf.system)
+    r = delay(args, sf, g)
+    res = monte_carlo(sf.system, sf.uncertainty, r, K=None if g is None else g.K,
+                      samples=args.samples, boundary=args.boundary, seed=args.seed,
+                      solver=args.solver, store=args.out, progress=progress(args),
                       fields={"samples": "--samples", "K": "--gain", "r": "--delay",
                               "store": "--out", "seed": "--seed"},
                       **dask_options(args))
-    path = _reproducer_path(args)
     kern = sf.raw.get("kernel", {})
     basis = kern.get("basis") if "A3" in kern or "C3" in kern else None
     K = np.asarray(res.K).tolist()
@@ -68,6 +77,7 @@ def run(args):
               "(key l2_gain)"]
     write_system_file(path, res.worst_system, delay=r, header=header, basis_strings=basis,
                       l2_supply=True)
+    wrote(path, "the worst sample")
     payload = res.to_dict()
     payload["reproducer"] = path
     return payload, str(res) + f"\n  reproducer (worst sample): {path}"
