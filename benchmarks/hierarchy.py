@@ -59,9 +59,10 @@ def ratio(system, degree=4, count=25):
     d, c = (1e3 * statistics.median(cpu[e]) for e in ("direct", "cvxpy"))
     print(f"degree-{degree} re-solve (median CPU): ours {d:.1f} ms, cvxpy with Parameters "
           f"compiled once {c:.1f} ms, ratio {d / c:.2f}")
+    return c
 
 
-def sweep(system):
+def sweep(system, cvxpy_ms=None):
     judge = LMIJudge(system, degree=4)
     t0, c0 = time.perf_counter(), time.process_time()
     res = stability_intervals(judge, 0.1, 7.0, tol=1e-6)
@@ -71,7 +72,11 @@ def sweep(system):
           f"{end:.7f} (exact - end = {paper.exact_margin_gkc() - end:.1e}), "
           f"{res.evaluations} evaluations ({res.evaluations - judge.reused} SDP solves, "
           f"{judge.reused} certificates re-checked at the next delay), {wall:.1f} s wall, "
-          f"{cpu:.1f} s CPU = {1e3 * cpu / res.evaluations:.1f} ms CPU per evaluation\n")
+          f"{cpu:.1f} s CPU = {1e3 * cpu / res.evaluations:.1f} ms CPU per evaluation")
+    if cvxpy_ms:
+        print(f"a degree-4 evaluation inside the sweep against the cvxpy re-solve: ratio "
+              f"{1e3 * cpu / res.evaluations / cvxpy_ms:.2f}")
+    print()
 
 
 def scaling():
@@ -106,8 +111,8 @@ def scaling():
 def main():
     s = read_system_file(example_path(paper.CLASSIC_GKC["file"])).system
     table(s)
-    ratio(s)
-    sweep(s)
+    c = ratio(s)
+    sweep(s, c)
     if "--scaling" in sys.argv:
         scaling()
 
