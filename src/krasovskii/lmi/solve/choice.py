@@ -95,6 +95,8 @@ def check_solver(solver, field: str = "solver") -> str:
         raise ValidationError(
             f"{field}: expected a solver name such as 'CLARABEL' or 'SCS', got {solver!r}")
     name = solver.strip().upper()
+    if name == "CLARABEL" and _clarabel_importable():
+        return name  # the direct engine: no need to import cvxpy to know it has PSD cones
     with _LOCK:
         installed, cones, other = _catalogue()
     have = ", ".join(sdp_solvers()) or "none"
