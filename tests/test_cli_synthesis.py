@@ -32,9 +32,13 @@ def test_synthesize_robust_and_table(capsys):
     code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--delay", "1", "--robust")
     assert code == 0, err
     assert "Theorem 2" in out and "gamma design" in out
-    code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--robust", "--json")
+    code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--robust", "--json",
+                         "--multipliers", "single")
     d = json.loads(out)  # delay from the file's [analysis] section
     assert abs(d["gamma_design"] - EXAMPLE_4_2_2["gamma_independent"]) < 5e-3 and d["robust"]
+    # one multiplier per uncertainty block (the default) contains the paper's single one
+    code, out, err = run(capsys, "synthesize", str(example_path("example_4_2_2")), "--robust", "--json")
+    assert json.loads(out)["gamma_design"] <= d["gamma_design"] * (1 + 1e-6)
 
 
 def test_synthesize_explicit_factors(capsys):
@@ -59,7 +63,8 @@ def test_dissipativity_with_gain(capsys):
     (["synthesize", "{f421}", "--delay", "1", "--robust"], "--robust: the file has no"),
     (["synthesize", "{f421}", "--delay", "1", "--eps", "1,2"], "eps: expected 3 values"),
     (["synthesize", "{f421}", "--delay", "1", "--eps", "a,b"], "--eps"),
-    (["dissipativity", "{f421}", "--delay", "1", "--gain", "[[1, 2, 3]]"], r"K: expected shape \(1, 2\)"),
+    (["dissipativity", "{f421}", "--delay", "1", "--gain", "[[1, 2, 3]]"],
+     r"--gain: expected a 1 x 2 matrix \(inputs x states\) such as \[\[0, 0\]\], got shape 1 x 3"),
     (["dissipativity", "{f421}", "--delay", "1", "--gain", "nope"], "--gain: expected a JSON array"),
 ])
 def test_bad_input_is_one_line(capsys, args, message):

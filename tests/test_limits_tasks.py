@@ -233,7 +233,8 @@ def test_more_than_the_machine_has_is_refused_even_with_force():
 def test_too_many_decision_variables_are_refused_at_construction():
     with limits.lifted():
         big = _random_system(48)  # 20880 decision variables
-    with pytest.raises(limits.LimitError, match=r"decision variables: 20880 exceeds the "
+    # the degree layer sizes the program first (degree 0: the paper's functional)
+    with pytest.raises(limits.LimitError, match=r"20880 (decision )?variables:? exceeds the "
                                                 r"limit 20000"):
         StabilityTest(big)
 

@@ -15,13 +15,19 @@ A system file::
     [analysis]          # optional: delay = 1.0 (a default for --delay)
 
 Every error is a :class:`~krasovskii.errors.SystemFileError` or a validation error with
-a one-line message naming the section and field.
+a one-line message naming the section and field.  The documented limits of
+:mod:`krasovskii.limits` are checked on the way in, before any work: the file size
+(``file_size``) and the nesting of its arrays and tables (``file_nesting``, read off the
+text before the TOML parser, whose recursion would otherwise overflow), then everything
+:class:`~krasovskii.model.system.DelaySystem` and the expression parser check (n, rho,
+entry magnitudes, expression length, depth and nesting).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -32,11 +38,17 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
+from .. import limits
+from .._validate import short_repr
+from ..errors import KrasovskiiError, SystemFileError, ValidationError
+from ..limits import LimitError
 from ..model.basis import KernelBasis
-from ..errors import SystemFileError, ValidationError
+from ..model.supply import SupplyRate
 from ..model.system import DelaySystem, system_from_kernels
+from ..model.uncertainty import Uncertainty
 
-__all__ = ["SystemFile", "read_system_file", "parse_system", "example_path", "to_json"]
+__all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text",
+           "example_path", "to_json"]
 
 _SYSTEM_KEYS = {"A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2"}
 _KERNEL_KEYS = {"basis", "A3", "C3", "A3_tau", "C3_tau"}
@@ -71,39 +83,201 @@ def read_system_file(path) -> SystemFile:
     ------
     SystemFileError
         Missing or unreadable file, malformed TOML, unknown or missing sections.
+    LimitError
+        The file is larger than ``file_size`` or nested deeper than ``file_nesting``, or
+        its model exceeds another documented limit (:mod:`krasovskii.limits`).
     ValidationError
         Wrong shapes, non-numeric or non-finite entries, an inadmissible basis, ...
+
+    Every message starts with the path and is one line.
     """
-    p = Path(path)
-    if not p.exists():
-        raise SystemFileError(f"{p}: no such file")
-    if not p.is_file():
-        raise SystemFileError(f"{p}: not a file")
     try:
-        text = p.read_bytes().decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SystemFileError(f"{p}: cannot read ({exc})") from None
+        p = Path(path)
+    except TypeError:
+        raise SystemFileError(f"expected a path, got {type(path).__name__}") from None
+    shown = str(p) if str(p).isprintable() and len(str(p)) <= 200 else short_repr(str(p), 80)
+    try:
+        exists, is_file = p.exists(), p.is_file()
+        size = p.stat().st_size if is_file else 0
+    except (OSError, ValueError) as exc:  # a name too long, a null byte, permissions
+        raise SystemFileError(f"{shown}: cannot read "
+                              f"({getattr(exc, 'strerror', None) or exc})") from None
+    if not exists:
+        raise SystemFileError(f"{shown}: no such file")
+    if not is_file:
+        raise SystemFileError(f"{shown}: not a file")
+    limits.check("file_size", size, shown)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise SystemFileError(f"{shown}: cannot read ({exc.strerror or exc})") from None
+    try:
+        return parse_system_text(raw, source=shown)
+    except KrasovskiiError as exc:
+        if str(exc).startswith(f"{shown}: "):  # a limit on the text names the file already
+            raise
+        raise _prefixed(exc, f"{shown}: ") from None
+
+
+def _prefixed(exc: KrasovskiiError, prefix: str) -> KrasovskiiError:
+    """The same error (same class, same limit data) with ``prefix`` before its message."""
+    msg = prefix + str(exc)
+    if isinstance(exc, LimitError):
+        return type(exc)(msg, limit=exc.limit, observed=exc.observed)
+    try:
+        return type(exc)(msg)
+    except TypeError:  # pragma: no cover - a subclass with another signature
+        return SystemFileError(msg)
+
+
+def parse_system_text(text, *, source: str = "") -> SystemFile:
+    """Read a system file from its text (``str``, or UTF-8 ``bytes``).
+
+    The limits ``file_size`` and ``file_nesting`` are checked on the text before the
+    TOML parser sees it; then :func:`parse_system`.
+    """
+    where = source or "system file"
+    if isinstance(text, (bytes, bytearray)):
+        limits.check("file_size", len(text), where)
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise SystemFileError(f"cannot read: not UTF-8 text ({exc.reason} at byte "
+                                  f"{exc.start})") from None
+    if not isinstance(text, str):
+        raise SystemFileError(f"expected the text of a system file, got {type(text).__name__}")
+    limits.check("file_size", len(text.encode("utf-8", "surrogatepass")), where)
+    depth = _text_nesting(text)
+    limits.check("file_nesting", depth, where, shown=f"arrays/tables nested {depth} deep")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SystemFileError(f"{p}: malformed TOML: {exc}") from None
-    try:
-        return parse_system(data, source=str(p))
-    except (SystemFileError, ValidationError) as exc:
-        raise type(exc)(f"{p}: {exc}") from None
+        raise SystemFileError(f"malformed TOML: {_one_line(exc)}") from None
+    except RecursionError:  # pragma: no cover - bounded by _text_nesting
+        raise LimitError(f"arrays or tables nested too deeply for the TOML reader (limit "
+                         f"{limits.value('file_nesting'):g})",
+                         limit=limits.LIMITS["file_nesting"]) from None
+    return parse_system(data, source=source)
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
+_TOKEN = re.compile(r"[#\"'\[\]{}]")
+_IN_BASIC = re.compile(r'[\\"\n]')
+_IN_LITERAL = re.compile(r"['\n]")
+
+
+def _text_nesting(text: str) -> int:
+    """The deepest nesting of ``[ ]`` and ``{ }`` in TOML text, outside strings and comments.
+
+    A scan of the text (no recursion, jumping from one interesting character to the next):
+    basic "..." and literal '...' strings, their multi-line forms and comments are skipped,
+    so brackets inside them do not count.  Table headers count too (``[[uncertainty]]``
+    is 2 deep).
+    """
+    depth = best = 0
+    i, n = 0, len(text)
+    while True:
+        m = _TOKEN.search(text, i)
+        if m is None:
+            return best
+        i = m.start()
+        c = text[i]
+        if c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j + 1
+        elif c in "\"'":
+            i = _skip_string(text, i, c)
+        elif c in "[{":
+            depth += 1
+            best = max(best, depth)
+            i += 1
+        else:
+            depth = max(depth - 1, 0)
+            i += 1
+
+
+def _skip_string(text: str, i: int, quote: str) -> int:
+    """The index after the string that starts at ``text[i] == quote``."""
+    n = len(text)
+    triple = text.startswith(quote * 3, i)
+    i += 3 if triple else 1
+    stops = _IN_BASIC if quote == '"' else _IN_LITERAL
+    while True:
+        m = stops.search(text, i)
+        if m is None:
+            return n
+        i = m.start()
+        ch = text[i]
+        if ch == "\\":
+            i += 2
+        elif ch == "\n":
+            if not triple:  # an unterminated one-line string: the TOML parser reports it
+                return i + 1
+            i += 1
+        elif triple:
+            if text.startswith(quote * 3, i):
+                i += 3
+                extra = 0
+                while i < n and text[i] == quote and extra < 2:  # """a"""" is legal TOML
+                    i += 1
+                    extra += 1
+                return i
+            i += 1
+        else:
+            return i + 1
+
+
+def _data_nesting(data) -> int:
+    """How deep lists and dicts nest inside ``data`` (iterative; the document is 0)."""
+    best = 0
+    stack = [(data, 0)]
+    while stack:
+        v, d = stack.pop()
+        best = max(best, d)
+        if isinstance(v, dict):
+            stack.extend((x, d + 1) for x in v.values())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((x, d + 1) for x in v)
+    return best
 
 
 def parse_system(data: dict, *, source: str = "") -> SystemFile:
-    """Build a :class:`SystemFile` from an already parsed TOML document."""
+    """Build a :class:`SystemFile` from an already parsed TOML document.
+
+    The nesting of the document is bounded as for a file (``file_nesting``, plus the two
+    levels of the document and its sections), then every section is validated.
+    """
+    if not isinstance(data, dict):
+        raise SystemFileError(f"expected a TOML document (a table), got {type(data).__name__}")
+    depth = _data_nesting(data) - 2
+    limits.check("file_nesting", depth, "system data", shown=f"arrays/tables nested {depth} deep")
+    try:
+        return _parse(data, source)
+    except RecursionError:  # pragma: no cover - every known recursion is bounded before
+        raise LimitError("the system is nested too deeply to read (see the limits "
+                         "file_nesting, expression_depth)") from None
+
+
+def _names(keys) -> str:
+    """Unknown keys for a message: at most five, each cut short."""
+    keys = sorted(map(str, keys))
+    shown = ", ".join(short_repr(k, 40) for k in keys[:5])
+    return f"[{shown}{', ...' if len(keys) > 5 else ''}]"
+
+
+def _parse(data: dict, source: str) -> SystemFile:
     unknown = set(data) - _TOP_KEYS
     if unknown:
-        raise SystemFileError(f"unknown section(s) {sorted(unknown)}; expected {sorted(_TOP_KEYS)}")
+        raise SystemFileError(f"unknown section(s) {_names(unknown)}; expected {sorted(_TOP_KEYS)}")
     sysd = data.get("system")
     if not isinstance(sysd, dict):
         raise SystemFileError("missing [system] section")
     bad = set(sysd) - _SYSTEM_KEYS
     if bad:
-        raise SystemFileError(f"[system]: unknown field(s) {sorted(bad)}; expected some of "
+        raise SystemFileError(f"[system]: unknown field(s) {_names(bad)}; expected some of "
                               f"{sorted(_SYSTEM_KEYS)} (A3, C3 belong to [kernel])")
     if "A1" not in sysd:
         raise SystemFileError("[system]: missing required field A1")
@@ -112,8 +286,27 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
         raise SystemFileError("[kernel]: expected a table")
     bad = set(kern) - _KERNEL_KEYS
     if bad:
-        raise SystemFileError(f"[kernel]: unknown field(s) {sorted(bad)}; expected some of "
+        raise SystemFileError(f"[kernel]: unknown field(s) {_names(bad)}; expected some of "
                               f"{sorted(_KERNEL_KEYS)}")
+    delay = None
+    an = data.get("analysis", {})
+    if not isinstance(an, dict):
+        raise SystemFileError("[analysis]: expected a table")
+    bad = set(an) - {"delay"}
+    if bad:
+        raise SystemFileError(f"[analysis]: unknown field(s) {_names(bad)}; expected 'delay'")
+    if "delay" in an:
+        d = an["delay"]
+        try:
+            ok = not isinstance(d, bool) and isinstance(d, (int, float)) and \
+                math.isfinite(float(d)) and d > 0
+        except OverflowError:
+            ok = False
+        if not ok:
+            raise ValidationError(f"[analysis] delay: expected a positive number, got "
+                                  f"{short_repr(d)}")
+        delay = float(d)
+        limits.check("delay", delay, "[analysis] delay")
     mats = {k: sysd[k] for k in sysd}
     if "A3_tau" in kern or "C3_tau" in kern:
         if "A3" in kern or "C3" in kern:
@@ -134,24 +327,10 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
         system = DelaySystem(**mats, A3=kern.get("A3"), C3=kern.get("C3"), basis=basis)
     supply = None
     if "supply" in data:
-        from ..model.supply import SupplyRate
         supply = SupplyRate.from_dict(data["supply"], m=system.m, q=system.q)
     uncertainty = None
     if "uncertainty" in data:
-        from ..model.uncertainty import Uncertainty
         uncertainty = Uncertainty.from_dicts(data["uncertainty"], system)
-    delay = None
-    an = data.get("analysis", {})
-    if not isinstance(an, dict):
-        raise SystemFileError("[analysis]: expected a table")
-    bad = set(an) - {"delay"}
-    if bad:
-        raise SystemFileError(f"[analysis]: unknown field(s) {sorted(bad)}; expected 'delay'")
-    if "delay" in an:
-        d = an["delay"]
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
-            raise ValidationError(f"[analysis] delay: expected a positive number, got {d!r}")
-        delay = float(d)
     return SystemFile(system=system, supply=supply, uncertainty=uncertainty, delay=delay,
                       source=source, raw=data)
 

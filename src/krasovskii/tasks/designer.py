@@ -11,6 +11,7 @@ import numpy as np
 
 from .._validate import as_positive
 from ..errors import SolverFailure
+from ..lmi.augmented import as_degree, augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import (dissipativity_program, slack_program, theorem1_program,
                               tuning_from_slack)
@@ -19,6 +20,7 @@ from ..lmi.robust import (robust_analysis_program, robust_slack_program, theorem
 from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
+from .degree import check_program_size
 from .dissipativity import result_from_solution, solve_certified
 
 __all__ = ["Designer"]
@@ -36,28 +38,37 @@ class Designer:
         Default: L2 gain, gamma minimised.
     uncertainty : Uncertainty, optional
         Theorem 2 when given, Theorem 1 otherwise.
+    degree : int
+        Legendre degree of the functional (:mod:`krasovskii.lmi.augmented`): every program
+        is built from the augmented system, every datum at that degree.
+    multipliers : {"block", "single"}
+        Lemma 6 with one multiplier per uncertainty block, or the paper's single one.
     """
 
     def __init__(self, system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                  uncertainty=None, solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                 options=None):
+                 options=None, degree: int = 0, multipliers: str = "block"):
         self.system = system
         self.r = as_positive(r, "r")
         self.supply = supply or SupplyRate.l2_gain()
         self.uncertainty = uncertainty
-        self.wd = window_data(system, self.r)
+        self.degree, self.multipliers = as_degree(degree, allow_auto=False), multipliers
+        self.lmi_system = lsys = augmented_system(system, self.degree)
+        self.wd = window_data(system, self.r, degree=self.degree)
         self.base = self.wd.as_dict()
         kw = dict(solver=solver, engine=engine, options=options)
         self.solver_name = solver = check_solver(solver)
         if uncertainty is None:
-            self._design_factory = lambda sup, bound: theorem1_program(system, sup, margin_bound=bound)
+            self._design_factory = lambda sup, bound: theorem1_program(lsys, sup, margin_bound=bound)
         else:
-            self._design_factory = lambda sup, bound: theorem2_program(system, sup, uncertainty,
-                                                                       margin_bound=bound)
+            self._design_factory = lambda sup, bound: theorem2_program(
+                lsys, sup, uncertainty, margin_bound=bound, multipliers=multipliers)
         self.design_program = self._design_factory(self.supply, None)
+        check_program_size(self.design_program, self.degree)
         if uncertainty is not None:
             self.base["unc_H"] = uncertainty_H_rows(
-                self.design_program.constant_data["unc_blocks"], self.wd.T, system.n)
+                self.design_program.constant_data["unc_blocks"], self.wd.T, system.n,
+                added=self.wd.added)
         # not reuse=True: the tuning factors are fixed data that change from solve to solve
         # (a table would be rebuilt every time)
         self._design = Solver(self.design_program, **kw)
@@ -65,12 +76,14 @@ class Designer:
         self.solves = 0
         self.solve_time = 0.0
 
-    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps
+    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps (zero on the
+    # functions added by the degree)
     def eps_internal(self, eps):
-        return np.linalg.solve(self.wd.T.T, np.asarray(eps, float))
+        return np.concatenate([np.linalg.solve(self.wd.T.T, np.asarray(eps, float)),
+                               np.zeros(self.wd.added)])
 
     def eps_user(self, eps_internal):
-        return self.wd.T.T @ np.asarray(eps_internal, float)
+        return self.wd.T.T @ np.asarray(eps_internal, float)[:self.system.rho]
 
     def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None):
         """Solve the design LMIs; ``eps`` in the orthonormal basis, or matrices ``N``."""
@@ -78,8 +91,9 @@ class Designer:
         if N is not None:
             data.update(N)
         else:
-            data.update(eta1=float(eta1), eta2=float(eta2),
-                        eps=np.zeros(self.system.rho) if eps is None else np.asarray(eps, float))
+            eps = np.zeros(0) if eps is None else np.asarray(eps, float)
+            eps = np.concatenate([eps, np.zeros(self.lmi_system.rho - eps.size)])
+            data.update(eta1=float(eta1), eta2=float(eta2), eps=eps)
         try:
             sol = self._design.solve(data)
         except SolverFailure:
@@ -110,12 +124,13 @@ class Designer:
     def analyze(self, K):
         """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""
         if self.uncertainty is None:
-            cl = self.system.closed_loop(K)
+            cl = self.lmi_system.closed_loop(K)
             factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
             eq = "(33), (49)"
         else:
             factory = lambda sup, b: robust_analysis_program(  # noqa: E731
-                self.system, sup, self.uncertainty, K, margin_bound=b)
+                self.lmi_system, sup, self.uncertainty, K, margin_bound=b,
+                multipliers=self.multipliers)
             eq = "(49), (67), (59)"
         got = self._solve_once(factory, dict(self.base))
         if got is None:
@@ -127,10 +142,11 @@ class Designer:
         """Matrix tuning factors from the full-slack condition (40) at K (with Lemma 6 when
         robust)."""
         if self.uncertainty is None:
-            factory = lambda sup, b: slack_program(self.system, sup, margin_bound=b)  # noqa: E731
+            factory = lambda sup, b: slack_program(self.lmi_system, sup, margin_bound=b)  # noqa: E731
         else:
             factory = lambda sup, b: robust_slack_program(  # noqa: E731
-                self.system, sup, self.uncertainty, margin_bound=b)
+                self.lmi_system, sup, self.uncertainty, margin_bound=b,
+                multipliers=self.multipliers)
         data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
         got = self._solve_once(factory, data)
         if got is None:
@@ -138,7 +154,7 @@ class Designer:
         sol = got[1]
         if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) or not sol.certified:
             return None
-        return tuning_from_slack(sol.values, self.system.rho)
+        return tuning_from_slack(sol.values, self.lmi_system.rho)
 
 
 def _gamma_of(sol):

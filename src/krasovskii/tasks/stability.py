@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import threading
+import time
+import weakref
+from dataclasses import replace
+
 from ..errors import KrasovskiiError
 from ..lmi.analysis import stability_program
+from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.data import window_data
 from .checks import spectral_check
+from .degree import auto_degrees, check_program_size
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
 from ..model.system import DelaySystem
@@ -13,7 +20,7 @@ from .._validate import as_positive
 
 __all__ = ["StabilityTest", "analyze_stability", "DEFAULT_MARGIN_TOL"]
 
-DEFAULT_MARGIN_TOL = 1e-7
+DEFAULT_MARGIN_TOL = 1e-9
 
 
 class StabilityTest:
@@ -29,6 +36,10 @@ class StabilityTest:
         See :class:`~krasovskii.solve.Solver`.
     margin_tol : float
         A result is feasible only when t* > margin_tol (and the certificate checks).
+    degree : int
+        The Legendre degree of the functional (0, the default, is the paper's (20)); the
+        LMIs use the basis [m; 1 if absent; l_1 ... l_d] with zero kernel coefficients
+        (:mod:`krasovskii.lmi.augmented`).  The feasible set grows with the degree.
 
     Examples
     --------
@@ -39,17 +50,20 @@ class StabilityTest:
     """
 
     def __init__(self, system: DelaySystem, *, solver: str = DEFAULT_SOLVER,
-                 engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL, options=None):
+                 engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL, options=None,
+                 degree: int = 0):
         if not isinstance(system, DelaySystem):
             from ..errors import ValidationError
             raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
         self.system = system
-        self.program = stability_program(system)
+        self.degree = as_degree(degree, allow_auto=False)
+        self.program = stability_program(augmented_system(system, self.degree))
+        check_program_size(self.program, self.degree)
         self.solver = Solver(self.program, solver=solver, engine=engine, options=options,
                              reuse=True)
         self.margin_tol = as_positive(margin_tol, "margin_tol")
         self._args = {"solver": self.solver.solver, "engine": engine, "margin_tol": margin_tol,
-                      "options": options}
+                      "options": options, "degree": self.degree}
 
     # Thread-safe: the only state is the Solver, whose compiled engines are per thread.
     # Pickled as its system and arguments (the program's builders are closures): the copy
@@ -67,7 +81,7 @@ class StabilityTest:
     def __call__(self, r: float) -> AnalysisResult:
         r = as_positive(r, "r")
         try:
-            data = window_data(self.system, r).as_dict()
+            data = window_data(self.system, r, degree=self.degree).as_dict()
         except (KeyboardInterrupt, SystemExit):
             raise
         except KrasovskiiError:
@@ -95,7 +109,8 @@ class StabilityTest:
                               decision_variables=self.decision_variables,
                               solver=sol.solver, engine=sol.engine,
                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
-                              checks=sol.checks, variables=sol.values, message=msg)
+                              checks=sol.checks, variables=sol.values, message=msg,
+                              degree=self.degree, degrees_tried=(self.degree,))
 
     def _unsolved(self, r, message, sol=None):
         return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
@@ -104,12 +119,14 @@ class StabilityTest:
                               solver=self.solver.solver, engine=self.solver.engine,
                               solve_time_s=float("nan"),
                               wall_time_s=sol.wall_time_s if sol is not None else float("nan"),
-                              message=message)
+                              message=message, degree=self.degree, degrees_tried=(self.degree,))
 
 
 def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
                       engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
-                      options=None, check: bool = True) -> AnalysisResult:
+                      options=None, check: bool = True, degree=0,
+                      max_degree: int = MAX_AUTO_DEGREE,
+                      time_budget: float = None) -> AnalysisResult:
     """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
 
     Parameters
@@ -124,6 +141,12 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         contradict the theorem: the verdict is then "inconclusive" and the message says
         so.  An unknown spectrum (NaN) is never a contradiction; the message says why it
         is unknown.
+    degree : int or "auto"
+        The Legendre degree of the functional (see :class:`StabilityTest`).  ``"auto"``:
+        d = 0, 1, 2, ... until the certificate holds, up to ``max_degree`` or until
+        ``time_budget`` seconds are spent; the result reports the degree used and the
+        degrees tried.  An LMI can only prove: at the cap the answer is "not certified
+        up to degree d", never "unstable".
 
     Returns
     -------
@@ -131,11 +154,15 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         ``feasible`` is True only when the margin t* > ``margin_tol`` and every block,
         rebuilt in float64 from the solver's variables, holds (its eigenvalues checked).
     """
-    res = StabilityTest(system, solver=solver, engine=engine, margin_tol=margin_tol,
-                        options=options)(r)
+    kw = dict(solver=solver, engine=engine, margin_tol=margin_tol, options=options)
+    degree = as_degree(degree)
+    if degree == "auto":
+        res = _auto_degree(system, r, as_degree(max_degree, "max_degree", allow_auto=False),
+                           time_budget, kw)
+    else:
+        res = compiled_test(system, degree, **kw)(r)
     if not check:
         return res
-    from dataclasses import replace
     spec = spectral_check(system, res.r)
     if res.feasible and spec.unstable:
         # a real contradiction: a complete spectrum with a verified root Re s >= 0 against
@@ -148,3 +175,52 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         return replace(res, spectral_abscissa=spec.abscissa,
                        message=f"{res.message}; {spec.describe()}")
     return replace(res, spectral_abscissa=spec.abscissa)
+
+
+def _auto_degree(system, r, max_degree, time_budget, kw):
+    r = as_positive(r, "r")
+    degrees = auto_degrees(system, max_degree)
+    # the largest program must fit the documented limits before any work starts
+    compiled_test(system, degrees[-1], **kw)
+    t0 = time.perf_counter()
+    tried, res = [], None
+    for d in degrees:
+        res = compiled_test(system, d, **kw)(r)
+        tried.append(d)
+        if res.feasible:
+            return replace(res, degrees_tried=tuple(tried))
+        if time_budget is not None and time.perf_counter() - t0 > time_budget:
+            break
+    note = (f"not certified up to degree {tried[-1]} (degrees tried {tried}"
+            + ("" if tried[-1] == degrees[-1] else f"; time budget {time_budget:g} s spent")
+            + "); the LMIs can only prove stability, this is not a proof of instability. "
+            f"Last: {res.message}")
+    return replace(res, degrees_tried=tuple(tried), message=note)
+
+
+_COMPILED = threading.local()
+
+
+def compiled_test(system: DelaySystem, degree: int, **kw) -> StabilityTest:
+    """The :class:`StabilityTest` of ``system`` at ``degree``, compiled once per thread.
+
+    :func:`analyze_stability` called in a loop (a delay at a time, or degree after degree)
+    reuses the compiled program and its data-update path instead of recompiling.  The
+    cache is local to the calling thread (a compiled solver is not shared between
+    threads) and holds the system weakly; options that are not hashable bypass it.
+    """
+    try:
+        key = (int(degree), tuple(sorted(kw.items(), key=lambda kv: kv[0])))
+        hash(key)
+    except TypeError:
+        return StabilityTest(system, degree=degree, **kw)
+    cache = getattr(_COMPILED, "tests", None)
+    if cache is None:
+        cache = _COMPILED.tests = weakref.WeakKeyDictionary()
+    per_system = cache.setdefault(system, {})
+    test = per_system.get(key)
+    if test is None:
+        if len(per_system) > 16:
+            per_system.clear()
+        test = per_system[key] = StabilityTest(system, degree=degree, **kw)
+    return test

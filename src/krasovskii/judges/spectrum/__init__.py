@@ -20,6 +20,9 @@ Modules, lowest first (each imports only modules above it in this list):
 ``collocation``
     Stage 1: Chebyshev nodes and differentiation matrix, kernel quadrature weights, and
     the number of nodes N against the resolved |s| r.
+``norms``
+    Scaled norms and overflow-safe arithmetic; the eigen-decomposition of A1 behind the
+    Bauer-Fike root bound.
 ``characteristic``
     The problem object (one system at one delay): Delta(s) and Delta'(s), relative
     residuals, the root bound R(alpha), the collocation eigenvalues.
@@ -28,8 +31,9 @@ Modules, lowest first (each imports only modules above it in this list):
 ``result``
     :class:`SpectrumResult`.
 ``roots``
-    The public functions :func:`spectrum`, :func:`spectral_abscissa` and
-    :func:`characteristic_matrix`, and the loop that chooses N.
+    The public functions :func:`spectrum`, :func:`spectral_verdict`,
+    :func:`spectral_abscissa` and :func:`characteristic_matrix`, and the loop that
+    chooses N.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ from __future__ import annotations
 from .collocation import MAX_MATRIX_SIZE, N_MIN
 from .refine import RESIDUAL_TOL
 from .result import SpectrumResult
-from .roots import characteristic_matrix, spectral_abscissa, spectrum
+from .roots import (SpectralVerdict, characteristic_matrix, spectral_abscissa,
+                    spectral_verdict, spectrum)
 
-__all__ = ["SpectrumResult", "spectrum", "spectral_abscissa", "characteristic_matrix"]
+__all__ = ["SpectrumResult", "SpectralVerdict", "spectrum", "spectral_abscissa",
+           "spectral_verdict", "characteristic_matrix"]

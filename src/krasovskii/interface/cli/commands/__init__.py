@@ -1,9 +1,12 @@
 """One module per command: ``register(subparsers)`` adds its parser, ``run(args)`` returns
-``(payload, text)`` — the JSON object and the readable table."""
+``(payload, text)`` — the JSON object and the readable table.  ``_common`` holds pieces of
+text shared by several commands."""
 
-from . import dissipativity, reproduce, roots, simulate, stability, sweep, synthesize
+from . import (certify, chart, dissipativity, examples, l2gain, montecarlo, reproduce, roots,
+               simulate, stability, sweep, synthesize)
 
 #: command name -> its module, in the order ``--help`` lists them
-COMMANDS = {"stability": stability, "roots": roots, "sweep": sweep,
-            "dissipativity": dissipativity, "synthesize": synthesize,
-            "simulate": simulate, "reproduce": reproduce}
+COMMANDS = {"stability": stability, "roots": roots, "sweep": sweep, "certify": certify,
+            "dissipativity": dissipativity, "l2gain": l2gain, "synthesize": synthesize,
+            "simulate": simulate, "chart": chart, "montecarlo": montecarlo,
+            "reproduce": reproduce, "examples": examples}
