@@ -2,11 +2,12 @@
 
 The lines are taken from the README's code blocks (indented blocks and ``sh``/``bash``
 fences): every line that starts with ``krasovskii`` or ``python``.  They run with bash in a
-temporary folder holding a copy of the repository's top-level files (no ``examples/``
-folder, as in a fresh clone), in README order, with ``krasovskii`` on PATH as a wrapper of
-``python -m krasovskii`` for the tree under test.  The two install lines keep their second
-half: ``python -m pip install ...`` is CI's own job and ``python -m pytest`` is the suite
-that runs this test, so both are left out of a line, and what remains runs.
+temporary copy of the repository (what a fresh clone holds: no ``.git``, no caches, no
+build output), in README order, with ``krasovskii`` on PATH as a wrapper of
+``python -m krasovskii`` for the copied tree.  Three parts of lines are CI's own job and
+left out: ``python -m pip install ...``, ``python -m pytest`` (the suite that runs this
+test) and ``bash docs/build.sh`` (the docs build); a line with such a part must appear
+verbatim in ``.ci/run``, and what remains of it runs here.
 """
 
 from __future__ import annotations
@@ -23,7 +24,27 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-SKIPPED_PARTS = (re.compile(r"^python -m pip install\b"), re.compile(r"^python -m pytest\b"))
+SKIPPED_PARTS = (re.compile(r"^python -m pip install\b"), re.compile(r"^python -m pytest\b"),
+                 re.compile(r"^bash docs/build\.sh\b"))
+#: what a fresh clone does not have (when git cannot list the tracked files)
+NOT_IN_A_CLONE = shutil.ignore_patterns(".git", ".ci-venv", ".hypothesis", ".pytest_cache",
+                                        ".benchmarks", "__pycache__", "*.egg-info", "_site")
+
+
+def _copy_clone(root: Path) -> None:
+    """The repository's tracked files (what a clone holds) into ``root``."""
+    try:
+        names = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True,
+                               check=True, timeout=60).stdout.decode().split("\0")
+    except (OSError, subprocess.SubprocessError):
+        names = []
+    names = [n for n in names if n and (ROOT / n).is_file()]
+    if not names:
+        shutil.copytree(ROOT, root, ignore=NOT_IN_A_CLONE, symlinks=True)
+        return
+    for n in names:
+        (root / n).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / n, root / n)
 #: lines that take a while and depend on no other line: run beside the others
 SLOW = re.compile(r"^krasovskii reproduce\b")
 
@@ -72,15 +93,21 @@ def test_the_readme_has_the_lines_the_issue_names():
         "krasovskii reproduce"
 
 
+def test_the_parts_left_out_are_run_by_ci():
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    for ln in LINES:
+        if runnable(ln) != ln and any(rx.match(p.strip()) for p in ln.split("&&")
+                                      for rx in SKIPPED_PARTS[1:]):
+            assert ln in ci, f"{ln!r} is left out here but .ci/run does not run it"
+
+
 @pytest.fixture(scope="module")
 def fresh_clone(tmp_path_factory):
     """A folder like a fresh clone's root (top-level files, no examples/), and a PATH with a
     ``krasovskii`` that runs the tree under test."""
-    root = tmp_path_factory.mktemp("clone")
-    for p in ROOT.iterdir():
-        if p.is_file() and not p.name.startswith("."):
-            shutil.copy2(p, root / p.name)
-    assert not (root / "examples").exists()
+    root = tmp_path_factory.mktemp("clone") / "krasovskii"
+    _copy_clone(root)
+    assert not (root / "examples").exists() and (root / "src" / "krasovskii").is_dir()
     bindir = tmp_path_factory.mktemp("bin")
     wrapper = bindir / "krasovskii"
     wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m krasovskii "$@"\n')
@@ -88,7 +115,7 @@ def fresh_clone(tmp_path_factory):
     pydir = Path(sys.executable).parent
     env = dict(os.environ)
     env["PATH"] = f"{bindir}{os.pathsep}{pydir}{os.pathsep}{env.get('PATH', '')}"
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src")] +
+    env["PYTHONPATH"] = os.pathsep.join([str(root / "src")] +
                                         [p for p in [env.get("PYTHONPATH")] if p])
     env["MPLBACKEND"] = "Agg"
     return root, env
