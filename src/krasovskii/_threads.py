@@ -10,8 +10,9 @@ threadpoolctl when it is installed.
 from __future__ import annotations
 
 import contextlib
+import threading
 
-__all__ = ["single_threaded_blas"]
+__all__ = ["single_threaded_blas", "arb_precision"]
 
 
 @contextlib.contextmanager
@@ -35,3 +36,23 @@ def with_single_threaded_blas(fn):
         with single_threaded_blas():
             return fn(*args, **kwargs)
     return wrapper
+
+
+#: python-flint keeps its working precision in one process-wide context (``flint.ctx``):
+#: every ball computation (proofs, root validation) holds this lock while it runs at its
+#: own precision, so threads never see each other's setting (the serial answer).
+_ARB_LOCK = threading.RLock()
+
+
+@contextlib.contextmanager
+def arb_precision(bits: int):
+    """Run the block with python-flint's working precision set to ``bits`` (restored on
+    exit), holding the lock that serialises every ball computation of the package."""
+    import flint
+    with _ARB_LOCK:
+        old = flint.ctx.prec
+        flint.ctx.prec = int(bits)
+        try:
+            yield
+        finally:
+            flint.ctx.prec = old

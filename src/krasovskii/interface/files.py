@@ -53,6 +53,9 @@ class SystemFile:
     delay: Optional[float] = None
     source: str = ""
     raw: dict = field(default_factory=dict, repr=False)
+    #: the document again with every float literal kept exact (a ``Fraction``: the
+    #: rational the decimal spells), for the proofs (:mod:`krasovskii.proofs`)
+    literals: Optional[dict] = field(default=None, repr=False)
 
 
 def example_path(name: str) -> Path:
@@ -87,14 +90,25 @@ def read_system_file(path) -> SystemFile:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SystemFileError(f"{p}: malformed TOML: {exc}") from None
+    literals = tomllib.loads(text, parse_float=_exact_float)
     try:
-        return parse_system(data, source=str(p))
+        return parse_system(data, source=str(p), literals=literals)
     except (SystemFileError, ValidationError) as exc:
         raise type(exc)(f"{p}: {exc}") from None
 
 
-def parse_system(data: dict, *, source: str = "") -> SystemFile:
-    """Build a :class:`SystemFile` from an already parsed TOML document."""
+def _exact_float(text: str):
+    """A TOML float literal as the rational it spells (inf and nan stay floats)."""
+    from fractions import Fraction
+    try:
+        return Fraction(text.replace("_", ""))
+    except (ValueError, ZeroDivisionError):
+        return float(text)
+
+
+def parse_system(data: dict, *, source: str = "", literals: Optional[dict] = None) -> SystemFile:
+    """Build a :class:`SystemFile` from an already parsed TOML document (``literals``: the
+    same document with exact float literals, see :attr:`SystemFile.literals`)."""
     unknown = set(data) - _TOP_KEYS
     if unknown:
         raise SystemFileError(f"unknown section(s) {sorted(unknown)}; expected {sorted(_TOP_KEYS)}")
@@ -153,7 +167,7 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
             raise ValidationError(f"[analysis] delay: expected a positive number, got {d!r}")
         delay = float(d)
     return SystemFile(system=system, supply=supply, uncertainty=uncertainty, delay=delay,
-                      source=source, raw=data)
+                      source=source, raw=data, literals=literals)
 
 
 def _default(o):

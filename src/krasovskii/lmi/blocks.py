@@ -1,8 +1,10 @@
-"""Shared algebra of the paper's matrix inequalities, written once for two back ends.
+"""Shared algebra of the paper's matrix inequalities, written once for several back ends.
 
-Every function takes an array module ``xp`` (:data:`NUMPY` or :data:`CVXPY`) so that the
-same formula builds the cvxpy constraint and, after the solve, rebuilds the matrix in
-float64 from the solver's variables for the certificate check.
+Every function takes an array module ``xp`` (:data:`NUMPY`, :data:`CVXPY`, :data:`BATCH`
+or :data:`ARB`) so that the same formula builds the cvxpy constraint, the coefficient
+matrices of the direct conic form, the float64 matrix rebuilt from the solver's variables
+for the certificate check, and the ball-arithmetic matrix of the rigorous check
+(:mod:`krasovskii.proofs`): the proof cannot drift from what was solved.
 """
 
 from __future__ import annotations
@@ -194,3 +196,56 @@ def f_kron(d, X, xp):
     :mod:`krasovskii.lmi.data`) so that certificates never rest on F = I.
     """
     return d["Fk"] @ kron_eye(d["rho"], X, xp)
+
+
+class _Arb:
+    """Back end for numpy *object* arrays whose entries are python-flint ``arb`` balls
+    (mixed with exact floats and ints): every sum and product is a ball operation, so
+    the matrix a builder returns encloses the exact one.  Nothing here converts an entry
+    to float; the builders only call ``float`` on free parameters (tuning factors),
+    which are exact binary rationals.
+    """
+
+    name = "arb"
+
+    @staticmethod
+    def _obj(b):
+        return b if isinstance(b, np.ndarray) and b.dtype == object else \
+            np.asarray(b, dtype=float).astype(object)
+
+    @staticmethod
+    def bmat(rows):
+        return np.block([[_Arb._obj(b) for b in row] for row in rows])
+
+    @staticmethod
+    def transpose(x):
+        return np.asarray(x).T
+
+    @staticmethod
+    def kron_left_identity(k, X):
+        X = _Arb._obj(X)
+        if k == 1:
+            return X
+        a, b = X.shape
+        out = np.zeros((k * a, k * b), dtype=object)
+        out[...] = 0.0
+        for i in range(k):
+            out[i * a:(i + 1) * a, i * b:(i + 1) * b] = X
+        return out
+
+    @staticmethod
+    def hstack(xs):
+        return np.hstack([_Arb._obj(x) for x in xs])
+
+    @staticmethod
+    def trace(x):
+        x = np.asarray(x)
+        return sum((x[i, i] for i in range(x.shape[0])), 0.0)
+
+    @staticmethod
+    def vstack(xs):
+        return np.vstack([_Arb._obj(x) for x in xs])
+
+
+ARB = _Arb()
+__all__.append("ARB")

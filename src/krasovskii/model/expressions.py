@@ -43,7 +43,8 @@ _GRAMMAR = ("numbers, {vars}, pi, + - * / ** ^, parentheses and the functions "
             "sin, cos, exp, sinh, cosh")
 
 
-def parse_expression(text, *, variables=("tau",), name: str = "expression") -> sp.Expr:
+def parse_expression(text, *, variables=("tau",), name: str = "expression",
+                     exact: bool = False) -> sp.Expr:
     """Parse ``text`` into a sympy expression under the whitelist grammar.
 
     Parameters
@@ -54,6 +55,9 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
         Variable names allowed in the expression (``"tau"`` or ``"t"``).
     name : str
         Where the expression came from, for error messages.
+    exact : bool
+        Read every decimal as the rational it spells (``"0.3"`` -> 3/10) instead of a
+        float (used by the proofs, :mod:`krasovskii.proofs`).
 
     Returns
     -------
@@ -73,7 +77,9 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
     if isinstance(text, (int, float)):
         if text != text or text in (float("inf"), float("-inf")):
             raise ExpressionError(f"{name}: expected a finite number, got {text}")
-        return sp.Float(text) if isinstance(text, float) else sp.Integer(text)
+        if isinstance(text, float):
+            return sp.Rational(repr(text)) if exact else sp.Float(text)
+        return sp.Integer(text)
     if not isinstance(text, str):
         raise ExpressionError(f"{name}: expected an expression string, got {type(text).__name__}")
     if len(text) > _MAX_LENGTH:
@@ -85,7 +91,7 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
         tree = ast.parse(src, mode="eval")
     except SyntaxError:
         raise ExpressionError(f"{name}: cannot parse {text!r}; allowed: {grammar}") from None
-    return _build(tree.body, symbols, name, text, grammar)
+    return _build(tree.body, symbols, name, text, grammar, src if exact else None)
 
 
 def _power_degree(expr) -> float:
@@ -97,7 +103,7 @@ def _power_degree(expr) -> float:
     return best
 
 
-def _build(node, symbols, name, text, grammar):
+def _build(node, symbols, name, text, grammar, exact_src=None):
     def fail(what):
         raise ExpressionError(f"{name}: {what} is not allowed in {text!r}; allowed: {grammar}")
 
@@ -109,7 +115,11 @@ def _build(node, symbols, name, text, grammar):
             fail(f"the non-finite number {v!r}")
         if isinstance(v, int) and abs(v) > 10 ** _MAX_DIGITS:
             fail(f"a number with more than {_MAX_DIGITS} digits")
-        return sp.Integer(v) if isinstance(v, int) else sp.Float(v)
+        if isinstance(v, int):
+            return sp.Integer(v)
+        if exact_src is not None:  # the rational the literal spells, from its own text
+            return sp.Rational(ast.get_source_segment(exact_src, node).replace("_", ""))
+        return sp.Float(v)
     if isinstance(node, ast.Name):
         if node.id in symbols:
             return symbols[node.id]
@@ -117,7 +127,7 @@ def _build(node, symbols, name, text, grammar):
             return _CONSTANTS[node.id]
         fail(f"the name {node.id!r}")
     if isinstance(node, ast.UnaryOp):
-        operand = _build(node.operand, symbols, name, text, grammar)
+        operand = _build(node.operand, symbols, name, text, grammar, exact_src)
         if isinstance(node.op, ast.USub):
             return -operand
         if isinstance(node.op, ast.UAdd):
@@ -130,8 +140,8 @@ def _build(node, symbols, name, text, grammar):
         op = ops.get(type(node.op))
         if op is None:
             fail(f"the operator {type(node.op).__name__}")
-        left = _build(node.left, symbols, name, text, grammar)
-        right = _build(node.right, symbols, name, text, grammar)
+        left = _build(node.left, symbols, name, text, grammar, exact_src)
+        right = _build(node.right, symbols, name, text, grammar, exact_src)
         if isinstance(node.op, ast.Pow) and right.is_number:
             if abs(complex(right.evalf())) > _MAX_EXPONENT:
                 fail(f"an exponent larger than {_MAX_EXPONENT}")
@@ -163,5 +173,5 @@ def _build(node, symbols, name, text, grammar):
             fail("a call of a computed function")
         if node.keywords or len(node.args) != 1:
             fail(f"{node.func.id}() with other than one argument")
-        return ALLOWED_FUNCTIONS[node.func.id](_build(node.args[0], symbols, name, text, grammar))
+        return ALLOWED_FUNCTIONS[node.func.id](_build(node.args[0], symbols, name, text, grammar, exact_src))
     fail(f"the syntax {type(node).__name__}")

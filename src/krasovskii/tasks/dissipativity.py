@@ -141,9 +141,22 @@ def _with_checks(res, system, r, robust=False):
     return res
 
 
+def _proved(res, system, r, program, sol, supply, literals, **kw):
+    """Attach the ball-arithmetic proof of a solved dissipativity program to ``res``."""
+    from dataclasses import replace
+    from ..proofs import GainProof, prove_dissipativity_solution
+    if not res.feasible:
+        return replace(res, proof=GainProof(False, "no certificate", None,
+                                            "the LMIs were not certified: nothing to prove",
+                                            0.0))
+    return replace(res, proof=prove_dissipativity_solution(system, r, program, sol, supply,
+                                                           literals=literals, **kw))
+
+
 def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                           solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                          options=None, check: bool = True) -> DissipativityResult:
+                          options=None, check: bool = True, prove: bool = False,
+                          literals=None) -> DissipativityResult:
     """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
 
     Parameters
@@ -156,6 +169,11 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
     check : bool
         Also compute the spectral abscissa and, for a stable system with an output, the
         true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).
+    prove : bool
+        Re-check the certificate in ball arithmetic on the exact model (``result.proof``,
+        a :class:`~krasovskii.proofs.GainProof`: "gamma is an upper bound on the L2 gain").
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``, or an exact closed loop).
 
     Returns
     -------
@@ -174,15 +192,19 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
     except SolverFailure as exc:
         return _failure(program, r, supply, exc, "(33), (49)")
     res = result_from_solution(sol, program, r, supply, equations="(33), (49)")
+    if prove:
+        res = _proved(res, system, r, program, sol, supply, literals)
     return _with_checks(res, system, r) if check else res
 
 
 def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, K=None,
                                  supply: Optional[SupplyRate] = None,
                                  solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                                 options=None, check: bool = True) -> DissipativityResult:
+                                 options=None, check: bool = True, prove: bool = False,
+                                 literals=None) -> DissipativityResult:
     """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
-    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop."""
+    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop; ``prove`` and
+    ``literals`` as in :func:`analyze_dissipativity`."""
     r = as_positive(r, "r")
     supply = supply or SupplyRate.l2_gain()
     if K is None:
@@ -200,5 +222,8 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     except SolverFailure as exc:
         return _failure(program, r, supply, exc, "(49), (67), (59)")
     res = result_from_solution(sol, program, r, supply, equations="(49), (67), (59)")
+    if prove:
+        res = _proved(res, system, r, program, sol, supply, literals, K=K,
+                      uncertainty=uncertainty, extra_data={"unc_H": data["unc_H"]})
     # the nominal closed loop is one member of the set: its roots and gain must comply
     return _with_checks(res, system.closed_loop(K), r) if check else res

@@ -56,9 +56,11 @@ class AnalysisResult:
     message: str = ""
     equations: str = "(49), (52)"
     spectral_abscissa: Optional[float] = None
+    #: the ball-arithmetic verdict (:class:`~krasovskii.proofs.StabilityProof`) when asked
+    proof: Optional[object] = None
 
     def to_dict(self) -> dict:
-        return {
+        return {**{
             "feasible": bool(self.feasible),
             "certified": bool(self.certified),
             "margin": float(self.margin),
@@ -72,7 +74,7 @@ class AnalysisResult:
             "equations": self.equations,
             "message": self.message,
             "spectral_abscissa": self.spectral_abscissa,
-        }
+        }, **_proof_keys(self.proof)}
 
     def raise_for_status(self):
         """Raise :class:`~krasovskii.errors.KrasovskiiError` unless feasible."""
@@ -92,6 +94,7 @@ class AnalysisResult:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
         return format_table(f"Stability LMIs {self.equations}", rows)
 
 
@@ -115,6 +118,8 @@ class DissipativityResult:
     equations: str = "(33), (49)"
     spectral_abscissa: Optional[float] = None
     l2_gain: Optional[float] = None
+    #: the ball-arithmetic re-check (:class:`~krasovskii.proofs.GainProof`) when asked
+    proof: Optional[object] = None
 
     @property
     def feasible(self) -> bool:
@@ -128,7 +133,8 @@ class DissipativityResult:
                 "solve_time_s": float(self.solve_time_s),
                 "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
                 "equations": self.equations, "message": self.message,
-                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain}
+                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain,
+                **_proof_keys(self.proof)}
 
     def __str__(self):
         rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
@@ -143,7 +149,17 @@ class DissipativityResult:
             rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _proof_keys(proof) -> dict:
+    """The JSON keys of a proof (``proved``, ``proof``, ...), none when none was asked."""
+    return {} if proof is None else proof.to_dict()
+
+
+def _proof_rows(proof) -> list:
+    return [] if proof is None else proof.rows()
 
 
 def _check_rows(checks):
@@ -199,9 +215,12 @@ class SynthesisResult:
     checks: tuple = ()
     message: str = ""
     equations: str = ""
+    #: the ball-arithmetic proof that gamma bounds the closed loop's L2 gain, when asked
+    proof: Optional[object] = None
 
     def to_dict(self) -> dict:
-        return {"K": None if self.K is None else np.asarray(self.K).tolist(),
+        return {**_proof_keys(self.proof),
+                "K": None if self.K is None else np.asarray(self.K).tolist(),
                 "gamma": self.gamma, "gamma_design": self.gamma_design,
                 "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
                 "closed_loop_abscissa": self.closed_loop_abscissa,
@@ -227,4 +246,5 @@ class SynthesisResult:
             rows.append(("tuning", ", ".join(f"{k}={v}" for k, v in self.tuning.items()
                                             if k != "history")))
         rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
         return format_table("State-feedback synthesis", rows)

@@ -85,7 +85,8 @@ class StabilityTest:
 
 def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
                       engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
-                      options=None, check: bool = True) -> AnalysisResult:
+                      options=None, check: bool = True, prove: bool = False,
+                      literals=None) -> AnalysisResult:
     """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
 
     Parameters
@@ -94,6 +95,14 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         Also compute the spectral abscissa (the independent judge).  A feasible LMI with a
         non-negative abscissa would contradict the theorem: the verdict is then
         "inconclusive" and the message says why.
+    prove : bool
+        Also give a proved verdict (``result.proof``, a
+        :class:`~krasovskii.proofs.StabilityProof`): "proved stable" (the certificate
+        re-checked in ball arithmetic on the exact model), "proved unstable" (a validated
+        root with a positive real part) or "undecided".
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove``: a system file's ``SystemFile.literals`` (by
+        default every float is read as the decimal it spells).
 
     Returns
     -------
@@ -103,6 +112,10 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
     """
     res = StabilityTest(system, solver=solver, engine=engine, margin_tol=margin_tol,
                         options=options)(r)
+    if prove:
+        from dataclasses import replace
+        from ..proofs import prove_stability
+        res = replace(res, proof=prove_stability(system, res.r, res, literals=literals))
     if not check:
         return res
     from dataclasses import replace

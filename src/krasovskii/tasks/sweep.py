@@ -107,13 +107,18 @@ class SweepResult:
     verdicts: np.ndarray = field(repr=False)
     values: np.ndarray = field(repr=False)
     boundaries: list = field(default_factory=list, repr=False)
+    #: per interval, its proof (:class:`~krasovskii.proofs.IntervalProof`) when asked
+    proofs: Optional[tuple] = None
 
     def to_dict(self) -> dict:
-        return {"intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
-                "judge": self.judge, "evaluations": int(self.evaluations),
-                "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
-                "tol": self.tol,
-                "brackets": [[float(x), float(y)] for x, y in self.boundaries]}
+        out = {"intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
+               "judge": self.judge, "evaluations": int(self.evaluations),
+               "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
+               "tol": self.tol,
+               "brackets": [[float(x), float(y)] for x, y in self.boundaries]}
+        if self.proofs is not None:
+            out["proofs"] = [p.to_dict() for p in self.proofs]
+        return out
 
     def __str__(self):
         lines = [f"Stability intervals in r over [{self.a:g}, {self.b:g}] "
@@ -122,6 +127,11 @@ class SweepResult:
             lines.append("  none found")
         for k, (lo, hi) in enumerate(self.intervals, 1):
             lines.append(f"  {k}: ({lo:.6f}, {hi:.6f})")
+            if self.proofs is not None:
+                p = self.proofs[k - 1]
+                lines.append(f"     {p.verdict}: {100 * p.proven_fraction:.2f} % proved in "
+                             f"{len(p.proven)} piece(s), {p.solves} solves, {p.time_s:.2f} s"
+                             + "".join(f"\n       [{a!r}, {b!r}]" for a, b in p.proven))
         lines.append(f"evaluations: {self.evaluations}   wall time: {self.wall_time_s:.3f} s")
         return "\n".join(lines)
 
@@ -164,7 +174,8 @@ def _bisect(args):
 @with_single_threaded_blas
 def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
                         grid: Optional[int] = None, executor=None,
-                        progress: bool = False) -> SweepResult:
+                        progress: bool = False, prove: bool = False,
+                        literals=None) -> SweepResult:
     """Find the delays in [a, b] where ``judge`` says stable.
 
     Parameters
@@ -183,6 +194,12 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
         Evaluates grid points and bisections in parallel (e.g. a ProcessPoolExecutor).
     progress : bool
         Show a progress bar on a terminal (stderr).
+    prove : bool
+        Prove each interval found stable for every delay in it, as far as possible
+        (:func:`krasovskii.proofs.prove_windows`): ``result.proofs`` gives per interval the
+        proved pieces and the proved fraction.  Needs a judge with a ``system``.
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``).
 
     Returns
     -------
@@ -227,8 +244,21 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     if start is not None:
         intervals.append((start, b))
     intervals = [(float(lo), float(hi)) for lo, hi in intervals]
+    proofs = None
+    if prove:
+        from ..proofs import IntervalProof, prove_windows
+        system = getattr(judge, "system", None)
+        if system is None:
+            raise ValidationError("prove: the judge has no system to prove the intervals of")
+        wide = [(lo, hi) for lo, hi in intervals if hi > lo]
+        got = iter(prove_windows(system, wide, literals=literals,
+                                 solver=getattr(judge, "solver_name", "CLARABEL")))
+        proofs = tuple(next(got) if hi > lo else
+                       IntervalProof(lo, hi, message="a single delay: no interval to prove")
+                       for lo, hi in intervals)
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
-                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets])
+                       boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
+                       proofs=proofs)

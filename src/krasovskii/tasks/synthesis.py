@@ -169,7 +169,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                uncertainty=None, eta1: Optional[float] = None, eta2: Optional[float] = None,
                eps: Optional[Sequence[float]] = None, tune: bool = False,
                tune_budget: int = 40, rounds: int = 3, solver: str = DEFAULT_SOLVER,
-               engine: str = "auto", options=None, check: bool = True) -> SynthesisResult:
+               engine: str = "auto", options=None, check: bool = True,
+               prove: bool = False, literals=None) -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
 
     Parameters
@@ -190,6 +191,12 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         alternate analysis and redesign for ``rounds`` rounds.
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
+    prove : bool
+        Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
+        the returned K (``result.proof``, a :class:`~krasovskii.proofs.GainProof`; see
+        :func:`~krasovskii.tasks.gain_proof.prove_design`).
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``).
 
     Returns
     -------
@@ -354,6 +361,11 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                 msg += f"; WARNING: true L2 gain {l2:.6g} exceeds the certified gamma"
         if not ok and abscissa >= 0:
             msg += "; WARNING: closed loop not stable by its characteristic roots"
+    proof = None
+    if prove:
+        from .gain_proof import prove_design
+        proof = prove_design(system, des.r, K, gamma, supply=supply, uncertainty=uncertainty,
+                             literals=literals, solver=solver, engine=engine, options=options)
     return SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
                            gamma_design=gamma_design if has_gamma else fixed_gamma,
                            gamma_analysis=gamma_analysis, certified=bool(ok),
@@ -362,4 +374,5 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                            solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
                            r=des.r, supply=supply.describe(), robust=uncertainty is not None,
                            solver=des.solver_name, tuning=tuning, checks=design_checks,
-                           message=msg, equations=eq)
+                           message=msg, equations=eq, proof=proof)
+

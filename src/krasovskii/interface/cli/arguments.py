@@ -91,3 +91,10 @@ def delay(args, sf):
     if r is None:
         raise CLIError("--delay: required (the file has no [analysis] delay)")
     return r
+
+
+def add_prove(sp, what="the verdict"):
+    """``--prove``: re-check ``what`` in ball arithmetic on the file's exact numbers."""
+    sp.add_argument("--prove", action="store_true",
+                    help=f"prove {what} in ball arithmetic on the file's exact numbers "
+                         "(JSON: proved, proof, proof_verdict)")

@@ -1,6 +1,6 @@
 """``krasovskii sweep``: stability intervals in the delay."""
 
-from ..arguments import CLIError, add_common, count, load, positive
+from ..arguments import CLIError, add_common, add_prove, count, load, positive
 
 
 def register(sub):
@@ -16,6 +16,7 @@ def register(sub):
                     help="worker processes (default 1: serial)")
     sp.add_argument("--plot", metavar="FILE.png", help="draw the stability diagram")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_prove(sp, "each interval stable for every delay in it")
 
 
 def run(args):
@@ -31,7 +32,8 @@ def run(args):
     try:
         res = stability_intervals(judge, args.a, args.b, tol=args.tol, grid=args.grid,
                                   executor=executor,
-                                  progress=not (args.json or args.no_progress))
+                                  progress=not (args.json or args.no_progress),
+                                  prove=args.prove, literals=sf.literals)
     finally:
         if executor is not None:
             executor.shutdown()

@@ -1,6 +1,6 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
-from ..arguments import CLIError, add_common, delay, finite, floats, load
+from ..arguments import CLIError, add_common, add_prove, delay, finite, floats, load
 
 
 def register(sub):
@@ -11,6 +11,7 @@ def register(sub):
     sp.add_argument("--eps", type=floats, default=None, metavar="a,b,c")
     sp.add_argument("--tune", action="store_true", help="search the tuning factors and re-certify")
     sp.add_argument("--robust", action="store_true", help="Theorem 2 with the file's [[uncertainty]]")
+    add_prove(sp, "gamma an upper bound on the closed loop's L2 gain")
 
 
 def run(args):
@@ -21,5 +22,5 @@ def run(args):
     res = synthesize(sf.system, delay(args, sf), supply=sf.supply,
                      uncertainty=sf.uncertainty if args.robust else None,
                      eta1=args.eta1, eta2=args.eta2, eps=args.eps, tune=args.tune,
-                     solver=args.solver)
+                     solver=args.solver, prove=args.prove, literals=sf.literals)
     return res.to_dict(), str(res)

@@ -1,0 +1,143 @@
+"""Exact basis data: M and m(0) of eq (2) as rationals, verified against the functions.
+
+The float matrix M of a basis built from expressions is found by least squares and
+snapped (:meth:`~krasovskii.model.basis.KernelBasis.from_expressions`); a proof cannot
+rest on that.  Here each entry is read as a rational (the decimal it spells, else the
+nearest rational with a small denominator) and the identity
+
+    d/dtau m_i(tau) - sum_j M_ij m_j(tau) = 0
+
+is verified *symbolically* (sympy, trigonometric and hyperbolic functions written as
+exponentials, expanded: zero only if every term cancels), with the functions' own
+decimals read as rationals.  The same test verifies kernel coefficients given through
+expressions (Remark 11): A3~_ab(tau) = sum_i A3[a, i n + b] m_i(tau).
+
+A basis without expressions is defined by its (M, m(0)): they are the truth, read as the
+decimals they spell.
+"""
+
+from __future__ import annotations
+
+import weakref
+from fractions import Fraction
+
+import numpy as np
+import sympy as sp
+
+from ..model.expressions import TAU, parse_expression
+from .balls import decimal_fraction
+
+__all__ = ["NotProvable", "exact_expression", "exact_basis", "verify_combination"]
+
+
+class NotProvable(Exception):
+    """The data cannot be made exact (the proof is then "undecided", with this reason)."""
+
+
+def exact_expression(expr) -> sp.Expr:
+    """``expr`` with every float read as the decimal it spells (a sympy Rational)."""
+    if isinstance(expr, str):
+        return parse_expression(expr, exact=True)
+    expr = sp.sympify(expr)
+    floats = expr.atoms(sp.Float)
+    if not floats:
+        return expr
+    return expr.xreplace({f: sp.Rational(str(decimal_fraction(float(f)))) for f in floats})
+
+
+def _is_zero(g) -> bool:
+    """True only if ``g`` is identically zero (sound: sympy rewrites are identities)."""
+    if g == 0:
+        return True
+    g = sp.expand(g.rewrite(sp.exp))
+    g = sp.expand(sp.powsimp(g, combine="exp"))
+    return g == 0
+
+
+def _candidates(x: float):
+    yield decimal_fraction(x)
+    f = Fraction(x).limit_denominator(10 ** 12)
+    if abs(float(f) - x) <= 1e-14 * max(1.0, abs(x)):
+        yield f
+
+
+def verify_combination(target, exprs, coeffs_float) -> list:
+    """Exact coefficients c with target = sum_i c_i exprs_i, verified symbolically.
+
+    Raises :class:`NotProvable` if no rational reading of ``coeffs_float`` satisfies it.
+    """
+    tries = [list(_candidates(float(c))) for c in coeffs_float]
+    first = [t[0] for t in tries]
+    if _is_zero(target - sum(sp.Rational(str(c)) * e for c, e in zip(first, exprs))):
+        return first
+    alt = [t[-1] for t in tries]
+    if alt != first and _is_zero(target - sum(sp.Rational(str(c)) * e
+                                              for c, e in zip(alt, exprs))):
+        return alt
+    raise NotProvable(f"the coefficients {list(map(float, coeffs_float))} do not reproduce "
+                      f"{target} exactly")
+
+
+_BASIS_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def exact_basis(basis, texts=None):
+    """(M, m0, expressions, source) of ``basis`` with M, m0 as Fraction arrays.
+
+    Parameters
+    ----------
+    basis : KernelBasis
+    texts : list of str, optional
+        The basis as written in a system file (its decimals are then exact as written).
+
+    Raises
+    ------
+    NotProvable
+        If M is not a rational matrix verified against the functions, or m(0) is not
+        rational.
+    """
+    key = tuple(texts) if texts is not None else None
+    hit = _BASIS_CACHE.get(basis, {}).get(key)
+    if hit is not None:
+        return hit
+    rho = basis.rho
+    if basis.expressions is None:
+        M = np.array([[decimal_fraction(x) for x in row] for row in basis.M], dtype=object)
+        m0 = np.array([decimal_fraction(x) for x in basis.m0], dtype=object)
+        out = (M, m0, None, "the basis' own (M, m(0)) read as decimals")
+    else:
+        if texts is not None and len(texts) == rho:
+            exprs = [exact_expression(str(t)) for t in texts]
+            _same_functions(basis, exprs)
+            source = "the file's basis, M verified symbolically"
+        else:
+            exprs = [exact_expression(e) for e in basis.expressions]
+            source = "the basis expressions, M verified symbolically"
+        M = np.empty((rho, rho), dtype=object)
+        for i in range(rho):
+            try:
+                M[i] = verify_combination(sp.diff(exprs[i], TAU), exprs, basis.M[i])
+            except NotProvable:
+                raise NotProvable(
+                    f"basis: the derivative of {exprs[i]} is not verified to be "
+                    f"{basis.M[i].tolist()} . m(tau) exactly") from None
+        m0 = np.empty(rho, dtype=object)
+        for i, e in enumerate(exprs):
+            v = sp.simplify(e.subs(TAU, 0))
+            if not v.is_Rational:
+                raise NotProvable(f"basis: m_{i}(0) = {v} is not a rational number")
+            m0[i] = Fraction(int(v.p), int(v.q))
+        out = (M, m0, tuple(exprs), source)
+    _BASIS_CACHE.setdefault(basis, {})[key] = out
+    return out
+
+
+def _same_functions(basis, exprs):
+    """The file's functions are the basis' (a guard against a mismatched literal table)."""
+    taus = np.array([-0.7, -0.31, -0.05])
+    vals = basis(taus)
+    for i, e in enumerate(exprs):
+        f = sp.lambdify(TAU, e, "numpy")
+        got = np.broadcast_to(np.asarray(f(taus), dtype=float), taus.shape)
+        if not np.allclose(got, vals[:, i], rtol=1e-9, atol=1e-12):
+            raise NotProvable(f"basis[{i}]: the file's function {e} is not the model's")

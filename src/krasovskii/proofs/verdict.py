@@ -1,0 +1,265 @@
+"""One verdict, three values: "proved stable", "proved unstable" or "undecided".
+
+* **proved stable**: the LMIs (49)+(52) solved at r, their certificate re-checked in ball
+  arithmetic on the exact model (:func:`~.certificate.prove_program`);
+* **proved unstable**: a characteristic root with a proved positive real part, validated
+  on the exact characteristic equation
+  (:func:`~krasovskii.judges.spectrum.validate.validate_roots`);
+* **undecided**: neither, with the reasons.
+
+For dissipativity and synthesis the proved statement is "gamma is an upper bound on the
+L2 gain" (:func:`prove_dissipativity_solution`), or dissipativity for the given supply
+rate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .balls import DEFAULT_PRECISION, decimal_fraction
+from .certificate import Proof, ProofContext, prove_program
+from .exact import NotProvable, exact_slot, exact_system, exact_uncertainty
+
+__all__ = ["PROVED_STABLE", "PROVED_UNSTABLE", "UNDECIDED", "StabilityProof", "GainProof",
+           "prove_stability", "prove_dissipativity_solution", "instability_witness"]
+
+PROVED_STABLE = "proved stable"
+PROVED_UNSTABLE = "proved unstable"
+UNDECIDED = "undecided"
+
+
+def _root_dict(e) -> dict:
+    return {"root": [e.root.real, e.root.imag], "center": [e.center.real, e.center.imag],
+            "enclosure_radius": e.radius, "real_part_lower_bound": e.real_lower,
+            "real_part_upper_bound": e.real_upper, "method": e.method,
+            "multiplicity": e.multiplicity}
+
+
+@dataclass(frozen=True)
+class StabilityProof:
+    """The proved verdict on stability at one delay.
+
+    Attributes
+    ----------
+    verdict : str
+        :data:`PROVED_STABLE`, :data:`PROVED_UNSTABLE` or :data:`UNDECIDED`.
+    certificate : Proof or None
+        The ball re-check of the LMI certificate (None when no certificate was found).
+    root : RootEnclosure or None
+        The validated root with a positive real part (proved unstable).
+    message : str
+        Why (for "undecided": what was tried).
+    time_s : float
+    """
+
+    verdict: str
+    certificate: Optional[Proof]
+    root: Optional[object]
+    message: str
+    time_s: float
+    precision_bits: int = DEFAULT_PRECISION
+
+    @property
+    def proved(self) -> bool:
+        """Stability is proved."""
+        return self.verdict == PROVED_STABLE
+
+    def to_dict(self) -> dict:
+        c = self.certificate
+        proof = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
+                 "precision_bits": int(c.precision_bits if c is not None else self.precision_bits),
+                 "time_s": float(self.time_s)}
+        if c is not None:
+            proof["certificate"] = c.to_dict()
+        if self.root is not None:
+            proof["unstable_root"] = _root_dict(self.root)
+        return {"proved": self.proved, "proof": proof, "proof_verdict": self.verdict,
+                "proof_message": self.message}
+
+    def rows(self) -> list:
+        """Table rows for the readable output."""
+        rows = [("proof", self.verdict), ("  why", self.message)]
+        if self.certificate is not None:
+            rows.append(("  min pivot lower bound", f"{self.certificate.min_pivot_lower_bound:.3e}"
+                         f" ({self.certificate.precision_bits} bits)"))
+        if self.root is not None:
+            e = self.root
+            rows.append(("  validated root", f"{e.center.real:+.10g}{e.center.imag:+.10g}i "
+                         f"+/- {e.radius:.1e} ({e.method})"))
+        rows.append(("  proof time", f"{self.time_s * 1e3:.1f} ms"))
+        return rows
+
+
+def _exact_roots_data(exact, r_exact) -> dict:
+    return {"A1": exact["A1"], "A2": exact["A2"], "A3": exact["A3"], "M": exact.M,
+            "m0": exact.m0, "r": r_exact}
+
+
+def instability_witness(system, r: float, exact, r_exact, *, count: int = 4):
+    """A validated root with a proved positive real part, or None (and the rightmost
+    validated root, for the message)."""
+    from ..judges.spectrum import spectrum
+    from ..judges.spectrum.validate import validate_roots
+    sp = spectrum(system, r, count=count)
+    cands = [z for z in sp.roots]
+    if not cands:
+        return None, None
+    encl = validate_roots(system, r, cands, exact=_exact_roots_data(exact, r_exact))
+    good = [e for e in encl if e.validated]
+    witness = next((e for e in good if e.real_lower > 0), None)
+    rightmost = max(good, key=lambda e: e.real_upper, default=None)
+    return witness, rightmost
+
+
+def prove_stability(system, r: float, result, *, literals: Optional[dict] = None,
+                    precision: int = DEFAULT_PRECISION) -> StabilityProof:
+    """The proved verdict at delay ``r`` from a float stability analysis ``result``
+    (an :class:`~krasovskii.tasks.results.AnalysisResult` with its variables).
+
+    The delay is read as the decimal it spells, the model from ``literals`` (a system
+    file's literal table) or as the decimals of its floats.
+    """
+    from ..lmi.analysis import stability_program
+    from ..lmi.data import window_data
+    t0 = time.perf_counter()
+    reasons = []
+    try:
+        exact = exact_system(system, literals)
+    except NotProvable as exc:
+        return StabilityProof(UNDECIDED, None, None, f"the model is not exact: {exc}",
+                              time.perf_counter() - t0, precision)
+    r_exact = decimal_fraction(r)
+    cert = None
+    if result.feasible:
+        wd = window_data(system, r)
+        cert = prove_program(stability_program(system), result.variables, wd.as_dict(),
+                             ProofContext(exact), r_exact, wd.T, precision=precision)
+        if cert.proved:
+            return StabilityProof(PROVED_STABLE, cert, None,
+                                  f"LMIs (49)+(52) at r = {r:g}: every block proved in ball "
+                                  "arithmetic on the exact model", time.perf_counter() - t0,
+                                  precision)
+        reasons.append(f"LMI certificate not proved ({cert.message})")
+    else:
+        reasons.append(f"LMIs (49)+(52) not certified at r = {r:g} ({result.verdict.value})")
+    witness, rightmost = instability_witness(system, r, exact, r_exact)
+    if witness is not None:
+        return StabilityProof(PROVED_UNSTABLE, cert, witness,
+                              f"a root of the exact characteristic equation lies within "
+                              f"{witness.radius:.1e} of {witness.center.real:.10g}"
+                              f"{witness.center.imag:+.10g}i, real part >= "
+                              f"{witness.real_lower:.10g} > 0", time.perf_counter() - t0,
+                              precision)
+    if rightmost is None:
+        reasons.append("no validated root")
+    else:
+        reasons.append(f"no validated root in Re s > 0 (rightmost validated: Re s <= "
+                       f"{rightmost.real_upper:.6g})")
+    return StabilityProof(UNDECIDED, cert, None, "; ".join(reasons), time.perf_counter() - t0,
+                          precision)
+
+
+# ----------------------------------------------------------------------------- gains
+@dataclass(frozen=True)
+class GainProof:
+    """A proved dissipativity statement ("gamma is an upper bound on the L2 gain").
+
+    Attributes
+    ----------
+    proved : bool
+    statement : str
+    certificate : Proof or None
+    message : str
+    time_s : float
+    gamma : float or None
+        The bound proved (L2 supply).
+    """
+
+    proved: bool
+    statement: str
+    certificate: Optional[Proof]
+    message: str
+    time_s: float
+    gamma: Optional[float] = None
+    precision_bits: int = DEFAULT_PRECISION
+
+    def to_dict(self) -> dict:
+        c = self.certificate
+        proof = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
+                 "precision_bits": int(c.precision_bits if c is not None else self.precision_bits),
+                 "time_s": float(self.time_s), "statement": self.statement,
+                 "gamma": self.gamma}
+        if c is not None:
+            proof["certificate"] = c.to_dict()
+        return {"proved": bool(self.proved), "proof": proof, "proof_message": self.message}
+
+    def rows(self) -> list:
+        rows = [("proof", ("proved: " if self.proved else "not proved: ") + self.statement),
+                ("  why", self.message)]
+        if self.certificate is not None:
+            rows.append(("  min pivot lower bound", f"{self.certificate.min_pivot_lower_bound:.3e}"
+                         f" ({self.certificate.precision_bits} bits)"))
+        rows.append(("  proof time", f"{self.time_s * 1e3:.1f} ms"))
+        return rows
+
+
+def _statement(supply, gamma, robust):
+    what = "robust " if robust else ""
+    if supply.kind == "l2":
+        return f"gamma = {gamma!r} is an upper bound on the {what}L2 gain"
+    return f"the system is {what}dissipative for the supply rate {supply.describe()}"
+
+
+def prove_dissipativity_solution(system, r, program, solution, supply, *,
+                                 literals=None, K=None, uncertainty=None,
+                                 extra_data: Optional[dict] = None,
+                                 precision: int = DEFAULT_PRECISION) -> GainProof:
+    """Prove a solved dissipativity program: (33)+(49), or (67)+(59) with ``uncertainty``.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The system the window data come from: the analysed system, or the open loop when
+        ``K`` is given (the exact model is then closed with the binary value of K, the
+        gain as implemented).
+    program, solution :
+        The program solved last and its :class:`~krasovskii.lmi.solve.Solution`.
+    supply : SupplyRate
+        Its kind (a fixed gamma is read from the program's data).
+    literals : dict or ExactSystem, optional
+        The file's literal table, or the exact model itself.
+    extra_data : dict, optional
+        Per-solve data beyond the window data (``unc_H``).
+    """
+    from ..lmi.data import window_data
+    t0 = time.perf_counter()
+    gamma = None
+    if "gamma" in solution.values and np.all(np.isfinite(solution.values["gamma"])):
+        gamma = float(solution.values["gamma"][0, 0])
+    elif supply.kind == "l2" and not program.constant_data.get("gamma_var", True):
+        gamma = -float(np.asarray(program.constant_data["J3"])[0, 0])
+    statement = _statement(supply, gamma, uncertainty is not None)
+    lit = getattr(literals, "literals", literals)
+    try:
+        exact = exact_system(system, literals)
+        if K is not None:
+            exact = exact.closed_loop(np.asarray(K, dtype=float))
+        slot = exact_slot(supply, program.constant_data, lit)
+        unc = exact_uncertainty(uncertainty, lit) if uncertainty is not None else None
+    except NotProvable as exc:
+        return GainProof(False, statement, None, f"the model is not exact: {exc}",
+                         time.perf_counter() - t0, gamma, precision)
+    wd = window_data(system, r)
+    data = {**wd.as_dict(), **(extra_data or {})}
+    values = {k: v for k, v in solution.values.items()
+              if any(var.name == k for var in program.variables)}
+    cert = prove_program(program, values, data, ProofContext(exact, slot, unc),
+                         decimal_fraction(r), wd.T, precision=precision)
+    msg = ("every block proved in ball arithmetic on the exact model" if cert.proved
+           else cert.message)
+    return GainProof(cert.proved, statement, cert, msg, time.perf_counter() - t0, gamma,
+                     precision)

@@ -1,0 +1,179 @@
+"""The per-delay LMI data of :mod:`krasovskii.lmi.data` in ball arithmetic.
+
+For a delay r, or every delay of an interval [a, b] at once, the data the builders read
+(``r, M0, Mr, Mhat, A3, C3, Fk``) are enclosed rigorously, in the basis m~ = T m whose
+change T is the solver's, read as the rational matrix it stores:
+
+* M~ = T M T^{-1}, m~(0) = T m(0), A3 (T^{-1} (x) I), C3 (T^{-1} (x) I): exact rationals;
+* m~(-r) = e^{-M~ r} m~(0) and the Gram matrix G~ = int_{-r}^0 m~ m~^T dtau (eq 15) of the
+  new basis: Van Loan's block exponential E = expm([[M~, m~0 m~0^T], [0, -M~^T]] r) as
+  G~ = E22^T E12, m~(-r) = E22^T m~0, in arb (``arb_mat.exp`` is rigorous); for an
+  interval, first-order Taylor models in r around its centre (:func:`_window_taylor`),
+  which keep the correlation of all data through r (a ball per entry would lose it);
+* F = G~^{-1} = (T G T^T)^{-1}, the exact inverse Gram matrix of the rounded basis (eq 15), by ball
+  inversion.
+
+Nothing is taken from the float data except T: the proof checks the rounded basis T m,
+which is an exact equivalent of the user's (the change of basis of :mod:`krasovskii.lmi.data`).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+
+from .balls import Taylor1, arb_array, arb_of, fmpq_of
+from .exact import as_fmpq
+
+__all__ = ["rigorous_window", "delay_ball"]
+
+
+def delay_ball(r):
+    """A ball containing the delay r (a number) or the interval r = (a, b)."""
+    if isinstance(r, tuple):
+        a, b = (arb_of(fmpq_of(x)) for x in r)
+        return a.union(b)
+    return arb_of(fmpq_of(r))
+
+
+def _kron_eye(X: np.ndarray, n: int) -> np.ndarray:
+    """X (x) I_n for an object array."""
+    if n == 1:
+        return X
+    r, c = X.shape
+    out = np.empty((r * n, c * n), dtype=object)
+    out[...] = 0.0
+    for i in range(r):
+        for j in range(c):
+            for k in range(n):
+                out[i * n + k, j * n + k] = X[i, j]
+    return out
+
+
+def _gram_and_end(blk, m0t, rho, r):
+    """G~(r) and m~(-r) for a delay r: Van Loan's exponential at the exact number r."""
+    from flint import arb_mat
+    E = (arb_mat(blk) * arb_of(fmpq_of(r))).exp()
+    E22t = arb_mat(rho, rho)
+    E12 = arb_mat(rho, rho)
+    for i in range(rho):
+        for j in range(rho):
+            E22t[i, j] = E[rho + j, rho + i]
+            E12[i, j] = E[i, rho + j]
+    return E22t * E12, E22t * arb_mat(m0t)
+
+
+def _window_taylor(blk, Mt, m0t, rho, r):
+    """G~^{-1} = F and m~(-r) over an interval r = c + h, h in [-eta, eta], as first-order
+    Taylor models (:class:`~.balls.Taylor1`) around the centre c:
+
+        m~(-r) = m~(-c) - h M~ m~(-c) + (h^2/2) M~^2 m~(-xi),
+        F(r)   = F(c) - h F G~' F + (h^2/2) F''(xi),   G~' = m~(-r) m~(-r)^T,
+        F''    = 2 F G~' F G~' F - F G~'' F,   G~'' = -(M~ m~) m~^T - m~ (M~ m~)^T,
+
+    (dG~/dr = m~(-r) m~(-r)^T, dm~(-r)/dr = -M~ m~(-r)); the second derivatives are
+    enclosed over the whole interval (G~ by its mean-value form), the rest at the point c.
+    Returns (F, m~(-r)) as object arrays of Taylor models, and r itself as one.
+    """
+    from flint import arb, arb_mat
+    a, b = fmpq_of(r[0]), fmpq_of(r[1])
+    c, eta_q = (a + b) / 2, (b - a) / 2
+    eta = arb_of(eta_q)
+    H = arb(0, eta)
+    quarter = eta * eta * 0.25
+    HH = arb(0, quarter) + quarter  # [0, eta^2 / 2]: every h^2 / 2
+    Gc, mc = _gram_and_end(blk, m0t, rho, c)
+    try:
+        Fc = Gc.inv()
+        Ma = arb_mat(Mt)
+        mI = (Ma * (-H)).exp() * mc  # m~(-r) for every r of the interval
+        GI = Gc + (mI * mI.transpose()) * H
+        FI = GI.inv()
+    except ZeroDivisionError:
+        from .symbolic import NotProvable
+        raise NotProvable("the Gram matrix is not proved invertible over the delays "
+                          "(interval too wide for the basis change)") from None
+    Fc = (Fc + Fc.transpose()) * 0.5
+    G1c = mc * mc.transpose()
+    F1 = -(Fc * G1c * Fc)
+    Mm = Ma * mI
+    G1I = mI * mI.transpose()
+    G2I = -(Mm * mI.transpose()) - mI * Mm.transpose()
+    F2 = (FI * G1I * FI * G1I * FI) * 2 - FI * G2I * FI
+    m1 = -(Ma * mc)
+    m2 = Ma * Mm
+    F = np.empty((rho, rho), dtype=object)
+    m = np.empty((rho, 1), dtype=object)
+    for i in range(rho):
+        m[i, 0] = Taylor1(mc[i, 0], m1[i, 0], HH * m2[i, 0], eta)
+        for j in range(rho):
+            F[i, j] = Taylor1(Fc[i, j], 0.5 * (F1[i, j] + F1[j, i]),
+                              HH * (0.5 * (F2[i, j] + F2[j, i])), eta)
+    return F, m, Taylor1(arb_of(c), 1, 0, eta)
+
+
+def rigorous_window(exact, r, T) -> dict:
+    """The LMI data at delay ``r`` (a number, or an interval ``(a, b)``) in ball arithmetic.
+
+    Parameters
+    ----------
+    exact : ExactSystem
+    r : number or (number, number)
+        Numbers are read exactly (floats as the binary rationals they store, Fractions
+        as they are).
+    T : (rho, rho) float array
+        The solver's change of basis (``WindowData.T``).
+
+    Returns
+    -------
+    dict
+        ``r, M0, Mr, Mhat, A3, C3, Fk`` as object arrays of balls (``r`` a ball), and
+        ``Tinv`` (fmpq_mat) for the uncertainty rows of blocks on A3 / C3.
+    """
+    from flint import arb_mat, fmpq_mat
+    n, rho = exact.n, exact.rho
+    Tq = as_fmpq(np.asarray(T, dtype=float).astype(object))
+    Ti = Tq.inv()
+    Mt = Tq * as_fmpq(exact.M) * Ti
+    m0t = Tq * as_fmpq(np.asarray(exact.m0, dtype=object).reshape(rho, 1))
+    # Van Loan in the new basis itself: its Gram matrix T G T^T is read off directly, so
+    # the (large) entries of T never multiply the radii of an interval's enclosure
+    blk = fmpq_mat(2 * rho, 2 * rho)
+    for i in range(rho):
+        for j in range(rho):
+            blk[i, j] = Mt[i, j]
+            blk[i, rho + j] = m0t[i, 0] * m0t[j, 0]
+            blk[rho + i, rho + j] = -Mt[j, i]
+    if isinstance(r, tuple):
+        F, mrt, r_ball = _window_taylor(blk, Mt, m0t, rho, r)
+    else:
+        Gt, mr_ = _gram_and_end(blk, m0t, rho, r)
+        try:
+            F = Gt.inv()
+        except ZeroDivisionError:
+            from .symbolic import NotProvable
+            raise NotProvable("the Gram matrix is not proved invertible") from None
+        F = arb_array((F + F.transpose()) * 0.5)
+        mrt, r_ball = arb_array(mr_), delay_ball(r)
+    TiK = _kron_eye(_fraction_array(Ti), n)
+    out = {"r": r_ball,
+           "M0": _kron_eye(arb_array(m0t), n),
+           "Mr": _kron_eye(mrt, n),
+           "Mhat": _kron_eye(arb_array(Mt), n),
+           "Fk": _kron_eye(F, n),
+           "A3": arb_array(exact["A3"].dot(TiK)) if exact["A3"].size else
+           np.zeros(exact["A3"].shape, dtype=object),
+           "C3": arb_array(exact["C3"].dot(TiK)) if exact["C3"].size else
+           np.zeros(exact["C3"].shape, dtype=object),
+           "Tinv": Ti}
+    return out
+
+
+def _fraction_array(A) -> np.ndarray:
+    out = np.empty((A.nrows(), A.ncols()), dtype=object)
+    for i in range(A.nrows()):
+        for j in range(A.ncols()):
+            x = A[i, j]
+            out[i, j] = Fraction(int(x.p), int(x.q))
+    return out

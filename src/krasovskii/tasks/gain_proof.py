@@ -1,0 +1,91 @@
+"""The proof that a designed gain meets its bound: gamma proved an upper bound on the
+closed loop's (robust) L2 gain, by a slack-free analysis of that very K re-checked in ball
+arithmetic (:mod:`krasovskii.proofs`)."""
+
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+import numpy as np
+
+from ..errors import SolverFailure
+from ..lmi.data import window_data
+from ..lmi.dissipative import dissipativity_program
+from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
+from ..lmi.solve import DEFAULT_SOLVER
+from ..model.supply import SupplyRate
+from ..model.system import DelaySystem
+from .dissipativity import solve_certified
+
+__all__ = ["prove_design"]
+
+
+def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
+                 supply: Optional[SupplyRate] = None, uncertainty=None, literals=None,
+                 solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None):
+    """Prove that the closed loop of the open-loop ``system`` under u = K x has L2 gain at
+    most ``gamma`` (for every admissible Delta with ``uncertainty``; for a supply rate
+    other than an L2 gain: that it is dissipative for it).
+
+    The certificate is the slack-free analysis (33)+(49) (or (67)+(59)) of that very K,
+    the floats as implemented: first the analysis that minimises gamma (as
+    :func:`~krasovskii.tasks.synthesis.synthesize` re-analyses its gains), whose bound
+    gamma* <= ``gamma`` proves ``gamma`` a fortiori; otherwise the analysis at the fixed
+    ``gamma``.  The certificate is then re-checked in ball arithmetic on the exact model
+    (:func:`krasovskii.proofs.prove_dissipativity_solution`).
+
+    Returns
+    -------
+    GainProof
+        ``gamma`` the bound of the certificate proved (<= the ``gamma`` asked).
+    """
+    from ..proofs import GainProof, prove_dissipativity_solution
+    t0 = time.perf_counter()
+    K = np.asarray(K, dtype=float)
+    supply = supply or SupplyRate.l2_gain()
+    wd = window_data(system, r)
+    data = wd.as_dict()
+    extra = None
+    if uncertainty is None:
+        cl = system.closed_loop(K)
+        factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
+    else:
+        factory = lambda sup, b: robust_analysis_program(  # noqa: E731
+            system, sup, uncertainty, K, margin_bound=b)
+        extra = {"unc_H": uncertainty_H_rows(
+            factory(supply, None).constant_data["unc_blocks"], wd.T, system.n)}
+        data.update(extra)
+    what = ("robust " if uncertainty is not None else "") + "L2 gain"
+    statement = (f"gamma = {gamma!r} is an upper bound on the {what}" if supply.kind == "l2"
+                 else f"the closed loop is dissipative for {supply.describe()}")
+    if supply.kind == "l2" and gamma is None:
+        return GainProof(False, statement, None, "no gamma to prove", 0.0, None)
+    tries = []
+    if supply.kind == "l2":
+        tries.append(SupplyRate.l2_gain())  # gamma minimised: its bound proves gamma a fortiori
+        tries.append(SupplyRate.l2_gain(gamma))
+    else:
+        tries.append(supply)
+    why = "no certified solution of the analysis LMIs at this gamma"
+    for sup in tries:
+        try:
+            prog, sol, _ = solve_certified(factory, sup, data, solver=solver, engine=engine,
+                                           options=options)
+        except SolverFailure as exc:
+            why = f"the analysis solve failed: {exc}"
+            continue
+        if not sol.certified:
+            continue
+        if sup.minimizes_gamma and not float(sol.values["gamma"][0, 0]) <= gamma:
+            continue  # its bound is above the gamma to prove
+        got = prove_dissipativity_solution(system, r, prog, sol, sup, literals=literals, K=K,
+                                           uncertainty=uncertainty, extra_data=extra)
+        if got.proved:
+            return GainProof(True, statement, got.certificate,
+                             got.message + (f"; the certificate's bound is gamma* = {got.gamma!r}"
+                                            if got.gamma is not None and got.gamma != gamma
+                                            else ""),
+                             time.perf_counter() - t0, got.gamma)
+        why = got.message
+    return GainProof(False, statement, None, why, time.perf_counter() - t0, gamma)
