@@ -26,9 +26,9 @@ from .certificate import Proof, ProofContext, prove_program
 from .exact import ExactSystem, NotProvable, closed_loop_model, exact_system
 from .interval import IntervalProof, prove_interval, prove_windows
 from .verdict import (PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED, GainProof, StabilityProof,
-                      prove_dissipativity_solution, prove_stability)
+                      characteristic_data, prove_dissipativity_solution, prove_stability)
 
 __all__ = ["DEFAULT_PRECISION", "Proof", "ProofContext", "prove_program", "ExactSystem",
            "NotProvable", "exact_system", "closed_loop_model", "IntervalProof", "prove_interval", "prove_windows",
            "PROVED_STABLE", "PROVED_UNSTABLE", "UNDECIDED", "GainProof", "StabilityProof",
-           "prove_dissipativity_solution", "prove_stability"]
+           "prove_dissipativity_solution", "prove_stability", "characteristic_data"]

@@ -6,7 +6,8 @@ the system is stable for every r in the piece.  Pieces are laid from the centre 
 window towards each end, each next to the part already proved: after a success the next
 piece is half as wide again, after a failure half as wide (and solved at its own
 centre), until an end is reached, the pieces are narrower than ``min_width``, or the
-``budget`` of SDP solves is spent.  The piece ends are the binary floats reported, so the
+``budget`` of SDP solves is spent.  A window whose centre proves nothing (a stability
+boundary there) is halved and each half tried from its own centre.  The piece ends are the binary floats reported, so the
 reported pieces are exactly the ones proved.
 """
 
@@ -33,6 +34,8 @@ _KEYS = ("r", "M0", "Mr", "Mhat", "A3", "C3", "Fk")
 #: SDP solves allowed per window, and the smallest piece tried (relative to the window)
 DEFAULT_BUDGET = 400
 DEFAULT_MIN_WIDTH = 2.0 ** -14
+#: times a region that proves nothing from its centre is halved and tried again
+_MAX_HALVINGS = 4
 
 
 @dataclass(frozen=True)
@@ -152,24 +155,38 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
         return pr.proved
 
     proven = []
-    with single_threaded_blas():
-        # from the centre outwards, once to each end: a piece of width w next to the part
-        # already proved; w grows by half after a success and halves after a failure
-        mid = 0.5 * (a + b)
+
+    def sweep(lo_lim, hi_lim):
+        """Pieces from the centre of [lo_lim, hi_lim] outwards, once to each end; whether
+        any was proved."""
+        mid = 0.5 * (lo_lim + hi_lim)
+        found = False
         for direction in (+1, -1):
-            edge, w = mid, (b - a) / 8
+            edge, w = mid, (hi_lim - lo_lim) / 8
             while state["solves"] < budget:
-                far = b if direction > 0 else a
+                far = hi_lim if direction > 0 else lo_lim
                 w = min(w, abs(far - edge))
                 if w < width_min:
                     break
                 lo, hi = (edge, edge + w) if direction > 0 else (edge - w, edge)
                 if attempt(lo, hi):
                     proven.append((lo, hi))
+                    found = True
                     edge = hi if direction > 0 else lo
                     w *= 1.5
                 else:
                     w *= 0.5
+        return found
+
+    with single_threaded_blas():
+        # a region whose centre proves nothing (a window end there, say) is halved and
+        # each half tried from its own centre, a few times over
+        regions = [(a, b, 0)]
+        while regions and state["solves"] < budget:
+            lo_lim, hi_lim, depth = regions.pop(0)
+            if not sweep(lo_lim, hi_lim) and depth < _MAX_HALVINGS:
+                c = 0.5 * (lo_lim + hi_lim)
+                regions += [(lo_lim, c, depth + 1), (c, hi_lim, depth + 1)]
     pieces = _merge(sorted(proven))
     frac = sum(hi - lo for lo, hi in pieces) / (b - a)
     if frac >= 1.0:

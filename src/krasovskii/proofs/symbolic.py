@@ -18,6 +18,7 @@ decimals they spell.
 
 from __future__ import annotations
 
+import threading
 import weakref
 from fractions import Fraction
 
@@ -79,6 +80,7 @@ def verify_combination(target, exprs, coeffs_float) -> list:
 
 
 _BASIS_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_BASIS_LOCK = threading.Lock()
 
 
 def exact_basis(basis, texts=None):
@@ -97,7 +99,8 @@ def exact_basis(basis, texts=None):
         rational.
     """
     key = tuple(texts) if texts is not None else None
-    hit = _BASIS_CACHE.get(basis, {}).get(key)
+    with _BASIS_LOCK:
+        hit = _BASIS_CACHE.get(basis, {}).get(key)
     if hit is not None:
         return hit
     rho = basis.rho
@@ -128,14 +131,21 @@ def exact_basis(basis, texts=None):
                 raise NotProvable(f"basis: m_{i}(0) = {v} is not a rational number")
             m0[i] = Fraction(int(v.p), int(v.q))
         out = (M, m0, tuple(exprs), source)
-    _BASIS_CACHE.setdefault(basis, {})[key] = out
+    with _BASIS_LOCK:
+        _BASIS_CACHE.setdefault(basis, {})[key] = out
     return out
 
 
 def _same_functions(basis, exprs):
-    """The file's functions are the basis' (a guard against a mismatched literal table)."""
+    """The file's functions are the basis' (a guard against a mismatched literal table):
+    the same expressions once exact, else the same values at a few points."""
+    if basis.expressions is not None and all(
+            exact_expression(a) == b for a, b in zip(basis.expressions, exprs)):
+        return
+    from .._threads import single_threaded_blas
     taus = np.array([-0.7, -0.31, -0.05])
-    vals = basis(taus)
+    with single_threaded_blas():
+        vals = basis(taus)
     for i, e in enumerate(exprs):
         f = sp.lambdify(TAU, e, "numpy")
         got = np.broadcast_to(np.asarray(f(taus), dtype=float), taus.shape)

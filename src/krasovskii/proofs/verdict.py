@@ -25,7 +25,8 @@ from .certificate import Proof, ProofContext, prove_program
 from .exact import NotProvable, exact_slot, exact_system, exact_uncertainty
 
 __all__ = ["PROVED_STABLE", "PROVED_UNSTABLE", "UNDECIDED", "StabilityProof", "GainProof",
-           "prove_stability", "prove_dissipativity_solution", "instability_witness"]
+           "prove_stability", "prove_dissipativity_solution", "instability_witness",
+           "characteristic_data"]
 
 PROVED_STABLE = "proved stable"
 PROVED_UNSTABLE = "proved unstable"
@@ -97,6 +98,16 @@ class StabilityProof:
 def _exact_roots_data(exact, r_exact) -> dict:
     return {"A1": exact["A1"], "A2": exact["A2"], "A3": exact["A3"], "M": exact.M,
             "m0": exact.m0, "r": r_exact}
+
+
+def characteristic_data(system, r: float, literals=None) -> Optional[dict]:
+    """The exact data of Delta(s) for :func:`~krasovskii.judges.spectrum.validate.validate_roots`
+    (A1, A2, A3, the basis M and m(0), the delay as the decimal it spells), or None when
+    the model cannot be made exact (the model's floats are then validated)."""
+    try:
+        return _exact_roots_data(exact_system(system, literals), decimal_fraction(r))
+    except NotProvable:
+        return None
 
 
 def instability_witness(system, r: float, exact, r_exact, *, count: int = 4):

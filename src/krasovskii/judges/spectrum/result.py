@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -32,6 +33,14 @@ class SpectrumResult:
         True when the root bound R(alpha) certifies that no root to the right of the last
         reported one was missed by the discretisation; False when N hit its cap or was
         fixed too small by the caller.
+    validated : tuple of bool, optional
+        With validation (:mod:`.validate`): whether each root is proved (a zero of the exact
+        det Delta lies in its enclosure).  A candidate that fails is also listed in
+        ``unvalidated`` and never sets the abscissa (the abscissa is then that of the
+        validated roots).
+    enclosure_radius : tuple of float, optional
+        The radius of each root's proved enclosure (inf when not validated).
+    enclosures : tuple of RootEnclosure, optional
     """
 
     roots: np.ndarray
@@ -41,9 +50,39 @@ class SpectrumResult:
     N: int
     r: float
     complete: bool = True
+    validated: Optional[tuple] = None
+    enclosure_radius: Optional[tuple] = None
+    enclosures: Optional[tuple] = None
+
+    @property
+    def abscissa_validated(self) -> Optional[bool]:
+        """The abscissa is the real part of a validated root and no candidate that failed
+        lies to its right (None without validation)."""
+        if self.validated is None:
+            return None
+        if not any(self.validated) or not np.isfinite(self.abscissa):
+            return False
+        return not any(z.real > self.abscissa for z, ok in zip(self.roots, self.validated)
+                       if not ok)
+
+    @property
+    def unvalidated(self) -> tuple:
+        """The candidates that failed validation."""
+        if self.validated is None:
+            return ()
+        return tuple(z for z, ok in zip(self.roots, self.validated) if not ok)
 
     def to_dict(self) -> dict:
         """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", ...}."""
+        out = self._float_dict()
+        if self.validated is not None:
+            out.update(validated=[bool(v) for v in self.validated],
+                       enclosure_radius=[float(e) for e in self.enclosure_radius],
+                       abscissa_validated=bool(self.abscissa_validated),
+                       unvalidated=[[float(z.real), float(z.imag)] for z in self.unvalidated])
+        return out
+
+    def _float_dict(self) -> dict:
         return {
             "abscissa": float(self.abscissa),
             "roots": [[float(z.real), float(z.imag)] for z in self.roots],
@@ -61,7 +100,12 @@ class SpectrumResult:
                  + ("" if self.complete else ", NOT certified complete") + ")",
                  f"  spectral abscissa {self.abscissa:+.10g} "
                  f"({'stable' if self.abscissa < 0 else 'unstable'})"]
-        for z, e in zip(self.roots, self.residuals):
+        marks = [""] * len(self.roots)
+        if self.validated is not None:
+            marks = [f"  validated +/- {rad:.1e}" if ok else "  NOT validated"
+                     for ok, rad in zip(self.validated, self.enclosure_radius)]
+            lines[1] += ("  [validated]" if self.abscissa_validated else "  [NOT validated]")
+        for z, e, mk in zip(self.roots, self.residuals, marks):
             im = f"{z.imag:+.10g}i" if z.imag != 0 else ""
-            lines.append(f"  {z.real:+18.10g} {im:<19s} residual {e:.1e}")
+            lines.append(f"  {z.real:+18.10g} {im:<19s} residual {e:.1e}{mk}")
         return "\n".join(lines)

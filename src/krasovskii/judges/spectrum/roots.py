@@ -83,7 +83,8 @@ def _compute(system, r, count, N):
 
 
 def spectrum(system: DelaySystem, r: float, *, count: int = 6,
-             N: Optional[int] = None) -> SpectrumResult:
+             N: Optional[int] = None, validate: bool = False,
+             exact: Optional[dict] = None) -> SpectrumResult:
     """The rightmost characteristic roots of the open-loop system (u = w = 0).
 
     Pseudospectral (Chebyshev) collocation of the infinitesimal generator (Breda, Maset &
@@ -103,6 +104,14 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     N : int, optional
         Number of collocation intervals.  By default it is chosen, and increased, until the
         root bound certifies that no root to the right of the last one returned is missed.
+    validate : bool
+        Prove each root in ball arithmetic on the exact characteristic equation
+        (:func:`~.validate.validate_roots`): ``validated``, ``enclosure_radius`` and
+        ``abscissa_validated`` of the result; the abscissa is then the largest real part
+        of a validated root (NaN if none is).
+    exact : dict, optional
+        Exact data for the validation (see :func:`~.validate.validate_roots`); by default
+        the model's floats, read as the binary rationals they are.
 
     Returns
     -------
@@ -126,8 +135,17 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     roots.setflags(write=False)
     res.setflags(write=False)
     abscissa = float(roots[0].real) if roots.size else float("nan")
+    extra = {}
+    if validate:
+        from .validate import validate_roots
+        encl = validate_roots(system, r, roots, exact=exact)
+        ok = tuple(bool(e.validated) for e in encl)
+        good = [z.real for z, v in zip(roots, ok) if v]
+        abscissa = float(max(good)) if good else float("nan")
+        extra = {"validated": ok, "enclosure_radius": tuple(float(e.radius) for e in encl),
+                 "enclosures": encl}
     return SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(dropped),
-                          residuals=res, N=int(N), r=float(r), complete=complete)
+                          residuals=res, N=int(N), r=float(r), complete=complete, **extra)
 
 
 def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None) -> float:

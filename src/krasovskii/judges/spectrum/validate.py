@@ -210,7 +210,9 @@ def _krawczyk(P: _ExactDelta, z: complex, D_float: np.ndarray):
         if all(X[i].contains_interior(K[i]) for i in range(N)):
             Ks = K[0]
             c = complex(float(Ks.real.mid()), float(Ks.imag.mid()))
-            rr = math.hypot(float(Ks.real.rad()), float(Ks.imag.rad()))
+            # the disc around the float centre that holds the whole box (the centre's
+            # rounding included): an upper bound of |s - c| over the box
+            rr = float((Ks - acb(c.real, c.imag)).abs_upper())
             rr = math.nextafter(rr * (1 + 1e-12), math.inf)
             return c, rr, _lower(Ks.real), _upper(Ks.real)
     return None
@@ -245,6 +247,18 @@ def _det(P: _ExactDelta, s):
     return D[0, 0] if P.n == 1 else D.det()
 
 
+def _det_on(P: _ExactDelta, mid: complex, box):
+    """det Delta over a box around ``mid`` by the mean-value form of the matrix:
+    Delta(box) in Delta(mid) + Delta'(box) (box - mid), which stays tight where det Delta
+    is small (near a cluster) unlike the direct ball evaluation."""
+    from flint import acb
+    m = acb(mid.real, mid.imag)
+    Dm, _ = P(m)
+    _, Dp = P(box, derivative=True)
+    D = Dm + Dp * (box - m)
+    return D[0, 0] if P.n == 1 else D.det()
+
+
 def _winding(P: _ExactDelta, c: complex, rho: float, arcs: int = 64, depth: int = 6):
     """The number of zeros of det Delta in |s - c| < rho, proved, or None."""
     from flint import acb, arb
@@ -265,7 +279,7 @@ def _winding(P: _ExactDelta, c: complex, rho: float, arcs: int = 64, depth: int 
         mid = c + rho * complex(math.cos(2 * math.pi * tm), math.sin(2 * math.pi * tm))
         half = 2.0 * rho * math.sin(math.pi * (t1 - t0) / 2)  # the arc lies in this disc
         arc_box = _box(mid, 1.01 * half + 1e-15 * (1 + abs(mid)))
-        f = _det(P, arc_box)
+        f = _det_on(P, mid, arc_box)
         if f.contains(0):
             if d >= depth:
                 return None
@@ -335,19 +349,24 @@ def validate_roots(system, r: float, roots, *, exact: Optional[dict] = None,
 
 
 def _cluster(P, z, candidates, done):
-    """The argument principle on a small circle around z and its close neighbours."""
+    """The argument principle on a small circle around z and its close neighbours (their
+    conjugates included: a cluster on the real axis is one disc centred on it)."""
     scale = 1.0 + abs(z)
-    near = [y for y in candidates if abs(y - z) <= 1e-4 * scale]
-    others = [y for y in candidates if abs(y - z) > 1e-4 * scale]
-    others += [y.conjugate() for y in candidates if y.imag > 0]
+    allc = list(dict.fromkeys(list(candidates) + [y.conjugate() for y in candidates]))
+    near = [y for y in allc if abs(y - z) <= 1e-4 * scale]
+    others = [y for y in allc if abs(y - z) > 1e-4 * scale]
     center = complex(np.mean(near))
+    if any(y.conjugate() in near and y.imag != 0 for y in near):
+        center = complex(center.real, 0.0)
     spread = max(abs(y - center) for y in near)
-    gap = min((abs(y - center) for y in others if abs(y - center) > spread), default=math.inf)
-    for rho in (max(4 * spread, 1e-6 * scale), max(16 * spread, 1e-4 * scale)):
+    gap = min((abs(y - center) for y in others), default=math.inf)
+    radii = sorted({max(4 * spread, 1e-6 * scale), max(16 * spread, 1e-4 * scale),
+                    max(16 * spread, 1e-3 * scale), max(16 * spread, 1e-2 * scale)})
+    for rho in radii:
         if rho >= 0.5 * gap:
-            continue
-        if abs(center.imag) <= rho and center.imag != 0:
-            continue  # a disc meeting the real axis would merge a pair of conjugates
+            break
+        if 0 < abs(center.imag) <= rho:
+            continue  # the disc would meet its own mirror image
         w = _winding(P, center, rho)
         if w is not None and w >= 1:
             lo, hi = center.real - rho, center.real + rho

@@ -8,12 +8,20 @@ def register(sub):
     add_common(sp, solver=False)
     sp.add_argument("--count", type=count, default=6, metavar="K")
     sp.add_argument("--plot", metavar="FILE.png", help="draw the roots in the complex plane")
+    sp.add_argument("--no-validate", action="store_true",
+                    help="skip the proof of each root on the exact characteristic equation "
+                         "(JSON: validated, enclosure_radius, abscissa_validated)")
 
 
 def run(args):
     from ....judges.spectrum import spectrum
     sf = load(args)
-    res = spectrum(sf.system, delay(args, sf), count=args.count)
+    r = delay(args, sf)
+    exact = None
+    if not args.no_validate:  # the file's exact numbers, when the model can be made exact
+        from ....proofs import characteristic_data
+        exact = characteristic_data(sf.system, r, sf.literals)
+    res = spectrum(sf.system, r, count=args.count, validate=not args.no_validate, exact=exact)
     if args.plot:
         from ...plot import plot_roots
         plot_roots(res, path=args.plot)
