@@ -21,12 +21,15 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 import scipy.linalg as sla
-import sympy as sp
 
-from .._validate import as_matrix, as_positive, frozen
+from .. import limits
+from .._validate import as_invertible, as_matrix, as_positive, check_magnitude, frozen
 from ..errors import KernelError, ValidationError
-from .expressions import TAU, parse_expression
-from .windows import gram_mp, laplace_window, van_loan_window
+from ..limits import KernelLimitError
+from .closure import _closure, _from_simple_texts, _sample_points
+from .expressions import parse_expression
+from .numeric_expressions import LazyExpressions
+from .windows import check_growth, gram_mp, laplace_window, van_loan_window, window_growth
 
 __all__ = ["KernelBasis"]
 
@@ -71,15 +74,19 @@ class KernelBasis:
             raise ValidationError(
                 f"basis.M: expected a non-empty square matrix, got shape {M.shape}")
         rho = M.shape[0]
+        limits.check("basis_size", rho, "basis", shown=f"rho = {rho}", error=KernelLimitError)
+        check_magnitude(M, "basis.M")
         m0 = as_matrix(np.ravel(np.asarray(self.m0, dtype=object)) if np.ndim(self.m0) else [self.m0],
                        "basis.m0", (1, rho), allow_vector=True).ravel()
+        check_magnitude(m0, "basis.m0")
         object.__setattr__(self, "M", M)
         object.__setattr__(self, "m0", frozen(m0))
         if self.expressions is not None:
             if len(self.expressions) != rho:
                 raise ValidationError(
                     f"basis.expressions: expected {rho} expressions, got {len(self.expressions)}")
-            object.__setattr__(self, "expressions", tuple(self.expressions))
+            if not isinstance(self.expressions, LazyExpressions):  # parsed when first read
+                object.__setattr__(self, "expressions", tuple(self.expressions))
         # Assumption 1 needs the functions to be linearly independent: c^T e^{M tau} m0 = 0
         # for all tau only for c = 0, i.e. the pair (M, m0) is controllable.  Checked by the
         # Popov-Belevitch-Hautus test rank [M - lambda I, m0] = rho at every eigenvalue,
@@ -116,6 +123,14 @@ class KernelBasis:
             raise KernelError("basis: expected a list of expressions in tau")
         if len(expressions) == 0:
             raise KernelError("basis: expected at least one function")
+        limits.check("basis_size", len(expressions), "basis",
+                     shown=f"rho = {len(expressions)}", error=KernelLimitError)
+        fast = _from_simple_texts(cls, expressions, name)  # numpy only: sympy not loaded
+        if fast is not None:
+            return fast
+        import sympy as sp
+
+        from .expressions import TAU
         exprs = []
         for i, e in enumerate(expressions):
             ex = e if isinstance(e, sp.Basic) else parse_expression(e, name=f"basis[{i}]")
@@ -124,10 +139,8 @@ class KernelBasis:
                 raise KernelError(f"basis[{i}]: unknown symbols {sorted(map(str, free))}")
             exprs.append(sp.sympify(ex))
         rho = len(exprs)
-        # sample points: Chebyshev points on [-1, 0] (functions are analytic, so
-        # independence / closure on any interval is the same as everywhere)
-        nsamp = max(4 * rho + 24, 40)
-        taus = -0.5 * (1.0 + np.cos(np.pi * (np.arange(nsamp) + 0.5) / nsamp))
+        taus = _sample_points(rho)
+        nsamp = taus.size
         values = np.empty((nsamp, rho))
         derivs = np.empty((nsamp, rho))
         for i, ex in enumerate(exprs):
@@ -136,29 +149,21 @@ class KernelBasis:
             with np.errstate(all="ignore"):
                 values[:, i] = np.broadcast_to(np.asarray(f(taus), dtype=float), (nsamp,))
                 derivs[:, i] = np.broadcast_to(np.asarray(d(taus), dtype=float), (nsamp,))
-        if not (np.all(np.isfinite(values)) and np.all(np.isfinite(derivs))):
+        problem, M = _closure(values, derivs)
+        if problem == "not finite":
             raise KernelError("basis: a function is not finite on [-1, 0]")
-        scale = np.max(np.abs(values), axis=0)
-        for i in range(rho):
-            if scale[i] == 0:
-                raise KernelError(f"basis[{i}]: {exprs[i]} vanishes identically")
-        V = values / scale
-        sv = np.linalg.svd(V, compute_uv=False)
-        if sv[-1] < 1e-13 * sv[0]:
+        if problem == "vanishes":
+            raise KernelError(f"basis[{M}]: {exprs[M]} vanishes identically")
+        if problem == "dependent":
             raise KernelError(
                 f"basis: the functions {[str(e) for e in exprs]} are linearly dependent")
-        # V diag(scale) M^T = derivs  ->  solve for M^T
-        Mt, *_ = np.linalg.lstsq(values, derivs, rcond=None)
-        resid = np.abs(values @ Mt - derivs)
-        dscale = np.maximum(np.max(np.abs(derivs), axis=0), scale)
-        for i in range(rho):
-            if np.max(resid[:, i]) > 1e-7 * dscale[i]:
-                raise KernelError(
-                    f"basis: not closed under d/dtau: the derivative of basis[{i}] = "
-                    f"{exprs[i]}, {sp.diff(exprs[i], TAU)}, is not a linear combination of "
-                    "the basis functions; add the missing functions (e.g. cos with sin, "
-                    "lower powers of tau)")
-        M = _snap(Mt.T)
+        if problem == "not closed":
+            i = M
+            raise KernelError(
+                f"basis: not closed under d/dtau: the derivative of basis[{i}] = "
+                f"{exprs[i]}, {sp.diff(exprs[i], TAU)}, is not a linear combination of "
+                "the basis functions; add the missing functions (e.g. cos with sin, "
+                "lower powers of tau)")
         m0 = np.array([float(ex.subs(TAU, 0).evalf()) for ex in exprs])
         return cls(M=M, m0=m0, expressions=tuple(exprs),
                    name=name or "[" + ", ".join(map(str, exprs)) + "]")
@@ -166,6 +171,7 @@ class KernelBasis:
     @classmethod
     def monomials(cls, degree: int) -> "KernelBasis":
         """The basis [1, tau, ..., tau^degree]."""
+        from .expressions import TAU
         degree = _as_degree(degree)
         rho = degree + 1
         M = np.zeros((rho, rho))
@@ -182,6 +188,9 @@ class KernelBasis:
 
         Their Gram matrix is diag(r / (2i + 1)) (Remark 2).
         """
+        import sympy as sp
+
+        from .expressions import TAU
         degree = _as_degree(degree)
         r = as_positive(r, "r")
         rho = degree + 1
@@ -253,8 +262,35 @@ class KernelBasis:
         """
         return self._window(r)[0]
 
-    def _window(self, r: float):
+    def window_growth(self, r: float) -> float:
+        """log10 of the growth max ||m(tau)|| / ||m(0)|| over [-r, 0] (cached per r).
+
+        Read off 33 equispaced points of the window (with the exponential part taken out
+        analytically, so the value is finite even where m(tau) overflows a float).
+        """
         r = as_positive(r, "r")
+        hit = self._cache.get(("growth", r))
+        if hit is None:
+            hit = window_growth(self.M, self.m0, r, evaluator=self.evaluator)
+            if len(self._cache) > 1024:
+                self._cache.clear()
+            self._cache[("growth", r)] = hit
+        return hit
+
+    def check_window(self, r: float) -> float:
+        """Raise :class:`~krasovskii.limits.KernelLimitError` (limit ``kernel_growth``)
+        if the basis grows too much over [-r, 0] (see
+        :func:`~krasovskii.model.windows.check_growth`); returns ``r`` as a float.
+
+        Checked by every method that forms window data (:meth:`gram`, :meth:`at_minus_r`,
+        :meth:`laplace`, :meth:`gram_mp`).
+        """
+        r = as_positive(r, "r")
+        check_growth(self.window_growth(r), self.name or f"rho={self.rho}", r)
+        return r
+
+    def _window(self, r: float):
+        r = self.check_window(r)
         hit = self._cache.get(("window", r))
         if hit is not None:
             return hit
@@ -290,7 +326,7 @@ class KernelBasis:
     def gram_mp(self, r: float, dps: int = 40):
         """F^{-1} and m(-r) as mpmath matrices computed at ``dps`` digits (the Van Loan
         exponential of :meth:`gram` in extended precision), for ill-conditioned windows."""
-        return gram_mp(self.M, self.m0, as_positive(r, "r"), dps)
+        return gram_mp(self.M, self.m0, self.check_window(r), dps)
 
     def laplace(self, s, r: float, *, derivative: bool = False):
         """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.
@@ -311,13 +347,12 @@ class KernelBasis:
         J : (..., rho) complex array
         dJ : (..., rho) complex array, if ``derivative``
         """
-        return laplace_window(self.M, self.m0, s, r, derivative=derivative)
+        return laplace_window(self.M, self.m0, s, self.check_window(r), derivative=derivative)
 
     # ------------------------------------------------------------------ changes of basis
     def transformed(self, T) -> "KernelBasis":
         """The equivalent basis m~ = T m (T invertible): M~ = T M T^{-1}, m~(0) = T m(0)."""
-        T = as_matrix(T, "T", (self.rho, self.rho))
-        Tinv = np.linalg.inv(T)
+        T, Tinv = as_invertible(T, "T", (self.rho, self.rho))
         # the symbolic functions are not carried over: the transformed basis is a
         # numerical device (conditioning); its functions are T m(tau).
         ev = None
@@ -329,8 +364,11 @@ class KernelBasis:
 
     def orthonormalizer(self, r: float) -> np.ndarray:
         """T such that m~ = T m is orthonormal on [-r, 0] (Remark 12): T = L^{-1}, F^{-1} = L L^T."""
-        G = self.gram(r)
-        L = np.linalg.cholesky(G)
+        try:
+            L = np.linalg.cholesky(self.gram(r))
+        except np.linalg.LinAlgError:
+            raise KernelError(f"basis {self.name}: the Gram matrix on [-{r:g}, 0] is not "
+                              "numerically positive definite (nearly dependent functions)") from None
         return sla.solve_triangular(L, np.eye(self.rho), lower=True)
 
     def orthonormalized(self, r: float) -> "KernelBasis":
@@ -354,11 +392,3 @@ def _as_degree(degree) -> int:
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
         raise ValidationError(f"degree: expected a non-negative integer, got {degree!r}")
     return int(degree)
-
-
-def _snap(M: np.ndarray) -> np.ndarray:
-    """Round entries that are integers up to rounding (derived M are exact otherwise)."""
-    R = np.round(M)
-    close = np.abs(M - R) <= 1e-10 * np.maximum(1.0, np.abs(M))
-    out = np.where(close, R, M)
-    return out + 0.0

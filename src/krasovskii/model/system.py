@@ -15,10 +15,11 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import as_matrix
+from .. import limits
+from .._validate import as_invertible, as_matrix, check_magnitude
 from .basis import KernelBasis
 from ..errors import DimensionError, ValidationError
-from .kernels import kernel_coefficients
+from . import statespace as _statespace
 
 __all__ = ["DelaySystem", "system_from_kernels"]
 
@@ -52,7 +53,12 @@ class DelaySystem:
     Notes
     -----
     Every matrix is validated on construction; errors name the field, the expected and
-    the received shape.  Arrays are stored as read-only float64 copies.
+    the received shape.  Arrays are stored as read-only float64 copies.  The documented
+    limits of :mod:`krasovskii.limits` are checked here, before any work: the state
+    dimension n (``state_dimension``), the number of basis functions rho
+    (``basis_size``) and the magnitude of every entry of every matrix
+    (``entry_magnitude``; beyond it float64 LMIs and spectra are meaningless).  Each
+    raises a :class:`~krasovskii.limits.LimitError` naming the field, e.g. ``A3[0][1]``.
     """
 
     A1: np.ndarray
@@ -68,13 +74,11 @@ class DelaySystem:
     basis: Optional[KernelBasis] = None
 
     def __post_init__(self):
-        A1 = as_matrix(self.A1, "A1")
+        A1 = _state_matrix(self.A1)
         n = A1.shape[0]
-        if A1.shape != (n, n) or n == 0:
-            raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1.shape}")
         basis = self.basis
         if basis is None:
-            if self.A3 is not None and np.size(self.A3) and np.any(np.asarray(self.A3, dtype=object) != 0):
+            if self.A3 is not None and np.any(as_matrix(self.A3, "A3") != 0):
                 raise ValidationError("basis: a distributed term A3 needs a kernel basis")
             basis = KernelBasis.from_expressions(["1"])
         if not isinstance(basis, KernelBasis):
@@ -107,6 +111,7 @@ class DelaySystem:
         D1 = mat("D1", (m, p), (m, p))
         D2 = mat("D2", (m, q), (m, q))
         for name, val in zip(_FIELDS, (A1, A2, A3, B1, B2, C1, C2, C3, D1, D2)):
+            check_magnitude(val, name)
             object.__setattr__(self, name, val)
         object.__setattr__(self, "basis", basis)
 
@@ -156,11 +161,19 @@ class DelaySystem:
 
     # ------------------------------------------------------------------ derived systems
     def closed_loop(self, K) -> "DelaySystem":
-        """The closed loop (3) under u = K x: Pi1 = A1 + B1 K, Omega1 = C1 + D1 K."""
+        """The closed loop (3) under u = K x: Pi1 = A1 + B1 K, Omega1 = C1 + D1 K.
+
+        Raises :class:`~krasovskii.limits.LimitError` (``entry_magnitude``, field
+        ``A1 + B1 K`` or ``C1 + D1 K``) if the closed-loop matrices are too large.
+        """
         K = as_matrix(K, "K", (self.p, self.n))
-        return DelaySystem(A1=self.A1 + self.B1 @ K, A2=self.A2, A3=self.A3,
+        with np.errstate(all="ignore"):  # overflow is reported by the limit below
+            Pi1, Om1 = self.A1 + self.B1 @ K, self.C1 + self.D1 @ K
+        check_magnitude(Pi1, "A1 + B1 K")
+        check_magnitude(Om1, "C1 + D1 K")
+        return DelaySystem(A1=Pi1, A2=self.A2, A3=self.A3,
                            B1=np.zeros((self.n, 0)), B2=self.B2,
-                           C1=self.C1 + self.D1 @ K, C2=self.C2, C3=self.C3,
+                           C1=Om1, C2=self.C2, C3=self.C3,
                            D1=np.zeros((self.m, 0)), D2=self.D2, basis=self.basis)
 
     def with_basis(self, T) -> "DelaySystem":
@@ -168,8 +181,8 @@ class DelaySystem:
 
         A3 (m (x) I) = A3 (T^{-1} (x) I)(m~ (x) I), so A3~ = A3 (T^{-1} (x) I_n), same for C3.
         """
-        T = as_matrix(T, "T", (self.rho, self.rho))
-        Tk = np.kron(np.linalg.inv(T), np.eye(self.n))
+        T, Tinv = as_invertible(T, "T", (self.rho, self.rho))
+        Tk = np.kron(Tinv, np.eye(self.n))
         return replace(self, A3=self.A3 @ Tk, C3=self.C3 @ Tk, basis=self.basis.transformed(T))
 
     def without_output(self) -> "DelaySystem":
@@ -189,6 +202,14 @@ class DelaySystem:
         :func:`system_from_kernels` for the arguments.
         """
         return system_from_kernels(**kwargs)
+
+    # ------------------------------------------------------------------ python-control
+    #: ``DelaySystem.from_statespace(ss, *, inputs, A2=None, A3=None, C2=None, C3=None,
+    #: basis=None)``: see :func:`krasovskii.model.statespace.from_statespace`.
+    from_statespace = classmethod(_statespace.from_statespace)
+    #: ``system.to_statespace()``: the delay-free part (A1, [B1 B2], C1, [D1 D2]) as a
+    #: ``control.StateSpace``; see :func:`krasovskii.model.statespace.to_statespace`.
+    to_statespace = _statespace.to_statespace
 
 
 def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=None,
@@ -243,20 +264,29 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
     A3 (m(tau) (x) I_n), evaluated through m(tau) = expm(M tau) m(0), against the parsed
     expressions on 201 points of [-10, 0] (see its Notes for the tolerance).
     """
-    A1m = as_matrix(A1, "A1")
-    n = A1m.shape[0]
-    if A1m.shape != (n, n) or n == 0:
-        raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1m.shape}")
+    n = _state_matrix(A1).shape[0]  # the limits on n and on A1, before the derivation
     m_other, m_from = None, None
     for fname, val in (("C1", C1), ("C2", C2), ("D1", D1), ("D2", D2)):
         if val is not None:
             m_other, m_from = as_matrix(val, fname, (None, None)).shape[0], fname
             break
+    from .kernels import kernel_coefficients  # sympy: loaded only for kernels as expressions
     the_basis, A3, C3 = kernel_coefficients(A3_tau=A3_tau, C3_tau=C3_tau, n=n, m=m_other,
                                             m_from=m_from, basis=basis, scale_on=scale_on,
                                             include_constant=include_constant)
     return DelaySystem(A1=A1, A2=A2, A3=A3, B1=B1, B2=B2, C1=C1, C2=C2, C3=C3, D1=D1, D2=D2,
                        basis=the_basis)
+
+
+def _state_matrix(A1) -> np.ndarray:
+    """A1 coerced, square and non-empty, within the limits on n and on its entries."""
+    A1m = as_matrix(A1, "A1")
+    n = A1m.shape[0]
+    if A1m.shape != (n, n) or n == 0:
+        raise DimensionError(f"A1: expected a non-empty square matrix, got shape {A1m.shape}")
+    limits.check("state_dimension", n, "A1", shown=f"n = {n}")
+    check_magnitude(A1m, "A1")
+    return A1m
 
 
 def _optional_cols(v, name, n):

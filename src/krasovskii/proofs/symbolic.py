@@ -36,14 +36,34 @@ class NotProvable(Exception):
 
 
 def exact_expression(expr) -> sp.Expr:
-    """``expr`` with every float read as the decimal it spells (a sympy Rational)."""
+    """``expr`` with every float read as the rational it spells: for a text, the decimal
+    literals as written (``"0.3"`` -> 3/10, also beyond 17 digits); for a sympy
+    expression, the decimal each float spells (its shortest ``repr``)."""
     if isinstance(expr, str):
-        return parse_expression(expr, exact=True)
+        parsed = parse_expression(expr)
+        literal = _float_literals(expr)
+        floats = parsed.atoms(sp.Float)
+        return parsed.xreplace({f: literal.get(float(f), sp.Rational(
+            str(decimal_fraction(float(f))))) for f in floats})
     expr = sp.sympify(expr)
     floats = expr.atoms(sp.Float)
     if not floats:
         return expr
     return expr.xreplace({f: sp.Rational(str(decimal_fraction(float(f)))) for f in floats})
+
+
+def _float_literals(text: str) -> dict:
+    """float value -> the sympy Rational of its literal, for the float literals of ``text``
+    (the same grammar as :func:`~krasovskii.model.expressions.parse_expression`)."""
+    import ast
+    src = text.replace("^", "**").strip()
+    out = {}
+    for node in ast.walk(ast.parse(src, mode="eval")):
+        if isinstance(node, ast.Constant) and isinstance(node.value, float):
+            lit = sp.Rational(ast.get_source_segment(src, node).replace("_", ""))
+            if out.setdefault(node.value, lit) != lit:
+                raise NotProvable(f"two decimals of {text!r} round to the same float")
+    return out
 
 
 def _is_zero(g) -> bool:

@@ -135,17 +135,12 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     roots.setflags(write=False)
     res.setflags(write=False)
     abscissa = float(roots[0].real) if roots.size else float("nan")
-    extra = {}
+    out = SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(dropped),
+                         residuals=res, N=int(N), r=float(r), complete=complete)
     if validate:
-        from .validate import validate_roots
-        encl = validate_roots(system, r, roots, exact=exact)
-        ok = tuple(bool(e.validated) for e in encl)
-        good = [z.real for z, v in zip(roots, ok) if v]
-        abscissa = float(max(good)) if good else float("nan")
-        extra = {"validated": ok, "enclosure_radius": tuple(float(e.radius) for e in encl),
-                 "enclosures": encl}
-    return SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(dropped),
-                          residuals=res, N=int(N), r=float(r), complete=complete, **extra)
+        from .validate import validated_result
+        out = validated_result(system, out, exact)
+    return out
 
 
 def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None) -> float:

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..._threads import arb_precision
 
-__all__ = ["RootEnclosure", "validate_roots", "VALIDATION_PRECISION"]
+__all__ = ["RootEnclosure", "validate_roots", "validated_result", "VALIDATION_PRECISION"]
 
 #: working precision (bits) of the validation
 VALIDATION_PRECISION = 128
@@ -373,3 +373,16 @@ def _cluster(P, z, candidates, done):
             return RootEnclosure(z, True, center, rho, math.nextafter(lo, -math.inf),
                                  math.nextafter(hi, math.inf), "argument principle", w)
     return RootEnclosure(z, False)
+
+
+def validated_result(system, res, exact: Optional[dict] = None):
+    """``res`` (a :class:`~.result.SpectrumResult`) with its roots validated: the
+    ``validated``, ``enclosure_radius`` and ``enclosures`` fields set, and the abscissa
+    that of the validated roots only (NaN if none is); a candidate that fails never sets
+    it."""
+    from dataclasses import replace
+    encl = validate_roots(system, res.r, res.roots, exact=exact)
+    ok = tuple(bool(e.validated) for e in encl)
+    good = [z.real for z, v in zip(res.roots, ok) if v]
+    return replace(res, abscissa=float(max(good)) if good else float("nan"), validated=ok,
+                   enclosure_radius=tuple(float(e.radius) for e in encl), enclosures=encl)
