@@ -74,6 +74,7 @@ nav:
       - "Example 4.2.1: L2 synthesis": examples/example-4-2-1.md
       - "Example 4.2.2: robust synthesis": examples/example-4-2-2.md
   - python-control: python-control.md
+  - "Proofs: ball arithmetic": proofs.md
   - Reference:
       - System files: system-files.md
       - Command line: cli.md
@@ -81,6 +82,7 @@ nav:
       - "API: tasks": api/tasks.md
       - "API: judges": api/judges.md
       - "API: LMIs": api/lmi.md
+      - "API: proofs": api/proofs.md
       - "API: interface": api/interface.md
       - "API: errors and limits": api/errors.md
   - How the paper is read: paper.md
