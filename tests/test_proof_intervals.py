@@ -17,6 +17,7 @@ from krasovskii.model.system import DelaySystem
 from krasovskii.proofs import (PROVED_STABLE, ProofContext, exact_system, prove_interval,
                                prove_program)
 from krasovskii.proofs.exact import exact_slot
+from krasovskii.tasks.certify import certify_windows
 from krasovskii.tasks.dissipativity import solve_certified
 from krasovskii.tasks.sweep import LMIJudge, stability_intervals
 
@@ -27,20 +28,30 @@ def ex41():
 
 
 def test_the_five_windows_of_example_4_1_are_proved(ex41):
-    res = stability_intervals(LMIJudge(ex41.system), 0.01, 2.6, prove=True,
-                              literals=ex41.literals)
+    # certify --from 0.01 --to 2.6 --prove: >= 99 % of each exact window proved, every
+    # proved piece inside the exact window (sin(12 r) > 0.948)
+    res = certify_windows(ex41.system, 0.01, 2.6, prove=True, literals=ex41.literals)
     exact = paper.exact_intervals_4_1(5)
-    assert len(res.intervals) == len(res.proofs) == 5
-    for (lo, hi), proof in zip(exact, res.proofs):
-        pieces = proof.proven
-        assert pieces, proof.message
-        # every proved piece lies inside the exact window (sin(12 r) > 0.948) ...
+    assert len(res.windows) == 5
+    for (lo, hi), w in zip(exact, res.windows):
+        pieces = w["proven"]
+        assert pieces, w["proof_message"]
         assert all(lo < a < b < hi for a, b in pieces)
-        # ... and together they cover at least 99 % of it
         assert sum(b - a for a, b in pieces) >= 0.99 * (hi - lo)
+        assert w["proof_verdict"] in ("proved stable", "undecided")
+        assert w["proven_fraction"] == pytest.approx(
+            sum(b - a for a, b in pieces) / (w["spectral"][1] - w["spectral"][0]))
+
+
+def test_sweep_prove_reports_each_interval(ex41):
+    res = stability_intervals(LMIJudge(ex41.system), 0.1, 0.2, grid=21, prove=True,
+                              literals=ex41.literals)
+    (lo, hi), = res.intervals
     d = res.to_dict()["proofs"][0]
-    assert set(d) >= {"proven", "proven_fraction", "proof_verdict"}
-    assert d["proof_verdict"] in ("proved stable", "undecided")
+    assert set(d) >= {"proven", "proven_fraction", "proof_verdict", "proof"}
+    assert d["proven_fraction"] > 0.99 and all(lo <= a < b <= hi for a, b in d["proven"])
+    a, b = paper.exact_intervals_4_1(1)[0]
+    assert all(a < x < y < b for x, y in d["proven"])
 
 
 def test_an_interval_across_a_window_end_proves_only_the_stable_side(ex41):

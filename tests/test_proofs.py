@@ -83,6 +83,16 @@ def test_a_stable_point_the_lmis_miss_is_undecided_with_reasons():
     assert "not certified" in res.proof.message and "no validated root in Re s > 0" in \
         res.proof.message
     assert analyze_stability(s, 1.4, prove=True).proof.verdict == PROVED_STABLE
+    # the Legendre-augmented functional reaches it: its certificate is proved too
+    res = analyze_stability(s, 1.5, prove=True, degree="auto")
+    assert res.degree >= 1 and res.proof.verdict == PROVED_STABLE
+    assert res.proof.certificate.min_pivot_lower_bound > 0
+
+
+def test_a_validated_unstable_root_settles_before_any_higher_degree():
+    sf = read_system_file(example_path("example_4_1"))
+    res = analyze_stability(sf.system, 0.3, prove=True, degree="auto", literals=sf.literals)
+    assert res.proof.verdict == PROVED_UNSTABLE and res.degrees_tried == (0,)
 
 
 def test_just_outside_a_window_is_proved_unstable():
@@ -194,3 +204,12 @@ def test_proofs_from_several_threads_give_the_serial_answer():
     for t in threads:
         t.join()
     assert out == [serial] * 4
+
+
+def test_a_legendre_augmented_dissipativity_certificate_is_proved():
+    from krasovskii.tasks.dissipativity import analyze_dissipativity
+    sf = read_system_file(example_path("example_4_2_1"))
+    cl = sf.system.closed_loop(paper.EXAMPLE_4_2_1["K_paper"])
+    res = analyze_dissipativity(cl, 1.0, degree=1, prove=True)
+    assert res.degree == 1 and res.proof.proved
+    assert res.proof.gamma == res.gamma >= paper.EXAMPLE_4_2_1["closed_loop_l2_gain_independent"]

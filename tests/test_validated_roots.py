@@ -108,17 +108,19 @@ def test_a_spurious_candidate_fails_and_never_sets_the_abscissa(monkeypatch, ex4
     real = roots_mod._compute
 
     def with_a_fake(system, r, count, N):
-        z, e, dropped, N_, r_, complete = real(system, r, count, N)
+        out = real(system, r, count, N)
         # a point with a tiny float residual claim, where det Delta has no zero
-        fake = complex(z[0].real + 0.4, 0.0)
-        return (np.concatenate([[fake], z]), np.concatenate([[1e-16], e]), dropped, N_, r_,
-                complete)
+        fake = complex(out.roots[0].real + 0.4, 0.0)
+        return out._replace(roots=np.concatenate([[fake], out.roots]),
+                            residuals=np.concatenate([[1e-16], out.residuals]),
+                            verdict="unstable")
 
     monkeypatch.setattr(roots_mod, "_compute", with_a_fake)
     res = spectrum(ex41_system, 0.13, count=4, validate=True)
     assert res.validated[0] is False and res.roots[0] in res.unvalidated
     assert res.abscissa == pytest.approx(-0.02208026, abs=1e-8)  # the true rightmost root
     assert res.abscissa_validated is False  # a failed candidate lies to its right
+    assert res.verdict == "unknown"  # the float "unstable" rested on the fake alone
     assert json.loads(json.dumps(res.to_dict()))["unvalidated"] == [[res.roots[0].real, 0.0]]
 
 

@@ -26,6 +26,7 @@ _LAZY = {
     "synthesize": ("tasks.synthesis", "synthesize"),
     "spectrum": ("judges.spectrum", "spectrum"),
     "spectral_abscissa": ("judges.spectrum", "spectral_abscissa"),
+    "spectral_verdict": ("judges.spectrum", "spectral_verdict"),
     "l2_gain": ("judges.frequency", "l2_gain"),
     "frequency_response": ("judges.frequency", "frequency_response"),
     "stability_intervals": ("tasks.sweep", "stability_intervals"),

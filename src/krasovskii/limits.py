@@ -84,7 +84,8 @@ _TABLE = [
     Limit("state_dimension", 30, "the state dimension n", soft=True),
     Limit("entry_magnitude", 1e8,
           "the magnitude of a model entry: A1..D2, A1 + B1 K, the basis M and m(0), kernel "
-          "coefficients and rates, uncertainty and supply matrices", soft=False),
+          "coefficients and rates, uncertainty matrices, supply J matrices and sector bounds",
+          soft=False),
     Limit("basis_size", 40, "kernel basis functions rho (given or derived)", soft=True),
     Limit("kernel_growth", 1e12,
           "the growth max ||m(tau)|| / ||m(0)|| of the kernel basis over [-r, 0] (33 points), "
@@ -97,8 +98,9 @@ _TABLE = [
     Limit("function_nesting", 8, "functions nested inside functions (sin(cos(...)) is 2)",
           soft=False),
     Limit("file_nesting", 8,
-          "nesting depth of arrays and inline tables in a system file (read off the text "
-          "before the TOML parser; [[uncertainty]] is 2)", soft=False),
+          "nesting depth of arrays and tables in a system file, read off the text before "
+          "the TOML parser ([[uncertainty]] is 2; dotted tables a.b.c count each level)",
+          soft=False),
     Limit("file_size", 1_000_000, "size of a system file", soft=False, unit=" bytes"),
     # ---- the delay and the grids
     Limit("delay", 1e4, "the delay r", soft=False),
@@ -109,9 +111,22 @@ _TABLE = [
           soft=False),
     Limit("root_count", 200, "characteristic roots asked for (--count)", soft=False),
     Limit("collocation_size", 4000, "the collocation matrix order n (N + 1)", soft=True),
+    Limit("collocation_memory", 4e9,
+          "estimated memory of one collocation eigenvalue problem, 24 (n (N + 1))^2",
+          soft=False, unit=" bytes"),
+    Limit("quadrature_size", 200_000,
+          "quadrature nodes of one kernel integral on [-r, 0] (about N + 1.5 r max|eig M|)",
+          soft=True),
+    Limit("frequency_points", 2_000_000, "frequencies evaluated by one L2-gain search",
+          soft=True),
     Limit("simulation_horizon", 1e5, "the simulated time T (--until)", soft=True),
     Limit("simulation_delays", 2e4, "delay intervals simulated, T / r", soft=True),
+    Limit("simulation_steps", 1e6,
+          "least explicit solver steps of one simulation, ||A_aug|| T / 6 (stiff data)",
+          soft=True),
     # ---- the SDP
+    Limit("lmi_degree", 20, "the Legendre degree of the LMI functional (--degree, --max-degree)",
+          soft=True),
     Limit("sdp_variables", 20_000, "decision variables of one LMI program", soft=True),
     Limit("sdp_memory", 4e9, "estimated memory of one LMI program", soft=True,
           unit=" bytes"),

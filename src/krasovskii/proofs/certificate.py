@@ -125,7 +125,7 @@ def rigorous_data(program, data: dict, ctx: ProofContext, r, T) -> dict:
         with the solved ones.
     """
     dd = {**program.constant_data, **data}
-    win = rigorous_window(ctx.exact, r, T)
+    win = rigorous_window(ctx.exact, r, T, data)
     out = {}
     for key, val in dd.items():
         if key in _WINDOW_KEYS:
@@ -148,13 +148,16 @@ def rigorous_data(program, data: dict, ctx: ProofContext, r, T) -> dict:
             rows = []
             for on, mats in ctx.uncertainty["_blocks"]:
                 H = mats["H"]
-                rows.append((on, arb_array(H.dot(TiK) if on in ("A3", "C3") else H)))
+                if on in ("A3", "C3"):  # H (T^{-1} (x) I), zero on the added functions
+                    H = np.hstack([H.dot(TiK), np.zeros((H.shape[0], dd["n"] * win["added"]),
+                                                        dtype=object)])
+                rows.append((on, arb_array(H)))
             out[key] = tuple(rows)
             for (on_f, Hf), (on_b, Hb) in zip(val, rows):
                 _check_agree(f"unc_H ({on_f})", Hb, Hf)
             continue
-        elif key == "unc_blocks":
-            out[key] = val  # the model's block objects (the builders read unc_H)
+        elif key in ("unc_blocks", "unc_sizes", "unc_mult"):
+            out[key] = val  # structure only: block objects, sizes, multiplier names
             continue
         elif key in _FREE_KEYS:
             arr = np.asarray(val, dtype=float)

@@ -43,11 +43,17 @@ def _binary(F) -> np.ndarray:
 
 
 def _literal(lit, F) -> Optional[np.ndarray]:
-    """The literal as a Fraction array if it rounds to the floats F entry by entry."""
+    """The literal as a Fraction array if it rounds to the floats F entry by entry (a
+    literal with fewer columns than F is padded with zeros when F's others are zero: the
+    kernel coefficients of a basis enlarged by the degree of the LMIs)."""
     if lit is None:
         return None
     try:
         arr = np.array(lit, dtype=object)
+        if arr.ndim == 2 and F.ndim == 2 and arr.shape[0] == F.shape[0] and \
+                arr.shape[1] < F.shape[1] and not np.any(F[:, arr.shape[1]:]):
+            arr = np.hstack([arr, np.zeros((F.shape[0], F.shape[1] - arr.shape[1]),
+                                           dtype=object)])
         if arr.size != F.size:
             return None
         arr = arr.reshape(F.shape)

@@ -87,7 +87,7 @@ class IntervalProof:
 def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "CLARABEL",
                    budget: int = DEFAULT_BUDGET, min_width: Optional[float] = None,
                    margin_tol: float = 1e-7, precision: int = DEFAULT_PRECISION,
-                   _solver=None) -> IntervalProof:
+                   degree: int = 0, _solver=None) -> IntervalProof:
     """Prove stability by (49)+(52) for every delay in [a, b] (as much of it as the budget
     allows).
 
@@ -102,6 +102,11 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
         SDP solves allowed.
     min_width : float, optional
         Pieces narrower than this are not split further (default (b - a) 2^-14).
+    degree : int
+        The Legendre degree of the functional: the system is written in the basis
+        [m; tau^{k+1} ... tau^d] of :func:`~krasovskii.lmi.augmented.augmented_system` (the
+        same span as the degree-d data, an exact description of the same system) and
+        proved with it.
 
     Returns
     -------
@@ -115,6 +120,9 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
     if not 0 < a < b:
         from ..errors import ValidationError
         raise ValidationError(f"interval: expected 0 < a < b, got [{a:g}, {b:g}]")
+    if degree:
+        from ..lmi.augmented import augmented_system
+        system = augmented_system(system, int(degree))
     try:
         exact = exact_system(system, literals)
     except NotProvable as exc:
@@ -258,10 +266,22 @@ def _merge(pieces):
 
 
 def prove_windows(system, windows, *, literals=None, solver: str = "CLARABEL",
-                  budget: int = DEFAULT_BUDGET, precision: int = DEFAULT_PRECISION) -> list:
-    """:func:`prove_interval` for each window ``(a, b)`` (one compiled program for all):
-    the hook of ``sweep --prove`` and ``certify --prove``."""
+                  budget: int = DEFAULT_BUDGET, precision: int = DEFAULT_PRECISION,
+                  degree=0) -> list:
+    """:func:`prove_interval` for each window ``(a, b)`` (one compiled program per
+    degree): the hook of ``sweep --prove`` and ``certify --prove``.  ``degree``: one
+    degree for all windows, or a sequence with one per window."""
+    from ..lmi.augmented import augmented_system
     from ..lmi.solve import Solver
-    solve = Solver(multi_delay_program(system), solver=solver)
-    return [prove_interval(system, lo, hi, literals=literals, solver=solver, budget=budget,
-                           precision=precision, _solver=solve) for lo, hi in windows]
+    degrees = list(degree) if isinstance(degree, (list, tuple)) else [degree] * len(windows)
+    solvers = {}
+    out = []
+    for (lo, hi), d in zip(windows, degrees):
+        d = int(d or 0)
+        if d not in solvers:
+            lsys = augmented_system(system, d) if d else system
+            solvers[d] = Solver(multi_delay_program(lsys), solver=solver)
+        out.append(prove_interval(system, lo, hi, literals=literals, solver=solver,
+                                  budget=budget, precision=precision, degree=d,
+                                  _solver=solvers[d]))
+    return out

@@ -25,8 +25,8 @@ from .certificate import Proof, ProofContext, prove_program
 from .exact import NotProvable, exact_slot, exact_system, exact_uncertainty
 
 __all__ = ["PROVED_STABLE", "PROVED_UNSTABLE", "UNDECIDED", "StabilityProof", "GainProof",
-           "prove_stability", "prove_dissipativity_solution", "instability_witness",
-           "characteristic_data"]
+           "prove_stability", "prove_instability", "prove_dissipativity_solution",
+           "instability_witness", "characteristic_data"]
 
 PROVED_STABLE = "proved stable"
 PROVED_UNSTABLE = "proved unstable"
@@ -126,15 +126,40 @@ def instability_witness(system, r: float, exact, r_exact, *, count: int = 4):
     return witness, rightmost
 
 
-def prove_stability(system, r: float, result, *, literals: Optional[dict] = None,
+def prove_instability(system, r: float, *, literals=None,
+                      precision: int = DEFAULT_PRECISION) -> Optional[StabilityProof]:
+    """"proved unstable" when a root with a proved positive real part is found, else None
+    (cheap: one spectrum and a few ball evaluations; it settles the question before any
+    LMI of higher degree is tried)."""
+    t0 = time.perf_counter()
+    try:
+        exact = exact_system(system, literals)
+    except NotProvable:
+        return None
+    witness, _ = instability_witness(system, r, exact, decimal_fraction(r))
+    if witness is None:
+        return None
+    return StabilityProof(PROVED_UNSTABLE, None, witness, _unstable_message(witness),
+                          time.perf_counter() - t0, precision)
+
+
+def _unstable_message(w) -> str:
+    return (f"a root of the exact characteristic equation lies within {w.radius:.1e} of "
+            f"{w.center.real:.10g}{w.center.imag:+.10g}i, real part >= {w.real_lower:.10g} > 0")
+
+
+def prove_stability(system, r: float, result, *, literals=None,
                     precision: int = DEFAULT_PRECISION) -> StabilityProof:
     """The proved verdict at delay ``r`` from a float stability analysis ``result``
-    (an :class:`~krasovskii.tasks.results.AnalysisResult` with its variables).
+    (an :class:`~krasovskii.tasks.results.AnalysisResult` with its variables, at its
+    ``degree``).
 
     The delay is read as the decimal it spells, the model from ``literals`` (a system
-    file's literal table) or as the decimals of its floats.
+    file's literal table, or an :class:`~.exact.ExactSystem`) or as the decimals of its
+    floats.
     """
     from ..lmi.analysis import stability_program
+    from ..lmi.augmented import augmented_system
     from ..lmi.data import window_data
     t0 = time.perf_counter()
     reasons = []
@@ -144,27 +169,26 @@ def prove_stability(system, r: float, result, *, literals: Optional[dict] = None
         return StabilityProof(UNDECIDED, None, None, f"the model is not exact: {exc}",
                               time.perf_counter() - t0, precision)
     r_exact = decimal_fraction(r)
+    degree = int(getattr(result, "degree", 0) or 0)
     cert = None
     if result.feasible:
-        wd = window_data(system, r)
-        cert = prove_program(stability_program(system), result.variables, wd.as_dict(),
-                             ProofContext(exact), r_exact, wd.T, precision=precision)
+        wd = window_data(system, r, degree=degree) if degree else window_data(system, r)
+        program = stability_program(augmented_system(system, degree) if degree else system)
+        cert = prove_program(program, result.variables, wd.as_dict(), ProofContext(exact),
+                             r_exact, wd.T, precision=precision)
         if cert.proved:
             return StabilityProof(PROVED_STABLE, cert, None,
-                                  f"LMIs (49)+(52) at r = {r:g}: every block proved in ball "
-                                  "arithmetic on the exact model", time.perf_counter() - t0,
-                                  precision)
+                                  f"LMIs (49)+(52) at r = {r:g} (degree {degree}): every block "
+                                  "proved in ball arithmetic on the exact model",
+                                  time.perf_counter() - t0, precision)
         reasons.append(f"LMI certificate not proved ({cert.message})")
     else:
-        reasons.append(f"LMIs (49)+(52) not certified at r = {r:g} ({result.verdict.value})")
+        reasons.append(f"LMIs (49)+(52) not certified at r = {r:g} "
+                       f"({result.verdict.value}, degree {degree})")
     witness, rightmost = instability_witness(system, r, exact, r_exact)
     if witness is not None:
-        return StabilityProof(PROVED_UNSTABLE, cert, witness,
-                              f"a root of the exact characteristic equation lies within "
-                              f"{witness.radius:.1e} of {witness.center.real:.10g}"
-                              f"{witness.center.imag:+.10g}i, real part >= "
-                              f"{witness.real_lower:.10g} > 0", time.perf_counter() - t0,
-                              precision)
+        return StabilityProof(PROVED_UNSTABLE, cert, witness, _unstable_message(witness),
+                              time.perf_counter() - t0, precision)
     if rightmost is None:
         reasons.append("no validated root")
     else:
@@ -225,9 +249,8 @@ def _statement(supply, gamma, robust):
     return f"the system is {what}dissipative for the supply rate {supply.describe()}"
 
 
-def prove_dissipativity_solution(system, r, program, solution, supply, *,
+def prove_dissipativity_solution(system, r, program, solution, supply, *, data, T,
                                  literals=None, K=None, uncertainty=None,
-                                 extra_data: Optional[dict] = None,
                                  precision: int = DEFAULT_PRECISION) -> GainProof:
     """Prove a solved dissipativity program: (33)+(49), or (67)+(59) with ``uncertainty``.
 
@@ -236,17 +259,19 @@ def prove_dissipativity_solution(system, r, program, solution, supply, *,
     system : DelaySystem
         The system the window data come from: the analysed system, or the open loop when
         ``K`` is given (the exact model is then closed with the binary value of K, the
-        gain as implemented).
+        gain as implemented).  Never the degree-augmented system: the added functions are
+        read off the data (:func:`~.window.rigorous_window`).
     program, solution :
         The program solved last and its :class:`~krasovskii.lmi.solve.Solution`.
     supply : SupplyRate
         Its kind (a fixed gamma is read from the program's data).
+    data : dict
+        The per-solve data the program was solved with (window data, ``unc_H``).
+    T : float array
+        The change of basis of the window data (``WindowData.T``).
     literals : dict or ExactSystem, optional
         The file's literal table, or the exact model itself.
-    extra_data : dict, optional
-        Per-solve data beyond the window data (``unc_H``).
     """
-    from ..lmi.data import window_data
     t0 = time.perf_counter()
     gamma = None
     if "gamma" in solution.values and np.all(np.isfinite(solution.values["gamma"])):
@@ -264,12 +289,10 @@ def prove_dissipativity_solution(system, r, program, solution, supply, *,
     except NotProvable as exc:
         return GainProof(False, statement, None, f"the model is not exact: {exc}",
                          time.perf_counter() - t0, gamma, precision)
-    wd = window_data(system, r)
-    data = {**wd.as_dict(), **(extra_data or {})}
     values = {k: v for k, v in solution.values.items()
               if any(var.name == k for var in program.variables)}
     cert = prove_program(program, values, data, ProofContext(exact, slot, unc),
-                         decimal_fraction(r), wd.T, precision=precision)
+                         decimal_fraction(r), T, precision=precision)
     msg = ("every block proved in ball arithmetic on the exact model" if cert.proved
            else cert.message)
     return GainProof(cert.proved, statement, cert, msg, time.perf_counter() - t0, gamma,

@@ -113,7 +113,7 @@ def _window_taylor(blk, Mt, m0t, rho, r):
     return F, m, Taylor1(arb_of(c), 1, 0, eta)
 
 
-def rigorous_window(exact, r, T) -> dict:
+def rigorous_window(exact, r, T, float_data=None) -> dict:
     """The LMI data at delay ``r`` (a number, or an interval ``(a, b)``) in ball arithmetic.
 
     Parameters
@@ -124,6 +124,14 @@ def rigorous_window(exact, r, T) -> dict:
         as they are).
     T : (rho, rho) float array
         The solver's change of basis (``WindowData.T``).
+    float_data : dict, optional
+        The solved data (``WindowData.as_dict()``).  When their basis is larger than the
+        kernel's (the Legendre-augmented functional of degree >= 1,
+        :mod:`krasovskii.lmi.augmented`: [m~; added functions]), the basis the proof uses
+        is u' = Mu u, u(0) = u0 with the kernel's rows exact (M~ = T M T^{-1}, zero
+        coupling to the added functions, m~(0) = T m(0)) and the added functions' rows the
+        binary rationals of the solved ones: any such functions give a valid functional,
+        and the kernel coefficients [A3 (T^{-1} (x) I), 0] are exact for them.
 
     Returns
     -------
@@ -137,18 +145,24 @@ def rigorous_window(exact, r, T) -> dict:
     Ti = Tq.inv()
     Mt = Tq * as_fmpq(exact.M) * Ti
     m0t = Tq * as_fmpq(np.asarray(exact.m0, dtype=object).reshape(rho, 1))
+    added = 0
+    if float_data is not None and "Mhat" in float_data:
+        added = np.asarray(float_data["Mhat"]).shape[0] // n - rho
+    if added:
+        Mt, m0t = _augmented_basis(Mt, m0t, float_data, n, rho, added)
+    rho_u = rho + added
     # Van Loan in the new basis itself: its Gram matrix T G T^T is read off directly, so
     # the (large) entries of T never multiply the radii of an interval's enclosure
-    blk = fmpq_mat(2 * rho, 2 * rho)
-    for i in range(rho):
-        for j in range(rho):
+    blk = fmpq_mat(2 * rho_u, 2 * rho_u)
+    for i in range(rho_u):
+        for j in range(rho_u):
             blk[i, j] = Mt[i, j]
-            blk[i, rho + j] = m0t[i, 0] * m0t[j, 0]
-            blk[rho + i, rho + j] = -Mt[j, i]
+            blk[i, rho_u + j] = m0t[i, 0] * m0t[j, 0]
+            blk[rho_u + i, rho_u + j] = -Mt[j, i]
     if isinstance(r, tuple):
-        F, mrt, r_ball = _window_taylor(blk, Mt, m0t, rho, r)
+        F, mrt, r_ball = _window_taylor(blk, Mt, m0t, rho_u, r)
     else:
-        Gt, mr_ = _gram_and_end(blk, m0t, rho, r)
+        Gt, mr_ = _gram_and_end(blk, m0t, rho_u, r)
         try:
             F = Gt.inv()
         except ZeroDivisionError:
@@ -157,17 +171,42 @@ def rigorous_window(exact, r, T) -> dict:
         F = arb_array((F + F.transpose()) * 0.5)
         mrt, r_ball = arb_array(mr_), delay_ball(r)
     TiK = _kron_eye(_fraction_array(Ti), n)
+    pad = (lambda X: np.hstack([X, np.zeros((X.shape[0], n * added), dtype=object)])) \
+        if added else (lambda X: X)
     out = {"r": r_ball,
            "M0": _kron_eye(arb_array(m0t), n),
            "Mr": _kron_eye(mrt, n),
            "Mhat": _kron_eye(arb_array(Mt), n),
            "Fk": _kron_eye(F, n),
-           "A3": arb_array(exact["A3"].dot(TiK)) if exact["A3"].size else
-           np.zeros(exact["A3"].shape, dtype=object),
-           "C3": arb_array(exact["C3"].dot(TiK)) if exact["C3"].size else
-           np.zeros(exact["C3"].shape, dtype=object),
-           "Tinv": Ti}
+           "A3": pad(arb_array(exact["A3"].dot(TiK)) if exact["A3"].size else
+                     np.zeros(exact["A3"].shape, dtype=object)),
+           "C3": pad(arb_array(exact["C3"].dot(TiK)) if exact["C3"].size else
+                     np.zeros(exact["C3"].shape, dtype=object)),
+           "Tinv": Ti, "added": added}
     return out
+
+
+def _augmented_basis(Mt, m0t, data, n, rho, added):
+    """(Mu, u0) of the augmented basis [m~; added] (see :func:`rigorous_window`)."""
+    from flint import fmpq_mat
+    from .balls import fmpq_of
+    from .symbolic import NotProvable
+    Mu_f = np.asarray(data["Mhat"], dtype=float)[::n, ::n]
+    u0_f = np.asarray(data["M0"], dtype=float)[::n, 0]
+    rho_u = rho + added
+    scale = 1.0 + float(np.max(np.abs(Mu_f)))
+    if np.max(np.abs(Mu_f[:rho, rho:]), initial=0.0) > 1e-9 * scale:
+        raise NotProvable("degree data: the kernel functions are coupled to the added ones")
+    Mu = fmpq_mat(rho_u, rho_u)
+    u0 = fmpq_mat(rho_u, 1)
+    for i in range(rho_u):
+        u0[i, 0] = m0t[i, 0] if i < rho else fmpq_of(float(u0_f[i]))
+        for j in range(rho_u):
+            if i < rho:
+                Mu[i, j] = Mt[i, j] if j < rho else 0
+            else:
+                Mu[i, j] = fmpq_of(float(Mu_f[i, j]))
+    return Mu, u0
 
 
 def _fraction_array(A) -> np.ndarray:

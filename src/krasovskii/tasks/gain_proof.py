@@ -10,6 +10,7 @@ from typing import Optional
 import numpy as np
 
 from ..errors import SolverFailure
+from ..lmi.augmented import augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
@@ -23,7 +24,8 @@ __all__ = ["prove_design"]
 
 def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
                  supply: Optional[SupplyRate] = None, uncertainty=None, literals=None,
-                 solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None):
+                 solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None,
+                 degree: int = 0, multipliers: str = "block"):
     """Prove that the closed loop of the open-loop ``system`` under u = K x has L2 gain at
     most ``gamma`` (for every admissible Delta with ``uncertainty``; for a supply rate
     other than an L2 gain: that it is dissipative for it).
@@ -33,7 +35,9 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
     :func:`~krasovskii.tasks.synthesis.synthesize` re-analyses its gains), whose bound
     gamma* <= ``gamma`` proves ``gamma`` a fortiori; otherwise the analysis at the fixed
     ``gamma``.  The certificate is then re-checked in ball arithmetic on the exact model
-    (:func:`krasovskii.proofs.prove_dissipativity_solution`).
+    (:func:`krasovskii.proofs.prove_dissipativity_solution`).  ``degree``: the Legendre
+    degree of the analysis (that of the design); ``multipliers`` as in the robust
+    analysis.
 
     Returns
     -------
@@ -44,18 +48,17 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
     t0 = time.perf_counter()
     K = np.asarray(K, dtype=float)
     supply = supply or SupplyRate.l2_gain()
-    wd = window_data(system, r)
+    wd = window_data(system, r, degree=degree)
     data = wd.as_dict()
-    extra = None
+    lsys = augmented_system(system, degree)
     if uncertainty is None:
-        cl = system.closed_loop(K)
+        cl = lsys.closed_loop(K)
         factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
     else:
         factory = lambda sup, b: robust_analysis_program(  # noqa: E731
-            system, sup, uncertainty, K, margin_bound=b)
-        extra = {"unc_H": uncertainty_H_rows(
-            factory(supply, None).constant_data["unc_blocks"], wd.T, system.n)}
-        data.update(extra)
+            lsys, sup, uncertainty, K, margin_bound=b, multipliers=multipliers)
+        data["unc_H"] = uncertainty_H_rows(factory(supply, None).constant_data["unc_blocks"],
+                                           wd.T, system.n, added=wd.added)
     what = ("robust " if uncertainty is not None else "") + "L2 gain"
     statement = (f"gamma = {gamma!r} is an upper bound on the {what}" if supply.kind == "l2"
                  else f"the closed loop is dissipative for {supply.describe()}")
@@ -79,8 +82,8 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
             continue
         if sup.minimizes_gamma and not float(sol.values["gamma"][0, 0]) <= gamma:
             continue  # its bound is above the gamma to prove
-        got = prove_dissipativity_solution(system, r, prog, sol, sup, literals=literals, K=K,
-                                           uncertainty=uncertainty, extra_data=extra)
+        got = prove_dissipativity_solution(system, r, prog, sol, sup, data=data, T=wd.T,
+                                           literals=literals, K=K, uncertainty=uncertainty)
         if got.proved:
             return GainProof(True, statement, got.certificate,
                              got.message + (f"; the certificate's bound is gamma* = {got.gamma!r}"

@@ -27,6 +27,7 @@ import numpy as np
 from .._display import progress_bar
 from .._validate import as_positive, as_real
 from ..errors import KrasovskiiError, ValidationError
+from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.dissipative import theorem1_program
 from ..lmi.robust import theorem2_program
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, check_solver
@@ -34,6 +35,7 @@ from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 from .checks import gain_check, spectral_check
 from .designer import Designer, _gamma_of
+from .floors import gamma_floor
 from .results import SynthesisResult, Verdict
 from .tuning import _kernel_integrals, check_tuning_factors
 
@@ -44,11 +46,19 @@ __all__ = ["synthesize", "Designer"]
 def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                uncertainty=None, eta1: Optional[float] = None, eta2: Optional[float] = None,
                eps: Optional[Sequence[float]] = None, tune: bool = False,
-               tune_budget: int = 40, rounds: int = 3, solver: str = DEFAULT_SOLVER,
-               engine: str = "auto", options=None, check: bool = True,
-               progress: bool = False, prove: bool = False,
+               tune_budget: int = 40, rounds: Optional[int] = None,
+               solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None,
+               check: bool = True, progress: bool = False, degree=0,
+               max_degree: int = MAX_AUTO_DEGREE, time_budget: Optional[float] = None,
+               multipliers: str = "block", prove: bool = False,
                literals=None) -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
+
+    ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, tuning
+    and alternation (:mod:`krasovskii.lmi.augmented`; 0 is the paper's); ``"auto"`` keeps
+    the best certified gamma of degrees 0, 1, ... (:func:`.degree.auto_gamma`: until the
+    floor of :mod:`.floors` within 0.1 %, no improvement, ``max_degree`` or
+    ``time_budget`` s).  ``multipliers``: Lemma 6 per uncertainty block, or "single".
 
     Parameters
     ----------
@@ -71,14 +81,16 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         An installed solver with the PSD cone (checked first).
     tune : bool
         Search the tuning factors (Nelder-Mead within ``tune_budget`` SDP solves), then
-        alternate analysis and redesign for ``rounds`` rounds.
+        alternate analysis and redesign for ``rounds`` rounds (default 3 at degree 0, 6
+        above it, where the larger functional lets the alternation approach the floor).
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
     progress : bool
         Show a progress bar of the tuning's SDP solves on a terminal (stderr).
     prove : bool
         Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
-        the returned K (``result.proof``, a :class:`~krasovskii.proofs.GainProof`; see
+        the returned K, at the degree used (``result.proof``, a
+        :class:`~krasovskii.proofs.GainProof`; see
         :func:`~krasovskii.tasks.gain_proof.prove_design`).
     literals : dict or ExactSystem, optional
         The exact model for ``prove`` (``SystemFile.literals``).
@@ -88,8 +100,16 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     SynthesisResult
         An infeasible design is a status (``verdict``), not an exception.
     """
+    degree = as_degree(degree)
+    if degree == "auto":
+        args = {**locals(), "prove": False}  # the proof once, for the design kept
+        from .degree import synthesize_auto
+        res = synthesize_auto(synthesize, Designer, system, r, args)
+        return _with_proof(res, system, supply, uncertainty, literals, solver, engine,
+                           options, multipliers) if prove else res
     t0 = time.perf_counter()
     rho = system.rho
+    rounds = (3 if degree == 0 else 6) if rounds is None else rounds
     eta1 = 1.0 if eta1 is None else as_real(eta1, "eta1")
     eta2 = 0.0 if eta2 is None else as_real(eta2, "eta2")
     if eps is None:
@@ -103,13 +123,14 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
     try:
         des = Designer(system, r, supply=supply, uncertainty=uncertainty, solver=solver,
-                       engine=engine, options=options)
+                       engine=engine, options=options, degree=degree, multipliers=multipliers)
     except (KrasovskiiError, KeyboardInterrupt, SystemExit):
         raise
     except Exception as exc:  # the LMI data cannot be computed (ill-scaled): a status
         sup = supply or SupplyRate.l2_gain()
-        prog = (theorem1_program(system, sup) if uncertainty is None
-                else theorem2_program(system, sup, uncertainty))
+        lsys = augmented_system(system, degree)
+        prog = (theorem1_program(lsys, sup) if uncertainty is None
+                else theorem2_program(lsys, sup, uncertainty, multipliers=multipliers))
         return SynthesisResult(verdict=Verdict.INCONCLUSIVE, K=None, gamma=None,
                                gamma_design=None, gamma_analysis=None, certified=False,
                                closed_loop_abscissa=None, closed_loop_l2_gain=None,
@@ -117,7 +138,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                                wall_time_s=time.perf_counter() - t0, r=r,
                                supply=sup.describe(), robust=uncertainty is not None,
                                solver=solver, message=f"the LMI data at r = {r:g} could not "
-                               f"be computed ({type(exc).__name__}: {exc})", equations=eq)
+                               f"be computed ({type(exc).__name__}: {exc})", equations=eq,
+                               degree=degree, degrees_tried=(degree,))
     supply = des.supply
     history = []
     best = None  # (gamma, K, source)
@@ -158,7 +180,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                                solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
                                r=des.r, supply=supply.describe(), robust=uncertainty is not None,
                                solver=des.solver_name, checks=design_checks, message=msg,
-                               equations=eq)
+                               equations=eq, degree=des.degree, degrees_tried=(des.degree,),
+                               gamma_floor=gamma_floor(system, supply, uncertainty))
     K0 = des.gain(sol)
     gamma_design = g0
     tuning = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
@@ -171,7 +194,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                        enabled=progress and tune and has_gamma, unit="solve")
     if tune and has_gamma:
         from scipy.optimize import minimize
-        x0 = np.concatenate([[eta1, eta2], eps_int])
+        x0 = np.concatenate([[eta1, eta2], eps_int[:rho]])  # the kernel's own functions
         cache = {}
 
         J0 = _kernel_integrals(system, des.r, internal=des)
@@ -281,18 +304,30 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                     msg += f"; WARNING: true L2 gain {l2:.6g} exceeds the certified gamma"
         if spec.unstable:
             msg += "; WARNING: closed loop not stable by its characteristic roots"
-    proof = None
-    if prove:
-        from .gain_proof import prove_design
-        proof = prove_design(system, des.r, K, gamma, supply=supply, uncertainty=uncertainty,
-                             literals=literals, solver=solver, engine=engine, options=options)
-    return SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
-                           gamma_design=gamma_design if has_gamma else fixed_gamma,
-                           gamma_analysis=gamma_analysis, certified=bool(ok),
-                           closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
-                           decision_variables=des.design_program.decision_variables,
-                           solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
-                           r=des.r, supply=supply.describe(), robust=uncertainty is not None,
-                           solver=des.solver_name, tuning=tuning, checks=design_checks,
-                           message=msg, equations=eq, proof=proof)
+    res = SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
+                          gamma_design=gamma_design if has_gamma else fixed_gamma,
+                          gamma_analysis=gamma_analysis, certified=bool(ok),
+                          closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
+                          decision_variables=des.design_program.decision_variables,
+                          solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
+                          r=des.r, supply=supply.describe(), robust=uncertainty is not None,
+                          solver=des.solver_name, tuning=tuning, checks=design_checks,
+                          message=msg, equations=eq, degree=des.degree,
+                          degrees_tried=(des.degree,),
+                          gamma_floor=gamma_floor(system, supply, uncertainty))
+    return _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
+                       multipliers) if prove else res
 
+
+def _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
+                multipliers):
+    """``res`` with the proof of its gamma (:func:`~.gain_proof.prove_design`)."""
+    from dataclasses import replace
+
+    from .gain_proof import prove_design
+    if res.K is None:
+        return res
+    return replace(res, proof=prove_design(system, res.r, res.K, res.gamma, supply=supply,
+                                           uncertainty=uncertainty, literals=literals,
+                                           solver=solver, engine=engine, options=options,
+                                           degree=res.degree, multipliers=multipliers))

@@ -33,6 +33,13 @@ class SpectrumResult:
         True when the root bound R(alpha) certifies that no root to the right of the last
         reported one was missed by the discretisation; False when N hit its cap or was
         fixed too small by the caller.
+    verdict : str
+        ``"stable"`` (complete and abscissa < 0), ``"unstable"`` (a root with Re s >= 0
+        passed the residual check on the exact equation: true even when incomplete) or
+        ``"unknown"``.  An incomplete list is never "stable".
+    reason : str
+        Why the verdict is unknown (the collocation size cap, ill-scaled data, a failed
+        eigenvalue problem); empty when it is settled.
     validated : tuple of bool, optional
         With validation (:mod:`.validate`): whether each root is proved (a zero of the exact
         det Delta lies in its enclosure).  A candidate that fails is also listed in
@@ -50,9 +57,29 @@ class SpectrumResult:
     N: int
     r: float
     complete: bool = True
+    verdict: str = ""
+    reason: str = ""
     validated: Optional[tuple] = None
     enclosure_radius: Optional[tuple] = None
     enclosures: Optional[tuple] = None
+
+    def __post_init__(self):
+        if not self.verdict:  # built by hand: derive it (never "stable" if incomplete)
+            if self.roots.size and self.abscissa >= 0:
+                v = "unstable"
+            elif self.roots.size and self.complete and self.abscissa < 0:
+                v = "stable"
+            else:
+                v = "unknown"
+            object.__setattr__(self, "verdict", v)
+        if self.verdict not in ("stable", "unstable", "unknown"):
+            raise ValueError(f"verdict: expected 'stable', 'unstable' or 'unknown', got "
+                             f"{self.verdict!r}")
+
+    @property
+    def stable(self):
+        """True / False when settled, None when unknown."""
+        return None if self.verdict == "unknown" else self.verdict == "stable"
 
     @property
     def abscissa_validated(self) -> Optional[bool]:
@@ -73,7 +100,11 @@ class SpectrumResult:
         return tuple(z for z, ok in zip(self.roots, self.validated) if not ok)
 
     def to_dict(self) -> dict:
-        """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", ...}."""
+        """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", "residuals",
+        "N", "r", "complete", "stable" (true / false / null = unknown), "verdict", "reason"};
+        with validation also "validated", "enclosure_radius", "abscissa_validated" and
+        "unvalidated".
+        """
         out = self._float_dict()
         if self.validated is not None:
             out.update(validated=[bool(v) for v in self.validated],
@@ -91,15 +122,27 @@ class SpectrumResult:
             "N": int(self.N),
             "r": float(self.r),
             "complete": bool(self.complete),
-            "stable": bool(self.abscissa < 0),
+            "stable": self.stable,
+            "verdict": self.verdict,
+            "reason": self.reason,
         }
 
     def __str__(self) -> str:
-        lines = [f"characteristic roots at r = {self.r:g} (N = {self.N}, "
-                 f"{self.dropped_spurious} spurious dropped"
-                 + ("" if self.complete else ", NOT certified complete") + ")",
-                 f"  spectral abscissa {self.abscissa:+.10g} "
-                 f"({'stable' if self.abscissa < 0 else 'unstable'})"]
+        head = (f"characteristic roots at r = {self.r:g} ("
+                + (f"N = {self.N}, " if self.N else "")
+                + f"{self.dropped_spurious} spurious dropped"
+                + ("" if self.complete else ", NOT certified complete") + ")")
+        if self.verdict == "unknown":
+            found = ("no root verified" if not self.roots.size else
+                     f"spectral abscissa of the roots found {self.abscissa:+.10g}")
+            tail = f"  {found}: stability unknown ({self.reason})" if self.reason else \
+                f"  {found}: stability unknown"
+        elif self.complete:
+            tail = f"  spectral abscissa {self.abscissa:+.10g} ({self.verdict})"
+        else:
+            tail = (f"  spectral abscissa >= {self.abscissa:+.10g} (unstable: a verified "
+                    f"root with Re s >= 0; the list is incomplete)")
+        lines = [head, tail]
         marks = [""] * len(self.roots)
         if self.validated is not None:
             marks = [f"  validated +/- {rad:.1e}" if ok else "  NOT validated"

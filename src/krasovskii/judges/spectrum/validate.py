@@ -379,10 +379,21 @@ def validated_result(system, res, exact: Optional[dict] = None):
     """``res`` (a :class:`~.result.SpectrumResult`) with its roots validated: the
     ``validated``, ``enclosure_radius`` and ``enclosures`` fields set, and the abscissa
     that of the validated roots only (NaN if none is); a candidate that fails never sets
-    it."""
+    it.  The verdict becomes "unstable" when a validated root has a proved positive real
+    part, and "unknown" when a candidate that failed lies right of the validated
+    abscissa (or none is validated)."""
     from dataclasses import replace
     encl = validate_roots(system, res.r, res.roots, exact=exact)
     ok = tuple(bool(e.validated) for e in encl)
     good = [z.real for z, v in zip(res.roots, ok) if v]
-    return replace(res, abscissa=float(max(good)) if good else float("nan"), validated=ok,
-                   enclosure_radius=tuple(float(e.radius) for e in encl), enclosures=encl)
+    abscissa = float(max(good)) if good else float("nan")
+    verdict, reason = res.verdict, res.reason
+    failed_right = any(not v and (not good or z.real > abscissa) for z, v in zip(res.roots, ok))
+    if any(e.validated and e.real_lower > 0 for e in encl):
+        verdict, reason = "unstable", ""
+    elif failed_right or not good:
+        verdict = "unknown"
+        reason = "a candidate root failed validation on the exact characteristic equation"
+    return replace(res, abscissa=abscissa, validated=ok,
+                   enclosure_radius=tuple(float(e.radius) for e in encl), enclosures=encl,
+                   verdict=verdict, reason=reason)

@@ -1,6 +1,7 @@
 """``krasovskii dissipativity``: the LMIs (33)+(49) of a system or a closed loop."""
 
-from ..arguments import add_common, add_gain, add_prove, check_outputs, closed_loop, delay, load
+from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
+                         delay, load, max_degree)
 from ._common import gain_lines, proof_model
 
 
@@ -11,6 +12,7 @@ def register(sub):
                                     "delay, open loop or closed loop.")
     add_common(sp)
     add_gain(sp)
+    add_degree(sp)
     add_prove(sp, "the certificate (gamma an upper bound on the L2 gain)")
 
 
@@ -20,8 +22,9 @@ def run(args):
     sf = load(args)
     system, g = closed_loop(args, sf)
     res = analyze_dissipativity(system, delay(args, sf, g), supply=sf.supply,
-                                solver=args.solver, prove=args.prove,
-                                literals=proof_model(args, sf, g))
+                                solver=args.solver, degree=args.degree,
+                                max_degree=max_degree(args), time_budget=args.time_budget,
+                                prove=args.prove, literals=proof_model(args, sf, g))
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()

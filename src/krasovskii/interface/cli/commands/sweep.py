@@ -1,7 +1,7 @@
 """``krasovskii sweep``: stability intervals in the delay."""
 
-from ..arguments import (CLIError, add_common, add_gain, add_prove, check_outputs, closed_loop,
-                         count, load, positive, progress, wrote)
+from ..arguments import (CLIError, add_common, add_degree, add_gain, add_prove, check_outputs,
+                         closed_loop, count, load, max_degree, positive, progress, wrote)
 from ._common import gain_lines, lmi_sufficient_only, proof_model
 
 
@@ -26,6 +26,7 @@ def register(sub):
                     help="worker processes (default: 1, serial)")
     sp.add_argument("--plot", metavar="FILE.png",
                     help="draw the stability diagram (default: no plot)")
+    add_degree(sp)
     add_prove(sp, "each interval stable for every delay in it")
 
 
@@ -44,9 +45,13 @@ def run(args):
     check_outputs(args)
     if args.b <= args.a:
         raise CLIError(f"--to: expected a number greater than --from={args.a:g}, got {args.b:g}")
+    if args.judge != "lmi" and args.degree != 0:
+        raise CLIError("--degree: only for --judge lmi (the roots never see the added functions)")
     sf = load(args)
     system, g = closed_loop(args, sf)
-    judge = make_judge(system, args.judge, solver=args.solver)
+    # serial sweeps re-check the last certificate at the next delay before solving
+    judge = make_judge(system, args.judge, solver=args.solver, degree=args.degree,
+                       max_degree=max_degree(args), reuse=args.jobs == 1)
     executor = None
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
