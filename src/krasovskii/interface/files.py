@@ -65,6 +65,10 @@ class SystemFile:
     delay: Optional[float] = None
     source: str = ""
     raw: dict = field(default_factory=dict, repr=False)
+    #: the document again with every float literal kept exact (a ``Fraction``: the
+    #: rational the decimal spells), for the proofs (:mod:`krasovskii.proofs`); None when
+    #: the file was not read from text
+    literals: Optional[dict] = field(default=None, repr=False)
 
 
 def example_path(name: str) -> Path:
@@ -157,7 +161,18 @@ def parse_system_text(text, *, source: str = "") -> SystemFile:
         raise LimitError(f"arrays or tables nested too deeply for the TOML reader (limit "
                          f"{limits.value('file_nesting'):g})",
                          limit=limits.LIMITS["file_nesting"]) from None
-    return parse_system(data, source=source)
+    sf = parse_system(data, source=source)
+    from dataclasses import replace
+    return replace(sf, literals=tomllib.loads(text, parse_float=_exact_float))
+
+
+def _exact_float(text: str):
+    """A TOML float literal as the rational it spells (inf and nan stay floats)."""
+    from fractions import Fraction
+    try:
+        return Fraction(text.replace("_", ""))
+    except (ValueError, ZeroDivisionError):
+        return float(text)
 
 
 def _one_line(exc) -> str:

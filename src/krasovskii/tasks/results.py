@@ -60,9 +60,11 @@ class AnalysisResult:
     degree: int = 0
     #: the degrees tried (``degree="auto"``: 0, 1, ... up to the one used or the cap)
     degrees_tried: tuple = ()
+    #: the ball-arithmetic verdict (:class:`~krasovskii.proofs.StabilityProof`) when asked
+    proof: Optional[object] = None
 
     def to_dict(self) -> dict:
-        return {"degree": int(self.degree),
+        return {**_proof_keys(self.proof), "degree": int(self.degree),
                 "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
             "feasible": bool(self.feasible),
             "certified": bool(self.certified),
@@ -98,6 +100,7 @@ class AnalysisResult:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
         return format_table(f"Stability LMIs {self.equations}", rows)
 
 
@@ -129,6 +132,8 @@ class DissipativityResult:
     #: no certified L2 gain can be below it: sigma_max(D2), or for robust analysis the
     #: worst admissible feedthrough as omega -> infinity (None for other supplies)
     gamma_floor: Optional[float] = None
+    #: the ball-arithmetic re-check (:class:`~krasovskii.proofs.GainProof`) when asked
+    proof: Optional[object] = None
 
     @property
     def feasible(self) -> bool:
@@ -146,7 +151,8 @@ class DissipativityResult:
                 "solve_time_s": float(self.solve_time_s),
                 "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
                 "equations": self.equations, "message": self.message,
-                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain}
+                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain,
+                **_proof_keys(self.proof)}
 
     def __str__(self):
         rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
@@ -164,7 +170,17 @@ class DissipativityResult:
             rows.append(("gamma floor (w -> inf)", f"{self.gamma_floor:.6g}"))
         rows += _check_rows(self.checks)
         rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _proof_keys(proof) -> dict:
+    """The JSON keys of a proof (``proved``, ``proof``, ...), none when none was asked."""
+    return {} if proof is None else proof.to_dict()
+
+
+def _proof_rows(proof) -> list:
+    return [] if proof is None else proof.rows()
 
 
 def _degree_text(degree, tried) -> str:
@@ -234,9 +250,11 @@ class SynthesisResult:
     degrees_tried: tuple = ()
     degree_history: tuple = ()
     gamma_floor: Optional[float] = None
+    #: the ball-arithmetic proof that gamma bounds the closed loop's L2 gain, when asked
+    proof: Optional[object] = None
 
     def to_dict(self) -> dict:
-        return {"degree": int(self.degree),
+        return {**_proof_keys(self.proof), "degree": int(self.degree),
                 "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
                 "degree_history": list(self.degree_history),
                 "gamma_floor": self.gamma_floor,
@@ -269,4 +287,5 @@ class SynthesisResult:
             rows.append(("tuning", ", ".join(f"{k}={v}" for k, v in self.tuning.items()
                                             if k != "history")))
         rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
         return format_table("State-feedback synthesis", rows)

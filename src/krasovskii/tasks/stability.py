@@ -126,7 +126,8 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
                       engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
                       options=None, check: bool = True, degree=0,
                       max_degree: int = MAX_AUTO_DEGREE,
-                      time_budget: float = None) -> AnalysisResult:
+                      time_budget: float = None, prove: bool = False,
+                      literals=None) -> AnalysisResult:
     """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
 
     Parameters
@@ -147,6 +148,15 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         ``time_budget`` seconds are spent; the result reports the degree used and the
         degrees tried.  An LMI can only prove: at the cap the answer is "not certified
         up to degree d", never "unstable".
+    prove : bool
+        Also give a proved verdict (``result.proof``, a
+        :class:`~krasovskii.proofs.StabilityProof`): "proved stable" (the certificate
+        re-checked in ball arithmetic on the exact model), "proved unstable" (a validated
+        root with a positive real part; with ``degree="auto"`` it is looked for first and
+        settles the question before any LMI of higher degree is tried) or "undecided".
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove``: a system file's ``SystemFile.literals`` (by
+        default every float is read as the decimal it spells).
 
     Returns
     -------
@@ -156,11 +166,20 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
     """
     kw = dict(solver=solver, engine=engine, margin_tol=margin_tol, options=options)
     degree = as_degree(degree)
-    if degree == "auto":
+    early = None
+    if prove and degree == "auto":  # a validated unstable root settles it at once
+        from ..proofs import prove_instability
+        early = prove_instability(system, r, literals=literals)
+    if early is not None:
+        res = replace(compiled_test(system, 0, **kw)(r), degrees_tried=(0,), proof=early)
+    elif degree == "auto":
         res = _auto_degree(system, r, as_degree(max_degree, "max_degree", allow_auto=False),
                            time_budget, kw)
     else:
         res = compiled_test(system, degree, **kw)(r)
+    if prove and early is None:
+        from ..proofs import prove_stability
+        res = replace(res, proof=prove_stability(system, res.r, res, literals=literals))
     if not check:
         return res
     spec = spectral_check(system, res.r)

@@ -50,7 +50,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None,
                check: bool = True, progress: bool = False, degree=0,
                max_degree: int = MAX_AUTO_DEGREE, time_budget: Optional[float] = None,
-               multipliers: str = "block") -> SynthesisResult:
+               multipliers: str = "block", prove: bool = False,
+               literals=None) -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
 
     ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, tuning
@@ -86,6 +87,13 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         Compute the closed loop's spectral abscissa and true L2 gain.
     progress : bool
         Show a progress bar of the tuning's SDP solves on a terminal (stderr).
+    prove : bool
+        Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
+        the returned K, at the degree used (``result.proof``, a
+        :class:`~krasovskii.proofs.GainProof`; see
+        :func:`~krasovskii.tasks.gain_proof.prove_design`).
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``).
 
     Returns
     -------
@@ -94,9 +102,11 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     """
     degree = as_degree(degree)
     if degree == "auto":
-        args = dict(locals())
+        args = {**locals(), "prove": False}  # the proof once, for the design kept
         from .degree import synthesize_auto
-        return synthesize_auto(synthesize, Designer, system, r, args)
+        res = synthesize_auto(synthesize, Designer, system, r, args)
+        return _with_proof(res, system, supply, uncertainty, literals, solver, engine,
+                           options, multipliers) if prove else res
     t0 = time.perf_counter()
     rho = system.rho
     rounds = (3 if degree == 0 else 6) if rounds is None else rounds
@@ -294,14 +304,30 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                     msg += f"; WARNING: true L2 gain {l2:.6g} exceeds the certified gamma"
         if spec.unstable:
             msg += "; WARNING: closed loop not stable by its characteristic roots"
-    return SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
-                           gamma_design=gamma_design if has_gamma else fixed_gamma,
-                           gamma_analysis=gamma_analysis, certified=bool(ok),
-                           closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
-                           decision_variables=des.design_program.decision_variables,
-                           solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
-                           r=des.r, supply=supply.describe(), robust=uncertainty is not None,
-                           solver=des.solver_name, tuning=tuning, checks=design_checks,
-                           message=msg, equations=eq, degree=des.degree,
-                           degrees_tried=(des.degree,),
-                           gamma_floor=gamma_floor(system, supply, uncertainty))
+    res = SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
+                          gamma_design=gamma_design if has_gamma else fixed_gamma,
+                          gamma_analysis=gamma_analysis, certified=bool(ok),
+                          closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
+                          decision_variables=des.design_program.decision_variables,
+                          solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
+                          r=des.r, supply=supply.describe(), robust=uncertainty is not None,
+                          solver=des.solver_name, tuning=tuning, checks=design_checks,
+                          message=msg, equations=eq, degree=des.degree,
+                          degrees_tried=(des.degree,),
+                          gamma_floor=gamma_floor(system, supply, uncertainty))
+    return _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
+                       multipliers) if prove else res
+
+
+def _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
+                multipliers):
+    """``res`` with the proof of its gamma (:func:`~.gain_proof.prove_design`)."""
+    from dataclasses import replace
+
+    from .gain_proof import prove_design
+    if res.K is None:
+        return res
+    return replace(res, proof=prove_design(system, res.r, res.K, res.gamma, supply=supply,
+                                           uncertainty=uncertainty, literals=literals,
+                                           solver=solver, engine=engine, options=options,
+                                           degree=res.degree, multipliers=multipliers))

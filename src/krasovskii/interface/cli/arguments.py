@@ -406,3 +406,10 @@ def progress(args) -> bool:
     """Whether a progress bar may be shown (not with ``--json`` or ``--no-progress``; the bar
     itself also stays off when stderr is not a terminal)."""
     return not (getattr(args, "json", False) or getattr(args, "no_progress", False))
+
+
+def add_prove(sp, what="the verdict"):
+    """``--prove``: re-check ``what`` in ball arithmetic on the file's exact numbers."""
+    sp.add_argument("--prove", action="store_true",
+                    help=f"prove {what} in ball arithmetic on the file's exact numbers "
+                         "(JSON: proved, proof, proof_verdict)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -39,6 +40,14 @@ class SpectrumResult:
     reason : str
         Why the verdict is unknown (the collocation size cap, ill-scaled data, a failed
         eigenvalue problem); empty when it is settled.
+    validated : tuple of bool, optional
+        With validation (:mod:`.validate`): whether each root is proved (a zero of the exact
+        det Delta lies in its enclosure).  A candidate that fails is also listed in
+        ``unvalidated`` and never sets the abscissa (the abscissa is then that of the
+        validated roots).
+    enclosure_radius : tuple of float, optional
+        The radius of each root's proved enclosure (inf when not validated).
+    enclosures : tuple of RootEnclosure, optional
     """
 
     roots: np.ndarray
@@ -50,6 +59,9 @@ class SpectrumResult:
     complete: bool = True
     verdict: str = ""
     reason: str = ""
+    validated: Optional[tuple] = None
+    enclosure_radius: Optional[tuple] = None
+    enclosures: Optional[tuple] = None
 
     def __post_init__(self):
         if not self.verdict:  # built by hand: derive it (never "stable" if incomplete)
@@ -69,10 +81,39 @@ class SpectrumResult:
         """True / False when settled, None when unknown."""
         return None if self.verdict == "unknown" else self.verdict == "stable"
 
+    @property
+    def abscissa_validated(self) -> Optional[bool]:
+        """The abscissa is the real part of a validated root and no candidate that failed
+        lies to its right (None without validation)."""
+        if self.validated is None:
+            return None
+        if not any(self.validated) or not np.isfinite(self.abscissa):
+            return False
+        return not any(z.real > self.abscissa for z, ok in zip(self.roots, self.validated)
+                       if not ok)
+
+    @property
+    def unvalidated(self) -> tuple:
+        """The candidates that failed validation."""
+        if self.validated is None:
+            return ()
+        return tuple(z for z, ok in zip(self.roots, self.validated) if not ok)
+
     def to_dict(self) -> dict:
         """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", "residuals",
-        "N", "r", "complete", "stable" (true / false / null = unknown), "verdict", "reason"}.
+        "N", "r", "complete", "stable" (true / false / null = unknown), "verdict", "reason"};
+        with validation also "validated", "enclosure_radius", "abscissa_validated" and
+        "unvalidated".
         """
+        out = self._float_dict()
+        if self.validated is not None:
+            out.update(validated=[bool(v) for v in self.validated],
+                       enclosure_radius=[float(e) for e in self.enclosure_radius],
+                       abscissa_validated=bool(self.abscissa_validated),
+                       unvalidated=[[float(z.real), float(z.imag)] for z in self.unvalidated])
+        return out
+
+    def _float_dict(self) -> dict:
         return {
             "abscissa": float(self.abscissa),
             "roots": [[float(z.real), float(z.imag)] for z in self.roots],
@@ -102,7 +143,12 @@ class SpectrumResult:
             tail = (f"  spectral abscissa >= {self.abscissa:+.10g} (unstable: a verified "
                     f"root with Re s >= 0; the list is incomplete)")
         lines = [head, tail]
-        for z, e in zip(self.roots, self.residuals):
+        marks = [""] * len(self.roots)
+        if self.validated is not None:
+            marks = [f"  validated +/- {rad:.1e}" if ok else "  NOT validated"
+                     for ok, rad in zip(self.validated, self.enclosure_radius)]
+            lines[1] += ("  [validated]" if self.abscissa_validated else "  [NOT validated]")
+        for z, e, mk in zip(self.roots, self.residuals, marks):
             im = f"{z.imag:+.10g}i" if z.imag != 0 else ""
-            lines.append(f"  {z.real:+18.10g} {im:<19s} residual {e:.1e}")
+            lines.append(f"  {z.real:+18.10g} {im:<19s} residual {e:.1e}{mk}")
         return "\n".join(lines)

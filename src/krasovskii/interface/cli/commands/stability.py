@@ -1,8 +1,8 @@
 """``krasovskii stability``: the LMIs (49)+(52) at one delay, open or closed loop."""
 
-from ..arguments import (add_common, add_degree, add_gain, check_outputs, closed_loop, delay, load,
-                         max_degree)
-from ._common import gain_lines, lmi_sufficient_only
+from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
+                         delay, load, max_degree)
+from ._common import gain_lines, lmi_sufficient_only, proof_model
 
 
 def register(sub):
@@ -13,6 +13,7 @@ def register(sub):
     add_common(sp)
     add_gain(sp)
     add_degree(sp)
+    add_prove(sp, "stable, unstable or undecided")
 
 
 def run(args):
@@ -21,7 +22,8 @@ def run(args):
     sf = load(args)
     system, g = closed_loop(args, sf)
     res = analyze_stability(system, delay(args, sf, g), solver=args.solver, degree=args.degree,
-                            max_degree=max_degree(args), time_budget=args.time_budget)
+                            max_degree=max_degree(args), time_budget=args.time_budget,
+                            prove=args.prove, literals=proof_model(args, sf, g))
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()

@@ -1,8 +1,8 @@
 """``krasovskii sweep``: stability intervals in the delay."""
 
-from ..arguments import (CLIError, add_common, add_degree, add_gain, check_outputs, closed_loop,
-                         count, load, max_degree, positive, progress, wrote)
-from ._common import gain_lines, lmi_sufficient_only
+from ..arguments import (CLIError, add_common, add_degree, add_gain, add_prove, check_outputs,
+                         closed_loop, count, load, max_degree, positive, progress, wrote)
+from ._common import gain_lines, lmi_sufficient_only, proof_model
 
 
 def register(sub):
@@ -27,6 +27,7 @@ def register(sub):
     sp.add_argument("--plot", metavar="FILE.png",
                     help="draw the stability diagram (default: no plot)")
     add_degree(sp)
+    add_prove(sp, "each interval stable for every delay in it")
 
 
 def _spectral_gap(system, res):
@@ -57,7 +58,8 @@ def run(args):
         executor = ProcessPoolExecutor(args.jobs)
     try:
         res = stability_intervals(judge, args.a, args.b, tol=args.tol, grid=args.grid,
-                                  executor=executor, progress=progress(args))
+                                  executor=executor, progress=progress(args),
+                                  prove=args.prove, literals=proof_model(args, sf, g))
     finally:
         if executor is not None:
             executor.shutdown()
