@@ -64,6 +64,9 @@ def main():
         bad = judge_case(argv, code, out, err)
         if bad or secs > 30:
             problems.append((argv, bad or ["over 30 s"], err.strip()[:200], path.read_text()))
+        if len(times) % 100 == 0:  # a running count, so that a cut-short run still tells
+            print(f"... {len(times)} cases: exits {dict(codes)}, problems {len(problems)}, "
+                  f"slowest {max(s for s, _ in times):.1f} s", flush=True)
 
     t0 = time.perf_counter()
     import random
