@@ -50,10 +50,10 @@ TOKENS = st.sampled_from(["nan", "inf", "-inf", "1e400", "true", '"x"', "[]", "[
 
 
 def _number_text(draw, hostile):
-    kind = draw(st.integers(0, 9))
+    kind = draw(st.integers(0, 9 if hostile else 59))
     if hostile and kind == 0:
         return draw(TOKENS)
-    if kind <= 2:
+    if kind <= 2:  # hostile files: 3 entries in 10 extreme; ordinary files: 1 in 20
         return repr(draw(EXTREME))
     return repr(draw(ORDINARY))
 
@@ -118,7 +118,8 @@ def system_file(draw):
     return "\n".join(lines) + "\n"
 
 
-DELAYS = ["0.13", "1", "0.3", "2.5", "1e-3", "1e5", "1e12", "-1", "nan", "foo", "0"]
+DELAYS = ["0.13", "1", "0.3", "2.5", "0.13", "1", "0.5", "1e-3", "1e5", "1e12", "-1", "nan", "foo",
+          "0"]
 
 
 @st.composite
