@@ -65,13 +65,21 @@ def _probe(folder: Path, flag, path, *, create: bool) -> None:
     only test that holds for root and for special file systems (/proc accepts nothing, yet
     os.access says writable to root)."""
     import tempfile
+    made = False
     try:
-        if create:
-            folder.mkdir(exist_ok=True)
+        if create and not folder.exists():
+            folder.mkdir()
+            made = True  # removed again: a folder that appears early may confuse a store
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".krasovskii-probe-"):
             pass
     except OSError as exc:
         raise CLIError(f"{flag}: {path}: cannot write there ({exc.strerror or exc})") from None
+    finally:
+        if made:
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
 
 
 def check_outputs(args):
