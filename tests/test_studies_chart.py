@@ -272,6 +272,8 @@ def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypa
     run = chart_study(ex41_system, np.linspace(0.1, 0.16, 8), "A1[0,0]", [0.3, 0.395],
                       judge="lmi", chunks=(4, 2), client="serial")
     assert run.dataset["certified"].values.sum() > 0
-    assert len(made) == 2 * 2  # two chunks x two parameter values, for 16 points
+    # two chunks x two parameter values, for 16 points, plus the one up-front check of the
+    # program (its size limits) before any chunk is scheduled
+    assert len(made) == 2 * 2 + 1
     assert np.all(np.isnan(run.dataset["abscissa"].values))  # the roots were not asked for
     assert run.to_dict()["stable_points"] is None
