@@ -191,7 +191,12 @@ def judge_case(argv, code, out, err):
             if not d.get("complete", False) or not d["abscissa"] < 0:
                 problems.append("roots: stable without a complete judge")
         if argv[0] == "stability" and d.get("certified"):
+            # the LMI certificate is a proof of its own; the spectral judge may be unknown
+            # (then the message says so), but never contradict it
             a = d.get("spectral_abscissa")
-            if a is None or not a < 0:
+            if a is None:
+                if "spectrum unknown" not in d.get("message", ""):
+                    problems.append("stability certified, spectrum missing without a reason")
+            elif not a < 0:
                 problems.append(f"stability certified with spectral abscissa {a}")
     return problems

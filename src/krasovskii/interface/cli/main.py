@@ -12,7 +12,8 @@ Exit codes (documented in the README and in ``krasovskii --help``):
 Nothing else escapes: any exception, including ``BaseException`` subclasses raised by
 native extensions (e.g. a Rust panic surfacing as ``PanicException``), becomes one line on
 stderr.  ``RuntimeWarning``s from numerical code are not shown (numerical trouble is a
-status in the result); ``--debug`` shows them.
+status in the result), nor any other library warning (a solver's "inaccurate" is read
+into its status); ``--debug`` shows them.
 """
 
 from __future__ import annotations
@@ -85,8 +86,9 @@ def _run(args, debug: bool) -> int:
     try:
         with warnings.catch_warnings():
             if not debug:
-                warnings.simplefilter("ignore", RuntimeWarning)
-                warnings.simplefilter("ignore", DeprecationWarning)
+                # numerical trouble is a status in the result; a solver's own warnings
+                # ("Solution may be inaccurate") are read into its status too
+                warnings.simplefilter("ignore")
             if getattr(args, "force", False):
                 with limits.lifted():
                     payload, text = COMMANDS[args.command].run(args)
