@@ -153,6 +153,10 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     r, T = check_horizon(r, T)
+    if system.rho:
+        # a kernel basis that grows beyond float64 over [-r, 0] (exp(-800 tau) at r = 2.5)
+        # is refused by the documented limit before the history is integrated
+        system.basis.check_window(r)
     rtol = as_positive(rtol, "rtol")
     atol = as_positive(atol, "atol")
     if K is not None:
