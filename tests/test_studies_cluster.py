@@ -102,3 +102,48 @@ def test_an_existing_loopback_cluster_is_used_through_its_address():
                       host="127.0.0.1", dashboard_address="127.0.0.1:0") as cl:
         with client_context(scheduler=cl.scheduler_address, timeout=5) as c:
             assert c.submit(abs, -4).result() == 4
+
+
+def _io_loops():
+    import threading
+    return sum(t.name == "IO loop" and t.is_alive() for t in threading.enumerate())
+
+
+def test_a_failed_connection_leaves_no_client_for_the_garbage_collector():
+    # A half-built Client left to gc closed itself from whichever thread collected it; when
+    # that thread was starting another cluster (holding distributed's LoopRunner lock), the
+    # two deadlocked (CI: LocalCluster start-up timed out after 10 s).
+    import gc
+    import time
+    from distributed import Client
+    gc.collect()
+    before = _io_loops()
+    old = {id(o) for o in gc.get_objects() if isinstance(o, Client)}
+    port = closed_port()
+    for _ in range(2):
+        with pytest.raises(ValidationError):
+            connect(f"tcp://127.0.0.1:{port}", timeout=0.3)
+    # the one that deadlocked: a service that answers, but not as a scheduler, leaves the
+    # client "connecting", and its __del__ then stops the loop runner
+    import socket
+    import threading
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+
+    def answer():
+        conn, _ = srv.accept()
+        conn.sendall(b"SSH-2.0-OpenSSH_9.6\r\n" * 8)
+        conn.close()
+    threading.Thread(target=answer, daemon=True).start()
+    try:
+        with pytest.raises(ValidationError, match="did not answer as a Dask scheduler"):
+            connect(f"tcp://127.0.0.1:{srv.getsockname()[1]}", timeout=2)
+    finally:
+        srv.close()
+    deadline = time.monotonic() + 5
+    while _io_loops() > before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _io_loops() == before  # each failed client's event loop was stopped here
+    assert not [o for o in gc.get_objects() if isinstance(o, Client) and id(o) not in old
+                and (o.status != "closed" or o._loop_runner._started)]

@@ -186,15 +186,40 @@ def connect(address: str, *, security=None, tls_ca_file=None, tls_cert=None, tls
             raise ValidationError(
                 f"{field}: {address} needs TLS credentials: --tls-ca-file, --tls-cert and "
                 "--tls-key, or dask's distributed.comm.tls configuration")
+    # Built in two steps so that a constructor that fails half-way leaves us the object to
+    # close: left to the garbage collector, its __del__ stops its event loop from whatever
+    # thread collects it, and if that thread is starting another loop (it holds
+    # distributed's LoopRunner lock) the two deadlock.
+    client = Client.__new__(Client)
     try:
-        return Client(address, security=security, timeout=timeout, set_as_default=False)
+        client.__init__(address, security=security, timeout=timeout, set_as_default=False)
+        return client
     except (OSError, TimeoutError) as exc:
+        _discard(client)
         why = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise ValidationError(f"{field}: cannot reach the scheduler at {address} within "
                               f"{timeout:g} s ({why})") from None
     except Exception as exc:  # noqa: BLE001 -- e.g. MemoryError: another service answered
+        _discard(client)
         raise ValidationError(f"{field}: {address} did not answer as a Dask scheduler "
                               f"({type(exc).__name__})") from None
+    except BaseException:
+        _discard(client)
+        raise
+
+
+def _discard(client) -> None:
+    """Close a client whose constructor failed, here and now (see :func:`connect`).
+
+    A failed constructor marks the client closed but leaves its event-loop thread running;
+    stopping the loop runner (idempotent) ends it.
+    """
+    with contextlib.suppress(BaseException):
+        client.close(timeout=2)
+    with contextlib.suppress(BaseException):
+        client._loop_runner.stop()
+    with contextlib.suppress(BaseException):
+        client.status = "closed"  # its __del__ then does nothing
 
 
 @contextlib.contextmanager
