@@ -5,6 +5,7 @@ tuning factors that can never work, and the unstable plant's "no finite gamma"."
 from __future__ import annotations
 
 import math
+import re
 import tracemalloc
 
 import numpy as np
@@ -234,7 +235,7 @@ def test_too_many_decision_variables_are_refused_at_construction():
     with limits.lifted():
         big = _random_system(48)  # 20880 decision variables
     # the degree layer sizes the program first (degree 0: the paper's functional)
-    with pytest.raises(limits.LimitError, match=r"20880 (decision )?variables:? exceeds the "
+    with pytest.raises(limits.LimitError, match=r"decision variables: 20880 exceeds the "
                                                 r"limit 20000"):
         StabilityTest(big)
 
@@ -277,11 +278,14 @@ class _Window:
 def test_the_default_grid_of_a_huge_range_is_refused_and_suggests_grid():
     judge = _Window((0.2, 0.3))
     with pytest.raises(limits.LimitError) as e:
-        stability_intervals(judge, 0.01, 1e6)
+        stability_intervals(judge, 0.01, 2000.0)
     msg = _one_line(e.value)
-    assert msg.startswith("grid: 1e+08 (the default spacing 0.01 over [0.01, 1e+06]) "
-                          "exceeds the limit 100000")
+    assert re.match(r"grid: 2000\d\d \(the default spacing 0.01 over \[0.01, 2000\]\) "
+                    r"exceeds the limit 100000", msg), msg
     assert "--grid N" in msg and "--force" in msg and judge.calls == 0
+    with pytest.raises(limits.LimitError,
+                       match=r"^to: 1000000 exceeds the limit 10000 \(the delay r\)"):
+        stability_intervals(judge, 0.01, 1e6)  # ~1e8 points, and beyond the delay limit
     with pytest.raises(limits.LimitError, match=r"^grid: 1000000 exceeds the limit 100000"):
         stability_intervals(judge, 0.01, 1.0, grid=10**6)
     assert judge.calls == 0
@@ -297,6 +301,15 @@ def test_the_tolerance_is_relative_to_the_interval():
         with pytest.raises(limits.LimitError):
             stability_intervals(judge, 1.0, 1000.0, tol=1e-11)
     assert judge.calls == 0
+
+
+def test_delays_beyond_the_limit_are_refused_before_any_work(s41, s421):
+    for call in (lambda: analyze_stability(s41, 1e12), lambda: StabilityTest(s41)(1e5),
+                 lambda: analyze_dissipativity(s421, 1e12), lambda: synthesize(s421, 1e12),
+                 lambda: stability_intervals(SpectralJudge(s41), 0.1, 1e5, grid=5)):
+        with pytest.raises(limits.LimitError) as e:
+            call()
+        assert "exceeds the limit 10000 (the delay r)" in _one_line(e.value)
 
 
 def test_the_bisection_stops_at_one_float_step():

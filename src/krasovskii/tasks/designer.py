@@ -9,7 +9,7 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import as_positive
+from .checks import check_delay
 from ..errors import SolverFailure
 from ..lmi.augmented import as_degree, augmented_system
 from ..lmi.data import window_data
@@ -49,7 +49,7 @@ class Designer:
                  uncertainty=None, solver: str = DEFAULT_SOLVER, engine: str = "auto",
                  options=None, degree: int = 0, multipliers: str = "block"):
         self.system = system
-        self.r = as_positive(r, "r")
+        self.r = check_delay(r)
         self.supply = supply or SupplyRate.l2_gain()
         self.uncertainty = uncertainty
         self.degree, self.multipliers = as_degree(degree, allow_auto=False), multipliers

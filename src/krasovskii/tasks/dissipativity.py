@@ -8,13 +8,13 @@ import numpy as np
 
 from dataclasses import replace
 
-from .._validate import as_matrix, as_positive
+from .._validate import as_matrix
 from ..errors import KrasovskiiError, SolverFailure
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
-from .checks import gain_check, spectral_check
+from .checks import check_delay, gain_check, spectral_check
 from .degree import check_program_size
 from .floors import gamma_floor
 from .results import DissipativityResult, Verdict
@@ -207,7 +207,7 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         ``gamma`` is the smallest certified L2 gain bound (L2 supply), ``certified`` whether
         every block re-checked in float64; ``gamma_floor`` = sigma_max(D2) for L2 supplies.
     """
-    r = as_positive(r, "r")
+    r = check_delay(r)
     solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     floor = gamma_floor(system, supply)
@@ -252,7 +252,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     :func:`analyze_dissipativity`; the floor is the worst admissible feedthrough as
     omega -> infinity (:func:`~krasovskii.tasks.floors.robust_feedthrough_floor`).
     """
-    r = as_positive(r, "r")
+    r = check_delay(r)
     solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     if K is None:

@@ -11,7 +11,7 @@ from ..errors import KrasovskiiError
 from ..lmi.analysis import stability_program
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.data import window_data
-from .checks import spectral_check
+from .checks import check_delay, spectral_check
 from .degree import auto_degrees, check_program_size
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
@@ -79,7 +79,7 @@ class StabilityTest:
         return self.program.decision_variables
 
     def __call__(self, r: float) -> AnalysisResult:
-        r = as_positive(r, "r")
+        r = check_delay(r)
         try:
             data = window_data(self.system, r, degree=self.degree).as_dict()
         except (KeyboardInterrupt, SystemExit):
@@ -178,7 +178,7 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
 
 
 def _auto_degree(system, r, max_degree, time_budget, kw):
-    r = as_positive(r, "r")
+    r = check_delay(r)
     degrees = auto_degrees(system, max_degree)
     # the largest program must fit the documented limits before any work starts
     compiled_test(system, degrees[-1], **kw)

@@ -214,6 +214,7 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     b = as_real(b, "to")
     if not b > a:
         raise ValidationError(f"to: expected a number greater than from={a:g}, got {b:g}")
+    limits.check("delay", b, "to")
     tol = as_positive(tol, "tol")
     limits.check_at_least("bisection_tol", tol / (abs(a) + abs(b)), "tol",
                           shown=f"{tol:g} / (|from| + |to|) = {tol / (abs(a) + abs(b)):.3g}")

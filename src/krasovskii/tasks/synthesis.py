@@ -25,7 +25,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .._display import progress_bar
-from .._validate import as_positive, as_real
+from .._validate import as_real
 from ..errors import KrasovskiiError, ValidationError
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
 from ..lmi.dissipative import theorem1_program
@@ -33,7 +33,7 @@ from ..lmi.robust import theorem2_program
 from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
-from .checks import gain_check, spectral_check
+from .checks import check_delay, gain_check, spectral_check
 from .designer import Designer, _gamma_of
 from .floors import gamma_floor
 from .results import SynthesisResult, Verdict
@@ -108,7 +108,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     if eps.shape != (rho,):
         raise ValidationError(f"eps: expected {rho} values (one per basis function), got {eps.size}")
     solver = check_solver(solver)
-    r = as_positive(r, "r")
+    r = check_delay(r)
     check_tuning_factors(system, r, eta1, eta2, eps)
     eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
     try:
