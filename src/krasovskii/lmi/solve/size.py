@@ -6,9 +6,14 @@ and the unit vectors themselves (N + 1) sum(rows x cols) floats; the conic matri
 built dense (rows x N).  Measured with :mod:`tracemalloc` on the stability program (49) +
 (52) of random systems with rho = 3, n = 8 and n = 10 (600 and 930 decision variables),
 the peak was 8 (N + 1) (sum rows x cols + 3.4 sum k^2) bytes within 1 %; the estimate
-below uses 4 in place of 3.4.  A 40 x 40 system (14,520 decision variables, a block of
-order 200) would need ~2e10 bytes: refused by the limit ``sdp_memory`` in a line, instead
-of being killed at 24 GB.
+below uses 4 in place of 3.4, and adds 32 bytes per entry of the conic matrix (rows x N)
+for the solver's copies and factorisation, which :mod:`tracemalloc` does not see.
+Checked against the resident memory of a whole run: a 40 x 40 system without kernel
+(rho = 1, 4,880 decision variables, blocks up to order 120), run with ``--force``, peaked
+at 6.3 GB of RSS (7 min; ~0.3 GB of it the interpreter), estimate 6.0e9 bytes.  With
+rho = 3 (14,520 decision variables, a block of order 200) the estimate is 5.1e10 bytes:
+refused by the limit ``sdp_memory`` in a line, and beyond the machine's memory refused
+even with ``--force``, instead of being killed at 24 GB.
 
 The cvxpy engine's compilation is of the same order (its coefficient tensors have a
 column per decision variable and a row per entry of every block), so the same estimate is
@@ -29,6 +34,9 @@ __all__ = ["SDPSize", "sdp_size", "check_sdp_size"]
 
 #: floats per entry of a block in the batch evaluation (temporaries included), measured
 _BLOCK_FACTOR = 4.0
+#: bytes per entry of the (dense) conic matrix A, rows x N: our dense copy (8), the
+#: solver's sparse copy with its indices (16) and its KKT factorisation (~8)
+_SOLVER_BYTES = 32.0
 
 
 @dataclass(frozen=True)
@@ -72,7 +80,7 @@ def sdp_size(program: LMIProgram, data: dict) -> SDPSize:
     rows = sum(k * (k + 1) // 2 for k in orders)
     entries = sum(int(np.prod(v.shape)) for v in program.variables)
     mem = 8.0 * (N + 1) * (entries + _BLOCK_FACTOR * sum(k * k for k in orders)) \
-        + 8.0 * rows * (N + 1)
+        + _SOLVER_BYTES * rows * (N + 1)
     return SDPSize(variables=N, block_orders=orders, rows=rows, memory_bytes=mem)
 
 
