@@ -50,10 +50,10 @@ TOKENS = st.sampled_from(["nan", "inf", "-inf", "1e400", "true", '"x"', "[]", "[
 
 
 def _number_text(draw, hostile):
-    kind = draw(st.integers(0, 9))
+    kind = draw(st.integers(0, 9 if hostile else 59))
     if hostile and kind == 0:
         return draw(TOKENS)
-    if kind <= 2:
+    if kind <= 2:  # hostile files: 3 entries in 10 extreme; ordinary files: 1 in 20
         return repr(draw(EXTREME))
     return repr(draw(ORDINARY))
 
@@ -118,7 +118,8 @@ def system_file(draw):
     return "\n".join(lines) + "\n"
 
 
-DELAYS = ["0.13", "1", "0.3", "2.5", "1e-3", "1e5", "1e12", "-1", "nan", "foo", "0"]
+DELAYS = ["0.13", "1", "0.3", "2.5", "0.13", "1", "0.5", "1e-3", "1e5", "1e12", "-1", "nan", "foo",
+          "0"]
 
 
 @st.composite
@@ -190,7 +191,12 @@ def judge_case(argv, code, out, err):
             if not d.get("complete", False) or not d["abscissa"] < 0:
                 problems.append("roots: stable without a complete judge")
         if argv[0] == "stability" and d.get("certified"):
+            # the LMI certificate is a proof of its own; the spectral judge may be unknown
+            # (then the message says so), but never contradict it
             a = d.get("spectral_abscissa")
-            if a is None or not a < 0:
+            if a is None:
+                if "spectrum unknown" not in d.get("message", ""):
+                    problems.append("stability certified, spectrum missing without a reason")
+            elif not a < 0:
                 problems.append(f"stability certified with spectral abscissa {a}")
     return problems

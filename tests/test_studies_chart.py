@@ -241,7 +241,7 @@ def test_chart_command_json_and_plot(tmp_path, capsys):
                                              "encrypted"),
     (["--scheduler", "tls://10.1.2.3:8786"], "needs TLS credentials"),
     (["--scheduler", "http://x:1"], "expected the scheme tls://"),
-    (["--gain", "[[1, 2]]"], "--gain: expected shape"),
+    (["--gain", "[[1, 2]]"], "--gain: the system has no control input"),
 ])
 def test_chart_bad_input_is_one_line_exit_2(extra, match, tmp_path, capsys):
     args = ["chart", EX41, "--delay", "0.1:0.2:3", "--param", "A1[0,0]=0.3:0.4:2",
@@ -272,6 +272,8 @@ def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypa
     run = chart_study(ex41_system, np.linspace(0.1, 0.16, 8), "A1[0,0]", [0.3, 0.395],
                       judge="lmi", chunks=(4, 2), client="serial")
     assert run.dataset["certified"].values.sum() > 0
-    assert len(made) == 2 * 2  # two chunks x two parameter values, for 16 points
+    # two chunks x two parameter values, for 16 points, plus the one up-front check of the
+    # program (its size limits) before any chunk is scheduled
+    assert len(made) == 2 * 2 + 1
     assert np.all(np.isnan(run.dataset["abscissa"].values))  # the roots were not asked for
     assert run.to_dict()["stable_points"] is None

@@ -79,15 +79,16 @@ def test_population_gains_include_the_limit_and_stay_below_the_certificate(popul
                                                                         ex422_file):
     ds = population.dataset
     g, f = ds["l2_gain"].values, ds["feedthrough"].values
-    assert np.all(np.isfinite(g)) and population.unstable_samples == 0
+    assert np.all(np.isfinite(g)) and population.not_stable_samples == 0
     assert np.all(g >= f)                      # the w -> inf limit is part of every gain
     assert population.worst_l2_gain == g.max()
     assert population.worst_l2_gain > 0.28
     # the worst admissible feedthrough is a floor under the set's worst gain, not a ceiling
     # of the samples: each gain approaches its limit from above (peaks near w ~ 1e3)
     assert population.feedthrough_sup >= f.max()
-    # the certified robust gamma of the paper's K (Remark 9) bounds every sample
-    assert population.certified_gamma == pytest.approx(0.4578, abs=1e-3)
+    # the certified robust gamma of the paper's K (Remark 9) bounds every sample; with one
+    # multiplier per uncertainty block it is at most the single-multiplier (67) value 0.4578
+    assert population.certified_gamma <= 0.4578 + 1e-3
     assert population.worst_l2_gain < population.certified_gamma
     assert population.worst_abscissa < 0
     # the nominal closed loop: at least its feedthrough sigma_max(D2), below the certificate
@@ -138,7 +139,7 @@ def test_montecarlo_command_and_its_reproducer(tmp_path, capsys):
 @pytest.mark.parametrize("args, match", [
     (["--samples", "0"], "--samples: expected a positive integer"),
     (["--samples", "200000"], "--samples: 200000 exceeds the limit 100000.*--force"),
-    (["--gain", "[[1]]"], "--gain: expected shape"),
+    (["--gain", "[[1]]"], "--gain: expected a (numeric )?1 x 2 matrix"),
     (["--seed", "-1"], "--seed: expected an integer >= 0"),
 ])
 def test_montecarlo_bad_input_is_one_line_exit_2(args, match, tmp_path, capsys):

@@ -69,6 +69,10 @@ class CertifyResult:
             mark = "" if w["agrees"] else "  (best reached)"
             lines.append(f"{sp:>25}  {ce:>25}  {w['degree']:>6}  {w['decision_variables']:>5}  "
                          f"{w['time_s']:>6.2f}s{mark}")
+            if "proven" in w:
+                lines.append(f"{'':>25}  {w['proof_verdict']}: {100 * w['proven_fraction']:.2f} % "
+                             f"proved in {len(w['proven'])} piece(s)"
+                             + "".join(f"\n{'':>27}[{a!r}, {b!r}]" for a, b in w["proven"]))
         lines.append(f"wall time {self.wall_time_s:.2f} s; evaluations: roots "
                      f"{self.spectral_evaluations}, LMIs {self.lmi_evaluations}")
         return "\n".join(lines)
@@ -111,7 +115,8 @@ def _certify_window(ok, lo, hi, tol, previous):
 @with_single_threaded_blas
 def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-5,
                     max_degree: int = MAX_AUTO_DEGREE, grid=None, solver: str = "CLARABEL",
-                    progress: bool = False) -> CertifyResult:
+                    progress: bool = False, prove: bool = False,
+                    literals=None) -> CertifyResult:
     """Find the stability windows of ``system`` in [a, b] and certify each by the LMIs.
 
     Parameters
@@ -123,6 +128,13 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
         a degree is enough when both certified ends are within ``tol`` of the spectral.
     max_degree : int
         The highest Legendre degree tried (:mod:`krasovskii.lmi.augmented`).
+    prove : bool
+        Prove each spectral window stable for every delay in it, as far as possible, at
+        the window's degree (:func:`krasovskii.proofs.prove_windows`): each window gets
+        ``proven`` (the proved [a, b] pieces), ``proven_fraction``, ``proof_verdict``
+        ("proved stable" when all of it is) and ``proof``.
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``).
 
     Returns
     -------
@@ -159,6 +171,13 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
                         "decision_variables": int(judge(used).judge.info()["decision_variables"]),
                         "time_s": time.perf_counter() - t1, "agrees": agrees,
                         "degrees_tried": tried})
+    if prove and windows:
+        from ..proofs import prove_windows
+        proofs = prove_windows(system, [tuple(w["spectral"]) for w in windows],
+                               literals=literals, solver=solver,
+                               degree=[w["degree"] for w in windows])
+        for w, p in zip(windows, proofs):
+            w.update({k: v for k, v in p.to_dict().items() if k != "interval"})
     return CertifyResult(windows=windows, a=spec.a, b=spec.b, tol=tol, max_degree=max_degree,
                          wall_time_s=time.perf_counter() - t0,
                          spectral_evaluations=spec.evaluations,

@@ -174,11 +174,24 @@ def _with_checks(res, system, r, robust=False):
     return res
 
 
+def _proved(res, system, r, solved, supply, literals, **kw):
+    """Attach the ball-arithmetic proof of the solved program of ``res``'s degree."""
+    from ..proofs import GainProof, prove_dissipativity_solution
+    if not res.feasible or solved is None:
+        return replace(res, proof=GainProof(False, "no certificate", None,
+                                            "the LMIs were not certified: nothing to prove",
+                                            0.0))
+    program, sol, data, T = solved
+    return replace(res, proof=prove_dissipativity_solution(
+        system, r, program, sol, supply, data=data, T=T, literals=literals, **kw))
+
+
 def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
                           solver: str = DEFAULT_SOLVER, engine: str = "auto",
                           options=None, check: bool = True, degree=0,
                           max_degree: int = MAX_AUTO_DEGREE,
-                          time_budget: Optional[float] = None) -> DissipativityResult:
+                          time_budget: Optional[float] = None, prove: bool = False,
+                          literals=None) -> DissipativityResult:
     """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
 
     Parameters
@@ -200,6 +213,12 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         paper's).  ``"auto"``: 0, 1, ... until gamma reaches its floor sigma_max(D2)
         within 0.1 %, stops improving, ``max_degree`` or ``time_budget`` seconds (for a
         fixed supply: until certified).
+    prove : bool
+        Re-check the certificate of the degree used in ball arithmetic on the exact model
+        (``result.proof``, a :class:`~krasovskii.proofs.GainProof`: "gamma is an upper
+        bound on the L2 gain").
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``, or an exact closed loop).
 
     Returns
     -------
@@ -211,13 +230,15 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
     solver = check_solver(solver)
     supply = supply or SupplyRate.l2_gain()
     floor = gamma_floor(system, supply)
+    solved = {}  # degree -> (program, solution, data, T), for the proof
 
     def run_at(d):
         lsys = augmented_system(system, d)
         program = dissipativity_program(lsys, supply)
         check_program_size(program, d)
         try:
-            data = window_data(system, r, degree=d).as_dict()
+            wd = window_data(system, r, degree=d)
+            data = wd.as_dict()
         except (KrasovskiiError, KeyboardInterrupt, SystemExit):
             raise
         except Exception as exc:  # ill-scaled data: a status, not a crash
@@ -229,11 +250,14 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
                 supply, data, solver=solver, engine=engine, options=options)
         except SolverFailure as exc:
             return replace(_failure(program, r, supply, exc, "(33), (49)"), degree=d)
+        solved[d] = (program, sol, data, wd.T)
         return replace(result_from_solution(sol, program, r, supply, equations="(33), (49)"),
                        degree=d, degrees_tried=(d,))
 
     res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
     res = replace(res, gamma_floor=floor)
+    if prove:
+        res = _proved(res, system, r, solved.get(res.degree), supply, literals)
     return _with_checks(res, system, r) if check else res
 
 
@@ -243,7 +267,8 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
                                  options=None, check: bool = True, degree=0,
                                  max_degree: int = MAX_AUTO_DEGREE,
                                  time_budget: Optional[float] = None,
-                                 multipliers: str = "block") -> DissipativityResult:
+                                 multipliers: str = "block", prove: bool = False,
+                                 literals=None) -> DissipativityResult:
     """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
     Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop.
 
@@ -251,6 +276,8 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
     block by block), ``"single"`` the paper's one kappa.  ``degree`` as in
     :func:`analyze_dissipativity`; the floor is the worst admissible feedthrough as
     omega -> infinity (:func:`~krasovskii.tasks.floors.robust_feedthrough_floor`).
+    ``prove`` and ``literals`` as in :func:`analyze_dissipativity` (the exact closed loop
+    is closed with the binary value of K).
     """
     r = check_delay(r)
     solver = check_solver(solver)
@@ -259,6 +286,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
         K = np.zeros((system.p, system.n))
     K = as_matrix(K, "K", (system.p, system.n))
     floor = gamma_floor(system, supply, uncertainty)
+    solved = {}  # degree -> (program, solution, data, T), for the proof
 
     def run_at(d):
         lsys = augmented_system(system, d)
@@ -282,12 +310,16 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
                 supply, data, solver=solver, engine=engine, options=options)
         except SolverFailure as exc:
             return replace(_failure(program, r, supply, exc, "(49), (67), (59)"), degree=d)
+        solved[d] = (program, sol, data, wd.T)
         return replace(result_from_solution(sol, program, r, supply,
                                             equations="(49), (67), (59)"),
                        degree=d, degrees_tried=(d,))
 
     res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
     res = replace(res, gamma_floor=floor)
+    if prove:
+        res = _proved(res, system, r, solved.get(res.degree), supply, literals, K=K,
+                      uncertainty=uncertainty)
     # the nominal closed loop is one member of the set: its roots and gain must comply
     return _with_checks(res, system.closed_loop(K), r, robust=True) if check else res
 

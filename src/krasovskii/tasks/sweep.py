@@ -105,9 +105,12 @@ class SweepResult:
     unknown_reason: str = ""
     #: what the judge reports about itself (LMI judge: degree, decision variables)
     judge_info: dict = field(default_factory=dict, repr=False)
+    #: per interval, its proof (:class:`~krasovskii.proofs.IntervalProof`) when asked
+    proofs: Optional[tuple] = None
 
     def to_dict(self) -> dict:
-        return {"intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
+        out = {} if self.proofs is None else {"proofs": [p.to_dict() for p in self.proofs]}
+        return {**out, "intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
                 "judge": self.judge, "evaluations": int(self.evaluations),
                 "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
                 "tol": self.tol,
@@ -122,6 +125,11 @@ class SweepResult:
             lines.append("  none found")
         for k, (lo, hi) in enumerate(self.intervals, 1):
             lines.append(f"  {k}: ({lo:.6f}, {hi:.6f})")
+            if self.proofs is not None:
+                p = self.proofs[k - 1]
+                lines.append(f"     {p.verdict}: {100 * p.proven_fraction:.2f} % proved in "
+                             f"{len(p.proven)} piece(s), {p.solves} solves, {p.time_s:.2f} s"
+                             + "".join(f"\n       [{a!r}, {b!r}]" for a, b in p.proven))
         if self.unknown:
             lines.append(f"  {len(self.unknown)} of the evaluated delays are unknown (read as "
                          f"not stable), first r = {min(self.unknown):g}: "
@@ -178,7 +186,8 @@ def _grid_size(a, b, grid):
 @with_single_threaded_blas
 def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
                         grid: Optional[int] = None, executor=None,
-                        progress: bool = False) -> SweepResult:
+                        progress: bool = False, prove: bool = False,
+                        literals=None) -> SweepResult:
     """Find the delays in [a, b] where ``judge`` says stable.
 
     Parameters
@@ -203,6 +212,13 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
         serial answer exactly from any of them.
     progress : bool
         Show a progress bar on a terminal (stderr), for the grid and the bisection phase.
+    prove : bool
+        Prove each interval found stable for every delay in it, as far as possible
+        (:func:`krasovskii.proofs.prove_windows`, at the judge's degree): ``result.proofs``
+        gives per interval the proved pieces and the proved fraction.  Needs a judge with
+        a ``system``.
+    literals : dict or ExactSystem, optional
+        The exact model for ``prove`` (``SystemFile.literals``).
 
     Returns
     -------
@@ -263,10 +279,28 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
             raise
         except Exception as exc:  # the explanation is a courtesy, never a crash
             reason = f"the judge could not say why ({type(exc).__name__}: {exc})"
+    proofs = _prove_intervals(judge, intervals, literals) if prove else None
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
                        boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
                        unknown=tuple(sorted(unknown)), unknown_reason=reason,
-                       judge_info=judge.info() if hasattr(judge, "info") else {})
+                       judge_info=judge.info() if hasattr(judge, "info") else {},
+                       proofs=proofs)
+
+
+def _prove_intervals(judge, intervals, literals):
+    """One :class:`~krasovskii.proofs.IntervalProof` per interval (a single delay: none)."""
+    from ..proofs import IntervalProof, prove_windows
+    system = getattr(judge, "system", None)
+    if system is None:
+        raise ValidationError("prove: the judge has no system to prove the intervals of")
+    degree = getattr(judge, "degree", 0)
+    degree = degree if isinstance(degree, int) else 0
+    wide = [(lo, hi) for lo, hi in intervals if hi > lo]
+    got = iter(prove_windows(system, wide, literals=literals, degree=degree,
+                             solver=getattr(judge, "solver_name", "CLARABEL")))
+    return tuple(next(got) if hi > lo else
+                 IntervalProof(lo, hi, message="a single delay: no interval to prove")
+                 for lo, hi in intervals)

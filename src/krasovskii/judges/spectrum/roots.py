@@ -246,7 +246,8 @@ def _ill_scaled(P, count, alpha_star, tol):
 
 
 def spectrum(system: DelaySystem, r: float, *, count: int = 6,
-             N: Optional[int] = None) -> SpectrumResult:
+             N: Optional[int] = None, validate: bool = False,
+             exact: Optional[dict] = None) -> SpectrumResult:
     """The rightmost characteristic roots of the open-loop system (u = w = 0).
 
     Pseudospectral (Chebyshev) collocation of the infinitesimal generator (Breda, Maset &
@@ -271,6 +272,10 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
         root bound certifies that no root to the right of the last one returned is missed
         (up to the cap of the module docstring).  Given, n (N + 1) is checked against the
         limits ``collocation_size`` and ``collocation_memory`` first.
+    validate, exact : bool, dict
+        Prove each root on the exact characteristic equation (see
+        :func:`~.validate.validated_result`; ``exact`` its data, by default the model's
+        floats): a candidate that fails never sets the abscissa.
 
     Returns
     -------
@@ -297,10 +302,12 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     roots.setflags(write=False)
     res.setflags(write=False)
     abscissa = float(roots[0].real) if roots.size else float("nan")
-    return SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(out.dropped),
-                          residuals=res, N=int(out.N), r=float(out.r),
-                          complete=bool(out.complete), verdict=out.verdict,
-                          reason=out.reason)
+    result = SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(out.dropped),
+                            residuals=res, N=int(out.N), r=float(out.r),
+                            complete=bool(out.complete), verdict=out.verdict,
+                            reason=out.reason)
+    from .validate import validated_result
+    return validated_result(system, result, exact) if validate else result
 
 
 def spectral_verdict(system: DelaySystem, r: float, *,

@@ -1,7 +1,7 @@
 """``krasovskii certify``: stability windows found by the roots, proved by the LMIs at the
 smallest Legendre degree that reaches them."""
 
-from ..arguments import CLIError, add_common, count, load, number, positive, progress
+from ..arguments import CLIError, add_common, add_prove, count, load, number, positive, progress
 
 
 def register(sub):
@@ -20,6 +20,8 @@ def register(sub):
     sp.add_argument("--grid", type=count, default=None, metavar="N",
                     help="coarse grid points of the spectral sweep (default: spacing 0.01, at "
                          "least 101 points)")
+    add_prove(sp, "each window stable for every delay in it (JSON per window: proven, "
+                  "proven_fraction, proof_verdict)")
 
 
 def run(args):
@@ -30,5 +32,5 @@ def run(args):
         raise CLIError(f"--to: expected a number greater than --from={args.a:g}, got {args.b:g}")
     res = certify_windows(sf.system, args.a, args.b, tol=args.tol, max_degree=max_degree(args),
                           grid=args.grid, solver=args.solver,
-                          progress=progress(args))
+                          progress=progress(args), prove=args.prove, literals=sf.literals)
     return res.to_dict(), str(res)

@@ -1,8 +1,8 @@
 """``krasovskii dissipativity``: the LMIs (33)+(49) of a system or a closed loop."""
 
-from ..arguments import (add_common, add_degree, add_gain, check_outputs, closed_loop, delay, load,
-                         max_degree)
-from ._common import gain_lines
+from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
+                         delay, load, max_degree)
+from ._common import gain_lines, proof_model
 
 
 def register(sub):
@@ -13,6 +13,7 @@ def register(sub):
     add_common(sp)
     add_gain(sp)
     add_degree(sp)
+    add_prove(sp, "the certificate (gamma an upper bound on the L2 gain)")
 
 
 def run(args):
@@ -22,7 +23,8 @@ def run(args):
     system, g = closed_loop(args, sf)
     res = analyze_dissipativity(system, delay(args, sf, g), supply=sf.supply,
                                 solver=args.solver, degree=args.degree,
-                                max_degree=max_degree(args), time_budget=args.time_budget)
+                                max_degree=max_degree(args), time_budget=args.time_budget,
+                                prove=args.prove, literals=proof_model(args, sf, g))
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()

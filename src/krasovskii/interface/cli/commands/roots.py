@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_gain, check_outputs, closed_loop, count, delay, load,
                          wrote)
-from ._common import gain_lines
+from ._common import gain_lines, proof_model
 
 
 def register(sub):
@@ -17,6 +17,10 @@ def register(sub):
                     help="how many roots, rightmost first, whole conjugate pairs (default: 6)")
     sp.add_argument("--plot", metavar="FILE.png",
                     help="draw the roots in the complex plane (default: no plot)")
+    sp.add_argument("--no-validate", action="store_true",
+                    help="skip the proof of each root on the exact characteristic equation "
+                         "(default: validate; JSON: validated, enclosure_radius, "
+                         "abscissa_validated, unvalidated)")
 
 
 def whole_pairs(res, k: int):
@@ -42,6 +46,11 @@ def run(args):
     system, g = closed_loop(args, sf)
     r = delay(args, sf, g)
     res = whole_pairs(spectrum(system, r, count=args.count + 1), args.count)
+    if not args.no_validate:  # on the file's exact numbers, when the model can be made exact
+        from ....judges.spectrum.validate import validated_result
+        from ....proofs import characteristic_data
+        res = validated_result(system, res, characteristic_data(system, r,
+                                                                proof_model(args, sf, g)))
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()

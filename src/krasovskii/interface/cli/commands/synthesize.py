@@ -1,7 +1,7 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
-from ..arguments import (GAIN_FILE_FORMAT, CLIError, add_common, add_degree, check_outputs, delay,
-                         finite, floats, load, max_degree, progress, wrote)
+from ..arguments import (GAIN_FILE_FORMAT, CLIError, add_common, add_degree, add_prove, check_outputs,
+                         delay, finite, floats, load, max_degree, progress, wrote)
 
 
 def register(sub):
@@ -31,6 +31,7 @@ def register(sub):
     sp.add_argument("--multipliers", choices=("block", "single"), default="block",
                     help="Lemma 6 with one multiplier per uncertainty block, or the paper's "
                          "single kappa (default: block)")
+    add_prove(sp, "gamma an upper bound on the closed loop's L2 gain")
 
 
 def gain_file_payload(res, source: str) -> dict:
@@ -52,7 +53,7 @@ def run(args):
                      eta1=args.eta1, eta2=args.eta2, eps=args.eps, tune=args.tune,
                      solver=args.solver, progress=progress(args), degree=args.degree,
                      max_degree=max_degree(args), time_budget=args.time_budget,
-                     multipliers=args.multipliers)
+                     multipliers=args.multipliers, prove=args.prove, literals=sf.literals)
     payload, text = res.to_dict(), str(res)
     if args.save and res.K is None:  # an infeasible design is an answer, not an error
         import sys
