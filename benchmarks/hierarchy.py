@@ -63,7 +63,7 @@ def ratio(system, degree=4, count=25):
 
 
 def sweep(system, cvxpy_ms=None):
-    judge = LMIJudge(system, degree=4)
+    judge = LMIJudge(system, degree=4, reuse=True)  # as the serial command-line sweep
     t0, c0 = time.perf_counter(), time.process_time()
     res = stability_intervals(judge, 0.1, 7.0, tol=1e-6)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
