@@ -12,9 +12,10 @@ Prints one table:
 * root validation alone for the six roots of Example 4.1 at 0.3 and of Example 4.2.1;
 * the gamma proofs of Examples 4.2.1 and 4.2.2 (``prove_design``: the analysis solve and
   its ball re-check);
-* the five-window proof of Example 4.1 over [0.01, 2.6] (the sweep's intervals, each
-  proved by :func:`krasovskii.proofs.prove_windows`) -- the issue's bound is 60 s --
-  with the proved fraction of each exact window.
+* the five-window proof of Example 4.1 over [0.01, 2.6] (``certify --prove``: the
+  spectral windows, each proved by :func:`krasovskii.proofs.prove_windows`) -- the
+  issue's bound is 60 s -- with the proved fraction of each exact window, and the same
+  for ``sweep --prove``.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from krasovskii.judges.spectrum import spectrum
 from krasovskii.judges.spectrum.validate import validate_roots
 from krasovskii.lmi.data import window_data
 from krasovskii.proofs import (ProofContext, characteristic_data, exact_system, prove_program,
-                               prove_stability, prove_windows)
+                               prove_stability)
+from krasovskii.tasks.certify import certify_windows
 from krasovskii.tasks.gain_proof import prove_design
 from krasovskii.tasks.stability import StabilityTest
 from krasovskii.tasks.sweep import LMIJudge, stability_intervals
@@ -93,19 +95,28 @@ def main():
                      f"proved={gp.proved}, gamma={syn.gamma:.6g}, "
                      f"min pivot >= {gp.certificate.min_pivot_lower_bound:.3g}"))
     t0 = time.perf_counter()
-    sweep = stability_intervals(LMIJudge(s), 0.01, 2.6)
-    t_sweep = time.perf_counter() - t0
+    cert = certify_windows(s, 0.01, 2.6)
+    t_cert = time.perf_counter() - t0
     t0 = time.perf_counter()
-    proofs = prove_windows(s, sweep.intervals, literals=ex41.literals)
-    t_win = time.perf_counter() - t0
+    certp = certify_windows(s, 0.01, 2.6, prove=True, literals=ex41.literals)
+    t_certp = time.perf_counter() - t0
     exact = paper.exact_intervals_4_1(5)
-    fr = [sum(b - a for a, b in p.proven) / (hi - lo) for p, (lo, hi) in zip(proofs, exact)]
-    inside = all(lo < a < b < hi for p, (lo, hi) in zip(proofs, exact) for a, b in p.proven)
-    rows.append(("4.1 sweep [0.01, 2.6] (float, LMI judge)", t_sweep,
-                 f"{len(sweep.intervals)} intervals"))
-    rows.append(("4.1 five-window interval proof", t_win,
-                 f"{sum(p.solves for p in proofs)} solves; proved fraction of each exact "
-                 f"window: {', '.join(f'{100 * f:.3f} %' for f in fr)}; inside: {inside}"))
+    fr = [sum(b - a for a, b in w["proven"]) / (hi - lo)
+          for w, (lo, hi) in zip(certp.windows, exact)]
+    inside = all(lo < a < b < hi for w, (lo, hi) in zip(certp.windows, exact)
+                 for a, b in w["proven"])
+    t_proofs = sum(w["proof"]["time_s"] for w in certp.windows)
+    rows.append(("4.1 certify [0.01, 2.6] (float)", t_cert, f"{len(cert.windows)} windows"))
+    rows.append(("4.1 certify [0.01, 2.6] --prove (five windows)", t_certp,
+                 f"proofs {t_proofs:.2f} s, {sum(w['solves'] for w in certp.windows)} solves; "
+                 f"proved fraction of each exact window: "
+                 f"{', '.join(f'{100 * f:.3f} %' for f in fr)}; inside: {inside}"))
+    t0 = time.perf_counter()
+    sweep = stability_intervals(LMIJudge(s), 0.01, 2.6, prove=True, literals=ex41.literals)
+    t_sweep = time.perf_counter() - t0
+    rows.append(("4.1 sweep [0.01, 2.6] --prove (LMI judge)", t_sweep,
+                 f"{len(sweep.intervals)} intervals, proved fractions "
+                 f"{', '.join(f'{100 * p.proven_fraction:.2f} %' for p in sweep.proofs)}"))
     w = max(len(r[0]) for r in rows)
     print(f"{'case'.ljust(w)}  {'time':>10}  note")
     print("-" * (w + 60))
