@@ -30,6 +30,8 @@ _LAZY = {
     "l2_gain": ("judges.frequency", "l2_gain"),
     "frequency_response": ("judges.frequency", "frequency_response"),
     "stability_intervals": ("tasks.sweep", "stability_intervals"),
+    "stability_chart": ("studies.chart", "stability_chart"),
+    "monte_carlo": ("studies.montecarlo", "monte_carlo"),
     "simulate": ("judges.simulation", "simulate"),
     "read_system_file": ("interface.files", "read_system_file"),
     "KrasovskiiError": ("errors", "KrasovskiiError"),

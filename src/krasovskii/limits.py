@@ -85,7 +85,7 @@ _TABLE = [
     Limit("entry_magnitude", 1e8,
           "the magnitude of a model entry: A1..D2, A1 + B1 K, the basis M and m(0), kernel "
           "coefficients and rates, uncertainty matrices, supply J matrices and sector bounds",
-          soft=False),
+          soft=True),
     Limit("basis_size", 40, "kernel basis functions rho (given or derived)", soft=True),
     Limit("kernel_growth", 1e12,
           "the growth max ||m(tau)|| / ||m(0)|| of the kernel basis over [-r, 0] (33 points), "
@@ -107,6 +107,10 @@ _TABLE = [
     Limit("delay_norm", 1e4, "(||A1|| + ||A2|| + ||A3|| r) r, which sets the collocation size",
           soft=False),
     Limit("grid_points", 100_000, "coarse grid points of a sweep", soft=True),
+    Limit("chart_points", 1_000_000, "grid points of a stability chart (delays x values)",
+          soft=True),
+    Limit("montecarlo_samples", 100_000, "samples of a Monte Carlo robustness study",
+          soft=True),
     Limit("bisection_tol", 1e-13, "--tol relative to the sweep interval (|B| + |A|)",
           soft=False),
     Limit("root_count", 200, "characteristic roots asked for (--count)", soft=False),
@@ -115,7 +119,7 @@ _TABLE = [
           "estimated memory of one collocation eigenvalue problem, 24 (n (N + 1))^2",
           soft=False, unit=" bytes"),
     Limit("quadrature_size", 200_000,
-          "quadrature nodes of one kernel integral on [-r, 0] (about N + 1.5 r max|eig M|)",
+          "quadrature nodes of one kernel integral on [-r, 0] (about 2 r max|eig M| + N)",
           soft=True),
     Limit("frequency_points", 2_000_000, "frequencies evaluated by one L2-gain search",
           soft=True),
