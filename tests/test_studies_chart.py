@@ -162,6 +162,7 @@ def test_store_resume_refusal_and_no_code_on_reading(ex41_system, tmp_path):
                     client="serial")
     other = tmp_path / "not_a_store.zarr"
     other.mkdir()
+    (other / "notes.txt").write_text("mine")  # an empty folder would be used; this one not
     with pytest.raises(ValidationError, match="is not a krasovskii study store"):
         chart_study(ex41_system, rs, "A1[0,0]", ps, store=other, client="serial")
     # a codec outside the list (here: a pickle filter) is refused before any chunk is read
@@ -272,6 +273,8 @@ def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypa
     run = chart_study(ex41_system, np.linspace(0.1, 0.16, 8), "A1[0,0]", [0.3, 0.395],
                       judge="lmi", chunks=(4, 2), client="serial")
     assert run.dataset["certified"].values.sum() > 0
-    assert len(made) == 2 * 2  # two chunks x two parameter values, for 16 points
+    # one compile up front (the base system: its size limits fire before any work), then
+    # one per chunk and parameter value -- two chunks x two values -- for 16 points
+    assert len(made) == 1 + 2 * 2
     assert np.all(np.isnan(run.dataset["abscissa"].values))  # the roots were not asked for
     assert run.to_dict()["stable_points"] is None

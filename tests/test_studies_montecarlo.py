@@ -139,7 +139,7 @@ def test_montecarlo_command_and_its_reproducer(tmp_path, capsys):
 @pytest.mark.parametrize("args, match", [
     (["--samples", "0"], "--samples: expected a positive integer"),
     (["--samples", "200000"], "--samples: 200000 exceeds the limit 100000.*--force"),
-    (["--gain", "[[1]]"], "--gain: expected a numeric 1 x 2 matrix"),
+    (["--gain", "[[1]]"], "--gain: expected a 1 x 2 matrix"),
     (["--seed", "-1"], "--seed: expected an integer >= 0"),
 ])
 def test_montecarlo_bad_input_is_one_line_exit_2(args, match, tmp_path, capsys):

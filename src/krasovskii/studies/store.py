@@ -147,7 +147,9 @@ class ZarrStore(_Base):
         import zarr
         self.path = os.fspath(path)
         self.field = field
-        if os.path.exists(self.path):
+        fresh = not os.path.exists(self.path) or (os.path.isdir(self.path)
+                                                  and not os.listdir(self.path))
+        if not fresh:  # an empty folder (e.g. made by the command line's checks) is new
             self._group = self._open_existing(zarr)
         else:
             self._group = self._create(zarr)
