@@ -102,3 +102,23 @@ def test_an_existing_loopback_cluster_is_used_through_its_address():
                       host="127.0.0.1", dashboard_address="127.0.0.1:0") as cl:
         with client_context(scheduler=cl.scheduler_address, timeout=5) as c:
             assert c.submit(abs, -4).result() == 4
+
+
+def test_worker_processes_bind_localhost_and_give_the_serial_chart(ex41_system):
+    import numpy as np
+    import xarray as xr
+
+    from krasovskii.studies import stability_chart
+    with client_context(processes=True, threads=2) as c:
+        procs = [psutil.Process(os.getpid())] + psutil.Process(os.getpid()).children(
+            recursive=True)
+        addrs = [conn.laddr for p in procs for conn in p.net_connections(kind="inet")
+                 if conn.status == psutil.CONN_LISTEN]
+        assert len(procs) >= 3 and addrs
+        assert all(a.ip in ("127.0.0.1", "::1") for a in addrs), addrs
+        assert c.scheduler_info()["address"].startswith("tcp://127.0.0.1:")
+        kw = dict(judge="both", chunks=(5, 1))
+        rs, ps = np.linspace(0.05, 0.3, 10), [0.3, 0.395]
+        xr.testing.assert_identical(stability_chart(ex41_system, rs, "A1[0,0]", ps, client=c, **kw),
+                                    stability_chart(ex41_system, rs, "A1[0,0]", ps,
+                                                    client="serial", **kw))

@@ -11,6 +11,10 @@
   configuration (``distributed.comm.tls.*``).  Plain ``tcp://`` is accepted for a loopback
   address, and for another host only with ``insecure_local_network=True``
   (``--insecure-local-network``).  The workers need krasovskii installed.
+* **Worker processes** (``processes=True``, ``--processes``): the same on localhost, the
+  workers in processes of their own (TCP on 127.0.0.1 only).  On a 2-core machine the
+  thread workers are *slower* than serial for these judges (Python-heavy small matrices:
+  the GIL), the processes faster; see ``benchmarks/charts.py``.
 * **Serial**: ``client="serial"`` runs the chunks one after another in the calling thread
   (no Dask; for small studies, tests and benchmarks).
 
@@ -98,8 +102,8 @@ def embedded_cluster(*, workers: int = 1, threads: int = None, dashboard: bool =
                   processes=bool(processes), dashboard_address=http,
                   scheduler_kwargs={"dashboard": bool(dashboard)},
                   worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-    if processes:
-        kwargs.update(host="127.0.0.1", protocol="tcp://")
+    if processes:  # every server binds 127.0.0.1: the workers' HTTP servers take their host
+        kwargs.update(host="127.0.0.1", protocol="tcp://", worker_dashboard_address=None)
     else:
         kwargs.update(worker_class=_local_worker_class())
     import warnings
@@ -199,12 +203,13 @@ def connect(address: str, *, security=None, tls_ca_file=None, tls_cert=None, tls
 
 @contextlib.contextmanager
 def dask_client(client=None, *, scheduler=None, dashboard: bool = False, workers: int = 1,
-                threads: int = None, **connect_options):
+                threads: int = None, processes: bool = False, **connect_options):
     """A context giving the client to run on, and closing what it opened.
 
     ``client``: a :class:`distributed.Client` (used as is), :data:`SERIAL`, or None: then
     ``scheduler`` (an address, see :func:`connect`) or, by default, an
-    :func:`embedded_cluster`.
+    :func:`embedded_cluster` (``processes=True``: ``threads`` worker processes of one
+    thread each, default one per core, instead of threads of this process).
     """
     if client is not None:
         if client != SERIAL and not hasattr(client, "submit"):
@@ -220,7 +225,11 @@ def dask_client(client=None, *, scheduler=None, dashboard: bool = False, workers
             c.close()
         return
     from distributed import Client
-    cluster = embedded_cluster(workers=workers, threads=threads, dashboard=dashboard)
+    if processes:
+        n = threads or _machine_threads()
+        cluster = embedded_cluster(workers=n, threads=1, dashboard=dashboard, processes=True)
+    else:
+        cluster = embedded_cluster(workers=workers, threads=threads, dashboard=dashboard)
     c = Client(cluster, set_as_default=False)
     if dashboard:
         sys.stderr.write(f"dask dashboard: {c.dashboard_link}\n")

@@ -34,7 +34,12 @@ def add_dask_options(sp):
     g.add_argument("--dashboard", action="store_true",
                    help="serve the embedded cluster's dashboard on http://127.0.0.1:8787")
     g.add_argument("--threads", type=count, default=None, metavar="N",
-                   help="worker threads of the embedded cluster (default: the cores available)")
+                   help="workers of the embedded cluster, threads (or processes with "
+                        "--processes) (default: the cores available)")
+    g.add_argument("--processes", action="store_true",
+                   help="the embedded cluster's workers in processes of their own, on "
+                        "127.0.0.1 (faster than threads for these judges on few cores; "
+                        "benchmarks/charts.py)")
 
 
 def dask_options(args) -> dict:
@@ -44,7 +49,7 @@ def dask_options(args) -> dict:
         connect = dict(tls_ca_file=args.tls_ca_file, tls_cert=args.tls_cert,
                        tls_key=args.tls_key, insecure_local_network=args.insecure_local_network,
                        timeout=args.connect_timeout, field="--scheduler")
-    elif args.threads is not None:
-        connect = {"threads": args.threads}
+    else:
+        connect = {"threads": args.threads, "processes": bool(args.processes)}
     return {"scheduler": args.scheduler or None, "dashboard": bool(args.dashboard),
             "connect_options": connect}
