@@ -183,7 +183,8 @@ def _cli(*args):
 
 def _done_count(store):
     d = Path(store) / "_progress" / "done"
-    return sum(1 for p in d.rglob("*") if p.is_file() and p.name != "zarr.json")
+    # chunk files are named by their index; a write in flight is a temporary file beside
+    return sum(1 for p in d.rglob("*") if p.is_file() and p.name.isdigit())
 
 
 def test_a_killed_run_resumes_to_the_identical_dataset(ex41_system, tmp_path, dask_client):
