@@ -121,9 +121,15 @@ def test_a_gain_entry_is_the_closed_loop(ex421_system):
 
 def test_degree_is_passed_through_only_when_the_lmi_layer_has_it(ex41_system):
     if degree_available():
-        ds = stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], judge="lmi", degree=1,
-                             client="serial")
-        assert bool(ds["certified"].values[0, 0]) and ds["degree"].values[0, 0] == 0
+        # the classic benchmark (stable for r < 6.1725814): degree 0 certifies up to 4.472,
+        # 1 up to 6.0593, 2 up to 6.1689 (the hierarchy measured independently, issue 8)
+        from krasovskii.interface.files import read_system_file
+        gkc = read_system_file(example_path("classic_gkc")).system
+        ds = stability_chart(gkc, [4.4, 5.0, 6.1, 6.2], "A1[1,1]", [-0.9], judge="both",
+                             degree=3, client="serial")
+        assert ds["degree"].values[:, 0].tolist() == [0, 1, 2, -1]
+        assert ds["certified"].values[:, 0].tolist() == [True, True, True, False]
+        assert ds["abscissa"].values[3, 0] > 0
     else:
         with pytest.raises(ValidationError, match="degree > 0 is not available"):
             stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], judge="lmi", degree=1,
