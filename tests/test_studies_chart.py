@@ -121,9 +121,15 @@ def test_a_gain_entry_is_the_closed_loop(ex421_system):
 
 def test_degree_is_passed_through_only_when_the_lmi_layer_has_it(ex41_system):
     if degree_available():
-        ds = stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], judge="lmi", degree=1,
-                             client="serial")
-        assert bool(ds["certified"].values[0, 0]) and ds["degree"].values[0, 0] == 0
+        # the classic benchmark (stable for r < 6.1725814): degree 0 certifies up to 4.472,
+        # 1 up to 6.0593, 2 up to 6.1689 (the hierarchy measured independently, issue 8)
+        from krasovskii.interface.files import read_system_file
+        gkc = read_system_file(example_path("classic_gkc")).system
+        ds = stability_chart(gkc, [4.4, 5.0, 6.1, 6.2], "A1[1,1]", [-0.9], judge="both",
+                             degree=3, client="serial")
+        assert ds["degree"].values[:, 0].tolist() == [0, 1, 2, -1]
+        assert ds["certified"].values[:, 0].tolist() == [True, True, True, False]
+        assert ds["abscissa"].values[3, 0] > 0
     else:
         with pytest.raises(ValidationError, match="degree > 0 is not available"):
             stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], judge="lmi", degree=1,
@@ -162,6 +168,7 @@ def test_store_resume_refusal_and_no_code_on_reading(ex41_system, tmp_path):
                     client="serial")
     other = tmp_path / "not_a_store.zarr"
     other.mkdir()
+    (other / "notes.txt").write_text("mine")  # an empty folder would be used; this one not
     with pytest.raises(ValidationError, match="is not a krasovskii study store"):
         chart_study(ex41_system, rs, "A1[0,0]", ps, store=other, client="serial")
     # a codec outside the list (here: a pickle filter) is refused before any chunk is read
@@ -182,7 +189,8 @@ def _cli(*args):
 
 def _done_count(store):
     d = Path(store) / "_progress" / "done"
-    return sum(1 for p in d.rglob("*") if p.is_file() and p.name != "zarr.json")
+    # chunk files are named by their index; a write in flight is a temporary file beside
+    return sum(1 for p in d.rglob("*") if p.is_file() and p.name.isdigit())
 
 
 def test_a_killed_run_resumes_to_the_identical_dataset(ex41_system, tmp_path, dask_client):

@@ -147,3 +147,23 @@ def test_a_failed_connection_leaves_no_client_for_the_garbage_collector():
     assert _io_loops() == before  # each failed client's event loop was stopped here
     assert not [o for o in gc.get_objects() if isinstance(o, Client) and id(o) not in old
                 and (o.status != "closed" or o._loop_runner._started)]
+
+
+def test_worker_processes_bind_localhost_and_give_the_serial_chart(ex41_system):
+    import numpy as np
+    import xarray as xr
+
+    from krasovskii.studies import stability_chart
+    with client_context(processes=True, threads=2) as c:
+        procs = [psutil.Process(os.getpid())] + psutil.Process(os.getpid()).children(
+            recursive=True)
+        addrs = [conn.laddr for p in procs for conn in p.net_connections(kind="inet")
+                 if conn.status == psutil.CONN_LISTEN]
+        assert len(procs) >= 3 and addrs
+        assert all(a.ip in ("127.0.0.1", "::1") for a in addrs), addrs
+        assert c.scheduler_info()["address"].startswith("tcp://127.0.0.1:")
+        kw = dict(judge="both", chunks=(5, 1))
+        rs, ps = np.linspace(0.05, 0.3, 10), [0.3, 0.395]
+        xr.testing.assert_identical(stability_chart(ex41_system, rs, "A1[0,0]", ps, client=c, **kw),
+                                    stability_chart(ex41_system, rs, "A1[0,0]", ps,
+                                                    client="serial", **kw))
