@@ -298,3 +298,26 @@ def test_gauss_legendre_matches_scipy(Q):
     for k in range(0, 2 * Q, max(1, Q // 4)):
         exact = 0.0 if k % 2 else 2.0 / (k + 1)
         assert abs(np.sum(w * x ** k) - exact) < 1e-13
+
+
+def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monkeypatch):
+    """``sweep --plot`` draws Figure 1 as a chart: the abscissa curve, the zero line and the
+    LMI windows shaded with the degree they were certified at (issue 9)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from krasovskii.interface import figures
+    seen = {}
+    real = figures.plot_abscissa_chart
+
+    def spy(system, a, b, **kw):
+        seen.update(kw, a=a, b=b)
+        return real(system, a, b, **{**kw, "points": 40})
+    monkeypatch.setattr(figures, "plot_abscissa_chart", spy)
+    png = tmp_path / "fig1.png"
+    code = main(["sweep", "example_4_1", "--from", "0.05", "--to", "0.3", "--judge", "lmi",
+                 "--degree", "1", "--plot", str(png)])
+    err = capsys.readouterr().err
+    assert code == 0 and png.stat().st_size > 5000 and "wrote the stability chart" in err
+    assert seen["degree"] == 1 and (seen["a"], seen["b"]) == (0.05, 0.3)
+    (lo, hi), = seen["windows"]  # the first window of (69): 0.103908 .. 0.157892
+    assert abs(lo - 0.103908) < 1e-3 and abs(hi - 0.157892) < 1e-3

@@ -25,7 +25,8 @@ def register(sub):
     sp.add_argument("--jobs", type=count, default=1, metavar="N",
                     help="worker processes (default: 1, serial)")
     sp.add_argument("--plot", metavar="FILE.png",
-                    help="draw the stability diagram (default: no plot)")
+                    help="draw the spectral abscissa against r, the LMI-certified windows shaded "
+                         "(with --judge lmi) (default: no plot)")
     add_degree(sp)
     add_prove(sp, "each interval stable for every delay in it")
 
@@ -75,8 +76,12 @@ def run(args):
                 f"(e.g. r = {gap[0]:.6g})")
             payload["hint"] = note
             text += "\nnote: " + note
-    if args.plot:
-        from ...plot import plot_stability_diagram
-        plot_stability_diagram(system, res, path=args.plot)
-        wrote(args.plot, "the stability diagram")
+    if args.plot:  # Figure 1 as a chart: the abscissa itself, the LMI windows shaded
+        from ...figures import format_gain, plot_abscissa_chart
+        lmi = args.judge == "lmi"
+        title = "Spectral abscissa against the delay" + (
+            "" if g is None else f", closed loop K = {format_gain(g.K)}")
+        plot_abscissa_chart(system, res.a, res.b, windows=res.intervals if lmi else None,
+                            degree=payload.get("degree") or 0, path=args.plot, title=title)
+        wrote(args.plot, "the stability chart")
     return payload, text
