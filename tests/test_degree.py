@@ -247,3 +247,24 @@ def test_certified_at_any_degree_implies_stable_and_gamma_above_the_gain(a1, a2,
             w = np.concatenate([[0.0], np.logspace(-2, 2, 80)])
             sampled = np.linalg.norm(transfer_function(s, r, 1j * w), 2, axis=(-2, -1)).max()
             assert dis.gamma >= sampled * (1 - 1e-6)
+
+
+def test_auto_reports_the_wall_time_of_every_degree_tried():
+    """``wall_time_s`` of an ``auto`` answer covers the whole search, not its last degree."""
+    from krasovskii.tasks.degree import auto_gamma
+    import dataclasses
+    import time as _t
+
+    @dataclasses.dataclass(frozen=True)
+    class R:
+        certified: bool
+        gamma: float
+        decision_variables: int = 1
+        wall_time_s: float = 0.0
+
+    def run_at(d):
+        _t.sleep(0.05)
+        return R(certified=True, gamma=1.0 / (d + 1), wall_time_s=0.05)
+    best, tried, hist = auto_gamma(run_at, [0, 1, 2])
+    assert tried == [0, 1, 2] and best.gamma == 1 / 3
+    assert best.wall_time_s >= 0.15 - 1e-3 and best.wall_time_s >= sum(h["time_s"] for h in hist)

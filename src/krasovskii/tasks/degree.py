@@ -64,9 +64,9 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
     Returns
     -------
     (best, tried, history)
-        The best certified result (the last one when none is certified), the degrees
-        tried, and one ``{"degree", "gamma", "certified", "decision_variables",
-        "time_s"}`` per degree.
+        The best certified result (the last one when none is certified) with its
+        ``wall_time_s`` the time of the whole search, the degrees tried, and one
+        ``{"degree", "gamma", "certified", "decision_variables", "time_s"}`` per degree.
     """
     t0 = time.perf_counter()
     best = last = None
@@ -93,7 +93,11 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
             prev = g if prev is None else min(prev, g)
         if time_budget is not None and time.perf_counter() - t0 > time_budget:
             break
-    return (best if best is not None else last), tried, history
+    out = best if best is not None else last
+    if hasattr(out, "wall_time_s"):
+        from dataclasses import replace
+        out = replace(out, wall_time_s=time.perf_counter() - t0)
+    return out, tried, history
 
 
 def synthesize_auto(synthesize, designer, system, r, args: dict):

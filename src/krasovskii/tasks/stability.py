@@ -206,15 +206,17 @@ def _auto_degree(system, r, max_degree, time_budget, kw):
     for d in degrees:
         res = compiled_test(system, d, **kw)(r)
         tried.append(d)
-        if res.feasible:
-            return replace(res, degrees_tried=tuple(tried))
+        if res.feasible:  # wall time: every degree tried, not only the last
+            return replace(res, degrees_tried=tuple(tried),
+                           wall_time_s=time.perf_counter() - t0)
         if time_budget is not None and time.perf_counter() - t0 > time_budget:
             break
     note = (f"not certified up to degree {tried[-1]} (degrees tried {tried}"
             + ("" if tried[-1] == degrees[-1] else f"; time budget {time_budget:g} s spent")
             + "); the LMIs can only prove stability, this is not a proof of instability. "
             f"Last: {res.message}")
-    return replace(res, degrees_tried=tuple(tried), message=note)
+    return replace(res, degrees_tried=tuple(tried), message=note,
+                   wall_time_s=time.perf_counter() - t0)
 
 
 _COMPILED = threading.local()
