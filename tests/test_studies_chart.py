@@ -266,6 +266,7 @@ def test_chart_bad_input_is_one_line_exit_2(extra, match, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("krasovskii: error: ")
     assert __import__("re").search(match, err), err
+    assert not (tmp_path / "x.zarr").exists()  # refused before a store (or folder) is made
 
 
 def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypatch):

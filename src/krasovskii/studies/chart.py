@@ -33,7 +33,7 @@ from .. import limits
 from .._threads import single_threaded_blas
 from ..errors import ValidationError
 from ..model.system import DelaySystem
-from .cluster import dask_client, require_dependencies, run_chunks
+from .cluster import require_dependencies, run_chunks, study_client
 from .spec import ParamEntry, check_gain, parse_entry
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -259,22 +259,25 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
     attrs = {"study": "stability chart", "judge": judge, "param": entry.name,
              "degree_max": degree, "spec_sha256": spec_hash(spec),
              "spec": json.dumps(spec, sort_keys=True)}
-    st = open_store(store, layout, ("r", entry.name), VARIABLES,
-                    {"r": rs, entry.name: ps}, attrs, field=f["store"])
-    todo = [k for k in range(layout.count) if not st.done[k]]
-    reused = layout.count - len(todo)
-    lifted = limits.is_lifted()
-    tasks = [ChartTask(k, system, entry, gain, rs[layout.region(k)[0]],
-                       ps[layout.region(k)[1]], judge, degree, solver, lifted) for k in todo]
+    with study_client(client, scheduler=scheduler, dashboard=dashboard,
+                      **(connect_options or {})) as get_client:  # a scheduler: reached first
+        st = open_store(store, layout, ("r", entry.name), VARIABLES,
+                        {"r": rs, entry.name: ps}, attrs, field=f["store"])
+        todo = [k for k in range(layout.count) if not st.done[k]]
+        reused = layout.count - len(todo)
+        lifted = limits.is_lifted()
+        tasks = [ChartTask(k, system, entry, gain, rs[layout.region(k)[0]],
+                           ps[layout.region(k)[1]], judge, degree, solver, lifted)
+                 for k in todo]
 
-    def write(res):
-        st.write(res["index"], {name: res[name] for name in ("abscissa", "certified", "degree")})
+        def write(res):
+            st.write(res["index"], {name: res[name]
+                                    for name in ("abscissa", "certified", "degree")})
 
-    if tasks:
-        with single_threaded_blas(), dask_client(
-                client, scheduler=scheduler, dashboard=dashboard,
-                **(connect_options or {})) as c:
-            run_chunks(c, chart_chunk, tasks, write, progress=progress, label="chart")
+        if tasks:
+            with single_threaded_blas():
+                run_chunks(get_client(), chart_chunk, tasks, write, progress=progress,
+                           label="chart")
     return ChartRun(dataset=st.dataset(), store=None if store is None else str(store),
                     points=int(rs.size * ps.size), chunks_computed=len(tasks),
                     chunks_reused=reused, wall_time_s=time.perf_counter() - t0, judge=judge,

@@ -33,8 +33,8 @@ import sys
 
 from ..errors import ValidationError
 
-__all__ = ["embedded_cluster", "connect", "dask_client", "run_chunks", "SERIAL",
-           "require_dependencies"]
+__all__ = ["embedded_cluster", "connect", "dask_client", "study_client", "run_chunks",
+           "SERIAL", "require_dependencies"]
 
 #: the ``client`` value that runs the chunks in the calling thread, without Dask
 SERIAL = "serial"
@@ -263,6 +263,28 @@ def dask_client(client=None, *, scheduler=None, dashboard: bool = False, workers
     finally:
         c.close()
         cluster.close()
+
+
+@contextlib.contextmanager
+def study_client(client=None, *, scheduler=None, **options):
+    """A context giving ``get()``, which returns the client a study runs on.
+
+    A given ``scheduler`` is reached at once, so that a bad or unreachable address fails
+    before a store is written; the embedded cluster (the default) starts only when
+    ``get()`` is first called, so a study resumed with nothing left to do starts none.
+    Everything opened is closed on exit (:func:`dask_client`).
+    """
+    with contextlib.ExitStack() as stack:
+        box = []
+
+        def get():
+            if not box:
+                box.append(stack.enter_context(dask_client(client, scheduler=scheduler,
+                                                           **options)))
+            return box[0]
+        if scheduler is not None:
+            get()
+        yield get
 
 
 def run_chunks(client, fn, tasks, on_result, *, progress: bool = False, label: str = "chunks"):

@@ -29,7 +29,7 @@ from .._threads import single_threaded_blas
 from .._validate import as_matrix, as_positive
 from ..errors import ValidationError
 from ..model.system import DelaySystem
-from .cluster import dask_client, require_dependencies, run_chunks
+from .cluster import require_dependencies, run_chunks, study_client
 from .sampling import feedthrough_supremum, geometry, sample_deltas
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -289,31 +289,32 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
              "sampler": "boundary: Q = polar factor of a Gaussian matrix; uniform: Q uniform "
                         "on ||Q|| <= 1 by rejection; Delta = C + N Q W (studies.sampling)",
              "spec_sha256": spec_hash(spec), "spec": json.dumps(spec, sort_keys=True)}
-    st = open_store(store, layout, ("sample",), variables,
-                    {"sample": np.arange(samples, dtype=np.int64)}, attrs,
-                    scalars=("certified_gamma", "nominal_l2_gain"), field=f["store"])
-    lifted = limits.is_lifted()
-    todo = [k for k in range(layout.count) if not st.done[k]]
-    tasks = []
-    if st.get_scalar("certified_gamma") is None:
-        tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted))
-    for k in todo:
-        reg = layout.region(k)[0]
-        tasks.append(SampleTask(k, system, uncertainty, K, r, seed, reg.start, reg.stop,
-                                bool(boundary), lifted))
+    with study_client(client, scheduler=scheduler, dashboard=dashboard,
+                      **(connect_options or {})) as get_client:  # a scheduler: reached first
+        st = open_store(store, layout, ("sample",), variables,
+                        {"sample": np.arange(samples, dtype=np.int64)}, attrs,
+                        scalars=("certified_gamma", "nominal_l2_gain"), field=f["store"])
+        lifted = limits.is_lifted()
+        todo = [k for k in range(layout.count) if not st.done[k]]
+        tasks = []
+        if st.get_scalar("certified_gamma") is None:
+            tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted))
+        for k in todo:
+            reg = layout.region(k)[0]
+            tasks.append(SampleTask(k, system, uncertainty, K, r, seed, reg.start, reg.stop,
+                                    bool(boundary), lifted))
 
-    def write(res):
-        if res["kind"] == "gamma":
-            st.put_scalar("nominal_l2_gain", res["nominal"])
-            st.put_scalar("certified_gamma", res["gamma"])
-        else:
-            st.write(res["index"], res["values"])
+        def write(res):
+            if res["kind"] == "gamma":
+                st.put_scalar("nominal_l2_gain", res["nominal"])
+                st.put_scalar("certified_gamma", res["gamma"])
+            else:
+                st.write(res["index"], res["values"])
 
-    if tasks:
-        with single_threaded_blas(), dask_client(client, scheduler=scheduler,
-                                                 dashboard=dashboard,
-                                                 **(connect_options or {})) as c:
-            run_chunks(c, _run, tasks, write, progress=progress, label="montecarlo")
+        if tasks:
+            with single_threaded_blas():
+                run_chunks(get_client(), _run, tasks, write, progress=progress,
+                           label="montecarlo")
     ds = st.dataset()
     sup, _ = feedthrough_supremum(system, uncertainty)
     return _summary(ds, system, uncertainty, K, r, samples, bool(boundary), seed, st, sup,
