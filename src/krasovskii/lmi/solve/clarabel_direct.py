@@ -287,6 +287,11 @@ class _DirectClarabel:
         settings.input_sparse_dropzeros = False
         if hasattr(settings, "chordal_decomposition_enable"):
             settings.chordal_decomposition_enable = False
+        if hasattr(settings, "max_threads"):
+            # one thread: Clarabel's automatic threading costs more than it gives on these
+            # small programs (degree-4 classic benchmark: 17.2 -> 13.1 ms a solve on 2
+            # cores, benchmarks/hierarchy.py), and Dask's thread workers need no more
+            settings.max_threads = 1
         P = sps.csc_matrix((self.nx, self.nx))
         return clarabel.DefaultSolver(P, q, Acsc, b, cones, settings).solve()
 
