@@ -462,3 +462,25 @@ def test_the_necessary_condition_agrees_with_the_solver(s421):
         assert _gamma_of(des.design(eta1=eta1, eta2=eta2, eps=e)) is None
     assert _gamma_of(des.design(eta1=1.0, eta2=0.0, eps=np.zeros(3))) == \
         pytest.approx(0.3467, abs=2e-4)  # PAPER-NOTES: Theorem 1, eta1 = 1
+
+
+def test_scs_solves_are_capped_in_time_unless_lifted(monkeypatch, ex41_system):
+    """A first-order solver may run 1e5 iterations (fuzz: 35 s for one synthesis): each SCS
+    solve stops at the documented ``scs_solve_time``; ``--force`` lifts the cap."""
+    import cvxpy as cp
+
+    from krasovskii import limits
+    from krasovskii.tasks.stability import analyze_stability
+    seen = []
+    real = cp.Problem.solve
+
+    def spy(self, *a, **kw):
+        seen.append(kw.get("time_limit_secs"))
+        return real(self, *a, **kw)
+    monkeypatch.setattr(cp.Problem, "solve", spy)
+    res = analyze_stability(ex41_system, 0.13, solver="SCS", check=False)
+    assert res.feasible and seen and set(seen) == {limits.value("scs_solve_time")}
+    seen.clear()
+    with limits.lifted():
+        analyze_stability(ex41_system, 0.13, solver="SCS", check=False)
+    assert seen and set(seen) == {None}

@@ -134,6 +134,8 @@ _TABLE = [
     Limit("sdp_variables", 20_000, "decision variables of one LMI program", soft=True),
     Limit("sdp_memory", 4e9, "estimated memory of one LMI program", soft=True,
           unit=" bytes"),
+    Limit("scs_solve_time", 5, "time one SCS solve may take: SCS stops there and the float64 "
+          "re-check of its answer decides (not a failure)", soft=True, unit=" s"),
 ]
 
 #: every limit by name

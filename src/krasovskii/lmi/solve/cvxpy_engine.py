@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from ... import limits
 from ...errors import SolverFailure
 from ..blocks import CVXPY
 from ..program import LMIProgram
@@ -60,8 +61,14 @@ class _Cvxpy:
         t0 = time.perf_counter()
         for key, p in self.params.items():
             p.value = data[key]
+        opts = dict(options or {})
+        if str(solver).upper() == "SCS" and "time_limit_secs" not in opts \
+                and not limits.is_lifted():
+            # a first-order method may run 1e5 iterations on a hard or infeasible program
+            # (fuzz: 8 s a solve, 35 s a synthesis); its answer at the cap is re-checked
+            opts["time_limit_secs"] = float(limits.value("scs_solve_time"))
         try:
-            self.problem.solve(solver=solver, **(options or {}))
+            self.problem.solve(solver=solver, **opts)
         except cp.error.SolverError as exc:
             raise SolverFailure(f"{solver} failed: {exc}") from exc
         wall = time.perf_counter() - t0
