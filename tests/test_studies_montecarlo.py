@@ -154,3 +154,22 @@ def test_montecarlo_needs_an_uncertainty_set(tmp_path, capsys):
     assert main(["montecarlo", str(example_path("example_4_2_1")), "--samples", "3",
                  "--out", str(tmp_path / "m.zarr")]) == 2
     assert "has no [[uncertainty]] blocks" in capsys.readouterr().err
+
+
+def test_a_degree_tightens_the_certified_gamma_beside_the_samples(population, ex422_file,
+                                                                  tmp_path):
+    """``degree`` certifies the robust gamma with the Legendre-augmented LMIs: never above
+    degree 0 (nested feasible sets), still above every sample; the degree is kept in the
+    store, so a resumed study reports it without solving again."""
+    path = tmp_path / "mc2.zarr"
+    kw = dict(K=K, samples=6, boundary=True, chunk=2, store=path, client="serial", degree=2)
+    d2 = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    assert d2.certified_degree == 2 and population.certified_degree == 0
+    assert population.worst_l2_gain < d2.certified_gamma <= population.certified_gamma + 1e-7
+    assert np.array_equal(d2.dataset["l2_gain"].values, population.dataset["l2_gain"].values)
+    again = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    assert again.chunks_computed == 0 and again.certified_degree == 2
+    assert again.certified_gamma == d2.certified_gamma
+    with pytest.raises(ValidationError, match="--degree|degree"):
+        monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, K=K, samples=2,
+                    client="serial", degree=-1)

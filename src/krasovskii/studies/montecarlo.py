@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -99,14 +99,19 @@ class GammaTask:
     r: float
     solver: str
     lifted: bool
+    degree: object = 0
+    max_degree: object = None
 
     def __call__(self):
+        from ..lmi.augmented import MAX_AUTO_DEGREE
         from ..model.supply import SupplyRate
         from ..tasks.dissipativity import analyze_robust_dissipativity
-        res = analyze_robust_dissipativity(self.system, self.r, self.uncertainty, K=self.K,
-                                           supply=SupplyRate.l2_gain(), solver=self.solver)
+        res = analyze_robust_dissipativity(
+            self.system, self.r, self.uncertainty, K=self.K, supply=SupplyRate.l2_gain(),
+            solver=self.solver, degree=self.degree,
+            max_degree=MAX_AUTO_DEGREE if self.max_degree is None else self.max_degree)
         gamma = res.gamma if (res.certified and res.gamma is not None) else math.nan
-        return {"kind": "gamma", "gamma": gamma,
+        return {"kind": "gamma", "gamma": gamma, "degree": int(res.degree),
                 "nominal": math.nan if res.l2_gain is None else res.l2_gain}
 
 
@@ -143,6 +148,8 @@ class MonteCarloResult:
         Level (as a string) -> sample value, levels :data:`QUANTILES`.
     certified_gamma : float
         The certified robust gamma of K (NaN: not certified).
+    certified_degree : int
+        The Legendre degree of the LMIs that certified it.
     feedthrough_sup : float or None
         The worst admissible feedthrough (None when not computable: F != 0 on D2).
     nominal_l2_gain : float
@@ -172,12 +179,14 @@ class MonteCarloResult:
     chunks_computed: int
     chunks_reused: int
     wall_time_s: float
+    certified_degree: int = 0
 
     def to_dict(self) -> dict:
         return {"worst_l2_gain": self.worst_l2_gain, "worst_abscissa": self.worst_abscissa,
                 "quantiles": self.quantiles, "abscissa_quantiles": self.abscissa_quantiles,
                 "worst_sample": self.worst_sample, "not_stable_samples": self.not_stable_samples,
                 "certified_gamma": self.certified_gamma,
+                "certified_degree": self.certified_degree,
                 "feedthrough_sup": self.feedthrough_sup,
                 "nominal_l2_gain": self.nominal_l2_gain, "samples": self.samples,
                 "boundary": self.boundary, "seed": self.seed, "r": self.r,
@@ -198,7 +207,7 @@ class MonteCarloResult:
                  "  L2 gain quantiles          " + "  ".join(
                      f"{k}: {f(v)}" for k, v in self.quantiles.items()),
                  f"  certified robust gamma     {f(self.certified_gamma)}  (LMIs (49), (67), "
-                 "(59))",
+                 f"(59), degree {self.certified_degree})",
                  f"  worst admissible feedthrough (w -> inf)  {f(self.feedthrough_sup)}",
                  f"  nominal closed-loop L2 gain {f(self.nominal_l2_gain)}",
                  f"  chunks: {self.chunks_computed} computed, {self.chunks_reused} reused   "
@@ -214,7 +223,8 @@ def _quantiles(x):
 
 def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: int,
                 boundary: bool = False, seed: int = 0, client=None, store=None,
-                solver: str = "CLARABEL", chunk: int = SAMPLES_PER_CHUNK,
+                solver: str = "CLARABEL", degree=0, max_degree=None,
+                chunk: int = SAMPLES_PER_CHUNK,
                 progress: bool = False, scheduler=None, dashboard: bool = False,
                 connect_options=None, fields=None) -> MonteCarloResult:
     """A Monte Carlo population of the closed loop under u = K x over the set (56).
@@ -236,6 +246,10 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
         (:mod:`krasovskii.studies.sampling`).
     seed : int
         Sample k uses ``numpy.random.default_rng([seed, k])``.
+    degree : int or "auto"
+        Legendre degree of the LMIs that certify the robust gamma beside the samples
+        (default 0, the paper's functional; a design made at degree d is certified best at
+        d); ``max_degree`` caps ``"auto"``.
     client, store, progress, scheduler, dashboard, connect_options
         As for :func:`krasovskii.studies.chart.chart_study`.
 
@@ -246,7 +260,7 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     t0 = time.perf_counter()
     require_dependencies()
     f = {"samples": "samples", "K": "K", "r": "r", "store": "store", "seed": "seed",
-         **(fields or {})}
+         "degree": "degree", **(fields or {})}
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     if uncertainty is None or not getattr(uncertainty, "blocks", None):
@@ -263,6 +277,8 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     if system.m == 0 or system.q == 0:
         raise ValidationError("system: the L2 gain needs a disturbance B2 and an output "
                               "(C1/C2/C3/D1/D2)")
+    from ..lmi.augmented import as_degree
+    degree = as_degree(degree, f["degree"])
     geos = [geometry(b) for b in uncertainty.blocks]  # fails early if a set cannot be sampled
     samples, seed = int(samples), int(seed)
     layout = Layout((samples,), (min(int(chunk), samples),))
@@ -285,6 +301,8 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
                             for b in uncertainty.blocks],
             "r": r, "K": K.tolist(), "samples": samples, "boundary": bool(boundary),
             "seed": seed, "solver": solver, "chunk": layout.chunks[0]}
+    if degree != 0:  # (degree-0 stores keep the hash they had before degrees existed)
+        spec.update(degree=degree, max_degree=max_degree)
     attrs = {"study": "monte carlo", "r": r, "boundary": bool(boundary), "seed": seed,
              "sampler": "boundary: Q = polar factor of a Gaussian matrix; uniform: Q uniform "
                         "on ||Q|| <= 1 by rejection; Delta = C + N Q W (studies.sampling)",
@@ -293,12 +311,14 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
                       **(connect_options or {})) as get_client:  # a scheduler: reached first
         st = open_store(store, layout, ("sample",), variables,
                         {"sample": np.arange(samples, dtype=np.int64)}, attrs,
-                        scalars=("certified_gamma", "nominal_l2_gain"), field=f["store"])
+                        scalars=("certified_gamma", "nominal_l2_gain")
+                        + (("certified_degree",) if degree != 0 else ()), field=f["store"])
         lifted = limits.is_lifted()
         todo = [k for k in range(layout.count) if not st.done[k]]
         tasks = []
         if st.get_scalar("certified_gamma") is None:
-            tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted))
+            tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted, degree,
+                                   max_degree))
         for k in todo:
             reg = layout.region(k)[0]
             tasks.append(SampleTask(k, system, uncertainty, K, r, seed, reg.start, reg.stop,
@@ -308,6 +328,8 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
             if res["kind"] == "gamma":
                 st.put_scalar("nominal_l2_gain", res["nominal"])
                 st.put_scalar("certified_gamma", res["gamma"])
+                if degree != 0:
+                    st.put_scalar("certified_degree", res["degree"])
             else:
                 st.write(res["index"], res["values"])
 
@@ -317,9 +339,11 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
                            label="montecarlo")
     ds = st.dataset()
     sup, _ = feedthrough_supremum(system, uncertainty)
-    return _summary(ds, system, uncertainty, K, r, samples, bool(boundary), seed, st, sup,
-                    chunks_computed=len(todo), chunks_reused=layout.count - len(todo),
-                    wall=time.perf_counter() - t0)
+    out = _summary(ds, system, uncertainty, K, r, samples, bool(boundary), seed, st, sup,
+                   chunks_computed=len(todo), chunks_reused=layout.count - len(todo),
+                   wall=time.perf_counter() - t0)
+    used = st.get_scalar("certified_degree") if degree != 0 else 0
+    return replace(out, certified_degree=int(used or 0))
 
 
 def _summary(ds, system, uncertainty, K, r, samples, boundary, seed, st, sup, *,

@@ -3,8 +3,8 @@ L2 gain on Dask, the certified robust gamma beside them, the worst sample as a f
 
 import os
 
-from ..arguments import (CLIError, add_common, add_gain, check_output, count, delay, gain, load,
-                         number, progress, wrote)
+from ..arguments import (CLIError, add_common, add_degree, add_gain, check_output, count, delay,
+                         gain, load, max_degree, number, progress, wrote)
 from ..dask_options import add_dask_options, dask_options
 
 _seed = number(int, lambda v: v >= 0, "an integer >= 0")
@@ -31,6 +31,7 @@ def register(sub):
     sp.add_argument("--reproducer", metavar="FILE.toml",
                     help="where the worst sample is written (default: X-worst.toml next to "
                          "--out)")
+    add_degree(sp)  # of the LMIs certifying the robust gamma beside the samples
     add_dask_options(sp)
 
 
@@ -59,9 +60,10 @@ def run(args):
     r = delay(args, sf, g)
     res = monte_carlo(sf.system, sf.uncertainty, r, K=None if g is None else g.K,
                       samples=args.samples, boundary=args.boundary, seed=args.seed,
-                      solver=args.solver, store=args.out, progress=progress(args),
+                      solver=args.solver, degree=args.degree, max_degree=max_degree(args),
+                      store=args.out, progress=progress(args),
                       fields={"samples": "--samples", "K": "--gain", "r": "--delay",
-                              "store": "--out", "seed": "--seed"},
+                              "store": "--out", "seed": "--seed", "degree": "--degree"},
                       **dask_options(args))
     kern = sf.raw.get("kernel", {})
     basis = kern.get("basis") if "A3" in kern or "C3" in kern else None
