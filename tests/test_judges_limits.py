@@ -120,7 +120,8 @@ def test_large_stable_gain_is_certified_by_the_eigenvalue_bound(k):
 
 
 def test_large_scalar_delayed_gain_within_the_entry_limit():
-    # x' = 1e8 x(t - 1): delay_norm 1e8, yet the abscissa W0(1e8) needs a modest N
+    # x' = 1e8 x(t - 1): (||A1|| + ||A2||) r = 1e8, yet the abscissa W0(1e8) needs a modest
+    # N (so no limit on that product: the collocation size and memory limits bound the work)
     res = spectrum(DelaySystem(A1=[[0.0]], A2=[[1e8]]), 1.0, count=1)
     assert res.verdict == "unstable" and res.complete
     assert res.abscissa == pytest.approx(float(lambertw(1e8).real), rel=1e-10)

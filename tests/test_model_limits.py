@@ -758,3 +758,13 @@ def test_issue12_sum_of_1000_terms_through_the_cli(tmp_path, capsys):
     p.write_text('[system]\nA1 = [[-2000.0]]\n[kernel]\nA3_tau = [["' + "1+" * 1000
                  + 'tau"]]\n')
     assert main(["roots", str(p), "--delay", "0.001"]) == 0, capsys.readouterr().err
+
+
+def test_every_documented_limit_is_checked_somewhere():
+    """A row of the limits table that no code checks would promise what is not enforced
+    (``delay_norm`` was such a row): each name appears in a check outside limits.py."""
+    import pathlib
+    src = pathlib.Path(limits.__file__).parent
+    text = "\n".join(p.read_text() for p in src.rglob("*.py") if p.name != "limits.py")
+    missing = [n for n in limits.LIMITS if f'"{n}"' not in text]
+    assert not missing, missing

@@ -104,8 +104,6 @@ _TABLE = [
     Limit("file_size", 1_000_000, "size of a system file", soft=False, unit=" bytes"),
     # ---- the delay and the grids
     Limit("delay", 1e4, "the delay r", soft=False),
-    Limit("delay_norm", 1e4, "(||A1|| + ||A2|| + ||A3|| r) r, which sets the collocation size",
-          soft=False),
     Limit("grid_points", 100_000, "coarse grid points of a sweep", soft=True),
     Limit("chart_points", 1_000_000, "grid points of a stability chart (delays x values)",
           soft=True),
