@@ -21,7 +21,9 @@ def register(sub):
     sp.add_argument("--disturbance", metavar="EXPR",
                     help="JSON list of expressions in t, one per disturbance component, "
                          "e.g. '[\"sin(t)\", \"0\"]' (default: w = 0)")
-    sp.add_argument("--plot", metavar="FILE.png", help="draw the response (default: no plot)")
+    sp.add_argument("--plot", metavar="FILE.png", help="draw the response: the disturbance on its own panel, x and z, K and r in "
+                         "the title; with --gain and a file with [[uncertainty]], a band of 12 "
+                         "sampled admissible Delta (default: no plot)")
 
 
 def run(args):
@@ -39,13 +41,16 @@ def run(args):
                            "e.g. '[\"sin(t)\", \"0\"]'") from None
         w = disturbance_from_expressions(exprs, q=sf.system.q)
     history = args.history if args.history is not None else np.ones(sf.system.n)
-    res = simulate(sf.system, delay(args, sf, g), args.until,
-                   K=None if g is None else g.K, history=history, w=w)
+    r = delay(args, sf, g)
+    res = simulate(sf.system, r, args.until, K=None if g is None else g.K, history=history, w=w)
     payload, text = res.to_dict(), str(res)
     if g is not None:
         payload["K"] = g.K.tolist()
         text += gain_lines(g)
-    if args.plot:
-        res.plot(path=args.plot)
+    if args.plot:  # w on its own panel; a band of sampled admissible Delta for a closed
+        # loop of a file with [[uncertainty]] (the set a robust design is made for)
+        from ...figures import plot_simulation
+        plot_simulation(sf.system, r, res, K=None if g is None else g.K, w=w, history=history,
+                        uncertainty=sf.uncertainty if g is not None else None, path=args.plot)
         wrote(args.plot, "the response plot")
     return payload, text
