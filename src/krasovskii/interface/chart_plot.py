@@ -69,8 +69,12 @@ def plot_chart(ds, *, path=None, title=None):
         pc = ax.pcolor(_edges(rs), _edges(ps), np.ma.masked_where(~cert, np.ones(a.shape)),
                        hatch="////", facecolor="none", edgecolor="0.1", linewidth=0.0)
         pc.set_facecolor("none")
+        degs = ds["degree"].transpose(param, "r").values[cert] if "degree" in ds else []
+        used = sorted({int(d) for d in degs if d >= 0})
+        deg = ("" if not used else f", degree {used[0]}" if len(used) == 1
+               else f", degree {used[0]}-{used[-1]}")
         handles.append(Patch(facecolor="none", edgecolor="k", hatch="///",
-                             label="LMI certified (49)+(52)"))
+                             label=f"LMI certified (49)+(52){deg}"))
     if np.any(~np.isfinite(a)) and finite.size:
         handles.append(Patch(facecolor="0.8", edgecolor="0.5", label="abscissa unknown"))
     ax.set_xlabel("delay r")
