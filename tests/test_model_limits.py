@@ -768,3 +768,13 @@ def test_every_documented_limit_is_checked_somewhere():
     text = "\n".join(p.read_text() for p in src.rglob("*.py") if p.name != "limits.py")
     missing = [n for n in limits.LIMITS if f'"{n}"' not in text]
     assert not missing, missing
+
+
+def test_the_readme_limits_table_is_the_table():
+    """README "Limits and exit codes" lists exactly the rows of ``limits.describe()``."""
+    import pathlib
+    import re
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    rows = [r for r in limits.describe().splitlines() if r.startswith("| `")]
+    listed = [ln for ln in readme.splitlines() if re.match(r"\| `[a-z_]+` \|", ln)]
+    assert listed == rows
