@@ -142,3 +142,20 @@ def test_tables_are_used_only_for_bilinear_blocks():
         assert t1 == pytest.approx(t2, abs=1e-8)
         assert (t1 > 1e-7) == (r < 1.0)
     assert persistent._impl._tables[1] == "direct"
+
+
+def test_tables_are_skipped_when_making_them_costs_more_than_they_save(ex41_system,
+                                                                       monkeypatch):
+    """A bilinear block is tabulated (one builder evaluation per data parameter) only when
+    (parameters + 1) x NDV^2 is within TABLE_MAX_WORK: n = 8, rho = 3 spent 4.8 s on the
+    table of the trace normalisation for a 1.5 s solve.  Both paths give the same answer."""
+    from krasovskii.lmi.solve.clarabel_direct import _DirectClarabel
+    from krasovskii.tasks.stability import StabilityTest
+    tab = StabilityTest(ex41_system)
+    a = tab(0.13)
+    assert not any(isinstance(v, str) for v in tab.solver._impl._tables.values())
+    monkeypatch.setattr(_DirectClarabel, "TABLE_MAX_WORK", 1000)  # Ex 4.1: 29 x 12^2 > 1000
+    direct = StabilityTest(ex41_system)
+    b = direct(0.13)
+    assert all(v == "direct" for v in direct.solver._impl._tables.values())
+    assert a.feasible and b.feasible and abs(a.margin - b.margin) < 1e-9

@@ -81,6 +81,12 @@ class _DirectClarabel:
 
     #: largest table (entries) kept for the bilinear evaluation of a block
     TABLE_MAX_ENTRIES = 2_000_000
+    #: largest (parameters + 1) x (decision variables)^2: making a table costs one builder
+    #: evaluation per parameter, which pays back only over many solves (n = 8, rho = 3: 1729
+    #: parameters, 4.8 s to tabulate the trace normalisation against 14 ms a direct
+    #: evaluation, while Clarabel takes 1.5 s); a size rule, not a timing, so that every run
+    #: and every thread takes the same arithmetic path
+    TABLE_MAX_WORK = 50_000_000
 
     def _bilinear_coeffs(self, i, blk, dd, data):
         """Coefficients of a data-dependent block by contraction of a table.
@@ -109,7 +115,8 @@ class _DirectClarabel:
             # one-off programs: evaluate directly, always (no table to pay for)
             self._tables[i] = "direct"
             return B[0], B[1:] - B[0]
-        if B.ndim != 3 or B.size * (pvec.size + 1) > self.TABLE_MAX_ENTRIES:
+        if (B.ndim != 3 or B.size * (pvec.size + 1) > self.TABLE_MAX_ENTRIES
+                or (pvec.size + 1) * self.nvar ** 2 > self.TABLE_MAX_WORK):
             self._tables[i] = "direct"
             return B[0], B[1:] - B[0]
         zero = {k: np.zeros_like(v) if v.ndim else 0.0 for k, v in zip(pkeys, pvals)}
