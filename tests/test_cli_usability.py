@@ -351,3 +351,46 @@ def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_p
     assert len(ax.collections) == 2  # one band per output z1, z2
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "z1, 3 sampled admissible Δ" in labels and "x1" in labels
+
+
+def test_sweep_plot_with_degree_auto_names_the_degrees_used(tmp_path, capsys, monkeypatch):
+    import matplotlib
+    matplotlib.use("Agg")
+    from krasovskii.interface import figures
+    seen = {}
+    real = figures.plot_abscissa_chart
+
+    def spy(system, a, b, **kw):
+        seen.update(kw)
+        return real(system, a, b, **{**kw, "points": 30})
+    monkeypatch.setattr(figures, "plot_abscissa_chart", spy)
+    png = tmp_path / "auto.png"
+    assert main(["sweep", "example_4_1", "--from", "0.05", "--to", "0.3", "--degree", "auto",
+                 "--max-degree", "1", "--plot", str(png)]) == 0
+    assert seen["degree"] == "auto (0)" and png.stat().st_size > 5000
+
+
+def test_simulate_band_leaves_out_samples_the_integrator_cannot_follow(monkeypatch):
+    """One sampled Delta that defeats the integrator must not fail a simulation that
+    succeeded: it is left out of the band, and the label says how many are drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import krasovskii.judges.simulation as simmod
+    from krasovskii.errors import KrasovskiiError
+    from krasovskii.interface.figures import plot_simulation
+    from krasovskii.interface.files import example_path, read_system_file
+    sf = read_system_file(example_path("example_4_2_2"))
+    K = [[3.2847, -16.7739]]
+    res = simmod.simulate(sf.system, 1.0, 2.0, K=K, history=[0.1, 0.0])
+    real, calls = simmod.simulate, []
+
+    def flaky(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KrasovskiiError("simulate: the integrator failed on [1, 2]")
+        return real(*a, **kw)
+    monkeypatch.setattr(simmod, "simulate", flaky)
+    fig = plot_simulation(sf.system, 1.0, res, K=K, history=[0.1, 0.0],
+                          uncertainty=sf.uncertainty, samples=3)
+    labels = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
+    assert "z1, 2 of 3 sampled admissible Δ" in labels and len(calls) == 3

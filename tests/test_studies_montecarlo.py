@@ -173,3 +173,18 @@ def test_a_degree_tightens_the_certified_gamma_beside_the_samples(population, ex
     with pytest.raises(ValidationError, match="--degree|degree"):
         monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, K=K, samples=2,
                     client="serial", degree=-1)
+
+
+def test_the_degree_cap_is_part_of_a_store_only_for_auto(ex422_file, tmp_path):
+    """A fixed degree ignores --max-degree, so the CLI (cap 6) and the API (cap None) share a
+    store; a bad cap is refused before any store is made."""
+    path = tmp_path / "mc3.zarr"
+    kw = dict(K=K, samples=2, boundary=True, chunk=2, store=path, client="serial", degree=1)
+    first = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, max_degree=6, **kw)
+    again = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    assert again.chunks_computed == 0 and again.certified_gamma == first.certified_gamma
+    bad = tmp_path / "bad.zarr"
+    with pytest.raises(ValidationError, match="max_degree"):
+        monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, K=K, samples=2,
+                    client="serial", store=bad, degree="auto", max_degree=-1)
+    assert not bad.exists()

@@ -72,7 +72,7 @@ def plot_chart(ds, *, path=None, title=None):
         degs = ds["degree"].transpose(param, "r").values[cert] if "degree" in ds else []
         used = sorted({int(d) for d in degs if d >= 0})
         deg = ("" if not used else f", degree {used[0]}" if len(used) == 1
-               else f", degree {used[0]}-{used[-1]}")
+               else ", degrees " + ", ".join(map(str, used)))
         handles.append(Patch(facecolor="none", edgecolor="k", hatch="///",
                              label=f"LMI certified (49)+(52){deg}"))
     if np.any(~np.isfinite(a)) and finite.size:

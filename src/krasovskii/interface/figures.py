@@ -67,9 +67,9 @@ def plot_abscissa_chart(system, a, b, *, windows=None, degree=0, K=None, points=
     windows : list of (float, float), optional
         Intervals of r certified by the LMIs (49)+(52) (e.g.
         ``stability_intervals(LMIJudge(system), a, b).intervals``), shaded.
-    degree : int
+    degree : int or str
         The degree of the Liapunov-Krasovskii functional the windows were certified with
-        (0: the paper's functional), named in the legend.
+        (0: the paper's functional), named in the legend as given (e.g. ``"auto: 0-2"``).
     K : (p, n) array_like, optional
         Chart the closed loop under u = K x (named in the title).
     points : int
@@ -93,8 +93,8 @@ def plot_abscissa_chart(system, a, b, *, windows=None, degree=0, K=None, points=
             label=r"spectral abscissa $\max\,\mathrm{Re}\,\lambda$")
     for k, (lo, hi) in enumerate(windows or []):
         ax.axvspan(lo, hi, color="tab:green", alpha=0.22, lw=0,
-                   label=(f"certified stable by LMIs (49)+(52), degree {int(degree)}"
-                          + (" (the paper's functional)" if int(degree) == 0 else ""))
+                   label=(f"certified stable by LMIs (49)+(52), degree {degree}"
+                          + (" (the paper's functional)" if str(degree) == "0" else ""))
                    if k == 0 else None)
     ax.axhline(0.0, color="tab:red", lw=1.0, ls="--", label="Re s = 0 (stability boundary)")
     unknown = int(np.sum(~np.isfinite(absc)))
@@ -274,15 +274,25 @@ def plot_simulation(system, r, result, *, K=None, w=None, history=1.0, uncertain
     if uncertainty is not None:
         runs = []
         for sp in _sampled_systems(system, uncertainty, samples, seed):
-            sim = simulate(sp, r, float(t[-1]), K=K, w=w, history=history, t_eval=t,
-                           rtol=1e-7, atol=1e-10)
-            runs.append(sim.z if nz else sim.x)
-        lo, hi = np.min(runs, axis=0), np.max(runs, axis=0)
-        for k in range(lo.shape[1]):
-            ax.fill_between(t, lo[:, k], hi[:, k], lw=0, alpha=0.2,
-                            color=f"C{n + k}" if nz else f"C{k}",
-                            label=(f"{'z' if nz else 'x'}{k + 1}, {int(samples)} sampled "
-                                   "admissible Δ"))
+            try:  # a sample that diverges or defeats the integrator is left out, and counted
+                sim = simulate(sp, r, float(t[-1]), K=K, w=w, history=history, t_eval=t,
+                               rtol=1e-7, atol=1e-10)
+            except KrasovskiiError:
+                continue
+            run = sim.z if nz else sim.x
+            if np.all(np.isfinite(run)):
+                runs.append(run)
+        shown = (f"{len(runs)} of {int(samples)}" if len(runs) < int(samples)
+                 else f"{int(samples)}")
+        if runs:
+            lo, hi = np.min(runs, axis=0), np.max(runs, axis=0)
+            for k in range(lo.shape[1]):
+                ax.fill_between(t, lo[:, k], hi[:, k], lw=0, alpha=0.2,
+                                color=f"C{n + k}" if nz else f"C{k}",
+                                label=f"{'z' if nz else 'x'}{k + 1}, {shown} sampled "
+                                      "admissible Δ")
+        else:
+            ax.plot([], [], " ", label=f"no band: all {int(samples)} sampled Δ failed")
     ax.axhline(0.0, color="0.6", lw=0.6)
     ax.set_xlim(float(t[0]), float(t[-1]))
     ax.set_xlabel("t")

@@ -101,6 +101,7 @@ class GammaTask:
     lifted: bool
     degree: object = 0
     max_degree: object = None
+    time_budget: object = None
 
     def __call__(self):
         from ..lmi.augmented import MAX_AUTO_DEGREE
@@ -109,7 +110,8 @@ class GammaTask:
         res = analyze_robust_dissipativity(
             self.system, self.r, self.uncertainty, K=self.K, supply=SupplyRate.l2_gain(),
             solver=self.solver, degree=self.degree,
-            max_degree=MAX_AUTO_DEGREE if self.max_degree is None else self.max_degree)
+            max_degree=MAX_AUTO_DEGREE if self.max_degree is None else self.max_degree,
+            time_budget=self.time_budget)
         gamma = res.gamma if (res.certified and res.gamma is not None) else math.nan
         return {"kind": "gamma", "gamma": gamma, "degree": int(res.degree),
                 "nominal": math.nan if res.l2_gain is None else res.l2_gain}
@@ -207,7 +209,8 @@ class MonteCarloResult:
                  "  L2 gain quantiles          " + "  ".join(
                      f"{k}: {f(v)}" for k, v in self.quantiles.items()),
                  f"  certified robust gamma     {f(self.certified_gamma)}  (LMIs (49), (67), "
-                 f"(59), degree {self.certified_degree})",
+                 "(59)" + ("" if math.isnan(self.certified_gamma)
+                           else f", degree {self.certified_degree}") + ")",
                  f"  worst admissible feedthrough (w -> inf)  {f(self.feedthrough_sup)}",
                  f"  nominal closed-loop L2 gain {f(self.nominal_l2_gain)}",
                  f"  chunks: {self.chunks_computed} computed, {self.chunks_reused} reused   "
@@ -223,7 +226,7 @@ def _quantiles(x):
 
 def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: int,
                 boundary: bool = False, seed: int = 0, client=None, store=None,
-                solver: str = "CLARABEL", degree=0, max_degree=None,
+                solver: str = "CLARABEL", degree=0, max_degree=None, time_budget=None,
                 chunk: int = SAMPLES_PER_CHUNK,
                 progress: bool = False, scheduler=None, dashboard: bool = False,
                 connect_options=None, fields=None) -> MonteCarloResult:
@@ -249,7 +252,8 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     degree : int or "auto"
         Legendre degree of the LMIs that certify the robust gamma beside the samples
         (default 0, the paper's functional; a design made at degree d is certified best at
-        d); ``max_degree`` caps ``"auto"``.
+        d); ``max_degree`` caps ``"auto"`` (default 6) and ``time_budget`` (seconds) stops
+        it starting new degrees.
     client, store, progress, scheduler, dashboard, connect_options
         As for :func:`krasovskii.studies.chart.chart_study`.
 
@@ -260,7 +264,7 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     t0 = time.perf_counter()
     require_dependencies()
     f = {"samples": "samples", "K": "K", "r": "r", "store": "store", "seed": "seed",
-         "degree": "degree", **(fields or {})}
+         "degree": "degree", "max_degree": "max_degree", **(fields or {})}
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     if uncertainty is None or not getattr(uncertainty, "blocks", None):
@@ -277,8 +281,10 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     if system.m == 0 or system.q == 0:
         raise ValidationError("system: the L2 gain needs a disturbance B2 and an output "
                               "(C1/C2/C3/D1/D2)")
-    from ..lmi.augmented import as_degree
+    from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
     degree = as_degree(degree, f["degree"])
+    max_degree = as_degree(MAX_AUTO_DEGREE if max_degree is None else max_degree,
+                           f["max_degree"], allow_auto=False)
     geos = [geometry(b) for b in uncertainty.blocks]  # fails early if a set cannot be sampled
     samples, seed = int(samples), int(seed)
     layout = Layout((samples,), (min(int(chunk), samples),))
@@ -302,7 +308,9 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
             "r": r, "K": K.tolist(), "samples": samples, "boundary": bool(boundary),
             "seed": seed, "solver": solver, "chunk": layout.chunks[0]}
     if degree != 0:  # (degree-0 stores keep the hash they had before degrees existed)
-        spec.update(degree=degree, max_degree=max_degree)
+        spec["degree"] = degree
+        if degree == "auto":  # the cap matters only then (a time budget never: it is a
+            spec["max_degree"] = max_degree  # resource, and gamma is computed once)
     attrs = {"study": "monte carlo", "r": r, "boundary": bool(boundary), "seed": seed,
              "sampler": "boundary: Q = polar factor of a Gaussian matrix; uniform: Q uniform "
                         "on ||Q|| <= 1 by rejection; Delta = C + N Q W (studies.sampling)",
@@ -318,7 +326,7 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
         tasks = []
         if st.get_scalar("certified_gamma") is None:
             tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted, degree,
-                                   max_degree))
+                                   max_degree, time_budget))
         for k in todo:
             reg = layout.region(k)[0]
             tasks.append(SampleTask(k, system, uncertainty, K, r, seed, reg.start, reg.stop,
@@ -327,9 +335,9 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
         def write(res):
             if res["kind"] == "gamma":
                 st.put_scalar("nominal_l2_gain", res["nominal"])
-                st.put_scalar("certified_gamma", res["gamma"])
-                if degree != 0:
+                if degree != 0:  # before gamma: gamma marks the task done on a resume
                     st.put_scalar("certified_degree", res["degree"])
+                st.put_scalar("certified_gamma", res["gamma"])
             else:
                 st.write(res["index"], res["values"])
 

@@ -61,9 +61,10 @@ def run(args):
     res = monte_carlo(sf.system, sf.uncertainty, r, K=None if g is None else g.K,
                       samples=args.samples, boundary=args.boundary, seed=args.seed,
                       solver=args.solver, degree=args.degree, max_degree=max_degree(args),
-                      store=args.out, progress=progress(args),
+                      time_budget=args.time_budget, store=args.out, progress=progress(args),
                       fields={"samples": "--samples", "K": "--gain", "r": "--delay",
-                              "store": "--out", "seed": "--seed", "degree": "--degree"},
+                              "store": "--out", "seed": "--seed", "degree": "--degree",
+                              "max_degree": "--max-degree"},
                       **dask_options(args))
     kern = sf.raw.get("kernel", {})
     basis = kern.get("basis") if "A3" in kern or "C3" in kern else None

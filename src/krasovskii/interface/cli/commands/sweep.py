@@ -81,7 +81,11 @@ def run(args):
         lmi = args.judge == "lmi"
         title = "Spectral abscissa against the delay" + (
             "" if g is None else f", closed loop K = {format_gain(g.K)}")
+        deg = payload.get("degree") or 0
+        if deg == "auto":  # name the degrees the windows were certified with
+            used = sorted(int(k) for k in (payload.get("degrees_used") or {}))
+            deg = "auto" + (f" ({', '.join(map(str, used))})" if used else "")
         plot_abscissa_chart(system, res.a, res.b, windows=res.intervals if lmi else None,
-                            degree=payload.get("degree") or 0, path=args.plot, title=title)
+                            degree=deg, path=args.plot, title=title)
         wrote(args.plot, "the stability chart")
     return payload, text
