@@ -250,7 +250,8 @@ class _DirectClarabel:
         # more there (measured 0.2 s against 6 s for Theorem 2's robust slack program).
         try:
             if A.shape[0] <= self.SMALL_MAX_ROWS:
-                sol = self._solve_small(q, A, b, cones, settings)
+                sol = self._solve_small(q, A, b, cones, settings,
+                                        threads_given="max_threads" in (options or {}))
             else:
                 P = sps.csc_matrix((self.nx, self.nx))
                 sol = clarabel.DefaultSolver(P, q, sps.csc_matrix(A), b, cones, settings).solve()
@@ -276,7 +277,7 @@ class _DirectClarabel:
                         solve_time_s=float(sol.solve_time), wall_time_s=wall,
                         message=f"Clarabel: {st}")
 
-    def _solve_small(self, q, A, b, cones, settings):
+    def _solve_small(self, q, A, b, cones, settings, threads_given=False):
         """A fresh Clarabel solver with the settings of small programs (no presolve, no
         zero-dropping, no chordal decomposition) on the exact sparsity pattern of ``A``.
 
@@ -294,7 +295,7 @@ class _DirectClarabel:
         settings.input_sparse_dropzeros = False
         if hasattr(settings, "chordal_decomposition_enable"):
             settings.chordal_decomposition_enable = False
-        if hasattr(settings, "max_threads"):
+        if hasattr(settings, "max_threads") and not threads_given:
             # one thread: Clarabel's automatic threading costs more than it gives on these
             # small programs (degree-4 classic benchmark: 17.2 -> 13.1 ms a solve on 2
             # cores, benchmarks/hierarchy.py), and Dask's thread workers need no more
