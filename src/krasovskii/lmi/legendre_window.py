@@ -17,6 +17,7 @@ import scipy.linalg as sla
 
 from .._threads import MPMATH_LOCK, mpmath_workdps
 from ..errors import KernelError
+from ..model.windows import van_loan_mp
 
 __all__ = ["legendre_window", "cross_gram", "blocks", "assemble_float", "assemble_mp",
            "PIVOT_MIN", "GROWTH_MAX"]
@@ -155,7 +156,7 @@ def _final_window(M, b0, r):
     import mpmath
     with mpmath_workdps(dps):
         mp = lambda Z: mpmath.matrix(np.atleast_2d(Z).tolist())  # noqa: E731
-        Gm, bm = _van_loan_mp(mp(M), mp(b0.reshape(-1, 1)), mpmath.mpf(r))
+        Gm, bm = van_loan_mp(mp(M), mp(b0.reshape(-1, 1)), mpmath.mpf(r))
         return np.array(Gm.tolist(), dtype=float), np.array(bm.tolist(), dtype=float).ravel()
 
 
@@ -187,22 +188,6 @@ def _van_loan_arb(M, b0, r, dps):
         MPMATH_LOCK.release()
 
 
-def _van_loan_mp(M, b0, r):
-    """Gram matrix int_{-r}^0 e^{M tau} b0 b0^T e^{M^T tau} dtau and e^{-M r} b0 of the
-    functions described by the (mp) pair (M, b0), in the current mpmath precision."""
-    import mpmath
-    k = M.rows
-    blk = mpmath.zeros(2 * k, 2 * k)
-    for i in range(k):
-        for j in range(k):
-            blk[i, j] = M[i, j] * r
-            blk[i, k + j] = b0[i] * b0[j] * r
-            blk[k + i, k + j] = -M[j, i] * r
-    E = mpmath.expm(blk)
-    Em = E[k:, k:].T
-    return Em * E[:k, k:], Em * b0
-
-
 def assemble_mp(Mb, b0, rho, r):
     """The orthonormalisation of :func:`assemble_float` in extended precision, for
     nearly dependent windows.
@@ -219,7 +204,7 @@ def assemble_mp(Mb, b0, rho, r):
     with mpmath_workdps(40):
         rr = mpmath.mpf(r)
         Mm, bm = mp(Mb), mp(b0.reshape(-1, 1))
-        G, _ = _van_loan_mp(Mm, bm, rr)
+        G, _ = van_loan_mp(Mm, bm, rr)
         G11, G12, G22 = G[:rho, :rho], G[:rho, rho:], G[rho:, rho:]
         P = G11 ** -1 * G12
         R = G22 - G12.T * P

@@ -19,7 +19,7 @@ from .. import limits
 from .._threads import mpmath_workdps
 from ..limits import KernelLimitError
 
-__all__ = ["van_loan_window", "gram_mp", "laplace_window", "window_growth", "check_growth"]
+__all__ = ["van_loan_window", "van_loan_mp", "gram_mp", "laplace_window", "window_growth", "check_growth"]
 
 _GROWTH_POINTS = 33
 
@@ -129,24 +129,28 @@ def _window_mp(blk, r, rho, growth):
     return G, Em
 
 
+def van_loan_mp(M, b0, r):
+    """Gram matrix int_{-r}^0 e^{M tau} b0 b0^T e^{M^T tau} dtau and e^{-M r} b0 of the
+    functions described by the mpmath pair (M, b0), at the current mpmath precision
+    (Van Loan's block exponential)."""
+    import mpmath
+    k = M.rows
+    blk = mpmath.zeros(2 * k, 2 * k)
+    for i in range(k):
+        for j in range(k):
+            blk[i, j] = M[i, j] * r
+            blk[i, k + j] = b0[i] * b0[j] * r
+            blk[k + i, k + j] = -M[j, i] * r
+    E = mpmath.expm(blk)
+    Em = E[k:, k:].T
+    return Em * E[:k, k:], Em * b0
+
+
 def gram_mp(M: np.ndarray, m0: np.ndarray, r: float, dps: int = 40):
     """F^{-1} and m(-r) as mpmath matrices at ``dps`` digits (Van Loan, extended precision)."""
     import mpmath
-    rho = M.shape[0]
     with mpmath_workdps(dps):
-        Mm = mpmath.matrix(M.tolist())
-        m0m = mpmath.matrix(m0.tolist())
-        blk = mpmath.zeros(2 * rho, 2 * rho)
-        for i in range(rho):
-            for j in range(rho):
-                blk[i, j] = Mm[i, j] * r
-                blk[i, rho + j] = m0m[i] * m0m[j] * r
-                blk[rho + i, rho + j] = -Mm[j, i] * r
-        E = mpmath.expm(blk)
-        Em = E[rho:, rho:].T
-        G = Em * E[:rho, rho:]
-        mr = Em * m0m
-    return G, mr
+        return van_loan_mp(mpmath.matrix(M.tolist()), mpmath.matrix(m0.tolist()), r)
 
 
 def laplace_window(M: np.ndarray, m0: np.ndarray, s, r: float, *, derivative: bool = False):
