@@ -11,6 +11,17 @@ def gain_lines(g) -> str:
     return text
 
 
+def answer(res, g, payload=None):
+    """``(payload, text)`` of a command's result ``res``: its JSON object (``payload``, or
+    ``res.to_dict()``) and its table, with the closed loop's K added when there is a gain."""
+    payload = res.to_dict() if payload is None else payload
+    text = str(res)
+    if g is not None:
+        payload["K"] = g.K.tolist()
+        text += gain_lines(g)
+    return payload, text
+
+
 def lmi_sufficient_only(evidence: str) -> str:
     """The note shown when the LMIs miss stability the roots see."""
     return (f"{evidence} where the LMIs are infeasible: the LMI test is sufficient only; a "

@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
                          delay, load, max_degree)
-from ._common import gain_lines, proof_model
+from ._common import answer, proof_model
 
 
 def register(sub):
@@ -25,8 +25,5 @@ def run(args):
                                 solver=args.solver, degree=args.degree,
                                 max_degree=max_degree(args), time_budget=args.time_budget,
                                 prove=args.prove, literals=proof_model(args, sf, g))
-    payload, text = res.to_dict(), str(res)
-    if g is not None:
-        payload["K"] = g.K.tolist()
-        text += gain_lines(g)
+    payload, text = answer(res, g)
     return payload, text

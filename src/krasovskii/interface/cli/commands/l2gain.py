@@ -9,7 +9,7 @@ import math
 
 from ..arguments import (add_common, add_gain, check_outputs, closed_loop, delay, load,
                          positive, wrote)
-from ._common import gain_lines
+from ._common import answer
 
 
 def register(sub):
@@ -43,10 +43,7 @@ def run(args):
                "spectral_abscissa": float(res.abscissa), "delay": float(r),
                "tail_bound": float(res.tail_bound), "band": float(res.band),
                "evaluations": int(res.evaluations), "gamma": gamma}
-    text = str(res)
-    if g is not None:
-        payload["K"] = g.K.tolist()
-        text += gain_lines(g)
+    payload, text = answer(res, g, payload)
     if gamma is not None and math.isfinite(res.gain):
         text += (f"\n  gamma {gamma:.6g} {'>=' if gamma >= res.gain else '< (NOT a bound!)'} "
                  f"L2 gain {res.gain:.6g}")

@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_gain, check_outputs, closed_loop, count, delay, load,
                          wrote)
-from ._common import gain_lines, proof_model
+from ._common import answer, proof_model
 
 
 def register(sub):
@@ -51,10 +51,7 @@ def run(args):
         from ....proofs import characteristic_data
         res = validated_result(system, res, characteristic_data(system, r,
                                                                 proof_model(args, sf, g)))
-    payload, text = res.to_dict(), str(res)
-    if g is not None:
-        payload["K"] = g.K.tolist()
-        text += gain_lines(g)
+    payload, text = answer(res, g)
     if args.plot:
         from ...plot import plot_roots
         plot_roots(res, path=args.plot, K=None if g is None else g.K)

@@ -4,7 +4,7 @@ import json
 
 from ..arguments import (CLIError, add_common, add_gain, check_outputs, delay, gain, json_matrix,
                          load, positive, wrote)
-from ._common import gain_lines
+from ._common import answer
 
 
 def register(sub):
@@ -43,10 +43,7 @@ def run(args):
     history = args.history if args.history is not None else np.ones(sf.system.n)
     r = delay(args, sf, g)
     res = simulate(sf.system, r, args.until, K=None if g is None else g.K, history=history, w=w)
-    payload, text = res.to_dict(), str(res)
-    if g is not None:
-        payload["K"] = g.K.tolist()
-        text += gain_lines(g)
+    payload, text = answer(res, g)
     if args.plot:  # w on its own panel; a band of sampled admissible Delta for a closed
         # loop of a file with [[uncertainty]] (the set a robust design is made for)
         from ...figures import plot_simulation

@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
                          delay, load, max_degree)
-from ._common import gain_lines, lmi_sufficient_only, proof_model
+from ._common import answer, lmi_sufficient_only, proof_model
 
 
 def register(sub):
@@ -24,10 +24,7 @@ def run(args):
     res = analyze_stability(system, delay(args, sf, g), solver=args.solver, degree=args.degree,
                             max_degree=max_degree(args), time_budget=args.time_budget,
                             prove=args.prove, literals=proof_model(args, sf, g))
-    payload, text = res.to_dict(), str(res)
-    if g is not None:
-        payload["K"] = g.K.tolist()
-        text += gain_lines(g)
+    payload, text = answer(res, g)
     a = res.spectral_abscissa
     if not res.feasible and a is not None and a < 0:
         note = lmi_sufficient_only(f"the characteristic roots say stable at r = {res.r:g} "

@@ -2,7 +2,7 @@
 
 from ..arguments import (CLIError, add_common, add_degree, add_gain, add_prove, check_outputs,
                          closed_loop, count, load, max_degree, positive, progress, wrote)
-from ._common import gain_lines, lmi_sufficient_only, proof_model
+from ._common import answer, lmi_sufficient_only, proof_model
 
 
 def register(sub):
@@ -64,10 +64,7 @@ def run(args):
     finally:
         if executor is not None:
             executor.shutdown()
-    payload, text = res.to_dict(), str(res)
-    if g is not None:
-        payload["K"] = g.K.tolist()
-        text += gain_lines(g)
+    payload, text = answer(res, g)
     if args.judge == "lmi":
         gap = _spectral_gap(system, res)
         if gap:
