@@ -69,3 +69,18 @@ def test_response_with_band_of_sampled_deltas(tmp_path):
     assert len(bands) == 2  # one band per output
     assert any("3 sampled admissible" in t for t in _legend(ax_z))
     assert "K = [3.2847, -16.774]" in fig.get_suptitle()
+
+
+def test_the_roots_plot_labels_the_judges_verdict_not_the_sign(tmp_path):
+    """x' = -1e5 x + x(t - 1): the roots list is incomplete (the judge says "unknown") although
+    the computed abscissa is -11.5; the legend must not read "stable"."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from krasovskii.interface.plot import plot_roots
+    from krasovskii.judges.spectrum import spectrum
+    from krasovskii.model.system import DelaySystem
+    res = spectrum(DelaySystem(A1=[[-1e5]], A2=[[1.0]]), 1.0, count=3)
+    assert res.verdict == "unknown"
+    ax = plot_roots(res, path=tmp_path / "r.png")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("(unknown)" in t for t in labels) and not any("stable" in t for t in labels)

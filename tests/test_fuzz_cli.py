@@ -45,20 +45,24 @@ A3 = [[1e100, 1e100]]
 
 # ------------------------------------------------------------ the reproducers
 def test_no_false_stable_from_huge_kernel(tmp_path):
-    code, out, err = _expect(["roots", _file(tmp_path, SCALAR_1E100), "--delay", "1", "--json"],
-                             codes=(0, 2))
-    if code == 0:
-        assert json.loads(out)["stable"] is not True
+    f = _file(tmp_path, SCALAR_1E100)
+    code, out, err = _expect(["roots", f, "--delay", "1", "--json"], codes=(2,))
+    assert "exceeds the limit" in err and "--force" in err  # the entry limit, by default
+    # beyond the (soft) limit the judge still answers honestly: never a false "stable"
+    code, out, err = _expect(["roots", f, "--delay", "1", "--json", "--force"], codes=(0,))
+    assert json.loads(out)["stable"] is not True
 
 
 def test_no_final_abscissa_from_1e308(tmp_path):
-    text = "[system]\nA1 = [[1.175]]\nA2 = [[1e308]]\n"
-    code, out, err = _expect(["roots", _file(tmp_path, text), "--delay", "1", "--json"],
-                             codes=(0, 2))
-    if code == 0:
-        d = json.loads(out)
-        assert d["stable"] is not True
-        assert d["complete"] is False or abs(d["abscissa"] - 702.64) < 1
+    f = _file(tmp_path, "[system]\nA1 = [[1.175]]\nA2 = [[1e308]]\n")
+    code, out, err = _expect(["roots", f, "--delay", "1", "--json"], codes=(2,))
+    assert "exceeds the limit" in err
+    code, out, err = _expect(["roots", f, "--delay", "1", "--json", "--force"], codes=(0,))
+    d = json.loads(out)
+    # the real root of s = 1.175 + 1e308 e^{-s}: 1.175 + W0(1e308 e^{-1.175}) (mpmath)
+    import mpmath
+    exact = float(1.175 + mpmath.lambertw(mpmath.mpf("1e308") * mpmath.exp(-1.175)).real)
+    assert d["stable"] is False and abs(d["abscissa"] - exact) < 1e-9 * exact
 
 
 @pytest.mark.parametrize("text", [

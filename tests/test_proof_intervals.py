@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -138,3 +140,15 @@ def test_no_certificate_of_mutated_data_is_proved(ex421_system):
         ctx = ProofContext(exact_system(s), exact_slot(sup, prog.constant_data))
         pr = prove_program(prog, values, wd.as_dict(), ctx, 1.0, wd.T)
         assert not pr.proved and "not proved: pivot" in pr.message
+
+
+def test_sweep_degree_auto_proves_at_the_degree_that_certified(capsys):
+    """The classic benchmark on [4.6, 5.0] is certified at degree 1 only (degree 0 stops at
+    4.472); ``--degree auto --prove`` must prove it with the degree-1 functional."""
+    from krasovskii.interface.cli import main
+    assert main(["sweep", "classic_gkc", "--from", "4.6", "--to", "5.0", "--degree", "auto",
+                 "--max-degree", "2", "--prove", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["intervals"] == [[4.6, 5.0]] and d["degrees_used"] == {"1": 101}
+    (p,) = d["proofs"]
+    assert p["proof_verdict"] == "proved stable" and p["proven_fraction"] == 1.0

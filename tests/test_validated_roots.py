@@ -168,3 +168,25 @@ def test_no_validated_root_is_spurious(case):
     for z, enc in zip(res.roots, res.enclosures):
         if enc.validated and enc.root.imag >= 0 and enc.method == "krawczyk":
             assert _contains_a_zero(system, r, enc), (z, enc)
+
+
+def test_stable_is_not_kept_when_a_validated_disc_reaches_the_right_half_plane(monkeypatch,
+                                                                               ex41_system):
+    """A validated enclosure proves a root somewhere in its disc: if the disc of the
+    rightmost root reaches Re s >= 0 (a cluster's disc may be ~1e-2 wide), "stable" is not
+    proved and must read "unknown"."""
+    import dataclasses
+
+    import krasovskii.judges.spectrum.validate as val
+    real = val.validate_roots
+
+    def wide(system, r, roots, exact=None):
+        out = list(real(system, r, roots, exact=exact))
+        e = out[0]  # Ex 4.1 at r = 0.13: the rightmost root -0.0221, now in a wide disc
+        out[0] = dataclasses.replace(e, radius=0.05, real_upper=e.center.real + 0.05)
+        return out
+    res = spectrum(ex41_system, 0.13, count=4, validate=True)
+    assert res.verdict == "stable"
+    monkeypatch.setattr(val, "validate_roots", wide)
+    res = spectrum(ex41_system, 0.13, count=4, validate=True)
+    assert res.verdict == "unknown" and "reaches Re s >= 0" in res.reason

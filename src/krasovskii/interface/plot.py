@@ -111,8 +111,16 @@ def plot_roots(result, *, path=None, ax=None, title=None, K=None):
     a = float(result.abscissa)
     ax.axvline(0, color="0.3", lw=0.9)
     ax.axhline(0, color="0.7", lw=0.6)
-    ax.axvline(a, color="tab:red", lw=0.9, ls="--",
-               label=f"spectral abscissa {a:+.4g} ({'stable' if a < 0 else 'unstable'})")
+    # the verdict is the judge's (complete spectrum, verified and validated roots), never
+    # the sign of a number: an incomplete or unvalidated list says "unknown"
+    verdict = getattr(result, "verdict", None) or "unknown"
+    if getattr(result, "abscissa_validated", None) is False and verdict == "stable":
+        verdict = "unknown"
+    if a == a:
+        ax.axvline(a, color="tab:red", lw=0.9, ls="--",
+                   label=f"spectral abscissa {a:+.4g} ({verdict})")
+    else:
+        ax.plot([], [], " ", label=f"spectral abscissa unknown ({verdict})")
     ax.scatter(z.real, z.imag, marker="x", color="tab:red", s=36, zorder=3,
                label=f"{len(z)} rightmost roots")
     ax.set_xlabel("Re s")

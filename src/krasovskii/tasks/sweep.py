@@ -297,6 +297,10 @@ def _prove_intervals(judge, intervals, literals):
     if system is None:
         raise ValidationError("prove: the judge has no system to prove the intervals of")
     degree = getattr(judge, "degree", 0)
+    if degree == "auto":  # the feasible sets are nested: the highest degree that certified
+        # a delay of the sweep holds a certificate for every delay certified below it
+        used = getattr(judge, "degrees_used", None) or {}
+        degree = max(used) if used else getattr(judge, "max_degree", 0)
     degree = degree if isinstance(degree, int) else 0
     wide = [(lo, hi) for lo, hi in intervals if hi > lo]
     got = iter(prove_windows(system, wide, literals=literals, degree=degree,

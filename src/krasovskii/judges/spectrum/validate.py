@@ -381,7 +381,8 @@ def validated_result(system, res, exact: Optional[dict] = None):
     that of the validated roots only (NaN if none is); a candidate that fails never sets
     it.  The verdict becomes "unstable" when a validated root has a proved positive real
     part, and "unknown" when a candidate that failed lies right of the validated
-    abscissa (or none is validated)."""
+    abscissa (or none is validated), or when "stable" would rest on an enclosure that
+    reaches Re s >= 0."""
     from dataclasses import replace
     encl = validate_roots(system, res.r, res.roots, exact=exact)
     ok = tuple(bool(e.validated) for e in encl)
@@ -394,6 +395,11 @@ def validated_result(system, res, exact: Optional[dict] = None):
     elif failed_right or not good:
         verdict = "unknown"
         reason = "a candidate root failed validation on the exact characteristic equation"
+    elif verdict == "stable" and any(e.validated and e.real_upper >= 0 for e in encl):
+        # a proved disc (a cluster's may be ~1e-2 wide) reaching Re s >= 0 proves a root
+        # there, not one to its left: "stable" is not proved
+        verdict = "unknown"
+        reason = "a validated root's enclosure reaches Re s >= 0"
     return replace(res, abscissa=abscissa, validated=ok,
                    enclosure_radius=tuple(float(e.radius) for e in encl), enclosures=encl,
                    verdict=verdict, reason=reason)
