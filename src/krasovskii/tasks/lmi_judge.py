@@ -143,28 +143,30 @@ class LMIJudge:
         return res
 
     def _reused(self, d, r):
-        """The last certificate of degree ``d`` re-checked at ``r``: its margin, or None."""
+        """The last certificate of degree ``d`` re-checked at ``r``: ``(margin or None,
+        the window data of r)`` — the data are handed on to the solve when it fails."""
         values = self._last.get(d)
         if values is None:
-            return None
+            return None, None
         from ..lmi.data import window_data
         from ..lmi.solve import check_certificate
         test = self._compiled(d)
         data = window_data(self.system, r, degree=d).as_dict()
         margin = min(c.min_eigenvalue for c in check_certificate(test.program, values, data))
-        return margin if margin > test.margin_tol else None
+        return (margin if margin > test.margin_tol else None), data
 
     def __call__(self, r: float):
         from .results import Verdict
         res = None
         for d in self._degrees():
+            data = None
             if self.reuse:
-                margin = self._reused(d, r)
+                margin, data = self._reused(d, r)
                 if margin is not None:
                     self.reused += 1
                     self.degrees_used[d] = self.degrees_used.get(d, 0) + 1
                     return True, float(margin)
-            res = self._compiled(d)(r)
+            res = self._compiled(d)(r, data=data)
             if res.feasible:
                 if self.reuse:
                     self._last[d] = res.variables

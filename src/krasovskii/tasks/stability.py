@@ -78,10 +78,13 @@ class StabilityTest:
     def decision_variables(self) -> int:
         return self.program.decision_variables
 
-    def __call__(self, r: float) -> AnalysisResult:
+    def __call__(self, r: float, *, data: dict = None) -> AnalysisResult:
+        """The LMIs (49), (52) at ``r``; ``data``: the window data of ``r`` at this degree
+        when the caller has them already (a sweep's certificate re-check)."""
         r = check_delay(r)
         try:
-            data = window_data(self.system, r, degree=self.degree).as_dict()
+            if data is None:
+                data = window_data(self.system, r, degree=self.degree).as_dict()
         except (KeyboardInterrupt, SystemExit):
             raise
         except KrasovskiiError:

@@ -260,7 +260,7 @@ class _Problem:
         """
         return self._bounds(alpha)[0]
 
-    def resolution_tol(self, alpha: float) -> float:
+    def resolution_tol(self, alpha: float, R: float = None) -> float:
         """The interpolation error of e^{s theta} to accept for roots with Re s >= alpha.
 
         The collocation replaces e^{s theta} by a polynomial whose error is relative to
@@ -273,7 +273,7 @@ class _Problem:
         if self._K00 is None:
             self._K00 = self._kernel_terms(0.0)[0]
         S = _times_exp(self.nA2 + self._K00, max(-alpha * self.r, 0.0))
-        R = self.bound(alpha)
+        R = self.bound(alpha) if R is None else R  # (R: the bound at alpha, if known)
         if not (S > 0 and R > 0) or R >= S:
             return _RESOLUTION_TOL
         return _RESOLUTION_TOL * (R / S) if math.isfinite(S) else 0.0

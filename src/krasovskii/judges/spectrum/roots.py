@@ -136,7 +136,8 @@ def _need(P, z):
     if not z.size:
         return math.inf, _RESOLUTION_TOL
     a = float(z[-1].real)
-    return P.bound(a) * P.r * 1.1, max(P.resolution_tol(a), _TOL_FLOOR)
+    R = P.bound(a)  # once: resolution_tol needs the same bound
+    return R * P.r * 1.1, max(P.resolution_tol(a, R), _TOL_FLOOR)
 
 
 def _compute_checked(system, r, count, N) -> _Outcome:
