@@ -9,15 +9,14 @@ the exact characteristic equation
 
 has a solution near it:
 
-* **Krawczyk's test** (simple roots) on F(s, v) = [Delta(s) v; c^T v - 1] (the
-  normalisation c = e_k at the largest entry of the approximate null vector): with
-  x~ the approximation, Y ~ F'(x~)^{-1} and a box X around x~, if
-  K(X) = x~ - Y F(x~) + (I - Y F'(X))(X - x~) lies in the interior of X, then F has exactly
-  one zero in X; its s-component is a root (v != 0), enclosed by the s-box of K(X).
+* **Krawczyk's test** (simple roots) on F(s, v) = [Delta(s) v; c^T v - 1] (c = e_k at the
+  largest entry of the approximate null vector): x~ the approximation, Y ~ F'(x~)^{-1},
+  X a box around x~; if K(X) = x~ - Y F(x~) + (I - Y F'(X))(X - x~) lies in the interior
+  of X, F has exactly one zero in X: a root (v != 0), enclosed by the s-box of K(X).
 * **The argument principle** (clusters, multiple roots): on a circle around the
-  candidates, every arc's enclosure of det Delta excludes 0 (so the argument moves by
-  less than pi along it); the sum of the arguments' increments, in balls, is 2 pi w with
-  a unique integer w: the disc holds exactly w roots counted with multiplicity.
+  candidates, every arc's enclosure of det Delta excludes 0 (the argument moves by less
+  than pi along it); the increments sum, in balls, to 2 pi w with a unique integer w: the
+  disc holds exactly w roots counted with multiplicity.
 
 The system's data are read exactly: by default the binary rationals of the model's
 floats (A1, A2, A3, M, m(0), r); a caller with exact rationals (the file's decimals,
@@ -27,7 +26,7 @@ floats (A1, A2, A3, M, m(0), r); a caller with exact rationals (the file's decim
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Optional
 
@@ -381,9 +380,8 @@ def validated_result(system, res, exact: Optional[dict] = None):
     that of the validated roots only (NaN if none is); a candidate that fails never sets
     it.  The verdict becomes "unstable" when a validated root has a proved positive real
     part, and "unknown" when a candidate that failed lies right of the validated
-    abscissa (or none is validated), or when "stable" would rest on an enclosure that
-    reaches Re s >= 0."""
-    from dataclasses import replace
+    abscissa (or none is validated), or when a validated disc (a cluster's may be ~1e-2
+    wide) reaches Re s >= 0: a root is proved in it, "stable" is not."""
     encl = validate_roots(system, res.r, res.roots, exact=exact)
     ok = tuple(bool(e.validated) for e in encl)
     good = [z.real for z, v in zip(res.roots, ok) if v]
@@ -393,13 +391,10 @@ def validated_result(system, res, exact: Optional[dict] = None):
     if any(e.validated and e.real_lower > 0 for e in encl):
         verdict, reason = "unstable", ""
     elif failed_right or not good:
-        verdict = "unknown"
-        reason = "a candidate root failed validation on the exact characteristic equation"
+        verdict, reason = "unknown", ("a candidate root failed validation on the exact "
+                                      "characteristic equation")
     elif verdict == "stable" and any(e.validated and e.real_upper >= 0 for e in encl):
-        # a proved disc (a cluster's may be ~1e-2 wide) reaching Re s >= 0 proves a root
-        # there, not one to its left: "stable" is not proved
-        verdict = "unknown"
-        reason = "a validated root's enclosure reaches Re s >= 0"
+        verdict, reason = "unknown", "a validated root's enclosure reaches Re s >= 0"
     return replace(res, abscissa=abscissa, validated=ok,
                    enclosure_radius=tuple(float(e.radius) for e in encl), enclosures=encl,
                    verdict=verdict, reason=reason)
