@@ -600,9 +600,6 @@ def system_file_texts(draw):
         return "[" + ", ".join("[" + ", ".join(draw(ent) for _ in range(cols)) + "]"
                                for _ in range(rows)) + "]"
 
-    def sometimes(where):
-        return draw(st.booleans()) if not hostile(where) else draw(st.booleans())
-
     n = draw(st.sampled_from([31, 2])) if hostile("big") else draw(st.integers(1, 3))
     p, q, m = draw(st.integers(1, 2)), draw(st.integers(1, 2)), draw(st.integers(1, 2))
     shapes = {"A1": (n, n), "A2": (n, n), "B1": (n, p), "B2": (n, q), "C1": (m, n),

@@ -1,7 +1,6 @@
 """Figures (matplotlib, an optional extra: ``pip install krasovskii[plot]``).
 
-* :func:`plot_stability_diagram`: sign of the real part of the rightmost root versus r,
-  as the paper's Figure 1, with the LMI-feasible intervals drawn over it;
+* Figure 1 as a chart: :func:`krasovskii.interface.figures.plot_abscissa_chart`;
 * :func:`plot_roots`: rightmost characteristic roots in the complex plane (whole pairs);
 * :func:`plot_sigma`: sigma_max(G(i w)) over w with the L2 gain, the floor and gamma;
 * time responses: :meth:`krasovskii.simulate.SimulationResult.plot`.
@@ -13,7 +12,7 @@ import numpy as np
 
 from ..errors import KrasovskiiError
 
-__all__ = ["plot_stability_diagram", "plot_roots", "plot_sigma", "sigma_curve", "new_axes"]
+__all__ = ["plot_roots", "plot_sigma", "sigma_curve", "new_axes"]
 
 
 def new_axes(path=None, figsize=(7, 4)):
@@ -37,48 +36,6 @@ def _finish(ax, path):
     if path is not None:
         ax.figure.savefig(str(path), dpi=130, bbox_inches="tight")
     return ax
-
-
-def plot_stability_diagram(system, sweep=None, *, lmi_intervals=None, a=None, b=None,
-                           points: int = 600, path=None, ax=None, title=None):
-    """Figure 1: sign(Re lambda_rightmost) against r, LMI-feasible intervals over it.
-
-    Parameters
-    ----------
-    system : DelaySystem
-    sweep : SweepResult, optional
-        Its intervals are drawn (as LMI intervals if its judge is "lmi") and its range used.
-    lmi_intervals : list of (lo, hi), optional
-        LMI-feasible intervals to draw.
-    a, b : float, optional
-        The range of r (default: that of ``sweep``).
-    points : int
-        Grid for the spectral sign curve.
-    """
-    from ..judges.spectrum import spectral_abscissa
-    if sweep is not None:
-        a = sweep.a if a is None else a
-        b = sweep.b if b is None else b
-        if sweep.judge == "lmi" and lmi_intervals is None:
-            lmi_intervals = sweep.intervals
-    if a is None or b is None:
-        raise KrasovskiiError("plot_stability_diagram: give a sweep or the range a, b")
-    rs = np.linspace(a, b, int(points))
-    sign = np.sign([spectral_abscissa(system, r) for r in rs])
-    if ax is None:
-        ax = new_axes(path, (8, 3.2))
-    ax.step(rs, sign, where="mid", color="k", lw=1.2, label=r"sign Re $\lambda_{\max}$ (spectral)")
-    for k, (lo, hi) in enumerate(lmi_intervals or []):
-        ax.axvspan(lo, hi, color="tab:green", alpha=0.35, lw=0,
-                   label="LMI (49)+(52) feasible" if k == 0 else None)
-    ax.set_ylim(-1.4, 1.4)
-    ax.set_yticks([-1, 0, 1])
-    ax.set_xlabel("delay r")
-    ax.set_ylabel(r"sign Re $\lambda$")
-    ax.set_title(title or "Stability diagram")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8, frameon=False)
-    ax.grid(alpha=0.3)
-    return _finish(ax, path)
 
 
 def _conjugate_pairs(z):

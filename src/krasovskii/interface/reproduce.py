@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import paper
-from .._display import format_matrix
 from .files import example_path, read_system_file
 
 __all__ = ["Report", "reproduce"]

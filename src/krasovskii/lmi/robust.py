@@ -114,13 +114,6 @@ def _multiplier_sums(mult, d, xp):
             dsum([kron_eye(p, k, xp) for (_, p), k in zip(sizes, mult)], xp))
 
 
-def mult_scale(A, s, xp):
-    """s * A for a 1 x 1 variable s (cvxpy needs the product written as kron or matmul)."""
-    if not hasattr(A, "shape") or A.shape[0] == 0:
-        return A
-    return kron_eye(A.shape[0], s, xp) @ A
-
-
 MULTIPLIERS = ("block", "single")
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 
@@ -196,10 +197,6 @@ def delay(args, sf, gain=None):
 # ------------------------------------------------------------------ gains
 #: the JSON object written by ``synthesize --save`` and read by ``--gain-file``
 GAIN_FILE_FORMAT = "krasovskii-gain/1"
-GAIN_FILE_KEYS = """\
-{"format": "krasovskii-gain/1", "K": [[...]] (inputs x states, required),
- "gamma": certified bound or null, "delay": the design delay r, "file": the system file,
- "robust": bool, "certified": bool, "equations": "Theorem 1: (21), (22)"}"""
 
 
 def add_gain(sp, *, required=False):
@@ -213,16 +210,15 @@ def add_gain(sp, *, required=False):
                         "(its delay is the default --delay)")
 
 
+@dataclass(frozen=True)
 class Gain:
-    """A gain K given on the command line, with what its file said about it."""
+    """A gain K given on the command line, with what its file said about it (the certified
+    gamma and the design delay of a ``synthesize --save`` file) and where it came from."""
 
-    def __init__(self, K, *, flag, gamma=None, delay=None, source=None, meta=None):
-        self.K, self.flag, self.gamma, self.delay = K, flag, gamma, delay
-        self.source, self.meta = source, meta or {}
-
-    def to_dict(self):
-        return {"K": self.K.tolist(), "flag": self.flag, "gamma": self.gamma,
-                "delay": self.delay, "source": self.source}
+    K: object  # (inputs x states) ndarray
+    gamma: float = None
+    delay: float = None
+    source: str = "command line"
 
 
 def _read_gain_file(text):
@@ -296,9 +292,9 @@ def gain(args, system):
     if not np.all(np.isfinite(K)):
         raise CLIError(f"{where}: expected finite entries, got {json.dumps(raw)[:80]}")
     src = path if path is not None else "command line"
-    return Gain(K, flag=flag, gamma=_optional_float(meta, "gamma", flag, path),
+    return Gain(K, gamma=_optional_float(meta, "gamma", flag, path),
                 delay=_optional_float(meta, "delay", flag, path) if meta else None,
-                source=src, meta=meta)
+                source=src)
 
 
 def _numbers_only(v) -> bool:
@@ -321,7 +317,6 @@ def closed_loop(args, sf):
 
 
 # ------------------------------------------------------------------ outputs
-#: file formats matplotlib writes (by extension)
 def progress(args) -> bool:
     """Whether a progress bar may be shown (not with ``--json`` or ``--no-progress``; the bar
     itself also stays off when stderr is not a terminal)."""
