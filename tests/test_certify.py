@@ -6,7 +6,7 @@ import numpy as np
 
 from krasovskii.interface.cli import main
 from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import exact_intervals_4_1, exact_margin_gkc
+from krasovskii.paper import CLASSIC_GKC, exact_intervals_4_1, exact_margin_gkc
 from krasovskii.tasks.certify import certify_windows
 
 
@@ -37,7 +37,7 @@ def test_classic_needs_a_degree_and_a_cap_reports_the_best_reached():
     assert w["agrees"] and w["degree"] == 3 and w["degrees_tried"] == [0, 1, 2, 3]
     assert exact_margin_gkc() - 1e-3 < w["certified"][1] < exact_margin_gkc()
     (best,) = certify_windows(s, 4.0, 6.3, tol=1e-3, max_degree=2, grid=24).windows
-    assert not best["agrees"] and best["degree"] == 2 and abs(best["certified"][1] - 6.1689) < 1e-3
+    assert not best["agrees"] and best["degree"] == 2 and abs(best["certified"][1] - CLASSIC_GKC["margins_prototype"][2]) < 1e-3
     capped = certify_windows(s, 4.6, 6.3, tol=1e-3, max_degree=0, grid=18).windows[0]
     assert capped["certified"] is None and not capped["agrees"] and capped["degree"] == 0
     assert "not certified" in str(certify_windows(s, 4.6, 6.3, tol=1e-3, max_degree=0, grid=18))

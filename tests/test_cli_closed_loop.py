@@ -83,7 +83,8 @@ def test_l2gain_of_the_paper_gain_matches_an_independent_frequency_grid(capsys):
     d, _ = run_json(capsys, "l2gain", "example_4_2_1", "--delay", "1", "--gain", K_PAPER)
     assert set(d) >= {"l2_gain", "peak_frequency", "limit_gain", "stable"}
     assert d["stable"] is True
-    assert abs(d["l2_gain"] - 0.26778) < 1e-4
+    from krasovskii.paper import EXAMPLE_4_2_1
+    assert abs(d["l2_gain"] - EXAMPLE_4_2_1["closed_loop_l2_gain_independent"]) < 1e-4
     # independent: sigma_max on a fine grid (the ripple has period 2 pi / r; 600 points per
     # period), and the limit sigma_max(D2) from the matrix itself
     w = np.arange(0.0, 2000.0, 2 * np.pi / 600)

@@ -319,8 +319,10 @@ def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monk
     err = capsys.readouterr().err
     assert code == 0 and png.stat().st_size > 5000 and "wrote the stability chart" in err
     assert seen["degree"] == 1 and (seen["a"], seen["b"]) == (0.05, 0.3)
-    (lo, hi), = seen["windows"]  # the first window of (69): 0.103908 .. 0.157892
-    assert abs(lo - 0.103908) < 1e-3 and abs(hi - 0.157892) < 1e-3
+    from krasovskii.paper import exact_intervals_4_1
+    (lo, hi), = seen["windows"]  # the first window of (69)
+    (elo, ehi) = exact_intervals_4_1()[0]
+    assert abs(lo - elo) < 1e-3 and abs(hi - ehi) < 1e-3
 
 
 def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_path, capsys,

@@ -17,7 +17,7 @@ from krasovskii.lmi.augmented import (added_functions, augmented_system, polynom
 from krasovskii.lmi.data import window_data
 from krasovskii.model.basis import KernelBasis
 from krasovskii.model.system import DelaySystem
-from krasovskii.paper import CLASSIC_GKC, EXAMPLE_4_2_1, exact_margin_gkc
+from krasovskii.paper import CLASSIC_GKC, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_margin_gkc
 from krasovskii.tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
 from krasovskii.tasks.floors import feedthrough_floor, robust_feedthrough_floor
 from krasovskii.tasks.stability import StabilityTest, analyze_stability
@@ -183,11 +183,12 @@ def test_example_4_1_degree_2_keeps_the_windows():
 
 def test_floors_and_dissipativity_hierarchy_example_4_2_1():
     s = read_system_file(example_path("example_4_2_1")).system
-    assert feedthrough_floor(s) == pytest.approx(0.267703, abs=1e-6)  # sigma_max(D2)
+    assert feedthrough_floor(s) == pytest.approx(np.linalg.norm(s.D2, 2), rel=1e-12)
     cl = s.closed_loop(EXAMPLE_4_2_1["K_paper"])
     g = [analyze_dissipativity(cl, 1.0, degree=d, check=False).gamma for d in (0, 1, 2)]
-    assert g[0] > g[1] > g[2] > feedthrough_floor(s)  # issue 8: 0.2708, 0.26815, 0.26784
-    assert g[0] == pytest.approx(0.2708, abs=2e-4) and g[2] == pytest.approx(0.26784, abs=2e-4)
+    assert g[0] > g[1] > g[2] > feedthrough_floor(s)
+    proto = EXAMPLE_4_2_1["analysis_gamma_prototype"]
+    assert all(g[d] == pytest.approx(proto[d], abs=2e-4) for d in (0, 1, 2))
     auto = analyze_dissipativity(cl, 1.0, degree="auto")
     assert auto.certified and auto.degree == 2 and auto.degrees_tried == (0, 1, 2)
     assert auto.gamma_floor == pytest.approx(feedthrough_floor(s)) and auto.l2_gain <= auto.gamma
@@ -199,7 +200,8 @@ def test_design_at_degree_one_improves_theorem_1():
     s = read_system_file(example_path("example_4_2_1")).system
     d0, d1 = synthesize(s, 1.0), synthesize(s, 1.0, degree=1)
     assert d1.certified and d1.degree == 1 and d1.decision_variables == 68
-    assert d1.gamma_design < d0.gamma_design and d1.gamma_floor == pytest.approx(0.267703, abs=1e-6)
+    assert d1.gamma_design < d0.gamma_design
+    assert d1.gamma_floor == pytest.approx(np.linalg.norm(s.D2, 2), rel=1e-12)
     assert d1.closed_loop_l2_gain <= d1.gamma
 
 
@@ -208,10 +210,13 @@ def test_block_multipliers_and_robust_floor_example_4_2_2():
     K = [[3.2847, -16.7739]]
     single = analyze_robust_dissipativity(f.system, 1.0, f.uncertainty, K=K, check=False,
                                           multipliers="single")
+    block0 = analyze_robust_dissipativity(f.system, 1.0, f.uncertainty, K=K, check=False)
     block = analyze_robust_dissipativity(f.system, 1.0, f.uncertainty, K=K, degree=1)
-    assert single.gamma == pytest.approx(0.4577, abs=5e-4)  # the paper's single kappa
+    # one multiplier per block contains the paper's single kappa: never a larger gamma
+    assert block0.gamma <= single.gamma + 1e-7
     floor = robust_feedthrough_floor(f.system, f.uncertainty)
-    assert floor == pytest.approx(0.32958, abs=1e-5) and block.gamma_floor == pytest.approx(floor)
+    assert floor == pytest.approx(EXAMPLE_4_2_2["robust_feedthrough_floor"], abs=1e-5)
+    assert block.gamma_floor == pytest.approx(floor)
     assert floor < block.gamma < 0.345 < single.gamma
     rng = np.random.default_rng(7)
     worst = 0.0

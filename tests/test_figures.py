@@ -32,7 +32,8 @@ def test_abscissa_chart(ex41, tmp_path):
         assert abs(np.interp(lo, r, a)) < 1e-6 and abs(np.interp(hi, r, a)) < 1e-6
         assert np.interp(0.5 * (lo + hi), r, a) < 0
     # PAPER-NOTES: rightmost root -0.02208026 at r = 0.13 (on the curve's grid? interpolate)
-    assert abs(np.interp(0.13, r, a) - (-0.02208026)) < 5e-3
+    from krasovskii.paper import EXAMPLE_4_1
+    assert abs(np.interp(0.13, r, a) - EXAMPLE_4_1["abscissa"][0.13]) < 5e-3
     spans = [p for p in ax.patches]
     assert len(spans) == 2
     legend = _legend(ax)

@@ -87,8 +87,11 @@ def test_population_gains_include_the_limit_and_stay_below_the_certificate(popul
     # of the samples: each gain approaches its limit from above (peaks near w ~ 1e3)
     assert population.feedthrough_sup >= f.max()
     # the certified robust gamma of the paper's K (Remark 9) bounds every sample; with one
-    # multiplier per uncertainty block it is at most the single-multiplier (67) value 0.4578
-    assert population.certified_gamma <= 0.4578 + 1e-3
+    # multiplier per uncertainty block it is at most the single-multiplier (67) value
+    from krasovskii.tasks.dissipativity import analyze_robust_dissipativity
+    single = analyze_robust_dissipativity(ex422_file.system, 1.0, ex422_file.uncertainty, K=K,
+                                          check=False, multipliers="single")
+    assert population.certified_gamma <= single.gamma + 1e-7
     assert population.worst_l2_gain < population.certified_gamma
     assert population.worst_abscissa < 0
     # the nominal closed loop: at least its feedthrough sigma_max(D2), below the certificate

@@ -96,7 +96,11 @@ def test_roots_json_contract(capsys):
     d = json.loads(capsys.readouterr().out)
     assert len(d["validated"]) == len(d["enclosure_radius"]) == len(d["roots"])
     assert all(d["validated"]) and d["abscissa_validated"] is True and d["unvalidated"] == []
-    assert d["abscissa"] == pytest.approx(0.5205490551, abs=1e-9)
+    # the real root of s - 0.395 + 5 int_{-0.3}^0 cos(12 t) e^{s t} dt (mpmath, 30 digits)
+    with mpmath.workdps(30):
+        exact = mpmath.findroot(lambda s: s - mpmath.mpf("0.395") + 5 * mpmath.quad(
+            lambda t: mpmath.cos(12 * t) * mpmath.exp(s * t), [-mpmath.mpf("0.3"), 0]), 0.5)
+    assert d["abscissa"] == pytest.approx(float(exact), abs=1e-12)
     assert cli.main(["roots", ex, "--delay", "0.3", "--json", "--no-validate"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert not {"validated", "enclosure_radius", "abscissa_validated"} & set(d)

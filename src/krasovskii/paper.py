@@ -45,6 +45,9 @@ EXAMPLE_4_2_1 = {
     "open_loop_abscissa_independent": 0.7128,
     "closed_loop_l2_gain_independent": 0.26778,  # with the paper's K, peak near w = 170
     "sigma_max_D2": 0.2677,
+    # issue 8's prototype (orthonormal Legendre basis, Clarabel), independent of this code:
+    # (33)+(49) analysis of the paper's K at Legendre degree d
+    "analysis_gamma_prototype": {0: 0.2708, 1: 0.26815, 2: 0.26784},
 }
 
 EXAMPLE_4_2_2 = {
@@ -54,6 +57,9 @@ EXAMPLE_4_2_2 = {
     "gamma_paper": 0.62,
     "gamma_independent": 0.621,
     "nominal_closed_loop_abscissa_paper": -0.1773,
+    # issue 8 (its author's computation): sup over the admissible Delta of sigma_max of the
+    # perturbed D2, the gain of every closed loop as w -> infinity, a floor for every K
+    "robust_feedthrough_floor": 0.32958,
 }
 
 
