@@ -18,6 +18,11 @@ __all__ = ["format_matrix", "format_number", "progress_bar"]
 PROGRESS_DELAY_S = 1.0
 
 
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line (its type name when it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def format_number(x, digits: int = 6) -> str:
     """``x`` with ``digits`` significant digits, as JSON would read it (``inf``/``nan`` kept)."""
     x = float(x)

@@ -39,6 +39,7 @@ except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
 from .. import limits
+from .._display import one_line
 from .._validate import short_repr
 from ..errors import KrasovskiiError, SystemFileError, ValidationError
 from ..limits import LimitError
@@ -156,7 +157,7 @@ def parse_system_text(text, *, source: str = "") -> SystemFile:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SystemFileError(f"malformed TOML: {_one_line(exc)}") from None
+        raise SystemFileError(f"malformed TOML: {one_line(exc)}") from None
     except RecursionError:  # pragma: no cover - bounded by _text_nesting
         raise LimitError(f"arrays or tables nested too deeply for the TOML reader (limit "
                          f"{limits.value('file_nesting'):g})",
@@ -173,10 +174,6 @@ def _exact_float(text: str):
         return Fraction(text.replace("_", ""))
     except (ValueError, ZeroDivisionError):
         return float(text)
-
-
-def _one_line(exc) -> str:
-    return " ".join(str(exc).split())
 
 
 _TOKEN = re.compile(r"[#\"'\[\]{}]")

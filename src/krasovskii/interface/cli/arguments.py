@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .errors import CLIError  # noqa: E402  (re-exported: commands import it from here)
 from .outputs import (PLOT_FORMATS, check_output, check_outputs,  # noqa: E402,F401
-                      wrote)
+                      check_store, wrote)
 
 
 class Parser(argparse.ArgumentParser):

@@ -21,6 +21,7 @@ from __future__ import annotations
 import sys
 import warnings
 
+from ..._display import one_line
 from .arguments import CLIError, Parser
 from .commands import COMMANDS
 
@@ -55,10 +56,6 @@ def build_parser() -> Parser:
         sp.add_argument("--force", action="store_true",
                         help="lift the soft limits on work and memory (see README 'Limits')")
     return p
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def main(argv=None) -> int:
@@ -98,7 +95,7 @@ def _run(args, debug: bool) -> int:
         if debug:
             import traceback
             traceback.print_exc()
-        sys.stderr.write(f"krasovskii: error: {_one_line(exc)}\n")
+        sys.stderr.write(f"krasovskii: error: {one_line(exc)}\n")
         return EXIT_INPUT
     except (KeyboardInterrupt, SystemExit, GeneratorExit):
         raise
@@ -108,7 +105,7 @@ def _run(args, debug: bool) -> int:
             traceback.print_exc()
         where = f" in '{args.command}'"
         sys.stderr.write(f"krasovskii: internal error{where}: {type(exc).__name__}: "
-                         f"{_one_line(exc)[:300]} (please report; --debug shows the "
+                         f"{one_line(exc)[:300]} (please report; --debug shows the "
                          f"traceback)\n")
         return EXIT_INTERNAL
     if getattr(args, "json", False):

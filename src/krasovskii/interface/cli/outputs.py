@@ -82,6 +82,13 @@ def _probe(folder: Path, flag, path, *, create: bool) -> None:
                 pass
 
 
+def check_store(path, flag="--out") -> None:
+    """A study's zarr store: a folder name ending in ``.zarr`` that can be written."""
+    if not str(path).rstrip("/").endswith(".zarr"):
+        raise CLIError(f"{flag}: expected a directory name ending in .zarr, got {str(path)!r}")
+    check_output(path, flag, directory=True)
+
+
 def check_outputs(args):
     """Check every output path the command was given (``--plot``, ``--save``, ``--report``,
     ``--out``) before any work."""

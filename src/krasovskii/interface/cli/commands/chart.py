@@ -1,7 +1,7 @@
 """``krasovskii chart``: a 2-D stability chart over (r, one matrix entry), on Dask."""
 
-from ..arguments import (CLIError, add_common, add_gain, check_output, gain, load, number,
-                         progress, wrote)
+from ..arguments import (add_common, add_gain, check_output, check_store, gain, load,
+                         number, progress, wrote)
 from ..dask_options import add_dask_options, dask_options
 
 _degree = number(int, lambda v: v >= 0, "an integer >= 0")
@@ -52,9 +52,7 @@ def run(args):
     from ....studies.chart import chart_study
     from ....studies.spec import parse_delays, parse_param
     check_output(args.plot, "--plot", plot=True)
-    check_output(args.out, "--out", directory=True)
-    if not args.out.rstrip("/").endswith(".zarr"):
-        raise CLIError(f"--out: expected a directory name ending in .zarr, got {args.out!r}")
+    check_store(args.out)
     rs = parse_delays(args.delay, "--delay")
     entry, values = parse_param(args.param, "--param")
     sf = load(args)

@@ -3,8 +3,8 @@ L2 gain on Dask, the certified robust gamma beside them, the worst sample as a f
 
 import os
 
-from ..arguments import (CLIError, add_common, add_degree, add_gain, check_output, count, delay,
-                         gain, load, max_degree, number, progress, wrote)
+from ..arguments import (CLIError, add_common, add_degree, add_gain, check_output, check_store,
+                         count, delay, gain, load, max_degree, number, progress, wrote)
 from ..dask_options import add_dask_options, dask_options
 
 _seed = number(int, lambda v: v >= 0, "an integer >= 0")
@@ -48,9 +48,7 @@ def run(args):
 
     from ....studies.montecarlo import monte_carlo
     from ...system_writer import write_system_file
-    check_output(args.out, "--out", directory=True)
-    if not args.out.rstrip("/").endswith(".zarr"):
-        raise CLIError(f"--out: expected a directory name ending in .zarr, got {args.out!r}")
+    check_store(args.out)
     path = _reproducer_path(args)
     check_output(path, "--reproducer")
     sf = load(args)
