@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 
@@ -195,8 +194,9 @@ def delay(args, sf, gain=None):
 
 
 # ------------------------------------------------------------------ gains
-#: the JSON object written by ``synthesize --save`` and read by ``--gain-file``
-GAIN_FILE_FORMAT = "krasovskii-gain/1"
+#: the JSON object written by ``synthesize --save`` and read by ``--gain-file`` (its one
+#: home is :mod:`krasovskii.interface.gain_file`)
+from ..gain_file import GAIN_FILE_FORMAT  # noqa: E402,F401
 
 
 def add_gain(sp, *, required=False):
@@ -210,50 +210,14 @@ def add_gain(sp, *, required=False):
                         "(its delay is the default --delay)")
 
 
-@dataclass(frozen=True)
-class Gain:
-    """A gain K given on the command line, with what its file said about it (the certified
-    gamma and the design delay of a ``synthesize --save`` file) and where it came from."""
-
-    K: object  # (inputs x states) ndarray
-    gamma: float = None
-    delay: float = None
-    source: str = "command line"
-
-
-def _read_gain_file(text):
-    flag = "--gain-file"
-    p = Path(text)
-    if not p.exists():
-        raise CLIError(f"{flag}: {text}: no such file")
-    if not p.is_file():
-        raise CLIError(f"{flag}: {text}: not a file")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CLIError(f"{flag}: {text}: cannot read ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise CLIError(f"{flag}: {text}: not JSON ({exc}); expected the object written by "
-                       "'synthesize --save', e.g. {\"K\": [[1.7839, -6.3792]]}") from None
-    if isinstance(data, list):
-        return data, {}
-    if not isinstance(data, dict) or "K" not in data:
-        raise CLIError(f"{flag}: {text}: expected a JSON object with a key \"K\" (as written "
-                       "by 'synthesize --save'), e.g. {\"K\": [[1.7839, -6.3792]]}")
-    return data["K"], data
-
-
-def _optional_float(meta, key, flag, text):
-    v = meta.get(key)
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise CLIError(f"{flag}: {text}: \"{key}\" must be a finite number or null, got {v!r}")
-    return float(v)
-
-
 def gain(args, system):
     """The gain of ``--gain`` / ``--gain-file`` checked against ``system``, or None.
+
+    Returns
+    -------
+    GainFile or None
+        K, and for a gain file its certified gamma, design delay and path
+        (:class:`~krasovskii.interface.gain_file.GainFile`).
 
     Raises
     ------
@@ -261,51 +225,22 @@ def gain(args, system):
         The file is missing or not JSON, K is not numeric, or its shape is not
         (inputs, states) of the system; the message names the flag.
     """
-    import numpy as np
+    from ...errors import KrasovskiiError
+    from ..gain_file import GainFile, as_gain, read_gain_file
 
     text = getattr(args, "gain", None)
     path = getattr(args, "gain_file", None)
     if text is None and path is None:
         return None
-    if path is not None:
-        flag, (raw, meta) = "--gain-file", _read_gain_file(path)
-    else:
-        flag, raw, meta = "--gain", text, {}
-    where = f"{flag}: {path}: K" if path is not None else flag
-    n, p = system.n, system.p
-    if p == 0:
-        raise CLIError(f"{flag}: the system has no control input (no B1), so u = K x has no "
-                       "effect; give B1 in [system]")
     try:
-        if not _numbers_only(raw):
-            raise TypeError
-        K = np.array(raw, dtype=float)
-    except (TypeError, ValueError):
-        raise CLIError(f"{where}: expected a numeric {p} x {n} matrix (inputs x states) such "
-                       f"as {_example_gain(p, n)}, got {json.dumps(raw)[:80]}") from None
-    if K.ndim == 1 and p == 1:
-        K = K.reshape(1, -1)  # a row given as a flat list
-    if K.shape != (p, n):
-        raise CLIError(f"{where}: expected a {p} x {n} matrix (inputs x states) such as "
-                       f"{_example_gain(p, n)}, got shape "
-                       f"{' x '.join(map(str, K.shape)) or 'scalar'}")
-    if not np.all(np.isfinite(K)):
-        raise CLIError(f"{where}: expected finite entries, got {json.dumps(raw)[:80]}")
-    src = path if path is not None else "command line"
-    return Gain(K, gamma=_optional_float(meta, "gamma", flag, path),
-                delay=_optional_float(meta, "delay", flag, path) if meta else None,
-                source=src)
-
-
-def _numbers_only(v) -> bool:
-    """True when every leaf of the nested lists is a JSON number (no strings, booleans)."""
-    if isinstance(v, list):
-        return all(_numbers_only(x) for x in v)
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _example_gain(p, n):
-    return "[" + ", ".join("[" + ", ".join(["0"] * n) + "]" for _ in range(p)) + "]"
+        if path is not None:
+            if system.p == 0:
+                as_gain([], system, field="--gain-file")  # no input: the same message
+            return read_gain_file(path, system)
+        return GainFile(as_gain(text, system, field="--gain"))
+    except KrasovskiiError as exc:
+        msg = str(exc)
+        raise CLIError(msg if msg.startswith("--gain") else f"--gain-file: {msg}") from None
 
 
 def closed_loop(args, sf):

@@ -1,6 +1,6 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
-from ..arguments import (GAIN_FILE_FORMAT, CLIError, add_common, add_degree, add_prove, check_outputs,
+from ..arguments import (CLIError, add_common, add_degree, add_prove, check_outputs,
                          delay, finite, floats, load, max_degree, progress, wrote)
 
 
@@ -34,14 +34,6 @@ def register(sub):
     add_prove(sp, "gamma an upper bound on the closed loop's L2 gain")
 
 
-def gain_file_payload(res, source: str) -> dict:
-    """The JSON object ``--save`` writes (format :data:`GAIN_FILE_FORMAT`)."""
-    return {"format": GAIN_FILE_FORMAT, "K": res.K.tolist(), "gamma": res.gamma,
-            "delay": float(res.r), "file": source, "robust": bool(res.robust),
-            "certified": bool(res.certified), "equations": res.equations,
-            "supply": res.supply}
-
-
 def run(args):
     from ....tasks.synthesis import synthesize
     check_outputs(args)
@@ -59,12 +51,12 @@ def run(args):
         import sys
         sys.stderr.write(f"krasovskii: --save: nothing written, no gain ({res.message})\n")
     elif args.save:
-        from ...files import to_json
+        from ....errors import SystemFileError
+        from ...gain_file import write_gain_file
         try:
-            with open(args.save, "w", encoding="utf-8") as fh:
-                fh.write(to_json(gain_file_payload(res, str(sf.source))) + "\n")
-        except OSError as exc:
-            raise CLIError(f"--save: cannot write {args.save}: {exc.strerror}") from None
+            write_gain_file(args.save, res, source=str(sf.source))
+        except SystemFileError as exc:
+            raise CLIError(f"--save: {exc}") from None
         wrote(args.save, "the gain")
         payload["saved"] = str(args.save)
     return payload, text
