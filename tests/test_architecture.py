@@ -5,25 +5,17 @@ import is still an arrow.
 """
 
 import ast
-import warnings
 from pathlib import Path
-
-import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "krasovskii"
 
 #: layer of each top-level part; an import may only point to a layer of lower or equal rank
 #: (equal: within the same subpackage, or a task using another task)
-LAYERS = {"errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "paper": 0, "limits": 0, "_compat": 0,
+LAYERS = {"errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "paper": 0, "limits": 0,
           "model": 1, "lmi": 2, "judges": 2, "proofs": 2.5, "tasks": 3, "studies": 3.5,
           "interface": 4}
 MAX_LINES = 400
 WHOLE = "reads better whole"  # the reason a module above MAX_LINES must give at its top
-
-
-def _alias_modules():
-    from krasovskii._compat import MOVED
-    return set(MOVED)
 
 
 def _modules():
@@ -39,7 +31,6 @@ def _modules():
 
 
 MODULES = _modules()
-ALIASES = {f"krasovskii.{m}" for m in _alias_modules()}
 
 
 def _is_package(name):
@@ -71,7 +62,7 @@ def _targets(name, path):
     return {t for t in out if t in MODULES and t != name}
 
 
-GRAPH = {name: _targets(name, path) for name, path in MODULES.items() if name not in ALIASES}
+GRAPH = {name: _targets(name, path) for name, path in MODULES.items()}
 
 
 def _layer(name):
@@ -137,21 +128,3 @@ def test_modules_are_rooms_of_a_readable_size():
             big.append(f"{name}: {lines} lines")
     assert not big, f"modules over {MAX_LINES} lines without a reason at the top:\n" + \
         "\n".join(big)
-
-
-@pytest.mark.parametrize("old", sorted(_alias_modules()))
-def test_old_flat_paths_are_deprecated_aliases(old):
-    import importlib
-    import sys
-
-    from krasovskii._compat import MOVED
-    sys.modules.pop(f"krasovskii.{old}", None)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        mod = importlib.import_module(f"krasovskii.{old}")
-    new = importlib.import_module(f"krasovskii.{MOVED[old]}")
-    assert any(issubclass(w.category, DeprecationWarning) and MOVED[old] in str(w.message)
-               for w in caught)
-    public = getattr(new, "__all__", None) or [n for n in vars(new) if not n.startswith("_")]
-    for attr in public:
-        assert getattr(mod, attr) is getattr(new, attr)
