@@ -43,7 +43,7 @@ class StabilityTest:
 
     Examples
     --------
-    >>> from krasovskii.io import read_system_file, example_path
+    >>> from krasovskii import read_system_file, example_path
     >>> test = StabilityTest(read_system_file(example_path("example_4_1")).system)
     >>> test(0.13).feasible, test(0.3).feasible
     (True, False)

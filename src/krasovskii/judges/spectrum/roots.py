@@ -292,7 +292,7 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
 
     Examples
     --------
-    >>> from krasovskii.io import read_system_file, example_path
+    >>> from krasovskii import read_system_file, example_path
     >>> sys = read_system_file(example_path("example_4_1")).system   # doctest: +SKIP
     >>> spectrum(sys, 0.13).abscissa                                  # doctest: +SKIP
     -0.0220802...
