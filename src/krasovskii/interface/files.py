@@ -58,7 +58,26 @@ _TOP_KEYS = {"system", "kernel", "supply", "uncertainty", "analysis"}
 
 @dataclass(frozen=True, eq=False)
 class SystemFile:
-    """What a system file holds: the model and the optional specifications."""
+    """What a system file holds: the model and the optional specifications.
+
+    Attributes
+    ----------
+    system : DelaySystem
+        The model (``[system]`` and ``[kernel]``).
+    supply : SupplyRate or None
+        ``[supply]``, when the file has one.
+    uncertainty : Uncertainty or None
+        The ``[[uncertainty]]`` blocks, when the file has them.
+    delay : float or None
+        ``[analysis] delay``, a default delay.
+    source : str
+        Where the file was read from (its path), or ``""``.
+    raw : dict
+        The parsed TOML document.
+    literals : dict or None
+        The document again with every float literal an exact ``Fraction``, for the proofs
+        (``literals=`` of :func:`analyze_stability` and the other tasks).
+    """
 
     system: DelaySystem
     supply: Any = None  # SupplyRate or None
@@ -73,7 +92,27 @@ class SystemFile:
 
 
 def example_path(name: str) -> Path:
-    """The path of a shipped example, e.g. ``example_path("example_4_1")``."""
+    """The path of a system file shipped with the package.
+
+    Parameters
+    ----------
+    name : str
+        The example's name, with or without ``.toml`` (``krasovskii examples`` lists them).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    SystemFileError
+        No shipped example has that name.
+
+    Examples
+    --------
+    >>> example_path("example_4_1").name
+    'example_4_1.toml'
+    """
     base = resources.files("krasovskii") / "examples"
     p = Path(str(base / (name if name.endswith(".toml") else name + ".toml")))
     if not p.exists():
@@ -83,6 +122,17 @@ def example_path(name: str) -> Path:
 
 def read_system_file(path) -> SystemFile:
     """Read and validate a TOML system file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file (README "System files" describes the format).
+
+    Returns
+    -------
+    SystemFile
+        The system, its supply rate, uncertainty and default delay, and the file's exact
+        literals.
 
     Raises
     ------
@@ -95,6 +145,12 @@ def read_system_file(path) -> SystemFile:
         Wrong shapes, non-numeric or non-finite entries, an inadmissible basis, ...
 
     Every message starts with the path and is one line.
+
+    Examples
+    --------
+    >>> f = read_system_file(example_path("example_4_2_1"))
+    >>> f.system.n, f.system.p, f.delay
+    (2, 1, 1.0)
     """
     try:
         p = Path(path)
@@ -140,6 +196,27 @@ def parse_system_text(text, *, source: str = "") -> SystemFile:
 
     The limits ``file_size`` and ``file_nesting`` are checked on the text before the
     TOML parser sees it; then :func:`parse_system`.
+
+    Parameters
+    ----------
+    text : str or bytes
+        The TOML document.
+    source : str
+        A name for the messages and :attr:`SystemFile.source`.
+
+    Returns
+    -------
+    SystemFile
+
+    Raises
+    ------
+    SystemFileError, ValidationError, LimitError
+        As :func:`read_system_file`.
+
+    Examples
+    --------
+    >>> parse_system_text("[system]\\nA1 = [[-1.0]]\\n").system.A1
+    array([[-1.]])
     """
     where = source or "system file"
     if isinstance(text, (bytes, bytearray)):
@@ -363,7 +440,24 @@ def _default(o):
 
 
 def to_json(obj) -> str:
-    """Serialise a result dict; non-finite floats become null (valid JSON)."""
+    """Serialise a result's ``to_dict()`` as JSON: arrays as lists, non-finite floats as
+    null (valid JSON), complex numbers as ``[re, im]``.
+
+    Parameters
+    ----------
+    obj : dict, list or scalar
+        JSON-like data, possibly holding numpy arrays and scalars.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> to_json({"x": np.array([1.0, np.inf]), "z": 1 + 2j})
+    '{"x": [1.0, null], "z": [1.0, 2.0]}'
+    """
     def clean(v):
         if isinstance(v, float) and not math.isfinite(v):
             return None

@@ -3,7 +3,7 @@
 * Figure 1 as a chart: :func:`krasovskii.interface.figures.plot_abscissa_chart`;
 * :func:`plot_roots`: rightmost characteristic roots in the complex plane (whole pairs);
 * :func:`plot_sigma`: sigma_max(G(i w)) over w with the L2 gain, the floor and gamma;
-* time responses: :meth:`krasovskii.simulate.SimulationResult.plot`.
+* time responses: :meth:`krasovskii.SimulationResult.plot`.
 """
 
 from __future__ import annotations
@@ -58,9 +58,25 @@ def _gain_text(K):
 
 
 def plot_roots(result, *, path=None, ax=None, title=None, K=None):
-    """Rightmost characteristic roots (a :class:`~krasovskii.judges.spectrum.SpectrumResult`)
-    in the complex plane: whole conjugate pairs, the spectral abscissa as a dashed line and
-    in the title, with r and the gain K (when given) of the closed loop.
+    """Rightmost characteristic roots in the complex plane: whole conjugate pairs, the
+    spectral abscissa as a dashed line and in the title, with r and the gain K (when given)
+    of the closed loop.
+
+    Parameters
+    ----------
+    result : SpectrumResult
+        From :func:`krasovskii.spectrum`.
+    path : str or path-like, optional
+        Write the figure there (PNG, SVG or PDF by the suffix).
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes (default: a new figure).
+    title : str, optional
+    K : (p, n) array_like, optional
+        The gain of the closed loop, named in the title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
     if ax is None:
         ax = new_axes(path, (6, 4.5))

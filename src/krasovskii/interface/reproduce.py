@@ -52,6 +52,21 @@ class Section:
 
 @dataclass
 class Report:
+    """The paper's Section 4 against ours (:func:`reproduce`).
+
+    Attributes
+    ----------
+    sections : list
+        One per example: its rows, paper value beside ours.
+    data : dict
+        The numbers (``to_dict`` / ``--json``).
+    wall_time_s : float
+    figures : list of (title, file name)
+        The figures written with ``report_dir``.
+    environment : dict
+        What produced the report: versions, date, solver.
+    """
+
     sections: list
     data: dict
     wall_time_s: float
@@ -294,6 +309,14 @@ def reproduce(*, report_dir=None, quick: bool = False, progress: bool = True) ->
         Write ``report.md`` and PNG figures there (needs matplotlib).
     quick : bool
         Skip the tuned designs (beyond the paper).
+    progress : bool
+        A progress bar on stderr.
+
+    Returns
+    -------
+    Report
+        ``str(report)`` is the table of paper against ours; ``report.to_dict()`` the
+        numbers.
     """
     t0 = time.perf_counter()
     data = {}

@@ -51,10 +51,12 @@ def _basis_strings(system: DelaySystem, basis_strings=None):
 
 def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=None,
                 l2_supply: bool = False) -> str:
-    """The TOML text of ``system``.
+    """The TOML text of ``system``, checked to read back to the same floats.
 
     Parameters
     ----------
+    system : DelaySystem
+        Its kernel basis must have expressions (or give ``basis_strings``).
     delay : float, optional
         Written as ``[analysis] delay``.
     header : sequence of str
@@ -63,6 +65,28 @@ def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=Non
         The basis as written in the original file (default: the basis' expressions).
     l2_supply : bool
         Add ``[supply] type = "l2"``.
+
+    Returns
+    -------
+    str
+        The system file's text.
+
+    Raises
+    ------
+    SystemFileError
+        An entry is not finite, the basis has no expressions, or the text would not read
+        back to the same system.
+
+    Examples
+    --------
+    >>> import krasovskii as kr
+    >>> print(system_toml(kr.DelaySystem(A1=[[-1.0]]), delay=0.5), end="")
+    [system]
+    A1 = [[-1.0]]
+    A2 = [[0.0]]
+    <BLANKLINE>
+    [analysis]
+    delay = 0.5
     """
     lines = [f"# {h}" for h in header]
     lines.append("[system]")
@@ -101,7 +125,26 @@ def _check_round_trip(text, system):
 
 
 def write_system_file(path, system: DelaySystem, **kwargs) -> str:
-    """Write :func:`system_toml` to ``path`` (checked first); returns the path."""
+    """Write a system as a system file that reads back to the same floats.
+
+    Parameters
+    ----------
+    path : str or path-like
+    system : DelaySystem
+    **kwargs
+        ``delay``, ``header``, ``basis_strings``, ``l2_supply`` of :func:`system_toml`.
+
+    Returns
+    -------
+    str
+        The path written.
+
+    Raises
+    ------
+    SystemFileError
+        As :func:`system_toml` (checked before anything is written), or the file cannot be
+        written.
+    """
     text = system_toml(system, **kwargs)
     path = os.fspath(path)
     try:
