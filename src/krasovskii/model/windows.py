@@ -5,7 +5,9 @@ the choice of method per basis live in :class:`~krasovskii.model.basis.KernelBas
 
 * the Gram matrix F^{-1} = int_{-r}^0 m m^T dtau (eq 15) and m(-r), by Van Loan's block
   exponential, recomputed in extended precision when the product cancels;
-* J(s) = int_{-r}^0 e^{s tau} m(tau) dtau by one block exponential of size rho + 2;
+* J(s) = int_{-r}^0 e^{s tau} m(tau) dtau by one block exponential of size rho + 2 where
+  |s| r is large, and by composite Gauss-Legendre quadrature where |s| r is moderate (the
+  closed form cancels there: 1e-6 relative error for a polynomial basis at r = 200);
 * the growth max ||m(tau)|| / ||m(0)|| over the window (the limit ``kernel_growth`` of
   :mod:`krasovskii.limits`, checked by the basis before any of the above).
 """
@@ -19,7 +21,8 @@ from .. import limits
 from .._threads import mpmath_workdps
 from ..limits import KernelLimitError
 
-__all__ = ["van_loan_window", "van_loan_mp", "gram_mp", "laplace_window", "window_growth", "check_growth"]
+__all__ = ["van_loan_window", "van_loan_mp", "gram_mp", "laplace_window", "laplace_nodes",
+           "window_growth", "check_growth"]
 
 _GROWTH_POINTS = 33
 
@@ -153,16 +156,135 @@ def gram_mp(M: np.ndarray, m0: np.ndarray, r: float, dps: int = 40):
         return van_loan_mp(mpmath.matrix(M.tolist()), mpmath.matrix(m0.tolist()), r)
 
 
-def laplace_window(M: np.ndarray, m0: np.ndarray, s, r: float, *, derivative: bool = False):
+#: J(s) by quadrature where |s| r <= this; the closed form beyond (it is accurate to
+#: ~1e-13 there and cancels below: tests/test_soundness_spectrum.py checks both regimes
+#: against mpmath up to r = 200)
+LAPLACE_QUADRATURE_ZR = 64.0
+#: half-width c = (|s| + mu_max) L / 2 of e^{(s + mu) tau} on one quadrature panel of length L
+_PANEL_C = 8.0
+_MAX_PANELS = 64
+
+
+def _log_cheb_tail(n: int, c: float) -> float:
+    """log of a bound on the Chebyshev tail 2 sum_{k > n} I_k(c) of e^{c x}, |x| <= 1,
+    relative to its size at x = 0: I_k(c) <= (c/2)^k / k! e^{c^2 / (4 (k + 1))} and the
+    ratio of consecutive bounds is below c / (2 (n + 2)) (requires n + 2 > c)."""
+    import math
+    k = n + 1
+    q = c / (2.0 * (k + 1))
+    return (math.log(2.0) + k * math.log(c / 2.0) - math.lgamma(k + 1.0)
+            + c * c / (4.0 * (k + 1)) - math.log1p(-q))
+
+
+def laplace_nodes(M: np.ndarray, m0: np.ndarray, r: float, *, evaluator=None, tol=1e-17):
+    """The composite Gauss-Legendre rule behind :func:`laplace_window`, or None.
+
+    [-r, 0] is cut into P equal panels so that (|s| + mu_max) L / 2 <= 8 on each for
+    |s| r <= :data:`LAPLACE_QUADRATURE_ZR` (mu_max the spectral radius of M); each panel
+    gets the fewest nodes q for which the a-priori bound of the Chebyshev tail of
+    e^{(s + mu) tau} beyond degree 2q - 2 - d (d = rho - 1 the degree of the polynomial
+    factor; one more for dJ/ds) is below ``tol``: the rule integrates e^{s tau} m(tau) and
+    tau e^{s tau} m(tau) to about ``tol`` relative to max |e^{s tau} m(tau)| on each
+    panel, with no cancellation near s = 0 or where s I + M is singular.
+
+    Returns
+    -------
+    (tau, w, mw) : nodes (Q,), weights (Q,) and w[:, None] * m(tau) (Q, rho); None when
+    the basis grows too fast for a moderate rule (more than 64 panels).
+    """
+    import math
+    rho = M.shape[0]
+    with np.errstate(all="ignore"):
+        mu = float(np.max(np.abs(np.linalg.eigvals(M)))) if rho else 0.0
+    scale = float(np.max(np.abs(M), initial=0.0))
+    nilpotent = rho > 0 and float(np.max(np.abs(np.linalg.matrix_power(
+        M / max(scale, 1.0), rho)), initial=0.0)) < 1e-12
+    if nilpotent:
+        mu = 0.0
+    if not math.isfinite(mu):
+        return None
+    mu += 1e-6 * scale  # (the eigenvalues of a defective M are inaccurate)
+    P = max(1, int(math.ceil((LAPLACE_QUADRATURE_ZR + mu * r) / (2.0 * _PANEL_C))))
+    if P > _MAX_PANELS:
+        return None
+    d = rho - 1
+    q = 8
+    while 2 * q - 1 - d <= _PANEL_C or _log_cheb_tail(2 * q - 3 - d, _PANEL_C) > math.log(tol):
+        q += 1
+    x, wx = np.polynomial.legendre.leggauss(q)
+    L = r / P
+    left = -r + L * np.arange(P)
+    tau = (left[:, None] + 0.5 * L * (x[None, :] + 1.0)).ravel()
+    w = np.tile(0.5 * L * wx, P)
+    if evaluator is not None:
+        m = np.asarray(evaluator(tau), dtype=float).reshape(tau.size, rho)
+    elif nilpotent:  # m(tau) = sum_{j < rho} tau^j M^j m0 / j!, exactly a polynomial
+        m = np.zeros((tau.size, rho))
+        term = np.tile(m0.astype(float), (tau.size, 1))
+        for j in range(rho):
+            m += term
+            term = (term @ M.T) * (tau[:, None] / (j + 1))
+    else:
+        m = sla.expm(tau[:, None, None] * M[None, :, :]) @ m0
+    return tau, w, w[:, None] * m
+
+
+def _laplace_from_nodes(nodes, s, derivative):
+    tau, _, mw = nodes
+    with np.errstate(all="ignore"):
+        E = np.exp(np.multiply.outer(s, tau))
+        J = E @ mw
+        if not derivative:
+            return J
+        return J, E @ (tau[:, None] * mw)
+
+
+def laplace_window(M: np.ndarray, m0: np.ndarray, s, r: float, *, derivative: bool = False,
+                   nodes=False, evaluator=None):
     """J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, and optionally dJ/ds.
 
-    Closed form through one block exponential of size rho + 2,
+    Where |s| r <= :data:`LAPLACE_QUADRATURE_ZR`: the composite Gauss-Legendre rule of
+    :func:`laplace_nodes` (``nodes``: that rule, precomputed by a caller that caches it;
+    ``evaluator``: a stable evaluation of m for it), whose a-priori error bound is at
+    rounding level there.  Elsewhere (and when the basis grows too fast for the rule) the
+    closed form through one block exponential of size rho + 2,
     expm([[-(sI + M), m0, 0], [0, 0, 1], [0, 0, 0]] r): stable also where sI + M is
-    singular (s = -eig(M)), where naive formulas (sI + M)^{-1}(...) break down.
+    singular (s = -eig(M)), where naive formulas (sI + M)^{-1}(...) break down, but it
+    cancels for moderate |s| r when M is nilpotent with a large r (the polynomial part:
+    a relative error 1e-6 at r = 200, s = 1e-3).
     """
     s_arr = np.asarray(s, dtype=complex)
     rho = M.shape[0]
     flat = s_arr.ravel()
+    if nodes is False:
+        nodes = laplace_nodes(M, m0, r, evaluator=evaluator)
+    J = np.zeros((flat.size, rho), complex)
+    dJ = np.zeros((flat.size, rho), complex) if derivative else None
+    quad = np.zeros(flat.size, bool)
+    if nodes is not None:
+        quad = np.abs(flat) * r <= LAPLACE_QUADRATURE_ZR
+        if np.any(quad):
+            got = _laplace_from_nodes(nodes, flat[quad], derivative)
+            if derivative:
+                J[quad], dJ[quad] = got
+            else:
+                J[quad] = got
+    rest = ~quad
+    if np.any(rest):
+        got = _laplace_closed(M, m0, flat[rest], r, derivative)
+        if derivative:
+            J[rest], dJ[rest] = got
+        else:
+            J[rest] = got
+    J = J.reshape(s_arr.shape + (rho,))
+    if not derivative:
+        return J
+    return J, dJ.reshape(s_arr.shape + (rho,))
+
+
+def _laplace_closed(M, m0, flat, r, derivative):
+    """The block-exponential closed form of :func:`laplace_window` for a flat array s."""
+    rho = M.shape[0]
     blk = np.zeros((flat.size, rho + 2, rho + 2), dtype=complex)
     blk[:, :rho, :rho] = -M[None, :, :]
     idx = np.arange(rho)
@@ -170,9 +292,8 @@ def laplace_window(M: np.ndarray, m0: np.ndarray, s, r: float, *, derivative: bo
     blk[:, :rho, rho] = m0
     blk[:, rho, rho + 1] = 1.0
     E = sla.expm(blk * r)
-    J = E[:, :rho, rho].reshape(s_arr.shape + (rho,))
+    J = E[:, :rho, rho]
     if not derivative:
         return J
     # int_0^r u e^{Bu} m0 du = r E12 - E13 ;  dJ/ds = -that
-    dJ = -(r * E[:, :rho, rho] - E[:, :rho, rho + 1])
-    return J, dJ.reshape(s_arr.shape + (rho,))
+    return J, -(r * E[:, :rho, rho] - E[:, :rho, rho + 1])

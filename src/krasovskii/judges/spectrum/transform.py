@@ -1,8 +1,12 @@
 """The kernel transform J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, its derivative and m(tau).
 
 One :class:`_KernelTransform` per (basis, r), cached on the basis (:func:`_transform`):
-closed forms through the eigen-decomposition of M when that is safe, the basis' own
-block-exponential formulas otherwise.  Used by the characteristic matrix, the collocation
+closed forms through the eigen-decomposition of M when that is safe; otherwise (defective
+M: polynomial and quasi-polynomial bases) composite Gauss-Legendre quadrature where
+|s| r is moderate -- the block-exponential closed form cancels there (a relative error
+1e-6 near s = 0 for the basis 1..tau^4 at r = 200) -- and the closed form beyond
+(:func:`~krasovskii.model.windows.laplace_window`; the rule, chosen by an a-priori error
+bound, is cached per (basis, r)).  Used by the characteristic matrix, the collocation
 quadrature and the transfer function of :mod:`krasovskii.judges.frequency`.
 """
 
@@ -13,6 +17,7 @@ import math
 import numpy as np
 
 from ...model.basis import KernelBasis
+from ...model.windows import laplace_nodes, laplace_window
 from .caches import _basis_cache, _gauss, _lru_get, _round_up
 
 
@@ -44,6 +49,7 @@ class _KernelTransform:
             self.Vc = info["Vc"]
             self.VcT = np.ascontiguousarray(self.Vc.T)
         self._norm_grid = None
+        self._nodes = None
 
     # -------------------------------------------------------------- m(tau)
     def m(self, tau: np.ndarray) -> np.ndarray:
@@ -68,7 +74,11 @@ class _KernelTransform:
         s = np.asarray(s, dtype=complex)
         if self.fast:
             return _fast_J(self.mu, self.VcT, self.r, s, derivative)
-        return self.basis.laplace(s, self.r, derivative=derivative)
+        if self._nodes is None:
+            b = self.basis
+            self._nodes = (laplace_nodes(b.M, b.m0, self.r, evaluator=b.evaluator),)
+        return laplace_window(self.basis.M, self.basis.m0, s, self.r, derivative=derivative,
+                              nodes=self._nodes[0])
 
 
 def _fast_m(mu, Vc, tau):
