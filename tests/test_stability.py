@@ -45,7 +45,7 @@ def test_feasible_at_0_13(test41):
     res = test41(0.13)
     assert res.verdict == Verdict.FEASIBLE
     assert res.feasible is True and res.certified is True
-    assert res.margin > res.margin_tol == DEFAULT_MARGIN_TOL
+    assert res.margin > res.margin_tol >= DEFAULT_MARGIN_TOL  # relative: x the data scale >= 1
     assert res.r == 0.13
     assert res.checks and all(c.holds for c in res.checks)
     assert all(c.min_eigenvalue > 0 for c in res.checks)

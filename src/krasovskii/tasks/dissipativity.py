@@ -18,7 +18,7 @@ from .checks import check_delay, gain_check, spectral_check
 from .degree import check_program_size
 from .floors import gamma_floor
 from .results import DissipativityResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
+from ..lmi.solve import DEFAULT_SOLVER, MARGIN_REL_TOL, Solver, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 
@@ -39,7 +39,10 @@ def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine
     ~1e-6: solved, but not certifiable.  Then the problem is solved once more as a margin
     problem (max t with every block >= t I) at the backed-off gamma* (1 + f), f = 1e-4,
     1e-3, 1e-2 in turn (or at the fixed supply), with the normalisation bounded by 10x that
-    of the first answer, which puts the certificate well inside the feasible set.
+    of the first answer, which puts the certificate well inside the feasible set.  Its
+    margin counts only above the relative threshold
+    :meth:`~krasovskii.lmi.solve.Solution.margin_threshold` (1e-9 x the data scale, or
+    the solver's own accuracy), and the float64 re-check must hold.
 
     ``first``: an already computed (program, solution) of the first step (compiled
     programs solved many times).
@@ -76,7 +79,9 @@ def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine
             sol2 = Solver(prog2, solver=solver, engine=engine, options=options).solve(data)
         except SolverFailure:
             continue
-        if not (sol2.certified and sol2.margin > 0):
+        # a margin only when distinguishable from zero, relative to the data (and the
+        # solver's accuracy): Solution.margin_threshold; the float64 re-check is the judge
+        if not (sol2.certified and sol2.margin > sol2.margin_threshold(MARGIN_REL_TOL)):
             continue
         if fixed.kind == "l2" and fixed.gamma is not None:
             from dataclasses import replace

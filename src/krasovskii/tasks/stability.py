@@ -14,13 +14,13 @@ from ..lmi.data import window_data
 from .checks import check_delay, spectral_check
 from .degree import auto_degrees, check_program_size
 from .results import AnalysisResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, Solver
+from ..lmi.solve import DEFAULT_SOLVER, MARGIN_REL_TOL, SolverStatus, Solver
 from ..model.system import DelaySystem
 from .._validate import as_positive
 
 __all__ = ["StabilityTest", "analyze_stability", "DEFAULT_MARGIN_TOL"]
 
-DEFAULT_MARGIN_TOL = 1e-9
+DEFAULT_MARGIN_TOL = MARGIN_REL_TOL  # relative: t* > 1e-9 x the data scale (see StabilityTest)
 
 
 class StabilityTest:
@@ -35,7 +35,16 @@ class StabilityTest:
     engine : {"auto", "direct", "cvxpy"}
         See :class:`~krasovskii.solve.Solver`.
     margin_tol : float
-        A result is feasible only when t* > margin_tol (and the certificate checks).
+        The relative margin tolerance: a result is feasible only when
+        t* > margin_tol x s (and the certificate checks), s the scale of the program's data
+        (the largest coefficient of its strict blocks, :meth:`Solution.margin_threshold
+        <krasovskii.lmi.solve.Solution.margin_threshold>`; s >= 1 here, since S > 0 and
+        U > 0 are blocks with unit coefficients).  A first-order solver (SCS) is held to
+        its own tolerance when that is larger.  The threshold used is the result's
+        ``margin_tol``.  Relative, because t* is in the units of the blocks: at clearly
+        unstable delays Clarabel's t* reaches 1e-10..1.4e-9 (data scale 4..25, degrees
+        0..20 of the classic benchmark), and multiplying every block by c multiplies t*
+        and the threshold by c alike.
     degree : int
         The Legendre degree of the functional (0, the default, is the paper's (20)); the
         LMIs use the basis [m; 1 if absent; l_1 ... l_d] with zero kernel coefficients
@@ -96,19 +105,21 @@ class StabilityTest:
         if sol.status == SolverStatus.ERROR and not sol.checks:
             return self._unsolved(r, f"solver status error ({sol.message})", sol)
         certified = sol.certified
+        tol = sol.margin_threshold(self.margin_tol)  # relative to the data (see margin_tol)
         if sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
             verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value} ({sol.message})"
-        elif sol.margin > self.margin_tol and certified:
+        elif sol.margin > tol and certified:
             verdict, msg = Verdict.FEASIBLE, "t* > tolerance and every block re-checked in float64"
-        elif sol.margin > self.margin_tol:
+        elif sol.margin > tol:
             verdict, msg = Verdict.INCONCLUSIVE, (
                 f"t* > tolerance but the float64 re-check failed (smallest margin "
                 f"{sol.min_check():.2e}); try an interior-point solver (CLARABEL)")
         else:
-            verdict, msg = Verdict.INFEASIBLE, "no margin: t* <= tolerance"
+            verdict, msg = Verdict.INFEASIBLE, (
+                f"no margin: t* <= tolerance ({_tolerance_words(sol, self.margin_tol)})")
         return AnalysisResult(verdict=verdict, feasible=verdict == Verdict.FEASIBLE,
                               certified=certified and verdict == Verdict.FEASIBLE,
-                              margin=sol.margin, margin_tol=self.margin_tol, r=r,
+                              margin=sol.margin, margin_tol=tol, r=r,
                               decision_variables=self.decision_variables,
                               solver=sol.solver, engine=sol.engine,
                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
@@ -123,6 +134,14 @@ class StabilityTest:
                               solve_time_s=float("nan"),
                               wall_time_s=sol.wall_time_s if sol is not None else float("nan"),
                               message=message, degree=self.degree, degrees_tried=(self.degree,))
+
+
+def _tolerance_words(sol, rel_tol) -> str:
+    """'1e-09 x data scale 41.1 = 4.11e-08' (or the solver's accuracy in place of 1e-09)."""
+    rel = max(float(rel_tol), float(sol.accuracy))
+    who = "" if rel == float(rel_tol) else f" ({sol.solver}'s accuracy)"
+    return (f"{rel:.0e}{who} x data scale {sol.data_scale:.3g} = "
+            f"{sol.margin_threshold(rel_tol):.3g}")
 
 
 def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,

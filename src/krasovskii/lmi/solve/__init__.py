@@ -11,7 +11,9 @@ Two engines share one description of the program:
 
 After every solve the blocks are rebuilt in float64 from the returned variables with the
 very builders that defined them, symmetrised, and their eigenvalues checked: only a
-program whose every strict block holds with a positive margin is *certified*.
+program whose every strict block holds with a positive margin is *certified*.  Whether
+a margin t* counts as one at all is relative to the program's data
+(:meth:`Solution.margin_threshold`).
 
 Modules:
 
@@ -33,13 +35,13 @@ from __future__ import annotations
 
 from .cache import _same_data
 from .certificate import _block_check, check_certificate
-from .choice import check_solver, sdp_solvers
+from .choice import check_solver, sdp_solvers, solver_accuracy
 from .clarabel_direct import _DirectClarabel, _svec_indices
 from .cvxpy_engine import _Cvxpy
-from .solution import BlockCheck, Solution, SolverStatus
+from .solution import MARGIN_REL_TOL, BlockCheck, Solution, SolverStatus
 from .size import SDPSize, check_sdp_size, sdp_size
 from .solver import DEFAULT_SOLVER, Solver, _check_solver_available, solve_program
 
 __all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
            "check_certificate", "DEFAULT_SOLVER", "check_solver", "sdp_solvers",
-           "SDPSize", "sdp_size", "check_sdp_size"]
+           "SDPSize", "sdp_size", "check_sdp_size", "MARGIN_REL_TOL", "solver_accuracy"]

@@ -19,7 +19,8 @@ import threading
 
 from ...errors import ValidationError
 
-__all__ = ["check_solver", "sdp_solvers", "DEFAULT_SOLVER", "REQUIRED_CONE"]
+__all__ = ["check_solver", "sdp_solvers", "solver_accuracy", "DEFAULT_SOLVER",
+           "REQUIRED_CONE"]
 
 DEFAULT_SOLVER = "CLARABEL"
 #: the cone every LMI program needs (besides the nonnegative orthant)
@@ -120,3 +121,26 @@ def check_solver(solver, field: str = "solver") -> str:
             f"{field} {name!r}: {what}; installed solvers with the {REQUIRED_CONE} cone "
             f"(semidefinite programs): {have}")
     return name
+
+
+#: first-order solvers: (their accuracy options, the value cvxpy uses when none is given).
+#: Their answer is accurate to about that tolerance relative to the data, far from the
+#: ~1e-10 of an interior-point method; PAPER-NOTES: SCS at its defaults calls strict LMIs
+#: "feasible" where they are not (t* ~ 2e-7 at a clearly unstable delay of a 4-state
+#: system whose Clarabel t* is -1e-9).
+FIRST_ORDER = {"SCS": (("eps_abs", "eps_rel", "eps"), 1e-5)}
+
+
+def solver_accuracy(solver: str, options=None) -> float:
+    """The relative accuracy of ``solver``'s answer with ``options``: for a first-order
+    method (SCS) the largest of its stopping tolerances (cvxpy's default 1e-5 when none is
+    given), 0 for interior-point solvers (whose accuracy, ~1e-10 relative, is below the
+    callers' margin tolerances).  Used by
+    :meth:`~krasovskii.lmi.solve.solution.Solution.margin_threshold`."""
+    spec = FIRST_ORDER.get(str(solver).upper())
+    if spec is None:
+        return 0.0
+    keys, default = spec
+    given = [float(v) for k, v in (options or {}).items() if k in keys
+             and isinstance(v, (int, float))]
+    return max(given) if given else default

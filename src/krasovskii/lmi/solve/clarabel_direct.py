@@ -33,6 +33,13 @@ def _svec_indices(k):
     return iu, ju, scale
 
 
+def _coefficient_scale(B0, Bk) -> float:
+    """The largest entry of the affine map B(x) = B0 + sum_k x_k B_k of one block."""
+    s0 = float(np.abs(B0).max()) if B0.size else 0.0
+    sk = float(np.abs(Bk).max()) if Bk.size else 0.0
+    return max(s0, sk)
+
+
 class _DirectClarabel:
     engine = "direct"
     #: conic rows up to which the settings of small programs are used (see _solve_small)
@@ -162,6 +169,7 @@ class _DirectClarabel:
         prog = self.program
         dd = {**prog.constant_data, **data}
         rows_A, rows_b, cones, coeffs = [], [], [], []
+        scale = 0.0
         for i, blk in enumerate(prog.blocks):
             key = (i, strict_margin)
             if blk.static and key in self._static:
@@ -187,10 +195,13 @@ class _DirectClarabel:
                     self._static[key] = (B0, Bk, Afull, b)
             k = B0.shape[0]
             coeffs.append((blk, B0, Bk))
+            if blk.strict:
+                scale = max(scale, _coefficient_scale(B0, Bk))
             rows_A.append(Afull)
             rows_b.append(b)
             cones.append(clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1))
         self.last_coeffs = coeffs
+        self.last_scale = scale
         # recomputed for every solve (through its table: cheap), even when the program
         # says it does not depend on the data: the trace normalisation contains F (x) S,
         # and F = I only up to rounding, which differs from r to r
@@ -275,7 +286,7 @@ class _DirectClarabel:
         return Solution(status=status, values=values, objective=obj, margin=t,
                         solver="CLARABEL", engine=self.engine,
                         solve_time_s=float(sol.solve_time), wall_time_s=wall,
-                        message=f"Clarabel: {st}")
+                        message=f"Clarabel: {st}", data_scale=self.last_scale)
 
     def _solve_small(self, q, A, b, cones, settings, threads_given=False):
         """A fresh Clarabel solver with the settings of small programs (no presolve, no

@@ -2,6 +2,14 @@
 
 The program becomes a cvxpy problem whose data are cvxpy Parameters, compiled once and
 re-solved for new data; any solver cvxpy knows (SCS, CVXOPT, MOSEK, ...).
+
+Canonicalisation backend.  cvxpy picks its ``COO`` backend by itself once the parameters
+of a problem have many entries (``DPP_PARAM_THRESHOLD``); with cvxpy 1.9 that backend
+fails on the element-wise products of these programs ("The truth value of an array with
+more than one element is ambiguous", already at n = 4, degree 2).  The ``SCIPY`` backend
+is asked for instead (it handles every expression here; measured on that program: 4.2 s
+to compile, 0.28 s a re-solve, against 2.1 s and 0.67 s with ``CPP``), unless the caller
+passes ``canon_backend`` in the solver options.
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from ... import limits
 from ...errors import SolverFailure
 from ..blocks import CVXPY
 from ..program import LMIProgram
+from .choice import solver_accuracy
 from .solution import Solution, SolverStatus
 
 
@@ -55,6 +64,7 @@ class _Cvxpy:
             obj = cp.Minimize(program.cost(self.vars, dd, CVXPY))
         self.problem = cp.Problem(obj, cons)
         self.strict_margin = strict_margin
+        self._coeff_engine = None
 
     def solve(self, data, *, solver, options):
         import cvxpy as cp
@@ -62,6 +72,7 @@ class _Cvxpy:
         for key, p in self.params.items():
             p.value = data[key]
         opts = dict(options or {})
+        opts.setdefault("canon_backend", cp.SCIPY_CANON_BACKEND)
         if str(solver).upper() == "SCS" and "time_limit_secs" not in opts \
                 and not limits.is_lifted():
             # a first-order method may run 1e5 iterations on a hard or infeasible program
@@ -89,4 +100,17 @@ class _Cvxpy:
         obj = float(self.problem.value) if self.problem.value is not None else float("nan")
         return Solution(status=status, values=values, objective=obj, margin=t,
                         solver=str(solver).upper(), engine=self.engine,
-                        solve_time_s=solve_time, wall_time_s=wall, message=f"cvxpy: {st}")
+                        solve_time_s=solve_time, wall_time_s=wall, message=f"cvxpy: {st}",
+                        data_scale=self.data_scale(data),
+                        accuracy=solver_accuracy(solver, options))
+
+    def data_scale(self, data) -> float:
+        """The largest coefficient of the strict blocks' affine maps, from the builders on
+        the stacked unit vectors (as the direct engine sees them; independent of cvxpy)."""
+        from .clarabel_direct import _DirectClarabel, _coefficient_scale
+        if self._coeff_engine is None:
+            self._coeff_engine = _DirectClarabel(self.program, tabulate=False)
+        eng = self._coeff_engine
+        dd = {**self.program.constant_data, **data}
+        return max((_coefficient_scale(*eng._coeffs(blk.builder, dd))
+                    for blk in self.program.blocks if blk.strict), default=0.0)

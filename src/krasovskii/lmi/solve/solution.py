@@ -6,7 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 
-__all__ = ["SolverStatus", "BlockCheck", "Solution"]
+import numpy as np
+
+__all__ = ["SolverStatus", "BlockCheck", "Solution", "MARGIN_REL_TOL"]
+
+#: the default relative margin tolerance (see :meth:`Solution.margin_threshold`)
+MARGIN_REL_TOL = 1e-9
 
 
 class SolverStatus(str, Enum):
@@ -49,10 +54,31 @@ class Solution:
     wall_time_s: float  # our call, data building included
     message: str = ""
     checks: tuple = field(default=())
+    #: the largest coefficient of the strict blocks' affine maps B(x) = B0 + sum x_k B_k
+    #: (the scale of the program's data; see :func:`~.margin.margin_threshold`)
+    data_scale: float = float("nan")
+    #: the solver's relative accuracy (:func:`~.choice.solver_accuracy`; 0: interior point)
+    accuracy: float = 0.0
 
     @property
     def certified(self) -> bool:
         return bool(self.checks) and all(c.holds for c in self.checks)
+
+    def margin_threshold(self, rel_tol: float) -> float:
+        """The smallest margin t* accepted as a margin: ``max(rel_tol, accuracy) *
+        data_scale``.
+
+        The rule is relative: t* is in the units of the blocks' entries (the variables
+        are bounded by the normalisation), so a program whose blocks are all multiplied by
+        c has c t* and c times the threshold, and the same verdict.  ``data_scale`` is the
+        largest coefficient of the strict blocks' affine maps B(x) = B0 + sum x_k B_k; a
+        first-order solver's own tolerance (``accuracy``) replaces ``rel_tol`` when it is
+        larger.  The threshold only says whether t* is distinguishable from zero: the
+        float64 re-check (:attr:`certified`) stays the judge of every certificate.
+        Without a data scale (a crashed solve) the threshold is ``rel_tol``.
+        """
+        scale = self.data_scale if np.isfinite(self.data_scale) else 1.0
+        return max(float(rel_tol), float(self.accuracy)) * scale
 
     def min_check(self) -> float:
         return min((c.min_eigenvalue for c in self.checks), default=float("nan"))
