@@ -16,6 +16,7 @@ as sympy expressions for display and files.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 from math import comb
 from typing import Callable, Optional, Sequence
 
@@ -26,7 +27,7 @@ from .. import limits
 from .._validate import as_invertible, as_matrix, as_positive, check_magnitude, frozen
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
-from .closure import _closure, _from_simple_texts, _sample_points
+from .closure import ExactBasis, check_reproduces, fast_exact, fast_values, sample_points, sympy_exact
 from .expressions import parse_expression
 from .numeric_expressions import LazyExpressions
 from .windows import check_growth, gram_mp, laplace_window, van_loan_window, window_growth
@@ -64,6 +65,11 @@ class KernelBasis:
     #: expm(M tau) m0 (e.g. Clenshaw for Legendre polynomials, where expm of the strongly
     #: non-normal M loses digits from degree ~12 on)
     evaluator: Optional[Callable] = field(default=None, repr=False, compare=False)
+    #: the exact (M, m(0)) and the functions they are proved for
+    #: (:class:`~krasovskii.model.closure.ExactBasis`), when known: set by
+    #: :meth:`from_expressions`, :meth:`monomials` and the bases derived from kernels; the
+    #: proofs use it instead of reading the floats back
+    exact: Optional[ExactBasis] = field(default=None, repr=False, compare=False)
     # per-instance cache (Gram matrices, m(-r), ...): init=False so that
     # dataclasses.replace() gives the new basis its own, empty cache
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
@@ -87,6 +93,10 @@ class KernelBasis:
                     f"basis.expressions: expected {rho} expressions, got {len(self.expressions)}")
             if not isinstance(self.expressions, LazyExpressions):  # parsed when first read
                 object.__setattr__(self, "expressions", tuple(self.expressions))
+        if self.exact is not None and not (
+                np.array_equal(self.exact.float_M(), M) and
+                np.array_equal(self.exact.float_m0(), np.asarray(self.m0, dtype=float))):
+            raise ValidationError("basis.exact: the exact (M, m(0)) do not round to M, m0")
         # Assumption 1 needs the functions to be linearly independent: c^T e^{M tau} m0 = 0
         # for all tau only for c = 0, i.e. the pair (M, m0) is controllable.  Checked by the
         # Popov-Belevitch-Hautus test rank [M - lambda I, m0] = rho at every eigenvalue,
@@ -99,12 +109,17 @@ class KernelBasis:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_expressions(cls, expressions: Sequence, *, name: str = "") -> "KernelBasis":
-        """Build a basis from expressions in ``tau`` and derive ``M`` (Remark 11).
+        """Build a basis from expressions in ``tau`` and derive ``M`` exactly (Remark 11).
 
         Each entry goes through the whitelist parser of :mod:`krasovskii.expressions`
-        (never ``sympify``).  ``M`` is found by differentiating each function and solving
-        the linear system m'(tau_k) = M m(tau_k) on sample points; the result is accepted
-        only if the residual vanishes to rounding, i.e. the list is closed under d/dtau.
+        (never ``sympify``), its decimals read as the rationals they spell.  The basis is
+        accepted only if closure under d/dtau is **proved**: every function and its
+        derivative are decomposed exactly into modes tau^k e^{a tau} cos / sin(b tau) and
+        m' = M m is solved in exact arithmetic in their coordinates
+        (:mod:`~krasovskii.model.closure`).  The exact M (rationals, or exact numbers such
+        as ``pi/3``) is kept in :attr:`exact` for the proofs; :attr:`M` is its rounding.
+        Finally expm(M tau) m(0) is compared with the functions on [-1, 0] (a check of
+        the float arithmetic, 1e-8 relative).
 
         Parameters
         ----------
@@ -115,7 +130,9 @@ class KernelBasis:
         ------
         KernelError
             If the list is empty, contains a function that vanishes identically, is
-            linearly dependent, or is not closed under d/dtau.
+            linearly dependent, is not closed under d/dtau (the message names the
+            function and the term its derivative leaves over), or contains a function
+            outside the exponential polynomials (no finite basis is closed then).
         ExpressionError
             If an entry is outside the expression grammar.
         """
@@ -125,48 +142,46 @@ class KernelBasis:
             raise KernelError("basis: expected at least one function")
         limits.check("basis_size", len(expressions), "basis",
                      shown=f"rho = {len(expressions)}", error=KernelLimitError)
-        fast = _from_simple_texts(cls, expressions, name)  # numpy only: sympy not loaded
+        fast = fast_exact(expressions)  # numpy only: sympy not loaded
         if fast is not None:
-            return fast
+            texts = tuple(expressions)
+            exact = ExactBasis(M=fast[0], m0=fast[1], functions=texts)
+            basis = cls(M=exact.float_M(), m0=exact.float_m0(),
+                        expressions=LazyExpressions(texts, [f"basis[{i}]"
+                                                            for i in range(len(texts))]),
+                        name=name or "[" + ", ".join("".join(t.split()) for t in texts) + "]",
+                        exact=exact)
+            taus = sample_points(basis.rho)
+            check_reproduces(basis, fast_values(texts, taus), taus)
+            return basis
         import sympy as sp
 
         from .expressions import TAU
-        exprs = []
+        shown, exprs = [], []
         for i, e in enumerate(expressions):
-            ex = e if isinstance(e, sp.Basic) else parse_expression(e, name=f"basis[{i}]")
+            if isinstance(e, sp.Basic):
+                ex = sp.sympify(e)
+                exact_ex = ex.xreplace({f: sp.Rational(repr(float(f)))
+                                        for f in ex.atoms(sp.Float)})
+            else:
+                ex = sp.sympify(parse_expression(e, name=f"basis[{i}]"))
+                exact_ex = parse_expression(e, name=f"basis[{i}]", exact=True)
             free = ex.free_symbols - {TAU}
             if free:
                 raise KernelError(f"basis[{i}]: unknown symbols {sorted(map(str, free))}")
-            exprs.append(sp.sympify(ex))
-        rho = len(exprs)
-        taus = _sample_points(rho)
-        nsamp = taus.size
-        values = np.empty((nsamp, rho))
-        derivs = np.empty((nsamp, rho))
-        for i, ex in enumerate(exprs):
-            f = sp.lambdify(TAU, ex, "numpy")
-            d = sp.lambdify(TAU, sp.diff(ex, TAU), "numpy")
-            with np.errstate(all="ignore"):
-                values[:, i] = np.broadcast_to(np.asarray(f(taus), dtype=float), (nsamp,))
-                derivs[:, i] = np.broadcast_to(np.asarray(d(taus), dtype=float), (nsamp,))
-        problem, M = _closure(values, derivs)
-        if problem == "not finite":
-            raise KernelError("basis: a function is not finite on [-1, 0]")
-        if problem == "vanishes":
-            raise KernelError(f"basis[{M}]: {exprs[M]} vanishes identically")
-        if problem == "dependent":
-            raise KernelError(
-                f"basis: the functions {[str(e) for e in exprs]} are linearly dependent")
-        if problem == "not closed":
-            i = M
-            raise KernelError(
-                f"basis: not closed under d/dtau: the derivative of basis[{i}] = "
-                f"{exprs[i]}, {sp.diff(exprs[i], TAU)}, is not a linear combination of "
-                "the basis functions; add the missing functions (e.g. cos with sin, "
-                "lower powers of tau)")
-        m0 = np.array([float(ex.subs(TAU, 0).evalf()) for ex in exprs])
-        return cls(M=M, m0=m0, expressions=tuple(exprs),
-                   name=name or "[" + ", ".join(map(str, exprs)) + "]")
+            shown.append(ex)
+            exprs.append(exact_ex)
+        M, m0 = sympy_exact(exprs, shown)
+        exact = ExactBasis(M=M, m0=m0, functions=tuple(exprs))
+        basis = cls(M=exact.float_M(), m0=exact.float_m0(), expressions=tuple(shown),
+                    name=name or "[" + ", ".join(map(str, shown)) + "]", exact=exact)
+        taus = sample_points(basis.rho)
+        with np.errstate(all="ignore"):
+            values = np.column_stack([
+                np.broadcast_to(np.asarray(sp.lambdify(TAU, ex, "numpy")(taus), dtype=float),
+                                taus.shape) for ex in shown])
+        check_reproduces(basis, values, taus)
+        return basis
 
     @classmethod
     def monomials(cls, degree: int) -> "KernelBasis":
@@ -180,7 +195,10 @@ class KernelBasis:
         m0 = np.zeros(rho)
         m0[0] = 1.0
         exprs = tuple(TAU ** k for k in range(rho))
-        return cls(M=M, m0=m0, expressions=exprs, name=f"monomials(degree={degree})")
+        exact = ExactBasis(M=tuple(tuple(Fraction(int(x)) for x in row) for row in M),
+                           m0=tuple(Fraction(int(x)) for x in m0), functions=exprs)
+        return cls(M=M, m0=m0, expressions=exprs, name=f"monomials(degree={degree})",
+                   exact=exact)
 
     @classmethod
     def legendre(cls, degree: int, r: float) -> "KernelBasis":

@@ -66,7 +66,8 @@ def _short(text, width: int = 60) -> str:
     return r if len(r) <= width else r[:width - 5] + "...'" + f" ({len(text)} characters)"
 
 
-def parse_expression(text, *, variables=("tau",), name: str = "expression") -> sp.Expr:
+def parse_expression(text, *, variables=("tau",), name: str = "expression",
+                     exact: bool = False) -> sp.Expr:
     """Parse ``text`` into a sympy expression under the whitelist grammar.
 
     Parameters
@@ -77,6 +78,11 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
         Variable names allowed in the expression (``"tau"`` or ``"t"``).
     name : str
         Where the expression came from, for error messages.
+    exact : bool
+        Read every decimal literal as the rational it spells (``"0.1"`` -> 1/10, also
+        beyond 17 digits) instead of a float: the exact function the text denotes, as the
+        exact model (:mod:`~krasovskii.model.exact_modes`) and the proofs use it.  A
+        number given as a float (not a text) is the decimal its ``repr`` spells.
 
     Returns
     -------
@@ -110,7 +116,9 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
                                   f"integer of {len(str(abs(text)))} digits")
         if text != text or text in (float("inf"), float("-inf")):
             raise ExpressionError(f"{name}: expected a finite number, got {text}")
-        return sp.Float(text) if isinstance(text, float) else sp.Integer(text)
+        if isinstance(text, float):
+            return sp.Rational(repr(text)) if exact else sp.Float(text)
+        return sp.Integer(text)
     if not isinstance(text, str):
         raise ExpressionError(f"{name}: expected an expression string, got {type(text).__name__}")
     limits.check("expression_length", len(text), name, error=ExpressionLimitError)
@@ -131,7 +139,7 @@ def parse_expression(text, *, variables=("tau",), name: str = "expression") -> s
     limits.check("expression_depth", depth, name, error=ExpressionLimitError)
     limits.check("function_nesting", nesting, name, error=ExpressionLimitError)
     try:
-        return _build(tree.body, symbols, name, text, grammar)
+        return _build(tree.body, symbols, name, text, grammar, src if exact else None)
     except RecursionError:  # pragma: no cover - depth is bounded above
         raise ExpressionLimitError(
             f"{name}: {_short(text)} is nested too deeply (limit "
@@ -216,7 +224,7 @@ def _chain(node, kind):
     return items
 
 
-def _build(node, symbols, name, text, grammar):
+def _build(node, symbols, name, text, grammar, src=None):
     import sympy as sp
     ALLOWED_FUNCTIONS, _CONSTANTS = _sympy_names()["ALLOWED_FUNCTIONS"], _sympy_names()["_CONSTANTS"]
 
@@ -225,7 +233,7 @@ def _build(node, symbols, name, text, grammar):
             f"{name}: {what} is not allowed in {_short(text)}; allowed: {grammar}")
 
     def build(child):
-        out = _build(child, symbols, name, text, grammar)
+        out = _build(child, symbols, name, text, grammar, src)
         if out.is_number and not abs(_value(out)) <= 10.0 ** _MAX_DIGITS:
             fail(f"a constant larger than 1e{_MAX_DIGITS} (or not finite)")
         return out
@@ -238,7 +246,11 @@ def _build(node, symbols, name, text, grammar):
             fail(f"the non-finite number {v!r}")
         if isinstance(v, int) and abs(v) > 10 ** _MAX_DIGITS:
             fail(f"a number with more than {_MAX_DIGITS} digits")
-        return sp.Integer(v) if isinstance(v, int) else sp.Float(v)
+        if isinstance(v, int):
+            return sp.Integer(v)
+        if src is not None:  # exact: the rational the literal spells
+            return sp.Rational(ast.get_source_segment(src, node).replace("_", ""))
+        return sp.Float(v)
     if isinstance(node, ast.Name):
         if node.id in symbols:
             return symbols[node.id]
