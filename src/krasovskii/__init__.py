@@ -56,6 +56,8 @@ _LAZY = {
     "l2_gain_estimate": ("judges.simulation", "l2_gain_estimate"),
     "worst_case_sinusoid": ("judges.simulation", "worst_case_sinusoid"),
     "disturbance_from_expressions": ("judges.simulation", "disturbance_from_expressions"),
+    "pulse": ("interface.pulses", "pulse"),
+    "staggered_pulses": ("interface.pulses", "staggered_pulses"),
     # ---- studies: many points on Dask
     "stability_chart": ("studies.chart", "stability_chart"),
     "monte_carlo": ("studies.montecarlo", "monte_carlo"),

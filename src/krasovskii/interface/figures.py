@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import KrasovskiiError, ValidationError
+from .pulses import pulse, staggered_pulses
 
 __all__ = ["plot_abscissa_chart", "plot_disturbance_response", "plot_simulation", "plot_sigma",
            "pulse", "staggered_pulses", "format_gain"]
@@ -112,34 +113,6 @@ def plot_abscissa_chart(system, a, b, *, windows=None, degree=0, K=None, points=
 
 
 # ------------------------------------------------------------------ responses
-def pulse(amplitude, *, width=4.0, start=0.0):
-    """A smooth disturbance pulse w(t) = amplitude sin^2(pi (t - start) / width) on
-    [start, start + width], zero elsewhere (continuous with its derivative)."""
-    amp = np.atleast_1d(np.asarray(amplitude, dtype=float))
-
-    def w(t):
-        s = t - start
-        return amp * (np.sin(np.pi * s / width) ** 2 if 0.0 <= s <= width else 0.0)
-
-    w.description = (f"pulse {format_gain(amp)} sin^2(pi t/{width:g}) on "
-                     f"[{start:g}, {start + width:g}]")
-    return w
-
-
-def staggered_pulses(q, *, width=4.0, gap=1.0):
-    """The default disturbance: a unit :func:`pulse` on each channel in turn (channel j on
-    [j (width + gap), j (width + gap) + width]), so that every channel's effect is seen."""
-    parts = [pulse(np.eye(q)[j], width=width, start=j * (width + gap)) for j in range(q)]
-
-    def w(t):
-        return sum(f(t) for f in parts)
-
-    w.description = (f"unit sin^2 pulses of width {width:g}, one channel after the other "
-                     f"(every {width + gap:g})")
-    w.end = q * (width + gap) - gap
-    return w
-
-
 def _sampled_systems(system, uncertainty, samples, seed):
     rng = np.random.default_rng(seed)
     return [uncertainty.perturbed(system, uncertainty.sample(rng)) for _ in range(int(samples))]

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -47,6 +46,7 @@ from ..model.basis import KernelBasis
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem, system_from_kernels
 from ..model.uncertainty import Uncertainty
+from .toml_scan import data_nesting, text_nesting
 
 __all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text",
            "example_path", "to_json"]
@@ -229,13 +229,13 @@ def parse_system_text(text, *, source: str = "") -> SystemFile:
     if not isinstance(text, str):
         raise SystemFileError(f"expected the text of a system file, got {type(text).__name__}")
     limits.check("file_size", len(text.encode("utf-8", "surrogatepass")), where)
-    depth = _text_nesting(text)
+    depth = text_nesting(text)
     limits.check("file_nesting", depth, where, shown=f"arrays/tables nested {depth} deep")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SystemFileError(f"malformed TOML: {one_line(exc)}") from None
-    except RecursionError:  # pragma: no cover - bounded by _text_nesting
+    except RecursionError:  # pragma: no cover - bounded by text_nesting
         raise LimitError(f"arrays or tables nested too deeply for the TOML reader (limit "
                          f"{limits.value('file_nesting'):g})",
                          limit=limits.LIMITS["file_nesting"]) from None
@@ -253,86 +253,6 @@ def _exact_float(text: str):
         return float(text)
 
 
-_TOKEN = re.compile(r"[#\"'\[\]{}]")
-_IN_BASIC = re.compile(r'[\\"\n]')
-_IN_LITERAL = re.compile(r"['\n]")
-
-
-def _text_nesting(text: str) -> int:
-    """The deepest nesting of ``[ ]`` and ``{ }`` in TOML text, outside strings and comments.
-
-    A scan of the text (no recursion, jumping from one interesting character to the next):
-    basic "..." and literal '...' strings, their multi-line forms and comments are skipped,
-    so brackets inside them do not count.  Table headers count too (``[[uncertainty]]``
-    is 2 deep).
-    """
-    depth = best = 0
-    i, n = 0, len(text)
-    while True:
-        m = _TOKEN.search(text, i)
-        if m is None:
-            return best
-        i = m.start()
-        c = text[i]
-        if c == "#":
-            j = text.find("\n", i)
-            i = n if j < 0 else j + 1
-        elif c in "\"'":
-            i = _skip_string(text, i, c)
-        elif c in "[{":
-            depth += 1
-            best = max(best, depth)
-            i += 1
-        else:
-            depth = max(depth - 1, 0)
-            i += 1
-
-
-def _skip_string(text: str, i: int, quote: str) -> int:
-    """The index after the string that starts at ``text[i] == quote``."""
-    n = len(text)
-    triple = text.startswith(quote * 3, i)
-    i += 3 if triple else 1
-    stops = _IN_BASIC if quote == '"' else _IN_LITERAL
-    while True:
-        m = stops.search(text, i)
-        if m is None:
-            return n
-        i = m.start()
-        ch = text[i]
-        if ch == "\\":
-            i += 2
-        elif ch == "\n":
-            if not triple:  # an unterminated one-line string: the TOML parser reports it
-                return i + 1
-            i += 1
-        elif triple:
-            if text.startswith(quote * 3, i):
-                i += 3
-                extra = 0
-                while i < n and text[i] == quote and extra < 2:  # """a"""" is legal TOML
-                    i += 1
-                    extra += 1
-                return i
-            i += 1
-        else:
-            return i + 1
-
-
-def _data_nesting(data) -> int:
-    """How deep lists and dicts nest inside ``data`` (iterative; the document is 0)."""
-    best = 0
-    stack = [(data, 0)]
-    while stack:
-        v, d = stack.pop()
-        best = max(best, d)
-        if isinstance(v, dict):
-            stack.extend((x, d + 1) for x in v.values())
-        elif isinstance(v, (list, tuple)):
-            stack.extend((x, d + 1) for x in v)
-    return best
-
-
 def parse_system(data: dict, *, source: str = "") -> SystemFile:
     """Build a :class:`SystemFile` from an already parsed TOML document.
 
@@ -341,7 +261,7 @@ def parse_system(data: dict, *, source: str = "") -> SystemFile:
     """
     if not isinstance(data, dict):
         raise SystemFileError(f"expected a TOML document (a table), got {type(data).__name__}")
-    depth = _data_nesting(data) - 2
+    depth = data_nesting(data) - 2
     limits.check("file_nesting", depth, "system data", shown=f"arrays/tables nested {depth} deep")
     try:
         return _parse(data, source)
