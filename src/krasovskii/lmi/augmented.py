@@ -71,21 +71,45 @@ def as_degree(degree, field: str = "degree", *, allow_auto: bool = True):
 
 
 # ----------------------------------------------------------------------------- P_k in span(m)
+#: a singular value of M (or a residual of the chain) counts as zero only at rounding level:
+#: this many units of float64 rounding times rho times the largest entry of M
+_ROUNDING_UNITS = 64.0
+
+
 def polynomial_chain(basis: KernelBasis) -> tuple:
     """Coordinates of the powers of tau in span(m): ``c[p]`` with tau^p = c[p]^T m(tau).
 
     Algebraic, independent of r: the constant is in span(m) iff c^T M = 0 has a solution
     with c^T m(0) = 1; then tau^p is iff M^T c_p = p c_{p-1} has one with c_p^T m(0) = 0.
     The chain stops at the first power not in the span (its length is k + 1).
+
+    Exact when the basis carries its exact (M, m(0)) (``basis.exact``: rationals, or exact
+    sympy numbers such as pi/3): the linear systems are solved in exact arithmetic, so a
+    slow mode exp(1e-6 tau) next to a fast one is never taken for the constant.  Otherwise
+    (M given as floats, which then *are* the model) a zero counts only at rounding level,
+    64 rho u max|M| with u the unit roundoff: the question is whether M has the exact
+    eigenvalue 0 with the constant's structure, and an eigenvalue as small as 1e-6 next to
+    modes of size 1e3 is separated from 0 by a gap of 1e-6, far above that rounding level
+    (the former threshold 1e-11 max|M| took it for zero).  A wrongly found power would put
+    a different function into the functional's derivative (52) than the basis holds.
     """
     hit = basis._cache.get("polynomial_chain")
     if hit is not None:
         return hit
+    out = _exact_chain(basis)
+    if out is None:
+        out = _float_chain(basis)
+    basis._cache["polynomial_chain"] = out
+    return out
+
+
+def _float_chain(basis) -> tuple:
     M, m0, rho = basis.M, basis.m0, basis.rho
     scale = max(1.0, float(np.max(np.abs(M), initial=0.0)))
+    tol = _ROUNDING_UNITS * rho * np.finfo(float).eps
     chain = []
     U, s, Vt = np.linalg.svd(M.T)
-    if s[-1] <= 1e-11 * scale:
+    if s[-1] <= tol * scale:
         v = Vt[-1]
         if abs(v @ m0) > 1e-12 * max(1.0, float(np.abs(m0).max())):
             chain.append(v / (v @ m0))
@@ -95,12 +119,85 @@ def polynomial_chain(basis: KernelBasis) -> tuple:
         rhs = np.concatenate([p * chain[-1], [0.0]])
         c, *_ = np.linalg.lstsq(A, rhs, rcond=None)
         res = float(np.abs(A @ c - rhs).max())
-        if res > 1e-9 * (scale * float(np.abs(c).max()) + p * float(np.abs(chain[-1]).max())):
+        if res > tol * (scale * float(np.abs(c).max()) + p * float(np.abs(chain[-1]).max())):
             break
         chain.append(c)
-    out = tuple(chain)
-    basis._cache["polynomial_chain"] = out
-    return out
+    return tuple(chain)
+
+
+def _exact_chain(basis):
+    """The chain in exact arithmetic from ``basis.exact`` (None when there is none or it
+    cannot be used: then the float rule decides)."""
+    ex = getattr(basis, "exact", None)
+    if ex is None:
+        return None
+    try:
+        from fractions import Fraction
+        M = [list(row) for row in ex.M]
+        m0 = list(ex.m0)
+        rho = len(m0)
+        rational = all(isinstance(x, (int, Fraction)) for row in M for x in row) and \
+            all(isinstance(x, (int, Fraction)) for x in m0)
+        if rational:
+            solve = _solve_fraction
+            zero, one = Fraction(0), Fraction(1)
+        else:
+            import sympy as sp
+            M = [[sp.nsimplify(x) if isinstance(x, Fraction) else sp.sympify(x) for x in row]
+                 for row in M]
+            m0 = [sp.nsimplify(x) if isinstance(x, Fraction) else sp.sympify(x) for x in m0]
+            solve = _solve_sympy
+            zero, one = sp.Integer(0), sp.Integer(1)
+        A = [[M[j][i] for j in range(rho)] for i in range(rho)] + [m0]  # [M^T; m0^T]
+        chain = []
+        c = solve(A, [zero] * rho + [one])
+        while c is not None:
+            chain.append(c)
+            if len(chain) == rho:
+                break
+            p = len(chain)
+            c = solve(A, [p * x for x in chain[-1]] + [zero])
+        return tuple(np.array([float(x) for x in c_], dtype=float) for c_ in chain)
+    except Exception:  # pragma: no cover - an exact number sympy cannot handle: float rule
+        return None
+
+
+def _solve_fraction(A, b):
+    """The unique solution x of A x = b over the rationals, None if inconsistent."""
+    from fractions import Fraction
+    rows = [[Fraction(v) for v in row] + [Fraction(bi)] for row, bi in zip(A, b)]
+    ncol = len(A[0])
+    piv_cols, r = [], 0
+    for col in range(ncol):
+        piv = next((i for i in range(r, len(rows)) if rows[i][col] != 0), None)
+        if piv is None:
+            continue
+        rows[r], rows[piv] = rows[piv], rows[r]
+        pv = rows[r][col]
+        rows[r] = [v / pv for v in rows[r]]
+        for i in range(len(rows)):
+            if i != r and rows[i][col] != 0:
+                f = rows[i][col]
+                rows[i] = [a - f * b_ for a, b_ in zip(rows[i], rows[r])]
+        piv_cols.append(col)
+        r += 1
+    if any(all(v == 0 for v in row[:-1]) and row[-1] != 0 for row in rows):
+        return None
+    x = [Fraction(0)] * ncol  # unique when m is independent (full column rank)
+    for i, col in enumerate(piv_cols):
+        x[col] = rows[i][-1]
+    return x
+
+
+def _solve_sympy(A, b):
+    import sympy as sp
+    try:
+        sol, params = sp.Matrix(A).gauss_jordan_solve(sp.Matrix(b))
+    except ValueError:  # inconsistent
+        return None
+    if params.shape[0]:
+        sol = sol.subs({t: 0 for t in params})
+    return [sp.nsimplify(sp.simplify(x)) for x in sol]
 
 
 def added_functions(basis: KernelBasis, degree: int) -> tuple:
