@@ -3,7 +3,9 @@
 
 Here, quickly: the command-line reference generated from argparse names every command and
 every option and renders as tables; every page in the navigation exists; every figure a
-page shows is drawn by the build hook; every snippet a page includes exists.
+page shows is drawn by the build hook; every snippet a page includes exists; every Python
+block of the pages (other than the CLI calls) imports only ``krasovskii as kr`` and runs,
+session by session, with ``-W error::DeprecationWarning``.
 """
 
 import argparse
@@ -83,3 +85,50 @@ def test_build_script_is_strict_and_executable():
     text = script.read_text()
     assert "--strict" in text and "mkdocs build" in text
     assert re.search(r"^strict: true$", (DOCS / "mkdocs.yml").read_text(), flags=re.M)
+
+
+# ------------------------------------------------------------------ the pages' Python
+def _python_blocks():
+    """``(page, session, code)`` of every executed Python block that is not a CLI call
+    (those go through ``docs_helpers.cli``; the CLI has its own tests)."""
+    out = []
+    for page in sorted(PAGES.rglob("*.md")):
+        for opts, code in re.findall(r"^```python([^\n]*)\n(.*?)^```", page.read_text(),
+                                     flags=re.S | re.M):
+            if "docs_helpers" in code:
+                continue
+            session = re.search(r'session="([^"]+)"', opts)
+            out.append((page.relative_to(PAGES).as_posix(),
+                        session.group(1) if session else None, code))
+    return out
+
+
+def _sessions():
+    """The blocks joined as markdown-exec runs them: one script per page and session."""
+    scripts = {}
+    for k, (page, session, code) in enumerate(_python_blocks()):
+        key = f"{page}:{session}" if session else f"{page}:{k}"
+        scripts[key] = scripts.get(key, "") + code + "\n"
+    return scripts
+
+
+def test_page_snippets_use_only_the_public_surface():
+    blocks = _python_blocks()
+    assert len(blocks) >= 15
+    for page, _, code in blocks:
+        imports = re.findall(r"^\s*(?:from|import)\s+(krasovskii\S*)", code, flags=re.M)
+        assert set(imports) <= {"krasovskii"}, (page, imports)
+        assert not re.search(r"^\s*from krasovskii\b", code, flags=re.M), page
+    for key, script in _sessions().items():
+        assert "import krasovskii as kr" in script, key
+
+
+@pytest.mark.parametrize("key", sorted(_sessions()))
+def test_page_snippets_run_without_deprecation_warnings(key):
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c",
+                           _sessions()[key]], cwd=ROOT, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip()  # every session prints what the page shows
