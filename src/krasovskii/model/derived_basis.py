@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Optional, Sequence
 
 import numpy as np
@@ -49,6 +50,7 @@ import sympy as sp
 from .. import limits
 from .._validate import as_positive
 from .basis import KernelBasis
+from .closure import ExactBasis
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
 from .expressions import TAU
@@ -215,20 +217,22 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
                           "(project_onto_basis)")
     index = {(f.mode, f.k, f.kind): i for i, f in enumerate(fns)}
 
-    # d/dtau of tau^k e^{a tau} g(b tau):  k tau^{k-1} ... + a (same) + b (partner)
-    M = np.zeros((rho, rho))
-    m0 = np.zeros(rho)
+    # d/dtau of tau^k e^{a tau} g(b tau):  k tau^{k-1} ... + a (same) + b (partner), written
+    # down exactly (the rates as exact numbers, their decimals read as the rationals they
+    # spell); the float M is the rounding of that exact M
+    Mx = [[Fraction(0)] * rho for _ in range(rho)]
+    m0x = [Fraction(0)] * rho
     for i, f in enumerate(fns):
-        a, b = rmodes[f.mode][:2]
-        M[i, i] = a
+        a_x, b_x = (_exact_number(x) for x in rmodes[f.mode][2:])
+        Mx[i][i] = a_x
         if f.k > 0:
-            M[i, index[(f.mode, f.k - 1, f.kind)]] = f.k
+            Mx[i][index[(f.mode, f.k - 1, f.kind)]] = Fraction(f.k)
         if f.kind == "sin":
-            M[i, index[(f.mode, f.k, "cos")]] = b
+            Mx[i][index[(f.mode, f.k, "cos")]] = b_x
         elif f.kind == "cos":
-            M[i, index[(f.mode, f.k, "sin")]] = -b
+            Mx[i][index[(f.mode, f.k, "sin")]] = -b_x
         if f.k == 0 and f.kind in ("exp", "cos"):
-            m0[i] = 1.0
+            m0x[i] = Fraction(1)
     fexprs = [_fn_expr(rmodes[f.mode][2], rmodes[f.mode][3], f.k, f.kind) for f in fns]
 
     C = np.zeros((len(exprs), rho))
@@ -246,15 +250,21 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
             if not math.isfinite(mx) or mx <= 0:
                 raise KernelError(f"scale_on: basis function {fe} is not finite on [-{scale_on:g}, 0]")
             w[i] = _round_sig(mx)
-        # m_i = f_i / w_i:  M -> W^{-1} M W, m0 -> m0 / w, coefficients -> C W
-        M = (M * w[None, :]) / w[:, None]
-        m0 = m0 / w
-        C = C * w[None, :]
+        # m_i = c_i f_i with c_i = 1 / w_i as the float written into the expression (read
+        # exactly as the decimal it spells): M -> C M C^{-1}, m0 -> C m0, coefficients -> C W
+        cx = [Fraction(1) if wi == 1 else Fraction(repr(float(1.0 / wi))) for wi in w]
+        Mx = [[Mx[i][j] * cx[i] / cx[j] if Mx[i][j] != 0 else Mx[i][j] for j in range(rho)]
+              for i in range(rho)]
+        m0x = [m0x[i] * cx[i] for i in range(rho)]
+        C = C / np.array([float(c) for c in cx])[None, :]
         fexprs = [sp.Float(1.0 / wi) * fe if wi != 1 else fe for wi, fe in zip(w, fexprs)]
+    exact = ExactBasis(M=tuple(map(tuple, Mx)), m0=tuple(m0x),
+                       functions=tuple(_exact_expr(fe) for fe in fexprs))
+    M, m0 = exact.float_M(), exact.float_m0()
 
     try:
         basis = KernelBasis(M=M, m0=m0, expressions=tuple(fexprs),
-                            name="[" + ", ".join(map(str, fexprs)) + "]")
+                            name="[" + ", ".join(map(str, fexprs)) + "]", exact=exact)
     except KernelError as exc:
         # the functions are independent by construction; KernelBasis's numerical test
         # (conditioning of the Krylov matrix) rejects large or widely spread bases
@@ -268,6 +278,17 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
     for i, f in enumerate(fns):
         blocks.setdefault(f.mode, []).append(i)
     return basis, C, list(blocks.values())
+
+
+def _exact_expr(ex):
+    """``ex`` with every float read as the decimal it spells."""
+    return ex.xreplace({f: sp.Rational(repr(float(f))) for f in ex.atoms(sp.Float)})
+
+
+def _exact_number(x):
+    """An exact rate: a Fraction when rational, else the exact sympy number."""
+    x = _exact_expr(sp.sympify(x))
+    return Fraction(int(x.p), int(x.q)) if x.is_Rational else x
 
 
 def _check_terms(terms, rmodes, name, expr) -> None:

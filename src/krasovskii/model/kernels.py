@@ -139,7 +139,9 @@ def kernel_coefficients(*, A3_tau=None, C3_tau=None, n: int, m: Optional[int] = 
         the_basis, C = own, C_own
     else:
         the_basis = basis
-        C = _reexpress(own, C_own, basis, names, exprs)
+        C = _reexpress_exact(basis, names, [e for _, e in items], exprs)
+        if C is None:  # a basis defined by (M, m(0)) alone
+            C = _reexpress(own, C_own, basis, names, exprs)
     rho = the_basis.rho
 
     def build(shape, offset):
@@ -185,6 +187,42 @@ def _coerce_kernel(value, field, rows, cols):
                                       f"got {e!r}")
             out.append((f"{field}[{i}][{j}]", e))
     return shape, out
+
+
+def _reexpress_exact(target: KernelBasis, names, entries, exprs):
+    """Coefficients in ``target`` of the entries, solved exactly in the exponential-polynomial
+    coordinates (:mod:`~krasovskii.model.exact_modes`); None when ``target`` has no
+    functions (only (M, m(0))).  An entry outside the span is refused, never fitted."""
+    if target.exact is not None:
+        funcs = list(target.exact.expressions())
+    elif target.expressions is not None:
+        funcs = [_decimal_expr(sp.sympify(e)) for e in target.expressions]
+    else:
+        return None
+    from .expressions import parse_expression
+    from .exact_modes import Undecided, Unsupported, exact_terms, solve_in_span, term_text
+    exact_entries = [parse_expression(e, name=nm, exact=True) if isinstance(e, str)
+                     else _decimal_expr(ex) for nm, e, ex in zip(names, entries, exprs)]
+    try:
+        values, _d, rates = exact_terms(funcs + exact_entries)
+        X, problem = solve_in_span(values[:len(funcs)], values[len(funcs):])
+    except (Unsupported, Undecided, ValueError):
+        return None
+    if problem is not None and problem[0] == "outside":
+        _, i, key, left = problem
+        raise KernelError(
+            f"{names[i]}: {exprs[i]} is not in the span of the basis {target.name or target} "
+            f"(it leaves {float(sp.N(left, 17)):.3g}*{term_text(key, rates)}); omit basis= to "
+            "derive one, or use project_onto_basis for an approximation")
+    if problem is not None:
+        return None
+    from .exact_modes import exact_float
+    return np.array([[exact_float(sp.simplify(x) if not x.is_Rational else x) for x in row]
+                     for row in X], dtype=float)
+
+
+def _decimal_expr(ex):
+    return ex.xreplace({f: sp.Rational(repr(float(f))) for f in ex.atoms(sp.Float)})
 
 
 def _reexpress(own: KernelBasis, C_own, target: KernelBasis, names, exprs):
