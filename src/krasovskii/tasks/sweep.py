@@ -1,7 +1,12 @@
 """Stability intervals in the delay r, by either judge.
 
-A coarse grid over [a, b] first, then bisection of every change of verdict down to a
-tolerance.  Intervals that do not contain 0 are found like any other (Example 4.1 has
+The spectral judge finds every change of stability directly: the imaginary-axis crossings
+of the roots (:mod:`.crossing_sweep`), the number of roots in the right half-plane counted
+once per piece between them; no grid, so no window narrower than a grid is missed.
+The LMI judge: a coarse grid over [a, b] first, then bisection of every change of verdict
+down to a tolerance; its intervals are certified at the sampled delays only (``evidence``
+"sampled"; ``--prove`` proves them piece by piece), and they are cut where the crossing
+scan finds a change of stability or counts roots in the right half-plane.  Intervals that do not contain 0 are found like any other (Example 4.1 has
 five).  Points may be evaluated in parallel by any executor with a ``map`` method
 (``concurrent.futures.ThreadPoolExecutor`` or ``ProcessPoolExecutor``, a Dask client's
 executor, ...): the judges are thread-safe and cheap to pickle (a judge compiles its
@@ -75,12 +80,16 @@ class SweepResult:
     ----------
     intervals : list of (float, float)
         Each end is the last point on the stable side of a bisection bracket of width
-        <= ``tol`` (ends are rounded inwards), or the sweep's own end.
+        <= ``tol`` (ends are rounded inwards), or the sweep's own end.  Spectral judge:
+        the pieces between the crossing zones (``brackets``, about ``tol`` wide) where no
+        root lies in the right half-plane.  LMI judge: certified at the evaluated delays
+        (``evidence`` "sampled"), cut where the crossing scan finds a change of stability.
     grid, verdicts, values : ndarray
         The coarse grid, its verdicts, and the judge's value there (t* for the LMIs,
         the spectral abscissa for the roots; NaN where the judge could not decide).
     evaluations : int
-        Judge calls in all (grid and bisection).
+        Judge calls in all (grid and bisection); for the spectral judge, the cell
+        evaluations of the crossing scan plus the spectra counted.
     wall_time_s : float
         The sweep's own computation time (no start-up, no import).
     unknown : tuple of float
@@ -107,9 +116,30 @@ class SweepResult:
     judge_info: dict = field(default_factory=dict, repr=False)
     #: per interval, its proof (:class:`~krasovskii.proofs.IntervalProof`) when asked
     proofs: Optional[tuple] = None
+    #: the imaginary-axis crossings found (:class:`~krasovskii.judges.spectrum.crossings.
+    #: Crossing`), None when the crossing scan was not run
+    crossings: Optional[tuple] = None
+    #: what else the sweep reports: the spectral pieces and their root counts, the LMI
+    #: judge's sampled intervals and evidence, the frequency bound of the scan
+    extra: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def evidence(self) -> str:
+        """"crossings" (the spectral judge: every delay of an interval is covered by the
+        crossing scan and a complete spectrum), "proved" (every LMI interval proved by
+        ball arithmetic) or "sampled" (LMI certificates at the evaluated delays only)."""
+        if self.judge != "lmi":
+            return "crossings" if self.crossings is not None else "sampled"
+        if self.proofs is not None and all(p.proven_fraction >= 1.0 for p in self.proofs):
+            return "proved"
+        return "sampled"
 
     def to_dict(self) -> dict:
         out = {} if self.proofs is None else {"proofs": [p.to_dict() for p in self.proofs]}
+        if self.crossings is not None:
+            out["crossings"] = [c.to_dict() for c in self.crossings]
+        out.update(self.extra)
+        out["evidence"] = self.evidence
         return {**out, "intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
                 "judge": self.judge, "evaluations": int(self.evaluations),
                 "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
@@ -130,6 +160,7 @@ class SweepResult:
                 lines.append(f"     {p.verdict}: {100 * p.proven_fraction:.2f} % proved in "
                              f"{len(p.proven)} piece(s), {p.solves} solves, {p.time_s:.2f} s"
                              + "".join(f"\n       [{a!r}, {b!r}]" for a, b in p.proven))
+        lines += self._evidence_lines()
         if self.unknown:
             lines.append(f"  {len(self.unknown)} of the evaluated delays are unknown (read as "
                          f"not stable), first r = {min(self.unknown):g}: "
@@ -142,6 +173,36 @@ class SweepResult:
                             if info["degree"] == "auto" else "")
                          + f"   decision variables: {info['decision_variables']}")
         return "\n".join(lines)
+
+
+    def _evidence_lines(self):
+        lines = []
+        if self.judge == "lmi":
+            if self.evidence == "proved":
+                lines.append("  evidence: every delay of every interval proved stable (ball "
+                             "arithmetic)")
+            else:
+                lines.append(f"  evidence: sampled -- the LMIs are certified at the "
+                             f"{self.evaluations} evaluated delays only, not between them"
+                             + ("" if self.proofs is not None else " (--prove proves them)"))
+            if self.extra.get("cut_at"):
+                lines.append("  cut where the roots change stability: " + ", ".join(
+                    f"[{x:.6f}, {y:.6f}]" for x, y in self.extra["cut_at"]))
+        if self.crossings is not None:
+            if self.judge != "lmi":
+                lines.append("  evidence: every delay outside the brackets proved free of "
+                             "imaginary-axis roots; the roots counted once per piece")
+            lines.append(f"  imaginary-axis crossings: {len(self.crossings)}"
+                         + (" (r, omega, roots entering + / leaving -)" if self.crossings
+                            else ""))
+            for c in self.crossings:
+                sign = {1: "+", -1: "-", 0: "touching "}[c.direction]
+                lines.append(f"    r = {c.delay:.9f}  omega = {c.frequency:.6g}  "
+                             f"{sign}{c.roots if c.direction else ''}"
+                             f"{' root' if c.roots == 1 else ' roots (pair)'}")
+        for note in self.extra.get("notes", ()):
+            lines.append(f"  note: {note}")
+        return lines
 
 
 def _bisect(args):
@@ -237,6 +298,8 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     grid = _grid_size(a, b, grid)
     name = getattr(judge, "name", "custom")
     t0 = time.perf_counter()
+    if isinstance(judge, SpectralJudge):
+        return _spectral_sweep(judge, a, b, tol, t0, prove, literals)
     rs = np.linspace(a, b, int(grid))
     bar = progress_bar(len(rs), f"sweep ({name}): grid", enabled=progress, unit="r")
     mapper = executor.map if executor is not None else map
@@ -279,6 +342,9 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
             raise
         except Exception as exc:  # the explanation is a courtesy, never a crash
             reason = f"the judge could not say why ({type(exc).__name__}: {exc})"
+    crossings, extra = None, {}
+    if isinstance(judge, LMIJudge):
+        intervals, crossings, extra = _cut_by_crossings(judge.system, a, b, tol, intervals)
     proofs = _prove_intervals(judge, intervals, literals) if prove else None
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
@@ -287,7 +353,75 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
                        boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
                        unknown=tuple(sorted(unknown)), unknown_reason=reason,
                        judge_info=judge.info() if hasattr(judge, "info") else {},
-                       proofs=proofs)
+                       proofs=proofs, crossings=crossings, extra=extra)
+
+
+def _pieces_json(pieces):
+    return [{k: (None if isinstance(v, float) and v != v else v) for k, v in p.items()}
+            for p in pieces]
+
+
+def _spectral_sweep(judge, a, b, tol, t0, prove, literals) -> SweepResult:
+    """The spectral judge's sweep: by the crossings (:mod:`.crossing_sweep`)."""
+    from .crossing_sweep import crossing_sweep
+    cs = crossing_sweep(judge.system, a, b, tol=tol)
+    mids = np.array([0.5 * (p["from"] + p["to"]) for p in cs.pieces], float)
+    proofs = _prove_intervals(judge, cs.intervals, literals) if prove else None
+    return SweepResult(intervals=cs.intervals, judge="spectral", evaluations=cs.evaluations,
+                       wall_time_s=time.perf_counter() - t0, a=a, b=b, tol=tol, grid=mids,
+                       verdicts=np.array([p["status"] == "stable" for p in cs.pieces], bool),
+                       values=np.array([p["abscissa"] for p in cs.pieces], float),
+                       boundaries=cs.brackets, unknown=tuple(cs.unknown),
+                       unknown_reason=cs.unknown_reason, proofs=proofs,
+                       crossings=tuple(cs.crossings),
+                       extra={"pieces": _pieces_json(cs.pieces),
+                              "frequency_bound": float(cs.frequency_bound),
+                              "notes": list(cs.notes)})
+
+
+def _subtract(intervals, bad):
+    """The parts of ``intervals`` outside every closed range of ``bad``."""
+    out = []
+    for lo, hi in intervals:
+        parts = [(lo, hi)]
+        for x, y in bad:
+            nxt = []
+            for p, q in parts:
+                if y < p or x > q:  # no overlap
+                    nxt.append((p, q))
+                    continue
+                nxt += [iv for iv in ((p, x), (y, q)) if iv[1] > iv[0]]
+            parts = nxt
+        out += parts
+    return [(float(x), float(y)) for x, y in out]
+
+
+def _cut_by_crossings(system, a, b, tol, intervals):
+    """The LMI intervals (certified at the sampled delays) cut where the crossing scan finds
+    a change of stability (a zone with crossings) or counts roots in the right half-plane
+    (an unstable piece); (intervals, crossings, extra keys)."""
+    from .crossing_sweep import crossing_sweep
+    try:
+        cs = crossing_sweep(system, a, b, tol=tol)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # the LMI answer stands; say that it was not cross-checked
+        return intervals, None, {"sampled_intervals": [list(x) for x in intervals],
+                                 "crossing_scan": f"failed ({type(exc).__name__}: {exc})"}
+    bad = [(z.lo, z.hi) for z in cs.zones if z.crossings]
+    bad += [(p["from"], p["to"]) for p in cs.pieces if p["status"] == "unstable"]
+    merged = []
+    for x, y in sorted(bad):
+        if merged and x <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], y))
+        else:
+            merged.append((x, y))
+    cut = _subtract(intervals, merged)
+    removed = [[float(x), float(y)] for x, y in merged
+               if any(x <= hi and y >= lo for lo, hi in intervals)]
+    return cut, tuple(cs.crossings), {"sampled_intervals": [list(x) for x in intervals],
+                                      "spectral_intervals": [list(x) for x in cs.intervals],
+                                      "cut_at": removed}
 
 
 def _prove_intervals(judge, intervals, literals):
