@@ -1,12 +1,16 @@
 """Certify the stability windows of a system: the roots find them, the LMIs prove them.
 
-The spectral judge finds the windows in [a, b] (a grid and bisection of the rightmost
-root's real part); then each window is certified by the LMIs (49) + (52) with the
-smallest Legendre degree whose certified window agrees with the spectral one within
-``tol`` at both ends (or the best reached up to ``max_degree``).  The feasible sets are
-nested in the degree, so each degree starts from the window certified by the one before
-and only moves its ends outwards.  An LMI can only prove: a window the LMIs do not reach
-is reported as such ("certified": null), never as unstable.
+The spectral sweep finds the windows in [a, b] (the imaginary-axis crossings of the roots,
+:mod:`.crossing_sweep`: no window narrower than a grid is missed); then each window is
+sampled by the LMIs (49) + (52) with the smallest Legendre degree whose feasible window,
+checked at a seed and by bisection towards the ends, agrees with the spectral one within
+``tol`` at both ends (or the best reached up to ``max_degree``): that is the ``sampled``
+window, certified at the delays evaluated only.  The feasible sets are nested in the
+degree, so each degree starts from the window sampled by the one before and only moves its
+ends outwards.  What is *certified* is what the ball-arithmetic interval proofs cover
+(:func:`krasovskii.proofs.prove_windows`, at the window's degree): every delay of it is
+proved stable.  An LMI can only prove: a window the proofs do not reach is reported as such
+("certified": null), never as unstable.
 """
 
 from __future__ import annotations
@@ -34,10 +38,16 @@ class CertifyResult:
     Attributes
     ----------
     windows : list of dict
-        Per spectral window: ``spectral`` [a, b], ``certified`` [a, b] or None (the
-        largest window around a certified delay, at ``degree``), ``degree``,
-        ``decision_variables``, ``time_s``, ``agrees`` (both ends within ``tol``) and
-        ``degrees_tried``.
+        Per spectral window: ``spectral`` [a, b]; ``sampled`` [a, b] or None (the
+        largest window around an LMI-certified delay whose ends were certified, at
+        ``degree``: checked at points only); ``certified`` (the spectral window when the
+        proofs cover all of it, else the largest proved piece, or None); ``proven`` (the
+        proved pieces), ``proven_fraction`` (of the spectral window), ``proof_verdict``,
+        ``solves``, ``proof``, ``proof_message``; ``degree``, ``decision_variables``,
+        ``time_s``, ``agrees`` (both sampled ends within ``tol`` of the spectral ones)
+        and ``degrees_tried``.
+    crossings : tuple
+        The imaginary-axis crossings of the spectral sweep.
     """
 
     windows: list
@@ -48,31 +58,42 @@ class CertifyResult:
     wall_time_s: float
     spectral_evaluations: int = 0
     lmi_evaluations: int = 0
+    crossings: tuple = ()
+    unknown_reason: str = ""
 
     def to_dict(self) -> dict:
         return {"windows": self.windows, "from": self.a, "to": self.b, "tol": self.tol,
                 "max_degree": self.max_degree, "wall_time_s": self.wall_time_s,
                 "spectral_evaluations": self.spectral_evaluations,
-                "lmi_evaluations": self.lmi_evaluations}
+                "lmi_evaluations": self.lmi_evaluations,
+                "crossings": [c.to_dict() for c in self.crossings],
+                "spectral_unknown_reason": self.unknown_reason}
 
     def __str__(self):
+        fmt = lambda w: "-" if w is None else f"({w[0]:.6f}, {w[1]:.6f})"  # noqa: E731
         lines = [f"Stability windows over [{self.a:g}, {self.b:g}]: roots, then LMIs "
                  f"(tol {self.tol:g}, degree <= {self.max_degree})",
-                 f"{'spectral':>25}  {'certified (LMI)':>25}  {'degree':>6}  {'NDV':>5}  "
-                 f"{'time':>7}", "-" * 76]
+                 f"{'spectral':>24}  {'sampled (LMI at points)':>24}  "
+                 f"{'certified (proved)':>24}  {'degree':>6}  {'NDV':>5}  {'time':>7}",
+                 "-" * 100]
         if not self.windows:
             lines.append("  no stability window")
         for w in self.windows:
-            sp = f"({w['spectral'][0]:.6f}, {w['spectral'][1]:.6f})"
-            ce = ("not certified" if w["certified"] is None
-                  else f"({w['certified'][0]:.6f}, {w['certified'][1]:.6f})")
             mark = "" if w["agrees"] else "  (best reached)"
-            lines.append(f"{sp:>25}  {ce:>25}  {w['degree']:>6}  {w['decision_variables']:>5}  "
-                         f"{w['time_s']:>6.2f}s{mark}")
-            if "proven" in w:
-                lines.append(f"{'':>25}  {w['proof_verdict']}: {100 * w['proven_fraction']:.2f} % "
-                             f"proved in {len(w['proven'])} piece(s)"
-                             + "".join(f"\n{'':>27}[{a!r}, {b!r}]" for a, b in w["proven"]))
+            lines.append(f"{fmt(w['spectral']):>24}  {fmt(w['sampled']):>24}  "
+                         f"{fmt(w['certified']):>24}  {w['degree']:>6}  "
+                         f"{w['decision_variables']:>5}  {w['time_s']:>6.2f}s{mark}")
+            lines.append(f"{'':>24}  {w['proof_verdict']}: {100 * w['proven_fraction']:.2f} % "
+                         f"of the window proved in {len(w['proven'])} piece(s)"
+                         + "".join(f"\n{'':>26}[{a!r}, {b!r}]" for a, b in w["proven"]))
+        lines.append("sampled: the LMIs certified at the delays evaluated only; certified: "
+                     "every delay proved stable (ball arithmetic)")
+        if self.crossings:
+            lines.append("imaginary-axis crossings: " + ", ".join(
+                f"r = {c.delay:.6f} ({'+' if c.direction > 0 else '-' if c.direction < 0 else '0'}"
+                f"{c.roots})" for c in self.crossings))
+        if self.unknown_reason:
+            lines.append(f"spectral sweep: some delays unknown: {self.unknown_reason}")
         lines.append(f"wall time {self.wall_time_s:.2f} s; evaluations: roots "
                      f"{self.spectral_evaluations}, LMIs {self.lmi_evaluations}")
         return "\n".join(lines)
@@ -129,10 +150,8 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
     max_degree : int
         The highest Legendre degree tried (:mod:`krasovskii.lmi.augmented`).
     prove : bool
-        Prove each spectral window stable for every delay in it, as far as possible, at
-        the window's degree (:func:`krasovskii.proofs.prove_windows`): each window gets
-        ``proven`` (the proved [a, b] pieces), ``proven_fraction``, ``proof_verdict``
-        ("proved stable" when all of it is) and ``proof``.
+        Kept for compatibility: every window is proved (``certified`` is what the proofs
+        cover), with or without it.
     literals : dict or ExactSystem, optional
         The exact model for ``prove`` (``SystemFile.literals``).
 
@@ -166,19 +185,34 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
                 if got[0] - lo <= tol and hi - got[1] <= tol:
                     agrees = True
                     break
-        windows.append({"spectral": [float(lo), float(hi)], "certified": cert,
+        windows.append({"spectral": [float(lo), float(hi)], "sampled": cert,
                         "degree": int(used),
                         "decision_variables": int(judge(used).judge.info()["decision_variables"]),
                         "time_s": time.perf_counter() - t1, "agrees": agrees,
                         "degrees_tried": tried})
-    if prove and windows:
+    if windows:
         from ..proofs import prove_windows
+        t1 = time.perf_counter()
         proofs = prove_windows(system, [tuple(w["spectral"]) for w in windows],
                                literals=literals, solver=solver,
                                degree=[w["degree"] for w in windows])
+        share = (time.perf_counter() - t1) / len(windows)
         for w, p in zip(windows, proofs):
             w.update({k: v for k, v in p.to_dict().items() if k != "interval"})
+            w["certified"] = _proved_part(w["spectral"], p)
+            w["time_s"] += share
     return CertifyResult(windows=windows, a=spec.a, b=spec.b, tol=tol, max_degree=max_degree,
                          wall_time_s=time.perf_counter() - t0,
                          spectral_evaluations=spec.evaluations,
-                         lmi_evaluations=sum(j.calls for j in judges.values()))
+                         lmi_evaluations=sum(j.calls for j in judges.values()),
+                         crossings=spec.crossings or (), unknown_reason=spec.unknown_reason)
+
+
+def _proved_part(window, proof):
+    """The window when the proofs cover all of it, else the longest proved piece (None)."""
+    if proof.proven_fraction >= 1.0:
+        return [float(window[0]), float(window[1])]
+    if not proof.proven:
+        return None
+    lo, hi = max(proof.proven, key=lambda p: p[1] - p[0])
+    return [float(lo), float(hi)]
