@@ -25,13 +25,8 @@ import tracemalloc  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from krasovskii import paper  # noqa: E402
-from krasovskii.interface.files import example_path, read_system_file  # noqa: E402
-from krasovskii.model.basis import KernelBasis  # noqa: E402
-from krasovskii.model.system import DelaySystem  # noqa: E402
-from krasovskii.tasks.hierarchy import margin_hierarchy  # noqa: E402
-from krasovskii.tasks.stability import StabilityTest  # noqa: E402
-from krasovskii.tasks.sweep import LMIJudge, stability_intervals  # noqa: E402
+from krasovskii import (DelaySystem, KernelBasis, LMIJudge, StabilityTest, example_path,
+                        margin_hierarchy, paper, read_system_file, stability_intervals)  # noqa: E402
 
 
 def table(system):

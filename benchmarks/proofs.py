@@ -23,18 +23,12 @@ from __future__ import annotations
 import argparse
 import time
 
-from krasovskii import paper
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.spectrum import spectrum
-from krasovskii.judges.spectrum.validate import validate_roots
+from krasovskii import (LMIJudge, StabilityTest, certify_windows, example_path, paper,
+                        prove_design, read_system_file, spectrum, stability_intervals, synthesize,
+                        validate_roots)
 from krasovskii.lmi.data import window_data
 from krasovskii.proofs import (ProofContext, characteristic_data, exact_system, prove_program,
                                prove_stability)
-from krasovskii.tasks.certify import certify_windows
-from krasovskii.tasks.gain_proof import prove_design
-from krasovskii.tasks.stability import StabilityTest
-from krasovskii.tasks.sweep import LMIJudge, stability_intervals
-from krasovskii.tasks.synthesis import synthesize
 
 
 def best(fn, repeat):

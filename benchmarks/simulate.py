@@ -15,8 +15,7 @@ import time
 
 import numpy as np
 
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.simulation import simulate
+from krasovskii import example_path, read_system_file, simulate
 
 K = [[1.7839, -6.3792]]
 R, T = 1.0, 30.0

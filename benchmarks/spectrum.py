@@ -19,9 +19,7 @@ import timeit
 
 import numpy as np
 
-from krasovskii.judges.frequency import l2_gain
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.spectrum import spectral_abscissa, spectrum
+from krasovskii import example_path, l2_gain, read_system_file, spectral_abscissa, spectrum
 
 K_PAPER = [[1.7839, -6.3792]]
 REFERENCE = {("4.1", 0.13): -0.02208026, ("4.1", 0.3): 0.52054906,

@@ -17,11 +17,9 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from krasovskii.interface.files import example_path, read_system_file  # noqa: E402
+from krasovskii import (LMIJudge, SpectralJudge, StabilityTest, example_path, read_system_file,
+                        spectral_abscissa, stability_intervals)  # noqa: E402
 from krasovskii.lmi.data import window_data  # noqa: E402
-from krasovskii.judges.spectrum import spectral_abscissa  # noqa: E402
-from krasovskii.tasks.stability import StabilityTest  # noqa: E402
-from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, stability_intervals  # noqa: E402
 
 
 def median_ms(f, rs):

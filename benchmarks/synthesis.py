@@ -11,7 +11,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import statistics  # noqa: E402
 import time  # noqa: E402
 
-from krasovskii.interface.files import example_path, read_system_file  # noqa: E402
+from krasovskii import example_path, read_system_file  # noqa: E402
 from krasovskii.tasks.synthesis import Designer, synthesize  # noqa: E402
 
 

@@ -21,10 +21,9 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 
 from krasovskii._threads import single_threaded_blas
-from krasovskii.interface.files import example_path, read_system_file
+from krasovskii import LMIJudge, example_path, read_system_file
 from krasovskii.lmi.solve import Solver
 from krasovskii.lmi.solve.clarabel_direct import _DirectClarabel
-from krasovskii.tasks.sweep import LMIJudge
 
 
 class _LockedSolver(Solver):

@@ -18,9 +18,8 @@ __all__ = ["plot_roots", "plot_sigma", "sigma_curve", "new_axes"]
 def new_axes(path=None, figsize=(7, 4)):
     """A new figure's axes: an Agg canvas when writing to a file (the global matplotlib
     back end is left alone), pyplot otherwise."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:  # pragma: no cover
+    import importlib.util
+    if importlib.util.find_spec("matplotlib") is None:  # pragma: no cover
         raise KrasovskiiError("plots need matplotlib: pip install 'krasovskii[plot]'") from None
     if path is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg

@@ -27,6 +27,14 @@ from .outputs import (PLOT_FORMATS, check_output, check_outputs,  # noqa: E402,F
                       check_store, wrote)
 
 
+#: what the commands import from here (``CLIError`` and the output checks re-exported)
+__all__ = ["CLIError", "PLOT_FORMATS", "check_output", "check_outputs", "check_store", "wrote",
+           "Parser", "number", "positive", "finite", "count", "degree", "add_degree",
+           "max_degree", "json_matrix", "floats", "FILE_HELP", "add_common",
+           "add_output_options", "bundled_examples", "resolve_system_file", "load", "delay",
+           "GAIN_FILE_FORMAT", "add_gain", "gain", "closed_loop", "progress", "add_prove"]
+
+
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose usage errors are one line and exit code 2."""
 
