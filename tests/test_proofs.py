@@ -60,13 +60,29 @@ def test_prove_off_adds_no_proof_keys(capsys):
     assert not {"proved", "proof", "proof_verdict"} & set(d)
 
 
-def test_a_model_that_cannot_be_made_exact_is_undecided_never_stable():
-    # M of [1, sin(pi tau), cos(pi tau)] holds pi: no rational M, so no proof; the floats
-    # say stable, the proof says undecided (never "proved stable")
+def test_a_basis_written_with_pi_is_proved_with_pi_as_a_ball():
+    # M of [1, sin(pi tau), cos(pi tau)] holds pi: kept exact (sympy pi), a ball in the
+    # proof.  Truth, independently: the kernel 0.1 cos(pi tau) has L1 norm <= 0.05 on
+    # [-0.5, 0] < 1 = |s + 1| on Re s >= 0, so no root there (small gain): stable.
     sf = parse_system({"system": {"A1": [[-1.0]]},
                        "kernel": {"basis": ["1", "sin(pi*tau)", "cos(pi*tau)"],
                                   "A3": [[0, 0, 0.1]]}})
-    res = analyze_stability(sf.system, 0.5, prove=True)
+    res = analyze_stability(sf.system, 0.5, prove=True, literals=sf.literals)
+    assert res.feasible
+    assert res.proof.verdict == PROVED_STABLE and res.proof.proved
+
+
+def test_a_model_that_cannot_be_made_exact_is_undecided_never_stable():
+    # a literal table whose basis is not the model's (sin(pi tau) against the model's
+    # sin(3.14159 tau)): no exact model, so no proof; the floats say stable, the proof says
+    # undecided (never "proved stable")
+    sf = parse_system({"system": {"A1": [[-1.0]]},
+                       "kernel": {"basis": ["1", "sin(3.14159*tau)", "cos(3.14159*tau)"],
+                                  "A3": [[0, 0, 0.1]]}})
+    lit = {"system": {"A1": [[Fraction(-1)]]},
+           "kernel": {"basis": ["1", "sin(pi*tau)", "cos(pi*tau)"],
+                      "A3": [[0, 0, Fraction(1, 10)]]}}
+    res = analyze_stability(sf.system, 0.5, prove=True, literals=lit)
     assert res.feasible
     assert res.proof.verdict == UNDECIDED and not res.proof.proved
     assert "not exact" in res.proof.message

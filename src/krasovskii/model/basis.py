@@ -27,8 +27,7 @@ from .. import limits
 from .._validate import as_invertible, as_matrix, as_positive, check_magnitude, frozen
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
-from .closure import ExactBasis, check_reproduces, fast_exact, fast_values, sample_points, sympy_exact
-from .expressions import parse_expression
+from .closure import ExactBasis, build_from_expressions
 from .numeric_expressions import LazyExpressions
 from .windows import check_growth, gram_mp, laplace_window, van_loan_window, window_growth
 
@@ -142,46 +141,7 @@ class KernelBasis:
             raise KernelError("basis: expected at least one function")
         limits.check("basis_size", len(expressions), "basis",
                      shown=f"rho = {len(expressions)}", error=KernelLimitError)
-        fast = fast_exact(expressions)  # numpy only: sympy not loaded
-        if fast is not None:
-            texts = tuple(expressions)
-            exact = ExactBasis(M=fast[0], m0=fast[1], functions=texts)
-            basis = cls(M=exact.float_M(), m0=exact.float_m0(),
-                        expressions=LazyExpressions(texts, [f"basis[{i}]"
-                                                            for i in range(len(texts))]),
-                        name=name or "[" + ", ".join("".join(t.split()) for t in texts) + "]",
-                        exact=exact)
-            taus = sample_points(basis.rho)
-            check_reproduces(basis, fast_values(texts, taus), taus)
-            return basis
-        import sympy as sp
-
-        from .expressions import TAU
-        shown, exprs = [], []
-        for i, e in enumerate(expressions):
-            if isinstance(e, sp.Basic):
-                ex = sp.sympify(e)
-                exact_ex = ex.xreplace({f: sp.Rational(repr(float(f)))
-                                        for f in ex.atoms(sp.Float)})
-            else:
-                ex = sp.sympify(parse_expression(e, name=f"basis[{i}]"))
-                exact_ex = parse_expression(e, name=f"basis[{i}]", exact=True)
-            free = ex.free_symbols - {TAU}
-            if free:
-                raise KernelError(f"basis[{i}]: unknown symbols {sorted(map(str, free))}")
-            shown.append(ex)
-            exprs.append(exact_ex)
-        M, m0 = sympy_exact(exprs, shown)
-        exact = ExactBasis(M=M, m0=m0, functions=tuple(exprs))
-        basis = cls(M=exact.float_M(), m0=exact.float_m0(), expressions=tuple(shown),
-                    name=name or "[" + ", ".join(map(str, shown)) + "]", exact=exact)
-        taus = sample_points(basis.rho)
-        with np.errstate(all="ignore"):
-            values = np.column_stack([
-                np.broadcast_to(np.asarray(sp.lambdify(TAU, ex, "numpy")(taus), dtype=float),
-                                taus.shape) for ex in shown])
-        check_reproduces(basis, values, taus)
-        return basis
+        return build_from_expressions(cls, expressions, name)
 
     @classmethod
     def monomials(cls, degree: int) -> "KernelBasis":

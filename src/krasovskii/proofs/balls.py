@@ -15,7 +15,7 @@ from fractions import Fraction
 import numpy as np
 
 __all__ = ["DEFAULT_PRECISION", "fmpq_of", "decimal_fraction", "fmpq_matrix", "float_matrix",
-           "arb_array", "arb_of", "ldl_pivots", "lower_float", "upper_float", "Taylor1",
+           "arb_array", "arb_of", "arb_of_exact", "is_exact_irrational", "ldl_pivots", "lower_float", "upper_float", "Taylor1",
            "taylor_ends"]
 
 #: working precision of the proofs (bits); retried at twice that when balls are too wide
@@ -32,6 +32,10 @@ def fmpq_of(x):
         raise TypeError("a boolean is not a number")
     if isinstance(x, (int, np.integer, fmpz)):
         return fmpq(int(x))
+    if getattr(x, "is_Rational", False) is True:  # a sympy rational: exactly
+        return fmpq(int(x.p), int(x.q))
+    if is_exact_irrational(x):
+        raise TypeError(f"{x} is not a rational number")
     f = x if isinstance(x, Fraction) else Fraction(float(x))
     return fmpq(f.numerator, f.denominator)
 
@@ -74,13 +78,64 @@ def float_matrix(A) -> np.ndarray:
 
 
 def arb_of(x):
-    """A ball containing x (an fmpq, int, float, Fraction or arb)."""
+    """A ball containing x (an fmpq, int, float, Fraction, arb, or an exact real sympy
+    number such as ``pi/3``: see :func:`arb_of_exact`)."""
     from flint import arb, fmpq
     if isinstance(x, arb):
         return x
     if isinstance(x, float):
         return arb(x)  # exact: a double has at most 53 significant bits
+    if is_exact_irrational(x):
+        return arb_of_exact(x)
     return arb(fmpq_of(x) if not isinstance(x, fmpq) else x)
+
+
+def is_exact_irrational(x) -> bool:
+    """``x`` is a sympy number that is not a rational (``pi/3``, ``log(2)``, ``cos(1)``)."""
+    return getattr(x, "is_number", False) is True and not getattr(x, "is_Rational", True)
+
+
+def arb_of_exact(x):
+    """A ball containing the exact real sympy number ``x``, at the working precision.
+
+    Built node by node: rationals exactly, ``pi`` and ``E`` by arb's constants, + * and
+    powers (integer or rational exponents of positive bases), ``exp log sin cos sinh cosh
+    sqrt tan``; every step of arb encloses its exact result, so the ball holds ``x``.
+    Raises ``ValueError`` for anything else (the proof is then undecided).
+    """
+    import sympy as sp
+    from flint import arb, fmpq
+    if x.is_Rational:
+        return arb(fmpq(int(x.p), int(x.q)))
+    if x is sp.pi:
+        return arb.pi()
+    if x is sp.E:
+        return arb(1).exp()
+    if x.is_Add:
+        out = arb(0)
+        for a in x.args:
+            out = out + arb_of_exact(a)
+        return out
+    if x.is_Mul:
+        out = arb(1)
+        for a in x.args:
+            out = out * arb_of_exact(a)
+        return out
+    if x.is_Pow:
+        base, ex = x.args
+        b = arb_of_exact(base)
+        if ex.is_Integer:
+            n = int(ex)
+            return b ** n if n >= 0 else 1 / (b ** (-n))
+        if ex.is_Rational and base.is_positive:
+            return (arb_of_exact(ex) * b.log()).exp()
+        raise ValueError(f"no ball for {x}")
+    funcs = {sp.exp: "exp", sp.log: "log", sp.sin: "sin", sp.cos: "cos", sp.sinh: "sinh",
+             sp.cosh: "cosh", sp.tan: "tan"}
+    name = funcs.get(type(x))
+    if name is not None and len(x.args) == 1:
+        return getattr(arb_of_exact(x.args[0]), name)()
+    raise ValueError(f"no ball for {x}")
 
 
 def arb_array(A) -> np.ndarray:

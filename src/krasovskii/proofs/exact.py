@@ -1,5 +1,6 @@
-"""The model as exact rationals: the system matrices, the basis, the supply and the
-uncertainty, read from the file's literals (a decimal is the rational it spells).
+"""The model as exact numbers: the system matrices, the basis, the supply and the
+uncertainty, read from the file's literals (a decimal is the rational it spells); the basis
+(M, m(0)) as proved when it was built (rationals, or exact numbers such as ``pi/3``).
 
 The float model the solver saw is the rounding of these numbers.  Where a system file's
 literal table is given (:attr:`~krasovskii.interface.files.SystemFile.literals`, the TOML
@@ -85,7 +86,11 @@ def _matrix(name, lit, F, sources):
 
 @dataclass(frozen=True, eq=False)
 class ExactSystem:
-    """The matrices of eq (1) and the basis (M, m(0)) of eq (2) as Fraction arrays.
+    """The matrices of eq (1) and the basis (M, m(0)) of eq (2) as exact object arrays.
+
+    Entries are Fractions, or exact sympy numbers where the model is irrational (a basis
+    or kernel written with ``pi``: M holds ``pi/3``); the proofs turn those into balls at
+    their working precision (:func:`~.balls.arb_of_exact`).
 
     Attributes
     ----------
@@ -107,6 +112,13 @@ class ExactSystem:
 
     def __getitem__(self, name):
         return self.mats[name]
+
+    def rational(self) -> bool:
+        """Every entry is a rational (none is an exact irrational such as ``pi/3``)."""
+        from .balls import is_exact_irrational
+        arrays = [self.M, self.m0] + [np.asarray(X, dtype=object) for X in self.mats.values()]
+        return not any(is_exact_irrational(x) for A in arrays
+                       for x in np.asarray(A, dtype=object).flat)
 
     def closed_loop(self, K, *, decimal: bool = False) -> "ExactSystem":
         """The closed loop (3) under u = K x, K read exactly: the binary rationals of the

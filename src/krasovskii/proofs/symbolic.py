@@ -95,8 +95,39 @@ def verify_combination(target, exprs, coeffs_float) -> list:
     if alt != first and _is_zero(target - sum(sp.Rational(str(c)) * e
                                               for c, e in zip(alt, exprs))):
         return alt
+    exact = _solve_exactly(target, exprs, coeffs_float)
+    if exact is not None:
+        return exact
     raise NotProvable(f"the coefficients {list(map(float, coeffs_float))} do not reproduce "
                       f"{target} exactly")
+
+
+def _solve_exactly(target, exprs, coeffs_float):
+    """The exact coefficients of ``target`` in ``exprs`` (exponential-polynomial
+    coordinates, :func:`~krasovskii.model.exact_modes.solve_in_span`), when they round to
+    ``coeffs_float`` (1e-9 relative): irrational ones (``pi``) included.  None otherwise."""
+    from ..model.exact_modes import Undecided, Unsupported, exact_terms, solve_in_span
+    try:
+        values, _d, _r = exact_terms(list(exprs) + [target])
+        X, problem = solve_in_span(values[:-1], values[-1:])
+    except (Unsupported, Undecided, ValueError):
+        return None
+    if problem is not None:
+        return None
+    out = [_exact_entry(x) for x in X[0]]
+    got = np.array([float(x) for x in out], dtype=float)
+    want = np.asarray(coeffs_float, dtype=float)
+    if np.max(np.abs(got - want), initial=0.0) > 1e-9 * (1.0 + np.max(np.abs(want), initial=0.0)):
+        return None
+    return out
+
+
+def _exact_entry(x):
+    """A Fraction when ``x`` is rational, else the exact (simplified) sympy number."""
+    x = sp.sympify(x)
+    if not x.is_Rational:
+        x = sp.simplify(x)
+    return Fraction(int(x.p), int(x.q)) if x.is_Rational else x
 
 
 _BASIS_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -116,7 +147,15 @@ def exact_basis(basis, texts=None):
     ------
     NotProvable
         If M is not a rational matrix verified against the functions, or m(0) is not
-        rational.
+        rational (for a basis without proved exact data, :attr:`KernelBasis.exact`).
+
+    Notes
+    -----
+    A basis built by :meth:`~krasovskii.model.basis.KernelBasis.from_expressions`,
+    :meth:`~krasovskii.model.basis.KernelBasis.monomials` or derived from kernels carries
+    its exact (M, m(0)), proved when it was built; their entries are Fractions or exact
+    sympy numbers (``pi/3``), which the proofs turn into balls
+    (:func:`~.balls.arb_of_exact`).
     """
     key = tuple(texts) if texts is not None else None
     with _BASIS_LOCK:
@@ -124,7 +163,9 @@ def exact_basis(basis, texts=None):
     if hit is not None:
         return hit
     rho = basis.rho
-    if basis.expressions is None:
+    if getattr(basis, "exact", None) is not None:
+        out = _proved_basis(basis, texts)
+    elif basis.expressions is None:
         M = np.array([[decimal_fraction(x) for x in row] for row in basis.M], dtype=object)
         m0 = np.array([decimal_fraction(x) for x in basis.m0], dtype=object)
         out = (M, m0, None, "the basis' own (M, m(0)) read as decimals")
@@ -147,13 +188,36 @@ def exact_basis(basis, texts=None):
         m0 = np.empty(rho, dtype=object)
         for i, e in enumerate(exprs):
             v = sp.simplify(e.subs(TAU, 0))
-            if not v.is_Rational:
-                raise NotProvable(f"basis: m_{i}(0) = {v} is not a rational number")
-            m0[i] = Fraction(int(v.p), int(v.q))
+            if not (v.is_number and v.is_real):
+                raise NotProvable(f"basis: m_{i}(0) = {v} is not an exact real number")
+            m0[i] = _exact_entry(v)
         out = (M, m0, tuple(exprs), source)
     with _BASIS_LOCK:
         _BASIS_CACHE.setdefault(basis, {})[key] = out
     return out
+
+
+def _proved_basis(basis, texts):
+    """exact_basis for a basis whose exact (M, m(0)) were proved when it was built
+    (:class:`~krasovskii.model.closure.ExactBasis`): taken as they are, after a check that
+    the file's functions, if given, are exactly the ones proved."""
+    ex = basis.exact
+    exprs = ex.expressions()
+    if texts is not None and len(texts) == basis.rho:
+        for i, (t, e) in enumerate(zip(texts, exprs)):
+            f = exact_expression(str(t))
+            if f != e and not _is_zero(sp.sympify(f) - e):
+                raise NotProvable(f"basis[{i}]: the file's function {f} is not the model's {e}")
+    rho = basis.rho
+    M = np.empty((rho, rho), dtype=object)
+    for i in range(rho):
+        for j in range(rho):
+            M[i, j] = ex.M[i][j]
+    m0 = np.empty(rho, dtype=object)
+    for i in range(rho):
+        m0[i] = ex.m0[i]
+    return (M, m0, tuple(exprs), "the basis' exact M (closure under d/dtau proved in exact "
+            "arithmetic when it was built)")
 
 
 def _same_functions(basis, exprs):

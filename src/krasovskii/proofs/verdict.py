@@ -96,6 +96,11 @@ class StabilityProof:
 
 
 def _exact_roots_data(exact, r_exact) -> dict:
+    # the root validation reads its data as rationals: an irrational exact entry (a basis
+    # written with pi) would be rounded there, so no validated root is claimed from it
+    if not exact.rational():
+        raise NotProvable("the exact model has irrational entries (pi); the root "
+                          "validation takes rationals")
     return {"A1": exact["A1"], "A2": exact["A2"], "A3": exact["A3"], "M": exact.M,
             "m0": exact.m0, "r": r_exact}
 
@@ -117,7 +122,7 @@ def instability_witness(system, r: float, exact, r_exact, *, count: int = 4):
     from ..judges.spectrum.validate import validate_roots
     sp = spectrum(system, r, count=count)
     cands = [z for z in sp.roots]
-    if not cands:
+    if not cands or not exact.rational():
         return None, None
     encl = validate_roots(system, r, cands, exact=_exact_roots_data(exact, r_exact))
     good = [e for e in encl if e.validated]

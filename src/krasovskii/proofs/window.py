@@ -4,7 +4,8 @@ For a delay r, or every delay of an interval [a, b] at once, the data the builde
 (``r, M0, Mr, Mhat, A3, C3, Fk``) are enclosed rigorously, in the basis m~ = T m whose
 change T is the solver's, read as the rational matrix it stores:
 
-* M~ = T M T^{-1}, m~(0) = T m(0), A3 (T^{-1} (x) I), C3 (T^{-1} (x) I): exact rationals;
+* M~ = T M T^{-1}, m~(0) = T m(0), A3 (T^{-1} (x) I), C3 (T^{-1} (x) I): exact rationals
+  (balls at the working precision where the exact model has irrational entries, ``pi/3``);
 * m~(-r) = e^{-M~ r} m~(0) and the Gram matrix G~ = int_{-r}^0 m~ m~^T dtau (eq 15) of the
   new basis: Van Loan's block exponential E = expm([[M~, m~0 m~0^T], [0, -M~^T]] r) as
   G~ = E22^T E12, m~(-r) = E22^T m~0, in arb (``arb_mat.exp`` is rigorous); for an
@@ -23,7 +24,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from .balls import Taylor1, arb_array, arb_of, fmpq_of
+from .balls import Taylor1, arb_array, arb_of, fmpq_of, is_exact_irrational
 from .exact import as_fmpq
 
 __all__ = ["rigorous_window", "delay_ball"]
@@ -43,7 +44,7 @@ def _kron_eye(X: np.ndarray, n: int) -> np.ndarray:
         return X
     r, c = X.shape
     out = np.empty((r * n, c * n), dtype=object)
-    out[...] = 0.0
+    out[...] = 0  # an int: Fraction + 0 stays exact (0.0 would turn the sums into floats)
     for i in range(r):
         for j in range(c):
             for k in range(n):
@@ -143,8 +144,14 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
     n, rho = exact.n, exact.rho
     Tq = as_fmpq(np.asarray(T, dtype=float).astype(object))
     Ti = Tq.inv()
-    Mt = Tq * as_fmpq(exact.M) * Ti
-    m0t = Tq * as_fmpq(np.asarray(exact.m0, dtype=object).reshape(rho, 1))
+    m0col = np.asarray(exact.m0, dtype=object).reshape(rho, 1)
+    if _rational(exact.M) and _rational(m0col):
+        Mt = Tq * as_fmpq(exact.M) * Ti
+        m0t = Tq * as_fmpq(m0col)
+    else:  # exact irrational entries (pi/3): balls at the working precision
+        Mt = arb_mat(Tq) * _arb_mat(exact.M) * arb_mat(Ti)
+        m0t = arb_mat(Tq) * _arb_mat(m0col)
+    Mat = fmpq_mat if isinstance(Mt, fmpq_mat) else arb_mat
     added = 0
     if float_data is not None and "Mhat" in float_data:
         added = np.asarray(float_data["Mhat"]).shape[0] // n - rho
@@ -153,7 +160,7 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
     rho_u = rho + added
     # Van Loan in the new basis itself: its Gram matrix T G T^T is read off directly, so
     # the (large) entries of T never multiply the radii of an interval's enclosure
-    blk = fmpq_mat(2 * rho_u, 2 * rho_u)
+    blk = Mat(2 * rho_u, 2 * rho_u)
     for i in range(rho_u):
         for j in range(rho_u):
             blk[i, j] = Mt[i, j]
@@ -186,10 +193,27 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
     return out
 
 
+def _rational(A) -> bool:
+    return not any(is_exact_irrational(x) for x in np.asarray(A, dtype=object).flat)
+
+
+def _arb_mat(A):
+    """An arb_mat of exact entries (Fractions, ints, exact sympy numbers)."""
+    from flint import arb_mat
+    A = np.asarray(A, dtype=object)
+    out = arb_mat(A.shape[0], A.shape[1])
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            out[i, j] = arb_of(A[i, j])
+    return out
+
+
 def _augmented_basis(Mt, m0t, data, n, rho, added):
     """(Mu, u0) of the augmented basis [m~; added] (see :func:`rigorous_window`)."""
-    from flint import fmpq_mat
+    from flint import arb, arb_mat, fmpq_mat
     from .balls import fmpq_of
+    Mat = fmpq_mat if isinstance(Mt, fmpq_mat) else arb_mat
+    conv = (lambda q: q) if Mat is fmpq_mat else arb
     from .symbolic import NotProvable
     Mu_f = np.asarray(data["Mhat"], dtype=float)[::n, ::n]
     u0_f = np.asarray(data["M0"], dtype=float)[::n, 0]
@@ -197,15 +221,15 @@ def _augmented_basis(Mt, m0t, data, n, rho, added):
     scale = 1.0 + float(np.max(np.abs(Mu_f)))
     if np.max(np.abs(Mu_f[:rho, rho:]), initial=0.0) > 1e-9 * scale:
         raise NotProvable("degree data: the kernel functions are coupled to the added ones")
-    Mu = fmpq_mat(rho_u, rho_u)
-    u0 = fmpq_mat(rho_u, 1)
+    Mu = Mat(rho_u, rho_u)
+    u0 = Mat(rho_u, 1)
     for i in range(rho_u):
-        u0[i, 0] = m0t[i, 0] if i < rho else fmpq_of(float(u0_f[i]))
+        u0[i, 0] = m0t[i, 0] if i < rho else conv(fmpq_of(float(u0_f[i])))
         for j in range(rho_u):
             if i < rho:
                 Mu[i, j] = Mt[i, j] if j < rho else 0
             else:
-                Mu[i, j] = fmpq_of(float(Mu_f[i, j]))
+                Mu[i, j] = conv(fmpq_of(float(Mu_f[i, j])))
     return Mu, u0
 
 
