@@ -378,11 +378,11 @@ def _list_depth(v):
 @settings(max_examples=60, deadline=None)
 @given(value=_NESTED, comment=st.text(alphabet="[]{}\"'#ab", max_size=8))
 def test_text_nesting_counts_only_real_brackets(value, comment):
-    from krasovskii.interface.files import _text_nesting
+    from krasovskii.interface.toml_scan import text_nesting
     import tomllib
     text = f"# {comment}\n[section]\nx = {_toml_value(value)}  # {comment}\n"
     assert tomllib.loads(text)["section"]["x"] == value          # the text is valid TOML
-    assert _text_nesting(text) == max(1, _list_depth(value))
+    assert text_nesting(text) == max(1, _list_depth(value))
 
 
 def test_deep_dotted_tables_and_inline_tables():
