@@ -69,7 +69,10 @@ def test_printed_intervals_lie_inside_ours(which, lmi_sweep, spectral_sweep):
 def test_bookkeeping(which, lmi_sweep, spectral_sweep):
     res = lmi_sweep if which == "lmi" else spectral_sweep
     assert res.evaluations > len(res.grid)
-    assert len(res.grid) >= 101 and res.grid[0] == A and res.grid[-1] == B
+    if which == "lmi":
+        assert len(res.grid) >= 101 and res.grid[0] == A and res.grid[-1] == B
+    else:  # no grid: one root count per piece between the crossing zones (5 + 6 pieces)
+        assert len(res.grid) == 11 and A < res.grid[0] < res.grid[-1] < B
     assert len(res.verdicts) == len(res.values) == len(res.grid)
     assert len(res.boundaries) == 10  # two ends per interval, none at the sweep's ends
     for lo, hi in res.boundaries:

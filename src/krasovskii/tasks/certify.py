@@ -70,7 +70,9 @@ class CertifyResult:
                 "spectral_unknown_reason": self.unknown_reason}
 
     def __str__(self):
-        fmt = lambda w: "-" if w is None else f"({w[0]:.6f}, {w[1]:.6f})"  # noqa: E731
+        def fmt(w, none="-"):
+            return none if w is None else f"({w[0]:.6f}, {w[1]:.6f})"
+
         lines = [f"Stability windows over [{self.a:g}, {self.b:g}]: roots, then LMIs "
                  f"(tol {self.tol:g}, degree <= {self.max_degree})",
                  f"{'spectral':>24}  {'sampled (LMI at points)':>24}  "
@@ -80,8 +82,8 @@ class CertifyResult:
             lines.append("  no stability window")
         for w in self.windows:
             mark = "" if w["agrees"] else "  (best reached)"
-            lines.append(f"{fmt(w['spectral']):>24}  {fmt(w['sampled']):>24}  "
-                         f"{fmt(w['certified']):>24}  {w['degree']:>6}  "
+            lines.append(f"{fmt(w['spectral']):>24}  {fmt(w['sampled'], 'no LMI point'):>24}  "
+                         f"{fmt(w['certified'], 'not certified'):>24}  {w['degree']:>6}  "
                          f"{w['decision_variables']:>5}  {w['time_s']:>6.2f}s{mark}")
             lines.append(f"{'':>24}  {w['proof_verdict']}: {100 * w['proven_fraction']:.2f} % "
                          f"of the window proved in {len(w['proven'])} piece(s)"

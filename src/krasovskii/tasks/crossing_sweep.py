@@ -17,10 +17,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..judges.spectrum import spectrum
 from ..judges.spectrum.crossings import DEFAULT_BUDGET, imaginary_axis_crossings
 
-__all__ = ["CrossingSweep", "crossing_sweep", "rhp_count"]
+__all__ = ["CrossingSweep", "crossing_sweep", "rhp_count", "cut_by_crossings"]
 
 #: the most roots counted in the right half-plane (the documented limit root_count)
 _MAX_COUNT = 200
@@ -151,3 +153,74 @@ def crossing_sweep(system, a: float, b: float, *, tol: float = 1e-5,
                          unknown_reason=reasons[0] if reasons else "",
                          frequency_bound=scan.frequency_bound, notes=scan.notes,
                          zones=tuple(zones))
+
+
+def _intersect(intervals, allowed):
+    out = []
+    for lo, hi in intervals:
+        for x, y in allowed:
+            p, q = max(lo, x), min(hi, y)
+            if q > p or (q == p and lo == hi):
+                out.append((float(p), float(q)))
+    return out
+
+
+def _admissible(cs, a, b):
+    """The delays an LMI certificate may claim by the crossing scan: the stable and the
+    unknown pieces, unknown zones, and the part of a zone before its first (after its last)
+    crossing when the piece on that side is stable -- all but where a root is known in the
+    closed right half-plane."""
+    ok = [(p["from"], p["to"]) for p in cs.pieces if p["status"] != "unstable"]
+    stable = {(p["from"], p["to"]) for p in cs.pieces if p["status"] == "stable"}
+    for z in cs.zones:
+        if z.unknown or not z.crossings:
+            ok.append((z.lo, z.hi))
+            continue
+        first = min(c.delay for c in z.crossings)
+        last = max(c.delay for c in z.crossings)
+        if any(hi == max(a, z.lo) for lo, hi in stable) and first > z.lo:
+            ok.append((z.lo, float(np.nextafter(first, -np.inf))))
+        if any(lo == min(b, z.hi) for lo, hi in stable) and last < z.hi:
+            ok.append((float(np.nextafter(last, np.inf)), z.hi))
+    merged = []
+    for x, y in sorted(ok):
+        if merged and x <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], y))
+        else:
+            merged.append((x, y))
+    return merged
+
+
+def cut_by_crossings(system, a, b, tol, intervals):
+    """The LMI intervals (certified at the sampled delays) cut to the delays the crossing
+    scan admits (:func:`_admissible`: not where a root is known in the closed right
+    half-plane).
+
+    Returns
+    -------
+    (intervals, crossings, extra)
+        The cut intervals, the crossings (None if the scan failed) and the keys the sweep
+        adds: ``sampled_intervals`` (as sampled), ``spectral_intervals``, ``cut_at``.
+    """
+    try:
+        cs = crossing_sweep(system, a, b, tol=tol)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # the LMI answer stands; say that it was not cross-checked
+        return intervals, None, {"sampled_intervals": [list(x) for x in intervals],
+                                 "crossing_scan": f"failed ({type(exc).__name__}: {exc})"}
+    allowed = _admissible(cs, a, b)
+    cut = _intersect(intervals, allowed)
+    gaps, prev = [], a
+    for x, y in allowed:
+        if x > prev:
+            gaps.append((prev, x))
+        prev = max(prev, y)
+    if prev < b:
+        gaps.append((prev, b))
+    removed = [(max(x, lo), min(y, hi)) for x, y in gaps for lo, hi in intervals
+               if min(y, hi) > max(x, lo)]
+    removed = [[float(x), float(y)] for x, y in removed]
+    return cut, tuple(cs.crossings), {"sampled_intervals": [list(x) for x in intervals],
+                                      "spectral_intervals": [list(x) for x in cs.intervals],
+                                      "cut_at": removed}

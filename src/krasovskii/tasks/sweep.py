@@ -344,7 +344,8 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
             reason = f"the judge could not say why ({type(exc).__name__}: {exc})"
     crossings, extra = None, {}
     if isinstance(judge, LMIJudge):
-        intervals, crossings, extra = _cut_by_crossings(judge.system, a, b, tol, intervals)
+        from .crossing_sweep import cut_by_crossings
+        intervals, crossings, extra = cut_by_crossings(judge.system, a, b, tol, intervals)
     proofs = _prove_intervals(judge, intervals, literals) if prove else None
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
@@ -377,51 +378,6 @@ def _spectral_sweep(judge, a, b, tol, t0, prove, literals) -> SweepResult:
                        extra={"pieces": _pieces_json(cs.pieces),
                               "frequency_bound": float(cs.frequency_bound),
                               "notes": list(cs.notes)})
-
-
-def _subtract(intervals, bad):
-    """The parts of ``intervals`` outside every closed range of ``bad``."""
-    out = []
-    for lo, hi in intervals:
-        parts = [(lo, hi)]
-        for x, y in bad:
-            nxt = []
-            for p, q in parts:
-                if y < p or x > q:  # no overlap
-                    nxt.append((p, q))
-                    continue
-                nxt += [iv for iv in ((p, x), (y, q)) if iv[1] > iv[0]]
-            parts = nxt
-        out += parts
-    return [(float(x), float(y)) for x, y in out]
-
-
-def _cut_by_crossings(system, a, b, tol, intervals):
-    """The LMI intervals (certified at the sampled delays) cut where the crossing scan finds
-    a change of stability (a zone with crossings) or counts roots in the right half-plane
-    (an unstable piece); (intervals, crossings, extra keys)."""
-    from .crossing_sweep import crossing_sweep
-    try:
-        cs = crossing_sweep(system, a, b, tol=tol)
-    except (KeyboardInterrupt, SystemExit):
-        raise
-    except Exception as exc:  # the LMI answer stands; say that it was not cross-checked
-        return intervals, None, {"sampled_intervals": [list(x) for x in intervals],
-                                 "crossing_scan": f"failed ({type(exc).__name__}: {exc})"}
-    bad = [(z.lo, z.hi) for z in cs.zones if z.crossings]
-    bad += [(p["from"], p["to"]) for p in cs.pieces if p["status"] == "unstable"]
-    merged = []
-    for x, y in sorted(bad):
-        if merged and x <= merged[-1][1]:
-            merged[-1] = (merged[-1][0], max(merged[-1][1], y))
-        else:
-            merged.append((x, y))
-    cut = _subtract(intervals, merged)
-    removed = [[float(x), float(y)] for x, y in merged
-               if any(x <= hi and y >= lo for lo, hi in intervals)]
-    return cut, tuple(cs.crossings), {"sampled_intervals": [list(x) for x in intervals],
-                                      "spectral_intervals": [list(x) for x in cs.intervals],
-                                      "cut_at": removed}
 
 
 def _prove_intervals(judge, intervals, literals):
