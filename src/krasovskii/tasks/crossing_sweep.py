@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from ..judges.spectrum import spectrum
 from ..judges.spectrum.crossings import DEFAULT_BUDGET, imaginary_axis_crossings
@@ -178,10 +177,12 @@ def _admissible(cs, a, b):
             continue
         first = min(c.delay for c in z.crossings)
         last = max(c.delay for c in z.crossings)
+        # (a polished crossing is known to about 1e-14 r: keep well clear of it)
+        first, last = first - 1e-9 * (1 + first), last + 1e-9 * (1 + last)
         if any(hi == max(a, z.lo) for lo, hi in stable) and first > z.lo:
-            ok.append((z.lo, float(np.nextafter(first, -np.inf))))
+            ok.append((z.lo, first))
         if any(lo == min(b, z.hi) for lo, hi in stable) and last < z.hi:
-            ok.append((float(np.nextafter(last, np.inf)), z.hi))
+            ok.append((last, z.hi))
     merged = []
     for x, y in sorted(ok):
         if merged and x <= merged[-1][1]:

@@ -156,9 +156,38 @@ class AxisDelta:
             K0 = float(h * pan.sum()) * _INFLATE
             K1 = float(h * (pan * np.abs(tau[:-1])).sum()) * _INFLATE
             K3 = float(pan[tau[:-1] <= -a].max()) if np.any(tau[:-1] <= -a) else float(pan[-1])
+            self._panels = (b, h, _sparse_max(pan * _INFLATE))
         W = (self.nA1 + self.nA2 + K0) * _INFLATE + 1e-300
         Lw = (1.0 + b * self.nA2 + K1) * _INFLATE
         return W, Lw, K3 * _INFLATE, self.nA1 + self.nA2 + K0
+
+
+    def kernel_bound(self, r_lo, r_hi, K3):
+        """max ||A3~(-r)|| over each [r_lo, r_hi] (arrays; the panels meeting it, one more
+        on each side), at most ``K3``; after :meth:`bounds`."""
+        if not self.has_kernel:
+            return np.zeros(np.shape(r_lo))
+        b, h, table = self._panels
+        P = table[0].size
+        j0 = np.clip(np.floor((b - r_hi) / h).astype(int) - 1, 0, P - 1)
+        j1 = np.clip(np.floor((b - r_lo) / h).astype(int) + 1, 0, P - 1)
+        k = np.floor(np.log2(j1 - j0 + 1)).astype(int)
+        out = np.empty(j0.shape)
+        for lev in np.unique(k):
+            sel = k == lev
+            t = table[lev]
+            out[sel] = np.maximum(t[j0[sel]], t[j1[sel] - (1 << lev) + 1])
+        return np.minimum(out, K3)
+
+
+def _sparse_max(x):
+    """Sparse table of range maxima: level k holds the maxima of x over 2^k neighbours."""
+    table = [x]
+    while 2 ** len(table) <= x.size:
+        half = 1 << (len(table) - 1)
+        prev = table[-1]
+        table.append(np.maximum(prev[:-half], prev[half:]))
+    return table
 
 
 def _norm2(X) -> float:

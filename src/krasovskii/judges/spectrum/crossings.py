@@ -13,8 +13,9 @@ crossing when
 
 because sigma_min is 1-Lipschitz in Delta and ||dDelta/domega|| <= Lw = 1 + b ||A2|| +
 int |tau| ||A3~||, ||dDelta/dr|| = ||s A2 e^{-sr} - e^{-sr} A3~(-r)|| <= Lr = omega ||A2|| +
-max ||A3~(-r)|| (the kernel norms are bounded panel by panel: on [t, t + h],
-||m(tau) - m(t)|| <= (e^{||M|| h} - 1) ||m(t)||); eps allows for the rounding of Delta.
+max ||A3~(-r)|| over the cell's delays (the kernel norms are bounded panel by panel: on
+[t, t + h], ||m(tau) - m(t)|| <= (e^{||M|| h} - 1) ||m(t)||); eps allows for the rounding
+of Delta.
 Strips of delays are halved (and the cells of a strip halved in omega) until every cell is
 excluded or the strip is narrower than ``tol / 4``; what remains are small boxes around
 the crossings.  Each connected group of boxes is polished by Newton's method in
@@ -138,7 +139,7 @@ class _Cover:
                 return boxes, _merge(zip(rc - hr, rc + hr))
             sig = self.ev.sigma(wc, rc)
             self.evaluations += wc.size
-            lr = ((wc + hw) * nA2 + K3) * hr
+            lr = ((wc + hw) * nA2 + self.ev.kernel_bound(rc - hr, rc + hr, K3)) * hr
             slack = Lw * hw + lr + self.rounding * (wc + hw + self.size)
             keep = ~(sig > slack)  # NaN: kept
             wc, hw, rc, hr, lr = wc[keep], hw[keep], rc[keep], hr[keep], lr[keep]

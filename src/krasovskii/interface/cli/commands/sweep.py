@@ -7,8 +7,13 @@ from ._common import answer, lmi_sufficient_only, proof_model
 
 def register(sub):
     sp = sub.add_parser("sweep", help="stability intervals in the delay",
-                        description="Stability intervals in r over [A, B]: a coarse grid, "
-                                    "then bisection of every change of verdict down to --tol.")
+                        description="Stability intervals in r over [A, B].  --judge "
+                                    "spectral: every imaginary-axis crossing of the roots "
+                                    "(no grid), the roots counted once per piece between "
+                                    "them.  --judge lmi: a coarse grid, then bisection of "
+                                    "every change of verdict down to --tol; the intervals are "
+                                    "certified at the sampled delays only (--prove proves "
+                                    "them) and cut where the roots change stability.")
     add_common(sp, delay=False)
     add_gain(sp)
     sp.add_argument("--from", dest="a", type=positive, required=True, metavar="A",
@@ -16,12 +21,14 @@ def register(sub):
     sp.add_argument("--to", dest="b", type=positive, required=True, metavar="B",
                     help="largest delay of the sweep, > A (required)")
     sp.add_argument("--judge", choices=("lmi", "spectral"), default="lmi",
-                    help="lmi: the LMIs (49)+(52), a certificate; spectral: the sign of the "
-                         "rightmost characteristic root (default: lmi)")
+                    help="lmi: the LMIs (49)+(52), a certificate at each sampled delay; "
+                         "spectral: the imaginary-axis crossings of the characteristic roots "
+                         "(default: lmi)")
     sp.add_argument("--tol", type=positive, default=1e-5, metavar="T",
                     help="width of the final bisection brackets (default: 1e-5)")
     sp.add_argument("--grid", type=count, default=None, metavar="N",
-                    help="coarse grid points (default: spacing 0.01, at least 101 points)")
+                    help="coarse grid points of --judge lmi (default: spacing 0.01, at least "
+                         "101 points; the spectral judge needs none)")
     sp.add_argument("--jobs", type=count, default=1, metavar="N",
                     help="worker processes (default: 1, serial)")
     sp.add_argument("--plot", metavar="FILE.png",
