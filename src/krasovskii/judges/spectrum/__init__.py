@@ -8,8 +8,9 @@ The characteristic matrix of eq (1) is
 (A3 = [A3_1, ..., A3_rho], the blocks of :meth:`DelaySystem.kernel_blocks`), and the
 characteristic roots are the zeros of det Delta(s).  Chebyshev collocation of the
 infinitesimal generator gives candidates, Newton's method on the exact equation refines
-them, and the number of nodes grows until a root bound certifies that no root to the
-right of the last one reported was missed.
+them, the number of nodes grows until a root bound says the collocation resolves every
+root right of the last one reported, and the argument principle on det Delta counts the
+roots there: the list is complete only when the count matches.
 
 Modules, lowest first (each imports only modules above it in this list):
 
@@ -28,6 +29,11 @@ Modules, lowest first (each imports only modules above it in this list):
     residuals, the root bound R(alpha), the collocation eigenvalues.
 ``refine``
     Stage 2: Newton refinement on det Delta(s) = 0, acceptance, dedupe and ordering.
+``counting``
+    The number of roots with Re s >= alpha: the winding number of det Delta along the
+    boundary of the root bound's box, with adaptive, error-controlled sampling.
+``evidence``
+    The verdict of a list of roots from those counts (complete, abscissa known, stable).
 ``result``
     :class:`SpectrumResult`.
 ``roots``

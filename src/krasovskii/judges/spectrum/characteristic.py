@@ -223,7 +223,8 @@ class _Problem:
         return _finite_or_inf(K0), _finite_or_inf(K1)
 
     def _bounds(self, alpha: float):
-        """(R(alpha), the largest real part allowed by the Bauer-Fike discs)."""
+        """(R(alpha), the largest real part and the largest |Im s| allowed by the
+        Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha."""
         r = self.r
         c2 = _times_exp(self.nA2, -alpha * r)
         K0, K1 = self._kernel_terms(alpha)
@@ -233,7 +234,7 @@ class _Problem:
             R1 = 0.5 * (c + math.sqrt(c * c + 4.0 * K1)) if math.isfinite(c * c + 4.0 * K1) \
                 else math.inf
             R = min(R, R1)
-        re_max = math.inf
+        re_max = im_max = math.inf
         if self.eigen is not None:
             # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
             lam_re, lam_abs, kappa, fres = self.eigen
@@ -241,10 +242,23 @@ class _Problem:
             if math.isfinite(rad):
                 sel = [i for i, x in enumerate(lam_re) if x + rad >= alpha]
                 if not sel:
-                    return 0.0, -math.inf  # no root at all with Re s >= alpha
+                    return 0.0, -math.inf, 0.0  # no root at all with Re s >= alpha
                 R = min(R, max(lam_abs[i] for i in sel) + rad)
                 re_max = max(lam_re[i] for i in sel) + rad
-        return R, min(R, re_max)
+                # the part of each disc right of alpha: |Im s| <= |Im lam| + its half chord
+                im = [math.sqrt(max(lam_abs[i] ** 2 - lam_re[i] ** 2, 0.0))
+                      + math.sqrt(max(rad * rad - max(alpha - lam_re[i], 0.0) ** 2, 0.0))
+                      for i in sel]
+                im_max = max(im) * (1.0 + 1e-12) + 1e-300
+        return R, min(R, re_max), min(R, im_max)
+
+    def region(self, alpha: float):
+        """A box [alpha, x] x [-y, y] holding every root with Re s >= alpha, as (x, y);
+        None when no root has Re s >= alpha (inf entries when the bound is not finite)."""
+        R, x, y = self._bounds(alpha)
+        if x < alpha:
+            return None
+        return x, y
 
     def bound(self, alpha: float) -> float:
         """R(alpha): every root with Re s >= alpha has |s| <= R(alpha) (non-increasing).

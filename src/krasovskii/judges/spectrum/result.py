@@ -30,13 +30,14 @@ class SpectrumResult:
     r : float
         The delay.
     complete : bool
-        True when the root bound R(alpha) certifies that no root to the right of the last
-        reported one was missed by the discretisation; False when N hit its cap or was
-        fixed too small by the caller.
+        True when the argument principle (:mod:`.counting`) counts, in Re s >= alpha with
+        alpha just left of the last reported root, exactly the roots listed there: no root
+        to the right of the last reported one was missed.
     verdict : str
-        ``"stable"`` (complete and abscissa < 0), ``"unstable"`` (a root with Re s >= 0
-        passed the residual check on the exact equation: true even when incomplete) or
-        ``"unknown"``.  An incomplete list is never "stable".
+        ``"stable"`` (a count backs it: every root with Re s >= ``count_alpha`` is listed,
+        or none lies in Re s >= ``count_alpha`` < 0; abscissa < 0), ``"unstable"`` (a root
+        with Re s >= 0 passed the residual check on the exact equation: true even when
+        incomplete) or ``"unknown"``.
     reason : str
         Why the verdict is unknown (the collocation size cap, ill-scaled data, a failed
         eigenvalue problem); empty when it is settled.
@@ -48,6 +49,12 @@ class SpectrumResult:
     enclosure_radius : tuple of float, optional
         The radius of each root's proved enclosure (inf when not validated).
     enclosures : tuple of RootEnclosure, optional
+    count_alpha : float, optional
+        The left edge of the counted region: every root with Re s >= count_alpha was found
+        (-inf: every root, an ODE; NaN: no count matched; JSON null for both).  None for a
+        result built by hand (then ``complete`` is taken on trust).
+    counted : int, optional
+        The number of roots the argument principle counted there (-1 when none matched).
     """
 
     roots: np.ndarray
@@ -62,6 +69,8 @@ class SpectrumResult:
     validated: Optional[tuple] = None
     enclosure_radius: Optional[tuple] = None
     enclosures: Optional[tuple] = None
+    count_alpha: Optional[float] = None
+    counted: Optional[int] = None
 
     def __post_init__(self):
         if not self.verdict:  # built by hand: derive it (never "stable" if incomplete)
@@ -82,12 +91,22 @@ class SpectrumResult:
         return None if self.verdict == "unknown" else self.verdict == "stable"
 
     @property
+    def abscissa_known(self) -> bool:
+        """A count shows that no root lies right of the rightmost one listed."""
+        if self.count_alpha is None:  # built by hand
+            return bool(self.complete)
+        return bool(self.roots.size) and self.count_alpha <= float(self.roots[0].real)
+
+    @property
     def abscissa_validated(self) -> Optional[bool]:
-        """The abscissa is the real part of a validated root and no candidate that failed
-        lies to its right (None without validation)."""
+        """The abscissa is the real part of a validated root, no candidate that failed
+        lies to its right, and a count shows that no root lies right of the roots listed
+        (None without validation)."""
         if self.validated is None:
             return None
         if not any(self.validated) or not np.isfinite(self.abscissa):
+            return False
+        if not self.abscissa_known:
             return False
         return not any(z.real > self.abscissa for z, ok in zip(self.roots, self.validated)
                        if not ok)
@@ -102,8 +121,8 @@ class SpectrumResult:
     def to_dict(self) -> dict:
         """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", "residuals",
         "N", "r", "complete", "stable" (true / false / null = unknown), "verdict", "reason"};
-        with validation also "validated", "enclosure_radius", "abscissa_validated" and
-        "unvalidated".
+        "count_alpha" (null when no count matched) and "counted"; with validation also
+        "validated", "enclosure_radius", "abscissa_validated" and "unvalidated".
         """
         out = self._float_dict()
         if self.validated is not None:
@@ -125,6 +144,10 @@ class SpectrumResult:
             "stable": self.stable,
             "verdict": self.verdict,
             "reason": self.reason,
+            **({} if self.count_alpha is None else {
+                "count_alpha": (float(self.count_alpha) if np.isfinite(self.count_alpha)
+                                else None),
+                "counted": int(self.counted)}),
         }
 
     def __str__(self) -> str:
@@ -137,8 +160,11 @@ class SpectrumResult:
                      f"spectral abscissa of the roots found {self.abscissa:+.10g}")
             tail = f"  {found}: stability unknown ({self.reason})" if self.reason else \
                 f"  {found}: stability unknown"
-        elif self.complete:
+        elif self.complete or (self.verdict == "stable" and self.abscissa_known):
             tail = f"  spectral abscissa {self.abscissa:+.10g} ({self.verdict})"
+        elif self.verdict == "stable":
+            tail = (f"  spectral abscissa in [{self.abscissa:+.10g}, {self.count_alpha:+.6g}) "
+                    f"(stable: no root counted with Re s >= {self.count_alpha:+.6g})")
         else:
             tail = (f"  spectral abscissa >= {self.abscissa:+.10g} (unstable: a verified "
                     f"root with Re s >= 0; the list is incomplete)")

@@ -1,11 +1,18 @@
 """The public functions: spectrum, spectral_verdict, spectral_abscissa, characteristic_matrix.
 
+Completeness is settled by counting (:mod:`.evidence`, :mod:`.counting`): the argument
+principle on det Delta(s) around the region Re s >= alpha of the root bound, alpha just
+left of the last reported root, must count exactly the roots found there; otherwise the
+list is incomplete (with a count just left of the rightmost root the abscissa may still
+be known) and a count larger than the roots found triggers one more collocation with
+twice the nodes.
+
 The number of nodes N is chosen from an a-priori bound: a root with Re s >= alpha satisfies
 |s| <= ||A(s)|| <= ||A1|| + ||A2|| e^{-alpha r} + int ||A3~(tau)|| e^{alpha tau} dtau =: R(alpha),
 and the collocation resolves every eigenvalue with |s| r up to about rho_max(N) (the
 Chebyshev interpolation error of e^{s theta} on [-r, 0] is below 1e-6 there).  N is
 increased until R(alpha) r <= rho_max(N) for alpha the real part of the last reported root,
-so that no root to the right of it is missed (``complete``).
+so that the collocation resolves every root to the right of it.
 
 The work is bounded before anything is allocated: r, ``count`` and an explicit N are
 checked against the documented limits (``delay``, ``root_count``, ``collocation_size``,
@@ -15,10 +22,10 @@ R(alpha*) r of what completeness needs: when even that is beyond the cap (ill-sc
 gains far beyond the delay's time scale), one moderate collocation looks for unstable roots
 and the verdict says why the rest is unknown -- no time is spent on a hopeless growth.
 
-Verdicts (:func:`spectral_verdict`, :attr:`SpectrumResult.verdict`): "stable" only when
-complete with abscissa < 0; "unstable" when a root with Re s >= 0 passed the residual
-check (found roots are real even when the list is incomplete); "unknown" otherwise, with
-the reason.
+Verdicts (:func:`spectral_verdict`, :attr:`SpectrumResult.verdict`): "stable" only when a
+count backs it (see :mod:`.evidence`) with abscissa < 0; "unstable" when a root with
+Re s >= 0 passed the residual check (found roots are real even when the list is
+incomplete); "unknown" otherwise, with the reason.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy as np
 from ...model.system import DelaySystem
 from .._checks import check_collocation, check_count, check_delay
 from .characteristic import _NumericalTrouble, _Problem, _check_system
+from .evidence import _Outcome, _settle, _verdict
 from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, SEARCH_MATRIX_SIZE, _N_cap,
                           _N_for, _N_needed, _rho_max)
 from .refine import RESIDUAL_TOL, _dedupe, _order, _refine, _roots_at, _with_conjugates
@@ -54,17 +62,6 @@ class SpectralVerdict(NamedTuple):
     reason: str
 
 
-class _Outcome(NamedTuple):
-    roots: np.ndarray
-    residuals: np.ndarray
-    dropped: int
-    N: int
-    r: float
-    complete: bool
-    verdict: str
-    reason: str
-
-
 def _ode_roots(P: _Problem):
     try:
         ev = np.linalg.eigvals(P.A1).astype(complex)
@@ -78,19 +75,6 @@ def _ode_roots(P: _Problem):
     ev, res = ev[keep], res[keep]
     o = _order(ev)
     return ev[o], res[o]
-
-
-def _verdict(z, complete, reason):
-    """"stable" only when complete with abscissa < 0; "unstable" when a verified root has
-    Re s >= 0 (found roots are real even when the list is incomplete); else "unknown"."""
-    if z.size == 0:
-        return "unknown", reason or ("no collocation eigenvalue refined to a root of the "
-                                     "exact characteristic equation (ill-scaled data?)")
-    if z[0].real >= 0:
-        return "unstable", ""
-    if complete:
-        return "stable", ""
-    return "unknown", reason
 
 
 def _fmt(x: float) -> str:
@@ -148,18 +132,16 @@ def _compute_checked(system, r, count, N) -> _Outcome:
         complete = z.size == min(count, P.n)
         verdict, reason = _verdict(z, complete, "" if complete else
                                    "an eigenvalue of A1 failed the residual check")
-        return _Outcome(z, e, 0, 0, r, complete, verdict, reason)
+        return _Outcome(z, e, 0, 0, r, complete, verdict, reason,
+                        -math.inf if complete else math.nan, z.size if complete else -1)
     if N is not None:  # fixed by the caller
         z, e, dropped, _ = _roots_at(P, N, count, trusted_only=False)
-        z, e = z[:count], e[:count]
-        need, tol = _need(P, z)
+        need, tol = _need(P, z[:count])
         rho_max = _rho_max(N, tol)
-        complete = need <= rho_max
-        reason = "" if complete else (
+        hint = "" if need <= rho_max else (
             f"N = {N} (given) resolves |s| r <= {_fmt(rho_max)}; completeness needs "
             f"|s| r <= {_fmt(need)} (N ~ {_fmt(_N_needed(need, tol))})")
-        verdict, reason = _verdict(z, complete, reason)
-        return _Outcome(z, e, dropped, N, r, complete, verdict, reason)
+        return _settle(P, z, e, dropped, N, count, hint)
     N_cap = _N_cap(P.n)
     N_first = _N_cap(P.n, FIRST_MATRIX_SIZE)
     # a lower bound of what completeness needs: every root has Re s <= alpha*, and the
@@ -177,9 +159,8 @@ def _compute_checked(system, r, count, N) -> _Outcome:
         # when R(0) allows -- and say why the rest is unknown
         N = _N_for(P.bound(0.0) * r * 1.1, P.n, _N_cap(P.n, SEARCH_MATRIX_SIZE), tol_star)
         z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
-        z, e = z[:count], e[:count]
-        verdict, reason = _verdict(z, False, _cap_reason(P, N, need_min, N_cap, tol_star))
-        return _Outcome(z, e, dropped, N, r, False, verdict, reason)
+        return _settle(P, z, e, dropped, N, count,
+                       _cap_reason(P, N, need_min, N_cap, tol_star))
     # the usual first try: the bound at alpha = -1/r (at most the first-try size), or the
     # lower bound; before it, a much cheaper try at the lower bound itself when that is
     # far smaller (a large delayed gain: the rightmost roots sit near alpha*)
@@ -188,15 +169,15 @@ def _compute_checked(system, r, count, N) -> _Outcome:
     N_small = _N_for(_MARGIN * need_min, P.n, N_cap, tol_star)
     if 2 * N_small < N:
         z, e, dropped, _ = _roots_at(P, N_small, count, trusted_only=True)
-        z, e = z[:count], e[:count]
-        need, tol = _need(P, z)
+        need, tol = _need(P, z[:count])
         if z.size >= count and need <= _rho_max(N_small, tol):
-            verdict, reason = _verdict(z, True, "")
-            return _Outcome(z, e, dropped, N_small, r, True, verdict, reason)
+            out = _settle(P, z, e, dropped, N_small, count)
+            if out.complete:
+                return out
     looked_further = 0
     while True:
-        z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
-        z, e = z[:count], e[:count]
+        z_all, e_all, dropped, _ = _roots_at(P, N, count, trusted_only=True)
+        z, e = z_all[:count], e_all[:count]
         # complete: the root bound at the last reported root lies in the resolved disc,
         # so every root to its right has been found
         need, tol = _need(P, z)
@@ -218,9 +199,16 @@ def _compute_checked(system, r, count, N) -> _Outcome:
         # lowers the bound
         N_new = _N_for(_MARGIN * need, P.n, N_cap, tol) if math.isfinite(need) else 2 * N
         N = min(max(N_new, N + 1), 2 * N, N_cap)
-    reason = "" if complete else _cap_reason(P, N, need, N_cap, tol)
-    verdict, reason = _verdict(z, complete, reason)
-    return _Outcome(z, e, dropped, N, r, bool(complete), verdict, reason)
+    out = _settle(P, z_all, e_all, dropped, N, count,
+                  "" if complete else _cap_reason(P, N, need, N_cap, tol))
+    if not out.complete and N < N_cap and out.missing:
+        # the count saw roots the collocation missed: once more with twice the nodes
+        N = min(2 * N, N_cap)
+        z_all, e_all, dropped, _ = _roots_at(P, N, count, trusted_only=True)
+        need, tol = _need(P, z_all[:count])
+        out = _settle(P, z_all, e_all, dropped, N, count,
+                      "" if need <= _rho_max(N, tol) else _cap_reason(P, N, need, N_cap, tol))
+    return out
 
 
 def _ill_scaled(P, count, alpha_star, tol):
@@ -237,13 +225,11 @@ def _ill_scaled(P, count, alpha_star, tol):
     s, res, acc = _refine(P, start, start)
     found, fres = _dedupe(s[acc], res[acc])
     z, e = _with_conjugates(found, fres)
-    z, e = z[:count], e[:count]
     ratio = _RESOLUTION_TOL / tol if tol > 0 else math.inf
     reason = (f"ill-scaled data: the delayed terms are {_fmt(ratio)} times larger than the "
               f"roots (|s| <= {_fmt(P.bound(alpha_star))}), beyond what a collocation "
               f"resolves in float64")
-    verdict, reason = _verdict(z, False, reason)
-    return _Outcome(z, e, 0, 0, P.r, False, verdict, reason)
+    return _settle(P, z, e, 0, 0, count, reason)
 
 
 def spectrum(system: DelaySystem, r: float, *, count: int = 6,
@@ -254,9 +240,11 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     Pseudospectral (Chebyshev) collocation of the infinitesimal generator (Breda, Maset &
     Vermiglio 2005) gives candidates; each is refined by Newton's method on the exact
     characteristic equation det Delta(s) = 0 with the kernel transform in closed form, and
-    kept only if its relative residual is at rounding level.  The result's ``verdict`` is
-    "stable" only when the list is certified complete with abscissa < 0, "unstable" when
-    a verified root has Re s >= 0, else "unknown" with the ``reason``.
+    kept only if its relative residual is at rounding level.  The argument principle on
+    det Delta counts the roots right of the last one reported (:mod:`.evidence`): the
+    list is ``complete`` only when that count matches.  The result's ``verdict`` is
+    "stable" only when a count backs it with abscissa < 0, "unstable" when a verified
+    root has Re s >= 0, else "unknown" with the ``reason``.
 
     Parameters
     ----------
@@ -270,7 +258,7 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
         ``root_count``.
     N : int, optional
         Number of collocation intervals.  By default it is chosen, and increased, until the
-        root bound certifies that no root to the right of the last one returned is missed
+        root bound says that the collocation resolves every root right of the last one returned
         (up to the cap of the module docstring).  Given, n (N + 1) is checked against the
         limits ``collocation_size`` and ``collocation_memory`` first.
     validate, exact : bool, dict
@@ -306,7 +294,8 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     result = SpectrumResult(roots=roots, abscissa=abscissa, dropped_spurious=int(out.dropped),
                             residuals=res, N=int(out.N), r=float(out.r),
                             complete=bool(out.complete), verdict=out.verdict,
-                            reason=out.reason)
+                            reason=out.reason, count_alpha=float(out.count_alpha),
+                            counted=int(out.counted))
     from .validate import validated_result
     return validated_result(system, result, exact) if validate else result
 

@@ -1,0 +1,183 @@
+"""How many characteristic roots lie in Re s >= alpha: the argument principle on det Delta.
+
+Every root with Re s >= alpha lies in the box [alpha, x] x [-y, y] of
+:meth:`_Problem.region` (the root bound R(alpha) and the Bauer-Fike discs around the
+eigenvalues of A1).  The number of zeros of det Delta(s) inside a slightly larger box is
+its winding number along the boundary; the system is real, det Delta(conj s) =
+conj det Delta(s), so it is twice the change of arg det Delta along the upper half of the
+boundary, (x', 0) -> (x', y') -> (alpha, y') -> (alpha, 0), divided by 2 pi.
+
+The change of arg is evaluated with error control: the path is sampled adaptively until,
+between neighbouring samples, arg det Delta moves by less than pi/4 and |det Delta| by
+less than a factor e^{1/2}, and every segment is confirmed by its midpoint (the two
+halves add up to the whole, so no turn of the argument hides between samples); at every
+sample the relative residual sigma_min(Delta(s)) / scale(s) must stay above
+:data:`_CONTOUR_TOL` (a root on or next to the path, or an evaluation error of the size
+of det Delta, makes the count unknown).  The sum of the increments is then within 0.05
+of an integer multiple of pi, or the count is unknown.
+
+This is error control in floating point, not a proof (the roots themselves are proved
+by :mod:`.validate`): a turn of the argument could hide between two samples only if
+det Delta varied on a scale finer than the samples although its values and their
+midpoints agree with a smooth, slowly turning function.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from .characteristic import _Problem
+
+#: smallest relative residual of Delta(s) accepted on the contour
+_CONTOUR_TOL = 1e-8
+#: the most samples of det Delta for one count (beyond: unknown)
+MAX_CONTOUR_SAMPLES = 40000
+_MAX_ARG_STEP = math.pi / 4
+_MAX_LOG_STEP = 0.5
+_DEBUG = False
+
+
+class RootCount(NamedTuple):
+    """The number of roots with Re s >= ``alpha`` (None when it could not be settled,
+    ``reason`` says why) and the samples of det Delta it took."""
+
+    number: Optional[int]
+    alpha: float
+    reason: str
+    samples: int
+
+
+def _evaluate(P: _Problem, s: np.ndarray):
+    """(unit phase of det Delta, log |det Delta|, relative residual) at the points s."""
+    D, _, J = P.delta(s)
+    with np.errstate(all="ignore"):
+        if P.n == 1:
+            d = D[:, 0, 0]
+            ph = d / np.abs(d)
+            lg = np.log(np.abs(d))
+        else:
+            ok = np.all(np.isfinite(D), axis=(1, 2))
+            ph = np.full(s.shape, np.nan, complex)
+            lg = np.full(s.shape, np.nan)
+            if np.any(ok):
+                ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
+    res = P.residual_of(D, s, J)
+    return ph, lg, res
+
+
+def count_roots(P: _Problem, alpha: float, *, hints=(),
+                max_samples: int = MAX_CONTOUR_SAMPLES) -> RootCount:
+    """The number of characteristic roots (with multiplicity) with Re s >= alpha.
+
+    Parameters
+    ----------
+    P : _Problem
+        The system at one delay.
+    alpha : float
+        The left edge of the region.
+    hints : sequence of complex
+        Known roots: the samples on the edge Re s = alpha start dense (geometrically
+        spaced) next to each, which saves refinement steps (the count does not trust them).
+    max_samples : int
+        The most evaluations of det Delta.
+
+    Returns
+    -------
+    RootCount
+    """
+    box = P.region(alpha)
+    if box is None:
+        return RootCount(0, alpha, "", 0)  # the root bound leaves no room right of alpha
+    x, y = box
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return RootCount(None, alpha, "the root bound is not finite", 0)
+    pad = 0.05 * max(x - alpha, y) + 1e-3 * (1.0 + abs(alpha)) + 0.1 / P.r
+    X, Y = x + pad, y + pad
+    corners = np.array([complex(X, 0.0), complex(X, Y), complex(alpha, Y), complex(alpha, 0.0)])
+    lengths = np.abs(np.diff(corners))
+    # first samples: a few per unit of |s| r on each edge (e^{-s r} turns by r Im s)
+    t = [np.zeros(1)]
+    for k, L in enumerate(lengths):
+        m = int(min(max(8, math.ceil(L * P.r * 0.7) + 8), max_samples // 4))
+        t.append(k + np.arange(1, m + 1) / m)
+    # next to a known root at distance d from the left edge, samples at d 2^k around it
+    for zh in np.asarray(hints, complex).ravel():
+        d = abs(zh.real - alpha)
+        yh = abs(zh.imag)
+        if not (np.isfinite(d) and d < Y and yh <= Y):
+            continue
+        off = d * 2.0 ** np.arange(-1, int(math.log2(max(Y / d, 1.0))) + 2)
+        ys = np.concatenate([[yh], yh + off, yh - off])
+        ys = ys[(ys > 0) & (ys < Y)]
+        t = t + [3.0 - ys / Y]
+    t = np.unique(np.concatenate(t))
+
+    def point(tt):
+        k = np.minimum(np.floor(tt).astype(int), 2)
+        f = tt - k
+        return corners[k] + f * (corners[k + 1] - corners[k])
+
+    def at(tt):
+        ph, lg, res = _evaluate(P, point(tt))
+        return ph, lg, res
+
+    ph, lg, res = at(t)
+    verified = np.zeros(t.size - 1, bool)
+    while True:
+        if not (np.all(np.isfinite(ph)) and np.all(np.isfinite(lg))):
+            return RootCount(None, alpha, "det Delta is not finite on the counting contour "
+                                          "(ill-scaled data)", t.size)
+        if np.any(res < _CONTOUR_TOL):
+            bad = point(t[res < _CONTOUR_TOL][:1])[0]
+            return RootCount(None, alpha, f"a root lies next to the counting contour (near "
+                                          f"{bad.real:.6g}{bad.imag:+.6g}i)", t.size)
+        inc = np.angle(ph[1:] / ph[:-1])
+        dl = np.abs(np.diff(lg))
+        coarse = (np.abs(inc) > _MAX_ARG_STEP) | (dl > _MAX_LOG_STEP)
+        todo = coarse | ~verified
+        if not np.any(todo):
+            break
+        if t.size + np.count_nonzero(todo) > max_samples:
+            return RootCount(None, alpha, f"the argument of det Delta did not settle in "
+                                          f"{max_samples} samples", t.size)
+        idx = np.flatnonzero(todo)
+        if _DEBUG:
+            print("iter", t.size, idx.size, np.count_nonzero(coarse))
+        # a coarse segment is cut in four; a fine one unverified gets its midpoint, and is
+        # confirmed when its halves add up to it and are fine themselves
+        frac = np.where(coarse[idx, None], [[0.25, 0.5, 0.75]], [[0.5, np.nan, np.nan]])
+        tn = t[idx, None] + frac * (t[idx + 1] - t[idx])[:, None]
+        keep = np.isfinite(tn)
+        tm = tn[keep]
+        phn = np.full(tn.shape, np.nan, complex)
+        lgn = np.full(tn.shape, np.nan)
+        resn = np.full(tn.shape, np.inf)
+        phn[keep], lgn[keep], resn[keep] = at(tm)
+        phm, lgm = phn[:, 0], lgn[:, 0]
+        h1 = np.angle(phm / ph[idx])
+        h2 = np.angle(ph[idx + 1] / phm)
+        fine = (np.abs(h1) <= _MAX_ARG_STEP) & (np.abs(h2) <= _MAX_ARG_STEP) & \
+            (np.abs(lgm - lg[idx]) <= _MAX_LOG_STEP) & (np.abs(lg[idx + 1] - lgm) <= _MAX_LOG_STEP)
+        agree = np.abs(h1 + h2 - inc[idx]) <= 1e-6
+        done = ~coarse[idx] & fine & agree
+        order = np.argsort(np.concatenate([t, tm]), kind="stable")
+        t = np.concatenate([t, tm])[order]
+        ph = np.concatenate([ph, phn[keep]])[order]
+        lg = np.concatenate([lg, lgn[keep]])[order]
+        res = np.concatenate([res, resn[keep]])[order]
+        pieces = np.ones(verified.size, int)
+        pieces[idx] = 1 + keep.sum(axis=1)
+        vd = verified.copy()
+        vd[idx] = done
+        # old segment i -> its pieces (the new points lie inside it, in order)
+        verified = np.repeat(vd, pieces)
+    total = float(np.sum(np.angle(ph[1:] / ph[:-1])))
+    w = total / math.pi  # twice the half contour, over 2 pi
+    k = int(round(w))
+    if abs(w - k) > 0.05 or k < 0:
+        return RootCount(None, alpha, f"the winding number of det Delta is not an integer "
+                                      f"({w:.3g})", t.size)
+    return RootCount(k, alpha, "", t.size)
