@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..errors import KernelError
 from .fast_closure import fast_exact, fast_values
@@ -115,6 +116,8 @@ def sympy_exact(exprs, shown):
         x = sp.nsimplify(x) if x.is_Float else x
         if x.is_Rational:
             return Fraction(int(x.p), int(x.q))
+        if x.is_Atom or (x.is_Mul and all(a.is_Atom for a in x.args)):
+            return x  # pi/3: already in its simplest form
         s = sp.simplify(x)
         return Fraction(int(s.p), int(s.q)) if s.is_Rational else s
 
@@ -141,17 +144,29 @@ def _unsupported(exc, shown) -> str:
 
 # ------------------------------------------------------------------ the numerical check
 def sample_points(rho: int) -> np.ndarray:
-    """Chebyshev points on [-1, 0]."""
+    """Chebyshev points on [-1, 0] (the sampled test of :func:`_legacy_message`)."""
     nsamp = max(4 * rho + 24, 40)
     return -0.5 * (1.0 + np.cos(np.pi * (np.arange(nsamp) + 0.5) / nsamp))
 
 
-def check_reproduces(basis, values, taus) -> None:
-    """The float (M, m(0)) reproduce the functions on [-1, 0] (a bug catcher: M is proved
-    exactly; its rounding moves m(tau) by ~1e-16 |tau| |M| relative, far below 1e-8)."""
+#: the points of :func:`check_reproduces`: tau = -k / 8, k = 0..8
+CHECK_POINTS = -np.arange(9) / 8.0
+
+
+def check_reproduces(basis, values, taus=CHECK_POINTS) -> None:
+    """The float (M, m(0)) reproduce the functions (``values`` at :data:`CHECK_POINTS`) on
+    [-1, 0]: a check of the float arithmetic, not of closure (M is proved exactly; its
+    rounding moves m(tau) by ~1e-16 |tau| |M| relative, far below the 1e-8 demanded).
+    One exponential E = expm(-M / 8) and its powers (cheap: this runs for every basis)."""
     if not np.all(np.isfinite(values)):
         raise KernelError("basis: a function is not finite on [-1, 0]")
-    got = basis(taus)
+    E = sla.expm(basis.M * (taus[1] - taus[0]))
+    got = np.empty_like(values)
+    v = np.asarray(basis.m0, dtype=float)
+    with np.errstate(all="ignore"):
+        for k in range(len(taus)):
+            got[k] = v
+            v = E @ v
     scale = np.max(np.abs(values), axis=0)
     err = np.max(np.abs(got - values), axis=0)
     tol = 1e-8 * scale + 1e-12 * float(np.max(scale))
@@ -232,8 +247,7 @@ def build_from_expressions(cls, expressions, name):
                                                         for i in range(len(texts))]),
                     name=name or "[" + ", ".join("".join(t.split()) for t in texts) + "]",
                     exact=exact)
-        taus = sample_points(basis.rho)
-        check_reproduces(basis, fast_values(texts, taus), taus)
+        check_reproduces(basis, fast_values(texts, CHECK_POINTS))
         return basis
     import sympy as sp
 
@@ -256,12 +270,11 @@ def build_from_expressions(cls, expressions, name):
     exact = ExactBasis(M=M, m0=m0, functions=tuple(exprs))
     basis = cls(M=exact.float_M(), m0=exact.float_m0(), expressions=tuple(shown),
                 name=name or "[" + ", ".join(map(str, shown)) + "]", exact=exact)
-    taus = sample_points(basis.rho)
     with np.errstate(all="ignore"):
         values = np.column_stack([
-            np.broadcast_to(np.asarray(sp.lambdify(TAU, ex, "numpy")(taus), dtype=float),
-                            taus.shape) for ex in shown])
-    check_reproduces(basis, values, taus)
+            np.broadcast_to(np.asarray(sp.lambdify(TAU, ex, "numpy")(CHECK_POINTS),
+                                       dtype=float), CHECK_POINTS.shape) for ex in shown])
+    check_reproduces(basis, values)
     return basis
 
 

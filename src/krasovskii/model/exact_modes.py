@@ -67,6 +67,8 @@ def is_zero(x) -> bool:
         return True
     if x.is_Rational or _gaussian_rational(x):
         return False
+    if x.is_Mul and all(a.is_Atom for a in x.args):  # 2*pi/3, I*log(2)...: a product of
+        return False                                  # nonzero atoms (x != 0 after expand)
     if abs(sp.N(x, 50)) > sp.Float("1e-40"):
         return False
     s = sp.simplify(x)
