@@ -11,7 +11,7 @@ float M every numerical path uses is its rounding, entry by entry.
 
 Two routes, the same result:
 
-* :func:`fast_exact` -- texts that are each **one term** c tau^k e^{a tau} {1, sin(b tau),
+* :func:`~krasovskii.model.fast_closure.fast_exact` -- texts that are each **one term** c tau^k e^{a tau} {1, sin(b tau),
   cos(b tau)} with rational c, a, b (``"1"``, ``"tau**2"``, ``"sin(12*tau)"``,
   ``"10*exp(tau)*cos(20*tau)"``): read off the syntax tree with Python fractions, closure
   decided structurally (each derivative's terms k tau^(k-1)..., a (same), +-b (partner)
@@ -21,6 +21,14 @@ Two routes, the same result:
 
 Expressions outside the class are refused; the sampled test of the previous versions
 (:func:`_closure`, a least-squares fit on [-1, 0]) only chooses the message then.
+
+The numerical check (:func:`check_reproduces`): with M exact there is nothing left to test
+about closure; expm(M tau) m(0) with the float M is still compared with the functions at
+nine points of [-1, 0] (1e-8 relative), which catches a float model that cannot represent
+the functions (overflow, ``exp(-800*tau)``; extreme conditioning).  It is not repeated on
+[-r, 0] for every delay: the rounding of M moves m(tau) by about 1e-16 |M| r relative to
+the block norms, and the growth of m over the window is bounded by the limit
+``kernel_growth`` (:meth:`~krasovskii.model.basis.KernelBasis.check_window`).
 """
 
 from __future__ import annotations

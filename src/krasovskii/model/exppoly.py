@@ -23,6 +23,10 @@ How it works
    complex floats.  Complex-conjugate pairs are then recombined into real cos / sin terms.
 
 The basis built from these modes (steps 3 and 4) is :mod:`krasovskii.model.derived_basis`.
+Float coefficients and rates merged within 1e-12 are right for kernels (data: a rounding
+is a rounding) but not for deciding that a *given* basis is closed, where a term of size
+1e-18 is another function: that is :mod:`krasovskii.model.exact_modes` (exact
+coefficients, rates compared exactly).
 """
 
 from __future__ import annotations
