@@ -1,14 +1,63 @@
-"""Shared fixtures: the shipped examples of Feng & Nguang, Section 4.
+"""Shared fixtures: the shipped examples of Feng & Nguang, Section 4; and the ``slow`` mark.
 
 The systems are immutable (frozen dataclasses, read-only arrays), so one copy per
 session is safe to share.
+
+Markers (registered in pyproject.toml): ``dask``, ``plot`` and ``proofs`` are set in the
+test modules (``pytestmark``) and on single tests; ``slow`` is set here, from
+:data:`SLOW`, the tests measured over about 3 s on a 2-core machine
+(``python -m pytest --durations=60``), so that one list says what the fast lane
+``python -m pytest -m "not slow and not dask"`` leaves out.  Every test still runs in CI.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from krasovskii.interface.files import example_path, read_system_file
+from krasovskii import example_path, read_system_file
+
+#: ``file`` (every test of it) or ``file::test function`` (every parametrization)
+SLOW = {
+    "test_readme_shell.py",                 # every README shell line in a fresh clone
+    "test_report.py",                       # one `reproduce --report` for the module
+    "test_docs.py::test_page_snippets_run_without_deprecation_warnings",
+    "test_review_regressions.py::test_abscissa_is_not_reported_stable_when_the_size_cap_is_hit",
+    "test_judges_limits.py::test_large_scalar_delayed_gain_within_the_entry_limit",
+    "test_judges_limits.py::test_stable_only_when_complete_and_no_runtime_warning",
+    "test_judges_limits.py::test_scalar_verdicts_agree_with_lambert_w",
+    "test_synthesis.py::test_robust_design_holds_for_sampled_boundary_uncertainty",
+    "test_synthesis.py::test_sector_design_and_infeasible_status",
+    "test_thread_safety.py::test_2000_lmi_verdicts_on_four_threads_equal_the_serial_ones",
+    "test_degree.py::test_block_multipliers_and_robust_floor_example_4_2_2",
+    "test_validated_roots.py::test_no_validated_root_is_spurious",
+    "test_cli_synthesis.py::test_synthesize_robust_and_table",
+    "test_cli_usability.py::test_sweep_plot_is_the_abscissa_chart_with_the_degree",
+    "test_cli_usability.py::test_sweep_plot_with_degree_auto_names_the_degrees_used",
+    "test_model_limits.py::test_fuzz_system_files_give_answers_or_one_line_errors",
+    "test_proof_intervals.py::test_the_five_windows_of_example_4_1_are_proved",
+    "test_examples.py::test_example_4_2_forms_agree",
+    "test_examples.py::test_example_4_1_forms_agree",
+    "test_stability.py::test_lmi_feasible_implies_negative_spectral_abscissa",
+    "test_proofs.py::test_the_designed_gamma_is_proved_an_upper_bound",
+    "test_spectrum.py::test_no_spurious_roots_at_minus_eig_M",
+    "test_figures.py::test_response_with_band_of_sampled_deltas",
+    "test_cli_closed_loop.py::test_save_then_gain_file_everywhere",
+    "test_fuzz_cli.py::test_generated_files_and_command_lines",
+    "test_studies_chart.py::test_a_killed_run_resumes_to_the_identical_dataset",
+    "test_studies_chart.py::test_example_4_1_column_changes_sign_at_the_ten_exact_ends",
+    "test_studies_cluster.py::test_worker_processes_bind_localhost_and_give_the_serial_chart",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    slow = pytest.mark.slow
+    for item in items:
+        name = Path(str(item.fspath)).name
+        func = getattr(item, "originalname", None) or item.name.split("[")[0]
+        if name in SLOW or f"{name}::{func}" in SLOW:
+            item.add_marker(slow)
 
 
 @pytest.fixture(scope="session")

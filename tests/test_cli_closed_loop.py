@@ -195,6 +195,7 @@ def test_roots_count_never_cuts_a_conjugate_pair(capsys, count):
     assert np.allclose(d["roots"], longer["roots"][:len(d["roots"])], rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.plot
 def test_roots_plot_and_written_paths(tmp_path, capsys):
     png = tmp_path / "roots.png"
     code, out, err = run(capsys, "roots", "example_4_2_1", "--delay", "1", "--gain", K_PAPER,
@@ -204,6 +205,7 @@ def test_roots_plot_and_written_paths(tmp_path, capsys):
     assert err.strip() == f"krasovskii: wrote the roots plot {png}"
 
 
+@pytest.mark.plot
 def test_plot_roots_draws_whole_pairs_and_the_abscissa_in_the_title():
     from dataclasses import replace
 
@@ -222,6 +224,7 @@ def test_plot_roots_draws_whole_pairs_and_the_abscissa_in_the_title():
 
 
 # ------------------------------------------------------------------ the sigma plot
+@pytest.mark.plot
 def test_l2gain_plot_shows_gamma_and_the_floor(tmp_path, capsys):
     gain = tmp_path / "K.json"
     gain.write_text(json.dumps({"K": json.loads(K_PAPER), "gamma": 0.27078, "delay": 1.0}))
@@ -232,6 +235,7 @@ def test_l2gain_plot_shows_gamma_and_the_floor(tmp_path, capsys):
     assert "gamma 0.27078 >= L2 gain" in out
 
 
+@pytest.mark.plot
 def test_plot_sigma_lines():
     from krasovskii.interface.files import read_system_file
     from krasovskii.interface.plot import plot_sigma

@@ -300,6 +300,7 @@ def test_gauss_legendre_matches_scipy(Q):
         assert abs(np.sum(w * x ** k) - exact) < 1e-13
 
 
+@pytest.mark.plot
 def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monkeypatch):
     """``sweep --plot`` draws Figure 1 as a chart: the abscissa curve, the zero line and the
     LMI windows shaded with the degree they were certified at (issue 9)."""
@@ -325,6 +326,7 @@ def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monk
     assert abs(lo - elo) < 1e-3 and abs(hi - ehi) < 1e-3
 
 
+@pytest.mark.plot
 def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_path, capsys,
                                                                            monkeypatch):
     """``simulate --plot``: w on its own panel, K and r in the title, and for a closed loop
@@ -355,6 +357,7 @@ def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_p
     assert "z1, 3 sampled admissible Δ" in labels and "x1" in labels
 
 
+@pytest.mark.plot
 def test_sweep_plot_with_degree_auto_names_the_degrees_used(tmp_path, capsys, monkeypatch):
     import matplotlib
     matplotlib.use("Agg")
@@ -372,6 +375,7 @@ def test_sweep_plot_with_degree_auto_names_the_degrees_used(tmp_path, capsys, mo
     assert seen["degree"] == "auto (0)" and png.stat().st_size > 5000
 
 
+@pytest.mark.plot
 def test_simulate_band_leaves_out_samples_the_integrator_cannot_follow(monkeypatch):
     """One sampled Delta that defeats the integrator must not fail a simulation that
     succeeded: it is left out of the band, and the label says how many are drawn."""

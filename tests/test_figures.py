@@ -9,6 +9,8 @@ from krasovskii.interface import figures
 from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
 
+pytestmark = pytest.mark.plot
+
 
 @pytest.fixture(scope="module")
 def ex41():

@@ -23,6 +23,8 @@ from krasovskii.tasks.certify import certify_windows
 from krasovskii.tasks.dissipativity import solve_certified
 from krasovskii.tasks.sweep import LMIJudge, stability_intervals
 
+pytestmark = pytest.mark.proofs
+
 
 @pytest.fixture(scope="module")
 def ex41():

@@ -21,6 +21,8 @@ from krasovskii.proofs import (PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED, exact_
 from krasovskii.proofs.balls import arb_array, decimal_fraction, ldl_pivots
 from krasovskii.tasks.stability import analyze_stability
 
+pytestmark = pytest.mark.proofs
+
 VERDICTS = {PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED}
 EX41 = str(example_path("example_4_1"))
 

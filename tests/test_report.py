@@ -7,6 +7,8 @@ import pytest
 from krasovskii.interface.cli import main
 from krasovskii.paper import EXAMPLE_4_1, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
 
+pytestmark = pytest.mark.plot
+
 pytest.importorskip("matplotlib")
 
 

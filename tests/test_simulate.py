@@ -293,6 +293,7 @@ def test_disturbance_drives_simulation(ex421_system):
 
 
 # ---------------------------------------------------------------------------- plot
+@pytest.mark.plot
 def test_plot_to_path(tmp_path, ex41_system):
     pytest.importorskip("matplotlib")
     res = simulate(ex41_system, 0.13, 1.0, history=1.0)

@@ -23,6 +23,8 @@ from krasovskii.studies import chart_study, stability_chart
 from krasovskii.studies.chart import degree_available
 from krasovskii.studies.spec import parse_delays, parse_entry, parse_grid, parse_param
 
+pytestmark = pytest.mark.dask
+
 EX41 = str(example_path("example_4_1"))
 EX421 = str(example_path("example_4_2_1"))
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -221,6 +223,7 @@ def test_a_killed_run_resumes_to_the_identical_dataset(ex41_system, tmp_path, da
 
 
 # ------------------------------------------------------------------ the command line
+@pytest.mark.plot
 def test_chart_command_json_and_plot(tmp_path, capsys):
     out, png = tmp_path / "c.zarr", tmp_path / "c.png"
     code = main(["chart", EX41, "--delay", "0.05:0.3:12", "--param", "A1[0,0]=0.3:0.45:4",

@@ -11,6 +11,8 @@ from krasovskii.errors import ValidationError
 from krasovskii.studies.cluster import SERIAL, connect, run_chunks
 from krasovskii.studies.cluster import dask_client as client_context
 
+pytestmark = pytest.mark.dask
+
 
 def _listening():
     return [c.laddr for c in psutil.Process(os.getpid()).net_connections(kind="inet")

@@ -16,6 +16,8 @@ from krasovskii.studies.montecarlo import monte_carlo
 from krasovskii.studies.sampling import (admissibility, feedthrough_supremum, geometry,
                                          sample_deltas)
 
+pytestmark = pytest.mark.dask
+
 EX422 = str(example_path("example_4_2_2"))
 K = paper.EXAMPLE_4_2_2["K_paper"]
 

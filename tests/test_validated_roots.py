@@ -23,6 +23,8 @@ from krasovskii.model.expressions import TAU
 from krasovskii.model.system import DelaySystem
 from krasovskii.proofs import characteristic_data
 
+pytestmark = pytest.mark.proofs
+
 EXAMPLES = ["example_4_1", "example_4_1_expr", "example_4_2_1", "example_4_2_1_expr",
             "example_4_2_2", "example_4_2_2_expr"]
 
