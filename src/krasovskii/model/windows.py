@@ -14,6 +14,8 @@ the choice of method per basis live in :class:`~krasovskii.model.basis.KernelBas
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 
@@ -169,7 +171,6 @@ def _log_cheb_tail(n: int, c: float) -> float:
     """log of a bound on the Chebyshev tail 2 sum_{k > n} I_k(c) of e^{c x}, |x| <= 1,
     relative to its size at x = 0: I_k(c) <= (c/2)^k / k! e^{c^2 / (4 (k + 1))} and the
     ratio of consecutive bounds is below c / (2 (n + 2)) (requires n + 2 > c)."""
-    import math
     k = n + 1
     q = c / (2.0 * (k + 1))
     return (math.log(2.0) + k * math.log(c / 2.0) - math.lgamma(k + 1.0)
@@ -189,10 +190,11 @@ def laplace_nodes(M: np.ndarray, m0: np.ndarray, r: float, *, evaluator=None, to
 
     Returns
     -------
-    (tau, w, mw) : nodes (Q,), weights (Q,) and w[:, None] * m(tau) (Q, rho); None when
-    the basis grows too fast for a moderate rule (more than 64 panels).
+    (tau, w, mw, extra) : nodes (Q,), weights (Q,), w[:, None] * m(tau) (Q, rho) and the
+    data of the resolvent form of :func:`laplace_window` (the scaling D = 1 / max |m_i|
+    on the nodes, the scaled M~ = D M D^{-1}, ||M~||_2 and m(-r)); None when the basis
+    grows too fast for a moderate rule (more than 64 panels).
     """
-    import math
     rho = M.shape[0]
     with np.errstate(all="ignore"):
         mu = float(np.max(np.abs(np.linalg.eigvals(M)))) if rho else 0.0
@@ -226,11 +228,27 @@ def laplace_nodes(M: np.ndarray, m0: np.ndarray, r: float, *, evaluator=None, to
             term = (term @ M.T) * (tau[:, None] / (j + 1))
     else:
         m = sla.expm(tau[:, None, None] * M[None, :, :]) @ m0
-    return tau, w, w[:, None] * m
+    if evaluator is not None:
+        m_r = np.asarray(evaluator(np.array([-r])), dtype=float).reshape(rho)
+    elif nilpotent:
+        m_r, term = np.zeros(rho), m0.astype(float)
+        for j in range(rho):
+            m_r, term = m_r + term, (M @ term) * (-r / (j + 1))
+    else:
+        m_r = sla.expm(-r * M) @ m0
+    with np.errstate(all="ignore"):
+        big = np.max(np.abs(m), axis=0)
+        D = np.where(big > 0, 1.0 / big, 1.0)
+        Mt = D[:, None] * M / D[None, :]
+        nMt = float(np.linalg.norm(Mt, 2)) if rho else 0.0
+    extra = {"D": D, "Mt": Mt, "nMt": nMt, "m_r": m_r, "m0": np.asarray(m0, float)}
+    if not (np.all(np.isfinite(Mt)) and math.isfinite(nMt) and np.all(np.isfinite(m_r))):
+        extra = None
+    return tau, w, w[:, None] * m, extra
 
 
 def _laplace_from_nodes(nodes, s, derivative):
-    tau, _, mw = nodes
+    tau, _, mw, _ = nodes
     with np.errstate(all="ignore"):
         E = np.exp(np.multiply.outer(s, tau))
         J = E @ mw
@@ -270,6 +288,18 @@ def laplace_window(M: np.ndarray, m0: np.ndarray, s, r: float, *, derivative: bo
             else:
                 J[quad] = got
     rest = ~quad
+    extra = nodes[3] if nodes is not None else None
+    if extra is not None and np.any(rest):
+        # (s I + M) J = m(0) - e^{-s r} m(-r) (integration by parts), solved in the
+        # scaling D of the window where s I + M~ is well conditioned: |s| >= 4 ||M~||
+        res = rest & (np.abs(flat) >= 4.0 * extra["nMt"])
+        if np.any(res):
+            got = _laplace_resolvent(extra, flat[res], r, derivative)
+            if derivative:
+                J[res], dJ[res] = got
+            else:
+                J[res] = got
+            rest = rest & ~res
     if np.any(rest):
         got = _laplace_closed(M, m0, flat[rest], r, derivative)
         if derivative:
@@ -280,6 +310,23 @@ def laplace_window(M: np.ndarray, m0: np.ndarray, s, r: float, *, derivative: bo
     if not derivative:
         return J
     return J, dJ.reshape(s_arr.shape + (rho,))
+
+
+def _laplace_resolvent(extra, s, r, derivative):
+    """J(s) = D^{-1} (s I + M~)^{-1} D (m(0) - e^{-s r} m(-r)), and dJ/ds from
+    J + (s I + M) J' = r e^{-s r} m(-r), for |s| >= 4 ||M~|| (relative error of the solve
+    below 2 eps cond, cond <= 5/3)."""
+    D, Mt, m0, m_r = extra["D"], extra["Mt"], extra["m0"], extra["m_r"]
+    rho = Mt.shape[0]
+    with np.errstate(all="ignore"):
+        A = s[:, None, None] * np.eye(rho)[None] + Mt[None].astype(complex)
+        e = np.exp(-r * s)
+        rhs = (D * m0)[None, :] - e[:, None] * (D * m_r)[None, :]
+        Jt = np.linalg.solve(A, rhs[..., None])[..., 0]
+        if not derivative:
+            return Jt / D
+        dJt = np.linalg.solve(A, ((r * e)[:, None] * (D * m_r)[None, :] - Jt)[..., None])[..., 0]
+    return Jt / D, dJt / D
 
 
 def _laplace_closed(M, m0, flat, r, derivative):

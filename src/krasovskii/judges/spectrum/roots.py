@@ -39,8 +39,8 @@ from ...model.system import DelaySystem
 from .._checks import check_collocation, check_count, check_delay
 from .characteristic import _NumericalTrouble, _Problem, _check_system
 from .evidence import _Outcome, _settle, _verdict
-from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, SEARCH_MATRIX_SIZE, _N_cap,
-                          _N_for, _N_needed, _rho_max)
+from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, N_MIN, SEARCH_MATRIX_SIZE,
+                          _N_cap, _N_for, _N_needed, _rho_max)
 from .refine import RESIDUAL_TOL, _dedupe, _order, _refine, _roots_at, _with_conjugates
 from .result import SpectrumResult
 
@@ -167,6 +167,14 @@ def _compute_checked(system, r, count, N) -> _Outcome:
     guess = min(P.bound(-1.0 / r) * r * 1.1, _rho_max(N_first, tol_star))
     N = _N_for(max(_MARGIN * need_min, guess), P.n, N_cap, tol_star)
     N_small = _N_for(_MARGIN * need_min, P.n, N_cap, tol_star)
+    if 4 * N_MIN < min(N, N_small):
+        # the root bound asks for many nodes (large damped gains: roots far left, or a
+        # long chain); the rightmost roots are often resolved by a few, and a count
+        # settles them in milliseconds
+        z, e, dropped, _ = _roots_at(P, 2 * N_MIN, count, trusted_only=True)
+        out = _settle(P, z, e, dropped, 2 * N_MIN, count)
+        if out.complete:
+            return out
     if 2 * N_small < N:
         z, e, dropped, _ = _roots_at(P, N_small, count, trusted_only=True)
         need, tol = _need(P, z[:count])
