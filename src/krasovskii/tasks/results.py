@@ -221,8 +221,12 @@ class SynthesisResult:
     gamma_analysis : float or None
         The bound of the slack-free re-analysis (33)+(49) (or (67) when robust) of K.
     certified : bool
-        The design certificate holds, the closed loop's spectral abscissa is negative, and
-        (for an L2 gain) gamma is not below the closed loop's true L2 gain.
+        The design certificate holds (after a fallback, :attr:`attempts`: the re-analysis
+        certificate of K), the closed loop's spectral abscissa is negative, and (for an
+        L2 gain) gamma is not below the closed loop's true L2 gain.
+    attempts : tuple of dict
+        The first design's attempts (:mod:`krasovskii.tasks.attempts`): one record each
+        (``attempt``, ``solver``, ``status``, ``certified``, ``gamma``, ``outcome``).
     """
 
     verdict: Verdict
@@ -252,11 +256,14 @@ class SynthesisResult:
     gamma_floor: Optional[float] = None
     #: the ball-arithmetic proof that gamma bounds the closed loop's L2 gain, when asked
     proof: Optional[object] = None
+    #: the first design's attempts (:mod:`~krasovskii.tasks.attempts`), one dict each
+    attempts: tuple = ()
 
     def to_dict(self) -> dict:
         return {**_proof_keys(self.proof), "degree": int(self.degree),
                 "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
                 "degree_history": list(self.degree_history),
+                "attempts": [dict(a) for a in self.attempts],
                 "gamma_floor": self.gamma_floor,
                 "K": None if self.K is None else np.asarray(self.K).tolist(),
                 "gamma": self.gamma, "gamma_design": self.gamma_design,

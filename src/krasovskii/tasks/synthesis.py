@@ -34,6 +34,7 @@ from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, check_solver
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 from .checks import check_delay, gain_check, spectral_check
+from .attempts import first_design, second_solver_options
 from .designer import Designer, _gamma_of
 from .floors import gamma_floor
 from .results import SynthesisResult, Verdict
@@ -51,7 +52,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                check: bool = True, progress: bool = False, degree=0,
                max_degree: int = MAX_AUTO_DEGREE, time_budget: Optional[float] = None,
                multipliers: str = "block", prove: bool = False,
-               literals=None) -> SynthesisResult:
+               literals=None, fallback: bool = True) -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
 
     ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, tuning
@@ -94,11 +95,16 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         :func:`~krasovskii.tasks.gain_proof.prove_design`).
     literals : dict or ExactSystem, optional
         The exact model for ``prove`` (``SystemFile.literals``).
+    fallback : bool
+        When the first design gives no certified K, try before giving up: the re-analysis
+        of its gain, rescaled data, other starts (eta1 = 0.2, 5) and a second solver
+        (:mod:`.attempts`); every attempt is recorded in ``result.attempts``.
 
     Returns
     -------
     SynthesisResult
-        An infeasible design is a status (``verdict``), not an exception.
+        An infeasible design is a status (``verdict``), not an exception; ``attempts``
+        lists the first design's attempts (one when the first one was certified).
     """
     degree = as_degree(degree)
     if degree == "auto":
@@ -157,20 +163,27 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             best = (gamma, K, source)
 
     eps_int = des.eps_internal(eps)
-    sol = des.design(eta1=eta1, eta2=eta2, eps=eps_int)
-    g0 = _gamma_of(sol)
+
+    def make_designer(sys_, solver_):
+        same = solver_ == solver
+        return Designer(sys_, des.r, supply=supply, uncertainty=uncertainty, solver=solver_,
+                        engine=engine if same else "auto",
+                        options=options if same else second_solver_options(solver_),
+                        degree=degree, multipliers=multipliers)
+
+    first = first_design(des, eta1=eta1, eta2=eta2, eps_int=eps_int,
+                         make_designer=make_designer, gamma_of=_gamma_of, fallback=fallback)
+    attempts = tuple(first.attempts)
+    sol = first.solution
     design_checks = sol.checks if sol is not None else ()
-    if g0 is None:
-        if sol is None:
-            msg = "the solver crashed on the design LMIs"
-        elif sol.status == SolverStatus.INFEASIBLE:
-            msg = "design LMIs infeasible"
-        elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
-            msg = (f"the solver answered ({sol.message}) but the float64 re-check of the design "
-                   f"LMIs failed (smallest margin {sol.min_check():.2e}); an interior-point "
-                   "solver (CLARABEL) or tighter tolerances may decide it")
-        else:
-            msg = f"design LMIs not solved ({sol.message})"
+    if first.analysis is not None:  # K certified by its re-analysis, not by the design
+        design_checks = first.analysis.checks
+    if first.K is None:
+        msg = attempts[0]["outcome"] if attempts else "no design"
+        if len(attempts) > 1:
+            msg += (f"; {len(attempts) - 1} fallback attempt(s) (re-analysis of the gain, "
+                    "rescaled data, other starts, a second solver) gave no certified K "
+                    "either (see attempts)")
         return SynthesisResult(verdict=Verdict.INFEASIBLE if sol is not None and
                                sol.status == SolverStatus.INFEASIBLE else Verdict.INCONCLUSIVE,
                                K=None, gamma=None, gamma_design=None, gamma_analysis=None,
@@ -181,12 +194,14 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                                r=des.r, supply=supply.describe(), robust=uncertainty is not None,
                                solver=des.solver_name, checks=design_checks, message=msg,
                                equations=eq, degree=des.degree, degrees_tried=(des.degree,),
-                               gamma_floor=gamma_floor(system, supply, uncertainty))
-    K0 = des.gain(sol)
-    gamma_design = g0
+                               gamma_floor=gamma_floor(system, supply, uncertainty),
+                               attempts=attempts)
+    K0 = first.K
+    g0 = gamma_design = first.gamma_design
     tuning = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
-    consider(g0, K0, "design (paper's factors)" if not tune else "design (initial factors)",
-             "design")
+    first_label = ("design (paper's factors)" if not tune else "design (initial factors)") \
+        if first.analysis is None else first.label
+    consider(g0, K0, first_label, "design")
     has_gamma = supply.minimizes_gamma
 
     bar = progress_bar(int(tune_budget) + 2 + 2 * int(rounds),
@@ -217,7 +232,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                           "xatol": 1e-4, "fatol": 1e-6})
         xb = min(cache, key=lambda k: cache[k][0])
         gb, sb = cache[xb]
-        if np.isfinite(gb) and gb < gamma_design:
+        if np.isfinite(gb) and (gamma_design is None or gb < gamma_design):
             gamma_design = gb
             xb = np.asarray(xb)
             tuning.update(eta1=float(xb[0]), eta2=float(xb[1]),
@@ -227,10 +242,11 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
 
     # re-analysis of every candidate K (the paper's design and the tuned one), then
     # alternating redesign from the best certified one
-    gamma_analysis, K_start = None, best[1]
-    candidates = [(K0, "initial")] + ([(best[1], "tuned")] if best[1] is not K0 else [])
+    gamma_analysis, K_start = None, best[1] if best is not None else K0
+    candidates = [(K0, "initial")] + ([(best[1], "tuned")] if best is not None
+                                      and best[1] is not K0 else [])
     for Kc, label in candidates:
-        a = des.analyze(Kc)
+        a = first.analysis if Kc is K0 and first.analysis is not None else des.analyze(Kc)
         bar.update()
         ga = a.gamma if a is not None and a.certified else None
         if has_gamma and ga is not None:
@@ -266,7 +282,7 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
             if gamma_analysis is None or ga < gamma_analysis:
                 gamma_analysis = ga
             if g is not None:
-                gamma_design = min(gamma_design, g)
+                gamma_design = g if gamma_design is None else min(gamma_design, g)
             K = Kn
         tuning["rounds"] = done
     bar.close()
@@ -278,13 +294,16 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         rec = bounds.get(id(K), {})
         gamma_design, gamma_analysis = rec.get("design"), rec.get("analysis")
     else:  # a fixed L2 bound is certified by the design itself; other supplies have no gamma
-        gamma, K, source = fixed_gamma, K0, "design"
+        gamma, K, source = fixed_gamma, K0, "design" if first.analysis is None else first.label
     tuning["source"] = source
     tuning["history"] = history
 
     abscissa = l2 = None
     ok = True
     msg = f"K from {source}"
+    if len(attempts) > 1:
+        msg += (f"; the first design gave no certified K ({attempts[0]['outcome']}): found at "
+                f"attempt {len(attempts)} ({first.label})")
     if check:
         # the independent judges; unknown is never "certified" and never a contradiction
         cl = system.closed_loop(K)
@@ -314,7 +333,8 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                           solver=des.solver_name, tuning=tuning, checks=design_checks,
                           message=msg, equations=eq, degree=des.degree,
                           degrees_tried=(des.degree,),
-                          gamma_floor=gamma_floor(system, supply, uncertainty))
+                          gamma_floor=gamma_floor(system, supply, uncertainty),
+                          attempts=attempts)
     return _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
                        multipliers) if prove else res
 

@@ -33,11 +33,21 @@ def _svec_indices(k):
     return iu, ju, scale
 
 
-def _coefficient_scale(B0, Bk) -> float:
-    """The largest entry of the affine map B(x) = B0 + sum_k x_k B_k of one block."""
+def _coefficient_scale(B0, Bk, bound: float = 1.0) -> float:
+    """The scale of the entries of B(x) = B0 + sum_k x_k B_k for variables of size
+    ``bound``: max(max|B0|, bound max|B_k|)."""
     s0 = float(np.abs(B0).max()) if B0.size else 0.0
     sk = float(np.abs(Bk).max()) if Bk.size else 0.0
-    return max(s0, sk)
+    return max(s0, bound * sk)
+
+
+def data_scale(program, coeffs) -> float:
+    """The data scale of a program from its blocks' coefficients ``(blk, B0, Bk)``: the
+    largest :func:`_coefficient_scale` of a strict block, with the variables bounded by
+    the normalisation bound of a margin program (1 otherwise)."""
+    bound = float(program.normalization_bound) if program.objective == "margin" else 1.0
+    return max((_coefficient_scale(B0, Bk, bound) for blk, B0, Bk in coeffs if blk.strict),
+               default=0.0)
 
 
 class _DirectClarabel:
@@ -169,7 +179,6 @@ class _DirectClarabel:
         prog = self.program
         dd = {**prog.constant_data, **data}
         rows_A, rows_b, cones, coeffs = [], [], [], []
-        scale = 0.0
         for i, blk in enumerate(prog.blocks):
             key = (i, strict_margin)
             if blk.static and key in self._static:
@@ -195,13 +204,11 @@ class _DirectClarabel:
                     self._static[key] = (B0, Bk, Afull, b)
             k = B0.shape[0]
             coeffs.append((blk, B0, Bk))
-            if blk.strict:
-                scale = max(scale, _coefficient_scale(B0, Bk))
             rows_A.append(Afull)
             rows_b.append(b)
             cones.append(clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1))
         self.last_coeffs = coeffs
-        self.last_scale = scale
+        self.last_scale = data_scale(prog, coeffs)
         # recomputed for every solve (through its table: cheap), even when the program
         # says it does not depend on the data: the trace normalisation contains F (x) S,
         # and F = I only up to rounding, which differs from r to r

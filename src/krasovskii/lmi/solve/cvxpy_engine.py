@@ -107,10 +107,10 @@ class _Cvxpy:
     def data_scale(self, data) -> float:
         """The largest coefficient of the strict blocks' affine maps, from the builders on
         the stacked unit vectors (as the direct engine sees them; independent of cvxpy)."""
-        from .clarabel_direct import _DirectClarabel, _coefficient_scale
+        from .clarabel_direct import _DirectClarabel, data_scale
         if self._coeff_engine is None:
             self._coeff_engine = _DirectClarabel(self.program, tabulate=False)
         eng = self._coeff_engine
         dd = {**self.program.constant_data, **data}
-        return max((_coefficient_scale(*eng._coeffs(blk.builder, dd))
-                    for blk in self.program.blocks if blk.strict), default=0.0)
+        return data_scale(self.program, [(blk, *eng._coeffs(blk.builder, dd))
+                                         for blk in self.program.blocks if blk.strict])

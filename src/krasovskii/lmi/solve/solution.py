@@ -66,19 +66,23 @@ class Solution:
 
     def margin_threshold(self, rel_tol: float) -> float:
         """The smallest margin t* accepted as a margin: ``max(rel_tol, accuracy) *
-        data_scale``.
+        max(1, data_scale)``.
 
-        The rule is relative: t* is in the units of the blocks' entries (the variables
-        are bounded by the normalisation), so a program whose blocks are all multiplied by
-        c has c t* and c times the threshold, and the same verdict.  ``data_scale`` is the
-        largest coefficient of the strict blocks' affine maps B(x) = B0 + sum x_k B_k; a
-        first-order solver's own tolerance (``accuracy``) replaces ``rel_tol`` when it is
-        larger.  The threshold only says whether t* is distinguishable from zero: the
-        float64 re-check (:attr:`certified`) stays the judge of every certificate.
-        Without a data scale (a crashed solve) the threshold is ``rel_tol``.
+        Relative to the program's data: t* is in the units of the blocks' entries, so a
+        program whose blocks are multiplied by c >= 1 (or whose normalisation bound, the
+        size of its variables, is) has c t* and c times the threshold, and the same
+        verdict.  ``data_scale`` is the largest entry scale of the strict blocks' affine
+        maps B(x) = B0 + sum x_k B_k, max(max|B0|, bound max|B_k|), ``bound`` the
+        normalisation bound of a margin program.  The floor 1 is the solvers' own: their
+        stopping tolerances are absolute below unit data (Clarabel's t* stays ~3e-11 at an
+        unstable delay of Example 4.1 when the variables are scaled by 1e-6, while the
+        data scale drops to 4e-4).  A first-order solver's tolerance (``accuracy``, SCS:
+        1e-5) replaces ``rel_tol`` when larger.  The threshold only decides whether t* is
+        distinguishable from zero: the float64 re-check (:attr:`certified`) stays the
+        judge of every certificate.  Without a data scale (a crashed solve): ``rel_tol``.
         """
         scale = self.data_scale if np.isfinite(self.data_scale) else 1.0
-        return max(float(rel_tol), float(self.accuracy)) * scale
+        return max(float(rel_tol), float(self.accuracy)) * max(1.0, scale)
 
     def min_check(self) -> float:
         return min((c.min_eigenvalue for c in self.checks), default=float("nan"))
