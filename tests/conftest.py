@@ -41,6 +41,7 @@ SLOW = {
     "test_examples.py::test_example_4_1_forms_agree",
     "test_stability.py::test_lmi_feasible_implies_negative_spectral_abscissa",
     "test_proofs.py::test_the_designed_gamma_is_proved_an_upper_bound",
+    "test_certify.py::test_classic_needs_a_degree_and_a_cap_reports_the_best_reached",
     "test_spectrum.py::test_no_spurious_roots_at_minus_eig_M",
     "test_figures.py::test_response_with_band_of_sampled_deltas",
     "test_cli_closed_loop.py::test_save_then_gain_file_everywhere",
