@@ -51,20 +51,26 @@ class RootCount(NamedTuple):
 
 
 def _evaluate(P: _Problem, s: np.ndarray):
-    """(unit phase of det Delta, log |det Delta|, relative residual) at the points s."""
+    """(unit phase of det Delta, log |det Delta|, relative residual) at the points s.
+
+    For n > 1 the residual sigma_min / scale is bounded below first by
+    |det| / (||Delta||_F^{n-1} scale) (sigma_min >= |det| / sigma_max^{n-1}); the singular
+    values are computed only where that bound is below :data:`_CONTOUR_TOL`."""
     D, _, J = P.delta(s)
     with np.errstate(all="ignore"):
         if P.n == 1:
             d = D[:, 0, 0]
-            ph = d / np.abs(d)
-            lg = np.log(np.abs(d))
-        else:
-            ok = np.all(np.isfinite(D), axis=(1, 2))
-            ph = np.full(s.shape, np.nan, complex)
-            lg = np.full(s.shape, np.nan)
-            if np.any(ok):
-                ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
-    res = P.residual_of(D, s, J)
+            return d / np.abs(d), np.log(np.abs(d)), P.residual_of(D, s, J)
+        ok = np.all(np.isfinite(D), axis=(1, 2))
+        ph = np.full(s.shape, np.nan, complex)
+        lg = np.full(s.shape, np.nan)
+        if np.any(ok):
+            ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
+        fro = np.sqrt(np.sum(np.abs(D) ** 2, axis=(1, 2)))
+        res = np.exp(lg - (P.n - 1) * np.log(fro)) / P.scale(s, J)
+    low = ~(res >= _CONTOUR_TOL)
+    if np.any(low):
+        res[low] = P.residual_of(D[low], s[low], None if J is None else J[low])
     return ph, lg, res
 
 

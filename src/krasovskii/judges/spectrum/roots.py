@@ -312,11 +312,12 @@ def spectral_verdict(system: DelaySystem, r: float, *,
                      N: Optional[int] = None) -> SpectralVerdict:
     """Is the system exponentially stable at delay r, by its characteristic roots?
 
-    The fast path of :func:`spectrum` (``count=1``).  ``"stable"`` only when the root bound
-    certifies that no root lies to the right of the one found and that root has
-    Re s < 0; ``"unstable"`` when a root with Re s >= 0 passed the residual check on the
-    exact characteristic equation; ``"unknown"`` otherwise, with the reason (the
-    collocation size cap, a root bound beyond float64, a failed eigenvalue problem).
+    The fast path of :func:`spectrum` (``count=1``).  ``"stable"`` only when the argument
+    principle counts no root right of the one found (or none in Re s >= alpha for some
+    alpha < 0) and that root has Re s < 0; ``"unstable"`` when a root with Re s >= 0
+    passed the residual check on the exact characteristic equation; ``"unknown"``
+    otherwise, with the reason (a count that does not match the roots found, a root bound
+    beyond float64, a failed eigenvalue problem).
 
     Parameters
     ----------
@@ -347,9 +348,9 @@ def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None)
 
     Same machinery with ``count=1``: one collocation eigenvalue problem (cached
     quadrature and differentiation matrices per basis, r and N) and a few vectorised Newton
-    steps on the exact characteristic equation.  NaN when the verdict is "unknown" (no
-    root verified, or the root bound could not certify that no root lies to the right of
-    the one found): callers read NaN as "not known to be stable".  When the list is
+    steps on the exact characteristic equation, and one count of the roots right of it.
+    NaN when the verdict is "unknown" (no root verified, or no count showed that no root
+    lies to the right of the one found): callers read NaN as "not known to be stable".  When the list is
     incomplete but a root with Re s >= 0 was verified, its real part (a lower bound of the
     abscissa, still >= 0).  :func:`spectral_verdict` also says why it is unknown.
 
