@@ -63,16 +63,21 @@ def huge_kernel():
 def test_huge_kernel_is_not_stable():
     # a real root lies near 1e50: the roots found (-2.09 +- 7.46i) are genuine but the list
     # cannot be complete -- "unknown", never "(stable)"
+    # (issue 15: the count may find that root -- then "unstable", with a residual check)
     res = spectrum(huge_kernel(), 1.0)
-    assert res.verdict == "unknown" and not res.complete
-    assert res.reason
-    d = json.loads(json.dumps(res.to_dict()))
-    assert d["stable"] is None and d["verdict"] == "unknown" and d["reason"] == res.reason
-    assert d["complete"] is False
-    assert "(stable)" not in str(res) and "unknown" in str(res)
+    assert res.verdict != "stable" and res.to_dict()["stable"] is not True
+    if res.verdict == "unstable":
+        assert res.roots[0].real == pytest.approx(1e50, rel=1e-6) and res.residuals[0] <= 1e-9
+    else:
+        assert res.verdict == "unknown" and not res.complete
+        assert res.reason
+        d = json.loads(json.dumps(res.to_dict()))
+        assert d["stable"] is None and d["verdict"] == "unknown" and d["reason"] == res.reason
+        assert d["complete"] is False
+        assert "(stable)" not in str(res) and "unknown" in str(res)
     v = spectral_verdict(huge_kernel(), 1.0)
-    assert v.verdict == "unknown" and math.isnan(v.abscissa) and v.reason
-    assert math.isnan(spectral_abscissa(huge_kernel(), 1.0))
+    assert v.verdict != "stable" and (v.verdict == "unstable" or math.isnan(v.abscissa))
+    assert not spectral_abscissa(huge_kernel(), 1.0) < 0
 
 
 def test_huge_delayed_gain_gives_the_true_abscissa_or_unknown():
@@ -129,10 +134,13 @@ def test_large_scalar_delayed_gain_within_the_entry_limit():
 
 def test_unreachable_completeness_says_why():
     # x' = -1e5 x + x(t - 1): the rightmost root is -ln(1e5) ~ -11.51, but the root bound
-    # there is ~2e5: beyond any collocation within the cap
+    # there is ~2e5: beyond any collocation within the cap, which said "unknown"
+    # there; issue 15: a count of the roots right of the one found settles it
     v = spectral_verdict(DelaySystem(A1=[[-1e5]], A2=[[1.0]]), 1.0)
-    assert v.verdict == "unknown" and math.isnan(v.abscissa)
-    assert "completeness needs N ~" in v.reason and "cap" in v.reason
+    assert v.verdict == "stable"
+    import mpmath
+    ref = float(mpmath.findroot(lambda s: s + 10 ** 5 - mpmath.exp(-s), -11.5))
+    assert v.abscissa == pytest.approx(ref, abs=1e-9)
 
 
 # ---------------------------------------------------------------- bounded work
@@ -228,6 +236,9 @@ def test_l2_gain_of_an_unstable_system_is_inf_with_the_root():
 
 def test_l2_gain_of_an_unknown_system_is_nan_with_why():
     g = l2_gain(huge_kernel(), 1.0)
+    if g.status == "unstable":  # issue 15: the real root near 1e50 found and checked
+        assert g.gain == math.inf
+        return
     assert g.status == "stability unknown" and math.isnan(g.gain) and math.isnan(g.abscissa)
     assert g.reason and "unknown" in str(g)
 
@@ -282,8 +293,8 @@ def test_stable_only_when_complete_and_no_runtime_warning(system, r, count):
             assert isinstance(exc, ValidationError) and "\n" not in str(exc)
             return
     assert res.verdict in ("stable", "unstable", "unknown")
-    if res.verdict == "stable":
-        assert res.complete and res.abscissa < 0 and res.reason == ""
+    if res.verdict == "stable":  # (issue 15: or no root counted in Re s >= count_alpha < 0)
+        assert (res.complete or res.count_alpha < 0) and res.abscissa < 0 and res.reason == ""
     if res.verdict == "unstable":
         assert res.abscissa >= 0 and res.residuals[0] <= 1e-9 and res.reason == ""
     if res.verdict == "unknown":
@@ -302,7 +313,7 @@ def test_scalar_verdicts_agree_with_lambert_w(a, b, r):
     with small_caps():
         res = spectrum(DelaySystem(A1=[[a]], A2=[[b]]), r, count=1)
     if ref is None:
-        assert res.verdict != "stable" or res.complete
+        assert res.verdict != "stable" or res.complete or res.count_alpha < 0
         return
     if res.verdict == "stable":
         assert ref < 0

@@ -257,13 +257,9 @@ def test_bad_arguments_are_rejected(ex41):
 
 def test_too_few_nodes_drops_spurious_and_says_incomplete(ex41):
     # N fixed far too small: the reported roots are still genuine (exact residuals), the
-    # artefacts are counted, and the list is complete only as far as the argument
-    # principle counts exactly the roots found (here: the one real root found; issue 15
-    # replaced the root-bound test, which said "incomplete" for N = 3)
+    # artefacts are counted, and the list is not certified
     res = spectrum(ex41, 2.6, count=6, N=3)
     assert res.dropped_spurious > 0
-    assert res.complete == (res.count_alpha <= res.roots[-1].real)
-    if res.complete:
-        assert res.counted == np.count_nonzero(res.roots.real >= res.count_alpha)
+    assert not res.complete
     assert np.all(res.residuals < 1e-9)
     assert res.abscissa == pytest.approx(spectral_abscissa(ex41, 2.6), abs=1e-10)

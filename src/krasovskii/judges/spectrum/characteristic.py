@@ -59,7 +59,7 @@ class _SystemData:
         eig = _eigen_data(self.A1)
         # (plain lists: the root bound is evaluated some 30 times per call)
         self.eigen = None if eig is None else (eig[0].real.tolist(), np.abs(eig[0]).tolist(),
-                                               eig[1], eig[2])
+                                               eig[1], eig[2], np.abs(eig[0].imag).tolist())
         self.colloc_ev = OrderedDict()  # (r, N) -> collocation eigenvalues (a few kept)
         self.Iflat = self.I.ravel().astype(complex)
         self.A1flat = self.A1.ravel()
@@ -237,7 +237,7 @@ class _Problem:
         re_max = im_max = math.inf
         if self.eigen is not None:
             # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
-            lam_re, lam_abs, kappa, fres = self.eigen
+            lam_re, lam_abs, kappa, fres, lam_im = self.eigen
             rad = 1.01 * kappa * (fres + c2 + K0) + 1e-12 * (1.0 + self.nA1)
             if math.isfinite(rad):
                 sel = [i for i, x in enumerate(lam_re) if x + rad >= alpha]
@@ -246,9 +246,10 @@ class _Problem:
                 R = min(R, max(lam_abs[i] for i in sel) + rad)
                 re_max = max(lam_re[i] for i in sel) + rad
                 # the part of each disc right of alpha: |Im s| <= |Im lam| + its half chord
-                im = [math.sqrt(max(lam_abs[i] ** 2 - lam_re[i] ** 2, 0.0))
-                      + math.sqrt(max(rad * rad - max(alpha - lam_re[i], 0.0) ** 2, 0.0))
-                      for i in sel]
+                im = []
+                for i in sel:
+                    w = max(alpha - lam_re[i], 0.0)
+                    im.append(lam_im[i] + math.sqrt(max((rad - w) * (rad + w), 0.0)))
                 im_max = max(im) * (1.0 + 1e-12) + 1e-300
         return R, min(R, re_max), min(R, im_max)
 

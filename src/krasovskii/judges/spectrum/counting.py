@@ -12,8 +12,9 @@ between neighbouring samples, arg det Delta moves by less than pi/4 and |det Del
 less than a factor e^{1/2}, and every segment is confirmed by its midpoint (the two
 halves add up to the whole, so no turn of the argument hides between samples); at every
 sample the relative residual sigma_min(Delta(s)) / scale(s) must stay above
-:data:`_CONTOUR_TOL` (a root on or next to the path, or an evaluation error of the size
-of det Delta, makes the count unknown).  The sum of the increments is then within 0.05
+:data:`_CONTOUR_TOL`, so that the evaluation error of Delta (~1e-13 of its scale) moves
+det Delta by at most ~1e-2 of itself (a root on or next to the path makes the count
+unknown).  The sum of the increments is then within 0.05
 of an integer multiple of pi, or the count is unknown.
 
 This is error control in floating point, not a proof (the roots themselves are proved
@@ -31,12 +32,15 @@ import numpy as np
 
 from .characteristic import _Problem
 
-#: smallest relative residual of Delta(s) accepted on the contour
-_CONTOUR_TOL = 1e-8
+#: smallest relative residual sigma_min(Delta) / scale accepted on the contour: Delta(s)
+#: is evaluated to ~1e-13 of its scale, so det Delta keeps its argument to ~1e-2 above it
+_CONTOUR_TOL = 1e-11
 #: the most samples of det Delta for one count (beyond: unknown)
 MAX_CONTOUR_SAMPLES = 40000
 _MAX_ARG_STEP = math.pi / 4
 _MAX_LOG_STEP = 0.5
+#: the largest (width + height) r of a counting box (beyond: the count is not attempted)
+_MAX_REGION = 1e6
 _DEBUG = False
 
 
@@ -102,6 +106,9 @@ def count_roots(P: _Problem, alpha: float, *, hints=(),
         return RootCount(None, alpha, "the root bound is not finite", 0)
     pad = 0.05 * max(x - alpha, y) + 1e-3 * (1.0 + abs(alpha)) + 0.1 / P.r
     X, Y = x + pad, y + pad
+    if not (X - alpha + Y) * P.r <= _MAX_REGION:
+        return RootCount(None, alpha, f"the counting region is too large (|s| r up to "
+                                      f"{(X - alpha + Y) * P.r:.3g})", 0)
     corners = np.array([complex(X, 0.0), complex(X, Y), complex(alpha, Y), complex(alpha, 0.0)])
     lengths = np.abs(np.diff(corners))
     # first samples: a few per unit of |s| r on each edge (e^{-s r} turns by r Im s)
@@ -113,9 +120,9 @@ def count_roots(P: _Problem, alpha: float, *, hints=(),
     for zh in np.asarray(hints, complex).ravel():
         d = abs(zh.real - alpha)
         yh = abs(zh.imag)
-        if not (np.isfinite(d) and d < Y and yh <= Y):
+        if not (np.isfinite(d) and 0 < d < Y and yh <= Y):
             continue
-        off = d * 2.0 ** np.arange(-1, int(math.log2(max(Y / d, 1.0))) + 2)
+        off = d * 2.0 ** np.arange(-1, min(int(math.log2(Y / d)), 60) + 2)
         ys = np.concatenate([[yh], yh + off, yh - off])
         ys = ys[(ys > 0) & (ys < Y)]
         t = t + [3.0 - ys / Y]

@@ -36,22 +36,24 @@ class Evidence(NamedTuple):
     reason: str           # why the list is not complete / the abscissa not known
 
 
-def _gap_alpha(z: np.ndarray, k: int, r: float) -> float:
-    """alpha just left of z[k].real and right of the next distinct real part."""
+def _gap_alpha(z: np.ndarray, k: int, r: float, f: float = 1.0) -> float:
+    """alpha just left of z[k].real and right of the next distinct real part (``f``
+    scales the distance)."""
     b = float(z[k].real)
     tiny = 1e-9 * (1.0 + abs(b))
     left = z.real[z.real < b - tiny]
     gap = b - float(left.max()) if left.size else math.inf
-    delta = min(0.5 * gap, 0.01 / r, 1e-3 * (1.0 + abs(b)))
+    delta = min(0.5 * gap, f * 0.01 / r, f * 1e-3 * (1.0 + abs(b)))
     return b - max(delta, 1e-7 * (1.0 + abs(b)))
 
 
-def _count_at(P: _Problem, z: np.ndarray, alpha: float):
-    """(matched, count) at alpha, retrying once closer when a root sits on the contour."""
-    c = count_roots(P, alpha, hints=z)
-    if c.number is None and "next to the counting contour" in c.reason:
-        b = float(z.real[z.real >= alpha].min()) if np.any(z.real >= alpha) else alpha
-        c = count_roots(P, b - 0.25 * (b - alpha), hints=z)
+def _count_at(P: _Problem, z: np.ndarray, k: int):
+    """(count, matched, found) just left of z[k].real; when a root lies next to the
+    contour, retried further from z[k] (within the gap) and then closer."""
+    for f in (1.0, 8.0, 0.125):
+        c = count_roots(P, _gap_alpha(z, k, P.r, f), hints=z)
+        if c.number is not None or "next to the counting contour" not in c.reason:
+            break
     found = int(np.count_nonzero(z.real >= c.alpha))
     return c, c.number is not None and c.number == found, found
 
@@ -70,13 +72,13 @@ def gather(P: _Problem, z: np.ndarray, count: int) -> Evidence:
     if z.size == 0:
         return Evidence(False, False, False, nan, -1, 0, "")
     last = min(count, z.size) - 1
-    c, ok, found = _count_at(P, z, _gap_alpha(z, last, P.r))
+    c, ok, found = _count_at(P, z, last)
     if ok:
         return Evidence(True, True, float(z[0].real) < 0, c.alpha, c.number, 0, "")
     missing = max(0, (c.number or 0) - found)
     reason = _why(c, found)
     if last > 0:  # the rightmost roots alone: the abscissa
-        c, ok, found = _count_at(P, z, _gap_alpha(z, 0, P.r))
+        c, ok, found = _count_at(P, z, 0)
         if ok:
             return Evidence(False, True, float(z[0].real) < 0, c.alpha, c.number, missing,
                             reason)

@@ -141,7 +141,9 @@ def _compute_checked(system, r, count, N) -> _Outcome:
         hint = "" if need <= rho_max else (
             f"N = {N} (given) resolves |s| r <= {_fmt(rho_max)}; completeness needs "
             f"|s| r <= {_fmt(need)} (N ~ {_fmt(_N_needed(need, tol))})")
-        return _settle(P, z, e, dropped, N, count, hint)
+        out = _settle(P, z, e, dropped, N, count, hint)
+        # a list from too few nodes (given) is never called complete, even when counted
+        return out._replace(complete=out.complete and not hint)
     N_cap = _N_cap(P.n)
     N_first = _N_cap(P.n, FIRST_MATRIX_SIZE)
     # a lower bound of what completeness needs: every root has Re s <= alpha*, and the
