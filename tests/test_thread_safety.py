@@ -17,7 +17,7 @@ from krasovskii.lmi.dissipative import theorem1_program
 from krasovskii.lmi.robust import theorem2_program
 from krasovskii.lmi.solve import Solver
 from krasovskii.model.supply import SupplyRate
-from krasovskii.tasks import sweep as sweep_mod
+from krasovskii.tasks import lmi_judge as lmi_judge_mod
 from krasovskii.tasks.stability import StabilityTest
 from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
 
@@ -104,7 +104,7 @@ def test_judges_pickle_small_and_compile_once_per_process(s41):
     assert a(0.13) == ref == b(0.13)
     assert a._test is b._test  # the copies share one compiled test in this process
     assert a._test is not judge._test
-    assert sweep_mod._COMPILED[judge._token] is a._test
+    assert lmi_judge_mod._COMPILED[judge._token] is a._test
     assert pickle.loads(pickle.dumps(SpectralJudge(s41)))(0.3) == SpectralJudge(s41)(0.3)
 
 

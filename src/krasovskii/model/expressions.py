@@ -20,12 +20,18 @@ from __future__ import annotations
 
 import ast
 import math
+from typing import TYPE_CHECKING
 
 from .. import limits
 from ..errors import ExpressionError
 from ..limits import ExpressionLimitError
 
-__all__ = ["parse_expression", "ALLOWED_FUNCTIONS", "TAU", "T"]
+if TYPE_CHECKING:  # annotations only: sympy is imported when an expression is parsed
+    import sympy as sp
+
+#: also offered, built with sympy when first asked for (PEP 562 ``__getattr__`` below):
+#: ``TAU``, ``T`` and ``ALLOWED_FUNCTIONS``
+__all__ = ["parse_expression"]
 
 _SYMPY_NAMES = {}  # TAU, T, ALLOWED_FUNCTIONS, _CONSTANTS once sympy is loaded
 

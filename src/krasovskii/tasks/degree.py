@@ -9,6 +9,10 @@ certified one ("not certified up to degree d" when none holds), never a refutati
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..model.system import DelaySystem
 
 __all__ = ["FLOOR_REL", "STALL_REL", "auto_degrees", "auto_gamma", "synthesize_auto",
            "check_program_size"]

@@ -33,7 +33,7 @@ from .._validate import as_positive, as_real
 from ..errors import ValidationError
 from ..model.system import DelaySystem
 from .checks import spectral_check
-from .lmi_judge import _COMPILED, LMIJudge  # noqa: F401 (the per-process cache)
+from .lmi_judge import LMIJudge
 
 __all__ = ["LMIJudge", "SpectralJudge", "SweepResult", "stability_intervals", "make_judge"]
 

@@ -142,9 +142,8 @@ class SimulationResult:
         ImportError
             If matplotlib is not installed (``pip install krasovskii[plot]``).
         """
-        try:
-            import matplotlib  # noqa: F401
-        except ImportError:  # pragma: no cover - depends on the environment
+        import importlib.util
+        if importlib.util.find_spec("matplotlib") is None:  # pragma: no cover
             raise ImportError("plotting needs matplotlib: pip install 'krasovskii[plot]'") from None
         if ax is None:
             if path is not None:

@@ -44,8 +44,6 @@ Modules, lowest first (each imports only modules above it in this list):
 
 from __future__ import annotations
 
-from .collocation import MAX_MATRIX_SIZE, N_MIN
-from .refine import RESIDUAL_TOL
 from .result import SpectrumResult
 from .roots import (SpectralVerdict, characteristic_matrix, spectral_abscissa,
                     spectral_verdict, spectrum)
