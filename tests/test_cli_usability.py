@@ -185,10 +185,16 @@ def test_sweep_shows_its_bisection_phase(monkeypatch, capsys):
     tty = _TTY()
     monkeypatch.setattr(sys, "stderr", tty)
     code = main(["sweep", "example_4_1", "--from", "0.05", "--to", "0.2", "--grid", "16",
-                 "--tol", "1e-4", "--judge", "spectral"])
+                 "--tol", "1e-4", "--judge", "lmi"])
     assert code == 0
-    assert "sweep (spectral): grid" in tty.getvalue()
-    assert "sweep (spectral): bisection" in tty.getvalue()
+    assert "sweep (lmi): grid" in tty.getvalue()
+    assert "sweep (lmi): bisection" in tty.getvalue()
+    tty1 = _TTY()  # the spectral sweep has no grid: the crossing scan, then the root counts
+    monkeypatch.setattr(sys, "stderr", tty1)
+    assert main(["sweep", "example_4_1", "--from", "0.05", "--to", "0.2", "--tol", "1e-4",
+                 "--judge", "spectral"]) == 0
+    assert "sweep (spectral): crossings" in tty1.getvalue()
+    assert "sweep (spectral): root counts" in tty1.getvalue()
     tty2 = _TTY()
     monkeypatch.setattr(sys, "stderr", tty2)
     main(["sweep", "example_4_1", "--from", "0.05", "--to", "0.2", "--grid", "16", "--tol",

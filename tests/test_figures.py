@@ -75,14 +75,16 @@ def test_response_with_band_of_sampled_deltas(tmp_path):
 
 
 def test_the_roots_plot_labels_the_judges_verdict_not_the_sign(tmp_path):
-    """x' = -1e5 x + x(t - 1): the roots list is incomplete (the judge says "unknown") although
-    the computed abscissa is -11.5; the legend must not read "stable"."""
+    """A list of roots no count backs (complete False: the judge says "unknown") although its
+    rightmost root is at -11.5; the legend must not read "stable"."""
     import matplotlib
     matplotlib.use("Agg")
     from krasovskii.interface.plot import plot_roots
-    from krasovskii.judges.spectrum import spectrum
-    from krasovskii.model.system import DelaySystem
-    res = spectrum(DelaySystem(A1=[[-1e5]], A2=[[1.0]]), 1.0, count=3)
+    from krasovskii.judges.spectrum import SpectrumResult
+    res = SpectrumResult(roots=np.array([-11.5 + 0j, -12.0 + 3j, -12.0 - 3j]), abscissa=-11.5,
+                         dropped_spurious=0, residuals=np.full(3, 1e-16), N=40, r=1.0,
+                         complete=False, verdict="unknown",
+                         reason="no count of the roots right of -11.6 matched the list")
     assert res.verdict == "unknown"
     ax = plot_roots(res, path=tmp_path / "r.png")
     labels = [t.get_text() for t in ax.get_legend().get_texts()]

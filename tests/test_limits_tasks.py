@@ -345,6 +345,8 @@ def _fake_spectrum(abscissa, complete, N=399):
 
 def test_an_incomplete_spectrum_is_unknown_with_its_reason(s41, monkeypatch):
     monkeypatch.setattr(spectrum_pkg, "spectrum", _fake_spectrum(-2.09, complete=False))
+    from krasovskii.tasks import crossing_sweep  # the spectral sweep counts roots there
+    monkeypatch.setattr(crossing_sweep, "spectrum", _fake_spectrum(-2.09, complete=False))
     chk = checks.spectral_check(s41, 1.0)
     assert not chk.known and not chk.stable and math.isnan(chk.abscissa)
     assert "could not be certified complete" in chk.reason and "N = 399" in chk.reason
@@ -352,7 +354,8 @@ def test_an_incomplete_spectrum_is_unknown_with_its_reason(s41, monkeypatch):
     assert stable is False and math.isnan(value)
     res = stability_intervals(SpectralJudge(s41), 0.1, 0.2, grid=3)
     assert res.intervals == [] and len(res.unknown) == 3
-    assert res.unknown_reason.startswith("spectrum unknown: the roots could not be certified")
+    assert res.unknown_reason.startswith("the spectrum at r = ") \
+        and "is not certified complete" in res.unknown_reason
 
 
 def test_a_failing_or_limited_judge_is_unknown_not_a_crash(s41, monkeypatch):

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 
 
+from .._display import progress_bar
 from ..judges.spectrum import spectrum
 from ..judges.spectrum.crossings import DEFAULT_BUDGET, imaginary_axis_crossings
 
@@ -90,7 +91,7 @@ class CrossingSweep:
 
 
 def crossing_sweep(system, a: float, b: float, *, tol: float = 1e-5,
-                   budget: int = DEFAULT_BUDGET) -> CrossingSweep:
+                   budget: int = DEFAULT_BUDGET, progress: bool = False) -> CrossingSweep:
     """The stable delays of [a, b] by the imaginary-axis crossings (module docstring).
 
     Parameters
@@ -102,13 +103,18 @@ def crossing_sweep(system, a: float, b: float, *, tol: float = 1e-5,
         The zones around the crossings are at most about ``tol`` wide (strips of tol / 8).
     budget : int
         Cell evaluations of the crossing scan.
+    progress : bool
+        Progress bars (stderr, a terminal only) for the scan and for the root counts.
 
     Returns
     -------
     CrossingSweep
     """
-    scan = imaginary_axis_crossings(system, a, b, tol=tol / 2, budget=budget)
+    scan = imaginary_axis_crossings(system, a, b, tol=tol / 2, budget=budget,
+                                    progress=progress)
     zones = [z for z in scan.zones if z.hi >= a and z.lo <= b]
+    bar = progress_bar(len(zones) + 1, "sweep (spectral): root counts", enabled=progress,
+                       unit="piece")
     pieces, unknown, reasons = [], [], []
     prev_n, prev_zone, spectra, lo = None, None, 0, a
     for z in zones + [None]:
@@ -117,6 +123,7 @@ def crossing_sweep(system, a: float, b: float, *, tol: float = 1e-5,
             mid = 0.5 * (lo + hi)
             n, why, absc = rhp_count(system, mid)
             spectra += 1
+            bar.update()
             pred = None
             if prev_n is not None and prev_zone is not None and not prev_zone.unknown:
                 pred = prev_n + sum(c.change for c in prev_zone.crossings)
@@ -144,6 +151,7 @@ def crossing_sweep(system, a: float, b: float, *, tol: float = 1e-5,
                 reasons.append(z.unknown)
             lo = max(lo, min(b, z.hi))
             prev_zone = z
+    bar.close()
     intervals = [(p["from"], p["to"]) for p in pieces if p["status"] == "stable"]
     return CrossingSweep(intervals=intervals, pieces=pieces,
                          brackets=[(float(z.lo), float(z.hi)) for z in zones],
@@ -192,7 +200,7 @@ def _admissible(cs, a, b):
     return merged
 
 
-def cut_by_crossings(system, a, b, tol, intervals):
+def cut_by_crossings(system, a, b, tol, intervals, progress=False):
     """The LMI intervals (certified at the sampled delays) cut to the delays the crossing
     scan admits (:func:`_admissible`: not where a root is known in the closed right
     half-plane).
@@ -204,7 +212,7 @@ def cut_by_crossings(system, a, b, tol, intervals):
         adds: ``sampled_intervals`` (as sampled), ``spectral_intervals``, ``cut_at``.
     """
     try:
-        cs = crossing_sweep(system, a, b, tol=tol)
+        cs = crossing_sweep(system, a, b, tol=tol, progress=progress)
     except (KeyboardInterrupt, SystemExit):
         raise
     except Exception as exc:  # the LMI answer stands; say that it was not cross-checked

@@ -299,7 +299,7 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     name = getattr(judge, "name", "custom")
     t0 = time.perf_counter()
     if isinstance(judge, SpectralJudge):
-        return _spectral_sweep(judge, a, b, tol, t0, prove, literals)
+        return _spectral_sweep(judge, a, b, tol, t0, prove, literals, progress)
     rs = np.linspace(a, b, int(grid))
     bar = progress_bar(len(rs), f"sweep ({name}): grid", enabled=progress, unit="r")
     mapper = executor.map if executor is not None else map
@@ -345,7 +345,8 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     crossings, extra = None, {}
     if isinstance(judge, LMIJudge):
         from .crossing_sweep import cut_by_crossings
-        intervals, crossings, extra = cut_by_crossings(judge.system, a, b, tol, intervals)
+        intervals, crossings, extra = cut_by_crossings(judge.system, a, b, tol, intervals,
+                                                         progress=progress)
     proofs = _prove_intervals(judge, intervals, literals) if prove else None
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
@@ -362,10 +363,10 @@ def _pieces_json(pieces):
             for p in pieces]
 
 
-def _spectral_sweep(judge, a, b, tol, t0, prove, literals) -> SweepResult:
+def _spectral_sweep(judge, a, b, tol, t0, prove, literals, progress=False) -> SweepResult:
     """The spectral judge's sweep: by the crossings (:mod:`.crossing_sweep`)."""
     from .crossing_sweep import crossing_sweep
-    cs = crossing_sweep(judge.system, a, b, tol=tol)
+    cs = crossing_sweep(judge.system, a, b, tol=tol, progress=progress)
     mids = np.array([0.5 * (p["from"] + p["to"]) for p in cs.pieces], float)
     proofs = _prove_intervals(judge, cs.intervals, literals) if prove else None
     return SweepResult(intervals=cs.intervals, judge="spectral", evaluations=cs.evaluations,

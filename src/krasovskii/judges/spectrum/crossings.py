@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..._display import progress_bar
 from ...model.system import DelaySystem
 from .axis_delta import AxisDelta as _Evaluator
 from .roots import characteristic_matrix
@@ -120,8 +121,8 @@ class _Cover:
     """The cell exclusion of one scan: a quadtree on (omega, r), every cell of a level
     evaluated at once."""
 
-    def __init__(self, ev, a, b, budget):
-        self.ev, self.budget, self.evaluations = ev, budget, 0
+    def __init__(self, ev, a, b, budget, bar=None):
+        self.ev, self.budget, self.evaluations, self.bar = ev, budget, 0, bar
         self.W, self.Lw, self.K3, self.size = ev.bounds(a, b)
         self.rounding = _ROUNDING[ev.fast or not ev.has_kernel]
 
@@ -139,6 +140,8 @@ class _Cover:
                 return boxes, _merge(zip(rc - hr, rc + hr))
             sig = self.ev.sigma(wc, rc)
             self.evaluations += wc.size
+            if self.bar is not None:
+                self.bar.update(wc.size)
             lr = ((wc + hw) * nA2 + self.ev.kernel_bound(rc - hr, rc + hr, K3)) * hr
             slack = Lw * hw + lr + self.rounding * (wc + hw + self.size)
             keep = ~(sig > slack)  # NaN: kept
@@ -251,7 +254,8 @@ def _real_zeros(ev, lo, hi):
 
 
 def imaginary_axis_crossings(system: DelaySystem, a: float, b: float, *, tol: float = 1e-6,
-                             budget: int = DEFAULT_BUDGET) -> CrossingScan:
+                             budget: int = DEFAULT_BUDGET,
+                             progress: bool = False) -> CrossingScan:
     """Every delay r in [a, b] at which a characteristic root lies on the imaginary axis.
 
     Parameters
@@ -264,6 +268,8 @@ def imaginary_axis_crossings(system: DelaySystem, a: float, b: float, *, tol: fl
         Strips of delays are halved down to ``tol / 4``: each zone is a few strips wide.
     budget : int
         Cell evaluations allowed; what is left when it is spent is an unknown zone.
+    progress : bool
+        Count the cell evaluations on a progress bar (stderr, a terminal only).
 
     Returns
     -------
@@ -274,9 +280,12 @@ def imaginary_axis_crossings(system: DelaySystem, a: float, b: float, *, tol: fl
     a, b, tol = float(a), float(b), float(tol)
     ev = _Evaluator(system)
     ev.check(b)
-    cover = _Cover(ev, a, b, budget)
-    width = tol / 4
-    boxes, left = cover.scan(a, b, [(0.0, cover.W)], width)
+    with progress_bar(None, "sweep (spectral): crossings", enabled=progress,
+                      unit="cell") as bar:
+        cover = _Cover(ev, a, b, budget, bar)
+        width = tol / 4
+        boxes, left = cover.scan(a, b, [(0.0, cover.W)], width)
+    cover.bar = None
     zones, notes = [], []
     for lo, hi in left:
         zones.append(CrossingZone(lo, hi, (), f"the budget of {budget} cell evaluations was "

@@ -20,8 +20,8 @@ def register(sub):
     sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
                     default=None, metavar="D", help="highest Legendre degree tried (default: 6)")
     sp.add_argument("--grid", type=count, default=None, metavar="N",
-                    help="kept for compatibility: the spectral sweep finds the windows by "
-                         "their crossings, without a grid")
+                    help="kept for compatibility and ignored (default: none): the windows are "
+                         "found by their crossings, without a grid")
     add_prove(sp, "each window stable for every delay in it -- always done now: 'certified' "
                   "is what the proofs cover (JSON per window: sampled, certified, proven, "
                   "proven_fraction, proof_verdict)")
