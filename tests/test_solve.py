@@ -10,7 +10,8 @@ from krasovskii.lmi.data import window_data
 from krasovskii.lmi.dissipative import dissipativity_program, slack_program, theorem1_program
 from krasovskii.lmi.robust import (robust_analysis_program, robust_slack_program,
                                    theorem2_program, uncertainty_H_rows)
-from krasovskii.lmi.solve import Solver, SolverStatus, _DirectClarabel, check_certificate
+from krasovskii.lmi.solve import Solver, SolverStatus, check_certificate
+from krasovskii.lmi.solve.clarabel_direct import _DirectClarabel
 from krasovskii.model.supply import SupplyRate
 
 

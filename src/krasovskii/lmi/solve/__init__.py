@@ -28,19 +28,16 @@ Modules:
 * ``failures`` -- solver trouble as a status with a message;
 * ``solver`` -- the :class:`Solver` front (thread-safe, picklable), :func:`solve_program`.
 
-Every name of the former single module ``krasovskii.lmi.solve`` is re-exported here.
+The public names are re-exported here; the engines' internals stay in their modules.
 """
 
 from __future__ import annotations
 
-from .cache import _same_data
-from .certificate import _block_check, check_certificate
+from .certificate import check_certificate
 from .choice import check_solver, sdp_solvers, solver_accuracy
-from .clarabel_direct import _DirectClarabel, _svec_indices
-from .cvxpy_engine import _Cvxpy
 from .solution import MARGIN_REL_TOL, BlockCheck, Solution, SolverStatus
 from .size import SDPSize, check_sdp_size, sdp_size
-from .solver import DEFAULT_SOLVER, Solver, _check_solver_available, solve_program
+from .solver import DEFAULT_SOLVER, Solver, solve_program
 
 __all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
            "check_certificate", "DEFAULT_SOLVER", "check_solver", "sdp_solvers",

@@ -51,11 +51,11 @@ def _catalogue():
 
 
 def _clarabel_importable() -> bool:
+    import importlib.util
     try:
-        import clarabel  # noqa: F401
-    except Exception:  # pragma: no cover
+        return importlib.util.find_spec("clarabel") is not None
+    except (ImportError, ValueError):  # pragma: no cover
         return False
-    return True
 
 
 def _has_psd(cones) -> bool:
