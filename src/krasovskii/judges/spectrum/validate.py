@@ -375,24 +375,24 @@ def _cluster(P, z, candidates, done):
 
 
 def validated_result(system, res, exact: Optional[dict] = None):
-    """``res`` (a :class:`~.result.SpectrumResult`) with its roots validated: the
-    ``validated``, ``enclosure_radius`` and ``enclosures`` fields set, and the abscissa
-    that of the validated roots only (NaN if none is); a candidate that fails never sets
-    it.  The verdict becomes "unstable" when a validated root has a proved positive real
-    part, and "unknown" when a candidate that failed lies right of the validated
-    abscissa (or none is validated), or when a validated disc (a cluster's may be ~1e-2
-    wide) reaches Re s >= 0: a root is proved in it, "stable" is not."""
+    """``res`` (a :class:`~.result.SpectrumResult`) with ``validated``, ``enclosure_radius``,
+    ``enclosures`` set and the abscissa of the validated roots only (in each disc, to
+    rounding; NaN if none).  "unstable" needs a validated root with a proved Re s > 0; "unknown"
+    when a failed candidate lies right of the validated abscissa (or none is validated), or
+    a validated disc (a cluster's may be ~1e-2 wide) reaches Re s >= 0 under "stable"."""
     encl = validate_roots(system, res.r, res.roots, exact=exact)
     ok = tuple(bool(e.validated) for e in encl)
-    good = [z.real for z, v in zip(res.roots, ok) if v]
+    good = [z.real if abs(z - e.center) <= e.radius + 1e-14 * (1 + abs(z)) else e.center.real
+            for z, e in zip(res.roots, encl) if e.validated]  # within rounding of the disc
     abscissa = float(max(good)) if good else float("nan")
     verdict, reason = res.verdict, res.reason
     failed_right = any(not v and (not good or z.real > abscissa) for z, v in zip(res.roots, ok))
     if any(e.validated and e.real_lower > 0 for e in encl):
         verdict, reason = "unstable", ""
-    elif failed_right or not good:
+    elif failed_right or not good or verdict == "unstable":  # unstable: no root proved there
         verdict, reason = "unknown", ("a candidate root failed validation on the exact "
-                                      "characteristic equation")
+                                      "characteristic equation" if failed_right or not good
+                                      else "no root is proved right of the imaginary axis")
     elif verdict == "stable" and any(e.validated and e.real_upper >= 0 for e in encl):
         verdict, reason = "unknown", "a validated root's enclosure reaches Re s >= 0"
     return replace(res, abscissa=abscissa, validated=ok,
