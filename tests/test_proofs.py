@@ -19,6 +19,7 @@ from krasovskii.lmi.data import window_data
 from krasovskii.proofs import (PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED, exact_system,
                                prove_stability)
 from krasovskii.proofs.balls import arb_array, decimal_fraction, ldl_pivots
+from krasovskii.tasks.options import ProofOptions
 from krasovskii.tasks.stability import analyze_stability
 
 pytestmark = pytest.mark.proofs
@@ -69,7 +70,7 @@ def test_a_basis_written_with_pi_is_proved_with_pi_as_a_ball():
     sf = parse_system({"system": {"A1": [[-1.0]]},
                        "kernel": {"basis": ["1", "sin(pi*tau)", "cos(pi*tau)"],
                                   "A3": [[0, 0, 0.1]]}})
-    res = analyze_stability(sf.system, 0.5, prove=True, literals=sf.literals)
+    res = analyze_stability(sf.problem, 0.5, prove=True)
     assert res.feasible
     assert res.proof.verdict == PROVED_STABLE and res.proof.proved
 
@@ -84,7 +85,7 @@ def test_a_model_that_cannot_be_made_exact_is_undecided_never_stable():
     lit = {"system": {"A1": [[Fraction(-1)]]},
            "kernel": {"basis": ["1", "sin(pi*tau)", "cos(pi*tau)"],
                       "A3": [[0, 0, Fraction(1, 10)]]}}
-    res = analyze_stability(sf.system, 0.5, prove=True, literals=lit)
+    res = analyze_stability(sf.system, 0.5, prove=ProofOptions(True, lit))
     assert res.feasible
     assert res.proof.verdict == UNDECIDED and not res.proof.proved
     assert "not exact" in res.proof.message
@@ -109,7 +110,7 @@ def test_a_stable_point_the_lmis_miss_is_undecided_with_reasons():
 
 def test_a_validated_unstable_root_settles_before_any_higher_degree():
     sf = read_system_file(example_path("example_4_1"))
-    res = analyze_stability(sf.system, 0.3, prove=True, degree="auto", literals=sf.literals)
+    res = analyze_stability(sf.problem, 0.3, prove=True, degree="auto")
     assert res.proof.verdict == PROVED_UNSTABLE and res.degrees_tried == (0,)
 
 
@@ -117,7 +118,7 @@ def test_just_outside_a_window_is_proved_unstable():
     sf = read_system_file(example_path("example_4_1"))
     a, b = paper.exact_intervals_4_1(1)[0]
     for r in (a - 1e-4, b + 1e-4):
-        res = analyze_stability(sf.system, r, prove=True, literals=sf.literals)
+        res = analyze_stability(sf.problem, r, prove=True)
         assert res.proof.verdict == PROVED_UNSTABLE
         assert res.proof.root.real_lower > 0 and res.proof.root.center.imag == 0
 

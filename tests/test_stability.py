@@ -17,6 +17,7 @@ from krasovskii import DelaySystem, KernelBasis, paper
 from krasovskii.errors import KrasovskiiError, ValidationError
 from krasovskii.tasks.results import Verdict
 from krasovskii.judges.spectrum import spectral_abscissa
+from krasovskii.tasks.options import SolverOptions
 from krasovskii.tasks.stability import DEFAULT_MARGIN_TOL, StabilityTest, analyze_stability
 
 EXACT = paper.exact_intervals_4_1(5)
@@ -114,7 +115,8 @@ def test_direct_and_cvxpy_engines_agree(test41, test41_cvxpy, r):
 def test_analyze_stability_one_shot(ex41_system):
     res = analyze_stability(ex41_system, 0.13)
     assert res.feasible and res.engine == "direct" and res.solver == "CLARABEL"
-    assert not analyze_stability(ex41_system, 0.3, engine="cvxpy").feasible
+    assert not analyze_stability(ex41_system, 0.3,
+                                 solver=SolverOptions(engine="cvxpy")).feasible
 
 
 @pytest.mark.parametrize("r, expected", [(0.13, True), (0.3, False)])

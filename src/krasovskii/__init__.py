@@ -8,7 +8,7 @@ This package is the one public surface::
     import krasovskii as kr
 
     f = kr.read_system_file(kr.example_path("example_4_1"))
-    res = kr.analyze_stability(f.system, 0.13)
+    res = kr.analyze_stability(f.problem, 0.13, degree="auto", prove=True)
 
 Every name a user needs is listed in ``__all__`` (the systems, bases, supply rates and
 uncertainty; the tasks; the judges; the studies; the proofs; file reading and writing,
@@ -32,6 +32,11 @@ _LAZY = {
     "KernelBasis": ("model.basis", "KernelBasis"),
     "SupplyRate": ("model.supply", "SupplyRate"),
     "Uncertainty": ("model.uncertainty", "Uncertainty"),
+    # ---- the problem and the options every task takes
+    "Problem": ("tasks.options", "Problem"),
+    "SolverOptions": ("tasks.options", "SolverOptions"),
+    "DegreePolicy": ("tasks.options", "DegreePolicy"),
+    "ProofOptions": ("tasks.options", "ProofOptions"),
     # ---- tasks: LMIs checked by the judges
     "analyze_stability": ("tasks.stability", "analyze_stability"),
     "StabilityTest": ("tasks.stability", "StabilityTest"),

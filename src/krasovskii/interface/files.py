@@ -76,7 +76,7 @@ class SystemFile:
         The parsed TOML document.
     literals : dict or None
         The document again with every float literal an exact ``Fraction``, for the proofs
-        (``literals=`` of :func:`analyze_stability` and the other tasks).
+        (carried by :attr:`problem` to :func:`analyze_stability` and the other tasks).
     """
 
     system: DelaySystem
@@ -89,6 +89,15 @@ class SystemFile:
     #: rational the decimal spells), for the proofs (:mod:`krasovskii.proofs`); None when
     #: the file was not read from text
     literals: Optional[dict] = field(default=None, repr=False)
+
+    @property
+    def problem(self):
+        """The file as a :class:`~krasovskii.tasks.options.Problem` (system, supply,
+        uncertainty, exact literals, delay): what the tasks read.  ``SystemFile`` stays
+        the record of the *file* (source, parsed document)."""
+        from ..tasks.options import Problem
+        return Problem(self.system, supply=self.supply, uncertainty=self.uncertainty,
+                       literals=self.literals, delay=self.delay)
 
 
 def example_path(name: str) -> Path:

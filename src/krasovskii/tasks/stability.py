@@ -9,18 +9,16 @@ from dataclasses import replace
 
 from ..errors import KrasovskiiError
 from ..lmi.analysis import stability_program
-from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
+from ..lmi.augmented import as_degree, augmented_system
 from ..lmi.data import window_data
 from .checks import check_delay, spectral_check
 from .degree import auto_degrees, check_program_size
+from .options import DEFAULT_MARGIN_TOL, DegreePolicy, ProofOptions, SolverOptions, unpack
 from .results import AnalysisResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, MARGIN_REL_TOL, SolverStatus, Solver
+from ..lmi.solve import SolverStatus, Solver
 from ..model.system import DelaySystem
-from .._validate import as_positive
 
 __all__ = ["StabilityTest", "analyze_stability", "DEFAULT_MARGIN_TOL"]
-
-DEFAULT_MARGIN_TOL = MARGIN_REL_TOL  # relative: t* > 1e-9 x the data scale (see StabilityTest)
 
 
 class StabilityTest:
@@ -30,12 +28,13 @@ class StabilityTest:
     ----------
     system : DelaySystem
         The open-loop system (inputs and outputs are ignored).
-    solver : str
-        SDP solver name (default Clarabel).
-    engine : {"auto", "direct", "cvxpy"}
-        See :class:`~krasovskii.solve.Solver`.
-    margin_tol : float
-        The relative margin tolerance: a result is feasible only when
+    solver : SolverOptions or str
+        The solver, its settings, engine and margin tolerance
+        (:class:`~krasovskii.tasks.options.SolverOptions`; a name: the defaults with that
+        solver).
+    engine, margin_tol, options : optional
+        Override the fields ``engine``, ``margin_tol`` and ``settings`` of ``solver``.
+        ``margin_tol`` is the relative margin tolerance: a result is feasible only when
         t* > margin_tol x s (and the certificate checks), s the scale of the program's data
         (the largest coefficient of its strict blocks, :meth:`Solution.margin_threshold
         <krasovskii.lmi.solve.Solution.margin_threshold>`; s >= 1 here, since S > 0 and
@@ -58,21 +57,24 @@ class StabilityTest:
     (True, False)
     """
 
-    def __init__(self, system: DelaySystem, *, solver: str = DEFAULT_SOLVER,
-                 engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL, options=None,
-                 degree: int = 0):
+    def __init__(self, system: DelaySystem, *, solver=None, engine: str = None,
+                 margin_tol: float = None, options=None, degree: int = 0):
         if not isinstance(system, DelaySystem):
             from ..errors import ValidationError
             raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
+        opts = SolverOptions.parse(solver)
+        if engine is not None or margin_tol is not None or options is not None:
+            opts = SolverOptions(opts.name, opts.settings if options is None else options,
+                                 opts.engine if engine is None else engine,
+                                 opts.margin_tol if margin_tol is None else margin_tol)
         self.system = system
         self.degree = as_degree(degree, allow_auto=False)
         self.program = stability_program(augmented_system(system, self.degree))
         check_program_size(self.program, self.degree)
-        self.solver = Solver(self.program, solver=solver, engine=engine, options=options,
-                             reuse=True)
-        self.margin_tol = as_positive(margin_tol, "margin_tol")
-        self._args = {"solver": self.solver.solver, "engine": engine, "margin_tol": margin_tol,
-                      "options": options, "degree": self.degree}
+        self.solver = Solver(self.program, reuse=True, **opts.keywords)
+        self.options = opts
+        self.margin_tol = opts.margin_tol
+        self._args = {"solver": opts, "degree": self.degree}
 
     # Thread-safe: the only state is the Solver, whose compiled engines are per thread.
     # Pickled as its system and arguments (the program's builders are closures): the copy
@@ -90,7 +92,10 @@ class StabilityTest:
     def __call__(self, r: float, *, data: dict = None) -> AnalysisResult:
         """The LMIs (49), (52) at ``r``; ``data``: the window data of ``r`` at this degree
         when the caller has them already (a sweep's certificate re-check)."""
-        r = check_delay(r)
+        return self._solve(check_delay(r), data)
+
+    def _solve(self, r: float, data: dict = None) -> AnalysisResult:
+        """:meth:`__call__` at a delay already validated (:func:`analyze_stability`)."""
         try:
             if data is None:
                 data = window_data(self.system, r, degree=self.degree).as_dict()
@@ -144,19 +149,37 @@ def _tolerance_words(sol, rel_tol) -> str:
             f"{sol.margin_threshold(rel_tol):.3g}")
 
 
-def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SOLVER,
-                      engine: str = "auto", margin_tol: float = DEFAULT_MARGIN_TOL,
-                      options=None, check: bool = True, degree=0,
-                      max_degree: int = MAX_AUTO_DEGREE,
-                      time_budget: float = None, prove: bool = False,
-                      literals=None) -> AnalysisResult:
+def analyze_stability(system, r: float = None, *, solver=None, degree=0, prove=False,
+                      check: bool = True) -> AnalysisResult:
     """Decide the stability LMIs (49) + (52) of ``system`` at delay ``r``.
 
     Parameters
     ----------
-    solver : str
-        An installed solver with the PSD cone (checked first: see
-        :func:`~krasovskii.lmi.solve.check_solver`).
+    system : DelaySystem or Problem
+        The system, or a :class:`~krasovskii.tasks.options.Problem` (a system file's
+        ``.problem``: its exact literals serve ``prove``, its delay a missing ``r``).
+    r : float, optional
+        The delay r > 0 (validated here, once); default the problem's delay.
+    solver : SolverOptions or str, optional
+        The solver, its settings, engine and relative margin tolerance
+        (:class:`~krasovskii.tasks.options.SolverOptions`; a name such as ``"SCS"``: the
+        defaults with that solver).  An installed solver with the PSD cone (checked first:
+        see :func:`~krasovskii.lmi.solve.check_solver`).
+    degree : DegreePolicy, int or "auto"
+        The Legendre degree of the functional (see :class:`StabilityTest` and
+        :class:`~krasovskii.tasks.options.DegreePolicy`).  ``"auto"``: d = 0, 1, 2, ...
+        until the certificate holds, up to the policy's ``max_degree`` or until its
+        ``time_budget`` seconds are spent; the result reports the degree used and the
+        degrees tried.  An LMI can only prove: at the cap the answer is "not certified
+        up to degree d", never "unstable".
+    prove : bool or ProofOptions
+        Also give a proved verdict (``result.proof``, a
+        :class:`~krasovskii.proofs.StabilityProof`): "proved stable" (the certificate
+        re-checked in ball arithmetic on the exact model), "proved unstable" (a validated
+        root with a positive real part; with ``degree="auto"`` it is looked for first and
+        settles the question before any LMI of higher degree is tried) or "undecided".
+        The exact model is the :class:`~krasovskii.tasks.options.ProofOptions`'
+        ``literals``, else the problem's, else every float read as the decimal it spells.
     check : bool
         Also compute the spectral abscissa (the independent judge,
         :func:`~krasovskii.tasks.checks.spectral_check`).  A feasible LMI with a *known*
@@ -164,44 +187,38 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
         contradict the theorem: the verdict is then "inconclusive" and the message says
         so.  An unknown spectrum (NaN) is never a contradiction; the message says why it
         is unknown.
-    degree : int or "auto"
-        The Legendre degree of the functional (see :class:`StabilityTest`).  ``"auto"``:
-        d = 0, 1, 2, ... until the certificate holds, up to ``max_degree`` or until
-        ``time_budget`` seconds are spent; the result reports the degree used and the
-        degrees tried.  An LMI can only prove: at the cap the answer is "not certified
-        up to degree d", never "unstable".
-    prove : bool
-        Also give a proved verdict (``result.proof``, a
-        :class:`~krasovskii.proofs.StabilityProof`): "proved stable" (the certificate
-        re-checked in ball arithmetic on the exact model), "proved unstable" (a validated
-        root with a positive real part; with ``degree="auto"`` it is looked for first and
-        settles the question before any LMI of higher degree is tried) or "undecided".
-    literals : dict or ExactSystem, optional
-        The exact model for ``prove``: a system file's ``SystemFile.literals`` (by
-        default every float is read as the decimal it spells).
 
     Returns
     -------
     AnalysisResult
-        ``feasible`` is True only when the margin t* > ``margin_tol`` and every block,
-        rebuilt in float64 from the solver's variables, holds (its eigenvalues checked).
+        ``feasible`` is True only when the margin t* > the margin tolerance and every
+        block, rebuilt in float64 from the solver's variables, holds (its eigenvalues
+        checked).
     """
-    kw = dict(solver=solver, engine=engine, margin_tol=margin_tol, options=options)
-    degree = as_degree(degree)
+    system, r, _, _, literals = unpack(system, r)
+    opts = SolverOptions.parse(solver)
+    policy = DegreePolicy.parse(degree)
+    proof = ProofOptions.parse(prove, literals)
+    return _analyze(system, r, opts, policy, proof, check)
+
+
+def _analyze(system, r, opts: SolverOptions, policy: DegreePolicy, proof: ProofOptions,
+             check: bool) -> AnalysisResult:
+    """:func:`analyze_stability` on validated arguments and option objects."""
     early = None
-    if prove and degree == "auto":  # a validated unstable root settles it at once
+    if proof.prove and policy.auto:  # a validated unstable root settles it at once
         from ..proofs import prove_instability
-        early = prove_instability(system, r, literals=literals)
+        early = prove_instability(system, r, literals=proof.literals)
     if early is not None:
-        res = replace(compiled_test(system, 0, **kw)(r), degrees_tried=(0,), proof=early)
-    elif degree == "auto":
-        res = _auto_degree(system, r, as_degree(max_degree, "max_degree", allow_auto=False),
-                           time_budget, kw)
+        res = replace(compiled_test(system, 0, opts)._solve(r), degrees_tried=(0,),
+                      proof=early)
+    elif policy.auto:
+        res = _auto_degree(system, r, policy, opts)
     else:
-        res = compiled_test(system, degree, **kw)(r)
-    if prove and early is None:
+        res = compiled_test(system, policy.degree, opts)._solve(r)
+    if proof.prove and early is None:
         from ..proofs import prove_stability
-        res = replace(res, proof=prove_stability(system, res.r, res, literals=literals))
+        res = replace(res, proof=prove_stability(system, res.r, res, literals=proof.literals))
     if not check:
         return res
     spec = spectral_check(system, res.r)
@@ -218,15 +235,15 @@ def analyze_stability(system: DelaySystem, r: float, *, solver: str = DEFAULT_SO
     return replace(res, spectral_abscissa=spec.abscissa)
 
 
-def _auto_degree(system, r, max_degree, time_budget, kw):
-    r = check_delay(r)
-    degrees = auto_degrees(system, max_degree)
+def _auto_degree(system, r, policy: DegreePolicy, opts: SolverOptions):
+    degrees = auto_degrees(system, policy.max_degree)
+    time_budget = policy.time_budget
     # the largest program must fit the documented limits before any work starts
-    compiled_test(system, degrees[-1], **kw)
+    compiled_test(system, degrees[-1], opts)
     t0 = time.perf_counter()
     tried, res = [], None
     for d in degrees:
-        res = compiled_test(system, d, **kw)(r)
+        res = compiled_test(system, d, opts)._solve(r)
         tried.append(d)
         if res.feasible:  # wall time: every degree tried, not only the last
             return replace(res, degrees_tried=tuple(tried),
@@ -244,19 +261,18 @@ def _auto_degree(system, r, max_degree, time_budget, kw):
 _COMPILED = threading.local()
 
 
-def compiled_test(system: DelaySystem, degree: int, **kw) -> StabilityTest:
+def compiled_test(system: DelaySystem, degree: int,
+                  opts: SolverOptions = None) -> StabilityTest:
     """The :class:`StabilityTest` of ``system`` at ``degree``, compiled once per thread.
 
     :func:`analyze_stability` called in a loop (a delay at a time, or degree after degree)
     reuses the compiled program and its data-update path instead of recompiling.  The
     cache is local to the calling thread (a compiled solver is not shared between
-    threads) and holds the system weakly; options that are not hashable bypass it.
+    threads) and holds the system weakly; keyed by the degree and the
+    :class:`~krasovskii.tasks.options.SolverOptions`.
     """
-    try:
-        key = (int(degree), tuple(sorted(kw.items(), key=lambda kv: kv[0])))
-        hash(key)
-    except TypeError:
-        return StabilityTest(system, degree=degree, **kw)
+    opts = SolverOptions.parse(opts)
+    key = (int(degree), opts)
     cache = getattr(_COMPILED, "tests", None)
     if cache is None:
         cache = _COMPILED.tests = weakref.WeakKeyDictionary()
@@ -265,5 +281,5 @@ def compiled_test(system: DelaySystem, degree: int, **kw) -> StabilityTest:
     if test is None:
         if len(per_system) > 16:
             per_system.clear()
-        test = per_system[key] = StabilityTest(system, degree=degree, **kw)
+        test = per_system[key] = StabilityTest(system, degree=degree, solver=opts)
     return test

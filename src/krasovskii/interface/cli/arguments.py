@@ -30,7 +30,8 @@ from .outputs import (PLOT_FORMATS, check_output, check_outputs,  # noqa: E402,F
 #: what the commands import from here (``CLIError`` and the output checks re-exported)
 __all__ = ["CLIError", "PLOT_FORMATS", "check_output", "check_outputs", "check_store", "wrote",
            "Parser", "number", "positive", "finite", "count", "degree", "add_degree",
-           "max_degree", "json_matrix", "floats", "FILE_HELP", "add_common",
+           "max_degree", "degree_policy", "solver_options", "json_matrix", "floats",
+           "FILE_HELP", "add_common",
            "add_output_options", "bundled_examples", "resolve_system_file", "load", "delay",
            "GAIN_FILE_FORMAT", "add_gain", "gain", "closed_loop", "progress", "add_prove"]
 
@@ -104,6 +105,22 @@ def max_degree(args):
     v = MAX_AUTO_DEGREE if v is None else v
     limits.check("lmi_degree", v, "--max-degree")
     return v
+
+
+def degree_policy(args):
+    """The :class:`~krasovskii.tasks.options.DegreePolicy` of ``--degree``,
+    ``--max-degree`` and ``--time-budget`` (built once per command; the flags checked by
+    :func:`max_degree`)."""
+    from ...tasks.options import DegreePolicy
+    return DegreePolicy(getattr(args, "degree", 0), max_degree(args),
+                        getattr(args, "time_budget", None))
+
+
+def solver_options(args):
+    """The :class:`~krasovskii.tasks.options.SolverOptions` of ``--solver`` (built once per
+    command)."""
+    from ...tasks.options import SolverOptions
+    return SolverOptions.parse(getattr(args, "solver", None))
 
 
 def json_matrix(text):

@@ -1,7 +1,7 @@
 """``krasovskii stability``: the LMIs (49)+(52) at one delay, open or closed loop."""
 
 from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
-                         delay, load, max_degree)
+                         degree_policy, delay, load, solver_options)
 from ._common import answer, lmi_sufficient_only, proof_model
 
 
@@ -17,13 +17,14 @@ def register(sub):
 
 
 def run(args):
+    from ....tasks.options import ProofOptions
     from ....tasks.stability import analyze_stability
     check_outputs(args)
     sf = load(args)
     system, g = closed_loop(args, sf)
-    res = analyze_stability(system, delay(args, sf, g), solver=args.solver, degree=args.degree,
-                            max_degree=max_degree(args), time_budget=args.time_budget,
-                            prove=args.prove, literals=proof_model(args, sf, g))
+    res = analyze_stability(system, delay(args, sf, g), solver=solver_options(args),
+                            degree=degree_policy(args),
+                            prove=ProofOptions(bool(args.prove), proof_model(args, sf, g)))
     payload, text = answer(res, g)
     a = res.spectral_abscissa
     if not res.feasible and a is not None and a < 0:
