@@ -48,3 +48,14 @@ def test_validated_unstable_needs_a_proved_root():
     res = kr.spectrum(sys, r, count=3, validate=True)
     assert res.verdict == "unstable"
     assert res.abscissa > 0
+
+
+def test_a_root_exactly_at_zero_is_not_validated_unstable():
+    """x' = -x + x(t - 1): s = 0 is a root exactly (det Delta(0) = 1 - 1 = 0, checked in
+    mpmath, and the simple root's derivative 1 + r = 2 != 0); neither "stable" nor
+    "unstable" is true, the float candidate (~ +4e-17) had been called validated-unstable."""
+    with mp.workdps(40):
+        assert mp.mpf(0) + 1 - mp.exp(0) == 0
+    res = kr.spectrum(kr.DelaySystem(A1=[[-1.0]], A2=[[1.0]]), 1.0, count=2, validate=True)
+    assert res.verdict == "unknown"
+    assert abs(res.abscissa) <= 1e-14
