@@ -345,8 +345,7 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     crossings, extra = None, {}
     if isinstance(judge, LMIJudge):
         from .crossing_sweep import cut_by_crossings
-        intervals, crossings, extra = cut_by_crossings(judge.system, a, b, tol, intervals,
-                                                         progress=progress)
+        intervals, crossings, extra = cut_by_crossings(judge.system, a, b, tol, intervals, progress)
     proofs = _prove_intervals(judge, intervals, literals) if prove else None
     wall = time.perf_counter() - t0
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
