@@ -6,6 +6,7 @@ from dataclasses import replace
 
 from krasovskii import DelaySystem
 from krasovskii.tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
+from krasovskii.tasks.options import SolverOptions
 from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.paper import EXAMPLE_4_2_1
 from krasovskii.tasks.results import Verdict
@@ -63,8 +64,8 @@ def test_fixed_gamma_and_passivity_verdicts():
 
 def test_engines_agree_on_gamma(s421):
     cl = s421.closed_loop(EXAMPLE_4_2_1["K_paper"])
-    g1 = analyze_dissipativity(cl, 1.0, engine="direct").gamma
-    g2 = analyze_dissipativity(cl, 1.0, engine="cvxpy").gamma
+    g1 = analyze_dissipativity(cl, 1.0, solver=SolverOptions(engine="direct")).gamma
+    g2 = analyze_dissipativity(cl, 1.0, solver=SolverOptions(engine="cvxpy")).gamma
     assert g1 == pytest.approx(g2, rel=1e-4)
 
 

@@ -38,7 +38,7 @@ OLD_FLAT_PATHS = ["expressions", "basis", "kernels", "system", "supply", "uncert
 #: a name not listed lacks its sections.
 KNOWN_DOC_GAPS = {
     "DissipativityResult", "HierarchyRow", "LMIJudge", "SpectralJudge", "SpectralVerdict",
-    "Uncertainty", "analyze_robust_dissipativity", "closed_loop_model", "exact_system",
+    "Uncertainty", "closed_loop_model", "exact_system",
     "margin_hierarchy", "prove_design", "prove_instability", "prove_stability",
     "prove_windows",
 }
@@ -46,7 +46,6 @@ KNOWN_DOC_GAPS = {
 #: public functions that take more than ten parameters today (issue 16: option objects
 #: will bring each to ten or fewer); no other public function may exceed ten
 KNOWN_OVER_TEN = {
-    "analyze_dissipativity", "analyze_robust_dissipativity",
     "monte_carlo", "plot_disturbance_response", "prove_design", "prove_interval",
     "simulate", "stability_chart", "synthesize", "system_from_kernels",
 }
@@ -75,7 +74,7 @@ def test_every_public_name_resolves_and_is_listed_once():
 
 @pytest.mark.parametrize("name", ["DelaySystem", "KernelBasis", "SupplyRate", "Uncertainty",
                                   "system_from_kernels", "analyze_stability",
-                                  "analyze_dissipativity", "analyze_robust_dissipativity",
+                                 
                                   "synthesize", "stability_intervals", "certify_windows",
                                   "LMIJudge", "SpectralJudge", "spectrum", "spectral_abscissa",
                                   "spectral_verdict", "characteristic_matrix", "l2_gain",

@@ -104,14 +104,13 @@ class GammaTask:
     time_budget: object = None
 
     def __call__(self):
-        from ..lmi.augmented import MAX_AUTO_DEGREE
         from ..model.supply import SupplyRate
         from ..tasks.dissipativity import analyze_robust_dissipativity
+        from ..tasks.options import DegreePolicy
         res = analyze_robust_dissipativity(
             self.system, self.r, self.uncertainty, K=self.K, supply=SupplyRate.l2_gain(),
-            solver=self.solver, degree=self.degree,
-            max_degree=MAX_AUTO_DEGREE if self.max_degree is None else self.max_degree,
-            time_budget=self.time_budget)
+            solver=self.solver,
+            degree=DegreePolicy(self.degree, self.max_degree, self.time_budget))
         gamma = res.gamma if (res.certified and res.gamma is not None) else math.nan
         return {"kind": "gamma", "gamma": gamma, "degree": int(res.degree),
                 "nominal": math.nan if res.l2_gain is None else res.l2_gain}

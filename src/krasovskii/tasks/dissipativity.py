@@ -10,17 +10,17 @@ from dataclasses import replace
 
 from .._validate import as_matrix
 from ..errors import KrasovskiiError, SolverFailure
-from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
+from ..lmi.augmented import augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
-from .checks import check_delay, gain_check, spectral_check
+from .checks import gain_check, spectral_check
 from .degree import check_program_size
 from .floors import gamma_floor
+from .options import DegreePolicy, ProofOptions, SolverOptions, unpack
 from .results import DissipativityResult, Verdict
-from ..lmi.solve import DEFAULT_SOLVER, MARGIN_REL_TOL, Solver, SolverStatus, check_solver
+from ..lmi.solve import DEFAULT_SOLVER, MARGIN_REL_TOL, Solver, SolverStatus
 from ..model.supply import SupplyRate
-from ..model.system import DelaySystem
 
 __all__ = ["analyze_dissipativity", "analyze_robust_dissipativity", "result_from_solution",
            "solve_certified"]
@@ -191,39 +191,42 @@ def _proved(res, system, r, solved, supply, literals, **kw):
         system, r, program, sol, supply, data=data, T=T, literals=literals, **kw))
 
 
-def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
-                          solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                          options=None, check: bool = True, degree=0,
-                          max_degree: int = MAX_AUTO_DEGREE,
-                          time_budget: Optional[float] = None, prove: bool = False,
-                          literals=None) -> DissipativityResult:
+def analyze_dissipativity(system, r: float = None, *, supply: Optional[SupplyRate] = None,
+                          solver=None, degree=0, prove=False,
+                          check: bool = True) -> DissipativityResult:
     """Dissipativity of ``system`` at delay ``r`` by (33) + (49) (Remark 3).
 
     Parameters
     ----------
-    system : DelaySystem
-        Open loop, or ``system.closed_loop(K)``.
+    system : DelaySystem or Problem
+        Open loop, or ``system.closed_loop(K)``; or a
+        :class:`~krasovskii.tasks.options.Problem` (its supply, literals and delay fill
+        in what is not given).
+    r : float, optional
+        The delay r > 0 (validated here, once); default the problem's delay.
     supply : SupplyRate, optional
-        Default: L2 gain with gamma minimised.
-    solver : str
-        An installed solver with the PSD cone (checked first).
+        Default: the problem's, else L2 gain with gamma minimised.
+    solver : SolverOptions or str, optional
+        The solver and its settings (:class:`~krasovskii.tasks.options.SolverOptions`;
+        a name: the defaults with that solver).
     check : bool
         Also compute the spectral abscissa and, for a stable system with an output, the
         true L2 gain sup_w sigma_max(G(iw)) (independent judges of the verdict).  A
         system whose abscissa is known to be >= 0 gets the verdict "infeasible" with the
         message "unstable: no finite gamma" (the LMIs imply stability); unknown judges are
         reported with their reason, never as a contradiction.
-    degree : int or "auto"
+    degree : DegreePolicy, int or "auto"
         The Legendre degree of the functional (:mod:`krasovskii.lmi.augmented`; 0 is the
-        paper's).  ``"auto"``: 0, 1, ... until gamma reaches its floor sigma_max(D2)
-        within 0.1 %, stops improving, ``max_degree`` or ``time_budget`` seconds (for a
-        fixed supply: until certified).
-    prove : bool
+        paper's; :class:`~krasovskii.tasks.options.DegreePolicy`).  ``"auto"``: 0, 1,
+        ... until gamma reaches its floor sigma_max(D2) within 0.1 %, stops improving,
+        the policy's ``max_degree`` or ``time_budget`` seconds (for a fixed supply: until
+        certified).
+    prove : bool or ProofOptions
         Re-check the certificate of the degree used in ball arithmetic on the exact model
         (``result.proof``, a :class:`~krasovskii.proofs.GainProof`: "gamma is an upper
-        bound on the L2 gain").
-    literals : dict or ExactSystem, optional
-        The exact model for ``prove`` (``SystemFile.literals``, or an exact closed loop).
+        bound on the L2 gain").  The exact model: the
+        :class:`~krasovskii.tasks.options.ProofOptions`' ``literals`` (a system file's,
+        or an exact closed loop), else the problem's.
 
     Returns
     -------
@@ -231,8 +234,9 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         ``gamma`` is the smallest certified L2 gain bound (L2 supply), ``certified`` whether
         every block re-checked in float64; ``gamma_floor`` = sigma_max(D2) for L2 supplies.
     """
-    r = check_delay(r)
-    solver = check_solver(solver)
+    system, r, supply, _, literals = unpack(system, r, supply=supply)
+    opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
+    proof = ProofOptions.parse(prove, literals)
     supply = supply or SupplyRate.l2_gain()
     floor = gamma_floor(system, supply)
     solved = {}  # degree -> (program, solution, data, T), for the proof
@@ -252,40 +256,62 @@ def analyze_dissipativity(system: DelaySystem, r: float, *, supply: Optional[Sup
         try:
             program, sol, _ = solve_certified(
                 lambda sup, bound: dissipativity_program(lsys, sup, margin_bound=bound),
-                supply, data, solver=solver, engine=engine, options=options)
+                supply, data, **opts.keywords)
         except SolverFailure as exc:
             return replace(_failure(program, r, supply, exc, "(33), (49)"), degree=d)
         solved[d] = (program, sol, data, wd.T)
         return replace(result_from_solution(sol, program, r, supply, equations="(33), (49)"),
                        degree=d, degrees_tried=(d,))
 
-    res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
+    res = _run_degrees(run_at, system, policy, floor)
     res = replace(res, gamma_floor=floor)
-    if prove:
-        res = _proved(res, system, r, solved.get(res.degree), supply, literals)
+    if proof.prove:
+        res = _proved(res, system, r, solved.get(res.degree), supply, proof.literals)
     return _with_checks(res, system, r) if check else res
 
 
-def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, K=None,
-                                 supply: Optional[SupplyRate] = None,
-                                 solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                                 options=None, check: bool = True, degree=0,
-                                 max_degree: int = MAX_AUTO_DEGREE,
-                                 time_budget: Optional[float] = None,
-                                 multipliers: str = "block", prove: bool = False,
-                                 literals=None) -> DissipativityResult:
+def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K=None,
+                                 supply: Optional[SupplyRate] = None, solver=None, degree=0,
+                                 multipliers: str = "block", prove=False,
+                                 check: bool = True) -> DissipativityResult:
     """Robust dissipativity of the closed loop under u = K x for every Delta in (56):
-    Remark 9, (67)-(68) with Lemma 6 (59).  ``system`` is the open loop.
+    Remark 9, (67)-(68) with Lemma 6 (59).
 
-    ``multipliers``: ``"block"`` (default) one kappa_i per uncertainty block (Lemma 6
-    block by block), ``"single"`` the paper's one kappa.  ``degree`` as in
-    :func:`analyze_dissipativity`; the floor is the worst admissible feedthrough as
-    omega -> infinity (:func:`~krasovskii.tasks.floors.robust_feedthrough_floor`).
-    ``prove`` and ``literals`` as in :func:`analyze_dissipativity` (the exact closed loop
-    is closed with the binary value of K).
+    Parameters
+    ----------
+    system : DelaySystem or Problem
+        The open loop, or a :class:`~krasovskii.tasks.options.Problem` (its uncertainty,
+        supply, literals and delay fill in what is not given).
+    r : float, optional
+        The delay (validated here, once); default the problem's delay.
+    uncertainty : Uncertainty, optional
+        The admissible set (56); default the problem's (required).
+    K : array_like, optional
+        The gain, p x n (default zero).
+    supply : SupplyRate, optional
+        Default: the problem's, else L2 gain with gamma minimised.
+    solver, degree, prove, check
+        As in :func:`analyze_dissipativity`; the floor of ``degree="auto"`` is the worst
+        admissible feedthrough as omega -> infinity
+        (:func:`~krasovskii.tasks.floors.robust_feedthrough_floor`); the exact closed loop
+        of ``prove`` is closed with the binary value of K.
+    multipliers : {"block", "single"}
+        ``"block"`` (default) one kappa_i per uncertainty block (Lemma 6 block by block),
+        ``"single"`` the paper's one kappa.
+
+    Returns
+    -------
+    DissipativityResult
+        As :func:`analyze_dissipativity`, for every admissible Delta; the judges check
+        the nominal closed loop.
     """
-    r = check_delay(r)
-    solver = check_solver(solver)
+    system, r, supply, uncertainty, literals = unpack(system, r, supply=supply,
+                                                      uncertainty=uncertainty)
+    if uncertainty is None:
+        from ..errors import ValidationError
+        raise ValidationError("uncertainty: expected an Uncertainty (the problem has none)")
+    opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
+    proof = ProofOptions.parse(prove, literals)
     supply = supply or SupplyRate.l2_gain()
     if K is None:
         K = np.zeros((system.p, system.n))
@@ -312,7 +338,7 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
                 lambda sup, bound: robust_analysis_program(lsys, sup, uncertainty, K,
                                                            margin_bound=bound,
                                                            multipliers=multipliers),
-                supply, data, solver=solver, engine=engine, options=options)
+                supply, data, **opts.keywords)
         except SolverFailure as exc:
             return replace(_failure(program, r, supply, exc, "(49), (67), (59)"), degree=d)
         solved[d] = (program, sol, data, wd.T)
@@ -320,24 +346,24 @@ def analyze_robust_dissipativity(system: DelaySystem, r: float, uncertainty, *, 
                                             equations="(49), (67), (59)"),
                        degree=d, degrees_tried=(d,))
 
-    res = _run_degrees(run_at, system, degree, max_degree, time_budget, floor)
+    res = _run_degrees(run_at, system, policy, floor)
     res = replace(res, gamma_floor=floor)
-    if prove:
-        res = _proved(res, system, r, solved.get(res.degree), supply, literals, K=K,
+    if proof.prove:
+        res = _proved(res, system, r, solved.get(res.degree), supply, proof.literals, K=K,
                       uncertainty=uncertainty)
     # the nominal closed loop is one member of the set: its roots and gain must comply
     return _with_checks(res, system.closed_loop(K), r, robust=True) if check else res
 
 
-def _run_degrees(run_at, system, degree, max_degree, time_budget, floor):
+def _run_degrees(run_at, system, policy: DegreePolicy, floor):
     """One degree, or ``"auto"`` through :func:`~krasovskii.tasks.degree.auto_gamma`."""
-    degree = as_degree(degree)
-    if degree != "auto":
-        return run_at(degree)
+    if not policy.auto:
+        return run_at(policy.degree)
     from .degree import auto_gamma
     from .degree import auto_degrees
-    degrees = auto_degrees(system, as_degree(max_degree, "max_degree", allow_auto=False))
-    best, tried, history = auto_gamma(run_at, degrees, floor=floor, time_budget=time_budget)
+    degrees = auto_degrees(system, policy.max_degree)
+    best, tried, history = auto_gamma(run_at, degrees, floor=floor,
+                                      time_budget=policy.time_budget)
     msg = best.message
     if not best.certified:
         msg = (f"not certified up to degree {tried[-1]} (degrees tried {tried}); the LMIs can "

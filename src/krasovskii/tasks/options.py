@@ -203,7 +203,7 @@ class ProofOptions:
         if not isinstance(self.prove, bool):
             raise ValidationError(f"prove: expected True or False, got {self.prove!r}")
         lit = self.literals
-        if lit is not None and not isinstance(lit, dict) and not hasattr(lit, "A1"):
+        if lit is not None and not isinstance(lit, dict) and not hasattr(lit, "mats"):
             raise ValidationError(f"literals: expected a dict of exact literals or an "
                                   f"ExactSystem, got {type(lit).__name__}")
 

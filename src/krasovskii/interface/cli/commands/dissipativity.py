@@ -1,7 +1,7 @@
 """``krasovskii dissipativity``: the LMIs (33)+(49) of a system or a closed loop."""
 
 from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
-                         delay, load, max_degree)
+                         degree_policy, delay, load, solver_options)
 from ._common import answer, proof_model
 
 
@@ -18,12 +18,12 @@ def register(sub):
 
 def run(args):
     from ....tasks.dissipativity import analyze_dissipativity
+    from ....tasks.options import ProofOptions
     check_outputs(args)
     sf = load(args)
     system, g = closed_loop(args, sf)
     res = analyze_dissipativity(system, delay(args, sf, g), supply=sf.supply,
-                                solver=args.solver, degree=args.degree,
-                                max_degree=max_degree(args), time_budget=args.time_budget,
-                                prove=args.prove, literals=proof_model(args, sf, g))
+                                solver=solver_options(args), degree=degree_policy(args),
+                                prove=ProofOptions(bool(args.prove), proof_model(args, sf, g)))
     payload, text = answer(res, g)
     return payload, text
