@@ -24,8 +24,8 @@ import argparse
 import time
 
 from krasovskii import (LMIJudge, StabilityTest, certify_windows, example_path, paper,
-                        prove_design, read_system_file, spectrum, stability_intervals, synthesize,
-                        validate_roots)
+                        Problem, prove_design, read_system_file, spectrum, stability_intervals,
+                        synthesize, validate_roots)
 from krasovskii.lmi.data import window_data
 from krasovskii.proofs import (ProofContext, characteristic_data, exact_system, prove_program,
                                prove_stability)
@@ -79,8 +79,8 @@ def main():
                      f"{max(e.radius for e in enc):.1e}"))
     for name, robust in (("example_4_2_1", False), ("example_4_2_2", True)):
         sf = read_system_file(example_path(name))
-        syn = synthesize(sf.system, 1.0, supply=sf.supply,
-                         uncertainty=sf.uncertainty if robust else None)
+        syn = synthesize(Problem(sf.system, supply=sf.supply,
+                                 uncertainty=sf.uncertainty if robust else None), 1.0)
         t_syn = syn.wall_time_s
         t_g, gp = best(lambda: prove_design(sf.system, 1.0, syn.K, syn.gamma, supply=sf.supply,
                                             uncertainty=sf.uncertainty if robust else None,

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from krasovskii.interface.cli import build_parser, main
+from krasovskii.tasks.options import TuningOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 K_PAPER = "[[1.7839, -6.3792]]"
@@ -210,7 +211,8 @@ def test_tuning_shows_progress(monkeypatch):
     tty = _TTY()
     monkeypatch.setattr(sys, "stderr", tty)
     sf = read_system_file(example_path("example_4_2_1"))
-    synthesize(sf.system, 1.0, tune=True, tune_budget=4, rounds=1, progress=True, check=False)
+    synthesize(sf.system, 1.0, tune=TuningOptions(budget=4, rounds=1), progress=True,
+               check=False)
     assert "tuning" in tty.getvalue() and "solve" in tty.getvalue()
 
 

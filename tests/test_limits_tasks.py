@@ -31,6 +31,7 @@ from krasovskii.tasks.results import Verdict
 from krasovskii.tasks.stability import StabilityTest, analyze_stability
 from krasovskii.tasks.sweep import (LMIJudge, SpectralJudge, _bisect, make_judge,
                                     stability_intervals)
+from krasovskii.tasks.options import TuningOptions
 from krasovskii.tasks.synthesis import Designer, _gamma_of, synthesize
 from krasovskii.tasks.tuning import _kernel_integrals
 
@@ -438,7 +439,7 @@ def test_dissipativity_of_an_unstable_plant_has_no_finite_gamma(s421):
 ])
 def test_tuning_factors_that_can_never_work_are_refused(s421, kw, start):
     with pytest.raises(ValidationError) as e:
-        synthesize(s421, 1.0, **kw)
+        synthesize(s421, 1.0, tune=TuningOptions(search=False, **kw))
     assert _one_line(e.value).startswith(start)
 
 

@@ -11,6 +11,7 @@ from krasovskii.lmi.data import window_data
 from krasovskii.tasks.results import Verdict
 from krasovskii.tasks.stability import analyze_stability
 from krasovskii.model.supply import SupplyRate
+from krasovskii.tasks.options import Problem
 from krasovskii.tasks.synthesis import synthesize
 
 
@@ -36,7 +37,7 @@ def test_gamma_minimisation_is_certified_after_back_off():
 
 def test_fixed_gamma_l2_design_reports_its_gamma_and_is_checked():
     s = read_system_file(example_path("example_4_2_1")).system
-    res = synthesize(s, 1.0, supply=SupplyRate.l2_gain(0.5))
+    res = synthesize(Problem(s, supply=SupplyRate.l2_gain(0.5)), 1.0)
     assert res.gamma == 0.5 and res.gamma_design == 0.5 and res.certified
     assert res.closed_loop_l2_gain < 0.5
 

@@ -11,6 +11,7 @@ from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
 from krasovskii.tasks.results import Verdict
 from krasovskii.judges.spectrum import spectral_abscissa
 from krasovskii.model.supply import SupplyRate
+from krasovskii.tasks.options import Problem, TuningOptions
 from krasovskii.tasks.synthesis import synthesize
 
 
@@ -31,7 +32,8 @@ def design421(s421):
 
 @pytest.fixture(scope="module")
 def design422(f422):  # the paper's Theorem 2: one multiplier kappa_2 for all blocks
-    return synthesize(f422.system, 1.0, uncertainty=f422.uncertainty, multipliers="single")
+    return synthesize(f422.system, 1.0, uncertainty=f422.uncertainty,
+                      tune=TuningOptions(search=False, multipliers="single"))
 
 
 def test_theorem1_reproduces_example_4_2_1(s421, design421):
@@ -71,7 +73,7 @@ def test_l2_gain_floor_and_tuning_beyond_the_paper(s421):
     # no controller can beat sigma_max(D2): the closed loop tends to D2 as w -> infinity
     floor = np.linalg.norm(s421.D2, 2)
     assert floor == pytest.approx(EXAMPLE_4_2_1["sigma_max_D2"], abs=1e-4)
-    res = synthesize(s421, 1.0, tune=True, tune_budget=20, rounds=2)
+    res = synthesize(s421, 1.0, tune=TuningOptions(budget=20, rounds=2))
     assert res.certified
     assert res.closed_loop_l2_gain >= floor - 1e-9
     assert res.gamma >= res.closed_loop_l2_gain
@@ -80,11 +82,12 @@ def test_l2_gain_floor_and_tuning_beyond_the_paper(s421):
 
 
 def test_explicit_tuning_factors_and_eps_validation(s421):
-    res = synthesize(s421, 1.0, eta1=1.0, eta2=0.1, eps=[0.0, 0.0, 0.0], check=False)
+    res = synthesize(s421, 1.0, tune=TuningOptions(False, 1.0, 0.1, [0.0, 0.0, 0.0]),
+                     check=False)
     assert res.verdict == Verdict.FEASIBLE
     from krasovskii.errors import ValidationError
     with pytest.raises(ValidationError, match="eps: expected 3 values"):
-        synthesize(s421, 1.0, eps=[0.1, 0.2])
+        synthesize(s421, 1.0, tune=TuningOptions(False, eps=[0.1, 0.2]))
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +104,7 @@ def _passive_on_grid(system, K, r):
 
 
 def test_passivity_design_is_rechecked(square_system):
-    res = synthesize(square_system, 1.0, supply=SupplyRate.passivity())
+    res = synthesize(Problem(square_system, supply=SupplyRate.passivity()), 1.0)
     assert res.verdict == Verdict.FEASIBLE and res.certified and res.gamma is None
     assert res.closed_loop_abscissa < 0
     a = analyze_dissipativity(square_system.closed_loop(res.K), 1.0, supply=SupplyRate.passivity())
@@ -111,14 +114,14 @@ def test_passivity_design_is_rechecked(square_system):
 
 
 def test_sector_design_and_infeasible_status(s421, square_system):
-    res = synthesize(square_system, 1.0, supply=SupplyRate.sector(0.0, 5.0))
+    res = synthesize(Problem(square_system, supply=SupplyRate.sector(0.0, 5.0)), 1.0)
     assert res.certified
     assert analyze_dissipativity(square_system.closed_loop(res.K), 1.0,
                                  supply=SupplyRate.sector(0.0, 5.0)).certified
     # sector [-1, 1] means gain <= 1: attainable for 4.2.1
-    res = synthesize(s421, 1.0, supply=SupplyRate.sector(-1.0, 1.0))
+    res = synthesize(Problem(s421, supply=SupplyRate.sector(-1.0, 1.0)), 1.0)
     assert res.certified and l2_gain(s421.closed_loop(res.K), 1.0).gain <= 1.0
     # sector [-0.2, 0.2] means gain <= 0.2 < sigma_max(D2): impossible -> a status, no exception
-    bad = synthesize(s421, 1.0, supply=SupplyRate.sector(-0.2, 0.2))
+    bad = synthesize(Problem(s421, supply=SupplyRate.sector(-0.2, 0.2)), 1.0)
     assert bad.verdict == Verdict.INFEASIBLE and bad.K is None and not bad.certified
     assert bad.to_dict()["certified"] is False

@@ -37,6 +37,7 @@ _LAZY = {
     "SolverOptions": ("tasks.options", "SolverOptions"),
     "DegreePolicy": ("tasks.options", "DegreePolicy"),
     "ProofOptions": ("tasks.options", "ProofOptions"),
+    "TuningOptions": ("tasks.options", "TuningOptions"),
     # ---- tasks: LMIs checked by the judges
     "analyze_stability": ("tasks.stability", "analyze_stability"),
     "StabilityTest": ("tasks.stability", "StabilityTest"),

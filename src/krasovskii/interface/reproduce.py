@@ -233,12 +233,14 @@ def _example_4_2_1(progress, data, quick):
 def _example_4_2_2(progress, data, quick):
     from ..judges.frequency import l2_gain
     from ..judges.spectrum import spectral_abscissa
+    from ..tasks.options import TuningOptions
     from ..tasks.synthesis import synthesize
     ref = paper.EXAMPLE_4_2_2
     sf = read_system_file(example_path(ref["file"]))
     s, unc, r = sf.system, sf.uncertainty, ref["r"]
     _say(progress, "Example 4.2.2: Theorem 2")
-    res = synthesize(s, r, uncertainty=unc, multipliers="single")  # the paper's one kappa
+    res = synthesize(s, r, uncertainty=unc,
+                     tune=TuningOptions(search=False, multipliers="single"))  # the paper's one kappa
     Kp = np.array(ref["K_paper"])
     ap = spectral_abscissa(s.closed_loop(Kp), r)
     rows = [["gamma, Theorem 2", f"{ref['gamma_paper']:.2f}", _fmt(res.gamma_design)],

@@ -104,25 +104,21 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
     return out, tried, history
 
 
-def synthesize_auto(synthesize, designer, system, r, args: dict):
+def synthesize_auto(design_at, designer_at, system, supply, uncertainty, policy):
     """``synthesize(..., degree="auto")``: the whole design (tuning and alternation
     included) at 0, 1, ... through :func:`auto_gamma`, with the design's floor.
-    ``synthesize`` and ``designer`` are :func:`~krasovskii.tasks.synthesis.synthesize` and
-    its ``Designer`` (passed in: this module sits below the synthesis)."""
+
+    ``design_at(d)`` is the design at degree d, ``designer_at(d)`` builds its programs
+    (passed in: this module sits below the synthesis); ``policy`` the
+    :class:`~krasovskii.tasks.options.DegreePolicy` (its cap and time budget)."""
     from dataclasses import replace
 
-    from ..lmi.augmented import as_degree
     from ..model.supply import SupplyRate
     from .floors import gamma_floor
-    kw = {k: v for k, v in args.items()
-          if k not in ("system", "r", "degree", "max_degree", "time_budget")}
-    degrees = auto_degrees(system, as_degree(args["max_degree"], "max_degree",
-                                             allow_auto=False))
+    degrees = auto_degrees(system, policy.max_degree)
     # the largest design must fit the documented limits before any work starts
-    designer(system, r, supply=kw["supply"], uncertainty=kw["uncertainty"],
-             solver=kw["solver"], engine=kw["engine"], options=kw["options"],
-             degree=degrees[-1], multipliers=kw["multipliers"])
-    floor = gamma_floor(system, kw["supply"] or SupplyRate.l2_gain(), kw["uncertainty"])
-    best, tried, history = auto_gamma(lambda d: synthesize(system, r, degree=d, **kw),
-                                      degrees, floor=floor, time_budget=args["time_budget"])
+    designer_at(degrees[-1])
+    floor = gamma_floor(system, supply or SupplyRate.l2_gain(), uncertainty)
+    best, tried, history = auto_gamma(design_at, degrees, floor=floor,
+                                      time_budget=policy.time_budget)
     return replace(best, degrees_tried=tuple(tried), degree_history=tuple(history))

@@ -9,7 +9,6 @@ from typing import Optional
 
 import numpy as np
 
-from .checks import check_delay
 from ..errors import SolverFailure
 from ..lmi.augmented import as_degree, augmented_system
 from ..lmi.data import window_data
@@ -17,7 +16,7 @@ from ..lmi.dissipative import (dissipativity_program, slack_program, theorem1_pr
                               tuning_from_slack)
 from ..lmi.robust import (robust_analysis_program, robust_slack_program, theorem2_program,
                          uncertainty_H_rows)
-from ..lmi.solve import DEFAULT_SOLVER, Solver, SolverStatus, check_solver
+from ..lmi.solve import Solver, SolverStatus
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 from .degree import check_program_size
@@ -38,6 +37,9 @@ class Designer:
         Default: L2 gain, gamma minimised.
     uncertainty : Uncertainty, optional
         Theorem 2 when given, Theorem 1 otherwise.
+    solver : SolverOptions or str, optional
+        The solver, its settings and engine
+        (:class:`~krasovskii.tasks.options.SolverOptions`).
     degree : int
         Legendre degree of the functional (:mod:`krasovskii.lmi.augmented`): every program
         is built from the augmented system, every datum at that degree.
@@ -46,18 +48,19 @@ class Designer:
     """
 
     def __init__(self, system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
-                 uncertainty=None, solver: str = DEFAULT_SOLVER, engine: str = "auto",
-                 options=None, degree: int = 0, multipliers: str = "block"):
+                 uncertainty=None, solver=None, degree: int = 0, multipliers: str = "block"):
+        from .options import SolverOptions
+        opts = SolverOptions.parse(solver)
         self.system = system
-        self.r = check_delay(r)
+        self.r = float(r)  # a delay validated by the caller (synthesize, once)
         self.supply = supply or SupplyRate.l2_gain()
         self.uncertainty = uncertainty
         self.degree, self.multipliers = as_degree(degree, allow_auto=False), multipliers
         self.lmi_system = lsys = augmented_system(system, self.degree)
         self.wd = window_data(system, self.r, degree=self.degree)
         self.base = self.wd.as_dict()
-        kw = dict(solver=solver, engine=engine, options=options)
-        self.solver_name = solver = check_solver(solver)
+        kw = opts.keywords
+        self.solver_name = opts.name
         if uncertainty is None:
             self._design_factory = lambda sup, bound: theorem1_program(lsys, sup, margin_bound=bound)
         else:

@@ -5,7 +5,8 @@ uncertainty, the exact model for proofs, a default delay: what a system file hol
 what the user *chooses* travels as option objects: :class:`SolverOptions` (which SDP
 solver, its settings, the engine, the margin tolerance), :class:`DegreePolicy` (a fixed
 Legendre degree, or ``"auto"`` with its cap and time budget) and :class:`ProofOptions`
-(prove or not, and on which exact model).  Progress is a plain bool.
+(prove or not, and on which exact model) and, for a design, :class:`TuningOptions` (the
+tuning factors of (23), the search and the Lemma 6 multipliers).  Progress is a plain bool.
 
 Each object is a frozen dataclass that validates its fields once, at construction, with
 a one-line library error naming the field (the style of diffrax's ``SaveAt`` and
@@ -25,8 +26,8 @@ from typing import Any, Optional, Union
 from ..errors import ValidationError
 from ..lmi.solve import DEFAULT_SOLVER, MARGIN_REL_TOL, check_solver
 
-__all__ = ["SolverOptions", "DegreePolicy", "ProofOptions", "Problem", "DEFAULT_MARGIN_TOL",
-           "ENGINES"]
+__all__ = ["SolverOptions", "DegreePolicy", "ProofOptions", "TuningOptions", "Problem",
+           "DEFAULT_MARGIN_TOL", "ENGINES"]
 
 #: the relative margin tolerance of the stability LMIs (t* > 1e-9 x the data scale)
 DEFAULT_MARGIN_TOL = MARGIN_REL_TOL
@@ -226,6 +227,90 @@ class ProofOptions:
                 return cls(value.prove, literals)
             return value
         return cls(value, literals)
+
+
+def _int_at_least(value, low: int, field_name: str) -> int:
+    ok = isinstance(value, int) and not isinstance(value, bool)
+    if not ok or value < low:
+        raise ValidationError(f"{field_name}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True, eq=False)
+class TuningOptions:
+    """How a state-feedback design is tuned (:func:`~krasovskii.tasks.synthesis.synthesize`).
+
+    Parameters
+    ----------
+    search : bool
+        Search the tuning factors (Nelder-Mead within ``budget`` SDP solves), then
+        alternate analysis and redesign for ``rounds`` rounds.  ``tune=True`` of
+        :func:`synthesize` is ``TuningOptions()``, ``tune=False`` is
+        ``TuningOptions(search=False)``.
+    eta1, eta2 : float, optional
+        The tuning factors of (23) (defaults 1 and 0, the paper's): the start of the
+        search, or the factors of the one design without it.
+    eps : sequence of float, optional
+        One per basis function of the system (default zeros); its length is checked
+        against the system by the task.
+    budget : int
+        SDP solves of the scalar search (>= 1; default 40).
+    rounds : int, optional
+        Alternation rounds (>= 0; default 3 at degree 0, 6 above it).
+    multipliers : {"block", "single"}
+        Lemma 6 with one multiplier per uncertainty block (default) or the paper's one,
+        in Theorem 2's design and the robust re-analyses.
+
+    Examples
+    --------
+    >>> kr.TuningOptions.parse(True).search, kr.TuningOptions(eta1=2.0).eta1
+    (True, 2.0)
+    """
+
+    search: bool = True
+    eta1: Optional[float] = None
+    eta2: Optional[float] = None
+    eps: Optional[tuple] = None
+    budget: int = 40
+    rounds: Optional[int] = None
+    multipliers: str = "block"
+
+    def __post_init__(self):
+        from .._validate import as_real
+        if not isinstance(self.search, bool):
+            raise ValidationError(f"tune: expected True, False or TuningOptions, got "
+                                  f"{self.search!r}")
+        object.__setattr__(self, "eta1", 1.0 if self.eta1 is None else as_real(self.eta1,
+                                                                               "eta1"))
+        object.__setattr__(self, "eta2", 0.0 if self.eta2 is None else as_real(self.eta2,
+                                                                               "eta2"))
+        if self.eps is not None:
+            try:
+                eps = tuple(self.eps)
+            except TypeError:
+                raise ValidationError(f"eps: expected a sequence of numbers, got "
+                                      f"{self.eps!r}") from None
+            object.__setattr__(self, "eps", tuple(as_real(e, "eps") for e in eps))
+        _int_at_least(self.budget, 1, "tune_budget")
+        if self.rounds is not None:
+            _int_at_least(self.rounds, 0, "rounds")
+        if self.multipliers not in ("block", "single"):
+            raise ValidationError(f"multipliers: expected 'block' or 'single', got "
+                                  f"{self.multipliers!r}")
+
+    @classmethod
+    def parse(cls, value) -> "TuningOptions":
+        """A :class:`TuningOptions` from itself or a bool (``tune=True``: the search).
+
+        Parameters
+        ----------
+        value : TuningOptions or bool
+
+        Returns
+        -------
+        TuningOptions
+        """
+        return value if isinstance(value, cls) else cls(search=value)
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,23 +20,20 @@ from __future__ import annotations
 from .._threads import with_single_threaded_blas
 
 import time
-from typing import Optional, Sequence
-
 import numpy as np
 
 from .._display import progress_bar
-from .._validate import as_real
 from ..errors import KrasovskiiError, ValidationError
-from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree, augmented_system
+from ..lmi.augmented import augmented_system
 from ..lmi.dissipative import theorem1_program
 from ..lmi.robust import theorem2_program
-from ..lmi.solve import DEFAULT_SOLVER, SolverStatus, check_solver
+from ..lmi.solve import SolverStatus
 from ..model.supply import SupplyRate
-from ..model.system import DelaySystem
-from .checks import check_delay, gain_check, spectral_check
+from .checks import gain_check, spectral_check
 from .attempts import first_design, second_solver_options
 from .designer import Designer, _gamma_of
 from .floors import gamma_floor
+from .options import DegreePolicy, ProofOptions, SolverOptions, TuningOptions, unpack
 from .results import SynthesisResult, Verdict
 from .tuning import _kernel_integrals, check_tuning_factors
 
@@ -44,57 +41,52 @@ __all__ = ["synthesize", "Designer"]
 
 
 @with_single_threaded_blas
-def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = None,
-               uncertainty=None, eta1: Optional[float] = None, eta2: Optional[float] = None,
-               eps: Optional[Sequence[float]] = None, tune: bool = False,
-               tune_budget: int = 40, rounds: Optional[int] = None,
-               solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None,
-               check: bool = True, progress: bool = False, degree=0,
-               max_degree: int = MAX_AUTO_DEGREE, time_budget: Optional[float] = None,
-               multipliers: str = "block", prove: bool = False,
-               literals=None, fallback: bool = True) -> SynthesisResult:
+def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=None,
+               degree=0, prove=False, check: bool = True, progress: bool = False,
+               fallback: bool = True) -> SynthesisResult:
     """Design u = K x by Theorem 1 (nominal) or Theorem 2 (with ``uncertainty``).
-
-    ``degree`` (int or ``"auto"``): the Legendre degree of every LMI of the design, tuning
-    and alternation (:mod:`krasovskii.lmi.augmented`; 0 is the paper's); ``"auto"`` keeps
-    the best certified gamma of degrees 0, 1, ... (:func:`.degree.auto_gamma`: until the
-    floor of :mod:`.floors` within 0.1 %, no improvement, ``max_degree`` or
-    ``time_budget`` s).  ``multipliers``: Lemma 6 per uncertainty block, or "single".
 
     Parameters
     ----------
-    system : DelaySystem
-        Open loop with a control input B1.
-    r : float
-        The delay.
-    supply : SupplyRate, optional
-        Default: L2 gain, gamma minimised.
+    system : DelaySystem or Problem
+        Open loop with a control input B1, or a
+        :class:`~krasovskii.tasks.options.Problem` (a system file's ``.problem``).  The
+        supply rate is problem data: default L2 gain, gamma minimised; another supply
+        comes with the problem (``kr.Problem(system, supply=kr.SupplyRate.passivity())``).
+    r : float, optional
+        The delay (validated here, once); default the problem's delay.
     uncertainty : Uncertainty, optional
-        Linear-fractional uncertainty (54)-(56): robust design by Theorem 2.
-    eta1, eta2, eps : float, float, sequence of float
-        Tuning factors of (23) (defaults 1, 0, 0 as in the paper); ``eps`` in the basis of
-        the system (one per basis function).  Any real values are a valid sufficient
-        condition, but those with eta1 + eta2 + sum_i eps_i int_{-r}^0 m_i <= 0 (with
-        eta2 = eps = 0: eta1 <= 0) make (22) infeasible for every system and are refused
-        with a one-line :class:`~krasovskii.errors.ValidationError` before any solve (the
-        proof is in :func:`check_tuning_factors`); the tuning search skips them.
-    solver : str
-        An installed solver with the PSD cone (checked first).
-    tune : bool
-        Search the tuning factors (Nelder-Mead within ``tune_budget`` SDP solves), then
-        alternate analysis and redesign for ``rounds`` rounds (default 3 at degree 0, 6
-        above it, where the larger functional lets the alternation approach the floor).
+        Linear-fractional uncertainty (54)-(56): robust design by Theorem 2 (default the
+        problem's).
+    tune : bool or TuningOptions
+        The tuning factors of (23), the search and the Lemma 6 multipliers
+        (:class:`~krasovskii.tasks.options.TuningOptions`; ``True``: search from the
+        paper's factors, ``False``: one design at them).  Any real factors are a valid
+        sufficient condition, but those with eta1 + eta2 + sum_i eps_i int_{-r}^0 m_i <= 0
+        (with eta2 = eps = 0: eta1 <= 0) make (22) infeasible for every system and are
+        refused with a one-line :class:`~krasovskii.errors.ValidationError` before any
+        solve (the proof is in :func:`check_tuning_factors`); the search skips them.  The
+        search is Nelder-Mead within ``budget`` SDP solves, then ``rounds`` rounds of
+        alternating analysis and redesign (default 3 at degree 0, 6 above it, where the
+        larger functional lets the alternation approach the floor).
+    solver : SolverOptions or str, optional
+        The solver and its settings (:class:`~krasovskii.tasks.options.SolverOptions`).
+    degree : DegreePolicy, int or "auto"
+        The Legendre degree of every LMI of the design, tuning and alternation
+        (:mod:`krasovskii.lmi.augmented`; 0 is the paper's); ``"auto"`` keeps the best
+        certified gamma of degrees 0, 1, ... (:func:`.degree.auto_gamma`: until the floor
+        of :mod:`.floors` within 0.1 %, no improvement, the policy's ``max_degree`` or
+        ``time_budget`` s).
+    prove : bool or ProofOptions
+        Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
+        the returned K, at the degree used (``result.proof``, a
+        :class:`~krasovskii.proofs.GainProof`; see
+        :func:`~krasovskii.tasks.gain_proof.prove_design`), on the exact model of the
+        :class:`~krasovskii.tasks.options.ProofOptions` or of the problem.
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
     progress : bool
         Show a progress bar of the tuning's SDP solves on a terminal (stderr).
-    prove : bool
-        Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
-        the returned K, at the degree used (``result.proof``, a
-        :class:`~krasovskii.proofs.GainProof`; see
-        :func:`~krasovskii.tasks.gain_proof.prove_design`).
-    literals : dict or ExactSystem, optional
-        The exact model for ``prove`` (``SystemFile.literals``).
     fallback : bool
         When the first design gives no certified K, try before giving up: the re-analysis
         of its gain, rescaled data, other starts (eta1 = 0.2, 5) and a second solver
@@ -106,30 +98,55 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
         An infeasible design is a status (``verdict``), not an exception; ``attempts``
         lists the first design's attempts (one when the first one was certified).
     """
-    degree = as_degree(degree)
-    if degree == "auto":
-        args = {**locals(), "prove": False}  # the proof once, for the design kept
-        from .degree import synthesize_auto
-        res = synthesize_auto(synthesize, Designer, system, r, args)
-        return _with_proof(res, system, supply, uncertainty, literals, solver, engine,
-                           options, multipliers) if prove else res
-    t0 = time.perf_counter()
+    system, r, supply, uncertainty, literals = unpack(system, r, uncertainty=uncertainty)
+    opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
+    proof, tuning = ProofOptions.parse(prove, literals), TuningOptions.parse(tune)
     rho = system.rho
-    rounds = (3 if degree == 0 else 6) if rounds is None else rounds
-    eta1 = 1.0 if eta1 is None else as_real(eta1, "eta1")
-    eta2 = 0.0 if eta2 is None else as_real(eta2, "eta2")
-    if eps is None:
-        eps = np.zeros(rho)
-    eps = np.asarray([as_real(e, "eps") for e in eps], float)
+    eps = np.zeros(rho) if tuning.eps is None else np.asarray(tuning.eps, float)
     if eps.shape != (rho,):
         raise ValidationError(f"eps: expected {rho} values (one per basis function), got {eps.size}")
-    solver = check_solver(solver)
-    r = check_delay(r)
-    check_tuning_factors(system, r, eta1, eta2, eps)
+    check_tuning_factors(system, r, tuning.eta1, tuning.eta2, eps)
+    job = _Job(system, r, supply, uncertainty, tuning, eps, opts, check, progress, fallback)
+    if policy.auto:
+        from .degree import synthesize_auto
+        res = synthesize_auto(job.design, lambda d: job.designer(system, opts, d),
+                              system, supply, uncertainty, policy)
+    else:
+        res = job.design(policy.degree)
+    return _with_proof(res, job, proof) if proof.prove else res
+
+
+class _Job:
+    """One :func:`synthesize` call on validated arguments and option objects: the design
+    at a degree (:meth:`design`), and its Designers (:meth:`designer`)."""
+
+    def __init__(self, system, r, supply, uncertainty, tuning, eps, opts, check, progress,
+                 fallback):
+        self.system, self.r, self.supply, self.uncertainty = system, r, supply, uncertainty
+        self.tuning, self.eps, self.opts = tuning, eps, opts
+        self.check, self.progress, self.fallback = check, progress, fallback
+
+    def designer(self, system, opts: SolverOptions, degree: int) -> Designer:
+        return Designer(system, self.r, supply=self.supply, uncertainty=self.uncertainty,
+                        solver=opts, degree=degree, multipliers=self.tuning.multipliers)
+
+    def design(self, degree: int) -> SynthesisResult:
+        return _design(self, degree)
+
+
+def _design(job: _Job, degree: int) -> SynthesisResult:
+    """The design at one degree (the body of :func:`synthesize`)."""
+    system, r, supply, uncertainty = job.system, job.r, job.supply, job.uncertainty
+    tuning, opts, check, progress = job.tuning, job.opts, job.check, job.progress
+    multipliers, tune, tune_budget = tuning.multipliers, tuning.search, tuning.budget
+    eta1, eta2, eps = tuning.eta1, tuning.eta2, job.eps
+    solver = opts.name
+    t0 = time.perf_counter()
+    rho = system.rho
+    rounds = (3 if degree == 0 else 6) if tuning.rounds is None else tuning.rounds
     eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
     try:
-        des = Designer(system, r, supply=supply, uncertainty=uncertainty, solver=solver,
-                       engine=engine, options=options, degree=degree, multipliers=multipliers)
+        des = job.designer(system, opts, degree)
     except (KrasovskiiError, KeyboardInterrupt, SystemExit):
         raise
     except Exception as exc:  # the LMI data cannot be computed (ill-scaled): a status
@@ -165,14 +182,13 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
     eps_int = des.eps_internal(eps)
 
     def make_designer(sys_, solver_):
-        same = solver_ == solver
-        return Designer(sys_, des.r, supply=supply, uncertainty=uncertainty, solver=solver_,
-                        engine=engine if same else "auto",
-                        options=options if same else second_solver_options(solver_),
-                        degree=degree, multipliers=multipliers)
+        other = opts if solver_ == solver else SolverOptions(
+            solver_, second_solver_options(solver_))
+        return job.designer(sys_, other, degree)
 
     first = first_design(des, eta1=eta1, eta2=eta2, eps_int=eps_int,
-                         make_designer=make_designer, gamma_of=_gamma_of, fallback=fallback)
+                         make_designer=make_designer, gamma_of=_gamma_of,
+                         fallback=job.fallback)
     attempts = tuple(first.attempts)
     sol = first.solution
     design_checks = sol.checks if sol is not None else ()
@@ -335,19 +351,20 @@ def synthesize(system: DelaySystem, r: float, *, supply: Optional[SupplyRate] = 
                           degrees_tried=(des.degree,),
                           gamma_floor=gamma_floor(system, supply, uncertainty),
                           attempts=attempts)
-    return _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
-                       multipliers) if prove else res
+    return res
 
 
-def _with_proof(res, system, supply, uncertainty, literals, solver, engine, options,
-                multipliers):
+def _with_proof(res, job: _Job, proof: ProofOptions):
     """``res`` with the proof of its gamma (:func:`~.gain_proof.prove_design`)."""
     from dataclasses import replace
 
     from .gain_proof import prove_design
     if res.K is None:
         return res
-    return replace(res, proof=prove_design(system, res.r, res.K, res.gamma, supply=supply,
-                                           uncertainty=uncertainty, literals=literals,
-                                           solver=solver, engine=engine, options=options,
-                                           degree=res.degree, multipliers=multipliers))
+    o = job.opts
+    return replace(res, proof=prove_design(job.system, res.r, res.K, res.gamma,
+                                           supply=job.supply, uncertainty=job.uncertainty,
+                                           literals=proof.literals, solver=o.name,
+                                           engine=o.engine, options=o.settings,
+                                           degree=res.degree,
+                                           multipliers=job.tuning.multipliers))

@@ -1,7 +1,8 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
 from ..arguments import (CLIError, add_common, add_degree, add_prove, check_outputs,
-                         delay, finite, floats, load, max_degree, progress, wrote)
+                         degree_policy, delay, finite, floats, load, progress, solver_options,
+                         wrote)
 
 
 def register(sub):
@@ -35,17 +36,21 @@ def register(sub):
 
 
 def run(args):
+    from dataclasses import replace
+
+    from ....tasks.options import TuningOptions
     from ....tasks.synthesis import synthesize
     check_outputs(args)
     sf = load(args)
     if args.robust and sf.uncertainty is None:
         raise CLIError("--robust: the file has no [[uncertainty]] blocks")
-    res = synthesize(sf.system, delay(args, sf), supply=sf.supply,
-                     uncertainty=sf.uncertainty if args.robust else None,
-                     eta1=args.eta1, eta2=args.eta2, eps=args.eps, tune=args.tune,
-                     solver=args.solver, progress=progress(args), degree=args.degree,
-                     max_degree=max_degree(args), time_budget=args.time_budget,
-                     multipliers=args.multipliers, prove=args.prove, literals=sf.literals)
+    # the file's problem (supply, literals); its uncertainty only with --robust
+    problem = sf.problem if args.robust else replace(sf.problem, uncertainty=None)
+    tuning = TuningOptions(search=bool(args.tune), eta1=args.eta1, eta2=args.eta2,
+                           eps=args.eps, multipliers=args.multipliers)
+    res = synthesize(problem, delay(args, sf), tune=tuning, solver=solver_options(args),
+                     degree=degree_policy(args), prove=bool(args.prove),
+                     progress=progress(args))
     payload, text = res.to_dict(), str(res)
     if args.save and res.K is None:  # an infeasible design is an answer, not an error
         import sys
