@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from krasovskii import SpectralJudge, example_path, read_system_file  # noqa: E402
 from krasovskii.studies.chart import ChartTask, chart_chunk, chart_study  # noqa: E402
 from krasovskii.studies.cluster import embedded_cluster  # noqa: E402
+from krasovskii.studies.options import StudyOptions  # noqa: E402
 from krasovskii.studies.spec import parse_entry  # noqa: E402
 from krasovskii.studies.store import Layout  # noqa: E402
 
@@ -81,7 +82,8 @@ def main():
     rows = []
 
     def chart(client, chunks=CHUNKS, store=None):
-        return chart_study(system, RS, "A1[0,0]", PS, client=client, chunks=chunks, store=store)
+        return chart_study(system, RS, "A1[0,0]", PS,
+                           study=StudyOptions(client=client, chunks=chunks, store=store))
 
     chart("serial")  # warm the caches of this process
     t_serial = timed(lambda: chart("serial"), n)

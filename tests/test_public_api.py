@@ -47,7 +47,7 @@ KNOWN_DOC_GAPS = {
 #: will bring each to ten or fewer); no other public function may exceed ten
 KNOWN_OVER_TEN = {
     "monte_carlo", "plot_disturbance_response", "prove_design", "prove_interval",
-    "simulate", "stability_chart", "system_from_kernels",
+    "simulate", "system_from_kernels",
 }
 
 

@@ -21,6 +21,7 @@ from krasovskii.interface.files import example_path
 from krasovskii.judges.spectrum import spectral_abscissa
 from krasovskii.studies import chart_study, stability_chart
 from krasovskii.studies.chart import degree_available
+from krasovskii.studies.options import StudyOptions
 from krasovskii.studies.spec import parse_delays, parse_entry, parse_grid, parse_param
 
 pytestmark = pytest.mark.dask
@@ -66,11 +67,11 @@ def test_delay_grid_must_be_positive_and_within_the_delay_limit():
 
 def test_entries_outside_the_matrix_are_refused(ex41_system, ex421_system):
     with pytest.raises(ValidationError, match=r"A1\[1,0\] is outside A1, whose shape is 1x1"):
-        stability_chart(ex41_system, [0.1], "A1[1,0]", [0.3], client="serial")
+        stability_chart(ex41_system, [0.1], "A1[1,0]", [0.3], study=StudyOptions(client="serial"))
     with pytest.raises(ValidationError, match=r"K\[0,0\] needs a control input"):
-        stability_chart(ex41_system, [0.1], "K[0,0]", [0.3], client="serial")
+        stability_chart(ex41_system, [0.1], "K[0,0]", [0.3], study=StudyOptions(client="serial"))
     with pytest.raises(ValidationError, match=r"K\[1,0\] is outside K, whose shape is 1x2"):
-        stability_chart(ex421_system, [0.1], "K[1,0]", [0.3], client="serial")
+        stability_chart(ex421_system, [0.1], "K[1,0]", [0.3], study=StudyOptions(client="serial"))
 
 
 # ------------------------------------------------------------------ the charts
@@ -78,7 +79,8 @@ def test_example_4_1_column_changes_sign_at_the_ten_exact_ends(ex41_system, dask
     # the column A1 = 0.395 of the chart (r: 0.01:2.6:400): the abscissa changes
     # sign exactly ten times, each time within one r step of an exact window end
     rs = np.linspace(0.01, 2.6, 400)
-    ds = stability_chart(ex41_system, rs, "A1[0,0]", [0.195, 0.395], client=dask_client)
+    ds = stability_chart(ex41_system, rs, "A1[0,0]", [0.195, 0.395],
+                         study=StudyOptions(client=dask_client))
     assert ds["abscissa"].dims == ("r", "A1[0,0]")
     a = ds["abscissa"].sel({"A1[0,0]": 0.395}).values
     assert np.all(np.isfinite(a))
@@ -88,7 +90,8 @@ def test_example_4_1_column_changes_sign_at_the_ten_exact_ends(ex41_system, dask
     for i, e in zip(k, ends):
         assert rs[i] <= e <= rs[i + 1]
     # the reference roots of PAPER-NOTES at two delays, through the chart's own grid
-    ds2 = stability_chart(ex41_system, [0.13, 0.3], "A1[0,0]", [0.395], client="serial")
+    ds2 = stability_chart(ex41_system, [0.13, 0.3], "A1[0,0]", [0.395],
+                          study=StudyOptions(client="serial"))
     assert ds2["abscissa"].values[:, 0] == pytest.approx(
         [paper.EXAMPLE_4_1["abscissa"][0.13], paper.EXAMPLE_4_1["abscissa"][0.3]], abs=1e-7)
 
@@ -97,9 +100,11 @@ def test_on_the_cluster_equals_serial_and_lmi_certificates_imply_stability(ex41_
                                                                           dask_client):
     rs = np.linspace(0.05, 0.75, 36)
     ps = np.linspace(0.2, 0.45, 6)
-    kw = dict(judge="both", chunks=(6, 1))
-    on_cluster = stability_chart(ex41_system, rs, "A1[0,0]", ps, client=dask_client, **kw)
-    serial = stability_chart(ex41_system, rs, "A1[0,0]", ps, client="serial", **kw)
+    kw = dict(judge="both")
+    on_cluster = stability_chart(ex41_system, rs, "A1[0,0]", ps, **kw,
+                                 study=StudyOptions(client=dask_client, chunks=(6, 1)))
+    serial = stability_chart(ex41_system, rs, "A1[0,0]", ps, **kw,
+                             study=StudyOptions(client="serial", chunks=(6, 1)))
     xr.testing.assert_identical(on_cluster, serial)
     a, cert = serial["abscissa"].values, serial["certified"].values
     assert cert.any() and np.all(a[cert] < 0)          # LMI feasible => stable
@@ -112,7 +117,8 @@ def test_on_the_cluster_equals_serial_and_lmi_certificates_imply_stability(ex41_
 def test_a_gain_entry_is_the_closed_loop(ex421_system):
     K = np.array(paper.EXAMPLE_4_2_1["K_paper"])
     vals = [-8.0, K[0, 1], -4.0]
-    ds = stability_chart(ex421_system, [1.0], "K[0,1]", vals, gain=K, client="serial")
+    ds = stability_chart(ex421_system, [1.0], "K[0,1]", vals, gain=K,
+                         study=StudyOptions(client="serial"))
     for v, a in zip(vals, ds["abscissa"].values[0]):
         Kv = K.copy()
         Kv[0, 1] = v
@@ -128,26 +134,28 @@ def test_degree_is_passed_through_only_when_the_lmi_layer_has_it(ex41_system):
         from krasovskii.interface.files import read_system_file
         gkc = read_system_file(example_path("classic_gkc")).system
         ds = stability_chart(gkc, [4.4, 5.0, 6.1, 6.2], "A1[1,1]", [-0.9], judge="both",
-                             degree=3, client="serial")
+                             degree=3, study=StudyOptions(client="serial"))
         assert ds["degree"].values[:, 0].tolist() == [0, 1, 2, -1]
         assert ds["certified"].values[:, 0].tolist() == [True, True, True, False]
         assert ds["abscissa"].values[3, 0] > 0
     else:
         with pytest.raises(ValidationError, match="degree > 0 is not available"):
             stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], judge="lmi", degree=1,
-                            client="serial")
+                            study=StudyOptions(client="serial"))
     with pytest.raises(ValidationError, match="a degree applies to the LMI judge"):
-        stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], degree=1, client="serial")
+        stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], degree=1,
+                        study=StudyOptions(client="serial"))
 
 
 def test_the_grid_limit_is_soft(ex41_system, monkeypatch):
     monkeypatch.setitem(limits.LIMITS, "chart_points",
                         limits.Limit("chart_points", 4, "grid points", soft=True))
     with pytest.raises(limits.LimitError, match="3 x 2 = 6 exceeds the limit 4.*--force"):
-        stability_chart(ex41_system, [0.1, 0.2, 0.3], "A1[0,0]", [0.3, 0.4], client="serial")
+        stability_chart(ex41_system, [0.1, 0.2, 0.3], "A1[0,0]", [0.3, 0.4],
+                        study=StudyOptions(client="serial"))
     with limits.lifted():
         ds = stability_chart(ex41_system, [0.1, 0.2, 0.3], "A1[0,0]", [0.3, 0.4],
-                             client="serial")
+                             study=StudyOptions(client="serial"))
     assert ds["abscissa"].shape == (3, 2)
 
 
@@ -155,32 +163,33 @@ def test_the_grid_limit_is_soft(ex41_system, monkeypatch):
 def test_store_resume_refusal_and_no_code_on_reading(ex41_system, tmp_path):
     path = tmp_path / "c.zarr"
     rs, ps = np.linspace(0.05, 0.3, 8), [0.3, 0.395]
-    first = chart_study(ex41_system, rs, "A1[0,0]", ps, store=path, chunks=(4, 1),
-                        client="serial")
+    first = chart_study(ex41_system, rs, "A1[0,0]", ps,
+                        study=StudyOptions(store=path, chunks=(4, 1), client="serial"))
     assert (first.chunks_computed, first.chunks_reused) == (4, 0)
-    again = chart_study(ex41_system, rs, "A1[0,0]", ps, store=path, chunks=(4, 1),
-                        client="serial")
+    again = chart_study(ex41_system, rs, "A1[0,0]", ps,
+                        study=StudyOptions(store=path, chunks=(4, 1), client="serial"))
     assert (again.chunks_computed, again.chunks_reused) == (0, 4)
     xr.testing.assert_identical(first.dataset, again.dataset)
     opened = xr.open_zarr(path)  # what a user reads: the variables and coordinates
     assert set(opened.data_vars) == {"abscissa", "certified", "degree"}
     assert np.array_equal(opened["abscissa"].values, first.dataset["abscissa"].values)
     with pytest.raises(ValidationError, match="holds a different stability chart"):
-        chart_study(ex41_system, rs, "A1[0,0]", [0.3, 0.4], store=path, chunks=(4, 1),
-                    client="serial")
+        chart_study(ex41_system, rs, "A1[0,0]", [0.3, 0.4],
+                    study=StudyOptions(store=path, chunks=(4, 1), client="serial"))
     other = tmp_path / "not_a_store.zarr"
     other.mkdir()
     (other / "notes.txt").write_text("mine")  # an empty folder would be used; this one not
     with pytest.raises(ValidationError, match="is not a krasovskii study store"):
-        chart_study(ex41_system, rs, "A1[0,0]", ps, store=other, client="serial")
+        chart_study(ex41_system, rs, "A1[0,0]", ps,
+                    study=StudyOptions(store=other, client="serial"))
     # a codec outside the list (here: a pickle filter) is refused before any chunk is read
     meta = path / "abscissa" / "zarr.json"
     doc = json.loads(meta.read_text())
     doc["codecs"].insert(0, {"name": "numcodecs.pickle", "configuration": {}})
     meta.write_text(json.dumps(doc))
     with pytest.raises(ValidationError, match="codecs .*numcodecs.pickle.* refusing to read"):
-        chart_study(ex41_system, rs, "A1[0,0]", ps, store=path, chunks=(4, 1),
-                    client="serial")
+        chart_study(ex41_system, rs, "A1[0,0]", ps,
+                    study=StudyOptions(store=path, chunks=(4, 1), client="serial"))
 
 
 def _cli(*args):
@@ -218,7 +227,8 @@ def test_a_killed_run_resumes_to_the_identical_dataset(ex41_system, tmp_path, da
     assert summary["chunks_computed"] == 20 - killed_at
     assert summary["points"] == 1200
     fresh = stability_chart(ex41_system, np.linspace(0.01, 1.3, 60), "A1[0,0]",
-                            np.linspace(0.2, 0.6, 20), chunks=(60, 1), client=dask_client)
+                            np.linspace(0.2, 0.6, 20),
+                                study=StudyOptions(chunks=(60, 1), client=dask_client))
     xr.testing.assert_identical(xr.open_zarr(store).load(), fresh)
 
 
@@ -282,7 +292,7 @@ def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypa
         original(self, *args, **kwargs)
     monkeypatch.setattr(stab.StabilityTest, "__init__", counting)
     run = chart_study(ex41_system, np.linspace(0.1, 0.16, 8), "A1[0,0]", [0.3, 0.395],
-                      judge="lmi", chunks=(4, 2), client="serial")
+                      judge="lmi", study=StudyOptions(chunks=(4, 2), client="serial"))
     assert run.dataset["certified"].values.sum() > 0
     # two chunks x two parameter values, for 16 points, plus the one up-front check of the
     # program (its size limits) before any chunk is scheduled

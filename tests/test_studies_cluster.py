@@ -9,6 +9,7 @@ import pytest
 
 from krasovskii.errors import ValidationError
 from krasovskii.studies.cluster import SERIAL, connect, run_chunks
+from krasovskii.studies.options import StudyOptions
 from krasovskii.studies.cluster import dask_client as client_context
 
 pytestmark = pytest.mark.dask
@@ -164,8 +165,10 @@ def test_worker_processes_bind_localhost_and_give_the_serial_chart(ex41_system):
         assert len(procs) >= 3 and addrs
         assert all(a.ip in ("127.0.0.1", "::1") for a in addrs), addrs
         assert c.scheduler_info()["address"].startswith("tcp://127.0.0.1:")
-        kw = dict(judge="both", chunks=(5, 1))
+        kw = dict(judge="both")
         rs, ps = np.linspace(0.05, 0.3, 10), [0.3, 0.395]
-        xr.testing.assert_identical(stability_chart(ex41_system, rs, "A1[0,0]", ps, client=c, **kw),
-                                    stability_chart(ex41_system, rs, "A1[0,0]", ps,
-                                                    client="serial", **kw))
+        xr.testing.assert_identical(
+            stability_chart(ex41_system, rs, "A1[0,0]", ps, **kw,
+                            study=StudyOptions(client=c, chunks=(5, 1))),
+            stability_chart(ex41_system, rs, "A1[0,0]", ps, **kw,
+                            study=StudyOptions(client="serial", chunks=(5, 1))))

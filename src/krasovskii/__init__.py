@@ -38,6 +38,7 @@ _LAZY = {
     "DegreePolicy": ("tasks.options", "DegreePolicy"),
     "ProofOptions": ("tasks.options", "ProofOptions"),
     "TuningOptions": ("tasks.options", "TuningOptions"),
+    "StudyOptions": ("studies.options", "StudyOptions"),
     # ---- tasks: LMIs checked by the judges
     "analyze_stability": ("tasks.stability", "analyze_stability"),
     "StabilityTest": ("tasks.stability", "StabilityTest"),

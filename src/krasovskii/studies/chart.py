@@ -33,7 +33,8 @@ from .. import limits
 from .._threads import single_threaded_blas
 from ..errors import ValidationError
 from ..model.system import DelaySystem
-from .cluster import require_dependencies, run_chunks, study_client
+from .cluster import require_dependencies, run_chunks
+from .options import StudyOptions
 from .spec import ParamEntry, check_gain, parse_entry
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -215,14 +216,13 @@ def _spec(system, entry, gain, rs, ps, judge, degree, solver, chunks):
 
 
 def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
-                client=None, gain=None, degree: int = 0, solver: str = "CLARABEL",
-                store=None, chunks=None, progress: bool = False, scheduler=None,
-                dashboard: bool = False, connect_options=None, fields=None) -> ChartRun:
+                gain=None, degree: int = 0, solver=None, study: StudyOptions = None,
+                progress: bool = False) -> ChartRun:
     """Compute (or resume) a stability chart; see :func:`stability_chart`.
 
-    ``scheduler``, ``dashboard`` and ``connect_options`` choose the cluster when
-    ``client`` is None (:func:`krasovskii.studies.cluster.dask_client`); ``fields`` renames
-    the fields in error messages (the command line names its flags).
+    ``study`` (:class:`~krasovskii.studies.options.StudyOptions`) chooses the cluster,
+    the store, the chunks and the names of the fields in error messages (the command line
+    names its flags).
 
     Returns
     -------
@@ -231,8 +231,11 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
     """
     t0 = time.perf_counter()
     require_dependencies()
+    from ..tasks.options import SolverOptions
+    study, solver = StudyOptions.parse(study), SolverOptions.parse(solver).name
+    store, chunks = study.store, study.chunks
     f = {"param": "param", "delays": "delays", "values": "values", "grid": "grid",
-         "gain": "gain", "degree": "degree", "store": "store", **(fields or {})}
+         "gain": "gain", "degree": "degree", "store": "store", **(study.fields or {})}
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     if judge not in JUDGES:
@@ -250,8 +253,8 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
                  shown=f"{rs.size} x {ps.size} = {rs.size * ps.size}")
     if judge != "spectral":  # the LMI program of the base system: its limits fire here
         _stability_test(entry.system_at(system, float(ps[0]), gain), degree, solver)
-    chunks = _default_chunks(judge, rs.size, ps.size) if chunks is None else tuple(chunks)
-    if len(chunks) != 2 or any(isinstance(c, bool) or int(c) < 1 for c in chunks):
+    chunks = _default_chunks(judge, rs.size, ps.size) if chunks is None else chunks
+    if not isinstance(chunks, tuple) or len(chunks) != 2:
         raise ValidationError(f"chunks: expected two positive integers, got {chunks!r}")
     chunks = (min(int(chunks[0]), rs.size), min(int(chunks[1]), ps.size))
     layout = Layout((rs.size, ps.size), chunks)
@@ -259,8 +262,7 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
     attrs = {"study": "stability chart", "judge": judge, "param": entry.name,
              "degree_max": degree, "spec_sha256": spec_hash(spec),
              "spec": json.dumps(spec, sort_keys=True)}
-    with study_client(client, scheduler=scheduler, dashboard=dashboard,
-                      **(connect_options or {})) as get_client:  # a scheduler: reached first
+    with study.client_context() as get_client:  # a scheduler: reached first
         st = open_store(store, layout, ("r", entry.name), VARIABLES,
                         {"r": rs, entry.name: ps}, attrs, field=f["store"])
         todo = [k for k in range(layout.count) if not st.done[k]]
@@ -285,8 +287,8 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
 
 
 def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
-                    client=None, gain=None, degree: int = 0, solver: str = "CLARABEL",
-                    store=None, chunks=None, progress: bool = False):
+                    gain=None, degree: int = 0, solver=None, study: StudyOptions = None,
+                    progress: bool = False):
     """The stability chart of ``system`` over delays x values of one matrix entry.
 
     Parameters
@@ -301,17 +303,21 @@ def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = 
         Its values.
     judge : {"spectral", "lmi", "both"}
         Characteristic roots, the LMIs (49) + (52), or both.
-    client : distributed.Client, "serial" or None
-        None (default): an embedded in-process LocalCluster, started for this call.
     gain : (p, n) array_like, optional
         Analyse the closed loop under u = K x (the base K for a gain entry; 0 by default).
     degree : int
-        Largest degree of the augmented functional tried per cell (needs the LMI judge).
-    store : path, optional
-        A zarr directory: chunks are written as they finish, and a second call with the
-        same arguments computes only the chunks missing (resume).
-    chunks : (int, int), optional
-        Points per chunk along r and along the parameter.
+        Largest degree of the augmented functional tried per cell (needs the LMI judge):
+        the cell reports the smallest degree d <= ``degree`` that certified it.
+    solver : SolverOptions or str, optional
+        The LMI judge's solver (its name; :class:`~krasovskii.tasks.options.SolverOptions`).
+    study : StudyOptions, optional
+        Where and how the chart runs (:class:`~krasovskii.studies.options.StudyOptions`):
+        the client (None: an embedded in-process LocalCluster started for this call;
+        ``"serial"``), the zarr store (chunks written as they finish; a second call with
+        the same arguments computes only the chunks missing), the points per chunk along
+        r and along the parameter.
+    progress : bool
+        A progress bar of the chunks on a terminal (stderr).
 
     Returns
     -------
@@ -325,7 +331,6 @@ def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = 
     ...                      np.linspace(0.195, 0.595, 101))     # doctest: +SKIP
     >>> ds.abscissa.sel({"A1[0,0]": 0.395}, method="nearest")    # doctest: +SKIP
     """
-    return chart_study(system, delays, param, values, judge=judge, client=client, gain=gain,
-                       degree=degree, solver=solver, store=store, chunks=chunks,
-                       progress=progress).dataset
+    return chart_study(system, delays, param, values, judge=judge, gain=gain, degree=degree,
+                       solver=solver, study=study, progress=progress).dataset
 

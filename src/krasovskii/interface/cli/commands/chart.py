@@ -1,7 +1,7 @@
 """``krasovskii chart``: a 2-D stability chart over (r, one matrix entry), on Dask."""
 
 from ..arguments import (add_common, add_gain, check_output, check_store, gain, load,
-                         number, progress, wrote)
+                         number, progress, solver_options, wrote)
 from ..dask_options import add_dask_options, dask_options
 
 _degree = number(int, lambda v: v >= 0, "an integer >= 0")
@@ -50,6 +50,7 @@ def register(sub):
 
 def run(args):
     from ....studies.chart import chart_study
+    from ....studies.options import StudyOptions
     from ....studies.spec import parse_delays, parse_param
     check_output(args.plot, "--plot", plot=True)
     check_store(args.out)
@@ -57,13 +58,14 @@ def run(args):
     entry, values = parse_param(args.param, "--param")
     sf = load(args)
     g = gain(args, sf.system)
+    study = StudyOptions(store=args.out, chunks=args.chunks,
+                         fields={"param": "--param", "delays": "--delay", "values": "--param",
+                                 "grid": "--delay x --param", "gain": "--gain",
+                                 "degree": "--degree", "store": "--out"},
+                         **dask_options(args))
     res = chart_study(sf.system, rs, entry, values, judge=args.judge,
-                      gain=None if g is None else g.K, degree=args.degree, solver=args.solver,
-                      store=args.out, chunks=args.chunks, progress=progress(args),
-                      fields={"param": "--param", "delays": "--delay", "values": "--param",
-                              "grid": "--delay x --param", "gain": "--gain",
-                              "degree": "--degree", "store": "--out"},
-                      **dask_options(args))
+                      gain=None if g is None else g.K, degree=args.degree,
+                      solver=solver_options(args), study=study, progress=progress(args))
     payload = res.to_dict()
     text = str(res)
     if args.plot:
