@@ -13,6 +13,8 @@ from krasovskii.interface.cli import main
 from krasovskii.interface.files import example_path, read_system_file
 from krasovskii.judges.frequency import l2_gain
 from krasovskii.studies.montecarlo import monte_carlo
+from krasovskii.studies.options import StudyOptions
+from krasovskii.tasks.options import DegreePolicy
 from krasovskii.studies.sampling import (admissibility, feedthrough_supremum, geometry,
                                          sample_deltas)
 
@@ -73,8 +75,8 @@ def test_worst_feedthrough_is_attained_and_not_beaten_by_samples(ex422_file):
 
 @pytest.fixture(scope="module")
 def population(dask_client, ex422_file):
-    return monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, K=K, samples=6,
-                       boundary=True, client=dask_client, chunk=2)
+    return monte_carlo(ex422_file.problem, 1.0, K=K, samples=6, boundary=True,
+                       study=StudyOptions(client=dask_client, chunks=2))
 
 
 def test_population_gains_include_the_limit_and_stay_below_the_certificate(population,
@@ -116,14 +118,15 @@ def test_the_worst_sample_alone_has_the_same_gain(population, ex422_file):
 
 def test_serial_equals_the_cluster_and_resume(population, ex422_file, tmp_path):
     path = tmp_path / "mc.zarr"
-    kw = dict(K=K, samples=6, boundary=True, chunk=2, store=path, client="serial")
-    first = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    kw = dict(K=K, samples=6, boundary=True,
+              study=StudyOptions(chunks=2, store=path, client="serial"))
+    first = monte_carlo(ex422_file.problem, 1.0, **kw)
     assert np.array_equal(first.dataset["l2_gain"].values, population.dataset["l2_gain"].values)
-    again = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    again = monte_carlo(ex422_file.problem, 1.0, **kw)
     assert (again.chunks_computed, again.chunks_reused) == (0, 3)
     assert again.certified_gamma == first.certified_gamma
     with pytest.raises(ValidationError, match="holds a different monte carlo"):
-        monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0,
+        monte_carlo(ex422_file.problem, 1.0,
                     **{**kw, "boundary": False})
 
 
@@ -167,29 +170,32 @@ def test_a_degree_tightens_the_certified_gamma_beside_the_samples(population, ex
     degree 0 (nested feasible sets), still above every sample; the degree is kept in the
     store, so a resumed study reports it without solving again."""
     path = tmp_path / "mc2.zarr"
-    kw = dict(K=K, samples=6, boundary=True, chunk=2, store=path, client="serial", degree=2)
-    d2 = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    kw = dict(K=K, samples=6, boundary=True, degree=2,
+              study=StudyOptions(chunks=2, store=path, client="serial"))
+    d2 = monte_carlo(ex422_file.problem, 1.0, **kw)
     assert d2.certified_degree == 2 and population.certified_degree == 0
     assert population.worst_l2_gain < d2.certified_gamma <= population.certified_gamma + 1e-7
     assert np.array_equal(d2.dataset["l2_gain"].values, population.dataset["l2_gain"].values)
-    again = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    again = monte_carlo(ex422_file.problem, 1.0, **kw)
     assert again.chunks_computed == 0 and again.certified_degree == 2
     assert again.certified_gamma == d2.certified_gamma
     with pytest.raises(ValidationError, match="--degree|degree"):
-        monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, K=K, samples=2,
-                    client="serial", degree=-1)
+        monte_carlo(ex422_file.problem, 1.0, K=K, samples=2,
+                    study=StudyOptions(client="serial"), degree=-1)
 
 
 def test_the_degree_cap_is_part_of_a_store_only_for_auto(ex422_file, tmp_path):
     """A fixed degree ignores --max-degree, so the CLI (cap 6) and the API (cap None) share a
     store; a bad cap is refused before any store is made."""
     path = tmp_path / "mc3.zarr"
-    kw = dict(K=K, samples=2, boundary=True, chunk=2, store=path, client="serial", degree=1)
-    first = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, max_degree=6, **kw)
-    again = monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, **kw)
+    kw = dict(K=K, samples=2, boundary=True, study=StudyOptions(chunks=2, store=path,
+                                                                 client="serial"))
+    first = monte_carlo(ex422_file.problem, 1.0, degree=DegreePolicy(1, max_degree=6), **kw)
+    again = monte_carlo(ex422_file.problem, 1.0, degree=1, **kw)
     assert again.chunks_computed == 0 and again.certified_gamma == first.certified_gamma
     bad = tmp_path / "bad.zarr"
     with pytest.raises(ValidationError, match="max_degree"):
-        monte_carlo(ex422_file.system, ex422_file.uncertainty, 1.0, K=K, samples=2,
-                    client="serial", store=bad, degree="auto", max_degree=-1)
+        monte_carlo(ex422_file.problem, 1.0, K=K, samples=2,
+                    study=StudyOptions(client="serial", store=bad),
+                    degree=DegreePolicy("auto", max_degree=-1))
     assert not bad.exists()

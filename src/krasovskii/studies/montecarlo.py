@@ -29,7 +29,8 @@ from .._threads import single_threaded_blas
 from .._validate import as_matrix, as_positive
 from ..errors import ValidationError
 from ..model.system import DelaySystem
-from .cluster import require_dependencies, run_chunks, study_client
+from .cluster import require_dependencies, run_chunks
+from .options import StudyOptions
 from .sampling import feedthrough_supremum, geometry, sample_deltas
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -99,18 +100,14 @@ class GammaTask:
     r: float
     solver: str
     lifted: bool
-    degree: object = 0
-    max_degree: object = None
-    time_budget: object = None
+    degree: object = None  # a DegreePolicy (None: degree 0)
 
     def __call__(self):
         from ..model.supply import SupplyRate
         from ..tasks.dissipativity import analyze_robust_dissipativity
-        from ..tasks.options import DegreePolicy
         res = analyze_robust_dissipativity(
             self.system, self.r, self.uncertainty, K=self.K, supply=SupplyRate.l2_gain(),
-            solver=self.solver,
-            degree=DegreePolicy(self.degree, self.max_degree, self.time_budget))
+            solver=self.solver, degree=self.degree)
         gamma = res.gamma if (res.certified and res.gamma is not None) else math.nan
         return {"kind": "gamma", "gamma": gamma, "degree": int(res.degree),
                 "nominal": math.nan if res.l2_gain is None else res.l2_gain}
@@ -223,22 +220,18 @@ def _quantiles(x):
     return {f"{q:g}": float(np.quantile(x, q, method="higher")) for q in QUANTILES}
 
 
-def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: int,
-                boundary: bool = False, seed: int = 0, client=None, store=None,
-                solver: str = "CLARABEL", degree=0, max_degree=None, time_budget=None,
-                chunk: int = SAMPLES_PER_CHUNK,
-                progress: bool = False, scheduler=None, dashboard: bool = False,
-                connect_options=None, fields=None) -> MonteCarloResult:
+def monte_carlo(problem, r: float = None, *, K=None, samples: int, boundary: bool = False,
+                seed: int = 0, solver=None, degree=0, study: StudyOptions = None,
+                progress: bool = False) -> MonteCarloResult:
     """A Monte Carlo population of the closed loop under u = K x over the set (56).
 
     Parameters
     ----------
-    system : DelaySystem
-        The open loop.
-    uncertainty : Uncertainty
-        The blocks (54)-(56) of the system file.
-    r : float
-        The delay.
+    problem : Problem
+        The open loop and the blocks (54)-(56) of its uncertainty
+        (:class:`~krasovskii.tasks.options.Problem`, e.g. a system file's ``.problem``).
+    r : float, optional
+        The delay; default the problem's.
     K : (p, n) array_like, optional
         The gain (default 0: the open loop).
     samples : int
@@ -248,13 +241,19 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
         (:mod:`krasovskii.studies.sampling`).
     seed : int
         Sample k uses ``numpy.random.default_rng([seed, k])``.
-    degree : int or "auto"
+    solver : SolverOptions or str, optional
+        The solver of the robust LMIs (its name counts in the store's specification).
+    degree : DegreePolicy, int or "auto"
         Legendre degree of the LMIs that certify the robust gamma beside the samples
         (default 0, the paper's functional; a design made at degree d is certified best at
-        d); ``max_degree`` caps ``"auto"`` (default 6) and ``time_budget`` (seconds) stops
-        it starting new degrees.
-    client, store, progress, scheduler, dashboard, connect_options
-        As for :func:`krasovskii.studies.chart.chart_study`.
+        d); the policy's ``max_degree`` caps ``"auto"`` (default 6) and its
+        ``time_budget`` (seconds) stops it starting new degrees.
+    study : StudyOptions, optional
+        Where and how it runs (:class:`~krasovskii.studies.options.StudyOptions`): the
+        client, the zarr store (resumed), ``chunks`` samples per chunk (default 8), the
+        names of the fields in messages.
+    progress : bool
+        A progress bar of the chunks on a terminal (stderr).
 
     Returns
     -------
@@ -262,10 +261,18 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     """
     t0 = time.perf_counter()
     require_dependencies()
+    from ..tasks.options import DegreePolicy, Problem, SolverOptions
+    study = StudyOptions.parse(study)
     f = {"samples": "samples", "K": "K", "r": "r", "store": "store", "seed": "seed",
-         "degree": "degree", "max_degree": "max_degree", **(fields or {})}
-    if not isinstance(system, DelaySystem):
-        raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
+         "degree": "degree", "max_degree": "max_degree", **(study.fields or {})}
+    if isinstance(problem, Problem):
+        system, uncertainty = problem.system, problem.uncertainty
+        r = problem.delay if r is None else r
+    elif isinstance(problem, DelaySystem):
+        system, uncertainty = problem, None
+    else:
+        raise ValidationError(f"problem: expected a Problem (a system and its uncertainty), "
+                              f"got {type(problem).__name__}")
     if uncertainty is None or not getattr(uncertainty, "blocks", None):
         raise ValidationError("uncertainty: the system has no [[uncertainty]] blocks to sample")
     r = as_positive(r, f["r"])
@@ -280,10 +287,13 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
     if system.m == 0 or system.q == 0:
         raise ValidationError("system: the L2 gain needs a disturbance B2 and an output "
                               "(C1/C2/C3/D1/D2)")
-    from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
-    degree = as_degree(degree, f["degree"])
-    max_degree = as_degree(MAX_AUTO_DEGREE if max_degree is None else max_degree,
-                           f["max_degree"], allow_auto=False)
+    solver, policy = SolverOptions.parse(solver).name, DegreePolicy.parse(degree)
+    degree, max_degree = policy.degree, policy.max_degree
+    chunk = SAMPLES_PER_CHUNK if study.chunks is None else study.chunks
+    if not isinstance(chunk, int):
+        raise ValidationError(f"chunks: expected one positive integer (samples per chunk), "
+                              f"got {chunk!r}")
+    store = study.store
     geos = [geometry(b) for b in uncertainty.blocks]  # fails early if a set cannot be sampled
     samples, seed = int(samples), int(seed)
     layout = Layout((samples,), (min(int(chunk), samples),))
@@ -314,8 +324,7 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
              "sampler": "boundary: Q = polar factor of a Gaussian matrix; uniform: Q uniform "
                         "on ||Q|| <= 1 by rejection; Delta = C + N Q W (studies.sampling)",
              "spec_sha256": spec_hash(spec), "spec": json.dumps(spec, sort_keys=True)}
-    with study_client(client, scheduler=scheduler, dashboard=dashboard,
-                      **(connect_options or {})) as get_client:  # a scheduler: reached first
+    with study.client_context() as get_client:  # a scheduler: reached first
         st = open_store(store, layout, ("sample",), variables,
                         {"sample": np.arange(samples, dtype=np.int64)}, attrs,
                         scalars=("certified_gamma", "nominal_l2_gain")
@@ -324,8 +333,7 @@ def monte_carlo(system: DelaySystem, uncertainty, r: float, *, K=None, samples: 
         todo = [k for k in range(layout.count) if not st.done[k]]
         tasks = []
         if st.get_scalar("certified_gamma") is None:
-            tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted, degree,
-                                   max_degree, time_budget))
+            tasks.append(GammaTask(system, uncertainty, K, r, solver, lifted, policy))
         for k in todo:
             reg = layout.region(k)[0]
             tasks.append(SampleTask(k, system, uncertainty, K, r, seed, reg.start, reg.stop,

@@ -4,7 +4,8 @@ L2 gain on Dask, the certified robust gamma beside them, the worst sample as a f
 import os
 
 from ..arguments import (CLIError, add_common, add_degree, add_gain, check_output, check_store,
-                         count, delay, gain, load, max_degree, number, progress, wrote)
+                         count, degree_policy, delay, gain, load, number, progress,
+                         solver_options, wrote)
 from ..dask_options import add_dask_options, dask_options
 
 _seed = number(int, lambda v: v >= 0, "an integer >= 0")
@@ -47,6 +48,7 @@ def run(args):
     import numpy as np
 
     from ....studies.montecarlo import monte_carlo
+    from ....studies.options import StudyOptions
     from ...system_writer import write_system_file
     check_store(args.out)
     path = _reproducer_path(args)
@@ -56,14 +58,14 @@ def run(args):
         raise CLIError(f"FILE: {args.file} has no [[uncertainty]] blocks to sample")
     g = gain(args, sf.system)
     r = delay(args, sf, g)
-    res = monte_carlo(sf.system, sf.uncertainty, r, K=None if g is None else g.K,
-                      samples=args.samples, boundary=args.boundary, seed=args.seed,
-                      solver=args.solver, degree=args.degree, max_degree=max_degree(args),
-                      time_budget=args.time_budget, store=args.out, progress=progress(args),
-                      fields={"samples": "--samples", "K": "--gain", "r": "--delay",
-                              "store": "--out", "seed": "--seed", "degree": "--degree",
-                              "max_degree": "--max-degree"},
-                      **dask_options(args))
+    study = StudyOptions(store=args.out,
+                         fields={"samples": "--samples", "K": "--gain", "r": "--delay",
+                                 "store": "--out", "seed": "--seed", "degree": "--degree",
+                                 "max_degree": "--max-degree"},
+                         **dask_options(args))
+    res = monte_carlo(sf.problem, r, K=None if g is None else g.K, samples=args.samples,
+                      boundary=args.boundary, seed=args.seed, solver=solver_options(args),
+                      degree=degree_policy(args), study=study, progress=progress(args))
     kern = sf.raw.get("kernel", {})
     basis = kern.get("basis") if "A3" in kern or "C3" in kern else None
     K = np.asarray(res.K).tolist()
