@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from krasovskii import example_path, read_system_file, simulate
+from krasovskii import IntegratorOptions, example_path, read_system_file, simulate
 
 K = [[1.7839, -6.3792]]
 R, T = 1.0, 30.0
@@ -29,8 +29,8 @@ def main(argv=None):
     system = read_system_file(example_path("example_4_2_1")).system
     grid = np.linspace(0.0, T, 3001)
     simulate(system, R, 2.0, K=K, history=[1.0, -1.0])  # warm-up (imports, caches)
-    ref = simulate(system, R, T, K=K, history=[1.0, -1.0], rtol=1e-13, atol=1e-15,
-                   t_eval=grid)
+    ref = simulate(system, R, T, K=K, history=[1.0, -1.0], t_eval=grid,
+                   integrator=IntegratorOptions(rtol=1e-13, atol=1e-15))
     scale = np.max(np.linalg.norm(ref.x, axis=1))
     print(f"Example 4.2.1 closed loop, r = {R:g}, T = {T:g}, history [1, -1]; "
           f"reference rtol = 1e-13 ({ref.stats['steps']} steps)")
@@ -40,8 +40,8 @@ def main(argv=None):
         best = np.inf
         for _ in range(max(1, args.repeat)):
             t0 = time.perf_counter()
-            res = simulate(system, R, T, K=K, history=[1.0, -1.0], rtol=rtol, atol=atol,
-                           t_eval=grid)
+            res = simulate(system, R, T, K=K, history=[1.0, -1.0], t_eval=grid,
+                           integrator=IntegratorOptions(rtol=rtol, atol=atol))
             best = min(best, time.perf_counter() - t0)
         err = np.max(np.linalg.norm(res.x - ref.x, axis=1)) / scale
         st = res.stats

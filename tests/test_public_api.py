@@ -47,7 +47,7 @@ KNOWN_DOC_GAPS = {
 #: will bring each to ten or fewer); no other public function may exceed ten
 KNOWN_OVER_TEN = {
     "plot_disturbance_response", "prove_design", "prove_interval",
-    "simulate", "system_from_kernels",
+    "system_from_kernels",
 }
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.integrate as si
 
-from krasovskii import DelaySystem, KernelBasis
+from krasovskii import DelaySystem, IntegratorOptions, KernelBasis
 from krasovskii.errors import ExpressionError, ValidationError
 from krasovskii.judges.simulation import (SimulationResult, disturbance_from_expressions,
                                  l2_gain_estimate, simulate, worst_case_sinusoid)
@@ -44,8 +44,8 @@ def test_closed_loop_421_envelope_rate(cl421):
 
 
 def test_closed_loop_421_tolerances_agree(ex421_system, cl421):
-    ref = simulate(ex421_system, 1.0, 8.0, K=K_PAPER, history=[1.0, -1.0],
-                   rtol=1e-12, atol=1e-14, t_eval=[8.0])
+    ref = simulate(ex421_system, 1.0, 8.0, K=K_PAPER, history=[1.0, -1.0], t_eval=[8.0],
+                   integrator=IntegratorOptions(rtol=1e-12, atol=1e-14))
     t = np.linspace(0.0, 8.0, 801)
     xa, xb = cl421.state_at(t), ref.state_at(t)
     assert np.max(np.abs(xa - xb)) <= 1e-8 * np.max(np.abs(xb))
@@ -145,7 +145,8 @@ def test_distributed_term_first_segment():
 @pytest.mark.parametrize("r, T, rate", [(0.13, 30.0, -0.02208026), (0.3, 15.0, 0.52054906)],
                          ids=["stable r=0.13", "unstable r=0.3"])
 def test_example_41_decays_and_grows(ex41_system, r, T, rate):
-    res = simulate(ex41_system, r, T, history=1.0, rtol=1e-9, atol=1e-12)
+    res = simulate(ex41_system, r, T, history=1.0,
+                   integrator=IntegratorOptions(rtol=1e-9, atol=1e-12))
     t = np.linspace(T / 2, T, 500)
     x = np.abs(res.state_at(t)[:, 0])
     fitted = np.polyfit(t, np.log(x), 1)[0]
@@ -212,13 +213,15 @@ def test_resync_for_decaying_basis():
     ({"K": [[1.0, 2.0, 3.0]]}, r"^K: expected shape \(1, 2\)"),
     ({"t_eval": [0.0, 5.0]}, r"^t_eval: expected times in \[0, T\]"),
     ({"t_eval": [1.0, 0.5]}, r"^t_eval: expected non-decreasing"),
-    ({"rtol": -1e-3}, r"^rtol: expected a positive number"),
+    ({"integrator": {"rtol": -1e-3}}, r"^rtol: expected a positive number"),
 ], ids=lambda v: None if isinstance(v, dict) else "")
 def test_validation_errors(ex421_system, kwargs, match):
     args = {"r": 1.0, "T": 2.0}
     args.update(kwargs)
     r, T = args.pop("r"), args.pop("T")
     with pytest.raises(ValidationError, match=match):
+        if isinstance(args.get("integrator"), dict):  # the options refuse it when built
+            args["integrator"] = IntegratorOptions(**args["integrator"])
         simulate(ex421_system, r, T, **args)
 
 
@@ -310,5 +313,6 @@ def test_solver_failure_carries_partial_result(ex421_system):
         return np.array([np.nan if t > 2.5 else 0.0, 0.0])
 
     with pytest.raises(SolverFailure, match=r"failed on \[2, 3\].*w\(t\) is not finite") as info:
-        simulate(ex421_system, 1.0, 5.0, K=K_PAPER, w=w, rtol=1e-6, atol=1e-9)
+        simulate(ex421_system, 1.0, 5.0, K=K_PAPER, w=w,
+                 integrator=IntegratorOptions(rtol=1e-6, atol=1e-9))
     assert info.value.result is not None and info.value.result.T == 2.0

@@ -60,6 +60,7 @@ _LAZY = {
     "l2_gain": ("judges.frequency", "l2_gain"),
     "frequency_response": ("judges.frequency", "frequency_response"),
     "simulate": ("judges.simulation", "simulate"),
+    "IntegratorOptions": ("judges.simulation.options", "IntegratorOptions"),
     "l2_gain_estimate": ("judges.simulation", "l2_gain_estimate"),
     "worst_case_sinusoid": ("judges.simulation", "worst_case_sinusoid"),
     "disturbance_from_expressions": ("judges.simulation", "disturbance_from_expressions"),

@@ -152,6 +152,7 @@ def plot_disturbance_response(system, r, K, *, w=None, T=None, history=0.0,
     matplotlib.figure.Figure
     """
     from ..judges.simulation import simulate
+    from ..judges.simulation.options import IntegratorOptions
     if system.q == 0:
         raise ValidationError("plot_disturbance_response: the system has no disturbance w")
     if w is None:
@@ -161,7 +162,8 @@ def plot_disturbance_response(system, r, K, *, w=None, T=None, history=0.0,
     t = np.linspace(0.0, T, 601)
 
     def response(sp, rtol):
-        sim = simulate(sp, r, T, K=K, w=w, history=history, t_eval=t, rtol=rtol, atol=1e-10)
+        sim = simulate(sp, r, T, K=K, w=w, history=history, t_eval=t,
+                       integrator=IntegratorOptions(rtol=rtol, atol=1e-10))
         return sim.z if sim.z is not None else sim.x
 
     nominal = response(system, 1e-9)
@@ -227,6 +229,7 @@ def plot_simulation(system, r, result, *, K=None, w=None, history=1.0, uncertain
     matplotlib.figure.Figure
     """
     from ..judges.simulation import simulate
+    from ..judges.simulation.options import IntegratorOptions
     t = np.asarray(result.t)
     rows, ratios = (2, (1, 2.4)) if w is not None else (1, None)
     fig, axes = _figure(rows, (8, 5) if w is not None else (8, 3.8), height_ratios=ratios)
@@ -249,7 +252,7 @@ def plot_simulation(system, r, result, *, K=None, w=None, history=1.0, uncertain
         for sp in _sampled_systems(system, uncertainty, samples, seed):
             try:  # a sample that diverges or defeats the integrator is left out, and counted
                 sim = simulate(sp, r, float(t[-1]), K=K, w=w, history=history, t_eval=t,
-                               rtol=1e-7, atol=1e-10)
+                               integrator=IntegratorOptions(rtol=1e-7, atol=1e-10))
             except KrasovskiiError:
                 continue
             run = sim.z if nz else sim.x

@@ -6,6 +6,7 @@ Modules, lowest first (each imports only those above it):
 * ``trajectory`` -- the dense solution, segment by segment, and its quadrature nodes;
 * ``delayed_state`` -- x(t - r) from a finished segment, fast for scalar times;
 * ``result`` -- :class:`SimulationResult`;
+* ``options`` -- :class:`IntegratorOptions` (tolerances, re-synchronisation);
 * ``integrator`` -- :func:`simulate`, the method of steps with the exact distributed
   term (eq 27);
 * ``l2_estimate`` -- :func:`l2_gain_estimate`, ||z||_2 / ||w||_2 from zero history;
@@ -17,11 +18,13 @@ Modules, lowest first (each imports only those above it):
 from .expression_signals import ExpressionSignal, disturbance_from_expressions
 from .integrator import simulate
 from .l2_estimate import l2_gain_estimate
+from .options import IntegratorOptions
 from .result import SimulationResult
 from .sinusoid_search import SinusoidSearch, worst_case_sinusoid
 
 __all__ = [
     "SimulationResult",
+    "IntegratorOptions",
     "SinusoidSearch",
     "ExpressionSignal",
     "simulate",

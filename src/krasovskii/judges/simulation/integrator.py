@@ -41,6 +41,7 @@ from .._checks import check_delay
 from ...model.system import DelaySystem
 from .delayed_state import _delayed_from
 from .history import _History
+from .options import IntegratorOptions
 from .result import SimulationResult
 from .trajectory import _GL_W, _GL_X, _Trajectory
 
@@ -76,9 +77,8 @@ def _checked_signal(fun, name, size):
 
 
 def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=None,
-             w: Optional[Callable] = None, u: Optional[Callable] = None,
-             rtol: float = 1e-10, atol: float = 1e-12, t_eval=None,
-             resync: Optional[bool] = None) -> SimulationResult:
+             w: Optional[Callable] = None, u: Optional[Callable] = None, t_eval=None,
+             integrator: IntegratorOptions = None) -> SimulationResult:
     """Simulate eq (1), or the closed loop (3) under u = K x, from an initial history.
 
     The augmented state [x; zeta] with zeta(t) = int_{-r}^0 (m(tau) (x) I_n) x(t+tau) dtau
@@ -114,18 +114,14 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         The disturbance, t -> (q,) array.
     u : callable, optional
         An open-loop control input, t -> (p,) array.
-    rtol, atol : float
-        Tolerances of the integrator (and of the quadrature for zeta(0)).  With the
-        defaults the closed loop of Example 4.2.1 on [0, 30] agrees with a run at
-        rtol = 1e-13 to 4e-13 relative in x and 1e-10 in zeta (``benchmarks/simulate.py``);
-        rtol = 1e-6 already gives 1e-9.
     t_eval : array_like, optional
         Output times in [0, T], non-decreasing; T is appended when missing.  Default: a
         uniform grid with at least 20 points per delay interval (501 to 20001 points).
-    resync : bool, optional
-        Recompute zeta at each segment start by Gauss-Legendre quadrature of the previous
-        segment's dense output.  Default (None): only when -M has an eigenvalue with
-        positive real part, where eq (27) amplifies rounding errors.
+    integrator : IntegratorOptions, optional
+        The tolerances ``rtol``, ``atol`` (of the integrator and of the quadrature for
+        zeta(0)) and the re-synchronisation ``resync`` of zeta
+        (:class:`~krasovskii.judges.simulation.options.IntegratorOptions`; defaults
+        rtol = 1e-10, atol = 1e-12).
 
     Returns
     -------
@@ -157,8 +153,8 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         # a kernel basis that grows beyond float64 over [-r, 0] (exp(-800 tau) at r = 2.5)
         # is refused by the documented limit before the history is integrated
         system.basis.check_window(r)
-    rtol = as_positive(rtol, "rtol")
-    atol = as_positive(atol, "atol")
+    opts = IntegratorOptions.parse(integrator)
+    rtol, atol, resync = opts.rtol, opts.atol, opts.resync
     if K is not None:
         if u is not None:
             raise ValidationError("u: give either an open-loop input u or a gain K, not both")
@@ -176,8 +172,6 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         w = _checked_signal(w, "w", system.q)
     hist = _History(history, history_grid, n, r)
     t_out = _output_times(t_eval, T, r)
-    if resync is not None and not isinstance(resync, (bool, np.bool_)):
-        raise ValidationError(f"resync: expected True, False or None, got {resync!r}")
     return _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync)
 
 

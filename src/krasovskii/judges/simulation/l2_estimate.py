@@ -9,6 +9,7 @@ import numpy as np
 from ...errors import SolverFailure, ValidationError
 from ...model.system import DelaySystem
 from .integrator import simulate
+from .options import IntegratorOptions
 
 __all__ = ["l2_gain_estimate"]
 
@@ -49,7 +50,8 @@ def l2_gain_estimate(system: DelaySystem, r, w: Callable, T, *, K=None,
         If the integration fails or the norms overflow.
     """
     _check_io(system)
-    res = simulate(system, r, T, K=K, w=w, rtol=rtol, atol=atol, t_eval=[T])
+    res = simulate(system, r, T, K=K, w=w, t_eval=[T],
+                   integrator=IntegratorOptions(rtol=rtol, atol=atol))
     with np.errstate(all="ignore"):
         zn, wn = _l2_norms(res._trajectory)
     if not (np.isfinite(zn) and np.isfinite(wn)):
