@@ -46,7 +46,7 @@ KNOWN_DOC_GAPS = {
 #: public functions that take more than ten parameters today (issue 16: option objects
 #: will bring each to ten or fewer); no other public function may exceed ten
 KNOWN_OVER_TEN = {
-    "plot_disturbance_response", "prove_design", "prove_interval",
+    "prove_design", "prove_interval",
     "system_from_kernels",
 }
 

@@ -118,11 +118,13 @@ def _sampled_systems(system, uncertainty, samples, seed):
     return [uncertainty.perturbed(system, uncertainty.sample(rng)) for _ in range(int(samples))]
 
 
-def plot_disturbance_response(system, r, K, *, w=None, T=None, history=0.0,
-                              uncertainty=None, samples=12, seed=0, path=None, title=None):
+def plot_disturbance_response(system, r, K, *, w=None, T=None, uncertainty=None, samples=12,
+                              seed=0, path=None, title=None):
     """The closed loop's output z(t) (the state when there is no output) under a disturbance.
 
-    Two panels sharing the time axis: the disturbance w(t) on top, the response below.
+    Two panels sharing the time axis: the disturbance w(t) on top, the response below,
+    from the zero history (the response to w alone; :func:`plot_simulation` draws a
+    response from another initial function).
     With ``uncertainty`` the response of each of ``samples`` admissible Deltas drawn on
     the boundary of the set (56) is computed too, and the band between their smallest and
     largest values is shaded around the nominal curve.
@@ -140,8 +142,6 @@ def plot_disturbance_response(system, r, K, *, w=None, T=None, history=0.0,
         channel in turn).
     T : float, optional
         The horizon (default: 15 after the default disturbance ends, else 30).
-    history : as in :func:`~krasovskii.judges.simulation.simulate`
-        The initial function (default zero: the response to w alone).
     uncertainty : Uncertainty, optional
         Draw the band of sampled admissible uncertainties.
     samples, seed : int
@@ -162,7 +162,7 @@ def plot_disturbance_response(system, r, K, *, w=None, T=None, history=0.0,
     t = np.linspace(0.0, T, 601)
 
     def response(sp, rtol):
-        sim = simulate(sp, r, T, K=K, w=w, history=history, t_eval=t,
+        sim = simulate(sp, r, T, K=K, w=w, history=0.0, t_eval=t,
                        integrator=IntegratorOptions(rtol=rtol, atol=1e-10))
         return sim.z if sim.z is not None else sim.x
 
