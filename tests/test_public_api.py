@@ -39,14 +39,14 @@ OLD_FLAT_PATHS = ["expressions", "basis", "kernels", "system", "supply", "uncert
 KNOWN_DOC_GAPS = {
     "DissipativityResult", "HierarchyRow", "LMIJudge", "SpectralJudge", "SpectralVerdict",
     "Uncertainty", "closed_loop_model", "exact_system",
-    "margin_hierarchy", "prove_design", "prove_instability", "prove_stability",
+    "margin_hierarchy", "prove_instability", "prove_stability",
     "prove_windows",
 }
 
 #: public functions that take more than ten parameters today (issue 16: option objects
 #: will bring each to ten or fewer); no other public function may exceed ten
 KNOWN_OVER_TEN = {
-    "prove_design", "prove_interval",
+    "prove_interval",
     "system_from_kernels",
 }
 

@@ -14,7 +14,6 @@ from ..lmi.augmented import augmented_system
 from ..lmi.data import window_data
 from ..lmi.dissipative import dissipativity_program
 from ..lmi.robust import robust_analysis_program, uncertainty_H_rows
-from ..lmi.solve import DEFAULT_SOLVER
 from ..model.supply import SupplyRate
 from ..model.system import DelaySystem
 from .dissipativity import solve_certified
@@ -24,8 +23,7 @@ __all__ = ["prove_design"]
 
 def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
                  supply: Optional[SupplyRate] = None, uncertainty=None, literals=None,
-                 solver: str = DEFAULT_SOLVER, engine: str = "auto", options=None,
-                 degree: int = 0, multipliers: str = "block"):
+                 solver=None, degree: int = 0, multipliers: str = "block"):
     """Prove that the closed loop of the open-loop ``system`` under u = K x has L2 gain at
     most ``gamma`` (for every admissible Delta with ``uncertainty``; for a supply rate
     other than an L2 gain: that it is dissipative for it).
@@ -35,9 +33,30 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
     :func:`~krasovskii.tasks.synthesis.synthesize` re-analyses its gains), whose bound
     gamma* <= ``gamma`` proves ``gamma`` a fortiori; otherwise the analysis at the fixed
     ``gamma``.  The certificate is then re-checked in ball arithmetic on the exact model
-    (:func:`krasovskii.proofs.prove_dissipativity_solution`).  ``degree``: the Legendre
-    degree of the analysis (that of the design); ``multipliers`` as in the robust
-    analysis.
+    (:func:`krasovskii.proofs.prove_dissipativity_solution`).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The open loop.
+    r : float
+        The delay (validated here).
+    K : (p, n) array_like
+        The gain.
+    gamma : float or None
+        The bound to prove (an L2 supply); None: nothing to prove.
+    supply : SupplyRate, optional
+        Default: L2 gain.
+    uncertainty : Uncertainty, optional
+        Prove the robust bound (67)+(59) over every admissible Delta.
+    literals : dict or ExactSystem, optional
+        The exact model (a system file's literals).
+    solver : SolverOptions or str, optional
+        The solver of the analysis (:class:`~krasovskii.tasks.options.SolverOptions`).
+    degree : int
+        The Legendre degree of the analysis (that of the design).
+    multipliers : {"block", "single"}
+        As in the robust analysis.
 
     Returns
     -------
@@ -45,7 +64,10 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
         ``gamma`` the bound of the certificate proved (<= the ``gamma`` asked).
     """
     from ..proofs import GainProof, prove_dissipativity_solution
+    from .checks import check_delay
+    from .options import SolverOptions
     t0 = time.perf_counter()
+    r, opts = check_delay(r), SolverOptions.parse(solver)
     K = np.asarray(K, dtype=float)
     supply = supply or SupplyRate.l2_gain()
     wd = window_data(system, r, degree=degree)
@@ -73,8 +95,7 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
     why = "no certified solution of the analysis LMIs at this gamma"
     for sup in tries:
         try:
-            prog, sol, _ = solve_certified(factory, sup, data, solver=solver, engine=engine,
-                                           options=options)
+            prog, sol, _ = solve_certified(factory, sup, data, **opts.keywords)
         except SolverFailure as exc:
             why = f"the analysis solve failed: {exc}"
             continue

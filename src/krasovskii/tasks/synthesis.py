@@ -361,10 +361,8 @@ def _with_proof(res, job: _Job, proof: ProofOptions):
     from .gain_proof import prove_design
     if res.K is None:
         return res
-    o = job.opts
     return replace(res, proof=prove_design(job.system, res.r, res.K, res.gamma,
                                            supply=job.supply, uncertainty=job.uncertainty,
-                                           literals=proof.literals, solver=o.name,
-                                           engine=o.engine, options=o.settings,
+                                           literals=proof.literals, solver=job.opts,
                                            degree=res.degree,
                                            multipliers=job.tuning.multipliers))
