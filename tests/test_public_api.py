@@ -46,8 +46,7 @@ KNOWN_DOC_GAPS = {
 #: public functions that take more than ten parameters today (issue 16: option objects
 #: will bring each to ten or fewer); no other public function may exceed ten
 KNOWN_OVER_TEN = {
-    "prove_interval",
-    "system_from_kernels",
+    "system_from_kernels",  # a data constructor: the eight matrices of eq (1), two kernels
 }
 
 

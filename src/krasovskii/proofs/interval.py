@@ -7,8 +7,8 @@ window towards each end, each next to the part already proved: after a success t
 piece is half as wide again, after a failure half as wide (and solved at its own
 centre), until an end is reached, the pieces are narrower than ``min_width``, or the
 ``budget`` of SDP solves is spent.  A window whose centre proves nothing (a stability
-boundary there) is halved and each half tried from its own centre.  The piece ends are the binary floats reported, so the
-reported pieces are exactly the ones proved.
+boundary there) is halved and each half tried from its own centre.  The piece ends are
+the binary floats reported, so the reported pieces are exactly the ones proved.
 """
 
 from __future__ import annotations
@@ -34,6 +34,8 @@ _KEYS = ("r", "M0", "Mr", "Mhat", "A3", "C3", "Fk")
 #: SDP solves allowed per window, and the smallest piece tried (relative to the window)
 DEFAULT_BUDGET = 400
 DEFAULT_MIN_WIDTH = 2.0 ** -14
+#: a certificate goes to the ball check only above this margin, relative to the data
+INTERVAL_MARGIN_REL_TOL = 1e-9
 #: times a region that proves nothing from its centre is halved and tried again
 _MAX_HALVINGS = 4
 
@@ -84,10 +86,9 @@ class IntervalProof:
                 "proof_message": self.message}
 
 
-def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "CLARABEL",
+def prove_interval(system, a: float, b: float, *, literals=None, solver=None,
                    budget: int = DEFAULT_BUDGET, min_width: Optional[float] = None,
-                   margin_tol: float = 1e-7, precision: int = DEFAULT_PRECISION,
-                   degree: int = 0, _solver=None) -> IntervalProof:
+                   precision: int = DEFAULT_PRECISION, degree: int = 0) -> IntervalProof:
     """Prove stability by (49)+(52) for every delay in [a, b] (as much of it as the budget
     allows).
 
@@ -98,6 +99,9 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
         The window, 0 < a < b (binary floats, read exactly).
     literals : dict or ExactSystem, optional
         The exact model (a system file's literal table), else the floats' decimals.
+    solver : str or SolverOptions, optional
+        The SDP solver of the certificates (a name, or an object with a ``name``; default
+        the library's default solver).
     budget : int
         SDP solves allowed.
     min_width : float, optional
@@ -107,14 +111,36 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
         [m; tau^{k+1} ... tau^d] of :func:`~krasovskii.lmi.augmented.augmented_system` (the
         same span as the degree-d data, an exact description of the same system) and
         proved with it.
+    precision : int
+        The working precision of the balls, in bits (raised where a block needs it).
 
     Returns
     -------
     IntervalProof
+
+    Notes
+    -----
+    A certificate is taken to the ball check only when its margin t* is distinguishable
+    from zero: above ``1e-9`` relative to the program's data
+    (:meth:`~krasovskii.lmi.solve.Solution.margin_threshold`); the ball check decides.
     """
+    from ..lmi.solve import DEFAULT_SOLVER, Solver
+    lsys = system
+    if degree:
+        from ..lmi.augmented import augmented_system
+        lsys = augmented_system(system, int(degree))
+    name = getattr(solver, "name", solver) or DEFAULT_SOLVER
+    multi = Solver(multi_delay_program(lsys), solver=name)
+    return _prove_with(multi, system, a, b, literals=literals, budget=budget,
+                       min_width=min_width, precision=precision, degree=degree)
+
+
+def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, degree):
+    """:func:`prove_interval` with the multi-delay program ``multi`` already compiled (one
+    per degree for many windows, :func:`prove_windows`)."""
     from ..lmi.analysis import stability_program
     from ..lmi.data import window_data
-    from ..lmi.solve import Solver, SolverStatus
+    from ..lmi.solve import SolverStatus
     t0 = time.perf_counter()
     a, b = float(a), float(b)
     if not 0 < a < b:
@@ -129,7 +155,6 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
         return IntervalProof(a, b, message=f"the model is not exact: {exc}",
                              time_s=time.perf_counter() - t0)
     program = stability_program(system)
-    multi = _solver or Solver(multi_delay_program(system), solver=solver)
     ctx = ProofContext(exact)
     width_min = (b - a) * DEFAULT_MIN_WIDTH if min_width is None else float(min_width)
     state = {"solves": 0, "low": float("inf"), "bits": precision, "reasons": set()}
@@ -149,7 +174,8 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver: str = "
         except Exception:  # a solver crash is a failed piece, never a proof
             sol = None
         state["solves"] += 1
-        if not (sol is not None and sol.certified and sol.margin > margin_tol
+        if not (sol is not None and sol.certified
+                and sol.margin > sol.margin_threshold(INTERVAL_MARGIN_REL_TOL)
                 and sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE)):
             state["reasons"].add("LMIs not certified near the ends")
             return False
@@ -265,14 +291,15 @@ def _merge(pieces):
     return out
 
 
-def prove_windows(system, windows, *, literals=None, solver: str = "CLARABEL",
+def prove_windows(system, windows, *, literals=None, solver=None,
                   budget: int = DEFAULT_BUDGET, precision: int = DEFAULT_PRECISION,
                   degree=0) -> list:
     """:func:`prove_interval` for each window ``(a, b)`` (one compiled program per
     degree): the hook of ``sweep --prove`` and ``certify --prove``.  ``degree``: one
     degree for all windows, or a sequence with one per window."""
     from ..lmi.augmented import augmented_system
-    from ..lmi.solve import Solver
+    from ..lmi.solve import DEFAULT_SOLVER, Solver
+    name = getattr(solver, "name", solver) or DEFAULT_SOLVER
     degrees = list(degree) if isinstance(degree, (list, tuple)) else [degree] * len(windows)
     solvers = {}
     out = []
@@ -280,8 +307,7 @@ def prove_windows(system, windows, *, literals=None, solver: str = "CLARABEL",
         d = int(d or 0)
         if d not in solvers:
             lsys = augmented_system(system, d) if d else system
-            solvers[d] = Solver(multi_delay_program(lsys), solver=solver)
-        out.append(prove_interval(system, lo, hi, literals=literals, solver=solver,
-                                  budget=budget, precision=precision, degree=d,
-                                  _solver=solvers[d]))
+            solvers[d] = Solver(multi_delay_program(lsys), solver=name)
+        out.append(_prove_with(solvers[d], system, lo, hi, literals=literals, budget=budget,
+                               min_width=None, precision=precision, degree=d))
     return out
