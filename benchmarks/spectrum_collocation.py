@@ -1,7 +1,7 @@
 """Cost of the collocation eigenvalue problem against its order m = n (N + 1).
 
 Run by hand: ``PYTHONPATH=src python benchmarks/spectrum_collocation.py [m ...]``.
-Prints wall and CPU seconds of one :meth:`_Problem.collocation_eigenvalues` (dense LAPACK
+Prints wall and CPU seconds of one :meth:`CharacteristicProblem.collocation_eigenvalues` (dense LAPACK
 geev, ~25 m^3 flops) for a 2 x 2 system with a discrete delay and a kernel; the sizes
 behind the automatic cap (``MAX_MATRIX_SIZE``) and the documented limit
 ``collocation_size``.
@@ -11,14 +11,14 @@ import sys
 import time
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.judges.spectrum.characteristic import _Problem
+from krasovskii.judges.spectrum.characteristic import CharacteristicProblem
 
 
 def main(sizes):
     basis = KernelBasis.from_expressions(["1", "exp(tau)*sin(3*tau)", "exp(tau)*cos(3*tau)"])
     system = DelaySystem(A1=[[0.0, 1.0], [-2.0, -0.3]], A2=[[0.1, 0.0], [0.0, 0.2]],
                          A3=[[0.1, 0, 0.2, 0, 0, 0.1], [0, 0.1, 0, 0.3, 0.1, 0]], basis=basis)
-    P = _Problem(system, 1.0)
+    P = CharacteristicProblem(system, 1.0)
     print(f"{'m = n (N + 1)':>14} {'wall s':>8} {'cpu s':>8}")
     for m in sizes:
         N = m // system.n - 1

@@ -23,7 +23,7 @@ import numpy as np
 from krasovskii._threads import single_threaded_blas
 from krasovskii import LMIJudge, example_path, read_system_file
 from krasovskii.lmi.solve import Solver
-from krasovskii.lmi.solve.clarabel_direct import _DirectClarabel
+from krasovskii.lmi.solve.clarabel_direct import DirectClarabel
 
 
 class _LockedSolver(Solver):
@@ -37,7 +37,7 @@ class _LockedSolver(Solver):
     @property
     def _impl(self):
         if self._shared is None:
-            self._shared = _DirectClarabel(self.program, tabulate=self.reuse)
+            self._shared = DirectClarabel(self.program, tabulate=self.reuse)
         return self._shared
 
     def solve(self, data):

@@ -204,8 +204,8 @@ def test_bad_delay_is_rejected(closed, r):
 
 def test_high_frequency_envelope_bounds_the_gain(closed):
     # F(w, z) with z free on the unit circle: max_z sigma_max F >= sigma_max G(i w)
-    from krasovskii.judges.frequency.transfer import _Channel
-    ch = _Channel(closed, 1.0)
+    from krasovskii.judges.frequency.transfer import Channel
+    ch = Channel(closed, 1.0)
     w = np.linspace(400.0, 460.0, 301)
     f, _ = ch.envelope(w)
     g = ch.gain_at(w)

@@ -26,7 +26,7 @@ from krasovskii.judges.simulation import simulate, worst_case_sinusoid
 from krasovskii.judges.spectrum import spectral_abscissa, spectral_verdict, spectrum
 from krasovskii.judges.spectrum import collocation
 from krasovskii.judges.spectrum import roots as roots_module
-from krasovskii.judges.spectrum.caches import _gauss
+from krasovskii.judges.spectrum.caches import gauss
 from krasovskii.limits import LimitError
 
 
@@ -176,7 +176,7 @@ def test_quadrature_size_is_bounded():
 
 def test_clenshaw_curtis_rule_for_large_quadratures():
     # above 1024 nodes the Gauss rule is replaced by Clenshaw-Curtis with 2 Q intervals
-    x, w = _gauss(3000)
+    x, w = gauss(3000)
     assert x.size == 6001
     assert np.sum(w) == pytest.approx(2.0, abs=1e-13)
     assert np.sum(w * x ** 5000) == pytest.approx(2.0 / 5001, rel=1e-11)

@@ -32,8 +32,8 @@ from krasovskii.tasks.stability import StabilityTest, analyze_stability
 from krasovskii.tasks.sweep import (LMIJudge, SpectralJudge, _bisect, make_judge,
                                     stability_intervals)
 from krasovskii.tasks.options import TuningOptions
-from krasovskii.tasks.synthesis import Designer, _gamma_of, synthesize
-from krasovskii.tasks.tuning import _kernel_integrals
+from krasovskii.tasks.synthesis import Designer, certified_gamma, synthesize
+from krasovskii.tasks.tuning import kernel_integrals
 
 EX41 = str(example_path("example_4_1"))
 
@@ -167,7 +167,7 @@ def test_lapack_texts_are_translated(s41, monkeypatch):
     def bad(self, x, rel_tol=1e-10):
         raise np.linalg.LinAlgError("Eigenvalues did not converge")
 
-    monkeypatch.setattr(clarabel_direct._DirectClarabel, "affine_checks", bad)
+    monkeypatch.setattr(clarabel_direct.DirectClarabel, "affine_checks", bad)
     sol = Solver(stability_program(s41)).solve(window_data(s41, 0.13).as_dict())
     assert sol.status == SolverStatus.ERROR and not sol.certified
     assert sol.message.startswith("CLARABEL answered, but the float64 re-check failed for "
@@ -445,26 +445,26 @@ def test_tuning_factors_that_can_never_work_are_refused(s421, kw, start):
 
 def test_the_kernel_integrals_are_those_of_the_basis(s421):
     # independent quadrature of the basis functions of Example 4.2.1 (eq 72) on [-1, 0]
-    J = _kernel_integrals(s421, 1.0)
+    J = kernel_integrals(s421, 1.0)
     for i in range(s421.rho):
         ref = quad(lambda t: float(np.real(s421.basis(t)[i])), -1.0, 0.0, epsabs=1e-13)[0]
         assert J[i] == pytest.approx(ref, abs=1e-10)
     des = Designer(s421, 1.0)
     eps = np.array([0.3, -0.2, 0.5])
-    assert float(np.dot(des.eps_internal(eps), _kernel_integrals(s421, 1.0, internal=des))) \
+    assert float(np.dot(des.eps_internal(eps), kernel_integrals(s421, 1.0, internal=des))) \
         == pytest.approx(float(np.dot(eps, J)), abs=1e-12)
 
 
 def test_the_necessary_condition_agrees_with_the_solver(s421):
     """Below the bound the design LMIs are never solved; the paper's factors are."""
     des = Designer(s421, 1.0)
-    J = _kernel_integrals(s421, 1.0, internal=des)
+    J = kernel_integrals(s421, 1.0, internal=des)
     for eta1, eta2, eps in [(-1.0, 0.0, [0, 0, 0]), (0.0, 0.0, [0, 0, 0]),
                             (0.5, -0.6, [0, 0, 0]), (1.0, 0.0, [-3.0, 0, 0])]:
         e = des.eps_internal(np.array(eps, float))
         assert eta1 + eta2 + float(np.dot(e, J)) <= 0
-        assert _gamma_of(des.design(eta1=eta1, eta2=eta2, eps=e)) is None
-    assert _gamma_of(des.design(eta1=1.0, eta2=0.0, eps=np.zeros(3))) == \
+        assert certified_gamma(des.design(eta1=eta1, eta2=eta2, eps=e)) is None
+    assert certified_gamma(des.design(eta1=1.0, eta2=0.0, eps=np.zeros(3))) == \
         pytest.approx(0.3467, abs=2e-4)  # PAPER-NOTES: Theorem 1, eta1 = 1
 
 

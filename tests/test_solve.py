@@ -11,7 +11,7 @@ from krasovskii.lmi.dissipative import dissipativity_program, slack_program, the
 from krasovskii.lmi.robust import (robust_analysis_program, robust_slack_program,
                                    theorem2_program, uncertainty_H_rows)
 from krasovskii.lmi.solve import Solver, SolverStatus, check_certificate
-from krasovskii.lmi.solve.clarabel_direct import _DirectClarabel
+from krasovskii.lmi.solve.clarabel_direct import DirectClarabel
 from krasovskii.model.supply import SupplyRate
 
 
@@ -51,7 +51,7 @@ def progs():
     "robust analysis", "slack", "robust slack"])
 def test_batch_coefficients_equal_the_numpy_builder(progs, name):
     prog, data = progs[name]
-    eng = _DirectClarabel(prog)
+    eng = DirectClarabel(prog)
     eng.build(data, 1e-6)
     rng = np.random.default_rng(7)
     x = rng.standard_normal(eng.nx)
@@ -150,12 +150,12 @@ def test_tables_are_skipped_when_making_them_costs_more_than_they_save(ex41_syst
     """A bilinear block is tabulated (one builder evaluation per data parameter) only when
     (parameters + 1) x NDV^2 is within TABLE_MAX_WORK: n = 8, rho = 3 spent 4.8 s on the
     table of the trace normalisation for a 1.5 s solve.  Both paths give the same answer."""
-    from krasovskii.lmi.solve.clarabel_direct import _DirectClarabel
+    from krasovskii.lmi.solve.clarabel_direct import DirectClarabel
     from krasovskii.tasks.stability import StabilityTest
     tab = StabilityTest(ex41_system)
     a = tab(0.13)
     assert not any(isinstance(v, str) for v in tab.solver._impl._tables.values())
-    monkeypatch.setattr(_DirectClarabel, "TABLE_MAX_WORK", 1000)  # Ex 4.1: 29 x 12^2 > 1000
+    monkeypatch.setattr(DirectClarabel, "TABLE_MAX_WORK", 1000)  # Ex 4.1: 29 x 12^2 > 1000
     direct = StabilityTest(ex41_system)
     b = direct(0.13)
     assert all(v == "direct" for v in direct.solver._impl._tables.values())

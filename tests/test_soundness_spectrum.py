@@ -29,9 +29,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from krasovskii.judges.spectrum import spectrum
-from krasovskii.judges.spectrum.characteristic import _Problem
-from krasovskii.judges.spectrum.collocation import _rho_max
-from krasovskii.judges.spectrum.transform import _transform
+from krasovskii.judges.spectrum.characteristic import CharacteristicProblem
+from krasovskii.judges.spectrum.collocation import resolved_rho
+from krasovskii.judges.spectrum.transform import kernel_transform
 from krasovskii.model.basis import KernelBasis
 from krasovskii.model.system import DelaySystem
 
@@ -94,9 +94,9 @@ class MpDelta:
 def _reference_roots(system, r, mpdelta, N, k=10):
     """The rightmost roots: a collocation with N intervals, each candidate refined by
     mpmath.findroot on the exact det Delta (kept when it converges near it)."""
-    P = _Problem(system, r)
+    P = CharacteristicProblem(system, r)
     ev = P.collocation_eigenvalues(N)
-    ev = ev[(np.abs(ev) * r <= _rho_max(N)) & (ev.imag >= -1e-12)]
+    ev = ev[(np.abs(ev) * r <= resolved_rho(N)) & (ev.imag >= -1e-12)]
     ev = ev[np.argsort(-ev.real)][:k]
     out = []
     with mp.workdps(40):
@@ -143,7 +143,7 @@ def _check(res, mpdelta, ref_roots, *, delta0=None, tag):
 # ------------------------------------------------------------------ J(s) against mpmath
 @pytest.mark.parametrize("r", [1.0, 50.0, 100.0, 200.0])
 def test_polynomial_transform_matches_mpmath(r):
-    tr = _transform(KernelBasis.monomials(4), r)
+    tr = kernel_transform(KernelBasis.monomials(4), r)
     pts = [0, 1e-7, 1e-4, 3e-3, -0.01, 0.004, 0.05 + 0.3j, 0.2j, 1j, -0.02 + 2j, 3 + 1j,
            -0.05 + 0.01j, 10j, -0.1 + 5j]
     J = tr.J(np.array(pts, complex))
@@ -158,7 +158,7 @@ def test_polynomial_transform_matches_mpmath(r):
 def test_quasi_polynomial_transform_matches_mpmath(r):
     # tau e^{-tau / r}: a defective M (the closed-form / quadrature route)
     b = KernelBasis.from_expressions([f"exp(-tau/{r})", f"tau*exp(-tau/{r})"])
-    tr = _transform(b, r)
+    tr = kernel_transform(b, r)
     pts = [0, 1e-6, 1.0 / r, -1.0 / r + 1e-9, 0.3j / r, (2 + 7j) / r, 40j / r, 200 / r]
     J = tr.J(np.array(pts, complex))
     with mp.workdps(50):

@@ -116,7 +116,7 @@ def test_stability_test_and_solver_pickle_without_compiled_state(s41, ex422_file
     solver = test.solver
     assert solver._impl is not None  # this thread's compiled engine
     blob = pickle.dumps(solver)
-    assert b"_DirectClarabel" not in blob and len(blob) < 20000
+    assert b"DirectClarabel" not in blob and len(blob) < 20000
     again = pickle.loads(blob)
     assert again.solve(window_data(s41, 0.13).as_dict()).margin == ref.margin
     # every program of the paper pickles (builders are module-level functions)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .plot import _finish, new_axes
+from .plot import finish_plot, new_axes
 
 __all__ = ["plot_chart"]
 
@@ -88,4 +88,4 @@ def plot_chart(ds, *, path=None, title=None):
     ax.set_title(title or default)
     if handles:
         ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
-    return _finish(ax, path)
+    return finish_plot(ax, path)

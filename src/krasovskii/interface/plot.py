@@ -31,7 +31,7 @@ def new_axes(path=None, figsize=(7, 4)):
     return plt.subplots(figsize=figsize)[1]
 
 
-def _finish(ax, path):
+def finish_plot(ax, path):
     if path is not None:
         ax.figure.savefig(str(path), dpi=130, bbox_inches="tight")
     return ax
@@ -103,7 +103,7 @@ def plot_roots(result, *, path=None, ax=None, title=None, K=None):
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8,
               frameon=False)
     ax.grid(alpha=0.3)
-    return _finish(ax, path)
+    return finish_plot(ax, path)
 
 
 def sigma_curve(system, r, w):
@@ -208,4 +208,4 @@ def plot_sigma(system, r, l2, *, gamma=None, K=None, path=None, ax=None, title=N
                  f"largest singular value of the channel w -> z\n{sub}", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     ax.grid(alpha=0.3, which="both")
-    return _finish(ax, path)
+    return finish_plot(ax, path)

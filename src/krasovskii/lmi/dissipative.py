@@ -62,7 +62,7 @@ def _diag_terms(first, second, third, v, d, xp):
     return dsum(parts, xp)
 
 
-def _zcols(d):
+def zcols(d):
     return d["k"]
 
 
@@ -75,7 +75,7 @@ def psi_matrix(v, d, xp):
           + (S + rU) (+) (-S) (+) (-F (x) U) (+) J3 (+) Dz
           + Sy([0; 0; 0; J2^T; Lz] [C1, C2, C3, D2, 0])
     """
-    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], _zcols(d)
+    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], zcols(d)
     P, Q, R, S, U = v["P"], v["Q"], v["R"], v["S"], v["U"]
     Z = np.zeros
     left_rows = [[P, Q], [Z((n, n)), Z((n, n * rho))], [xp.transpose(Q), R],
@@ -91,7 +91,7 @@ def psi_matrix(v, d, xp):
     return sy(left @ right, xp) + diag + sy(gout @ crow, xp)
 
 
-def _gamma_vars(slot):
+def gamma_vars(slot):
     return (Var("gamma", (1, 1), True),) if slot["gamma_var"] else ()
 
 
@@ -99,24 +99,24 @@ def _gamma_cost(v, d, xp):
     return xp.trace(v["gamma"])
 
 
-def _regular_cost(v, d, xp):
+def regular_cost(v, d, xp):
     return xp.trace(functional_block(v, d, xp)) + xp.trace(v["S"]) + xp.trace(v["U"])
 
 
-def _objective(slot, margin_bound):
+def objective_keywords(slot, margin_bound):
     """LMIProgram keywords: minimise gamma (or a trace, fixed supply), or — with
     ``margin_bound`` — the margin problem max t, every block >= t I, trace <= bound (used to
     certify a fixed gamma with room to spare, see :func:`krasovskii.dissipativity.solve_certified`)."""
     if margin_bound is None:
         return {"objective": "minimize",
-                "cost": _gamma_cost if slot["gamma_var"] else _regular_cost}
+                "cost": _gamma_cost if slot["gamma_var"] else regular_cost}
     if slot["gamma_var"]:
         raise ValueError("a margin problem needs a fixed supply rate (gamma given)")
-    return {"objective": "margin", "normalization": _regular_cost,
+    return {"objective": "margin", "normalization": regular_cost,
             "normalization_bound": float(margin_bound)}
 
 
-def _system_data(system, slot):
+def system_data(system, slot):
     return {"A1": system.A1, "A2": system.A2, "B1": system.B1, "B2": system.B2,
             "C1": system.C1, "C2": system.C2, "D1": system.D1, "D2": system.D2,
             "n": system.n, "rho": system.rho, "m": system.m, "q": system.q, "p": system.p,
@@ -136,14 +136,14 @@ def dissipativity_program(system, supply, *, margin_bound=None) -> LMIProgram:
               Block("S", variable("S"), +1, True, "(49)", static=True),
               Block("U", variable("U"), +1, True, "(49)", static=True),
               Block("dissipation", psi_matrix, -1, True, "(33)"))
-    variables = lyapunov_variables(n, rho) + _gamma_vars(slot)
+    variables = lyapunov_variables(n, rho) + gamma_vars(slot)
     return LMIProgram(name="dissipativity", variables=variables, blocks=blocks,
-                      **_objective(slot, margin_bound),
-                      constant_data=_system_data(system, slot), equations="(33), (49)")
+                      **objective_keywords(slot, margin_bound),
+                      constant_data=system_data(system, slot), equations="(33), (49)")
 
 
 # ----------------------------------------------------------------------------- Theorem 1
-def _I_tilde(v, d, xp):
+def I_tilde(v, d, xp):
     """I~ of (23) (n x total): the slack structure of (41) after the congruence (43).
 
     Three forms, all sufficient conditions (any fixed I~ = [I, N1, N2, N3, 0, 0] is, since
@@ -153,7 +153,7 @@ def _I_tilde(v, d, xp):
     * free slack W1..W4 (variables): the full slack of (40) when X = I, V = K are fixed,
       which by the Projection Lemma is exactly as strong as (33) for that K.
     """
-    n, rho, q, k = d["n"], d["rho"], d["q"], _zcols(d)
+    n, rho, q, k = d["n"], d["rho"], d["q"], zcols(d)
     Z = np.zeros
     tail = [Z((n, q))] + ([Z((n, k))] if k else [])
     if "W1" in v:
@@ -168,13 +168,13 @@ def _I_tilde(v, d, xp):
 
 def theta_matrix(v, d, xp):
     """Theta of (22)-(23) on [x', x, x(t-r), int, w, z~]."""
-    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], _zcols(d)
+    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], zcols(d)
     X = v["X"] if "X" in v else d["X"]
     V = v["V"] if "V" in v else d["V"]
     Pc, Qc, Rc, Sc, Uc = v["P"], v["Q"], v["R"], v["S"], v["U"]
     Z = np.zeros
     IX = kron_eye(rho, X, xp)
-    Itil = _I_tilde(v, d, xp)
+    Itil = I_tilde(v, d, xp)
     Y = bmat([[-X, d["A1"] @ X + d["B1"] @ V, d["A2"] @ X, d["A3"] @ IX, d["B2"], Z((n, k))]], xp)
     # [[0, P~], [P~^T, Phi~]] = Sy(E_x' [0, P~]) + (0 (+) Phi~_rest)
     top = bmat([[Z((n, n)), Pc, Z((n, n)), Qc, Z((n, q)), Z((n, k))]], xp)
@@ -195,10 +195,10 @@ def synthesis_variables(n, rho, p, slot):
     """P~, X, V, Q~, R~, S~, U~ of Theorem 1 (and gamma)."""
     return (Var("P", (n, n), True), Var("X", (n, n)), Var("V", (p, n)),
             Var("Q", (n, n * rho)), Var("R", (n * rho, n * rho), True),
-            Var("S", (n, n), True), Var("U", (n, n), True)) + _gamma_vars(slot)
+            Var("S", (n, n), True), Var("U", (n, n), True)) + gamma_vars(slot)
 
 
-def _synthesis_blocks():
+def synthesis_blocks():
     return (Block("functional", functional_block, +1, True, "(21)"),
             Block("S", variable("S"), +1, True, "(21)", static=True),
             Block("U", variable("U"), +1, True, "(21)", static=True))
@@ -214,11 +214,11 @@ def theorem1_program(system, supply, *, margin_bound=None) -> LMIProgram:
         from ..errors import DimensionError
         raise DimensionError("B1: synthesis needs a control input (B1 has no columns)")
     slot = supply_slot(supply, system.m, system.q)
-    blocks = _synthesis_blocks() + (Block("theta", theta_matrix, -1, True, "(22)"),)
+    blocks = synthesis_blocks() + (Block("theta", theta_matrix, -1, True, "(22)"),)
     return LMIProgram(name="theorem1",
                       variables=synthesis_variables(system.n, system.rho, system.p, slot),
-                      blocks=blocks, **_objective(slot, margin_bound),
-                      constant_data=_system_data(system, slot), equations="(21), (22)")
+                      blocks=blocks, **objective_keywords(slot, margin_bound),
+                      constant_data=system_data(system, slot), equations="(21), (22)")
 
 
 # ----------------------------------------------------------------------------- (40)
@@ -229,7 +229,7 @@ def slack_program(system, supply, *, margin_bound=None) -> LMIProgram:
     supply.check_dimensions(system.m, system.q)
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
-    variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
+    variables = (lyapunov_variables(n, rho) + gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n))))
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
@@ -237,8 +237,8 @@ def slack_program(system, supply, *, margin_bound=None) -> LMIProgram:
               Block("U", variable("U"), +1, True, "(49)", static=True),
               Block("slack theta", theta_matrix, -1, True, "(40)"))
     return LMIProgram(name="slack analysis", variables=variables, blocks=blocks,
-                      **_objective(slot, margin_bound),
-                      constant_data=_system_data(system, slot), equations="(40), (49)")
+                      **objective_keywords(slot, margin_bound),
+                      constant_data=system_data(system, slot), equations="(40), (49)")
 
 
 def tuning_from_slack(values, rho):

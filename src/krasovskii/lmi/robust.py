@@ -12,8 +12,8 @@ import numpy as np
 
 from .analysis import functional_block, lyapunov_variables
 from .blocks import bmat, dsum, kron_eye
-from .dissipative import (_gamma_vars, _I_tilde, _objective, _synthesis_blocks, _system_data,
-                          _zcols, psi_matrix, supply_slot, synthesis_variables, theta_matrix)
+from .dissipative import (gamma_vars, I_tilde, objective_keywords, synthesis_blocks, system_data,
+                          zcols, psi_matrix, supply_slot, synthesis_variables, theta_matrix)
 from .program import Block, LMIProgram, Var, variable
 
 __all__ = ["theorem2_program", "robust_analysis_program"]
@@ -22,7 +22,7 @@ __all__ = ["theorem2_program", "robust_analysis_program"]
 # ----------------------------------------------------------------------------- Theorem 2
 def _H_matrix(v, d, xp, *, synthesis: bool):
     """H of (65) (synthesis, columns [x', x, xd, int, w, z~]) or of (68) (analysis, no x')."""
-    n, rho, q, k = d["n"], d["rho"], d["q"], _zcols(d)
+    n, rho, q, k = d["n"], d["rho"], d["q"], zcols(d)
     lead = n if synthesis else 0
     Z = np.zeros
     X = (v["X"] if "X" in v else d["X"]) if synthesis else None
@@ -48,13 +48,13 @@ def _H_matrix(v, d, xp, *, synthesis: bool):
 
 def _G_matrix(v, d, xp, *, synthesis: bool):
     """G of (63) (synthesis) or of (68) (analysis)."""
-    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], _zcols(d)
+    n, rho, q, m, k = d["n"], d["rho"], d["q"], d["m"], zcols(d)
     Z = np.zeros
     Gs, Go = d["unc_Gs"], d["unc_Go"]
     gout = np.vstack([Z(((3 if synthesis else 2) * n + n * rho, m)), d["J2"].T]
                      + ([d["Lz"]] if k else []))
     if synthesis:
-        return xp.transpose(_I_tilde(v, d, xp)) @ Gs + gout @ Go
+        return xp.transpose(I_tilde(v, d, xp)) @ Gs + gout @ Go
     rows = [[v["P"]], [Z((n, n))], [xp.transpose(v["Q"])], [Z((q, n))]]
     if k:
         rows.append([Z((k, n))])
@@ -173,11 +173,11 @@ def theorem2_program(system, supply, uncertainty, *, margin_bound=None,
         raise DimensionError("B1: synthesis needs a control input (B1 has no columns)")
     slot = supply_slot(supply, system.m, system.q)
     lams = _multiplier_vars("lam", uncertainty, multipliers)
-    blocks = _synthesis_blocks() + (Block("robust theta", _robust_theta, -1, True, "(62)"),) \
+    blocks = synthesis_blocks() + (Block("robust theta", _robust_theta, -1, True, "(62)"),) \
         + _positivity(lams, "(62)")
     variables = synthesis_variables(system.n, system.rho, system.p, slot) + lams
-    return LMIProgram(name="theorem2", variables=variables, blocks=blocks, **_objective(slot, margin_bound),
-                      constant_data={**_system_data(system, slot), **uncertainty_data(uncertainty, system),
+    return LMIProgram(name="theorem2", variables=variables, blocks=blocks, **objective_keywords(slot, margin_bound),
+                      constant_data={**system_data(system, slot), **uncertainty_data(uncertainty, system),
                                      "unc_mult": tuple(x.name for x in lams)},
                       equations="(21), (62)")
 
@@ -196,11 +196,11 @@ def robust_analysis_program(system, supply, uncertainty, K, *, margin_bound=None
               Block("U", variable("U"), +1, True, "(49)", static=True),
               Block("robust dissipation", _robust_psi, -1, True, "(67), (59)")) \
         + _positivity(kaps, "(59)")
-    variables = lyapunov_variables(system.n, system.rho) + _gamma_vars(slot) + kaps
-    data = {**_system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float),
+    variables = lyapunov_variables(system.n, system.rho) + gamma_vars(slot) + kaps
+    data = {**system_data(cl, slot), **uncertainty_data(uncertainty, system), "K": np.asarray(K, float),
             "unc_mult": tuple(x.name for x in kaps)}
     return LMIProgram(name="robust analysis", variables=variables, blocks=blocks,
-                      **_objective(slot, margin_bound),
+                      **objective_keywords(slot, margin_bound),
                       constant_data=data, equations="(49), (67), (59)")
 
 
@@ -236,7 +236,7 @@ def robust_slack_program(system, supply, uncertainty, *, margin_bound=None,
     slot = supply_slot(supply, system.m, system.q)
     n, rho = system.n, system.rho
     kaps = _multiplier_vars("kappa", uncertainty, multipliers)
-    variables = (lyapunov_variables(n, rho) + _gamma_vars(slot)
+    variables = (lyapunov_variables(n, rho) + gamma_vars(slot)
                  + (Var("W1", (n, n)), Var("W2", (n, n)), Var("W3", (n, n)),
                     Var("W4", (n * rho, n))) + kaps)
     blocks = (Block("functional", functional_block, +1, True, "(49)"),
@@ -245,8 +245,8 @@ def robust_slack_program(system, supply, uncertainty, *, margin_bound=None,
               Block("robust slack theta", _robust_slack, -1, True, "(40), (59)")) \
         + _positivity(kaps, "(59)")
     return LMIProgram(name="robust slack analysis", variables=variables, blocks=blocks,
-                      **_objective(slot, margin_bound),
-                      constant_data={**_system_data(system, slot),
+                      **objective_keywords(slot, margin_bound),
+                      constant_data={**system_data(system, slot),
                                      **uncertainty_data(uncertainty, system),
                                      "unc_mult": tuple(x.name for x in kaps)},
                       equations="(40), (49), (59)")

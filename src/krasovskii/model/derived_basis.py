@@ -54,8 +54,8 @@ from .closure import ExactBasis
 from ..errors import KernelError, ValidationError
 from ..limits import KernelLimitError
 from .expressions import TAU
-from .exppoly import (_Modes, _Unsupported, _decompose, _real_terms, _to_expr,
-                      _unsupported_message)
+from .exppoly import (Modes, Unsupported, decompose, real_terms, to_expr,
+                      unsupported_message)
 
 __all__ = ["derive_basis", "MAX_RHO"]
 
@@ -151,12 +151,12 @@ def derive_basis(entries: Sequence, *, names: Optional[Sequence[str]] = None,
     >>> derive_basis(["-5*cos(12*tau)"], include_constant=False)[0].expressions
     (sin(12*tau), cos(12*tau))
     """
-    basis, C, _blocks = _derive(entries, names=names, scale_on=scale_on,
+    basis, C, _blocks = derive_with_modes(entries, names=names, scale_on=scale_on,
                                 include_constant=include_constant)
     return basis, C
 
 
-def _derive(entries, *, names=None, scale_on=None, include_constant=True):
+def derive_with_modes(entries, *, names=None, scale_on=None, include_constant=True):
     """:func:`derive_basis`, also returning the indices of each mode's functions."""
     if isinstance(entries, (str, bytes)) or not isinstance(entries, (Sequence, np.ndarray)):
         raise KernelError("entries: expected a list of expressions in tau")
@@ -166,13 +166,13 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
     if len(names) != len(entries):
         raise ValidationError("names: expected one name per entry")
     if include_constant:
-        basis, C, blocks = _derive(entries + [sp.Integer(1)], names=list(names) + ["1"],
+        basis, C, blocks = derive_with_modes(entries + [sp.Integer(1)], names=list(names) + ["1"],
                                    scale_on=scale_on, include_constant=False)
         return basis, C[:-1], blocks
     if scale_on is not None:
         scale_on = as_positive(scale_on, "scale_on")
-    exprs = [_to_expr(e, nm) for e, nm in zip(entries, names)]
-    modes = _Modes()
+    exprs = [to_expr(e, nm) for e, nm in zip(entries, names)]
+    modes = Modes()
     rmodes = []
     real = []
     for ex, nm in zip(exprs, names):
@@ -181,10 +181,10 @@ def _derive(entries, *, names=None, scale_on=None, include_constant=True):
             raise KernelError(f"{nm}: unknown symbols {sorted(map(str, free))} in {ex}; "
                               "kernels are functions of tau only")
         try:
-            p = _decompose(ex, modes)
-        except _Unsupported as exc:
-            raise KernelError(_unsupported_message(nm, ex, exc)) from None
-        terms = _real_terms(p, modes, rmodes, nm, ex)
+            p = decompose(ex, modes)
+        except Unsupported as exc:
+            raise KernelError(unsupported_message(nm, ex, exc)) from None
+        terms = real_terms(p, modes, rmodes, nm, ex)
         _check_terms(terms, rmodes, nm, ex)
         real.append(terms)
 

@@ -10,7 +10,7 @@ the coefficients exactly:
 This module decomposes an expression of the grammar (:mod:`~krasovskii.model.expressions`,
 its decimals read as the rationals they spell) into such terms with **exact** sympy
 coefficients and rates (rationals, ``pi``, ``exp(1)``, ``log(2)``, ...), the exact
-counterpart of :func:`~krasovskii.model.exppoly._decompose` (which keeps float
+counterpart of :func:`~krasovskii.model.exppoly.decompose` (which keeps float
 coefficients and merges rates within 1e-12, right for kernels, where a rounding is a
 rounding, wrong for a closure test, where a hidden term of size 1e-18 is a different
 function).  :func:`solve_in_span` then solves ``target_i = sum_j X_ij f_j`` exactly in

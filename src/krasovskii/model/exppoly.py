@@ -51,7 +51,7 @@ __all__ = ["SUPPORTED"]
 
 
 # ---------------------------------------------------------------------------- internals
-class _Unsupported(Exception):
+class Unsupported(Exception):
     """Raised inside the decomposition; turned into a KernelError naming the entry."""
 
     def __init__(self, part, reason=""):
@@ -63,44 +63,44 @@ class _Unsupported(Exception):
 def _number(x) -> complex:
     """The value of a sympy number (no tau), as a finite complex."""
     if x.free_symbols:
-        raise _Unsupported(x, f"unknown symbols {sorted(map(str, x.free_symbols))}")
+        raise Unsupported(x, f"unknown symbols {sorted(map(str, x.free_symbols))}")
     try:
         v = complex(sp.N(x, 20))
     except (TypeError, ValueError, OverflowError):
-        raise _Unsupported(x, "not a finite number") from None
+        raise Unsupported(x, "not a finite number") from None
     if not (math.isfinite(v.real) and math.isfinite(v.imag)):
-        raise _Unsupported(x, "not a finite number")
+        raise Unsupported(x, "not a finite number")
     return v
 
 
 def _exp(x: float, part) -> float:
-    """math.exp, or _Unsupported if the value does not fit a float."""
+    """math.exp, or Unsupported if the value does not fit a float."""
     try:
         return math.exp(x)
     except OverflowError:
-        raise _Unsupported(part, f"exp({x:g}) overflows a float") from None
+        raise Unsupported(part, f"exp({x:g}) overflows a float") from None
 
 
 def _pow(c, e, part):
-    """c ** e for floats / complex numbers, or _Unsupported if it does not fit a float."""
+    """c ** e for floats / complex numbers, or Unsupported if it does not fit a float."""
     try:
         v = c ** e
     except (OverflowError, ZeroDivisionError):
-        raise _Unsupported(part, "not a finite number") from None
+        raise Unsupported(part, "not a finite number") from None
     v = complex(v)
     if not (math.isfinite(v.real) and math.isfinite(v.imag)):
-        raise _Unsupported(part, "not a finite number")
+        raise Unsupported(part, "not a finite number")
     return v
 
 
 def _real_number(x) -> float:
     v = _number(x)
     if abs(v.imag) > 1e-14 * max(abs(v.real), 1e-300):
-        raise _Unsupported(x, "complex numbers are not allowed")
+        raise Unsupported(x, "complex numbers are not allowed")
     return v.real
 
 
-class _Modes:
+class Modes:
     """Registry of exponents lambda = a + i b (exact sympy a, b; clustered numerically)."""
 
     def __init__(self):
@@ -154,7 +154,7 @@ def _add(p: dict, q: dict) -> dict:
     return out
 
 
-def _mul(p: dict, q: dict, modes: _Modes, part) -> dict:
+def _mul(p: dict, q: dict, modes: Modes, part) -> dict:
     out = {}
     for (k1, m1), (c1, s1) in p.items():
         for (k2, m2), (c2, s2) in q.items():
@@ -165,18 +165,18 @@ def _mul(p: dict, q: dict, modes: _Modes, part) -> dict:
             else:
                 out[key] = (c1 * c2, s1 * s2)
     if len(out) > _MAX_TERMS:
-        raise _Unsupported(part, f"its expansion has more than {_MAX_TERMS} terms")
+        raise Unsupported(part, f"its expansion has more than {_MAX_TERMS} terms")
     return _clean(out, part)
 
 
 def _clean(p: dict, part=None) -> dict:
     for c, s in p.values():
         if not (math.isfinite(s) and math.isfinite(c.real) and math.isfinite(c.imag)):
-            raise _Unsupported(part, "a coefficient overflows a float")
+            raise Unsupported(part, "a coefficient overflows a float")
     return {key: (c, s) for key, (c, s) in p.items() if abs(c) > _DROP * s}
 
 
-def _power(p: dict, n: int, modes: _Modes, part) -> dict:
+def _power(p: dict, n: int, modes: Modes, part) -> dict:
     result = _const(1.0)
     base = p
     while n:
@@ -193,14 +193,14 @@ def _linear(arg):
     e = sp.expand(arg)
     beta = sp.diff(e, TAU)
     if beta.has(TAU):
-        raise _Unsupported(arg, "the argument is not linear in tau")
+        raise Unsupported(arg, "the argument is not linear in tau")
     alpha = sp.expand(e - beta * TAU)
     if alpha.has(TAU):
-        raise _Unsupported(arg, "the argument is not linear in tau")
+        raise Unsupported(arg, "the argument is not linear in tau")
     return _real_number(alpha), beta
 
 
-def _decompose(expr, modes: _Modes) -> dict:
+def decompose(expr, modes: Modes) -> dict:
     """Exact decomposition of ``expr`` into terms c tau^k e^{lambda tau}."""
     if not expr.has(TAU):
         c = _real_number(expr)
@@ -210,12 +210,12 @@ def _decompose(expr, modes: _Modes) -> dict:
     if expr.is_Add:
         out = {}
         for a in expr.args:
-            out = _add(out, _decompose(a, modes))
+            out = _add(out, decompose(a, modes))
         return _clean(out, expr)
     if expr.is_Mul:
         out = _const(1.0)
         for a in expr.args:
-            out = _mul(out, _decompose(a, modes), modes, expr)
+            out = _mul(out, decompose(a, modes), modes, expr)
             if not out:
                 return {}
         return out
@@ -224,16 +224,16 @@ def _decompose(expr, modes: _Modes) -> dict:
         if ex.has(TAU):
             # c^(alpha + beta tau) = c^alpha e^{beta log(c) tau}, c > 0
             if base.has(TAU):
-                raise _Unsupported(expr)
+                raise Unsupported(expr)
             c = _real_number(base)
             if c <= 0:
-                raise _Unsupported(expr, "a power with a variable exponent needs a positive base")
+                raise Unsupported(expr, "a power with a variable exponent needs a positive base")
             alpha, beta = _linear(ex)
             lam = modes.index(beta * sp.log(base), sp.Integer(0))
             v = _pow(c, alpha, expr).real
             return {(0, lam): (complex(v), abs(v))}
         nval = _real_number(ex)
-        p = _decompose(base, modes)
+        p = decompose(base, modes)
         if nval == int(nval) and nval >= 0:
             return _power(p, int(nval), modes, expr)
         single = len(p) == 1 and next(iter(p))[0] == 0
@@ -245,7 +245,7 @@ def _decompose(expr, modes: _Modes) -> dict:
             if modes.items[m][1] == 0 and abs(c.imag) <= 1e-15 * abs(c) and c.real > 0:
                 v = _pow(c.real, nval, expr).real
                 return {(0, modes.scaled(m, ex)): (complex(v), v)}
-        raise _Unsupported(expr)
+        raise Unsupported(expr)
     if isinstance(expr, sp.exp):
         alpha, beta = _linear(expr.args[0])
         v = _exp(alpha, expr)
@@ -263,10 +263,10 @@ def _decompose(expr, modes: _Modes) -> dict:
         e1, e2 = _exp(alpha, expr) / 2, _exp(-alpha, expr) / 2
         sign = -1.0 if isinstance(expr, sp.sinh) else 1.0
         return _add({(0, up): (complex(e1), e1)}, {(0, dn): (complex(sign * e2), e2)})
-    raise _Unsupported(expr)
+    raise Unsupported(expr)
 
 
-def _real_terms(p: dict, modes: _Modes, rmodes: list, name, expr) -> dict:
+def real_terms(p: dict, modes: Modes, rmodes: list, name, expr) -> dict:
     """Recombine conjugate pairs: {(_Fn fields): (real coefficient, magnitude)}.
 
     The keys (real mode, k, kind) are the fields of :class:`krasovskii.model.derived_basis._Fn`.
@@ -309,7 +309,7 @@ def _real_mode(rmodes, a, b, a_sym, b_sym) -> int:
     return len(rmodes) - 1
 
 
-def _to_expr(entry, name):
+def to_expr(entry, name):
     if isinstance(entry, sp.Basic):
         ex = entry
         # a plain Symbol("tau") (not real) is the same variable to the user
@@ -322,7 +322,7 @@ def _to_expr(entry, name):
     return parse_expression(entry, name=name)
 
 
-def _unsupported_message(name, expr, exc: _Unsupported) -> str:
+def unsupported_message(name, expr, exc: Unsupported) -> str:
     msg = f"{name}: {expr} is not an exponential polynomial"
     detail = []
     if exc.part is not None and exc.part != expr:

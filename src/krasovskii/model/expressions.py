@@ -53,8 +53,8 @@ def __getattr__(name):  # PEP 562: the sympy symbols are built when first asked 
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-_FUNCTION_NAMES = ("sin", "cos", "exp", "sinh", "cosh")
-_MAX_LENGTH = 4000
+FUNCTION_NAMES = ("sin", "cos", "exp", "sinh", "cosh")
+MAX_LENGTH = 4000
 _MAX_EXPONENT = 64
 _MAX_DIGITS = 300
 _MAX_FUNCTION_POWER = 12

@@ -32,8 +32,8 @@ import sympy as sp
 from .basis import KernelBasis
 from ..errors import DimensionError, KernelError, ValidationError
 from .expressions import TAU
-from .derived_basis import MAX_RHO, _derive, derive_basis
-from .exppoly import SUPPORTED, _to_expr
+from .derived_basis import MAX_RHO, derive_with_modes, derive_basis
+from .exppoly import SUPPORTED, to_expr
 from .projection import Projection, project_onto_basis
 
 __all__ = ["kernel_coefficients", "derive_basis", "project_onto_basis", "Projection",
@@ -128,12 +128,12 @@ def kernel_coefficients(*, A3_tau=None, C3_tau=None, n: int, m: Optional[int] = 
         return basis, None, None
 
     names = [nm for nm, _ in items]
-    exprs = [_to_expr(e, nm) for nm, e in items]
+    exprs = [to_expr(e, nm) for nm, e in items]
     if basis is not None and not isinstance(basis, KernelBasis):
         raise ValidationError(f"basis: expected a KernelBasis, got {type(basis).__name__}")
     # the derivation validates every entry (class, symbols); with basis= its exact
     # representation is re-expressed in the chosen basis
-    own, C_own, blocks = _derive(exprs, names=names, scale_on=scale_on,
+    own, C_own, blocks = derive_with_modes(exprs, names=names, scale_on=scale_on,
                                  include_constant=include_constant and basis is None)
     if basis is None:
         the_basis, C = own, C_own

@@ -13,7 +13,7 @@ import ast
 import math
 from collections.abc import Sequence
 
-from .expressions import _FUNCTION_NAMES, _MAX_LENGTH, parse_expression
+from .expressions import FUNCTION_NAMES, MAX_LENGTH, parse_expression
 
 __all__ = ["numeric_function", "LazyExpressions"]
 
@@ -95,7 +95,7 @@ def _dual(node, var, x):
             return a - b, da - db
         return a * b, da * b + a * db
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
-            node.func.id in _FUNCTION_NAMES and len(node.args) == 1 and not node.keywords:
+            node.func.id in FUNCTION_NAMES and len(node.args) == 1 and not node.keywords:
         u, du = _dual(node.args[0], var, x)
         f = node.func.id
         if f == "sin":
@@ -134,7 +134,7 @@ def numeric_function(text, variable: str = "tau"):
         return None
     if isinstance(text, (int, float)):
         text = repr(text)
-    if not isinstance(text, str) or len(text) > _MAX_LENGTH:
+    if not isinstance(text, str) or len(text) > MAX_LENGTH:
         return None
     src = text.replace("^", "**").strip()
     try:

@@ -17,7 +17,7 @@ from .._validate import as_positive
 from .basis import KernelBasis
 from ..errors import KernelError, ValidationError
 from .expressions import TAU
-from .exppoly import _to_expr
+from .exppoly import to_expr
 
 __all__ = ["project_onto_basis", "Projection"]
 
@@ -84,7 +84,7 @@ def project_onto_basis(entries: Sequence, basis: KernelBasis, r: float, *,
         raise KernelError("entries: expected a list of expressions in tau")
     entries = list(entries)
     names = list(names) if names is not None else [f"entries[{i}]" for i in range(len(entries))]
-    exprs = [_to_expr(e, nm) for e, nm in zip(entries, names)]
+    exprs = [to_expr(e, nm) for e, nm in zip(entries, names)]
     for ex, nm in zip(exprs, names):
         free = ex.free_symbols - {TAU}
         if free:

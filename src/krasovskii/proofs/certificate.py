@@ -25,7 +25,7 @@ from .._threads import arb_precision
 from ..lmi.blocks import ARB
 from .balls import DEFAULT_PRECISION, Taylor1, arb_array, ldl_pivots, lower_float, taylor_ends
 from .exact import ExactSystem, NotProvable, stacked_G
-from .window import _kron_eye, _fraction_array, rigorous_window
+from .window import kron_eye, fraction_array, rigorous_window
 
 __all__ = ["Proof", "ProofContext", "prove_program", "rigorous_data"]
 
@@ -144,7 +144,7 @@ def rigorous_data(program, data: dict, ctx: ProofContext, r, T) -> dict:
             Gs, Go = stacked_G(ctx.uncertainty, dd["n"], dd["m"])
             out[key] = arb_array(Gs if key == "unc_Gs" else Go)
         elif key == "unc_H":
-            TiK = _kron_eye(_fraction_array(win["Tinv"]), dd["n"])
+            TiK = kron_eye(fraction_array(win["Tinv"]), dd["n"])
             rows = []
             for on, mats in ctx.uncertainty["_blocks"]:
                 H = mats["H"]

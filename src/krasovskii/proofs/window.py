@@ -38,7 +38,7 @@ def delay_ball(r):
     return arb_of(fmpq_of(r))
 
 
-def _kron_eye(X: np.ndarray, n: int) -> np.ndarray:
+def kron_eye(X: np.ndarray, n: int) -> np.ndarray:
     """X (x) I_n for an object array."""
     if n == 1:
         return X
@@ -177,14 +177,14 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
             raise NotProvable("the Gram matrix is not proved invertible") from None
         F = arb_array((F + F.transpose()) * 0.5)
         mrt, r_ball = arb_array(mr_), delay_ball(r)
-    TiK = _kron_eye(_fraction_array(Ti), n)
+    TiK = kron_eye(fraction_array(Ti), n)
     pad = (lambda X: np.hstack([X, np.zeros((X.shape[0], n * added), dtype=object)])) \
         if added else (lambda X: X)
     out = {"r": r_ball,
-           "M0": _kron_eye(arb_array(m0t), n),
-           "Mr": _kron_eye(mrt, n),
-           "Mhat": _kron_eye(arb_array(Mt), n),
-           "Fk": _kron_eye(F, n),
+           "M0": kron_eye(arb_array(m0t), n),
+           "Mr": kron_eye(mrt, n),
+           "Mhat": kron_eye(arb_array(Mt), n),
+           "Fk": kron_eye(F, n),
            "A3": pad(arb_array(exact["A3"].dot(TiK)) if exact["A3"].size else
                      np.zeros(exact["A3"].shape, dtype=object)),
            "C3": pad(arb_array(exact["C3"].dot(TiK)) if exact["C3"].size else
@@ -233,7 +233,7 @@ def _augmented_basis(Mt, m0t, data, n, rho, added):
     return Mu, u0
 
 
-def _fraction_array(A) -> np.ndarray:
+def fraction_array(A) -> np.ndarray:
     out = np.empty((A.nrows(), A.ncols()), dtype=object)
     for i in range(A.nrows()):
         for j in range(A.ncols()):

@@ -160,7 +160,7 @@ class Designer:
         return tuning_from_slack(sol.values, self.lmi_system.rho)
 
 
-def _gamma_of(sol):
+def certified_gamma(sol):
     if sol is None or sol.status not in (SolverStatus.SOLVED, SolverStatus.INACCURATE) \
             or not sol.certified:
         return None

@@ -54,7 +54,7 @@ def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine
         gamma also when it was fixed in the second solve), and the supply rate it used.
     """
     from ..lmi.blocks import NUMPY
-    from ..lmi.dissipative import _regular_cost
+    from ..lmi.dissipative import regular_cost
     if first is None:
         prog = make_program(supply, None)
         sol = Solver(prog, solver=solver, engine=engine, options=options).solve(data)
@@ -65,7 +65,7 @@ def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine
             or not finite:
         return prog, sol, supply
     dd = {**prog.constant_data, **data}
-    bound = max(1.0, 10.0 * float(_regular_cost(sol.values, dd, NUMPY)))
+    bound = max(1.0, 10.0 * float(regular_cost(sol.values, dd, NUMPY)))
     if supply.minimizes_gamma:
         g = float(sol.values["gamma"][0, 0])
         if not np.isfinite(g) or g <= 0:

@@ -31,11 +31,11 @@ from ..lmi.solve import SolverStatus
 from ..model.supply import SupplyRate
 from .checks import gain_check, spectral_check
 from .attempts import first_design, second_solver_options
-from .designer import Designer, _gamma_of
+from .designer import Designer, certified_gamma
 from .floors import gamma_floor
 from .options import DegreePolicy, ProofOptions, SolverOptions, TuningOptions, unpack
 from .results import SynthesisResult, Verdict
-from .tuning import _kernel_integrals, check_tuning_factors
+from .tuning import kernel_integrals, check_tuning_factors
 
 __all__ = ["synthesize", "Designer"]
 
@@ -187,7 +187,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
         return job.designer(sys_, other, degree)
 
     first = first_design(des, eta1=eta1, eta2=eta2, eps_int=eps_int,
-                         make_designer=make_designer, gamma_of=_gamma_of,
+                         make_designer=make_designer, gamma_of=certified_gamma,
                          fallback=job.fallback)
     attempts = tuple(first.attempts)
     sol = first.solution
@@ -228,7 +228,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
         x0 = np.concatenate([[eta1, eta2], eps_int[:rho]])  # the kernel's own functions
         cache = {}
 
-        J0 = _kernel_integrals(system, des.r, internal=des)
+        J0 = kernel_integrals(system, des.r, internal=des)
 
         def f(x):
             key = tuple(np.round(x, 12))
@@ -236,7 +236,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
                 cache[key] = (np.inf, None)  # cannot work (see check_tuning_factors)
             if key not in cache:
                 s_ = des.design(eta1=x[0], eta2=x[1], eps=x[2:])
-                g = _gamma_of(s_)
+                g = certified_gamma(s_)
                 cache[key] = (np.inf if g is None else g, s_)
                 bar.update()
             return cache[key][0]
@@ -285,7 +285,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
                 Kn = des.gain(s_)
             except np.linalg.LinAlgError:
                 break
-            g = _gamma_of(s_)  # None when the solver's point fails the float64 re-check
+            g = certified_gamma(s_)  # None when the solver's point fails the float64 re-check
             consider(g, Kn, f"redesign round {j + 1} (matrix factors)", "design")
             # the gain is a candidate either way: its own certificate is the re-analysis
             a = des.analyze(Kn)

@@ -10,7 +10,7 @@ from ..errors import ValidationError
 __all__ = ["check_tuning_factors"]
 
 
-def _kernel_integrals(system, r, internal=None):
+def kernel_integrals(system, r, internal=None):
     """int_{-r}^0 m(tau) dtau in the system's basis, or (``internal``: a Designer) in the
     basis orthonormal on [-r, 0] that the LMIs use."""
     J0 = np.real(np.asarray(system.basis.laplace(0.0, r))).reshape(-1)
@@ -48,7 +48,7 @@ def check_tuning_factors(system, r, eta1, eta2, eps) -> None:
     ValidationError
         One line naming the factors, the value of the sum and the reason.
     """
-    J0 = _kernel_integrals(system, r)
+    J0 = kernel_integrals(system, r)
     val = float(eta1) + float(eta2) + float(np.dot(np.asarray(eps, float), J0))
     if val > 0:
         return

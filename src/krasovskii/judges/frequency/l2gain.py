@@ -27,10 +27,10 @@ from ... import limits
 from ..._validate import as_positive
 from ...model.system import DelaySystem
 from .._checks import check_delay
-from ..spectrum.characteristic import _check_system
+from ..spectrum.characteristic import check_system
 from ..spectrum.roots import spectrum
 from .result import L2GainResult
-from .transfer import _Channel, _n2
+from .transfer import Channel, scaled_norm2
 
 __all__ = ["l2_gain", "L2GainResult"]
 
@@ -67,7 +67,7 @@ _MAX_EXTENSION = 2e5  # most points of one extension of the dense band
 _ENVELOPE_PER_DECADE = 50
 
 
-def _tail_envelope(ch: "_Channel", lo: float, tol_abs: float, limit: float):
+def _tail_envelope(ch: "Channel", lo: float, tol_abs: float, limit: float):
     """Upper estimates of sigma_max G(i w) on [lo, w_top] and beyond.
 
     w_top is where the crude bound ||G - D2|| <= c_bar ||B2|| / (w - a_bar) falls below
@@ -104,7 +104,7 @@ _MAX_PEAKS = 256  # local maxima refined per scan
 class _Search:
     """Running maximum of sigma_max G(i w) over evaluated points."""
 
-    def __init__(self, ch: _Channel):
+    def __init__(self, ch: Channel):
         self.ch = ch
         self.best = -np.inf
         self.w_best = np.nan
@@ -212,7 +212,7 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     the imaginary part of each root is a candidate resonance.  See the module docstring
     for the three parts of the search (band, envelope, limit).
     """
-    _check_system(system)
+    check_system(system)
     r = check_delay(r)
     rtol = as_positive(rtol, "rtol")
     with np.errstate(all="ignore"):
@@ -246,7 +246,7 @@ def _l2_gain(system, r, rtol):
            and sp.verdict == "stable"):
         count *= 2
         sp = spectrum(system, r, count=count)
-    limit = _n2(system.D2) if system.D2.size else 0.0
+    limit = scaled_norm2(system.D2) if system.D2.size else 0.0
     if sp.verdict != "stable":
         return _unsettled(sp, limit, r)
     abscissa = sp.abscissa
@@ -254,7 +254,7 @@ def _l2_gain(system, r, rtol):
         return L2GainResult(gain=0.0, peak_frequency=0.0, status="no channel",
                             abscissa=abscissa, limit=0.0, tail_bound=0.0, band=0.0,
                             evaluations=0, r=r)
-    ch = _Channel(system, r)
+    ch = Channel(system, r)
     roots = np.asarray(sp.roots)
     roots = roots[roots.imag >= 0]
     mu_max = ch.tr.mu_max if ch.has_kernel else 0.0

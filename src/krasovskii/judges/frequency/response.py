@@ -15,8 +15,8 @@ import numpy as np
 from ..._validate import as_positive
 from ...errors import KrasovskiiError, ValidationError
 from ...model.system import DelaySystem
-from ..spectrum.characteristic import _check_system
-from .transfer import _Channel
+from ..spectrum.characteristic import check_system
+from .transfer import Channel
 
 __all__ = ["frequency_response"]
 
@@ -67,7 +67,7 @@ def frequency_response(system: DelaySystem, r, omegas, *, K=None, as_control: bo
     The response exists whether or not the system is stable; it is the L2 gain only for
     an exponentially stable system (:func:`~krasovskii.judges.frequency.l2_gain`).
     """
-    _check_system(system)
+    check_system(system)
     r = as_positive(r, "r")
     try:
         w = np.asarray(omegas, dtype=float)
@@ -83,7 +83,7 @@ def frequency_response(system: DelaySystem, r, omegas, *, K=None, as_control: bo
     if plant.m == 0 or p + q == 0:
         H = np.zeros((w.size, plant.m, p + q), complex)
     else:
-        H = _Channel(_all_inputs(plant), r).G(1j * w)
+        H = Channel(_all_inputs(plant), r).G(1j * w)
     if not as_control:
         return H
     if H.shape[1] == 0 or H.shape[2] == 0:

@@ -7,7 +7,7 @@ With u = 0 (apply :meth:`DelaySystem.closed_loop` first for a closed loop),
     C(s) = C1 + C2 e^{-s r} + sum_i J_i(s) C3_i,
     J(s) = int_{-r}^0 e^{s tau} m(tau) dtau      (closed form, no quadrature).
 
-:class:`_Channel` holds the matrices at one delay and evaluates G in batches, together with
+:class:`Channel` holds the matrices at one delay and evaluates G in batches, together with
 what the L2-gain search (:mod:`.l2gain`) needs above its dense band: the envelope over
 z = e^{-i w r} and a crude tail bound.
 """
@@ -19,14 +19,14 @@ import numpy as np
 from ...errors import ValidationError
 from ...model.system import DelaySystem
 from .._checks import check_delay
-from ..spectrum.characteristic import _check_system
-from ..spectrum.norms import _norm2
-from ..spectrum.transform import _transform
+from ..spectrum.characteristic import check_system
+from ..spectrum.norms import norm2
+from ..spectrum.transform import kernel_transform
 
 __all__ = ["transfer_function"]
 
 
-class _Channel:
+class Channel:
     """The matrices of w -> z at one delay, and fast batched evaluations of G."""
 
     def __init__(self, system: DelaySystem, r: float):
@@ -44,7 +44,7 @@ class _Channel:
         self.C3flat = C3b.reshape(self.rho, self.m * n)
         self.has_kernel = bool(np.any(A3b != 0) or np.any(C3b != 0))
         self.basis = system.basis
-        self.tr = _transform(system.basis, r) if self.has_kernel else None
+        self.tr = kernel_transform(system.basis, r) if self.has_kernel else None
         self.evaluations = 0
         # norms for the high-frequency bounds: ||A(i w)|| <= a_bar, ||C(i w)|| <= c_bar
         kA = kC = 0.0
@@ -53,9 +53,9 @@ class _Channel:
             with np.errstate(all="ignore"):
                 kA = 1.05 * float(np.sum(wq * _row_norms(mq @ self.A3flat)))
                 kC = 1.05 * float(np.sum(wq * _row_norms(mq @ self.C3flat)))
-        self.a_bar = _n2(self.A1) + _n2(self.A2) + kA
-        self.c_bar = _n2(self.C1) + _n2(self.C2) + kC
-        self.b_norm = _n2(self.B2)
+        self.a_bar = scaled_norm2(self.A1) + scaled_norm2(self.A2) + kA
+        self.c_bar = scaled_norm2(self.C1) + scaled_norm2(self.C2) + kC
+        self.b_norm = scaled_norm2(self.B2)
         # does G depend on z = e^{-i w r} at all (a delay or a kernel)?
         self.delayed = bool(np.any(self.A2 != 0) or np.any(self.C2 != 0) or self.has_kernel)
 
@@ -196,9 +196,9 @@ def _solve_small(Z, B):
     return X
 
 
-def _n2(X) -> float:
+def scaled_norm2(X) -> float:
     """The 2-norm, scaled (no overflow for entries near the float64 maximum)."""
-    return _norm2(np.asarray(X, dtype=float))
+    return norm2(np.asarray(X, dtype=float))
 
 
 def _smax(G: np.ndarray) -> np.ndarray:
@@ -250,7 +250,7 @@ def transfer_function(system: DelaySystem, r: float, s) -> np.ndarray:
     ndarray of complex, shape s.shape + (m, q)
         NaN where s is a characteristic root.
     """
-    _check_system(system)
+    check_system(system)
     r = check_delay(r)
     try:
         s_arr = np.asarray(s, dtype=complex)
@@ -259,6 +259,6 @@ def transfer_function(system: DelaySystem, r: float, s) -> np.ndarray:
     if not np.all(np.isfinite(s_arr)):
         raise ValidationError("s: expected finite complex numbers")
     with np.errstate(all="ignore"):
-        ch = _Channel(system, r)
+        ch = Channel(system, r)
         out = ch.G(s_arr.ravel())
     return out.reshape(s_arr.shape + (system.m, system.q))

@@ -1,7 +1,7 @@
 """The initial function phi(tau), tau in [-r, 0], of a simulation, and zeta(0).
 
 A history is a constant, samples (interpolated by a not-a-knot cubic spline) or a callable;
-:meth:`_History.zeta0` gives the initial value of the distributed term
+:meth:`History.zeta0` gives the initial value of the distributed term
 zeta(0) = int_{-r}^0 (m(tau) (x) I_n) phi(tau) dtau, exactly for a constant history.
 """
 
@@ -16,7 +16,7 @@ from scipy.interpolate import CubicSpline
 from ...errors import ValidationError
 
 
-class _History:
+class History:
     """The initial function phi(tau), tau in [-r, 0], and zeta(0)."""
 
     def __init__(self, history, history_grid, n, r):

@@ -39,11 +39,11 @@ from ..._validate import as_positive, frozen
 from ...errors import SolverFailure, ValidationError
 from .._checks import check_delay
 from ...model.system import DelaySystem
-from .delayed_state import _delayed_from
-from .history import _History
+from .delayed_state import delayed_from
+from .history import History
 from .options import IntegratorOptions
 from .result import SimulationResult
-from .trajectory import _GL_W, _GL_X, _Trajectory
+from .trajectory import GL_W, GL_X, Trajectory
 
 __all__ = ["simulate"]
 
@@ -170,9 +170,9 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         if system.q == 0:
             raise ValidationError("w: the system has no disturbance input (q = 0, B2 absent)")
         w = _checked_signal(w, "w", system.q)
-    hist = _History(history, history_grid, n, r)
+    hist = History(history, history_grid, n, r)
     t_out = _output_times(t_eval, T, r)
-    return _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync)
+    return integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync)
 
 
 def check_horizon(r, T, field: str = "T"):
@@ -197,7 +197,7 @@ def _check_steps(Ay, Bd, T):
                  shown=f"||A_aug|| T / 6 = {float(size) * T / 6.0:.3g} steps")
 
 
-def _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync=None):
+def integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync=None):
     """The method of steps on validated arguments (see :func:`simulate`); numerical
     overflow ends as :class:`SolverFailure`, never as a numpy warning."""
     with np.errstate(all="ignore"):
@@ -225,7 +225,7 @@ def _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync):
         resync = bool(np.max(np.real(np.linalg.eigvals(-basis.M))) > 1e-12)
 
     y0 = np.concatenate([hist(0.0), hist.zeta0(basis, rtol, atol)])
-    traj = _Trajectory(system, r, hist, u, w)
+    traj = Trajectory(system, r, hist, u, w)
     stats = {"segments": 0, "steps": 0, "nfev": 0, "rtol": rtol, "atol": atol,
              "resync": resync, "zeta0_error": hist.zeta0_error,
              "zeta0_converged": hist.zeta0_converged}
@@ -242,7 +242,7 @@ def _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync):
                 delayed = lambda t: hist(min(max(t - r, -r), 0.0))  # noqa: E731
         else:
             p0, p1, prev = traj.segments[-1]
-            delayed = _delayed_from(prev, p0, p1, r, n)
+            delayed = delayed_from(prev, p0, p1, r, n)
             if resync:
                 y0 = y0.copy()
                 y0[n:] = _zeta_by_quadrature(prev, p0, p1, basis, n)
@@ -293,8 +293,8 @@ def _zeta_by_quadrature(sol, t0, t1, basis, n):
     ts = np.asarray(sol.ts)
     a, b = ts[:-1], ts[1:]
     h = b - a
-    s = (a[:, None] + h[:, None] * _GL_X[None, :]).ravel()
-    wts = (h[:, None] * _GL_W[None, :]).ravel()
+    s = (a[:, None] + h[:, None] * GL_X[None, :]).ravel()
+    wts = (h[:, None] * GL_W[None, :]).ravel()
     x = np.asarray(sol(s))[:n].T  # (k, n)
     mv = basis(s - t1)  # (k, rho)
     return np.einsum("k,ki,kj->ij", wts, mv, x).ravel()

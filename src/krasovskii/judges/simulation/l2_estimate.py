@@ -49,11 +49,11 @@ def l2_gain_estimate(system: DelaySystem, r, w: Callable, T, *, K=None,
     SolverFailure
         If the integration fails or the norms overflow.
     """
-    _check_io(system)
+    check_io(system)
     res = simulate(system, r, T, K=K, w=w, t_eval=[T],
                    integrator=IntegratorOptions(rtol=rtol, atol=atol))
     with np.errstate(all="ignore"):
-        zn, wn = _l2_norms(res._trajectory)
+        zn, wn = l2_norms(res._trajectory)
     if not (np.isfinite(zn) and np.isfinite(wn)):
         raise SolverFailure("l2_gain_estimate: ||z||_2 or ||w||_2 on [0, T] is beyond the "
                             "float64 range", result=res)
@@ -62,7 +62,7 @@ def l2_gain_estimate(system: DelaySystem, r, w: Callable, T, *, K=None,
     return zn / wn
 
 
-def _l2_norms(traj):
+def l2_norms(traj):
     """||z||_2 and ||w||_2 on [0, T] by 8-point Gauss-Legendre on every solver step."""
     nodes, weights = traj.quadrature_nodes()
     z, wv = traj.output_and_w(nodes)
@@ -70,7 +70,7 @@ def _l2_norms(traj):
             float(np.sqrt(weights @ np.sum(wv * wv, axis=1))))
 
 
-def _check_io(system):
+def check_io(system):
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     if system.q == 0:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ...errors import ValidationError
 from ...model.system import DelaySystem
-from .trajectory import _Trajectory
+from .trajectory import Trajectory
 
 __all__ = ["SimulationResult"]
 
@@ -49,7 +49,7 @@ class SimulationResult:
     r: float
     system: DelaySystem = field(repr=False)
     stats: dict = field(default_factory=dict)
-    _trajectory: Optional[_Trajectory] = field(default=None, repr=False)
+    _trajectory: Optional[Trajectory] = field(default=None, repr=False)
 
     def __repr__(self):
         return (f"SimulationResult(n={self.x.shape[1]}, r={self.r:g}, T={self.T:g}, "

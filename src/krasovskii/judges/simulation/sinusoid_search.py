@@ -17,9 +17,9 @@ from ... import limits
 from ..._validate import as_positive, frozen
 from ...errors import ValidationError
 from ...model.system import DelaySystem
-from .history import _History
-from .integrator import _integrate, check_horizon
-from .l2_estimate import _check_io, _l2_norms
+from .history import History
+from .integrator import integrate, check_horizon
+from .l2_estimate import check_io, l2_norms
 
 __all__ = ["SinusoidSearch", "worst_case_sinusoid"]
 
@@ -44,7 +44,7 @@ def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray
         Real frequencies.
     K : (p, n) array_like, optional
     """
-    _check_io(system)
+    check_io(system)
     r = as_positive(r, "r")
     if K is not None:
         if system.p == 0:
@@ -139,7 +139,7 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
     -------
     SinusoidSearch
     """
-    _check_io(system)
+    check_io(system)
     r, T = check_horizon(r, T)
     rtol = as_positive(rtol, "rtol")
     atol = as_positive(atol, "atol")
@@ -214,7 +214,7 @@ def _search(system, r, om, T, candidates, rtol, atol):
     fastest = max((o for _, o in refined[:candidates]), default=0.0)
     limits.check("simulation_steps", fastest * T / 6.0, "T",
                  shown=f"omega T / 6 = {fastest * T / 6.0:.3g} steps")
-    hist = _History(0.0, None, system.n, r)
+    hist = History(0.0, None, system.n, r)
     tried, best = [], None
     for _, o in refined[:candidates]:
         try:
@@ -228,8 +228,8 @@ def _search(system, r, om, T, candidates, rtol, atol):
         def wfun(t, o=o, amp=amp, ph=ph):
             return amp * np.sin(o * t + ph)
 
-        traj = _integrate(system, r, T, hist, None, wfun, rtol, atol, np.array([T]))._trajectory
-        zn, wn = _l2_norms(traj)
+        traj = integrate(system, r, T, hist, None, wfun, rtol, atol, np.array([T]))._trajectory
+        zn, wn = l2_norms(traj)
         ratio = zn / wn
         tried.append((o, float(ratio)))
         if best is None or ratio > best[0]:

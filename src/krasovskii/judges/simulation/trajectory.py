@@ -1,6 +1,6 @@
 """The dense solution of a simulation: the history on [-r, 0] and one segment per delay.
 
-:class:`_Trajectory` evaluates x, zeta and the output z of eq (1) anywhere in [-r, T]
+:class:`Trajectory` evaluates x, zeta and the output z of eq (1) anywhere in [-r, T]
 from the solver's dense output, and gives the Gauss-Legendre nodes (8 per solver step)
 on which L2 norms are integrated.
 """
@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 # Gauss-Legendre nodes on [0, 1] used to integrate over each solver step
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-_GL_X = 0.5 * (_GL_X + 1.0)
-_GL_W = 0.5 * _GL_W
+GL_X, GL_W = np.polynomial.legendre.leggauss(8)
+GL_X = 0.5 * (GL_X + 1.0)
+GL_W = 0.5 * GL_W
 
 
-class _Trajectory:
+class Trajectory:
     """Dense solution: the history on [-r, 0] and one OdeSolution per segment."""
 
     def __init__(self, system, r, history, u, w):
@@ -85,6 +85,6 @@ class _Trajectory:
             ts = np.asarray(sol.ts)
             a, b = ts[:-1], ts[1:]
             h = b - a
-            nodes.append((a[:, None] + h[:, None] * _GL_X[None, :]).ravel())
-            weights.append((h[:, None] * _GL_W[None, :]).ravel())
+            nodes.append((a[:, None] + h[:, None] * GL_X[None, :]).ravel())
+            weights.append((h[:, None] * GL_W[None, :]).ravel())
         return np.concatenate(nodes), np.concatenate(weights)

@@ -1,6 +1,6 @@
 """Caches shared by the spectrum modules: an LRU helper, per-basis and quadrature caches.
 
-The quadrature rules on [-1, 1] (:func:`_gauss`): Gauss-Legendre up to
+The quadrature rules on [-1, 1] (:func:`gauss`): Gauss-Legendre up to
 :data:`_GAUSS_MAX` nodes (scipy's ``roots_legendre`` costs O(Q^2): 2 s at Q = 10^4, minutes
 at 10^5), Clenshaw-Curtis with 2 Q intervals above (weights by one FFT, Waldvogel 2006,
 O(Q log Q)): exact for polynomials of degree 2 Q, like Gauss with Q nodes, and as accurate
@@ -27,7 +27,7 @@ _BASIS_CACHE: "weakref.WeakKeyDictionary[KernelBasis, OrderedDict]" = weakref.We
 _CACHE_SIZE = 48
 
 
-def _lru_get(cache: OrderedDict, key, make, size=_CACHE_SIZE):
+def lru_get(cache: OrderedDict, key, make, size=_CACHE_SIZE):
     try:
         val = cache[key]
         cache.move_to_end(key)
@@ -40,7 +40,7 @@ def _lru_get(cache: OrderedDict, key, make, size=_CACHE_SIZE):
         return val
 
 
-def _basis_cache(basis: KernelBasis) -> OrderedDict:
+def basis_cache(basis: KernelBasis) -> OrderedDict:
     try:
         return _BASIS_CACHE[basis]
     except KeyError:
@@ -57,7 +57,7 @@ _CC_CACHE: OrderedDict = OrderedDict()  # large rules: few kept
 _GAUSS_MAX = 1024
 
 
-def _gauss(Q: int, field: str = "quadrature"):
+def gauss(Q: int, field: str = "quadrature"):
     """A rule on [-1, 1] as accurate as Gauss-Legendre with Q nodes (cached).
 
     Gauss-Legendre for Q <= :data:`_GAUSS_MAX`, Clenshaw-Curtis with 2 Q intervals above.
@@ -66,8 +66,8 @@ def _gauss(Q: int, field: str = "quadrature"):
     """
     limits.check("quadrature_size", Q, field, shown=f"{Q} nodes")
     if Q <= _GAUSS_MAX:
-        return _lru_get(_GAUSS_CACHE, Q, lambda: gauss_legendre(Q))
-    return _lru_get(_CC_CACHE, Q, lambda: _clenshaw_curtis(2 * Q), size=4)
+        return lru_get(_GAUSS_CACHE, Q, lambda: gauss_legendre(Q))
+    return lru_get(_CC_CACHE, Q, lambda: _clenshaw_curtis(2 * Q), size=4)
 
 
 def _clenshaw_curtis(n: int):
@@ -116,5 +116,5 @@ def gauss_legendre(Q: int):
     return x, 2.0 / ((1.0 - x * x) * dp * dp)
 
 
-def _round_up(Q: int, k: int = 16) -> int:
+def round_up(Q: int, k: int = 16) -> int:
     return k * ((Q + k - 1) // k)

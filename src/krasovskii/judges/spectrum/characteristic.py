@@ -2,7 +2,7 @@
 
     Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i.
 
-:class:`_Problem` gathers the system matrices (cached per system in :class:`_SystemData`),
+:class:`CharacteristicProblem` gathers the system matrices (cached per system in :class:`_SystemData`),
 evaluates Delta(s) and Delta'(s) vectorised over s, the relative residual
 sigma_min(Delta(s)) / scale(s) by which roots are accepted, the a-priori root bound
 R(alpha) (norm bounds and a Bauer-Fike bound around the eigenvalues of A1), an upper
@@ -10,7 +10,7 @@ bound of the spectral abscissa, and the eigenvalues of the collocation matrix.
 
 Every norm is computed scaled (entries up to the float64 maximum do not overflow) and
 everything non-finite becomes a status: an infinite residual (not a root), an infinite
-bound (completeness out of reach) or :class:`_NumericalTrouble` (the eigenvalue problem
+bound (completeness out of reach) or :class:`NumericalTrouble` (the eigenvalue problem
 failed), never a numpy warning or a LAPACK message.
 """
 
@@ -24,14 +24,14 @@ import numpy as np
 
 from ...errors import ValidationError
 from ...model.system import DelaySystem
-from .caches import _lru_get
-from .collocation import _RESOLUTION_TOL, _collocation_data, _derivative_rows
-from .norms import (_eigen_data, _finite_or_inf, _fro, _norm2, _smallest_singular_values,
-                    _times_exp)
-from .transform import _transform
+from .caches import lru_get
+from .collocation import RESOLUTION_TOL, collocation_data, derivative_rows
+from .norms import (eigen_data, finite_or_inf, fro, norm2, smallest_singular_values,
+                    times_exp)
+from .transform import kernel_transform
 
 
-class _NumericalTrouble(Exception):
+class NumericalTrouble(Exception):
     """The collocation eigenvalue problem failed; ``str(exc)`` says what happened."""
 
 
@@ -47,16 +47,16 @@ class _SystemData:
         self.has_kernel = bool(np.any(self.A3b != 0))
         self.basis = system.basis
         self.I = np.eye(n)
-        self.nA1 = _norm2(self.A1)
-        self.nA2 = _norm2(self.A2)
-        self.fA1 = _fro(self.A1)
-        self.fA2 = _fro(self.A2)
-        self.fA3 = np.array([_fro(B) for B in self.A3b])  # (rho,)
+        self.nA1 = norm2(self.A1)
+        self.nA2 = norm2(self.A2)
+        self.fA1 = fro(self.A1)
+        self.fA2 = fro(self.A2)
+        self.fA3 = np.array([fro(B) for B in self.A3b])  # (rho,)
         # ||A3~(tau)||_F^2 = s3^2 m(tau)^T G m(tau), G_ij = <A3_i, A3_j>_F / s3^2 (scaled)
         self.s3 = float(np.max(np.abs(self.A3b))) if self.A3b.size else 0.0
         A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
         self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
-        eig = _eigen_data(self.A1)
+        eig = eigen_data(self.A1)
         # (plain lists: the root bound is evaluated some 30 times per call)
         self.eigen = None if eig is None else (eig[0].real.tolist(), np.abs(eig[0]).tolist(),
                                                eig[1], eig[2], np.abs(eig[0].imag).tolist())
@@ -79,7 +79,7 @@ def _system_data(system: DelaySystem) -> _SystemData:
         return d
 
 
-class _Problem:
+class CharacteristicProblem:
     """One system at one delay: matrices, characteristic matrix, root bound."""
 
     def __init__(self, system: DelaySystem, r: float):
@@ -94,7 +94,7 @@ class _Problem:
         self.Iflat, self.A1flat, self.A2flat, self.A3flat = d.Iflat, d.A1flat, d.A2flat, d.A3flat
         if d.n == 1:
             self.a1, self.a2, self.a3 = float(d.A1[0, 0]), float(d.A2[0, 0]), d.A3flat[:, 0]
-        self.tr = _transform(d.basis, r) if d.has_kernel else None
+        self.tr = kernel_transform(d.basis, r) if d.has_kernel else None
         self._kernel_norms = None
         self._K00 = None
 
@@ -175,7 +175,7 @@ class _Problem:
                 ok = np.all(np.isfinite(D), axis=(1, 2))
                 smin = np.full(s.shape, np.inf)
                 if np.any(ok):
-                    smin[ok] = _smallest_singular_values(D[ok])
+                    smin[ok] = smallest_singular_values(D[ok])
             sc = self.scale(s, J)
             res = smin / sc
         # an overflowing scale would make any point look like a root: not a root
@@ -219,17 +219,17 @@ class _Problem:
             else:
                 E = np.exp(alpha * right) * (-np.expm1(-alpha * h) / alpha)
             K0 = float(pk @ E)
-            K1 = k_0 + _times_exp(k_r, -alpha * r) + float(pdk @ E)
-        return _finite_or_inf(K0), _finite_or_inf(K1)
+            K1 = k_0 + times_exp(k_r, -alpha * r) + float(pdk @ E)
+        return finite_or_inf(K0), finite_or_inf(K1)
 
     def _bounds(self, alpha: float):
         """(R(alpha), the largest real part and the largest |Im s| allowed by the
         Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha."""
         r = self.r
-        c2 = _times_exp(self.nA2, -alpha * r)
+        c2 = times_exp(self.nA2, -alpha * r)
         K0, K1 = self._kernel_terms(alpha)
-        c = _finite_or_inf(self.nA1 + c2)
-        R = _finite_or_inf(c + K0)
+        c = finite_or_inf(self.nA1 + c2)
+        R = finite_or_inf(c + K0)
         if self.has_kernel:
             R1 = 0.5 * (c + math.sqrt(c * c + 4.0 * K1)) if math.isfinite(c * c + 4.0 * K1) \
                 else math.inf
@@ -287,11 +287,11 @@ class _Problem:
         """
         if self._K00 is None:
             self._K00 = self._kernel_terms(0.0)[0]
-        S = _times_exp(self.nA2 + self._K00, max(-alpha * self.r, 0.0))
+        S = times_exp(self.nA2 + self._K00, max(-alpha * self.r, 0.0))
         R = self.bound(alpha) if R is None else R  # (R: the bound at alpha, if known)
         if not (S > 0 and R > 0) or R >= S:
-            return _RESOLUTION_TOL
-        return _RESOLUTION_TOL * (R / S) if math.isfinite(S) else 0.0
+            return RESOLUTION_TOL
+        return RESOLUTION_TOL * (R / S) if math.isfinite(S) else 0.0
 
     def abscissa_bound(self) -> float:
         """alpha*: every root has Re s <= alpha* (-inf when there is no root at all).
@@ -329,36 +329,36 @@ class _Problem:
     def collocation_eigenvalues(self, N: int) -> np.ndarray:
         """The eigenvalues of the collocation matrix with N intervals (cached per system,
         r and N: spectral_abscissa, then l2_gain at the same delay pay once)."""
-        return _lru_get(self._colloc_ev, (self.r, N), lambda: self._collocation_eigenvalues(N),
+        return lru_get(self._colloc_ev, (self.r, N), lambda: self._collocation_eigenvalues(N),
                         size=4)
 
     def _collocation_eigenvalues(self, N: int) -> np.ndarray:
         n, r = self.n, self.r
-        A = _derivative_rows(N, r, n).copy()
+        A = derivative_rows(N, r, n).copy()
         if n == 1:
             if self.has_kernel:
-                W = _collocation_data(self.basis, r, N)["W"]  # (N+1, rho)
+                W = collocation_data(self.basis, r, N)["W"]  # (N+1, rho)
                 A[0] = W @ self.a3  # int A3~(tau) l_k(tau) dtau
             A[0, 0] += self.a1
             A[0, N] += self.a2
         else:
             row0 = A[:n]
             if self.has_kernel:
-                W = _collocation_data(self.basis, r, N)["W"]
+                W = collocation_data(self.basis, r, N)["W"]
                 # block k of row 0: sum_i W[k, i] A3_i
                 row0[:] = np.tensordot(W, self.A3b, axes=(1, 0)).transpose(1, 0, 2).reshape(
                     n, (N + 1) * n)
             row0[:, :n] += self.A1
             row0[:, N * n:] += self.A2
         if not np.all(np.isfinite(A)):
-            raise _NumericalTrouble(
+            raise NumericalTrouble(
                 f"the collocation matrix of order {A.shape[0]} has entries beyond the float64 "
                 f"range (ill-scaled data)")
         try:
             with np.errstate(all="ignore"):
                 ev = np.linalg.eigvals(A)
         except (np.linalg.LinAlgError, ValueError):
-            raise _NumericalTrouble(
+            raise NumericalTrouble(
                 f"the eigenvalues of the collocation matrix (order {A.shape[0]}) did not "
                 f"converge in LAPACK (ill-scaled data?)") from None
         ev = ev if ev.dtype == complex else ev.astype(complex)
@@ -367,6 +367,6 @@ class _Problem:
         return ev
 
 
-def _check_system(system):
+def check_system(system):
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")

@@ -12,7 +12,7 @@ This module holds what depends only on (N, r) or (basis, r, N) -- nodes, differe
 matrix, block rows 1..N, the quadrature weights W[k, i] = int m_i l_k, all cached -- and
 the resolution: N intervals resolve every eigenvalue with |s| r up to about rho_max(N)
 (the Chebyshev interpolation error of e^{s theta} on [-r, 0] is below 1e-6 there).  Row 0
-and the eigenvalues are assembled by :meth:`_Problem.collocation_eigenvalues`
+and the eigenvalues are assembled by :meth:`CharacteristicProblem.collocation_eigenvalues`
 (:mod:`.characteristic`), which knows the system.
 """
 
@@ -25,8 +25,8 @@ import numpy as np
 
 from ... import limits
 from ...model.basis import KernelBasis
-from .caches import _basis_cache, _gauss, _lru_get, _round_up
-from .transform import _transform
+from .caches import basis_cache, gauss, lru_get, round_up
+from .transform import kernel_transform
 
 
 #: smallest number of collocation intervals chosen automatically
@@ -45,7 +45,7 @@ SEARCH_MATRIX_SIZE = 400
 #: lower bound R(alpha*) r of what completeness needs already shows it cannot suffice.
 MAX_MATRIX_SIZE = 1600
 #: Chebyshev interpolation error of e^{s theta} accepted inside the trusted region
-_RESOLUTION_TOL = 1e-6
+RESOLUTION_TOL = 1e-6
 _CHEB_CACHE: OrderedDict = OrderedDict()
 
 
@@ -66,7 +66,7 @@ def _chebyshev(N: int, r: float):
         theta = 0.5 * r * (x - 1.0)
         theta[0], theta[-1] = 0.0, -r
         return theta, D * (2.0 / r), x, w
-    return _lru_get(_CHEB_CACHE, (N, r), make)
+    return lru_get(_CHEB_CACHE, (N, r), make)
 
 
 def _lagrange_matrix(t, x, w):
@@ -82,14 +82,14 @@ def _lagrange_matrix(t, x, w):
     return L
 
 
-def _collocation_data(basis: KernelBasis, r: float, N: int):
+def collocation_data(basis: KernelBasis, r: float, N: int):
     """What depends only on (basis, r, N): nodes, D, W[k, i] = int m_i l_k, quadrature."""
     def make():
         theta, D, x, w = _chebyshev(N, r)
-        tr = _transform(basis, r)
+        tr = kernel_transform(basis, r)
         # exact for polynomials of degree 2Q - 1 >= N + (degree resolving m on [-r, 0])
-        Q = _round_up(N + 24 + int(math.ceil(1.5 * r * tr.mu_max)))
-        xg, wg = _gauss(Q, f"collocation quadrature at r = {r:g}, N = {N}")
+        Q = round_up(N + 24 + int(math.ceil(1.5 * r * tr.mu_max)))
+        xg, wg = gauss(Q, f"collocation quadrature at r = {r:g}, N = {N}")
         tau = 0.5 * r * (xg - 1.0)
         wq = 0.5 * r * wg
         mq = tr.m(tau)  # (Q, rho), all nodes at once
@@ -100,10 +100,10 @@ def _collocation_data(basis: KernelBasis, r: float, N: int):
             L = _lagrange_matrix(xg[a:a + step], x, w)
             W += L.T @ (wq[a:a + step, None] * mq[a:a + step])  # (N+1, rho)
         return {"theta": theta, "D": D, "W": W}
-    return _lru_get(_basis_cache(basis), ("colloc", r, N), make)
+    return lru_get(basis_cache(basis), ("colloc", r, N), make)
 
 
-def _derivative_rows(N: int, r: float, n: int) -> np.ndarray:
+def derivative_rows(N: int, r: float, n: int) -> np.ndarray:
     """The collocation matrix with rows 1..N filled (D (x) I_n) and block row 0 zero."""
     def make():
         _, D, _, _ = _chebyshev(N, r)
@@ -111,47 +111,47 @@ def _derivative_rows(N: int, r: float, n: int) -> np.ndarray:
         A[n:, :] = np.kron(D[1:, :], np.eye(n))
         A.setflags(write=False)
         return A
-    return _lru_get(_CHEB_CACHE, ("rows", N, r, n), make)
+    return lru_get(_CHEB_CACHE, ("rows", N, r, n), make)
 
 
 # ====================================================================== resolution
-def _rho_max(N: float, tol: float = _RESOLUTION_TOL) -> float:
+def resolved_rho(N: float, tol: float = RESOLUTION_TOL) -> float:
     """The largest |s| r resolved by N intervals: (rho/4)^N / N! = tol.
 
     ``tol`` is the accepted interpolation error of e^{s theta} relative to its maximum on
-    [-r, 0]; the default suits data of the size of the roots, :meth:`_Problem.resolution_tol`
+    [-r, 0]; the default suits data of the size of the roots, :meth:`CharacteristicProblem.resolution_tol`
     is smaller when the delayed terms are much larger than the roots.
     """
     return 4.0 * math.exp((math.log(tol) + math.lgamma(N + 1.0)) / N)
 
 
-def _N_for(rho: float, n: int, N_cap: int = None, tol: float = _RESOLUTION_TOL) -> int:
+def N_for(rho: float, n: int, N_cap: int = None, tol: float = RESOLUTION_TOL) -> int:
     """The smallest N >= N_MIN resolving |s| r <= rho (capped by ``N_cap``)."""
     if N_cap is None:
-        N_cap = _N_cap(n)
-    if not rho <= _rho_max(N_cap, tol):  # also NaN
+        N_cap = automatic_N_cap(n)
+    if not rho <= resolved_rho(N_cap, tol):  # also NaN
         return N_cap
     N = N_MIN
-    while N < N_cap and _rho_max(N, tol) < rho:
+    while N < N_cap and resolved_rho(N, tol) < rho:
         N1 = int(math.ceil(N * 1.15))
-        N = N1 if _rho_max(N1, tol) < rho else N + 1
+        N = N1 if resolved_rho(N1, tol) < rho else N + 1
     return min(N, N_cap)
 
 
-def _N_needed(rho: float, tol: float = _RESOLUTION_TOL) -> float:
+def N_needed(rho: float, tol: float = RESOLUTION_TOL) -> float:
     """The smallest N (a float, not capped) with rho_max(N) >= rho; inf if rho is not finite."""
     if not math.isfinite(rho):
         return math.inf
-    if rho <= _rho_max(N_MIN, tol):
+    if rho <= resolved_rho(N_MIN, tol):
         return float(N_MIN)
     if rho > 1e12:  # (N!)^(1/N) ~ N / e: rho_max(N) ~ 4 N / e
         return float(math.ceil(rho * math.e / 4.0))
     lo, hi = float(N_MIN), max(2.0 * N_MIN, rho)
-    while _rho_max(hi, tol) < rho:
+    while resolved_rho(hi, tol) < rho:
         hi *= 2.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if _rho_max(mid, tol) < rho:
+        if resolved_rho(mid, tol) < rho:
             lo = mid
         else:
             hi = mid
@@ -160,7 +160,7 @@ def _N_needed(rho: float, tol: float = _RESOLUTION_TOL) -> float:
     return float(math.ceil(hi))
 
 
-def _N_cap(n: int, size: int = None) -> int:
+def automatic_N_cap(n: int, size: int = None) -> int:
     """The largest automatic N for state dimension n: n (N + 1) <= size (default: the
     automatic cap, :data:`MAX_MATRIX_SIZE`, or the documented limit ``collocation_size``
     inside ``limits.lifted()``)."""

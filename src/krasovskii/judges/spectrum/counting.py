@@ -1,7 +1,7 @@
 """How many characteristic roots lie in Re s >= alpha: the argument principle on det Delta.
 
 Every root with Re s >= alpha lies in the box [alpha, x] x [-y, y] of
-:meth:`_Problem.region` (the root bound R(alpha) and the Bauer-Fike discs around the
+:meth:`CharacteristicProblem.region` (the root bound R(alpha) and the Bauer-Fike discs around the
 eigenvalues of A1).  The number of zeros of det Delta(s) inside a slightly larger box is
 its winding number along the boundary; the system is real, det Delta(conj s) =
 conj det Delta(s), so it is twice the change of arg det Delta along the upper half of the
@@ -30,7 +30,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .characteristic import _Problem
+from .characteristic import CharacteristicProblem
 
 #: smallest relative residual sigma_min(Delta) / scale accepted on the contour: Delta(s)
 #: is evaluated to ~1e-13 of its scale, so det Delta keeps its argument to ~1e-2 above it
@@ -54,7 +54,7 @@ class RootCount(NamedTuple):
     samples: int
 
 
-def _evaluate(P: _Problem, s: np.ndarray):
+def _evaluate(P: CharacteristicProblem, s: np.ndarray):
     """(unit phase of det Delta, log |det Delta|, relative residual) at the points s.
 
     For n > 1 the residual sigma_min / scale is bounded below first by
@@ -78,13 +78,13 @@ def _evaluate(P: _Problem, s: np.ndarray):
     return ph, lg, res
 
 
-def count_roots(P: _Problem, alpha: float, *, hints=(),
+def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
                 max_samples: int = MAX_CONTOUR_SAMPLES) -> RootCount:
     """The number of characteristic roots (with multiplicity) with Re s >= alpha.
 
     Parameters
     ----------
-    P : _Problem
+    P : CharacteristicProblem
         The system at one delay.
     alpha : float
         The left edge of the region.

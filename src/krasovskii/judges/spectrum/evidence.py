@@ -19,9 +19,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .characteristic import _Problem
+from .characteristic import CharacteristicProblem
 from .counting import count_roots
-from .refine import _roots_at
+from .refine import roots_at
 
 
 class Evidence(NamedTuple):
@@ -47,7 +47,7 @@ def _gap_alpha(z: np.ndarray, k: int, r: float, f: float = 1.0) -> float:
     return b - max(delta, 1e-7 * (1.0 + abs(b)))
 
 
-def _count_at(P: _Problem, z: np.ndarray, k: int):
+def _count_at(P: CharacteristicProblem, z: np.ndarray, k: int):
     """(count, matched, found) just left of z[k].real; when a root lies next to the
     contour, retried further from z[k] (within the gap) and then closer."""
     for f in (1.0, 8.0, 0.125):
@@ -65,7 +65,7 @@ def _why(c, found: int) -> str:
             f"{found} were found there")
 
 
-def gather(P: _Problem, z: np.ndarray, count: int) -> Evidence:
+def gather(P: CharacteristicProblem, z: np.ndarray, count: int) -> Evidence:
     """Count the roots of ``P`` right of the reported ones (``z``: every refined root,
     rightmost first with conjugates; the first ``count`` are reported)."""
     nan = float("nan")
@@ -96,7 +96,7 @@ def gather(P: _Problem, z: np.ndarray, count: int) -> Evidence:
     return Evidence(False, False, False, nan, -1, missing, reason)
 
 
-class _Outcome(NamedTuple):
+class Outcome(NamedTuple):
     roots: np.ndarray
     residuals: np.ndarray
     dropped: int
@@ -110,7 +110,7 @@ class _Outcome(NamedTuple):
     missing: bool = False
 
 
-def _verdict(z, complete, reason):
+def verdict_of(z, complete, reason):
     """"stable" only when complete with abscissa < 0; "unstable" when a verified root has
     Re s >= 0 (found roots are real even when the list is incomplete); else "unknown"."""
     if z.size == 0:
@@ -123,7 +123,7 @@ def _verdict(z, complete, reason):
     return "unknown", reason
 
 
-def _settle(P, z, e, dropped, N, count, hint="") -> _Outcome:
+def settle(P, z, e, dropped, N, count, hint="") -> Outcome:
     """The outcome of the refined roots z (all found, conjugates included), by counting.
 
     When a count finds more roots than the list, more candidates of the same collocation
@@ -133,7 +133,7 @@ def _settle(P, z, e, dropped, N, count, hint="") -> _Outcome:
     for _ in range(2):
         if not (ev.missing and N):
             break
-        z2, e2, d2, _ = _roots_at(P, N, z.size + ev.missing + 1, trusted_only=True)
+        z2, e2, d2, _ = roots_at(P, N, z.size + ev.missing + 1, trusted_only=True)
         if z2.size <= z.size:
             break
         z, e, dropped = z2, e2, d2
@@ -144,6 +144,6 @@ def _settle(P, z, e, dropped, N, count, hint="") -> _Outcome:
     elif z.size and (ev.known or ev.stable):
         verdict, reason = "stable", ""
     else:
-        verdict, reason = _verdict(z, False, "; ".join(x for x in (ev.reason, hint) if x))
-    return _Outcome(z, e, dropped, N, P.r, ev.complete, verdict, reason, ev.count_alpha,
+        verdict, reason = verdict_of(z, False, "; ".join(x for x in (ev.reason, hint) if x))
+    return Outcome(z, e, dropped, N, P.r, ev.complete, verdict, reason, ev.count_alpha,
                     ev.counted, ev.missing)

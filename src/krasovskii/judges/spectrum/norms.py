@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 
-def _norm2(X: np.ndarray) -> float:
+def norm2(X: np.ndarray) -> float:
     """The 2-norm, scaled so that entries near the float64 maximum do not overflow
     (inf if the norm itself is beyond it)."""
     X = np.asarray(X)
@@ -28,12 +28,12 @@ def _norm2(X: np.ndarray) -> float:
         try:
             v = float(np.linalg.svd(X / big, compute_uv=False)[0]) * big
         except (np.linalg.LinAlgError, ValueError):  # pragma: no cover - a finite matrix
-            v = _fro(X)
+            v = fro(X)
     return v if math.isfinite(v) else math.inf
 
 
-def _fro(X: np.ndarray) -> float:
-    """The Frobenius norm, scaled like :func:`_norm2`."""
+def fro(X: np.ndarray) -> float:
+    """The Frobenius norm, scaled like :func:`norm2`."""
     X = np.asarray(X)
     if X.size == 0:
         return 0.0
@@ -45,7 +45,7 @@ def _fro(X: np.ndarray) -> float:
     return v if math.isfinite(v) else math.inf
 
 
-def _eigen_data(A1: np.ndarray):
+def eigen_data(A1: np.ndarray):
     """(eig A1, kappa(V), ||A1 - V Lambda V^{-1}||) for the Bauer-Fike bound, or None.
 
     With A1 = V Lambda V^{-1} + F (F the rounding of the computed decomposition,
@@ -76,20 +76,20 @@ def _eigen_data(A1: np.ndarray):
     return lam, kappa, fres
 
 
-def _times_exp(a: float, x: float) -> float:
+def times_exp(a: float, x: float) -> float:
     """a e^x for a >= 0 without overflow errors (inf beyond the float64 range)."""
     if a == 0.0:
         return 0.0
     if x > 700.0:
         return math.inf
-    return _finite_or_inf(a * math.exp(x))
+    return finite_or_inf(a * math.exp(x))
 
 
-def _finite_or_inf(x: float) -> float:
+def finite_or_inf(x: float) -> float:
     return x if x == x and x != -math.inf else math.inf  # NaN (inf - inf, 0 inf) -> inf
 
 
-def _smallest_singular_values(D: np.ndarray) -> np.ndarray:
+def smallest_singular_values(D: np.ndarray) -> np.ndarray:
     """sigma_min of a stack of finite matrices (inf where LAPACK does not converge)."""
     try:
         return np.linalg.svd(D, compute_uv=False)[:, -1]

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .characteristic import _Problem
-from .collocation import _rho_max
+from .characteristic import CharacteristicProblem
+from .collocation import resolved_rho
 
 
 #: relative residual sigma_min(Delta) / scale below which a point is a root
@@ -22,7 +22,7 @@ _NEWTON_MAXIT = 40
 _NEWTON_STEP_TOL = 1e-13
 
 
-def _newton(P: _Problem, s0: np.ndarray, cap: np.ndarray):
+def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
     """Vectorised Newton on det Delta = 0 from s0.
 
     Iterates s <- s - 1 / trace(Delta(s)^{-1} Delta'(s)) until the correction is below
@@ -88,7 +88,7 @@ def _newton_steps(D, Dp):
     return step
 
 
-def _refine(P: _Problem, lam: np.ndarray, ev_all: np.ndarray):
+def refine_roots(P: CharacteristicProblem, lam: np.ndarray, ev_all: np.ndarray):
     """Refine collocation eigenvalues lam (Im >= 0); return (roots, residuals, accepted)."""
     # distance to the nearest other collocation eigenvalue (incl. conjugates)
     d = np.abs(lam[:, None] - ev_all[None, :])
@@ -121,12 +121,12 @@ def _refine(P: _Problem, lam: np.ndarray, ev_all: np.ndarray):
     return s, res, acc
 
 
-def _order(z: np.ndarray) -> np.ndarray:
+def order_roots(z: np.ndarray) -> np.ndarray:
     """Rightmost first; for equal real parts the positive imaginary part first."""
     return np.lexsort((-z.imag, -np.round(z.real, 12)))
 
 
-def _dedupe(roots, res):
+def dedupe(roots, res):
     """Merge refined roots that coincide (several candidates -> one root)."""
     keep_r, keep_e = [], []
     for z, e in zip(roots, res):
@@ -140,23 +140,23 @@ def _dedupe(roots, res):
     return np.array(keep_r, complex), np.array(keep_e, float)
 
 
-def _with_conjugates(roots, res):
+def with_conjugates(roots, res):
     cz = roots[roots.imag > 0].conj()
     ce = res[roots.imag > 0]
     z = np.concatenate([roots, cz])
     e = np.concatenate([res, ce])
-    o = _order(z)
+    o = order_roots(z)
     return z[o], e[o]
 
 
-def _roots_at(P: _Problem, N: int, count: int, trusted_only: bool = True):
+def roots_at(P: CharacteristicProblem, N: int, count: int, trusted_only: bool = True):
     """Refined rightmost roots from the collocation with N intervals.
 
     Returns (roots incl. conjugates, residuals, dropped, alpha_covered) where every root with
     Re s > alpha_covered within the resolved disc was examined.
     """
     ev = P.collocation_eigenvalues(N)
-    rho_max = _rho_max(N)
+    rho_max = resolved_rho(N)
     cand = ev[ev.imag >= 0]
     if trusted_only:  # eigenvalues beyond the resolved disc are discretisation artefacts
         cand = cand[np.abs(cand) * P.r <= 1.25 * rho_max]
@@ -169,17 +169,17 @@ def _roots_at(P: _Problem, N: int, count: int, trusted_only: bool = True):
     while pos < cand.size:
         lam = cand[pos:pos + batch]
         pos += lam.size
-        s, res, acc = _refine(P, lam, ev)
+        s, res, acc = refine_roots(P, lam, ev)
         dropped += int(np.count_nonzero(~acc))
         found_r = np.concatenate([found_r, s[acc]])
         found_e = np.concatenate([found_e, res[acc]])
-        found_r, found_e = _dedupe(found_r, found_e)
-        z, _ = _with_conjugates(found_r, found_e)
+        found_r, found_e = dedupe(found_r, found_e)
+        z, _ = with_conjugates(found_r, found_e)
         if z.size >= count:
             # stop once the next candidate is clearly to the left of the count-th root
             last = z[count - 1]
             if pos >= cand.size or cand[pos].real < last.real - 1e-3 * (1 + abs(last)):
                 break
         batch = max(batch, 2 * lam.size)
-    z, e = _with_conjugates(found_r, found_e)
+    z, e = with_conjugates(found_r, found_e)
     return z, e, dropped, rho_max

@@ -17,7 +17,7 @@ so that the collocation resolves every root to the right of it.
 The work is bounded before anything is allocated: r, ``count`` and an explicit N are
 checked against the documented limits (``delay``, ``root_count``, ``collocation_size``,
 ``collocation_memory``); the automatic N stops at the cap of
-:func:`~.collocation._N_cap`.  An upper bound alpha* of the abscissa gives a lower bound
+:func:`~.collocation.automatic_N_cap`.  An upper bound alpha* of the abscissa gives a lower bound
 R(alpha*) r of what completeness needs: when even that is beyond the cap (ill-scaled data,
 gains far beyond the delay's time scale), one moderate collocation looks for unstable roots
 and the verdict says why the rest is unknown -- no time is spent on a hopeless growth.
@@ -37,11 +37,11 @@ import numpy as np
 
 from ...model.system import DelaySystem
 from .._checks import check_collocation, check_count, check_delay
-from .characteristic import _NumericalTrouble, _Problem, _check_system
-from .evidence import _Outcome, _settle, _verdict
-from .collocation import (_RESOLUTION_TOL, FIRST_MATRIX_SIZE, N_MIN, SEARCH_MATRIX_SIZE,
-                          _N_cap, _N_for, _N_needed, _rho_max)
-from .refine import RESIDUAL_TOL, _dedupe, _order, _refine, _roots_at, _with_conjugates
+from .characteristic import NumericalTrouble, CharacteristicProblem, check_system
+from .evidence import Outcome, settle, verdict_of
+from .collocation import (RESOLUTION_TOL, FIRST_MATRIX_SIZE, N_MIN, SEARCH_MATRIX_SIZE,
+                          automatic_N_cap, N_for, N_needed, resolved_rho)
+from .refine import RESIDUAL_TOL, dedupe, order_roots, refine_roots, roots_at, with_conjugates
 from .result import SpectrumResult
 
 __all__ = ["spectrum", "spectral_abscissa", "spectral_verdict", "characteristic_matrix",
@@ -62,18 +62,18 @@ class SpectralVerdict(NamedTuple):
     reason: str
 
 
-def _ode_roots(P: _Problem):
+def _ode_roots(P: CharacteristicProblem):
     try:
         ev = np.linalg.eigvals(P.A1).astype(complex)
     except (np.linalg.LinAlgError, ValueError):
-        raise _NumericalTrouble("the eigenvalues of A1 did not converge in LAPACK "
+        raise NumericalTrouble("the eigenvalues of A1 did not converge in LAPACK "
                                 "(ill-scaled data?)") from None
     real = np.abs(ev.imag) <= 1e-14 * (1 + np.abs(ev))
     ev[real] = ev[real].real
     res = P.residual(ev)
     keep = np.isfinite(ev) & (res <= RESIDUAL_TOL)
     ev, res = ev[keep], res[keep]
-    o = _order(ev)
+    o = order_roots(ev)
     return ev[o], res[o]
 
 
@@ -86,7 +86,7 @@ def _cap_reason(P, N, need, N_cap, tol):
     if not math.isfinite(need):
         return (f"the root bound is not finite in float64 (ill-scaled data); searched with "
                 f"n (N + 1) = {m}")
-    N_need = _N_needed(need, tol)
+    N_need = N_needed(need, tol)
     if N >= N_cap:
         return (f"collocation size cap n (N + 1) = {m} reached; completeness needs "
                 f"N ~ {_fmt(N_need)} (root bound |s| r <= {_fmt(need)})")
@@ -101,8 +101,8 @@ _MARGIN = 1.1
 _TOL_FLOOR = 1e-14
 
 
-def _compute(system, r, count, N) -> _Outcome:
-    _check_system(system)
+def _compute(system, r, count, N) -> Outcome:
+    check_system(system)
     r = check_delay(r)
     count = check_count(count)
     if N is not None:
@@ -110,88 +110,88 @@ def _compute(system, r, count, N) -> _Outcome:
     with np.errstate(all="ignore"):
         try:
             return _compute_checked(system, r, count, N)
-        except _NumericalTrouble as exc:
-            return _Outcome(np.zeros(0, complex), np.zeros(0), 0, int(N or 0), r, False,
+        except NumericalTrouble as exc:
+            return Outcome(np.zeros(0, complex), np.zeros(0), 0, int(N or 0), r, False,
                             "unknown", str(exc))
 
 
 def _need(P, z):
     """(what completeness needs in |s| r, the interpolation tolerance) at the last root."""
     if not z.size:
-        return math.inf, _RESOLUTION_TOL
+        return math.inf, RESOLUTION_TOL
     a = float(z[-1].real)
     R = P.bound(a)  # once: resolution_tol needs the same bound
     return R * P.r * 1.1, max(P.resolution_tol(a, R), _TOL_FLOOR)
 
 
-def _compute_checked(system, r, count, N) -> _Outcome:
-    P = _Problem(system, r)
+def _compute_checked(system, r, count, N) -> Outcome:
+    P = CharacteristicProblem(system, r)
     if not (P.has_delay or P.has_kernel):
         z, e = _ode_roots(P)
         z, e = z[:count], e[:count]
         complete = z.size == min(count, P.n)
-        verdict, reason = _verdict(z, complete, "" if complete else
+        verdict, reason = verdict_of(z, complete, "" if complete else
                                    "an eigenvalue of A1 failed the residual check")
-        return _Outcome(z, e, 0, 0, r, complete, verdict, reason,
+        return Outcome(z, e, 0, 0, r, complete, verdict, reason,
                         -math.inf if complete else math.nan, z.size if complete else -1)
     if N is not None:  # fixed by the caller
-        z, e, dropped, _ = _roots_at(P, N, count, trusted_only=False)
+        z, e, dropped, _ = roots_at(P, N, count, trusted_only=False)
         need, tol = _need(P, z[:count])
-        rho_max = _rho_max(N, tol)
+        rho_max = resolved_rho(N, tol)
         hint = "" if need <= rho_max else (
             f"N = {N} (given) resolves |s| r <= {_fmt(rho_max)}; completeness needs "
-            f"|s| r <= {_fmt(need)} (N ~ {_fmt(_N_needed(need, tol))})")
-        out = _settle(P, z, e, dropped, N, count, hint)
+            f"|s| r <= {_fmt(need)} (N ~ {_fmt(N_needed(need, tol))})")
+        out = settle(P, z, e, dropped, N, count, hint)
         # a list from too few nodes (given) is never called complete, even when counted
         return out._replace(complete=out.complete and not hint)
-    N_cap = _N_cap(P.n)
-    N_first = _N_cap(P.n, FIRST_MATRIX_SIZE)
+    N_cap = automatic_N_cap(P.n)
+    N_first = automatic_N_cap(P.n, FIRST_MATRIX_SIZE)
     # a lower bound of what completeness needs: every root has Re s <= alpha*, and the
     # root bound is non-increasing, so the last reported root needs at least R(alpha*) r
     alpha_star = P.abscissa_bound()
     # (just left of alpha*: the Bauer-Fike bound jumps where a disc stops reaching alpha)
     a_low = alpha_star - 2e-6 * (1.0 + abs(alpha_star))
     need_min = P.bound(a_low) * r * 1.1 if math.isfinite(alpha_star) else math.inf
-    tol_star = P.resolution_tol(alpha_star) if math.isfinite(alpha_star) else _RESOLUTION_TOL
+    tol_star = P.resolution_tol(alpha_star) if math.isfinite(alpha_star) else RESOLUTION_TOL
     if tol_star < _TOL_FLOOR:
         return _ill_scaled(P, count, alpha_star, tol_star)
-    if not need_min <= _rho_max(N_cap, tol_star):
+    if not need_min <= resolved_rho(N_cap, tol_star):
         # completeness is out of reach: look for unstable roots (real even when the list
         # is incomplete) with a moderate N -- enough to resolve every root with Re s >= 0
         # when R(0) allows -- and say why the rest is unknown
-        N = _N_for(P.bound(0.0) * r * 1.1, P.n, _N_cap(P.n, SEARCH_MATRIX_SIZE), tol_star)
-        z, e, dropped, _ = _roots_at(P, N, count, trusted_only=True)
-        return _settle(P, z, e, dropped, N, count,
+        N = N_for(P.bound(0.0) * r * 1.1, P.n, automatic_N_cap(P.n, SEARCH_MATRIX_SIZE), tol_star)
+        z, e, dropped, _ = roots_at(P, N, count, trusted_only=True)
+        return settle(P, z, e, dropped, N, count,
                        _cap_reason(P, N, need_min, N_cap, tol_star))
     # the usual first try: the bound at alpha = -1/r (at most the first-try size), or the
     # lower bound; before it, a much cheaper try at the lower bound itself when that is
     # far smaller (a large delayed gain: the rightmost roots sit near alpha*)
-    guess = min(P.bound(-1.0 / r) * r * 1.1, _rho_max(N_first, tol_star))
-    N = _N_for(max(_MARGIN * need_min, guess), P.n, N_cap, tol_star)
-    N_small = _N_for(_MARGIN * need_min, P.n, N_cap, tol_star)
+    guess = min(P.bound(-1.0 / r) * r * 1.1, resolved_rho(N_first, tol_star))
+    N = N_for(max(_MARGIN * need_min, guess), P.n, N_cap, tol_star)
+    N_small = N_for(_MARGIN * need_min, P.n, N_cap, tol_star)
     if 4 * N_MIN < min(N, N_small):
         # the root bound asks for many nodes (large damped gains: roots far left, or a
         # long chain); the rightmost roots are often resolved by a few, and a count
         # settles them in milliseconds
-        z, e, dropped, _ = _roots_at(P, 2 * N_MIN, count, trusted_only=True)
-        out = _settle(P, z, e, dropped, 2 * N_MIN, count)
+        z, e, dropped, _ = roots_at(P, 2 * N_MIN, count, trusted_only=True)
+        out = settle(P, z, e, dropped, 2 * N_MIN, count)
         if out.complete:
             return out
     if 2 * N_small < N:
-        z, e, dropped, _ = _roots_at(P, N_small, count, trusted_only=True)
+        z, e, dropped, _ = roots_at(P, N_small, count, trusted_only=True)
         need, tol = _need(P, z[:count])
-        if z.size >= count and need <= _rho_max(N_small, tol):
-            out = _settle(P, z, e, dropped, N_small, count)
+        if z.size >= count and need <= resolved_rho(N_small, tol):
+            out = settle(P, z, e, dropped, N_small, count)
             if out.complete:
                 return out
     looked_further = 0
     while True:
-        z_all, e_all, dropped, _ = _roots_at(P, N, count, trusted_only=True)
+        z_all, e_all, dropped, _ = roots_at(P, N, count, trusted_only=True)
         z, e = z_all[:count], e_all[:count]
         # complete: the root bound at the last reported root lies in the resolved disc,
         # so every root to its right has been found
         need, tol = _need(P, z)
-        complete = need <= _rho_max(N, tol)
+        complete = need <= resolved_rho(N, tol)
         if N >= N_cap:
             break
         if complete:
@@ -201,23 +201,23 @@ def _compute_checked(system, r, count, N) -> _Outcome:
             looked_further += 1
             N = min(2 * N, N_cap)
             continue
-        if not need <= _rho_max(N_cap, tol):
+        if not need <= resolved_rho(N_cap, tol):
             # even the cap cannot certify the roots found (a larger N could only help by
             # finding roots further right): unknown, without the cost of the cap
             break
         # grow at most geometrically: a larger N may find roots further right, which
         # lowers the bound
-        N_new = _N_for(_MARGIN * need, P.n, N_cap, tol) if math.isfinite(need) else 2 * N
+        N_new = N_for(_MARGIN * need, P.n, N_cap, tol) if math.isfinite(need) else 2 * N
         N = min(max(N_new, N + 1), 2 * N, N_cap)
-    out = _settle(P, z_all, e_all, dropped, N, count,
+    out = settle(P, z_all, e_all, dropped, N, count,
                   "" if complete else _cap_reason(P, N, need, N_cap, tol))
     if not out.complete and N < N_cap and out.missing:
         # the count saw roots the collocation missed: once more with twice the nodes
         N = min(2 * N, N_cap)
-        z_all, e_all, dropped, _ = _roots_at(P, N, count, trusted_only=True)
+        z_all, e_all, dropped, _ = roots_at(P, N, count, trusted_only=True)
         need, tol = _need(P, z_all[:count])
-        out = _settle(P, z_all, e_all, dropped, N, count,
-                      "" if need <= _rho_max(N, tol) else _cap_reason(P, N, need, N_cap, tol))
+        out = settle(P, z_all, e_all, dropped, N, count,
+                      "" if need <= resolved_rho(N, tol) else _cap_reason(P, N, need, N_cap, tol))
     return out
 
 
@@ -232,14 +232,14 @@ def _ill_scaled(P, count, alpha_star, tol):
     except (np.linalg.LinAlgError, ValueError):
         ev = np.zeros(0, complex)
     start = np.concatenate([[complex(alpha_star)], ev[np.isfinite(ev) & (ev.imag >= 0)]])
-    s, res, acc = _refine(P, start, start)
-    found, fres = _dedupe(s[acc], res[acc])
-    z, e = _with_conjugates(found, fres)
-    ratio = _RESOLUTION_TOL / tol if tol > 0 else math.inf
+    s, res, acc = refine_roots(P, start, start)
+    found, fres = dedupe(s[acc], res[acc])
+    z, e = with_conjugates(found, fres)
+    ratio = RESOLUTION_TOL / tol if tol > 0 else math.inf
     reason = (f"ill-scaled data: the delayed terms are {_fmt(ratio)} times larger than the "
               f"roots (|s| <= {_fmt(P.bound(alpha_star))}), beyond what a collocation "
               f"resolves in float64")
-    return _settle(P, z, e, 0, 0, count, reason)
+    return settle(P, z, e, 0, 0, count, reason)
 
 
 def spectrum(system: DelaySystem, r: float, *, count: int = 6,
@@ -386,10 +386,10 @@ def characteristic_matrix(system: DelaySystem, r: float, s, *, derivative: bool 
     -------
     (..., n, n) complex array (and its derivative)
     """
-    _check_system(system)
+    check_system(system)
     r = check_delay(r)
     s_arr = np.asarray(s, dtype=complex)
-    P = _Problem(system, r)
+    P = CharacteristicProblem(system, r)
     with np.errstate(all="ignore"):
         D, Dp, _ = P.delta(s_arr.ravel(), derivative=derivative)
     shape = s_arr.shape + (P.n, P.n)

@@ -1,6 +1,6 @@
 """The kernel transform J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, its derivative and m(tau).
 
-One :class:`_KernelTransform` per (basis, r), cached on the basis (:func:`_transform`):
+One :class:`_KernelTransform` per (basis, r), cached on the basis (:func:`kernel_transform`):
 closed forms through the eigen-decomposition of M when that is safe; otherwise (defective
 M: polynomial and quasi-polynomial bases) composite Gauss-Legendre quadrature where
 |s| r is moderate -- the block-exponential closed form cancels there (a relative error
@@ -18,7 +18,7 @@ import numpy as np
 
 from ...model.basis import KernelBasis
 from ...model.windows import laplace_nodes, laplace_window
-from .caches import _basis_cache, _gauss, _lru_get, _round_up
+from .caches import basis_cache, gauss, lru_get, round_up
 
 
 class _KernelTransform:
@@ -41,7 +41,7 @@ class _KernelTransform:
         self.basis = basis
         self.r = r
         self.rho = basis.rho
-        info = _lru_get(_basis_cache(basis), "eigen", lambda: _basis_eigen(basis))
+        info = lru_get(basis_cache(basis), "eigen", lambda: _basis_eigen(basis))
         self.mu_max = info["mu_max"]
         self.fast = info["fast"]
         if self.fast:
@@ -62,8 +62,8 @@ class _KernelTransform:
     def norm_grid(self):
         """A fine Gauss-Legendre grid on [-r, 0] with m at its nodes (root bounds)."""
         if self._norm_grid is None:
-            Q = _round_up(64 + int(math.ceil(2.0 * self.r * self.mu_max)))
-            xg, wg = _gauss(Q, f"kernel norm quadrature at r = {self.r:g}")
+            Q = round_up(64 + int(math.ceil(2.0 * self.r * self.mu_max)))
+            xg, wg = gauss(Q, f"kernel norm quadrature at r = {self.r:g}")
             tau = 0.5 * self.r * (xg - 1.0)
             self._norm_grid = (tau, 0.5 * self.r * wg, self.m(tau))
         return self._norm_grid
@@ -144,5 +144,5 @@ def _basis_eigen(basis: KernelBasis) -> dict:
     return info
 
 
-def _transform(basis: KernelBasis, r: float) -> _KernelTransform:
-    return _lru_get(_basis_cache(basis), ("transform", r), lambda: _KernelTransform(basis, r))
+def kernel_transform(basis: KernelBasis, r: float) -> _KernelTransform:
+    return lru_get(basis_cache(basis), ("transform", r), lambda: _KernelTransform(basis, r))

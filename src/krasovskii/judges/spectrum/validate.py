@@ -318,8 +318,8 @@ def validate_roots(system, r: float, roots, *, exact: Optional[dict] = None,
     roots = [complex(z) for z in roots]
     if not roots:
         return ()
-    from .characteristic import _Problem
-    Pf = _Problem(system, float(r))
+    from .characteristic import CharacteristicProblem
+    Pf = CharacteristicProblem(system, float(r))
     with arb_precision(precision):
         P = _ExactDelta(system, r, exact)
         out = {}

@@ -19,8 +19,8 @@ Modules:
 
 * ``solution`` -- :class:`SolverStatus`, :class:`BlockCheck`, :class:`Solution`;
 * ``certificate`` -- the float64 re-check, :func:`check_certificate`;
-* ``clarabel_direct`` -- the direct Clarabel engine (``_DirectClarabel``);
-* ``cvxpy_engine`` -- the cvxpy engine (``_Cvxpy``);
+* ``clarabel_direct`` -- the direct Clarabel engine (``DirectClarabel``);
+* ``cvxpy_engine`` -- the cvxpy engine (``CvxpyEngine``);
 * ``cache`` -- the data-equality test that decides when compiled state is reused;
 * ``choice`` -- which solvers can solve an SDP: :func:`check_solver`, :func:`sdp_solvers`;
 * ``size`` -- the size of a program before it is built: :func:`sdp_size`,

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def _same_data(fixed, data):
+def same_data(fixed, data):
     for k, v in fixed.items():
         w = data.get(k)
         if isinstance(v, np.ndarray) or isinstance(w, np.ndarray):

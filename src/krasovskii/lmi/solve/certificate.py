@@ -24,11 +24,11 @@ def check_certificate(program: LMIProgram, values: dict, data: dict, *,
     so a block *holds* only with that margin.
     """
     dd = {**program.constant_data, **data}
-    return tuple(_block_check(blk, np.asarray(blk.builder(values, dd, NUMPY), dtype=float), rel_tol)
+    return tuple(block_check(blk, np.asarray(blk.builder(values, dd, NUMPY), dtype=float), rel_tol)
                  for blk in program.blocks)
 
 
-def _block_check(blk, B, rel_tol):
+def block_check(blk, B, rel_tol):
     D = B - B.T
     asym = float(np.abs(D).max()) if D.size else 0.0
     Bs = (0.5 * blk.sign) * (B + B.T)

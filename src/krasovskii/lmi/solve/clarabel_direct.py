@@ -4,7 +4,7 @@ The builders are evaluated once per solve on the stacked unit vectors of the dec
 variables (:data:`~krasovskii.lmi.blocks.BATCH`), which yields the conic data
 A x + s = b, s in K directly; Clarabel is called without a modelling layer.  The variable
 layout, index maps and cones are compiled once.  The coefficient tensors of every block
-are kept for the certificate check (:meth:`_DirectClarabel.affine_checks`).
+are kept for the certificate check (:meth:`DirectClarabel.affine_checks`).
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import scipy.sparse as sps
 from ...errors import ValidationError
 from ..blocks import BATCH
 from ..program import Block, LMIProgram
-from .cache import _same_data
-from .certificate import _block_check
+from .cache import same_data
+from .certificate import block_check
 from .solution import Solution, SolverStatus
 
 
@@ -50,7 +50,7 @@ def data_scale(program, coeffs) -> float:
                default=0.0)
 
 
-class _DirectClarabel:
+class DirectClarabel:
     engine = "direct"
     #: conic rows up to which the settings of small programs are used (see _solve_small)
     SMALL_MAX_ROWS = 400
@@ -124,7 +124,7 @@ class _DirectClarabel:
         pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
         pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
         layout = tuple((k, v.shape) for k, v in zip(pkeys, pvals))
-        if state is not None and state[2] == layout and _same_data(state[0], fixed):
+        if state is not None and state[2] == layout and same_data(state[0], fixed):
             B = state[1][0] + np.tensordot(pvec, state[1][1:], axes=1)
             return B[0], B[1:] - B[0]
         B = np.asarray(blk.builder(self.units, dd, BATCH), dtype=float)
@@ -249,7 +249,7 @@ class _DirectClarabel:
         for blk, B0, Bk in self.last_coeffs:
             k = B0.shape[0]
             B = B0 + (xv @ Bk.reshape(self.nvar, k * k)).reshape(k, k)
-            out.append(_block_check(blk, B, rel_tol))
+            out.append(block_check(blk, B, rel_tol))
         return tuple(out)
 
     def solve(self, data, *, strict_margin, options):

@@ -26,7 +26,7 @@ from .choice import solver_accuracy
 from .solution import Solution, SolverStatus
 
 
-class _Cvxpy:
+class CvxpyEngine:
     engine = "cvxpy"
 
     def __init__(self, program: LMIProgram, data_template: dict, strict_margin: float):
@@ -107,9 +107,9 @@ class _Cvxpy:
     def data_scale(self, data) -> float:
         """The largest coefficient of the strict blocks' affine maps, from the builders on
         the stacked unit vectors (as the direct engine sees them; independent of cvxpy)."""
-        from .clarabel_direct import _DirectClarabel, data_scale
+        from .clarabel_direct import DirectClarabel, data_scale
         if self._coeff_engine is None:
-            self._coeff_engine = _DirectClarabel(self.program, tabulate=False)
+            self._coeff_engine = DirectClarabel(self.program, tabulate=False)
         eng = self._coeff_engine
         dd = {**self.program.constant_data, **data}
         return data_scale(self.program, [(blk, *eng._coeffs(blk.builder, dd))

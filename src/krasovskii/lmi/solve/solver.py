@@ -19,11 +19,11 @@ import numpy as np
 
 from ...errors import ValidationError
 from ..program import LMIProgram
-from .cache import _same_data
+from .cache import same_data
 from .certificate import check_certificate
 from .choice import DEFAULT_SOLVER, check_solver
-from .clarabel_direct import _DirectClarabel
-from .cvxpy_engine import _Cvxpy
+from .clarabel_direct import DirectClarabel
+from .cvxpy_engine import CvxpyEngine
 from .failures import error_solution, passes_through, where
 from .size import check_sdp_size, check_variables
 from .solution import Solution, SolverStatus
@@ -115,7 +115,7 @@ class Solver:
         """This thread's compiled engine (None before its first solve with cvxpy)."""
         impl = getattr(self._local, "impl", None)
         if impl is None and self.engine == "direct":
-            impl = self._local.impl = _DirectClarabel(self.program, tabulate=self.reuse)
+            impl = self._local.impl = DirectClarabel(self.program, tabulate=self.reuse)
         return impl
 
     def _check_size(self, data):
@@ -134,8 +134,8 @@ class Solver:
                 sol = impl.solve(data, strict_margin=self.strict_margin, options=self.options)
             else:
                 impl = self._impl
-                if impl is None or not _same_data(impl.fixed, data):
-                    impl = self._local.impl = _Cvxpy(self.program, data, self.strict_margin)
+                if impl is None or not same_data(impl.fixed, data):
+                    impl = self._local.impl = CvxpyEngine(self.program, data, self.strict_margin)
                 sol = impl.solve(data, solver=self.solver, options=self.options)
         except BaseException as exc:
             if passes_through(exc):
