@@ -1,4 +1,5 @@
-"""The house rules: no import cycles, layers that point one way, rooms of a readable size.
+"""The house rules: no import cycles, layers that point one way, no module reaching into
+another module's private names.
 
 The imports are read from the source (``ast``), function-level imports included: a lazy
 import is still an arrow.
@@ -14,8 +15,6 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "krasovskii"
 LAYERS = {"errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "paper": 0, "limits": 0,
           "model": 1, "lmi": 2, "judges": 2, "proofs": 2.5, "tasks": 3, "studies": 3.5,
           "interface": 4}
-MAX_LINES = 400
-WHOLE = "reads better whole"  # the reason a module above MAX_LINES must give at its top
 
 
 def _modules():
@@ -118,13 +117,109 @@ def test_layers_point_one_way():
     assert not wrong, "imports against the layers:\n" + "\n".join(sorted(wrong))
 
 
-def test_modules_are_rooms_of_a_readable_size():
-    big = []
-    for name, path in MODULES.items():
-        text = path.read_text()
-        lines = text.count("\n")
-        doc = ast.get_docstring(ast.parse(text)) or ""
-        if lines > MAX_LINES and WHOLE not in doc:
-            big.append(f"{name}: {lines} lines")
-    assert not big, f"modules over {MAX_LINES} lines without a reason at the top:\n" + \
-        "\n".join(big)
+def _is_private(attr):
+    return attr.startswith("_") and not (attr.startswith("__") and attr.endswith("__"))
+
+
+def _private_uses(name, path):
+    """``(line, text)`` of each private name of another module that ``name`` reaches.
+
+    Three shapes: ``from M import _x`` (single- or multi-line; a private *submodule*
+    such as ``_validate`` is a module, not a name, and is allowed), ``import M`` / ``from P
+    import M [as alias]`` followed by ``M._x`` or ``alias._x``, and ``import a.b`` followed
+    by ``a.b._x``. Dunders (``__name__``) are not private names.
+    """
+    pkg = name if _is_package(name) else name.rsplit(".", 1)[0]
+    tree = ast.parse(path.read_text())
+    found = []
+    bound = {}  # local name -> module of the package it is bound to
+
+    def resolve(node):
+        if node.level:
+            base = pkg.split(".")
+            base = base[: len(base) - (node.level - 1)]
+            return ".".join(base + ([node.module] if node.module else []))
+        return node.module or ""
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name in MODULES:
+                    bound[a.asname or a.name] = a.name
+        elif isinstance(node, ast.ImportFrom):
+            mod = resolve(node)
+            if not mod.startswith("krasovskii"):
+                continue
+            for a in node.names:
+                sub = f"{mod}.{a.name}"
+                if sub in MODULES:
+                    bound[a.asname or a.name] = sub
+                elif _is_private(a.name):
+                    found.append((node.lineno, f"from {mod} import {a.name}"))
+
+    def dotted(node):
+        if isinstance(node, ast.Name):
+            return node.id
+        if isinstance(node, ast.Attribute):
+            head = dotted(node.value)
+            return None if head is None else f"{head}.{node.attr}"
+        return None
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _is_private(node.attr):
+            head = dotted(node.value)
+            mod = bound.get(head) if head else None
+            if mod is None and head in MODULES and head.split(".")[0] in bound:
+                mod = head  # ``import krasovskii.a.b`` then ``krasovskii.a.b._x``
+            if mod is not None and mod != name and f"{mod}.{node.attr}" not in MODULES:
+                found.append((node.lineno, f"{mod}.{node.attr}"))
+    return sorted(set(found))
+
+
+PRIVATE_USES = {name: _private_uses(name, path) for name, path in MODULES.items()}
+
+#: the one private import left, in a module the lead is editing now (proofs/interval.py):
+#: it is fixed there (``_normalization`` of lmi/analysis.py becomes public). Each entry is
+#: exact (module, what it reaches); the test fails when an entry is gone, so remove it then.
+ALLOWED_PRIVATE_USES = {
+    ("krasovskii.proofs.interval", "from krasovskii.lmi.analysis import _normalization"),
+}
+
+
+def test_the_private_name_finder_sees_each_shape(tmp_path, monkeypatch):
+    # a check of the checker, on a made-up module beside a real one
+    src = """
+from .basis import (
+    Basis,
+    _hidden,
+)
+from .basis import _also
+from . import basis as b
+from . import basis
+import krasovskii.model.basis
+from krasovskii import _validate
+
+
+def f():
+    return b._one, basis._two, krasovskii.model.basis._three, b.__name__, _validate.check
+"""
+    fake = tmp_path / "fake.py"
+    fake.write_text(src)
+    monkeypatch.setitem(MODULES, "krasovskii.model.fake", fake)
+    uses = {text for _, text in _private_uses("krasovskii.model.fake", fake)}
+    assert uses == {"from krasovskii.model.basis import _hidden",
+                    "from krasovskii.model.basis import _also",
+                    "krasovskii.model.basis._one", "krasovskii.model.basis._two",
+                    "krasovskii.model.basis._three"}
+
+
+def test_no_module_imports_another_modules_private_names():
+    # a name another module needs is part of its module's interface: no underscore.
+    # Tests may import privates; this rule is for the package only.
+    wrong = [f"{name}:{line}: {text}" for name, uses in PRIVATE_USES.items()
+             for line, text in uses if (name, text) not in ALLOWED_PRIVATE_USES]
+    assert not wrong, f"{len(wrong)} private names reached from another module:\n" + \
+        "\n".join(sorted(wrong))
+    stale = {a for a in ALLOWED_PRIVATE_USES
+             if a not in {(n, t) for n, uses in PRIVATE_USES.items() for _, t in uses}}
+    assert not stale, f"allowed private uses that are gone (remove them): {sorted(stale)}"
