@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+import krasovskii as kr
 import xarray as xr
 
 from krasovskii import limits, paper
@@ -134,10 +136,17 @@ def test_degree_is_passed_through_only_when_the_lmi_layer_has_it(ex41_system):
         from krasovskii.interface.files import read_system_file
         gkc = read_system_file(example_path("classic_gkc")).system
         ds = stability_chart(gkc, [4.4, 5.0, 6.1, 6.2], "A1[1,1]", [-0.9], judge="both",
-                             degree=3, study=StudyOptions(client="serial"))
+                             degree=kr.DegreePolicy("auto", max_degree=3),
+                             study=StudyOptions(client="serial"))
         assert ds["degree"].values[:, 0].tolist() == [0, 1, 2, -1]
         assert ds["certified"].values[:, 0].tolist() == [True, True, True, False]
         assert ds["abscissa"].values[3, 0] > 0
+        # degree=N means exactly N, as in every task (not "up to N"): the cells degree 1
+        # certifies are reported at 1, and 6.1 (degree 2 needed) is not certified
+        ds1 = stability_chart(gkc, [4.4, 5.0, 6.1], "A1[1,1]", [-0.9], judge="lmi",
+                              degree=1, study=StudyOptions(client="serial"))
+        assert ds1["degree"].values[:, 0].tolist() == [1, 1, -1]
+        assert ds1["certified"].values[:, 0].tolist() == [True, True, False]
     else:
         with pytest.raises(ValidationError, match="degree > 0 is not available"):
             stability_chart(ex41_system, [0.13], "A1[0,0]", [0.395], judge="lmi", degree=1,

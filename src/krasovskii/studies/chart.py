@@ -16,8 +16,9 @@ Variables of the chart (dimensions ``r`` and the parameter's name, e.g. ``A1[0,0
     judge).  False where not certified or not computed; with ``judge="both"`` the LMIs
     are only tried where the abscissa is not >= 0 (a certificate there is impossible).
 ``degree`` (int8)
-    The smallest degree d <= ``degree`` of the (Legendre-augmented) functional that
-    certified the cell; -1 where no certificate.  Degree 0 is the paper's functional.
+    The degree of the (Legendre-augmented) functional that certified the cell: the one
+    asked for (``degree=N``), or the smallest d <= ``max_degree`` that certified it
+    (``degree="auto"``); -1 where no certificate.  Degree 0 is the paper's functional.
 """
 
 from __future__ import annotations
@@ -63,16 +64,24 @@ def degree_available() -> bool:
 
 
 def _check_degree(degree, judge, field="degree"):
-    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
-        raise ValidationError(f"{field}: expected an integer >= 0, got {degree!r}")
-    degree = int(degree)
-    if degree > 0 and judge == "spectral":
+    """The degrees tried per cell, in order: ``(N,)`` for a fixed degree, ``(0, ..., D)``
+    for ``"auto"`` with the cap D (the same :class:`DegreePolicy` as every task)."""
+    from ..tasks.options import DegreePolicy
+    if isinstance(degree, np.integer):
+        degree = int(degree)
+    try:
+        policy = DegreePolicy.parse(degree)
+    except ValidationError as exc:
+        raise ValidationError(f"{field}: {exc}".replace(f"{field}: degree: ", f"{field}: ")) \
+            from None
+    degrees = tuple(range(policy.max_degree + 1)) if policy.auto else (int(policy.degree),)
+    if max(degrees) > 0 and judge == "spectral":
         raise ValidationError(f"{field}: a degree applies to the LMI judge; use judge 'lmi' "
                               "or 'both'")
-    if degree > 0 and not degree_available():
+    if max(degrees) > 0 and not degree_available():
         raise ValidationError(f"{field}: degree > 0 is not available in this version (the "
                               "LMI layer has only the paper's functional, degree 0)")
-    return degree
+    return degrees
 
 
 @dataclass(frozen=True)
@@ -86,7 +95,7 @@ class ChartTask:
     rs: np.ndarray
     ps: np.ndarray
     judge: str
-    degree: int
+    degrees: tuple
     solver: str
     lifted: bool
 
@@ -115,7 +124,7 @@ def _chart_chunk(task: ChartTask) -> dict:
                 absc[i, j] = spectral_check(system, r).abscissa
             if task.judge == "spectral" or absc[i, j] >= 0:
                 continue
-            for d in range(task.degree + 1):
+            for d in task.degrees:
                 if d not in tests:
                     tests[d] = _stability_test(system, d, task.solver)
                 if tests[d](r).feasible:
@@ -212,11 +221,13 @@ def _spec(system, entry, gain, rs, ps, judge, degree, solver, chunks):
             "basis": {"M": np.asarray(basis.M).tolist(), "m0": np.asarray(basis.m0).tolist()},
             "r": rs.tolist(), "param": entry.name, "values": ps.tolist(),
             "gain": None if gain is None else np.asarray(gain).tolist(),
-            "judge": judge, "degree": degree, "solver": solver, "chunks": list(chunks)}
+            "judge": judge, "solver": solver, "chunks": list(chunks),
+            # a fixed degree N as before; "auto" with the cap D (the degrees 0..D tried)
+            "degree": degree[0] if len(degree) == 1 else f"auto<={degree[-1]}"}
 
 
 def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
-                gain=None, degree: int = 0, solver=None, study: StudyOptions = None,
+                gain=None, degree=0, solver=None, study: StudyOptions = None,
                 progress: bool = False) -> ChartRun:
     """Compute (or resume) a stability chart; see :func:`stability_chart`.
 
@@ -240,7 +251,7 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     if judge not in JUDGES:
         raise ValidationError(f"judge: expected one of {', '.join(JUDGES)}, got {judge!r}")
-    degree = _check_degree(degree, judge, f["degree"])
+    degrees = _check_degree(degree, judge, f["degree"])
     entry = parse_entry(param, f["param"])
     gain = check_gain(system, gain, f["gain"])
     entry.check(system, gain, f["param"])
@@ -252,15 +263,15 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
     limits.check("chart_points", rs.size * ps.size, f["grid"],
                  shown=f"{rs.size} x {ps.size} = {rs.size * ps.size}")
     if judge != "spectral":  # the LMI program of the base system: its limits fire here
-        _stability_test(entry.system_at(system, float(ps[0]), gain), degree, solver)
+        _stability_test(entry.system_at(system, float(ps[0]), gain), max(degrees), solver)
     chunks = _default_chunks(judge, rs.size, ps.size) if chunks is None else chunks
     if not isinstance(chunks, tuple) or len(chunks) != 2:
         raise ValidationError(f"chunks: expected two positive integers, got {chunks!r}")
     chunks = (min(int(chunks[0]), rs.size), min(int(chunks[1]), ps.size))
     layout = Layout((rs.size, ps.size), chunks)
-    spec = _spec(system, entry, gain, rs, ps, judge, degree, solver, chunks)
+    spec = _spec(system, entry, gain, rs, ps, judge, degrees, solver, chunks)
     attrs = {"study": "stability chart", "judge": judge, "param": entry.name,
-             "degree_max": degree, "spec_sha256": spec_hash(spec),
+             "degree_max": max(degrees), "spec_sha256": spec_hash(spec),
              "spec": json.dumps(spec, sort_keys=True)}
     with study.client_context() as get_client:  # a scheduler: reached first
         st = open_store(store, layout, ("r", entry.name), VARIABLES,
@@ -269,7 +280,7 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
         reused = layout.count - len(todo)
         lifted = limits.is_lifted()
         tasks = [ChartTask(k, system, entry, gain, rs[layout.region(k)[0]],
-                           ps[layout.region(k)[1]], judge, degree, solver, lifted)
+                           ps[layout.region(k)[1]], judge, degrees, solver, lifted)
                  for k in todo]
 
         def write(res):
@@ -287,7 +298,7 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
 
 
 def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
-                    gain=None, degree: int = 0, solver=None, study: StudyOptions = None,
+                    gain=None, degree=0, solver=None, study: StudyOptions = None,
                     progress: bool = False):
     """The stability chart of ``system`` over delays x values of one matrix entry.
 
@@ -305,9 +316,10 @@ def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = 
         Characteristic roots, the LMIs (49) + (52), or both.
     gain : (p, n) array_like, optional
         Analyse the closed loop under u = K x (the base K for a gain entry; 0 by default).
-    degree : int
-        Largest degree of the augmented functional tried per cell (needs the LMI judge):
-        the cell reports the smallest degree d <= ``degree`` that certified it.
+    degree : int, "auto" or DegreePolicy
+        The degree of the augmented functional (needs the LMI judge), as in every task:
+        an integer N is exactly N; ``"auto"`` (or ``DegreePolicy("auto", max_degree=D)``)
+        tries 0, 1, ... D per cell and reports the smallest that certified it.
     solver : SolverOptions or str, optional
         The LMI judge's solver (its name; :class:`~krasovskii.tasks.options.SolverOptions`).
     study : StudyOptions, optional

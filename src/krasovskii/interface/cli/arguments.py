@@ -78,8 +78,9 @@ def degree(text):
     return v
 
 
-def add_degree(sp):
-    """``--degree N|auto`` and ``--max-degree D`` (the Legendre degree of the LMIs)."""
+def add_degree(sp, *, budget: bool = True):
+    """``--degree N|auto`` and ``--max-degree D`` (the Legendre degree of the LMIs), and
+    ``--time-budget S`` unless ``budget`` is false (a chart decides per cell)."""
     sp.add_argument("--degree", type=degree, default=0, metavar="N|auto",
                     help="Legendre degree of the LMI functional: 0 (default, the paper's), "
                          "N >= 1 adds l_1..l_N on [-r, 0] (and the constant if absent) with "
@@ -88,9 +89,10 @@ def add_degree(sp):
     sp.add_argument("--max-degree", type=number(int, lambda v: v >= 0, "a non-negative integer"),
                     default=None, metavar="D",
                     help="cap of --degree auto (default: 6)")
-    sp.add_argument("--time-budget", type=positive, default=None, metavar="S",
-                    help="--degree auto starts no new degree after S seconds (default: no "
-                         "budget)")
+    if budget:
+        sp.add_argument("--time-budget", type=positive, default=None, metavar="S",
+                        help="--degree auto starts no new degree after S seconds (default: "
+                             "no budget)")
 
 
 def max_degree(args):

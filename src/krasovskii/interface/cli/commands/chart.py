@@ -1,10 +1,8 @@
 """``krasovskii chart``: a 2-D stability chart over (r, one matrix entry), on Dask."""
 
-from ..arguments import (add_common, add_gain, check_output, check_store, gain, load,
-                         number, progress, solver_options, wrote)
+from ..arguments import (add_common, add_degree, add_gain, check_output, check_store,
+                         degree_policy, gain, load, progress, solver_options, wrote)
 from ..dask_options import add_dask_options, dask_options
-
-_degree = number(int, lambda v: v >= 0, "an integer >= 0")
 
 
 def _chunks(text):
@@ -36,9 +34,7 @@ def register(sub):
     sp.add_argument("--judge", choices=("spectral", "lmi", "both"), default="spectral",
                     help="spectral: the characteristic roots; lmi: the LMIs (49)+(52); both "
                          "(default: spectral)")
-    sp.add_argument("--degree", type=_degree, default=0, metavar="D",
-                    help="largest degree of the augmented functional tried per cell, LMI "
-                         "judge (default: 0)")
+    add_degree(sp, budget=False)  # as every command: exactly N, or auto up to --max-degree
     sp.add_argument("--out", required=True, metavar="X.zarr",
                     help="the zarr store; the same command again resumes it (required)")
     sp.add_argument("--plot", metavar="X.png", help="draw the chart (default: no plot)")
@@ -61,10 +57,11 @@ def run(args):
     study = StudyOptions(store=args.out, chunks=args.chunks,
                          fields={"param": "--param", "delays": "--delay", "values": "--param",
                                  "grid": "--delay x --param", "gain": "--gain",
-                                 "degree": "--degree", "store": "--out"},
+                                 "degree": "--degree", "max_degree": "--max-degree",
+                                 "store": "--out"},
                          **dask_options(args))
     res = chart_study(sf.system, rs, entry, values, judge=args.judge,
-                      gain=None if g is None else g.K, degree=args.degree,
+                      gain=None if g is None else g.K, degree=degree_policy(args),
                       solver=solver_options(args), study=study, progress=progress(args))
     payload = res.to_dict()
     text = str(res)
