@@ -178,12 +178,9 @@ def _private_uses(name, path):
 
 PRIVATE_USES = {name: _private_uses(name, path) for name, path in MODULES.items()}
 
-#: the one private import left, in a module the lead is editing now (proofs/interval.py):
-#: it is fixed there (``_normalization`` of lmi/analysis.py becomes public). Each entry is
-#: exact (module, what it reaches); the test fails when an entry is gone, so remove it then.
-ALLOWED_PRIVATE_USES = {
-    ("krasovskii.proofs.interval", "from krasovskii.lmi.analysis import _normalization"),
-}
+#: private uses allowed on purpose, each exact (module, what it reaches); none today.  The
+#: test fails when an entry no longer occurs, so the list only holds what is still there.
+ALLOWED_PRIVATE_USES: set = set()
 
 
 def test_the_private_name_finder_sees_each_shape(tmp_path, monkeypatch):

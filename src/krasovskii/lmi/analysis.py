@@ -54,7 +54,7 @@ def stability_phi(v, d, xp):
     return sy(left @ right, xp) + diag
 
 
-def _normalization(v, d, xp):
+def normalization_block(v, d, xp):
     return xp.trace(functional_block(v, d, xp)) + xp.trace(v["S"]) + xp.trace(v["U"])
 
 
@@ -73,6 +73,6 @@ def stability_program(system) -> LMIProgram:
         Block("derivative", stability_phi, -1, True, "(52)"),
     )
     return LMIProgram(name="stability", variables=lyapunov_variables(n, rho), blocks=blocks,
-                      objective="margin", normalization=_normalization,
+                      objective="margin", normalization=normalization_block,
                       constant_data={"A1": system.A1, "A2": system.A2, "n": n, "rho": rho},
                       equations="(49), (52)")

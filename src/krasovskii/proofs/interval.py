@@ -242,7 +242,8 @@ def multi_delay_program(system, count: int = len(_NODES)):
     The data of delay i are the window data with keys suffixed ``@i``, all in one basis
     (:func:`data_in_basis`); the normalisation is that of the centre.
     """
-    from ..lmi.analysis import _normalization, functional_block, lyapunov_variables, stability_phi
+    from ..lmi.analysis import (functional_block, lyapunov_variables, normalization_block,
+                                stability_phi)
     from ..lmi.program import Block, LMIProgram
 
     def at(i, builder):
@@ -259,7 +260,7 @@ def multi_delay_program(system, count: int = len(_NODES)):
     n, rho = system.n, system.rho
     return LMIProgram(name="stability at several delays",
                       variables=lyapunov_variables(n, rho), blocks=tuple(blocks),
-                      objective="margin", normalization=at(centre, _normalization),
+                      objective="margin", normalization=at(centre, normalization_block),
                       constant_data={"A1": system.A1, "A2": system.A2, "n": n, "rho": rho},
                       equations="(49), (52)",
                       parameters=tuple(f"{k}@{i}" for i in range(count) for k in _KEYS))
