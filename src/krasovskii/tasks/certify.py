@@ -22,7 +22,8 @@ from .._threads import with_single_threaded_blas
 from .._validate import as_positive
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
 from ..model.system import DelaySystem
-from .degree import auto_degrees
+from .degree import policy_degrees, search_degrees
+from .options import DegreePolicy
 from .sweep import LMIJudge, SpectralJudge, stability_intervals
 
 __all__ = ["CertifyResult", "certify_windows"]
@@ -164,7 +165,8 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
     t0 = time.perf_counter()
     tol = as_positive(tol, "tol")
     max_degree = as_degree(max_degree, "max_degree", allow_auto=False)
-    degrees = auto_degrees(system, max_degree)
+    policy = DegreePolicy("auto", max_degree)
+    degrees = policy_degrees(policy, system)
     judges = {}
 
     def judge(d):
@@ -178,15 +180,22 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
     windows = []
     for lo, hi in spec.intervals:
         t1 = time.perf_counter()
-        cert, used, tried, agrees = None, degrees[0], [], False
-        for d in degrees:
-            tried.append(d)
-            got = _certify_window(judge(d), lo, hi, tol / 4, cert)
+        best = {"cert": None}  # the last window certified: the next degree's seed
+
+        def attempt(d, lo=lo, hi=hi, best=best):
+            got = _certify_window(judge(d), lo, hi, tol / 4, best["cert"])
             if got is not None:
-                cert, used = got, d
-                if got[0] - lo <= tol and hi - got[1] <= tol:
-                    agrees = True
-                    break
+                best["cert"] = got
+            return d, got
+
+        def close(found, lo=lo, hi=hi):
+            return found[1] is not None and found[1][0] - lo <= tol and hi - found[1][1] <= tol
+
+        found = search_degrees(policy, system, attempt, done=close, degrees=degrees,
+                               improved=lambda found, _: found[1] is not None)
+        cert = found.best[1] if found.found else None
+        used = found.best[0] if found.found else degrees[0]
+        tried, agrees = list(found.tried), close(found.last)
         windows.append({"spectral": [float(lo), float(hi)], "sampled": cert,
                         "degree": int(used),
                         "decision_variables": int(judge(used).judge.info()["decision_variables"]),

@@ -1,5 +1,12 @@
-"""``degree="auto"`` for the gamma problems: raise the Legendre degree of the LMIs until
-the certified gamma reaches its floor, stops improving, or the budget is spent.
+"""``degree="auto"``: the one degree search of every task.
+
+:func:`search_degrees` runs an attempt at the distinct degrees 0, 1, ... of a
+:class:`~krasovskii.tasks.options.DegreePolicy` (:func:`auto_degrees`) until the caller's
+``done`` says so, the cap is reached or the time budget is spent, with the largest program
+checked against the documented limits first; stability (the first degree that
+certifies), the gamma problems (:func:`auto_gamma`: until gamma reaches its floor or stops
+improving), synthesis (:func:`synthesize_auto`), the sweeps' LMI judge and the windows of
+``certify`` all call it.
 
 The feasible sets are nested (degree d contains d - 1), so the certified gamma can only
 improve with the degree; an LMI can only prove, so the answer at the cap is the best
@@ -9,13 +16,15 @@ certified one ("not certified up to degree d" when none holds), never a refutati
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 if TYPE_CHECKING:
     from ..model.system import DelaySystem
+    from .options import DegreePolicy
 
-__all__ = ["FLOOR_REL", "STALL_REL", "auto_degrees", "auto_gamma", "synthesize_auto",
-           "check_program_size"]
+__all__ = ["FLOOR_REL", "STALL_REL", "auto_degrees", "policy_degrees", "search_degrees",
+           "DegreeSearch", "auto_gamma", "synthesize_auto", "check_program_size"]
 
 #: gamma within this relative distance of its floor is taken as the floor (0.1 %)
 FLOOR_REL = 1e-3
@@ -36,6 +45,101 @@ def auto_degrees(system: DelaySystem, max_degree: int) -> list:
     return out
 
 
+def policy_degrees(policy: DegreePolicy, system: DelaySystem) -> list:
+    """The degrees a policy tries, in order: ``[d]`` for a fixed degree d, the distinct
+    degrees up to the cap (:func:`auto_degrees`) for ``"auto"``."""
+    if not policy.auto:
+        return [int(policy.degree)]
+    return auto_degrees(system, policy.max_degree)
+
+
+@dataclass(frozen=True)
+class DegreeSearch:
+    """What :func:`search_degrees` found.
+
+    Attributes
+    ----------
+    best : object
+        The best attempt (the last ``improved`` one), the last attempt when none was.
+    last : object
+        The last attempt made.
+    tried : tuple of int
+        The degrees tried, in order.
+    degrees : tuple of int
+        The degrees the policy allowed (``tried`` is a prefix of it).
+    wall_time_s : float
+        Seconds of the whole search (every degree tried, not only the best).
+    budget_spent : bool
+        True when the time budget ended the search before ``done`` or the cap.
+    found : bool
+        True when some attempt was ``improved`` (``best`` is not just the last).
+    """
+
+    best: Any
+    last: Any
+    tried: tuple
+    degrees: tuple
+    wall_time_s: float
+    budget_spent: bool
+    found: bool
+
+
+def search_degrees(policy: DegreePolicy, system: DelaySystem, attempt: Callable[[int], Any],
+                   *, done: Callable[[Any], bool],
+                   improved: Optional[Callable[[Any, Any], bool]] = None,
+                   fit: Optional[Callable[[int], Any]] = None,
+                   degrees=None) -> DegreeSearch:
+    """The one degree search: ``attempt(d)`` at the policy's degrees in turn.
+
+    Parameters
+    ----------
+    policy : DegreePolicy
+        A fixed degree (one attempt) or ``"auto"`` (its cap and time budget).
+    system : DelaySystem
+        Whose basis says which degrees are distinct (:func:`auto_degrees`).
+    attempt : callable
+        ``attempt(d)`` -> the answer at degree d.
+    done : callable
+        ``done(answer)`` -> True ends the search (after ``improved`` is consulted).
+    improved : callable, optional
+        ``improved(answer, best)`` -> True makes the answer the new best (``best`` None
+        before the first); default: ``done(answer)``.
+    fit : callable, optional
+        ``fit(d)`` raises :class:`~krasovskii.limits.LimitError` when the program of degree
+        d exceeds the documented limits; called on the largest degree before any attempt
+        (the largest program must fit first), and its result may be cached by the caller.
+    degrees : sequence of int, optional
+        The degrees to try when the caller has them already (default
+        :func:`policy_degrees`).
+
+    Returns
+    -------
+    DegreeSearch
+        No new degree is started once ``policy.time_budget`` seconds are spent.
+    """
+    degrees = tuple(policy_degrees(policy, system) if degrees is None else degrees)
+    if fit is not None:
+        fit(degrees[-1])
+    improved = (lambda res, best: done(res)) if improved is None else improved
+    budget = policy.time_budget if policy.auto else None
+    t0 = time.perf_counter()
+    best = last = None
+    found = spent = False
+    tried = []
+    for d in degrees:
+        last = attempt(d)
+        tried.append(d)
+        if improved(last, best if found else None):
+            best, found = last, True
+        if done(last):
+            break
+        if budget is not None and time.perf_counter() - t0 > budget:
+            spent = tried[-1] != degrees[-1]
+            break
+    return DegreeSearch(best if found else last, last, tuple(tried), degrees,
+                        time.perf_counter() - t0, spent, found)
+
+
 def check_program_size(program, degree) -> None:
     """The documented ``sdp_variables`` limit on a program of the given degree (the
     message of :func:`~krasovskii.lmi.solve.size.check_variables`, with the degree)."""
@@ -50,7 +154,7 @@ def check_program_size(program, degree) -> None:
                                 limit=exc.limit, observed=exc.observed) from None
 
 
-def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
+def auto_gamma(run_at, degrees, *, floor=None, time_budget=None, fit=None):
     """Run ``run_at(d)`` for d in ``degrees`` in turn and keep the best certified answer.
 
     Parameters
@@ -64,6 +168,9 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
         :data:`FLOOR_REL` ends the search.
     time_budget : float, optional
         Seconds; no new degree is started once they are spent.
+    fit : callable, optional
+        ``fit(d)`` checks the program of the largest degree against the documented limits
+        before any work (:func:`search_degrees`).
 
     Returns
     -------
@@ -72,36 +179,46 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None):
         ``wall_time_s`` the time of the whole search, the degrees tried, and one
         ``{"degree", "gamma", "certified", "decision_variables", "time_s"}`` per degree.
     """
-    t0 = time.perf_counter()
-    best = last = None
-    tried, history = [], []
-    prev = None
-    for d in degrees:
+    from .options import DegreePolicy
+    history = []
+    state = {"prev": None}
+
+    def run(d):
         t1 = time.perf_counter()
         res = run_at(d)
-        last = res
-        tried.append(d)
-        g = res.gamma if res.certified else None
-        history.append({"degree": d, "gamma": g, "certified": bool(res.certified),
+        history.append({"degree": d, "gamma": res.gamma if res.certified else None,
+                        "certified": bool(res.certified),
                         "decision_variables": int(res.decision_variables),
                         "time_s": time.perf_counter() - t1})
-        if res.certified:
-            if best is None or (g is not None and best.gamma is not None and g < best.gamma):
-                best = res
-            if g is None:  # a feasibility question: the first certificate answers it
-                break
-            if floor is not None and g <= floor * (1 + FLOOR_REL):
-                break
-            if prev is not None and g > prev * (1 - STALL_REL):
-                break
-            prev = g if prev is None else min(prev, g)
-        if time_budget is not None and time.perf_counter() - t0 > time_budget:
-            break
-    out = best if best is not None else last
+        return res
+
+    def improved(res, best):
+        g = res.gamma if res.certified else None
+        return bool(res.certified) and (best is None or (
+            g is not None and best.gamma is not None and g < best.gamma))
+
+    def done(res):
+        if not res.certified:
+            return False
+        g, prev = res.gamma, state["prev"]
+        if g is None:  # a feasibility question: the first certificate answers it
+            return True
+        if floor is not None and g <= floor * (1 + FLOOR_REL):
+            return True
+        if prev is not None and g > prev * (1 - STALL_REL):
+            return True
+        state["prev"] = g if prev is None else min(prev, g)
+        return False
+
+    degrees = list(degrees)
+    policy = DegreePolicy("auto", max(degrees), time_budget) if degrees else None
+    found = search_degrees(policy, None, run, done=done, improved=improved, fit=fit,
+                           degrees=degrees)
+    out = found.best
     if hasattr(out, "wall_time_s"):
         from dataclasses import replace
-        out = replace(out, wall_time_s=time.perf_counter() - t0)
-    return out, tried, history
+        out = replace(out, wall_time_s=found.wall_time_s)
+    return out, list(found.tried), history
 
 
 def synthesize_auto(design_at, designer_at, system, supply, uncertainty, policy):
@@ -116,9 +233,8 @@ def synthesize_auto(design_at, designer_at, system, supply, uncertainty, policy)
     from ..model.supply import SupplyRate
     from .floors import gamma_floor
     degrees = auto_degrees(system, policy.max_degree)
-    # the largest design must fit the documented limits before any work starts
-    designer_at(degrees[-1])
     floor = gamma_floor(system, supply or SupplyRate.l2_gain(), uncertainty)
+    # the largest design must fit the documented limits before any work starts
     best, tried, history = auto_gamma(design_at, degrees, floor=floor,
-                                      time_budget=policy.time_budget)
+                                      time_budget=policy.time_budget, fit=designer_at)
     return replace(best, degrees_tried=tuple(tried), degree_history=tuple(history))

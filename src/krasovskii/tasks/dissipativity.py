@@ -359,9 +359,8 @@ def _run_degrees(run_at, system, policy: DegreePolicy, floor):
     """One degree, or ``"auto"`` through :func:`~krasovskii.tasks.degree.auto_gamma`."""
     if not policy.auto:
         return run_at(policy.degree)
-    from .degree import auto_gamma
-    from .degree import auto_degrees
-    degrees = auto_degrees(system, policy.max_degree)
+    from .degree import auto_gamma, policy_degrees
+    degrees = policy_degrees(policy, system)
     best, tried, history = auto_gamma(run_at, degrees, floor=floor,
                                       time_budget=policy.time_budget)
     msg = best.message

@@ -7,19 +7,20 @@ from __future__ import annotations
 
 import threading
 import uuid
-from collections import OrderedDict
 from typing import Optional
 
+from ..lmi.solve.cache import COMPILED
 from ..model.system import DelaySystem
+from .degree import policy_degrees, search_degrees
+from .options import DegreePolicy
 
 __all__ = ["LMIJudge"]
 
 
-#: compiled stability tests of this process, by judge token: a judge pickled to a worker
-#: compiles its program once per worker process, not once per point
-_COMPILED: "OrderedDict[str, object]" = OrderedDict()
-_COMPILED_LOCK = threading.Lock()
-_COMPILED_MAX = 16
+#: compiled stability tests of this process (the one cache), by judge token (and degree
+#: for "auto"): a judge pickled to a worker compiles its program once per worker
+#: process, not once per point
+_COMPILED = COMPILED
 
 
 class LMIJudge:
@@ -63,6 +64,7 @@ class LMIJudge:
         self.max_degree = as_degree(MAX_AUTO_DEGREE if max_degree is None else max_degree,
                                     "max_degree", allow_auto=False)
         self.reuse = bool(reuse)
+        self._policy = DegreePolicy(self.degree, self.max_degree)
         self._token = uuid.uuid4().hex
         self._tests = {}
         self._lock = threading.Lock()
@@ -84,10 +86,11 @@ class LMIJudge:
         self._shared = True  # a copy: share the compiled tests of this process
 
     def _degrees(self):
-        if self.degree == "auto":
-            from .degree import auto_degrees
-            return auto_degrees(self.system, self.max_degree)
-        return [self.degree]
+        return policy_degrees(self._policy, self.system)
+
+    def _search(self, attempt, done):
+        """The one degree search over this judge's degrees (no time budget: a point)."""
+        return search_degrees(self._policy, self.system, attempt, done=done)
 
     def _compiled(self, d=None):
         d = self._degrees()[0] if d is None else d
@@ -96,22 +99,18 @@ class LMIJudge:
             return test
         with self._lock:
             if self._tests.get(d) is None:
-                shared = getattr(self, "_shared", False)
-                key = self._token if self.degree != "auto" else (self._token, d)
-                if shared:
-                    with _COMPILED_LOCK:
-                        test = _COMPILED.get(key)
-                if test is None:
-                    from .stability import DEFAULT_MARGIN_TOL, StabilityTest
-                    test = StabilityTest(self.system, solver=self.solver_name,
+                from .stability import DEFAULT_MARGIN_TOL, StabilityTest
+
+                def build():
+                    return StabilityTest(self.system, solver=self.solver_name,
                                          engine=self.engine,
                                          margin_tol=self.margin_tol or DEFAULT_MARGIN_TOL,
                                          degree=d)
-                    if shared:
-                        with _COMPILED_LOCK:
-                            _COMPILED[key] = test
-                            while len(_COMPILED) > _COMPILED_MAX:
-                                _COMPILED.popitem(last=False)
+                if getattr(self, "_shared", False):
+                    key = self._token if self.degree != "auto" else (self._token, d)
+                    test = COMPILED.get(key, build)
+                else:
+                    test = build()
                 self._tests[d] = test
             return self._tests[d]
 
@@ -135,12 +134,7 @@ class LMIJudge:
         """The full :class:`~krasovskii.tasks.results.AnalysisResult` at ``r`` (of the
         smallest degree that certifies, for ``degree="auto"``; of the last one tried
         when none does)."""
-        res = None
-        for d in self._degrees():
-            res = self._compiled(d)(r)
-            if res.feasible:
-                break
-        return res
+        return self._search(lambda d: self._compiled(d)(r), lambda res: res.feasible).best
 
     def _reused(self, d, r):
         """The last certificate of degree ``d`` re-checked at ``r``: ``(margin or None,
@@ -157,21 +151,26 @@ class LMIJudge:
 
     def __call__(self, r: float):
         from .results import Verdict
-        res = None
-        for d in self._degrees():
+
+        def attempt(d):  # (margin of a re-checked certificate or None, the result)
             data = None
             if self.reuse:
                 margin, data = self._reused(d, r)
                 if margin is not None:
                     self.reused += 1
                     self.degrees_used[d] = self.degrees_used.get(d, 0) + 1
-                    return True, float(margin)
+                    return margin, None
             res = self._compiled(d)(r, data=data)
             if res.feasible:
                 if self.reuse:
                     self._last[d] = res.variables
                 self.degrees_used[d] = self.degrees_used.get(d, 0) + 1
-                break
+            return None, res
+
+        margin, res = self._search(attempt, lambda got: got[0] is not None
+                                   or got[1].feasible).best
+        if margin is not None:
+            return True, float(margin)
         if res.verdict == Verdict.INCONCLUSIVE:
             return False, float("nan")
         return bool(res.feasible), float(res.margin)

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import threading
-import time
-import weakref
 from dataclasses import replace
 
 from ..errors import KrasovskiiError
@@ -12,10 +9,11 @@ from ..lmi.analysis import stability_program
 from ..lmi.augmented import as_degree, augmented_system
 from ..lmi.data import window_data
 from .checks import check_delay, spectral_check
-from .degree import auto_degrees, check_program_size
+from .degree import check_program_size, search_degrees
 from .options import DEFAULT_MARGIN_TOL, DegreePolicy, ProofOptions, SolverOptions, unpack
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import SolverStatus, Solver
+from ..lmi.solve.cache import COMPILED
 from ..model.system import DelaySystem
 
 __all__ = ["StabilityTest", "analyze_stability", "DEFAULT_MARGIN_TOL"]
@@ -236,50 +234,33 @@ def _analyze(system, r, opts: SolverOptions, policy: DegreePolicy, proof: ProofO
 
 
 def _auto_degree(system, r, policy: DegreePolicy, opts: SolverOptions):
-    degrees = auto_degrees(system, policy.max_degree)
-    time_budget = policy.time_budget
     # the largest program must fit the documented limits before any work starts
-    compiled_test(system, degrees[-1], opts)
-    t0 = time.perf_counter()
-    tried, res = [], None
-    for d in degrees:
-        res = compiled_test(system, d, opts)._solve(r)
-        tried.append(d)
-        if res.feasible:  # wall time: every degree tried, not only the last
-            return replace(res, degrees_tried=tuple(tried),
-                           wall_time_s=time.perf_counter() - t0)
-        if time_budget is not None and time.perf_counter() - t0 > time_budget:
-            break
+    found = search_degrees(policy, system, lambda d: compiled_test(system, d, opts)._solve(r),
+                           done=lambda res: res.feasible,
+                           fit=lambda d: compiled_test(system, d, opts))
+    tried, res = list(found.tried), found.best
+    if found.found:  # wall time: every degree tried, not only the last
+        return replace(res, degrees_tried=found.tried, wall_time_s=found.wall_time_s)
     note = (f"not certified up to degree {tried[-1]} (degrees tried {tried}"
-            + ("" if tried[-1] == degrees[-1] else f"; time budget {time_budget:g} s spent")
+            + (f"; time budget {policy.time_budget:g} s spent" if found.budget_spent else "")
             + "); the LMIs can only prove stability, this is not a proof of instability. "
             f"Last: {res.message}")
-    return replace(res, degrees_tried=tuple(tried), message=note,
-                   wall_time_s=time.perf_counter() - t0)
-
-
-_COMPILED = threading.local()
+    return replace(res, degrees_tried=found.tried, message=note,
+                   wall_time_s=found.wall_time_s)
 
 
 def compiled_test(system: DelaySystem, degree: int,
                   opts: SolverOptions = None) -> StabilityTest:
-    """The :class:`StabilityTest` of ``system`` at ``degree``, compiled once per thread.
+    """The :class:`StabilityTest` of ``system`` at ``degree``, compiled once per process.
 
     :func:`analyze_stability` called in a loop (a delay at a time, or degree after degree)
     reuses the compiled program and its data-update path instead of recompiling.  The
-    cache is local to the calling thread (a compiled solver is not shared between
-    threads) and holds the system weakly; keyed by the degree and the
+    cache is the process's one :data:`~krasovskii.lmi.solve.cache.COMPILED`, shared by
+    every thread (a :class:`StabilityTest` is thread-safe: its solver compiles one engine
+    per thread), holding the system weakly; keyed by the degree and the
     :class:`~krasovskii.tasks.options.SolverOptions`.
     """
     opts = SolverOptions.parse(opts)
-    key = (int(degree), opts)
-    cache = getattr(_COMPILED, "tests", None)
-    if cache is None:
-        cache = _COMPILED.tests = weakref.WeakKeyDictionary()
-    per_system = cache.setdefault(system, {})
-    test = per_system.get(key)
-    if test is None:
-        if len(per_system) > 16:
-            per_system.clear()
-        test = per_system[key] = StabilityTest(system, degree=degree, solver=opts)
-    return test
+    return COMPILED.get((int(degree), opts),
+                        lambda: StabilityTest(system, degree=degree, solver=opts),
+                        owner=system)
