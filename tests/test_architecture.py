@@ -12,7 +12,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "krasovskii"
 
 #: layer of each top-level part; an import may only point to a layer of lower or equal rank
 #: (equal: within the same subpackage, or a task using another task)
-LAYERS = {"errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "paper": 0, "limits": 0,
+LAYERS = {"errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "paper": 0, "limits": 0, "status": 0,
           "model": 1, "lmi": 2, "judges": 2, "proofs": 2.5, "tasks": 3, "studies": 3.5,
           "interface": 4}
 

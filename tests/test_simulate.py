@@ -63,7 +63,7 @@ def test_result_shapes_and_dict(cl421, ex421_system):
     assert not cl421.x.flags.writeable
     np.testing.assert_allclose(cl421.x[0], [1.0, -1.0])
     d = cl421.to_dict()
-    assert set(d) == {"t", "x", "z", "final_norm"}
+    assert set(d) == {"t", "x", "z", "final_norm", "status", "why"}
     assert d["final_norm"] == pytest.approx(np.linalg.norm(cl421.x[-1]))
     json.dumps(d)
     assert cl421.state_at(1.5).shape == (n,)

@@ -125,6 +125,8 @@ _LAZY = {
     "ExpressionError": ("errors", "ExpressionError"),
     "SystemFileError": ("errors", "SystemFileError"),
     "SolverFailure": ("errors", "SolverFailure"),
+    "ResultError": ("errors", "ResultError"),
+    "Status": ("status", "Status"),
     "NotProvable": ("proofs.exact", "NotProvable"),
     "LimitError": ("limits", "LimitError"),
     "limits": ("limits", None),

@@ -16,6 +16,7 @@ __all__ = [
     "ExpressionError",
     "SystemFileError",
     "SolverFailure",
+    "ResultError",
 ]
 
 
@@ -45,6 +46,27 @@ class SystemFileError(KrasovskiiError, ValueError):
 
 class SolverFailure(KrasovskiiError, RuntimeError):
     """The SDP solver crashed (not: reported infeasible).  Carries the partial result."""
+
+    def __init__(self, message: str, result=None):
+        super().__init__(message)
+        self.result = result
+
+
+class ResultError(KrasovskiiError):
+    """A result's ``raise_for_status()`` found no positive answer.
+
+    Parameters
+    ----------
+    message : str
+        The class, its :class:`~krasovskii.status.Status` and why.
+    result : object
+        The result itself, kept as :attr:`result` (its ``status`` and ``why`` say more).
+
+    Attributes
+    ----------
+    result : object
+        The result whose status is not a positive answer.
+    """
 
     def __init__(self, message: str, result=None):
         super().__init__(message)

@@ -20,6 +20,7 @@ from typing import Optional
 import numpy as np
 
 from .._threads import single_threaded_blas
+from ..status import Status, raise_unless
 from .balls import DEFAULT_PRECISION
 from .certificate import ProofContext, prove_program
 from .exact import NotProvable, exact_system
@@ -75,8 +76,22 @@ class IntervalProof:
         """"proved stable" when the whole window is covered, else "undecided"."""
         return PROVED_STABLE if self.proven_fraction >= 1.0 else UNDECIDED
 
+    @property
+    def status(self) -> Status:
+        """PROVED when every delay of the window is proved stable, else UNKNOWN."""
+        return Status.PROVED if self.verdict == PROVED_STABLE else Status.UNKNOWN
+
+    @property
+    def why(self) -> str:
+        """The proof's message (what was proved, and why not the rest)."""
+        return self.message
+
+    def raise_for_status(self):
+        """Return self when PROVED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED,))
+
     def to_dict(self) -> dict:
-        return {"interval": [self.a, self.b],
+        return {"interval": [self.a, self.b], "status": self.status.value, "why": self.why,
                 "proven": [[lo, hi] for lo, hi in self.proven],
                 "proven_fraction": float(self.proven_fraction),
                 "proof_verdict": self.verdict, "solves": int(self.solves),

@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..status import Status, raise_unless
 from .balls import DEFAULT_PRECISION, decimal_fraction
 from .certificate import Proof, ProofContext, prove_program
 from .exact import NotProvable, exact_slot, exact_system, exact_uncertainty
@@ -69,7 +70,25 @@ class StabilityProof:
         """Stability is proved."""
         return self.verdict == PROVED_STABLE
 
+    @property
+    def status(self) -> Status:
+        """PROVED (proved stable), UNSTABLE (proved unstable) or UNKNOWN (undecided)."""
+        return {PROVED_STABLE: Status.PROVED, PROVED_UNSTABLE: Status.UNSTABLE}.get(
+            self.verdict, Status.UNKNOWN)
+
+    @property
+    def why(self) -> str:
+        """The proof's message (for "undecided": what was tried)."""
+        return self.message
+
+    def raise_for_status(self):
+        """Return self when PROVED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED,))
+
     def to_dict(self) -> dict:
+        return {**self._dict(), "status": self.status.value, "why": self.why}
+
+    def _dict(self) -> dict:
         c = self.certificate
         proof = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
                  "precision_bits": int(c.precision_bits if c is not None else self.precision_bits),
@@ -227,7 +246,24 @@ class GainProof:
     gamma: Optional[float] = None
     precision_bits: int = DEFAULT_PRECISION
 
+    @property
+    def status(self) -> Status:
+        """PROVED when the statement is proved, else UNKNOWN (not proved: see why)."""
+        return Status.PROVED if self.proved else Status.UNKNOWN
+
+    @property
+    def why(self) -> str:
+        """The proof's message."""
+        return self.message
+
+    def raise_for_status(self):
+        """Return self when PROVED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED,))
+
     def to_dict(self) -> dict:
+        return {**self._dict(), "status": self.status.value, "why": self.why}
+
+    def _dict(self) -> dict:
         c = self.certificate
         proof = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
                  "precision_bits": int(c.precision_bits if c is not None else self.precision_bits),

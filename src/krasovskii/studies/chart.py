@@ -34,6 +34,7 @@ from .. import limits
 from .._threads import single_threaded_blas
 from ..errors import ValidationError
 from ..model.system import DelaySystem
+from ..status import Status, raise_unless
 from .cluster import require_dependencies, run_chunks
 from .options import StudyOptions
 from .spec import ParamEntry, check_gain, parse_entry
@@ -167,7 +168,30 @@ class ChartRun:
     judge: str
     param: str
 
+    @property
+    def status(self) -> Status:
+        """COMPUTED (every point decided: a map, no claim of its own) or UNKNOWN (a
+        spectral point whose stability is unknown, abscissa NaN)."""
+        if self.judge != "lmi" and bool(np.any(np.isnan(self.dataset["abscissa"].values))):
+            return Status.UNKNOWN
+        return Status.COMPUTED
+
+    @property
+    def why(self) -> str:
+        """Empty, or how many points are unknown."""
+        if self.status == Status.UNKNOWN:
+            k = int(np.sum(np.isnan(self.dataset["abscissa"].values)))
+            return f"{k} of {int(self.points)} point(s) of unknown stability"
+        return ""
+
+    def raise_for_status(self):
+        """Return self when COMPUTED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.COMPUTED,))
+
     def to_dict(self) -> dict:
+        return {**self._dict(), "status": self.status.value, "why": self.why}
+
+    def _dict(self) -> dict:
         ds = self.dataset
         a = ds["abscissa"].values
         return {"store": self.store, "points": int(self.points),

@@ -29,6 +29,7 @@ from .._threads import single_threaded_blas
 from .._validate import as_matrix, as_positive
 from ..errors import ValidationError
 from ..model.system import DelaySystem
+from ..status import Status, raise_unless
 from .cluster import require_dependencies, run_chunks
 from .options import StudyOptions
 from .sampling import feedthrough_supremum, geometry, sample_deltas
@@ -179,7 +180,39 @@ class MonteCarloResult:
     wall_time_s: float
     certified_degree: int = 0
 
+    def _codes(self):
+        return np.asarray(self.dataset["status"].values)
+
+    @property
+    def status(self) -> Status:
+        """COMPUTED (every sample's gain computed: status "ok" or "no channel"), UNSTABLE
+        (some sample has a verified root with Re s >= 0) or UNKNOWN (otherwise)."""
+        codes = self._codes()
+        if np.any(codes == STATUS_CODES["unstable"]):
+            return Status.UNSTABLE
+        if np.all(np.isin(codes, (STATUS_CODES["ok"], STATUS_CODES["no channel"]))):
+            return Status.COMPUTED
+        return Status.UNKNOWN
+
+    @property
+    def why(self) -> str:
+        """Empty, or how many samples are unstable or undecided."""
+        codes = self._codes()
+        names = {v: k for k, v in STATUS_CODES.items()}
+        bad = [c for c in codes.tolist() if names.get(c) not in ("ok", "no channel")]
+        if not bad:
+            return ""
+        counts = {names.get(c, str(c)): bad.count(c) for c in sorted(set(bad))}
+        return ", ".join(f"{n} sample(s) {k}" for k, n in counts.items())
+
+    def raise_for_status(self):
+        """Return self when COMPUTED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.COMPUTED,))
+
     def to_dict(self) -> dict:
+        return {**self._dict(), "status": self.status.value, "why": self.why}
+
+    def _dict(self) -> dict:
         return {"worst_l2_gain": self.worst_l2_gain, "worst_abscissa": self.worst_abscissa,
                 "quantiles": self.quantiles, "abscissa_quantiles": self.abscissa_quantiles,
                 "worst_sample": self.worst_sample, "not_stable_samples": self.not_stable_samples,

@@ -22,6 +22,7 @@ from .._threads import with_single_threaded_blas
 from .._validate import as_positive
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
 from ..model.system import DelaySystem
+from ..status import Status, raise_unless
 from .degree import policy_degrees, search_degrees
 from .options import DegreePolicy
 from .sweep import LMIJudge, SpectralJudge, stability_intervals
@@ -62,7 +63,44 @@ class CertifyResult:
     crossings: tuple = ()
     unknown_reason: str = ""
 
+    @property
+    def status(self) -> Status:
+        """UNKNOWN (the spectral sweep left delays undecided); else, with windows, PROVED
+        (every window proved), CERTIFIED (every window has an LMI-certified sample) or
+        STABLE (the windows stand by counted roots only); with none, UNSTABLE."""
+        if self.unknown_reason:
+            return Status.UNKNOWN
+        if not self.windows:
+            return Status.UNSTABLE
+        if all(w.get("proven_fraction", 0.0) >= 1.0 for w in self.windows):
+            return Status.PROVED
+        if all(w.get("sampled") is not None for w in self.windows):
+            return Status.CERTIFIED
+        return Status.STABLE
+
+    @property
+    def why(self) -> str:
+        """:attr:`unknown_reason`, or what is missing from a full proof."""
+        s = self.status
+        if s == Status.UNKNOWN:
+            return self.unknown_reason
+        if s == Status.UNSTABLE:
+            return f"no stability window in [{self.a:g}, {self.b:g}]"
+        if s == Status.CERTIFIED:
+            return "not every window is proved for every delay"
+        if s == Status.STABLE:
+            return "not every window has an LMI-certified delay"
+        return ""
+
+    def raise_for_status(self):
+        """Return self when PROVED, CERTIFIED or STABLE, else raise
+        :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED, Status.CERTIFIED, Status.STABLE))
+
     def to_dict(self) -> dict:
+        return {**self._dict(), "status": self.status.value, "why": self.why}
+
+    def _dict(self) -> dict:
         return {"windows": self.windows, "from": self.a, "to": self.b, "tol": self.tol,
                 "max_degree": self.max_degree, "wall_time_s": self.wall_time_s,
                 "spectral_evaluations": self.spectral_evaluations,

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from .._threads import with_single_threaded_blas
 from ..model.system import DelaySystem
+from ..status import Status, raise_unless
 from .stability import StabilityTest
 
 __all__ = ["HierarchyRow", "margin_hierarchy"]
@@ -29,9 +30,26 @@ class HierarchyRow:
     ms_per_solve: float  # median wall time of a re-solve of the compiled program
     solves: int
 
+    @property
+    def status(self) -> Status:
+        """CERTIFIED (``margin`` is an LMI-certified delay) or INFEASIBLE (NaN: the LMIs
+        did not hold at ``lo``)."""
+        return Status.INFEASIBLE if self.margin != self.margin else Status.CERTIFIED
+
+    @property
+    def why(self) -> str:
+        """Empty, or why there is no margin."""
+        return ("the LMIs are not certified at the lower end lo"
+                if self.status == Status.INFEASIBLE else "")
+
+    def raise_for_status(self):
+        """Return self when CERTIFIED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.CERTIFIED,))
+
     def to_dict(self) -> dict:
         return {"degree": self.degree, "decision_variables": self.decision_variables,
-                "margin": self.margin, "ms_per_solve": self.ms_per_solve, "solves": self.solves}
+                "margin": self.margin, "ms_per_solve": self.ms_per_solve, "solves": self.solves,
+                "status": self.status.value, "why": self.why}
 
 
 @with_single_threaded_blas

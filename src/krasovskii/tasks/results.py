@@ -8,6 +8,8 @@ from typing import Optional
 
 import numpy as np
 
+from ..status import Status, raise_unless
+
 __all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
 
 
@@ -17,6 +19,38 @@ class Verdict(str, Enum):
     FEASIBLE = "feasible"
     INFEASIBLE = "infeasible"
     INCONCLUSIVE = "inconclusive"
+
+    @property
+    def status(self) -> Status:
+        """The :class:`~krasovskii.status.Status` of this verdict (a vocabulary, not a
+        result: FEASIBLE -> CERTIFIED, INFEASIBLE -> INFEASIBLE, INCONCLUSIVE -> UNKNOWN)."""
+        return {Verdict.FEASIBLE: Status.CERTIFIED, Verdict.INFEASIBLE: Status.INFEASIBLE,
+                Verdict.INCONCLUSIVE: Status.UNKNOWN}[self]
+
+
+def _lmi_status(verdict, certified, proof) -> Status:
+    """PROVED / UNSTABLE from a proof when it settled; else the LMI verdict (FEASIBLE
+    without a float64 certificate: UNKNOWN)."""
+    if proof is not None:
+        if getattr(proof, "status", None) in (Status.PROVED, Status.UNSTABLE):
+            return proof.status
+    if verdict == Verdict.FEASIBLE and not certified:
+        return Status.UNKNOWN
+    return verdict.status
+
+
+def _lmi_why(message, proof) -> str:
+    """The result's message, and the proof's when the proof did not prove it."""
+    if proof is None or proof.status == Status.PROVED or not proof.message:
+        return message
+    return f"{message}; proof: {proof.message}" if message else f"proof: {proof.message}"
+
+
+def _with_status(d: dict, result) -> dict:
+    """``d`` with "status" and "why" last (they win over a proof's merged keys)."""
+    d["status"] = result.status.value
+    d["why"] = result.why
+    return d
 
 
 def _ro(a):
@@ -63,7 +97,21 @@ class AnalysisResult:
     #: the ball-arithmetic verdict (:class:`~krasovskii.proofs.StabilityProof`) when asked
     proof: Optional[object] = None
 
+    @property
+    def status(self) -> Status:
+        """PROVED (the proof), CERTIFIED (feasible: margin above tolerance and the float64
+        certificate checks), UNSTABLE (proved unstable), INFEASIBLE or UNKNOWN."""
+        return _lmi_status(self.verdict, self.feasible, self.proof)
+
+    @property
+    def why(self) -> str:
+        """The message (and the proof's, when the proof did not prove stability)."""
+        return _lmi_why(self.message, self.proof)
+
     def to_dict(self) -> dict:
+        return _with_status(self._dict(), self)
+
+    def _dict(self) -> dict:
         return {**_proof_keys(self.proof), "degree": int(self.degree),
                 "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
             "feasible": bool(self.feasible),
@@ -82,10 +130,12 @@ class AnalysisResult:
         }
 
     def raise_for_status(self):
-        """Raise :class:`~krasovskii.errors.KrasovskiiError` unless feasible."""
-        from ..errors import KrasovskiiError
-        if not self.feasible:
-            raise KrasovskiiError(f"LMIs {self.equations} not certified at r={self.r:g}: {self.message}")
+        """Return self when the status is PROVED or CERTIFIED, else raise
+        :class:`~krasovskii.errors.ResultError` (a KrasovskiiError) carrying self."""
+        from ..errors import ResultError
+        if self.status not in (Status.PROVED, Status.CERTIFIED):
+            raise ResultError(f"LMIs {self.equations} not certified at r={self.r:g}: "
+                              f"{self.status.value} ({self.why})", self)
         return self
 
     def __str__(self):
@@ -139,7 +189,26 @@ class DissipativityResult:
     def feasible(self) -> bool:
         return self.verdict == Verdict.FEASIBLE
 
+    @property
+    def status(self) -> Status:
+        """PROVED (the gain proof), CERTIFIED (feasible and the float64 certificate
+        checks), INFEASIBLE or UNKNOWN."""
+        return _lmi_status(self.verdict, self.certified, self.proof)
+
+    @property
+    def why(self) -> str:
+        """The message (and the proof's, when the proof did not prove the bound)."""
+        return _lmi_why(self.message, self.proof)
+
+    def raise_for_status(self):
+        """Return self when the status is PROVED or CERTIFIED, else raise
+        :class:`~krasovskii.errors.ResultError` carrying self."""
+        return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
+
     def to_dict(self) -> dict:
+        return _with_status(self._dict(), self)
+
+    def _dict(self) -> dict:
         return {"degree": int(self.degree),
                 "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
                 "degree_history": list(self.degree_history),
@@ -259,7 +328,26 @@ class SynthesisResult:
     #: the first design's attempts (:mod:`~krasovskii.tasks.attempts`), one dict each
     attempts: tuple = ()
 
+    @property
+    def status(self) -> Status:
+        """PROVED (the gain proof), CERTIFIED (a design whose checks all hold, see
+        :attr:`certified`), INFEASIBLE or UNKNOWN."""
+        return _lmi_status(self.verdict, self.certified, self.proof)
+
+    @property
+    def why(self) -> str:
+        """The message (and the proof's, when the proof did not prove the bound)."""
+        return _lmi_why(self.message, self.proof)
+
+    def raise_for_status(self):
+        """Return self when the status is PROVED or CERTIFIED, else raise
+        :class:`~krasovskii.errors.ResultError` carrying self."""
+        return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
+
     def to_dict(self) -> dict:
+        return _with_status(self._dict(), self)
+
+    def _dict(self) -> dict:
         return {**_proof_keys(self.proof), "degree": int(self.degree),
                 "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
                 "degree_history": list(self.degree_history),

@@ -32,6 +32,7 @@ from .._display import progress_bar
 from .._validate import as_positive, as_real
 from ..errors import ValidationError
 from ..model.system import DelaySystem
+from ..status import Status, raise_unless
 from .checks import spectral_check
 from .lmi_judge import LMIJudge
 
@@ -134,7 +135,41 @@ class SweepResult:
             return "proved"
         return "sampled"
 
+    @property
+    def status(self) -> Status:
+        """UNKNOWN when some delay was undecided (:attr:`unknown`); else, with intervals,
+        PROVED (every LMI interval proved), STABLE (the spectral judge: counted roots) or
+        CERTIFIED (the LMI judge, at the delays evaluated); with none, UNSTABLE (spectral
+        judge) or INFEASIBLE (LMI judge)."""
+        if self.unknown:
+            return Status.UNKNOWN
+        if not self.intervals:
+            return Status.INFEASIBLE if self.judge == "lmi" else Status.UNSTABLE
+        return {"proved": Status.PROVED, "crossings": Status.STABLE}.get(
+            self.evidence, Status.CERTIFIED if self.judge == "lmi" else Status.STABLE)
+
+    @property
+    def why(self) -> str:
+        """:attr:`unknown_reason` when delays were undecided; else what backs the answer
+        when it is not a proof or a count ("sampled" LMI intervals, no interval)."""
+        if self.unknown:
+            return self.unknown_reason or f"{len(self.unknown)} delay(s) undecided"
+        if not self.intervals:
+            return (f"no delay of [{self.a:g}, {self.b:g}] certified by the LMIs"
+                    if self.judge == "lmi" else f"no stable delay in [{self.a:g}, {self.b:g}]")
+        if self.evidence == "sampled":
+            return "the intervals are checked at the delays evaluated only"
+        return ""
+
+    def raise_for_status(self):
+        """Return self when PROVED, CERTIFIED or STABLE (stability intervals found, no
+        delay undecided), else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED, Status.CERTIFIED, Status.STABLE))
+
     def to_dict(self) -> dict:
+        return {**self._dict(), "status": self.status.value, "why": self.why}
+
+    def _dict(self) -> dict:
         out = {} if self.proofs is None else {"proofs": [p.to_dict() for p in self.proofs]}
         if self.crossings is not None:
             out["crossings"] = [c.to_dict() for c in self.crossings]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ...status import Status, raise_unless
+
 __all__ = ["L2GainResult"]
 
 
@@ -55,6 +57,23 @@ class L2GainResult:
     r: float
     reason: str = ""
 
+    @property
+    def answer_status(self) -> Status:
+        """:attr:`status` in the library's vocabulary (named so because ``status`` is the
+        older field): COMPUTED ("ok", "no channel"), UNSTABLE ("unstable"), UNKNOWN
+        (anything else: "stability unknown", "tail uncertain", ...)."""
+        return {"ok": Status.COMPUTED, "no channel": Status.COMPUTED,
+                "unstable": Status.UNSTABLE}.get(self.status, Status.UNKNOWN)
+
+    @property
+    def why(self) -> str:
+        """:attr:`reason` (empty when the status is "ok")."""
+        return self.reason
+
+    def raise_for_status(self):
+        """Return self when COMPUTED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.COMPUTED,))
+
     def to_dict(self) -> dict:
         """The fields as a dict of plain floats/ints/strings.
 
@@ -65,7 +84,8 @@ class L2GainResult:
                 "status": self.status, "abscissa": float(self.abscissa),
                 "limit": float(self.limit), "tail_bound": float(self.tail_bound),
                 "band": float(self.band), "evaluations": int(self.evaluations),
-                "r": float(self.r), "reason": self.reason}
+                "r": float(self.r), "reason": self.reason,
+                "answer_status": self.answer_status.value, "why": self.why}
 
     def __str__(self) -> str:
         if self.status == "unstable":

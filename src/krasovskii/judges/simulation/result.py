@@ -9,6 +9,7 @@ import numpy as np
 
 from ...errors import ValidationError
 from ...model.system import DelaySystem
+from ...status import Status, raise_unless
 from .trajectory import Trajectory
 
 __all__ = ["SimulationResult"]
@@ -114,12 +115,35 @@ class SimulationResult:
         z, _ = self._trajectory.output_and_w(np.clip(arr.ravel(), 0.0, self.T))
         return z[0] if arr.ndim == 0 else z.reshape(arr.shape + (z.shape[1],))
 
+    @property
+    def status(self) -> Status:
+        """COMPUTED: a trajectory within the integrator's tolerances (no stability claim);
+        UNKNOWN when the quadrature of zeta(0) missed its tolerance (``stats``)."""
+        if self.stats.get("zeta0_converged", True) is False:
+            return Status.UNKNOWN
+        return Status.COMPUTED
+
+    @property
+    def why(self) -> str:
+        """Empty, or why zeta(0) is uncertain."""
+        if self.status == Status.UNKNOWN:
+            return (f"the quadrature of zeta(0) did not meet its tolerance (error estimate "
+                    f"{self.stats.get('zeta0_error', float('nan')):.3g})")
+        return ""
+
+    def raise_for_status(self):
+        """Return self when COMPUTED, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.COMPUTED,))
+
     def to_dict(self) -> dict:
-        """JSON-ready dict: ``t``, ``x``, ``z`` (only when there is an output), ``final_norm``."""
+        """JSON-ready dict: ``t``, ``x``, ``z`` (only when there is an output),
+        ``final_norm``, ``status`` and ``why``."""
         d = {"t": self.t.tolist(), "x": self.x.tolist()}
         if self.z is not None:
             d["z"] = self.z.tolist()
         d["final_norm"] = self.final_norm
+        d["status"] = self.status.value
+        d["why"] = self.why
         return d
 
     def plot(self, ax=None, path=None):

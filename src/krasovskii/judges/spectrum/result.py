@@ -7,6 +7,8 @@ from typing import Optional
 
 import numpy as np
 
+from ...status import Status, raise_unless
+
 __all__ = ["SpectrumResult"]
 
 
@@ -91,6 +93,21 @@ class SpectrumResult:
         return None if self.verdict == "unknown" else self.verdict == "stable"
 
     @property
+    def status(self) -> Status:
+        """STABLE, UNSTABLE or UNKNOWN: :attr:`verdict` in the library's vocabulary."""
+        return {"stable": Status.STABLE, "unstable": Status.UNSTABLE}.get(
+            self.verdict, Status.UNKNOWN)
+
+    @property
+    def why(self) -> str:
+        """:attr:`reason`: why the verdict is unknown (empty when settled)."""
+        return self.reason
+
+    def raise_for_status(self):
+        """Return self when STABLE, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.STABLE,))
+
+    @property
     def abscissa_known(self) -> bool:
         """A count shows that no root lies right of the rightmost one listed."""
         if self.count_alpha is None:  # built by hand
@@ -144,6 +161,8 @@ class SpectrumResult:
             "stable": self.stable,
             "verdict": self.verdict,
             "reason": self.reason,
+            "status": self.status.value,
+            "why": self.why,
             **({} if self.count_alpha is None else {
                 "count_alpha": (float(self.count_alpha) if np.isfinite(self.count_alpha)
                                 else None),

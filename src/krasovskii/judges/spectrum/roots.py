@@ -36,6 +36,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from ...model.system import DelaySystem
+from ...status import Status, raise_unless
 from .._checks import check_collocation, check_count, check_delay
 from .characteristic import NumericalTrouble, CharacteristicProblem, check_system
 from .evidence import Outcome, settle, verdict_of
@@ -60,6 +61,26 @@ class SpectralVerdict(NamedTuple):
     abscissa: float
     verdict: str
     reason: str
+
+    @property
+    def status(self) -> Status:
+        """STABLE, UNSTABLE or UNKNOWN: :attr:`verdict` in the library's vocabulary."""
+        return {"stable": Status.STABLE, "unstable": Status.UNSTABLE}.get(
+            self.verdict, Status.UNKNOWN)
+
+    @property
+    def why(self) -> str:
+        """:attr:`reason` (empty when settled)."""
+        return self.reason
+
+    def raise_for_status(self):
+        """Return self when STABLE, else raise :class:`~krasovskii.errors.ResultError`."""
+        return raise_unless(self, (Status.STABLE,))
+
+    def to_dict(self) -> dict:
+        """{"abscissa" (NaN: null in JSON), "verdict", "reason", "status", "why"}."""
+        return {"abscissa": float(self.abscissa), "verdict": self.verdict,
+                "reason": self.reason, "status": self.status.value, "why": self.why}
 
 
 def _ode_roots(P: CharacteristicProblem):

@@ -8,6 +8,8 @@ from enum import Enum
 
 import numpy as np
 
+from ...status import Status
+
 __all__ = ["SolverStatus", "BlockCheck", "Solution", "MARGIN_REL_TOL"]
 
 #: the default relative margin tolerance (see :meth:`Solution.margin_threshold`)
@@ -22,6 +24,13 @@ class SolverStatus(str, Enum):
     INFEASIBLE = "infeasible"
     UNBOUNDED = "unbounded"
     ERROR = "error"
+
+    @property
+    def answer_status(self) -> Status:
+        """In the library's vocabulary: SOLVED -> COMPUTED, INACCURATE -> UNKNOWN,
+        INFEASIBLE -> INFEASIBLE, UNBOUNDED / ERROR -> FAILED."""
+        return {SolverStatus.SOLVED: Status.COMPUTED, SolverStatus.INACCURATE: Status.UNKNOWN,
+                SolverStatus.INFEASIBLE: Status.INFEASIBLE}.get(self, Status.FAILED)
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,16 @@ class Solution:
     @property
     def certified(self) -> bool:
         return bool(self.checks) and all(c.holds for c in self.checks)
+
+    @property
+    def answer_status(self) -> Status:
+        """:attr:`status` in the library's vocabulary (see :class:`SolverStatus`)."""
+        return self.status.answer_status
+
+    @property
+    def why(self) -> str:
+        """The solver's message."""
+        return self.message
 
     def margin_threshold(self, rel_tol: float) -> float:
         """The smallest margin t* accepted as a margin: ``max(rel_tol, accuracy) *
