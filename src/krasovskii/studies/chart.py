@@ -111,6 +111,7 @@ def chart_chunk(task: ChartTask) -> dict:
 
 def _chart_chunk(task: ChartTask) -> dict:
     from ..tasks.checks import spectral_check
+    from ..tasks.degree import search_degrees
     t0 = time.perf_counter()
     nr, npar = len(task.rs), len(task.ps)
     absc = np.full((nr, npar), np.nan)
@@ -119,18 +120,21 @@ def _chart_chunk(task: ChartTask) -> dict:
     for j, p in enumerate(task.ps):
         system = task.entry.system_at(task.system, float(p), task.gain)
         tests = {}  # degree -> StabilityTest, compiled once per chunk and parameter value
+
+        def test_at(d, system=system, tests=tests):
+            if d not in tests:
+                tests[d] = _stability_test(system, d, task.solver)
+            return tests[d]
         for i, r in enumerate(task.rs):
             r = float(r)
             if task.judge != "lmi":  # NaN when unknown (incomplete roots, a limit, ...)
                 absc[i, j] = spectral_check(system, r).abscissa
             if task.judge == "spectral" or absc[i, j] >= 0:
                 continue
-            for d in task.degrees:
-                if d not in tests:
-                    tests[d] = _stability_test(system, d, task.solver)
-                if tests[d](r).feasible:
-                    cert[i, j], deg[i, j] = True, d
-                    break
+            found = search_degrees(None, system, lambda d: (d, test_at(d)(r).feasible),
+                                   done=lambda got: got[1], degrees=task.degrees)
+            if found.found:  # the smallest degree that certified
+                cert[i, j], deg[i, j] = True, found.best[0]
     return {"index": task.index, "abscissa": absc, "certified": cert, "degree": deg,
             "seconds": time.perf_counter() - t0}
 

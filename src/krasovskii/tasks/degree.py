@@ -84,7 +84,7 @@ class DegreeSearch:
     found: bool
 
 
-def search_degrees(policy: DegreePolicy, system: DelaySystem, attempt: Callable[[int], Any],
+def search_degrees(policy: Optional[DegreePolicy], system: DelaySystem, attempt: Callable[[int], Any],
                    *, done: Callable[[Any], bool],
                    improved: Optional[Callable[[Any, Any], bool]] = None,
                    fit: Optional[Callable[[int], Any]] = None,
@@ -93,8 +93,9 @@ def search_degrees(policy: DegreePolicy, system: DelaySystem, attempt: Callable[
 
     Parameters
     ----------
-    policy : DegreePolicy
-        A fixed degree (one attempt) or ``"auto"`` (its cap and time budget).
+    policy : DegreePolicy or None
+        A fixed degree (one attempt) or ``"auto"`` (its cap and time budget); None with
+        ``degrees`` given: those, with no time budget.
     system : DelaySystem
         Whose basis says which degrees are distinct (:func:`auto_degrees`).
     attempt : callable
@@ -121,7 +122,7 @@ def search_degrees(policy: DegreePolicy, system: DelaySystem, attempt: Callable[
     if fit is not None:
         fit(degrees[-1])
     improved = (lambda res, best: done(res)) if improved is None else improved
-    budget = policy.time_budget if policy.auto else None
+    budget = policy.time_budget if policy is not None and policy.auto else None
     t0 = time.perf_counter()
     best = last = None
     found = spent = False
