@@ -182,3 +182,32 @@ def test_four_threads_share_one_compiled_test_and_get_the_serial_answers():
     assert all(t is tests[0] for t in tests)
     assert threaded == serial  # bit for bit
     assert sum(m > 0 for m in serial) > 5  # the windows of Example 4.1 are in [0.05, 0.7]
+
+
+# ------------------------------------------------------------------ the judge contract
+
+def test_both_library_judges_keep_the_judge_contract(gkc):
+    from krasovskii.errors import ValidationError
+    from krasovskii.tasks.judge_protocol import Judge, check_judge_answer
+    from krasovskii.tasks.sweep import SpectralJudge
+    for judge in (LMIJudge(gkc, degree="auto"), SpectralJudge(gkc)):
+        assert isinstance(judge, Judge) and isinstance(judge.name, str)
+        for r in (1.0, 6.1725, 9.0):  # stable, stable at degree 4, unstable
+            stable, value = check_judge_answer(judge(r))
+            assert isinstance(judge.explain(r), str) and judge.explain(r)
+    lmi, spec = LMIJudge(gkc, degree="auto"), SpectralJudge(gkc)
+    # an LMI "stable" is backed by the roots: never stable where the spectrum is not
+    for r in np.linspace(0.5, 9.0, 12):
+        if lmi(r)[0]:
+            assert spec(r)[0], r
+
+    class NoExplain:
+        name = "x"
+
+        def __call__(self, r):
+            return True, 1.0
+
+    assert not isinstance(NoExplain(), Judge)
+    for bad in ((1, 0.5), (True, float("nan")), (True,), (False, 1)):
+        with pytest.raises(ValidationError):
+            check_judge_answer(bad)
