@@ -23,7 +23,7 @@ from .._validate import as_positive
 from ..lmi.augmented import MAX_AUTO_DEGREE, as_degree
 from ..model.system import DelaySystem
 from ..status import Status, raise_unless
-from .degree import policy_degrees, search_degrees
+from .degree import fit_largest, policy_degrees, search_degrees
 from .options import DegreePolicy
 from .sweep import LMIJudge, SpectralJudge, stability_intervals
 
@@ -212,7 +212,7 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
             judges[d] = _Counted(LMIJudge(system, solver=solver, degree=d, reuse=True))
         return judges[d]
 
-    judge(degrees[-1])  # the largest program must fit the documented limits first
+    fit_largest(degrees, judge)  # before the spectral sweep: once for every window
     spec = stability_intervals(SpectralJudge(system), a, b, tol=tol / 4, grid=grid,
                                progress=progress)
     windows = []

@@ -23,7 +23,8 @@ if TYPE_CHECKING:
     from ..model.system import DelaySystem
     from .options import DegreePolicy
 
-__all__ = ["FLOOR_REL", "STALL_REL", "auto_degrees", "policy_degrees", "search_degrees",
+__all__ = ["FLOOR_REL", "STALL_REL", "auto_degrees", "policy_degrees", "fit_largest",
+           "search_degrees",
            "DegreeSearch", "auto_gamma", "synthesize_auto", "check_program_size"]
 
 #: gamma within this relative distance of its floor is taken as the floor (0.1 %)
@@ -51,6 +52,14 @@ def policy_degrees(policy: DegreePolicy, system: DelaySystem) -> list:
     if not policy.auto:
         return [int(policy.degree)]
     return auto_degrees(system, policy.max_degree)
+
+
+def fit_largest(degrees, fit: Callable[[int], Any]):
+    """The largest program must fit the documented limits before any work starts:
+    ``fit(max(degrees))`` (it raises :class:`~krasovskii.limits.LimitError` when not),
+    returned.  Used by :func:`search_degrees` and by the callers that fit once before
+    many searches (the sweeps' judge, ``certify``, the chart)."""
+    return fit(max(degrees))
 
 
 @dataclass(frozen=True)
@@ -120,7 +129,7 @@ def search_degrees(policy: Optional[DegreePolicy], system: DelaySystem, attempt:
     """
     degrees = tuple(policy_degrees(policy, system) if degrees is None else degrees)
     if fit is not None:
-        fit(degrees[-1])
+        fit_largest(degrees, fit)
     improved = (lambda res, best: done(res)) if improved is None else improved
     budget = policy.time_budget if policy is not None and policy.auto else None
     t0 = time.perf_counter()

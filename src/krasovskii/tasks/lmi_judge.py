@@ -11,7 +11,7 @@ from typing import Optional
 
 from ..lmi.solve.cache import COMPILED
 from ..model.system import DelaySystem
-from .degree import policy_degrees, search_degrees
+from .degree import fit_largest, policy_degrees, search_degrees
 from .options import DegreePolicy
 
 __all__ = ["LMIJudge"]
@@ -71,7 +71,7 @@ class LMIJudge:
         self._last = {}  # degree -> the variables of the last certificate (reuse)
         self.reused = 0
         self.degrees_used = {}
-        self._compiled(self._degrees()[-1])  # the largest program must fit the limits
+        fit_largest(self._degrees(), self._compiled)  # before any solve
 
     def __getstate__(self):
         st = dict(self.__dict__)
