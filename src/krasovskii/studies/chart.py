@@ -291,7 +291,9 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
     limits.check("chart_points", rs.size * ps.size, f["grid"],
                  shown=f"{rs.size} x {ps.size} = {rs.size * ps.size}")
     if judge != "spectral":  # the LMI program of the base system: its limits fire here
-        _stability_test(entry.system_at(system, float(ps[0]), gain), max(degrees), solver)
+        from ..tasks.degree import fit_largest
+        base = entry.system_at(system, float(ps[0]), gain)
+        fit_largest(degrees, lambda d: _stability_test(base, d, solver))
     chunks = _default_chunks(judge, rs.size, ps.size) if chunks is None else chunks
     if not isinstance(chunks, tuple) or len(chunks) != 2:
         raise ValidationError(f"chunks: expected two positive integers, got {chunks!r}")
