@@ -211,3 +211,11 @@ def test_both_library_judges_keep_the_judge_contract(gkc):
     for bad in ((1, 0.5), (True, float("nan")), (True,), (False, 1)):
         with pytest.raises(ValidationError):
             check_judge_answer(bad)
+
+
+def test_a_bare_budget_stops_a_search_without_a_policy():
+    found, _ = _search(None, {0: 5, 1: 4, 2: 3, 3: 2}, done=lambda v: False, sleep=0.03,
+                       time_budget=0.01)
+    assert found.tried == (0,) and found.budget_spent
+    found, _ = _search(None, {0: 5, 1: 4, 2: 3, 3: 2}, done=lambda v: False, sleep=0.0)
+    assert found.tried == (0, 1, 2, 3) and not found.budget_spent

@@ -97,14 +97,14 @@ def search_degrees(policy: Optional[DegreePolicy], system: DelaySystem, attempt:
                    *, done: Callable[[Any], bool],
                    improved: Optional[Callable[[Any, Any], bool]] = None,
                    fit: Optional[Callable[[int], Any]] = None,
-                   degrees=None) -> DegreeSearch:
+                   degrees=None, time_budget: Optional[float] = None) -> DegreeSearch:
     """The one degree search: ``attempt(d)`` at the policy's degrees in turn.
 
     Parameters
     ----------
     policy : DegreePolicy or None
         A fixed degree (one attempt) or ``"auto"`` (its cap and time budget); None with
-        ``degrees`` given: those, with no time budget.
+        ``degrees`` given: those (no time budget unless ``time_budget``).
     system : DelaySystem
         Whose basis says which degrees are distinct (:func:`auto_degrees`).
     attempt : callable
@@ -121,17 +121,20 @@ def search_degrees(policy: Optional[DegreePolicy], system: DelaySystem, attempt:
     degrees : sequence of int, optional
         The degrees to try when the caller has them already (default
         :func:`policy_degrees`).
+    time_budget : float, optional
+        Seconds, in place of the policy's (callers holding a bare budget).
 
     Returns
     -------
     DegreeSearch
-        No new degree is started once ``policy.time_budget`` seconds are spent.
+        No new degree is started once the time budget is spent.
     """
     degrees = tuple(policy_degrees(policy, system) if degrees is None else degrees)
     if fit is not None:
         fit_largest(degrees, fit)
     improved = (lambda res, best: done(res)) if improved is None else improved
-    budget = policy.time_budget if policy is not None and policy.auto else None
+    if time_budget is None and policy is not None and policy.auto:
+        time_budget = policy.time_budget
     t0 = time.perf_counter()
     best = last = None
     found = spent = False
@@ -143,7 +146,7 @@ def search_degrees(policy: Optional[DegreePolicy], system: DelaySystem, attempt:
             best, found = last, True
         if done(last):
             break
-        if budget is not None and time.perf_counter() - t0 > budget:
+        if time_budget is not None and time.perf_counter() - t0 > time_budget:
             spent = tried[-1] != degrees[-1]
             break
     return DegreeSearch(best if found else last, last, tuple(tried), degrees,
@@ -189,7 +192,6 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None, fit=None):
         ``wall_time_s`` the time of the whole search, the degrees tried, and one
         ``{"degree", "gamma", "certified", "decision_variables", "time_s"}`` per degree.
     """
-    from .options import DegreePolicy
     history = []
     state = {"prev": None}
 
@@ -220,10 +222,8 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None, fit=None):
         state["prev"] = g if prev is None else min(prev, g)
         return False
 
-    degrees = list(degrees)
-    policy = DegreePolicy("auto", max(degrees), time_budget) if degrees else None
-    found = search_degrees(policy, None, run, done=done, improved=improved, fit=fit,
-                           degrees=degrees)
+    found = search_degrees(None, None, run, done=done, improved=improved, fit=fit,
+                           degrees=degrees, time_budget=time_budget)
     out = found.best
     if hasattr(out, "wall_time_s"):
         from dataclasses import replace
