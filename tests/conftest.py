@@ -49,6 +49,14 @@ SLOW = {
     "test_studies_chart.py::test_a_killed_run_resumes_to_the_identical_dataset",
     "test_studies_chart.py::test_example_4_1_column_changes_sign_at_the_ten_exact_ends",
     "test_studies_cluster.py::test_worker_processes_bind_localhost_and_give_the_serial_chart",
+    # the soundness suites' long cases (their quick families stay in the fast lane)
+    "test_soundness_windows.py::test_c3_certify_and_sweeps",
+    "test_soundness_solve.py::test_the_cli_with_scs_at_n4_degree2_gives_the_default_verdicts",
+    "test_soundness_solve.py::test_every_certified_random_design_is_right_and_a_failure_is_a_status",
+    "test_soundness_solve.py::test_the_margin_threshold_is_relative_and_held_to_the_solvers_accuracy",
+    "test_soundness_solve.py::test_every_installed_engine_gives_the_default_verdict_at_n4_degree2",
+    "test_soundness_solve.py::test_a_program_scaled_by_1e6_gets_the_same_verdict",
+    "test_soundness_model.py::test_closed_bases_are_accepted_and_reproduce_their_functions",
 }
 
 

@@ -48,6 +48,7 @@ _LAZY = {
     "stability_intervals": ("tasks.sweep", "stability_intervals"),
     "LMIJudge": ("tasks.sweep", "LMIJudge"),
     "SpectralJudge": ("tasks.sweep", "SpectralJudge"),
+    "Judge": ("tasks.judge_protocol", "Judge"),
     "certify_windows": ("tasks.certify", "certify_windows"),
     "margin_hierarchy": ("tasks.hierarchy", "margin_hierarchy"),
     # ---- judges: characteristic roots, frequency response, simulation
