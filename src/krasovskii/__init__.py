@@ -35,6 +35,7 @@ _LAZY = {
     # ---- the problem and the options every task takes
     "Problem": ("tasks.options", "Problem"),
     "SolverOptions": ("tasks.options", "SolverOptions"),
+    "SolverStats": ("lmi.solve.stats", "SolverStats"),
     "DegreePolicy": ("tasks.options", "DegreePolicy"),
     "ProofOptions": ("tasks.options", "ProofOptions"),
     "TuningOptions": ("tasks.options", "TuningOptions"),

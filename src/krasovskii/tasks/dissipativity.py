@@ -120,7 +120,8 @@ def result_from_solution(sol, program, r, supply, *, equations) -> Dissipativity
                                solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
                                supply=supply.describe(), checks=sol.checks,
                                variables=sol.values, message=f"{msg} ({sol.message})",
-                               equations=equations)
+                               equations=equations, solver_status=sol.solver_status,
+                               iterations=sol.iterations)
 
 
 def _data_failure(exc, r) -> str:

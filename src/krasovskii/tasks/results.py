@@ -1,4 +1,9 @@
-"""Result types: one frozen dataclass per kind of answer, each with ``to_dict()``."""
+"""Result types: one frozen dataclass per kind of answer, each with ``to_dict()``.
+
+The LMI results carry their solver facts in one :class:`~krasovskii.lmi.solve.stats.
+SolverStats` (``stats``, JSON "solver_stats", built from the flat fields so they never
+disagree) and the library's hints in ``hints`` (JSON "hint"); the CLI only renders them.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..lmi.solve.stats import SolverStats
 from ..status import Status, raise_unless
 
 __all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
@@ -50,6 +56,15 @@ def _with_status(d: dict, result) -> dict:
     """``d`` with "status" and "why" last (they win over a proof's merged keys)."""
     d["status"] = result.status.value
     d["why"] = result.why
+    return d
+
+
+def _with_hints(d: dict, result) -> dict:
+    """``d`` with "solver_stats", and "hint" (the result's :attr:`hints`, "; "-joined)
+    when it has any ("hint" is left out when there is none)."""
+    d["solver_stats"] = result.stats.to_dict()
+    if result.hints:
+        d["hint"] = "; ".join(result.hints)
     return d
 
 
@@ -96,6 +111,19 @@ class AnalysisResult:
     degrees_tried: tuple = ()
     #: the ball-arithmetic verdict (:class:`~krasovskii.proofs.StabilityProof`) when asked
     proof: Optional[object] = None
+    #: the solver's own status word and iteration count (see :attr:`stats`)
+    solver_status: str = ""
+    iterations: Optional[int] = None
+    #: what the library suggests about this answer (:mod:`~krasovskii.tasks.hints`), e.g.
+    #: that the LMI test is sufficient only where the roots say stable; JSON key "hint"
+    hints: tuple = ()
+
+    @property
+    def stats(self) -> SolverStats:
+        """The solver facts of this answer in one object (from the flat fields)."""
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations,
+                           int(self.decision_variables), float(self.margin_tol))
 
     @property
     def status(self) -> Status:
@@ -109,7 +137,7 @@ class AnalysisResult:
         return _lmi_why(self.message, self.proof)
 
     def to_dict(self) -> dict:
-        return _with_status(self._dict(), self)
+        return _with_status(_with_hints(self._dict(), self), self)
 
     def _dict(self) -> dict:
         return {**_proof_keys(self.proof), "degree": int(self.degree),
@@ -184,6 +212,19 @@ class DissipativityResult:
     gamma_floor: Optional[float] = None
     #: the ball-arithmetic re-check (:class:`~krasovskii.proofs.GainProof`) when asked
     proof: Optional[object] = None
+    #: the solver's own status word and iteration count (see :attr:`stats`)
+    solver_status: str = ""
+    iterations: Optional[int] = None
+    #: what the library suggests about this answer (JSON key "hint", when any)
+    hints: tuple = ()
+
+    @property
+    def stats(self) -> SolverStats:
+        """The solver facts of this answer in one object (from the flat fields; no margin
+        threshold: gamma is a bound, not a margin test)."""
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations,
+                           int(self.decision_variables))
 
     @property
     def feasible(self) -> bool:
@@ -206,7 +247,7 @@ class DissipativityResult:
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
 
     def to_dict(self) -> dict:
-        return _with_status(self._dict(), self)
+        return _with_status(_with_hints(self._dict(), self), self)
 
     def _dict(self) -> dict:
         return {"degree": int(self.degree),
@@ -327,6 +368,20 @@ class SynthesisResult:
     proof: Optional[object] = None
     #: the first design's attempts (:mod:`~krasovskii.tasks.attempts`), one dict each
     attempts: tuple = ()
+    #: the engine, status word and iteration count of the first design solve ("" / None
+    #: when there was none); ``solve_time_s`` is the design's solves in all
+    engine: str = ""
+    solver_status: str = ""
+    iterations: Optional[int] = None
+    #: what the library suggests about this answer (JSON key "hint", when any)
+    hints: tuple = ()
+
+    @property
+    def stats(self) -> SolverStats:
+        """The solver facts of the design in one object (from the flat fields)."""
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations,
+                           int(self.decision_variables))
 
     @property
     def status(self) -> Status:
@@ -345,7 +400,7 @@ class SynthesisResult:
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
 
     def to_dict(self) -> dict:
-        return _with_status(self._dict(), self)
+        return _with_status(_with_hints(self._dict(), self), self)
 
     def _dict(self) -> dict:
         return {**_proof_keys(self.proof), "degree": int(self.degree),

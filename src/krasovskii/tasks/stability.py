@@ -10,6 +10,7 @@ from ..lmi.augmented import as_degree, augmented_system
 from ..lmi.data import window_data
 from .checks import check_delay, spectral_check
 from .degree import check_program_size, search_degrees
+from .hints import lmi_gap_hints
 from .options import DEFAULT_MARGIN_TOL, DegreePolicy, ProofOptions, SolverOptions, unpack
 from .results import AnalysisResult, Verdict
 from ..lmi.solve import SolverStatus, Solver
@@ -127,7 +128,8 @@ class StabilityTest:
                               solver=sol.solver, engine=sol.engine,
                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
                               checks=sol.checks, variables=sol.values, message=msg,
-                              degree=self.degree, degrees_tried=(self.degree,))
+                              degree=self.degree, degrees_tried=(self.degree,),
+                              solver_status=sol.solver_status, iterations=sol.iterations)
 
     def _unsolved(self, r, message, sol=None):
         return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
@@ -230,7 +232,8 @@ def _analyze(system, r, opts: SolverOptions, policy: DegreePolicy, proof: ProofO
     if not spec.known:
         return replace(res, spectral_abscissa=spec.abscissa,
                        message=f"{res.message}; {spec.describe()}")
-    return replace(res, spectral_abscissa=spec.abscissa)
+    return replace(res, spectral_abscissa=spec.abscissa,
+                   hints=res.hints + lmi_gap_hints(res.feasible, res.r, spec.abscissa))
 
 
 def _auto_degree(system, r, policy: DegreePolicy, opts: SolverOptions):

@@ -123,6 +123,10 @@ class SweepResult:
     #: what else the sweep reports: the spectral pieces and their root counts, the LMI
     #: judge's sampled intervals and evidence, the frequency bound of the scan
     extra: dict = field(default_factory=dict, repr=False)
+    #: what the library suggests about this answer (:mod:`~krasovskii.tasks.hints`): with
+    #: the LMI judge, that the test is sufficient only where the roots say stable at a
+    #: grid delay the LMIs failed; JSON key "hint" (left out when there is none)
+    hints: tuple = ()
 
     @property
     def evidence(self) -> str:
@@ -167,7 +171,10 @@ class SweepResult:
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED, Status.STABLE))
 
     def to_dict(self) -> dict:
-        return {**self._dict(), "status": self.status.value, "why": self.why}
+        out = {**self._dict(), "status": self.status.value, "why": self.why}
+        if self.hints:
+            out["hint"] = "; ".join(self.hints)
+        return out
 
     def _dict(self) -> dict:
         out = {} if self.proofs is None else {"proofs": [p.to_dict() for p in self.proofs]}
@@ -383,13 +390,17 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
         intervals, crossings, extra = cut_by_crossings(judge.system, a, b, tol, intervals, progress)
     proofs = _prove_intervals(judge, intervals, literals) if prove else None
     wall = time.perf_counter() - t0
+    hints = ()
+    if isinstance(judge, LMIJudge):  # after the wall time, as the CLI computed it before
+        from .hints import sweep_gap_hints
+        hints = sweep_gap_hints(judge.system, rs, verdicts)
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
                        boundaries=[(float(lo), float(hi)) for lo, hi, _ in brackets],
                        unknown=tuple(sorted(unknown)), unknown_reason=reason,
                        judge_info=judge.info() if hasattr(judge, "info") else {},
-                       proofs=proofs, crossings=crossings, extra=extra)
+                       proofs=proofs, crossings=crossings, extra=extra, hints=hints)
 
 
 def _pieces_json(pieces):

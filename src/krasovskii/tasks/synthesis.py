@@ -211,7 +211,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
                                solver=des.solver_name, checks=design_checks, message=msg,
                                equations=eq, degree=des.degree, degrees_tried=(des.degree,),
                                gamma_floor=gamma_floor(system, supply, uncertainty),
-                               attempts=attempts)
+                               attempts=attempts, **_first_solve(sol))
     K0 = first.K
     g0 = gamma_design = first.gamma_design
     tuning = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
@@ -348,10 +348,19 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
                           r=des.r, supply=supply.describe(), robust=uncertainty is not None,
                           solver=des.solver_name, tuning=tuning, checks=design_checks,
                           message=msg, equations=eq, degree=des.degree,
-                          degrees_tried=(des.degree,),
+                          degrees_tried=(des.degree,), **_first_solve(sol),
                           gamma_floor=gamma_floor(system, supply, uncertainty),
                           attempts=attempts)
     return res
+
+
+def _first_solve(sol) -> dict:
+    """The engine, status word and iterations of the first design solve (for the
+    result's :attr:`~.results.SynthesisResult.stats`), empty when there was none."""
+    if sol is None:
+        return {}
+    return {"engine": sol.engine, "solver_status": sol.solver_status,
+            "iterations": sol.iterations}
 
 
 def _with_proof(res, job: _Job, proof: ProofOptions):

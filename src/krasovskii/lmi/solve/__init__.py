@@ -18,6 +18,7 @@ a margin t* counts as one at all is relative to the program's data
 Modules:
 
 * ``solution`` -- :class:`SolverStatus`, :class:`BlockCheck`, :class:`Solution`;
+* ``stats`` -- :class:`SolverStats`, the solver facts of one answer;
 * ``certificate`` -- the float64 re-check, :func:`check_certificate`;
 * ``clarabel_direct`` -- the direct Clarabel engine (``DirectClarabel``);
 * ``cvxpy_engine`` -- the cvxpy engine (``CvxpyEngine``);
@@ -36,9 +37,11 @@ from __future__ import annotations
 from .certificate import check_certificate
 from .choice import check_solver, sdp_solvers, solver_accuracy
 from .solution import MARGIN_REL_TOL, BlockCheck, Solution, SolverStatus
+from .stats import SolverStats
 from .size import SDPSize, check_sdp_size, sdp_size
 from .solver import DEFAULT_SOLVER, Solver, solve_program
 
 __all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
            "check_certificate", "DEFAULT_SOLVER", "check_solver", "sdp_solvers",
-           "SDPSize", "sdp_size", "check_sdp_size", "MARGIN_REL_TOL", "solver_accuracy"]
+           "SDPSize", "sdp_size", "check_sdp_size", "MARGIN_REL_TOL", "solver_accuracy",
+           "SolverStats"]

@@ -293,7 +293,8 @@ class DirectClarabel:
         return Solution(status=status, values=values, objective=obj, margin=t,
                         solver="CLARABEL", engine=self.engine,
                         solve_time_s=float(sol.solve_time), wall_time_s=wall,
-                        message=f"Clarabel: {st}", data_scale=self.last_scale)
+                        message=f"Clarabel: {st}", data_scale=self.last_scale,
+                        solver_status=st, iterations=getattr(sol, "iterations", None))
 
     def _solve_small(self, q, A, b, cones, settings, threads_given=False):
         """A fresh Clarabel solver with the settings of small programs (no presolve, no

@@ -102,7 +102,8 @@ class CvxpyEngine:
                         solver=str(solver).upper(), engine=self.engine,
                         solve_time_s=solve_time, wall_time_s=wall, message=f"cvxpy: {st}",
                         data_scale=self.data_scale(data),
-                        accuracy=solver_accuracy(solver, options))
+                        accuracy=solver_accuracy(solver, options), solver_status=str(st),
+                        iterations=getattr(stats, "num_iters", None))
 
     def data_scale(self, data) -> float:
         """The largest coefficient of the strict blocks' affine maps, from the builders on

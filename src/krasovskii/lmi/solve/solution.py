@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Optional
 
 import numpy as np
 
@@ -68,6 +69,18 @@ class Solution:
     data_scale: float = float("nan")
     #: the solver's relative accuracy (:func:`~.choice.solver_accuracy`; 0: interior point)
     accuracy: float = 0.0
+    #: the solver's own status word ("Solved", "optimal", ...; "" when none) and its
+    #: iteration count (None when it does not report one)
+    solver_status: str = ""
+    iterations: Optional[int] = None
+
+    def stats(self, decision_variables: int, margin_tol: Optional[float] = None):
+        """The :class:`~krasovskii.lmi.solve.stats.SolverStats` of this solve, for a
+        program of ``decision_variables`` held to the margin threshold ``margin_tol``."""
+        from .stats import SolverStats
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations, int(decision_variables),
+                           None if margin_tol is None else float(margin_tol))
 
     @property
     def certified(self) -> bool:

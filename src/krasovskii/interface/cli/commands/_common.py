@@ -22,10 +22,15 @@ def answer(res, g, payload=None):
     return payload, text
 
 
-def lmi_sufficient_only(evidence: str) -> str:
-    """The note shown when the LMIs miss stability the roots see."""
-    return (f"{evidence} where the LMIs are infeasible: the LMI test is sufficient only; a "
-            "richer Liapunov-Krasovskii functional (--degree N) may close the gap")
+def render_hints(res, payload, text):
+    """``(payload, text)`` with the result's hints (computed by the library, ``res.hints``)
+    last: the JSON key "hint" moved after the command's own keys, a "note:" line each."""
+    hints = tuple(getattr(res, "hints", ()) or ())
+    if hints and "hint" in payload:
+        payload["hint"] = payload.pop("hint")
+    for note in hints:
+        text += "\nnote: " + note
+    return payload, text
 
 
 def proof_model(args, sf, g):

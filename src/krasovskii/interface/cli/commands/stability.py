@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
                          degree_policy, delay, load, solver_options)
-from ._common import answer, lmi_sufficient_only, proof_model
+from ._common import answer, proof_model, render_hints
 
 
 def register(sub):
@@ -25,11 +25,4 @@ def run(args):
     res = analyze_stability(system, delay(args, sf, g), solver=solver_options(args),
                             degree=degree_policy(args),
                             prove=ProofOptions(bool(args.prove), proof_model(args, sf, g)))
-    payload, text = answer(res, g)
-    a = res.spectral_abscissa
-    if not res.feasible and a is not None and a < 0:
-        note = lmi_sufficient_only(f"the characteristic roots say stable at r = {res.r:g} "
-                                   f"(spectral abscissa {a:+.4g})")
-        payload["hint"] = note
-        text += "\nnote: " + note
-    return payload, text
+    return render_hints(res, *answer(res, g))

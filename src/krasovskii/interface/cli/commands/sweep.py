@@ -2,7 +2,7 @@
 
 from ..arguments import (CLIError, add_common, add_degree, add_gain, add_prove, check_outputs,
                          closed_loop, count, load, max_degree, positive, progress, wrote)
-from ._common import answer, lmi_sufficient_only, proof_model
+from ._common import answer, proof_model, render_hints
 
 
 def register(sub):
@@ -38,16 +38,6 @@ def register(sub):
     add_prove(sp, "each interval stable for every delay in it")
 
 
-def _spectral_gap(system, res):
-    """Points of the LMI sweep's coarse grid where the LMIs fail but the roots say stable
-    (a root computation each, ~1 ms)."""
-    import math
-
-    from ....judges.spectrum import spectral_abscissa
-    pts = [float(r) for r, v in zip(res.grid, res.verdicts) if not v]
-    return [r for r in pts if math.isfinite(a := spectral_abscissa(system, r)) and a < 0]
-
-
 def run(args):
     from ....tasks.sweep import make_judge, stability_intervals
     check_outputs(args)
@@ -71,15 +61,7 @@ def run(args):
     finally:
         if executor is not None:
             executor.shutdown()
-    payload, text = answer(res, g)
-    if args.judge == "lmi":
-        gap = _spectral_gap(system, res)
-        if gap:
-            note = lmi_sufficient_only(
-                f"the characteristic roots say stable at {len(gap)} checked delays "
-                f"(e.g. r = {gap[0]:.6g})")
-            payload["hint"] = note
-            text += "\nnote: " + note
+    payload, text = render_hints(res, *answer(res, g))
     if args.plot:  # Figure 1 as a chart: the abscissa itself, the LMI windows shaded
         from ...figures import format_gain, plot_abscissa_chart
         lmi = args.judge == "lmi"
