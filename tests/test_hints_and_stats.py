@@ -163,3 +163,13 @@ def test_solver_stats_is_public_and_documented():
     assert {f.name for f in dataclasses.fields(kr.SolverStats)} == {
         "solver", "engine", "status", "solve_time_s", "iterations", "decision_variables",
         "margin_tol"}
+
+
+def test_stats_of_the_cvxpy_engine():
+    # SCS through cvxpy: cvxpy's own status word and SCS's iteration count
+    res = analyze_stability(read_system_file(example_path("example_4_1")).system, 0.13,
+                            solver="SCS")
+    _agrees(res, res.stats)
+    assert res.stats.engine == "cvxpy" and res.stats.status == "optimal"
+    assert isinstance(res.stats.iterations, int) and res.stats.iterations > 0
+    assert res.stats.margin_tol == res.margin_tol
