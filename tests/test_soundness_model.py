@@ -214,7 +214,8 @@ def test_pi_stays_exact_in_the_model():
     import sympy as sp
     b = KernelBasis.from_expressions(["sin(pi*tau/3)", "cos(pi*tau/3)"])
     assert b.exact.M[0][1] == sp.pi / 3 and b.exact.M[1][0] == -sp.pi / 3
-    assert b.M[0, 1] == float(mp.pi / 3)
+    with mp.workdps(60):  # the correctly rounded pi/3 (at 53 bits mpmath rounds twice)
+        assert b.M[0, 1] == float(mp.pi / 3)
 
 
 # ------------------------------------------------------------------ (c) pi proved
