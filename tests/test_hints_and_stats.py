@@ -85,8 +85,7 @@ def test_the_cli_renders_the_hint_once(capsys):
     assert "note: the characteristic" not in out and "sufficient only" not in out
 
 
-def test_the_sweep_hint_is_the_library_s_and_costs_one_root_computation_per_failure(
-        monkeypatch, capsys):
+def test_the_sweep_hint_is_the_library_s_and_costs_no_root_computation(monkeypatch, capsys):
     from krasovskii.judges import spectrum
     sf = read_system_file(example_path("example_4_2_1"))
     K = json.loads(K_PAPER)
@@ -98,7 +97,12 @@ def test_the_sweep_hint_is_the_library_s_and_costs_one_root_computation_per_fail
                         lambda *a, **k: calls.append(a[1]) or real(*a, **k))
     res = stability_intervals(make_judge(closed, "lmi"), 1.0, 1.2, grid=11, tol=1e-3)
     failed = [float(r) for r, v in zip(res.grid, res.verdicts) if not v]
-    assert failed and sorted(calls) == sorted(failed)  # no more root computations
+    # the hint reads the crossing sweep's counted pieces: no root computation of its own
+    assert failed and calls == []
+    stable = res.to_dict()["spectral_intervals"]
+    inside = [r for r in failed if any(lo <= r <= hi for lo, hi in stable)]
+    assert inside  # and each such delay is stable by a root computation of its own:
+    assert all(real(closed, r) < 0 for r in inside)
     assert len(res.hints) == 1 and "sufficient only" in res.hints[0]
     assert res.to_dict()["hint"] == res.hints[0]
     monkeypatch.undo()

@@ -28,13 +28,20 @@ def lmi_gap_hints(feasible: bool, r: float, abscissa) -> tuple:
                                 f"(spectral abscissa {abscissa:+.4g})"),)
 
 
-def sweep_gap_hints(system, grid, verdicts) -> tuple:
+def sweep_gap_hints(system, grid, verdicts, stable_intervals=None) -> tuple:
     """The hints of an LMI sweep: the "sufficient only" note when the roots say stable at
-    some coarse-grid delay where the LMIs failed (one root computation per failed grid
-    point, ~1 ms each; none elsewhere)."""
-    from ..judges.spectrum import spectral_abscissa
+    some coarse-grid delay where the LMIs failed.
+
+    ``stable_intervals``: the stable pieces of the crossing sweep the LMI sweep already
+    made (counted roots, no root on the axis inside): a failed grid point inside one of
+    them is such a delay, at no extra cost.  Without them (the crossing scan failed), one
+    root computation per failed grid point."""
     pts = [float(r) for r, v in zip(grid, verdicts) if not v]
-    gap = [r for r in pts if math.isfinite(a := spectral_abscissa(system, r)) and a < 0]
+    if stable_intervals is not None:
+        gap = [r for r in pts if any(lo <= r <= hi for lo, hi in stable_intervals)]
+    else:
+        from ..judges.spectrum import spectral_abscissa
+        gap = [r for r in pts if math.isfinite(a := spectral_abscissa(system, r)) and a < 0]
     if not gap:
         return ()
     return (lmi_sufficient_only(f"the characteristic roots say stable at {len(gap)} checked "

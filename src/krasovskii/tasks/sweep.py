@@ -393,7 +393,7 @@ def stability_intervals(judge, a: float, b: float, *, tol: float = 1e-5,
     hints = ()
     if isinstance(judge, LMIJudge):  # after the wall time, as the CLI computed it before
         from .hints import sweep_gap_hints
-        hints = sweep_gap_hints(judge.system, rs, verdicts)
+        hints = sweep_gap_hints(judge.system, rs, verdicts, extra.get("spectral_intervals"))
     return SweepResult(intervals=intervals, judge=name, evaluations=evaluations,
                        wall_time_s=wall, a=a, b=b, tol=tol, grid=rs, verdicts=verdicts,
                        values=values,
