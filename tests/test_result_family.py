@@ -38,7 +38,8 @@ RESULTS = {
 NOT_RESULTS = {"DelaySystem", "KernelBasis", "SupplyRate", "Uncertainty", "Problem",
                "SolverOptions", "DegreePolicy", "ProofOptions", "TuningOptions",
                "StudyOptions", "IntegratorOptions", "SystemFile", "GainFile", "Report",
-               "RootEnclosure", "StabilityTest", "LMIJudge", "SpectralJudge"}
+               "RootEnclosure", "StabilityTest", "LMIJudge", "SpectralJudge",
+               "SolverStats"}  # solver facts carried by a result, not an answer
 #: L2GainResult already has a field ``status`` (its own vocabulary): ours is answer_status
 OLD_STATUS_FIELD = {"L2GainResult"}
 
