@@ -33,11 +33,11 @@ from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 import numpy as np  # noqa: E402
 
 from krasovskii import SpectralJudge, example_path, read_system_file  # noqa: E402
-from krasovskii.studies.chart import ChartTask, chart_chunk, chart_study  # noqa: E402
-from krasovskii.studies.cluster import embedded_cluster  # noqa: E402
-from krasovskii.studies.options import StudyOptions  # noqa: E402
-from krasovskii.studies.spec import parse_entry  # noqa: E402
-from krasovskii.studies.store import Layout  # noqa: E402
+from krasovskii._studies.chart import ChartTask, chart_chunk, chart_study  # noqa: E402
+from krasovskii._studies.cluster import embedded_cluster  # noqa: E402
+from krasovskii._studies.options import StudyOptions  # noqa: E402
+from krasovskii._studies.spec import parse_entry  # noqa: E402
+from krasovskii._studies.store import Layout  # noqa: E402
 
 RS = np.linspace(0.01, 2.6, 200)
 PS = np.linspace(0.195, 0.595, 50)

@@ -13,7 +13,7 @@ Prints one table:
 * the gamma proofs of Examples 4.2.1 and 4.2.2 (``prove_design``: the analysis solve and
   its ball re-check);
 * the five-window proof of Example 4.1 over [0.01, 2.6] (``certify --prove``: the
-  spectral windows, each proved by :func:`krasovskii.proofs.prove_windows`) -- the
+  spectral windows, each proved by :func:`krasovskii._proofs.prove_windows`) -- the
   issue's bound is 60 s -- with the proved fraction of each exact window, and the same
   for ``sweep --prove``.
 """
@@ -26,8 +26,8 @@ import time
 from krasovskii import (LMIJudge, StabilityTest, certify_windows, example_path, paper,
                         Problem, prove_design, read_system_file, spectrum, stability_intervals,
                         synthesize, validate_roots)
-from krasovskii.lmi.data import window_data
-from krasovskii.proofs import (ProofContext, characteristic_data, exact_system, prove_program,
+from krasovskii._lmi.data import window_data
+from krasovskii._proofs import (ProofContext, characteristic_data, exact_system, prove_program,
                                prove_stability)
 
 

@@ -11,7 +11,7 @@ import sys
 import time
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.judges.spectrum.characteristic import CharacteristicProblem
+from krasovskii._judges.spectrum.characteristic import CharacteristicProblem
 
 
 def main(sizes):

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from krasovskii import (LMIJudge, SpectralJudge, StabilityTest, example_path, read_system_file,
                         spectral_abscissa, stability_intervals)  # noqa: E402
-from krasovskii.lmi.data import window_data  # noqa: E402
+from krasovskii._lmi.data import window_data  # noqa: E402
 
 
 def median_ms(f, rs):

@@ -12,7 +12,7 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 
 from krasovskii import example_path, read_system_file  # noqa: E402
-from krasovskii.tasks.synthesis import Designer, synthesize  # noqa: E402
+from krasovskii._tasks.synthesis import Designer, synthesize  # noqa: E402
 
 
 def main():

@@ -2,7 +2,7 @@
 against one engine behind a lock, and a process pool (median of the runs).
 
 The same N delays on a grid of [0.01, 2.6] are judged serially, on a ThreadPoolExecutor
-with per-thread compiled engines (what :class:`krasovskii.lmi.solve.Solver` does), on
+with per-thread compiled engines (what :class:`krasovskii._lmi.solve.Solver` does), on
 the same pool with one shared engine behind a lock, and on a ProcessPoolExecutor (the
 judge pickled per point, compiled once per worker).  Every run must give the serial
 verdicts and margins bit for bit; the table shows the wall times.
@@ -22,8 +22,8 @@ import numpy as np
 
 from krasovskii._threads import single_threaded_blas
 from krasovskii import LMIJudge, example_path, read_system_file
-from krasovskii.lmi.solve import Solver
-from krasovskii.lmi.solve.clarabel_direct import DirectClarabel
+from krasovskii._lmi.solve import Solver
+from krasovskii._lmi.solve.clarabel_direct import DirectClarabel
 
 
 class _LockedSolver(Solver):

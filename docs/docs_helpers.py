@@ -11,7 +11,7 @@ import contextlib
 import io
 import shlex
 
-from krasovskii.interface.files import example_path
+from krasovskii._interface.files import example_path
 
 EXAMPLES = "src/krasovskii/examples"
 TUTORIAL = "docs/pages/tutorial/fading_memory.toml"
@@ -24,7 +24,7 @@ def example(name: str) -> str:
 
 
 def cli(*args, expect: int = 0) -> str:
-    from krasovskii.interface.cli import main
+    from krasovskii._interface.cli import main
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main([str(a) for a in args])

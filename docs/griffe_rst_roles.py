@@ -2,7 +2,7 @@
 
 The docstrings are numpydoc, written to read well in a terminal and under Sphinx; they
 name other objects with roles such as ``:func:`spectrum``` or
-``:class:`~krasovskii.model.system.DelaySystem```.  mkdocstrings renders Markdown, where a
+``:class:`~krasovskii._model.system.DelaySystem```.  mkdocstrings renders Markdown, where a
 role would show literally, so each is turned into inline code of the name it shows
 (``~`` keeps the last component, as Sphinx does).
 """

@@ -1,11 +1,11 @@
 """mkdocs hooks of the krasovskii docs: what is generated at build time.
 
 * ``<!-- krasovskii:cli -->`` in a page becomes the command-line reference, read from the
-  argparse parser (:func:`krasovskii.interface.cli.build_parser`): usage, description and
+  argparse parser (:func:`krasovskii._interface.cli.build_parser`): usage, description and
   a table of every option with its default, per command.
 * ``<!-- krasovskii:limits -->`` becomes the table of documented limits
-  (:func:`krasovskii.limits.describe`).
-* ``figures/*.png`` are drawn by :mod:`krasovskii.interface.figures` from the shipped
+  (:func:`krasovskii._limits.describe`).
+* ``figures/*.png`` are drawn by :mod:`krasovskii._interface.figures` from the shipped
   examples and the tutorial's system file, into a temporary folder, and added to the site
   (nothing is written into the sources).
 
@@ -36,7 +36,7 @@ _TIMES = {}
 
 # ------------------------------------------------------------------ the CLI reference
 def _cell(text) -> str:
-    from krasovskii.interface.report import md_escape
+    from krasovskii._interface.report import md_escape
     return md_escape(text)
 
 
@@ -61,7 +61,7 @@ def _option_row(action) -> list:
 def cli_reference(parser=None) -> str:
     """The command-line reference as Markdown, generated from the argparse parser."""
     if parser is None:
-        from krasovskii.interface.cli import build_parser
+        from krasovskii._interface.cli import build_parser
         parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     helps = {c.dest: c.help for c in sub._choices_actions}
@@ -91,12 +91,12 @@ def _make_figures(folder: Path) -> list:
     import numpy as np
 
     from krasovskii import paper
-    from krasovskii.interface import figures
-    from krasovskii.interface.files import example_path, read_system_file
-    from krasovskii.interface.plot import plot_roots
-    from krasovskii.judges.spectrum import spectrum
-    from krasovskii.tasks.sweep import LMIJudge, stability_intervals
-    from krasovskii.tasks.synthesis import synthesize
+    from krasovskii._interface import figures
+    from krasovskii._interface.files import example_path, read_system_file
+    from krasovskii._interface.plot import plot_roots
+    from krasovskii._judges.spectrum import spectrum
+    from krasovskii._tasks.sweep import LMIJudge, stability_intervals
+    from krasovskii._tasks.synthesis import synthesize
 
     made = []
 

@@ -160,7 +160,7 @@ def command_line(draw, path: str, out_dir: str):
 # ----------------------------------------------------------------------- the harness
 def run_case(argv):
     """Run the CLI in-process: (exit code, stdout, stderr, seconds)."""
-    from krasovskii.interface.cli import main
+    from krasovskii._interface.cli import main
     out, err = io.StringIO(), io.StringIO()
     t0 = time.perf_counter()
     try:

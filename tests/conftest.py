@@ -89,11 +89,11 @@ def ex422_file():
 
 @pytest.fixture(scope="session")
 def dask_client():
-    """One small embedded cluster (the default of krasovskii.studies: in-process, threads,
+    """One small embedded cluster (the default of krasovskii._studies: in-process, threads,
     localhost only) shared by the tests that run on Dask; started on first use."""
     from distributed import Client
 
-    from krasovskii.studies.cluster import embedded_cluster
+    from krasovskii._studies.cluster import embedded_cluster
     cluster = embedded_cluster()
     client = Client(cluster, set_as_default=False)
     yield client

@@ -12,9 +12,9 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "krasovskii"
 
 #: layer of each top-level part; an import may only point to a layer of lower or equal rank
 #: (equal: within the same subpackage, or a task using another task)
-LAYERS = {"errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "paper": 0, "limits": 0, "status": 0,
-          "model": 1, "lmi": 2, "judges": 2, "proofs": 2.5, "tasks": 3, "studies": 3.5,
-          "interface": 4}
+LAYERS = {"_errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "_paper": 0, "_limits": 0, "_status": 0,
+          "_model": 1, "_lmi": 2, "_judges": 2, "_proofs": 2.5, "_tasks": 3, "_studies": 3.5,
+          "_interface": 4}
 
 
 def _modules():
@@ -71,10 +71,10 @@ def _layer(name):
 
 def test_the_import_walk_sees_the_known_arrows():
     # a check of the checker: arrows that exist must be found
-    assert "krasovskii.model.basis" in GRAPH["krasovskii.model.system"]
-    assert "krasovskii.errors" in GRAPH["krasovskii.model.expressions"]
-    assert any(t.startswith("krasovskii.judges.spectrum")
-               for t in GRAPH["krasovskii.tasks.checks"])  # a function-level import
+    assert "krasovskii._model.basis" in GRAPH["krasovskii._model.system"]
+    assert "krasovskii._errors" in GRAPH["krasovskii._model.expressions"]
+    assert any(t.startswith("krasovskii._judges.spectrum")
+               for t in GRAPH["krasovskii._tasks.checks"])  # a function-level import
 
 
 def test_no_import_cycles():
@@ -193,21 +193,21 @@ from .basis import (
 from .basis import _also
 from . import basis as b
 from . import basis
-import krasovskii.model.basis
+import krasovskii._model.basis
 from krasovskii import _validate
 
 
 def f():
-    return b._one, basis._two, krasovskii.model.basis._three, b.__name__, _validate.check
+    return b._one, basis._two, krasovskii._model.basis._three, b.__name__, _validate.check
 """
     fake = tmp_path / "fake.py"
     fake.write_text(src)
-    monkeypatch.setitem(MODULES, "krasovskii.model.fake", fake)
-    uses = {text for _, text in _private_uses("krasovskii.model.fake", fake)}
-    assert uses == {"from krasovskii.model.basis import _hidden",
-                    "from krasovskii.model.basis import _also",
-                    "krasovskii.model.basis._one", "krasovskii.model.basis._two",
-                    "krasovskii.model.basis._three"}
+    monkeypatch.setitem(MODULES, "krasovskii._model.fake", fake)
+    uses = {text for _, text in _private_uses("krasovskii._model.fake", fake)}
+    assert uses == {"from krasovskii._model.basis import _hidden",
+                    "from krasovskii._model.basis import _also",
+                    "krasovskii._model.basis._one", "krasovskii._model.basis._two",
+                    "krasovskii._model.basis._three"}
 
 
 def test_no_module_imports_another_modules_private_names():

@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 from numpy.polynomial import legendre as npleg
 from scipy.integrate import quad
 
-from krasovskii.model.basis import KernelBasis
-from krasovskii.errors import ExpressionError, KernelError, ValidationError
-from krasovskii.model.expressions import TAU
+from krasovskii._model.basis import KernelBasis
+from krasovskii._errors import ExpressionError, KernelError, ValidationError
+from krasovskii._model.expressions import TAU
 
 HYP = settings(max_examples=25, deadline=None)
 

@@ -4,10 +4,10 @@ import json
 
 import numpy as np
 
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import CLASSIC_GKC, exact_intervals_4_1, exact_margin_gkc
-from krasovskii.tasks.certify import certify_windows
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._paper import CLASSIC_GKC, exact_intervals_4_1, exact_margin_gkc
+from krasovskii._tasks.certify import certify_windows
 
 
 def _cli(capsys, *argv):

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from krasovskii import paper
-from krasovskii.interface import cli
-from krasovskii.interface.files import example_path
+from krasovskii._interface import cli
+from krasovskii._interface.files import example_path
 
 EX41 = str(example_path("example_4_1"))
 SCRIPT = Path(sys.executable).with_name("krasovskii")

@@ -3,9 +3,9 @@ every exception, including BaseExceptions from native code."""
 
 import pytest
 
-from krasovskii.interface.cli import main
-from krasovskii.interface.cli import commands as cmds
-from krasovskii.interface.files import example_path
+from krasovskii._interface.cli import main
+from krasovskii._interface.cli import commands as cmds
+from krasovskii._interface.files import example_path
 
 EX41 = str(example_path("example_4_1"))
 

@@ -15,8 +15,8 @@ try:
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path
 
 K_PAPER = "[[1.7839, -6.3792]]"  # the paper's gain of Example 4.2.1
 
@@ -83,7 +83,7 @@ def test_l2gain_of_the_paper_gain_matches_an_independent_frequency_grid(capsys):
     d, _ = run_json(capsys, "l2gain", "example_4_2_1", "--delay", "1", "--gain", K_PAPER)
     assert set(d) >= {"l2_gain", "peak_frequency", "limit_gain", "stable"}
     assert d["stable"] is True
-    from krasovskii.paper import EXAMPLE_4_2_1
+    from krasovskii._paper import EXAMPLE_4_2_1
     assert abs(d["l2_gain"] - EXAMPLE_4_2_1["closed_loop_l2_gain_independent"]) < 1e-4
     # independent: sigma_max on a fine grid (the ripple has period 2 pi / r; 600 points per
     # period), and the limit sigma_max(D2) from the matrix itself
@@ -209,9 +209,9 @@ def test_roots_plot_and_written_paths(tmp_path, capsys):
 def test_plot_roots_draws_whole_pairs_and_the_abscissa_in_the_title():
     from dataclasses import replace
 
-    from krasovskii.interface.plot import plot_roots
-    from krasovskii.interface.files import read_system_file
-    from krasovskii.judges.spectrum import spectrum
+    from krasovskii._interface.plot import plot_roots
+    from krasovskii._interface.files import read_system_file
+    from krasovskii._judges.spectrum import spectrum
     s = read_system_file(example_path("example_4_2_1")).system.closed_loop(json.loads(K_PAPER))
     res = spectrum(s, 1.0, count=12)
     lone = replace(res, roots=res.roots[:4], residuals=res.residuals[:4])  # cuts a pair
@@ -237,9 +237,9 @@ def test_l2gain_plot_shows_gamma_and_the_floor(tmp_path, capsys):
 
 @pytest.mark.plot
 def test_plot_sigma_lines():
-    from krasovskii.interface.files import read_system_file
-    from krasovskii.interface.plot import plot_sigma
-    from krasovskii.judges.frequency import l2_gain
+    from krasovskii._interface.files import read_system_file
+    from krasovskii._interface.plot import plot_sigma
+    from krasovskii._judges.frequency import l2_gain
     s = read_system_file(example_path("example_4_2_1")).system.closed_loop(json.loads(K_PAPER))
     res = l2_gain(s, 1.0)
     ax = plot_sigma(s, 1.0, res, gamma=0.27078, points=400)

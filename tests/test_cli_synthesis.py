@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path
-from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path
+from krasovskii._paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
 
 
 def run(capsys, *args):

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from krasovskii.interface.cli import build_parser, main
-from krasovskii.tasks.options import TuningOptions
+from krasovskii._interface.cli import build_parser, main
+from krasovskii._tasks.options import TuningOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 K_PAPER = "[[1.7839, -6.3792]]"
@@ -124,19 +124,19 @@ def _forbid(monkeypatch, module, name):
 
 @pytest.mark.parametrize("args, module, name, pattern", [
     (["sweep", "example_4_1", "--from", "0.1", "--to", "0.2", "--plot", "{d}/no/such/x.png"],
-     "krasovskii.tasks.sweep", "stability_intervals", r"--plot: .*the folder .*no/such does not exist"),
+     "krasovskii._tasks.sweep", "stability_intervals", r"--plot: .*the folder .*no/such does not exist"),
     (["roots", "example_4_1", "--delay", "0.3", "--plot", "{d}/no/x.png"],
-     "krasovskii.judges.spectrum", "spectrum", r"--plot: .* does not exist"),
+     "krasovskii._judges.spectrum", "spectrum", r"--plot: .* does not exist"),
     (["l2gain", "example_4_2_1", "--delay", "1", "--gain", K_PAPER, "--plot", "{d}/x.txt"],
-     "krasovskii.judges.frequency", "l2_gain", r"--plot: .*unknown image format 'txt'"),
+     "krasovskii._judges.frequency", "l2_gain", r"--plot: .*unknown image format 'txt'"),
     (["simulate", "example_4_2_1", "--until", "1", "--plot", "{d}"],
-     "krasovskii.judges.simulation", "simulate", r"--plot: .* is a folder"),
+     "krasovskii._judges.simulation", "simulate", r"--plot: .* is a folder"),
     (["synthesize", "example_4_2_1", "--delay", "1", "--save", "{d}/no/K.json"],
-     "krasovskii.tasks.synthesis", "synthesize", r"--save: .* does not exist"),
+     "krasovskii._tasks.synthesis", "synthesize", r"--save: .* does not exist"),
     (["reproduce", "--report", "{d}/no/such/report"],
-     "krasovskii.interface.reproduce", "reproduce", r"--report: .*the folder .* does not exist"),
+     "krasovskii._interface.reproduce", "reproduce", r"--report: .*the folder .* does not exist"),
     (["reproduce", "--report", "{d}/file.txt"],
-     "krasovskii.interface.reproduce", "reproduce", r"--report: .* is not a folder"),
+     "krasovskii._interface.reproduce", "reproduce", r"--report: .* is not a folder"),
 ])
 def test_output_paths_are_checked_before_any_work(tmp_path, capsys, monkeypatch, args, module,
                                                   name, pattern):
@@ -205,8 +205,8 @@ def test_sweep_shows_its_bisection_phase(monkeypatch, capsys):
 
 def test_tuning_shows_progress(monkeypatch):
     from krasovskii import _display
-    from krasovskii.interface.files import example_path, read_system_file
-    from krasovskii.tasks.synthesis import synthesize
+    from krasovskii._interface.files import example_path, read_system_file
+    from krasovskii._tasks.synthesis import synthesize
     monkeypatch.setattr(_display, "PROGRESS_DELAY_S", 0.0)
     tty = _TTY()
     monkeypatch.setattr(sys, "stderr", tty)
@@ -233,7 +233,7 @@ def test_lmi_sufficient_only_is_said(capsys):
 
 # ------------------------------------------------------------------ start-up
 def test_small_commands_do_not_import_the_heavy_modules():
-    code = ("import sys; from krasovskii.interface.cli import main; "
+    code = ("import sys; from krasovskii._interface.cli import main; "
             "main(['stability', 'example_4_1', '--delay', '0.13', '--json']); "
             "heavy = ('sympy', 'scipy.integrate', 'scipy.special', 'scipy.optimize', 'cvxpy', "
             "'matplotlib', 'tqdm'); print(sorted(m for m in heavy if m in sys.modules))")
@@ -252,8 +252,8 @@ def test_small_commands_do_not_import_the_heavy_modules():
 def test_numeric_function_agrees_with_sympy(text):
     import sympy as sp
 
-    from krasovskii.model.expressions import TAU, parse_expression
-    from krasovskii.model.numeric_expressions import numeric_function
+    from krasovskii._model.expressions import TAU, parse_expression
+    from krasovskii._model.numeric_expressions import numeric_function
     f = numeric_function(text)
     assert f is not None
     ex = parse_expression(text)
@@ -271,24 +271,24 @@ def test_numeric_function_agrees_with_sympy(text):
     "tau.real", "abs(tau)", "1e400", "10**20*tau", "sin(tau, 1)", "", "1j*tau",
 ])
 def test_numeric_function_leaves_the_rest_to_the_full_parser(text):
-    from krasovskii.model.numeric_expressions import numeric_function
+    from krasovskii._model.numeric_expressions import numeric_function
     assert numeric_function(text) is None
 
 
 def test_simple_basis_is_the_same_without_sympy():
-    from krasovskii.model.basis import KernelBasis
-    from krasovskii.model.closure import _from_simple_texts
+    from krasovskii._model.basis import KernelBasis
+    from krasovskii._model.closure import _from_simple_texts
     texts = ["1", "10*exp(tau)*sin(20*tau)", "10*exp(tau)*cos(20*tau)"]
     fast = _from_simple_texts(KernelBasis, texts, "")
     assert fast is not None
     # the sympy path on the same functions (given as sympy objects, so no fast path)
-    from krasovskii.model.expressions import parse_expression
+    from krasovskii._model.expressions import parse_expression
     slow = KernelBasis.from_expressions([parse_expression(t) for t in texts])
     assert np.array_equal(fast.M, slow.M) or np.allclose(fast.M, slow.M, rtol=1e-14, atol=1e-14)
     assert np.allclose(fast.m0, slow.m0, rtol=0, atol=1e-15)
     assert list(fast.expressions) == list(slow.expressions)  # parsed when asked for
     # errors keep the sympy path's message
-    from krasovskii.errors import KernelError
+    from krasovskii._errors import KernelError
     with pytest.raises(KernelError, match=r"not closed under d/dtau.*basis\[1\] = sin\(tau\)"):
         KernelBasis.from_expressions(["1", "sin(tau)"])
 
@@ -297,7 +297,7 @@ def test_simple_basis_is_the_same_without_sympy():
 def test_gauss_legendre_matches_scipy(Q):
     from scipy.special import roots_legendre
 
-    from krasovskii.judges.spectrum.caches import gauss_legendre
+    from krasovskii._judges.spectrum.caches import gauss_legendre
     x, w = gauss_legendre(Q)
     xr, wr = roots_legendre(Q)
     assert np.allclose(x, xr, rtol=0, atol=5e-16 * max(1, Q) ** 0.5)
@@ -314,7 +314,7 @@ def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monk
     LMI windows shaded with the degree they were certified at (issue 9)."""
     import matplotlib
     matplotlib.use("Agg")
-    from krasovskii.interface import figures
+    from krasovskii._interface import figures
     seen = {}
     real = figures.plot_abscissa_chart
 
@@ -328,7 +328,7 @@ def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monk
     err = capsys.readouterr().err
     assert code == 0 and png.stat().st_size > 5000 and "wrote the stability chart" in err
     assert seen["degree"] == 1 and (seen["a"], seen["b"]) == (0.05, 0.3)
-    from krasovskii.paper import exact_intervals_4_1
+    from krasovskii._paper import exact_intervals_4_1
     (lo, hi), = seen["windows"]  # the first window of (69)
     (elo, ehi) = exact_intervals_4_1()[0]
     assert abs(lo - elo) < 1e-3 and abs(hi - ehi) < 1e-3
@@ -341,7 +341,7 @@ def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_p
     of a file with [[uncertainty]] a band of sampled admissible Delta per output."""
     import matplotlib
     matplotlib.use("Agg")
-    from krasovskii.interface import figures
+    from krasovskii._interface import figures
     figs = []
     real = figures.plot_simulation
 
@@ -369,7 +369,7 @@ def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_p
 def test_sweep_plot_with_degree_auto_names_the_degrees_used(tmp_path, capsys, monkeypatch):
     import matplotlib
     matplotlib.use("Agg")
-    from krasovskii.interface import figures
+    from krasovskii._interface import figures
     seen = {}
     real = figures.plot_abscissa_chart
 
@@ -389,10 +389,10 @@ def test_simulate_band_leaves_out_samples_the_integrator_cannot_follow(monkeypat
     succeeded: it is left out of the band, and the label says how many are drawn."""
     import matplotlib
     matplotlib.use("Agg")
-    import krasovskii.judges.simulation as simmod
-    from krasovskii.errors import KrasovskiiError
-    from krasovskii.interface.figures import plot_simulation
-    from krasovskii.interface.files import example_path, read_system_file
+    import krasovskii._judges.simulation as simmod
+    from krasovskii._errors import KrasovskiiError
+    from krasovskii._interface.figures import plot_simulation
+    from krasovskii._interface.files import example_path, read_system_file
     sf = read_system_file(example_path("example_4_2_2"))
     K = [[3.2847, -16.7739]]
     res = simmod.simulate(sf.system, 1.0, 2.0, K=K, history=[0.1, 0.0])

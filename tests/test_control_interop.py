@@ -13,10 +13,10 @@ import pytest
 import scipy.integrate as si
 
 from krasovskii import DelaySystem, frequency_response
-from krasovskii.errors import DimensionError, ValidationError
-from krasovskii.interface.control import gain_as_statespace
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import EXAMPLE_4_2_1
+from krasovskii._errors import DimensionError, ValidationError
+from krasovskii._interface.control import gain_as_statespace
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._paper import EXAMPLE_4_2_1
 
 R = 1.0
 # (not 0: A1 is singular, so the delay-free part alone has a pole at s = 0)

@@ -8,20 +8,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from krasovskii.errors import ValidationError
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.frequency import l2_gain, transfer_function
-from krasovskii.judges.spectrum import spectral_abscissa
-from krasovskii.lmi.augmented import (added_functions, augmented_system, polynomial_chain)
-from krasovskii.lmi.data import window_data
-from krasovskii.model.basis import KernelBasis
-from krasovskii.model.system import DelaySystem
-from krasovskii.paper import CLASSIC_GKC, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_margin_gkc
-from krasovskii.tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
-from krasovskii.tasks.floors import feedthrough_floor, robust_feedthrough_floor
-from krasovskii.tasks.stability import StabilityTest, analyze_stability
-from krasovskii.tasks.synthesis import synthesize
+from krasovskii._errors import ValidationError
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges.frequency import l2_gain, transfer_function
+from krasovskii._judges.spectrum import spectral_abscissa
+from krasovskii._lmi.augmented import (added_functions, augmented_system, polynomial_chain)
+from krasovskii._lmi.data import window_data
+from krasovskii._model.basis import KernelBasis
+from krasovskii._model.system import DelaySystem
+from krasovskii._paper import CLASSIC_GKC, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_margin_gkc
+from krasovskii._tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
+from krasovskii._tasks.floors import feedthrough_floor, robust_feedthrough_floor
+from krasovskii._tasks.stability import StabilityTest, analyze_stability
+from krasovskii._tasks.synthesis import synthesize
 
 CLASSIC = DelaySystem(A1=[[-2, 0], [0, -0.9]], A2=[[-1, 0], [-1, -1]])
 
@@ -172,8 +172,8 @@ def test_program_over_the_size_limit_is_refused_before_solving(capsys, tmp_path)
 
 def test_example_4_1_degree_2_keeps_the_windows():
     """A degree never loses a window: the first two windows of (69) at degree 2."""
-    from krasovskii.paper import exact_intervals_4_1
-    from krasovskii.tasks.sweep import LMIJudge, stability_intervals
+    from krasovskii._paper import exact_intervals_4_1
+    from krasovskii._tasks.sweep import LMIJudge, stability_intervals
     s = read_system_file(example_path("example_4_1")).system
     res = stability_intervals(LMIJudge(s, degree=2), 0.05, 0.7, tol=1e-5, grid=66)
     assert len(res.intervals) == 2
@@ -256,7 +256,7 @@ def test_certified_at_any_degree_implies_stable_and_gamma_above_the_gain(a1, a2,
 
 def test_auto_reports_the_wall_time_of_every_degree_tried():
     """``wall_time_s`` of an ``auto`` answer covers the whole search, not its last degree."""
-    from krasovskii.tasks.degree import auto_gamma
+    from krasovskii._tasks.degree import auto_gamma
     import dataclasses
     import time as _t
 

@@ -13,12 +13,12 @@ import pytest
 
 from krasovskii import limits
 from krasovskii._threads import single_threaded_blas
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.lmi.solve.cache import COMPILED, ProgramCache
-from krasovskii.tasks.degree import auto_gamma, search_degrees
-from krasovskii.tasks.lmi_judge import LMIJudge
-from krasovskii.tasks.options import DegreePolicy, SolverOptions
-from krasovskii.tasks.stability import StabilityTest, analyze_stability, compiled_test
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._lmi.solve.cache import COMPILED, ProgramCache
+from krasovskii._tasks.degree import auto_gamma, search_degrees
+from krasovskii._tasks.lmi_judge import LMIJudge
+from krasovskii._tasks.options import DegreePolicy, SolverOptions
+from krasovskii._tasks.stability import StabilityTest, analyze_stability, compiled_test
 
 
 @pytest.fixture(scope="module")
@@ -187,9 +187,9 @@ def test_four_threads_share_one_compiled_test_and_get_the_serial_answers():
 # ------------------------------------------------------------------ the judge contract
 
 def test_both_library_judges_keep_the_judge_contract(gkc):
-    from krasovskii.errors import ValidationError
-    from krasovskii.tasks.judge_protocol import Judge, check_judge_answer
-    from krasovskii.tasks.sweep import SpectralJudge
+    from krasovskii._errors import ValidationError
+    from krasovskii._tasks.judge_protocol import Judge, check_judge_answer
+    from krasovskii._tasks.sweep import SpectralJudge
     for judge in (LMIJudge(gkc, degree="auto"), SpectralJudge(gkc)):
         assert isinstance(judge, Judge) and isinstance(judge.name, str)
         for r in (1.0, 6.1725, 9.0):  # stable, stable at degree 4, unstable

@@ -5,12 +5,12 @@ import pytest
 from dataclasses import replace
 
 from krasovskii import DelaySystem
-from krasovskii.tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
-from krasovskii.tasks.options import SolverOptions
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import EXAMPLE_4_2_1
-from krasovskii.tasks.results import Verdict
-from krasovskii.model.supply import SupplyRate
+from krasovskii._tasks.dissipativity import analyze_dissipativity, analyze_robust_dissipativity
+from krasovskii._tasks.options import SolverOptions
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._paper import EXAMPLE_4_2_1
+from krasovskii._tasks.results import Verdict
+from krasovskii._model.supply import SupplyRate
 
 
 @pytest.fixture(scope="module")

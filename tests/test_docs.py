@@ -32,7 +32,7 @@ def hooks():
 def test_cli_reference_covers_every_command_and_option(hooks):
     from markdown_it import MarkdownIt
 
-    from krasovskii.interface.cli import build_parser
+    from krasovskii._interface.cli import build_parser
     parser = build_parser()
     text = hooks.cli_reference(parser)
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))

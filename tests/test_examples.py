@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import exact_intervals_4_1
-from krasovskii.tasks.stability import analyze_stability
-from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
-from krasovskii.tasks.synthesis import synthesize
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._paper import exact_intervals_4_1
+from krasovskii._tasks.stability import analyze_stability
+from krasovskii._tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
+from krasovskii._tasks.synthesis import synthesize
 
 
 def load(name):

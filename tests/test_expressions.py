@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from krasovskii.interface import cli
-from krasovskii.model.basis import KernelBasis
-from krasovskii.errors import ExpressionError, ValidationError
-from krasovskii.model.expressions import TAU, T, parse_expression
-from krasovskii.interface.files import read_system_file
+from krasovskii._interface import cli
+from krasovskii._model.basis import KernelBasis
+from krasovskii._errors import ExpressionError, ValidationError
+from krasovskii._model.expressions import TAU, T, parse_expression
+from krasovskii._interface.files import read_system_file
 
 PAYLOAD = "__import__('os').system('touch pwned')"
 

@@ -4,10 +4,10 @@ artists, not from pixels)."""
 import numpy as np
 import pytest
 
-from krasovskii.errors import ValidationError
-from krasovskii.interface import figures
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
+from krasovskii._errors import ValidationError
+from krasovskii._interface import figures
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
 
 pytestmark = pytest.mark.plot
 
@@ -34,7 +34,7 @@ def test_abscissa_chart(ex41, tmp_path):
         assert abs(np.interp(lo, r, a)) < 1e-6 and abs(np.interp(hi, r, a)) < 1e-6
         assert np.interp(0.5 * (lo + hi), r, a) < 0
     # PAPER-NOTES: rightmost root -0.02208026 at r = 0.13 (on the curve's grid? interpolate)
-    from krasovskii.paper import EXAMPLE_4_1
+    from krasovskii._paper import EXAMPLE_4_1
     assert abs(np.interp(0.13, r, a) - EXAMPLE_4_1["abscissa"][0.13]) < 5e-3
     spans = [p for p in ax.patches]
     assert len(spans) == 2
@@ -79,8 +79,8 @@ def test_the_roots_plot_labels_the_judges_verdict_not_the_sign(tmp_path):
     rightmost root is at -11.5; the legend must not read "stable"."""
     import matplotlib
     matplotlib.use("Agg")
-    from krasovskii.interface.plot import plot_roots
-    from krasovskii.judges.spectrum import SpectrumResult
+    from krasovskii._interface.plot import plot_roots
+    from krasovskii._judges.spectrum import SpectrumResult
     res = SpectrumResult(roots=np.array([-11.5 + 0j, -12.0 + 3j, -12.0 - 3j]), abscissa=-11.5,
                          dropped_spurious=0, residuals=np.full(3, 1e-16), N=40, r=1.0,
                          complete=False, verdict="unknown",

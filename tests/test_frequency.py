@@ -1,4 +1,4 @@
-"""Transfer function and L2 gain (krasovskii.judges.frequency)."""
+"""Transfer function and L2 gain (krasovskii._judges.frequency)."""
 
 import dataclasses
 import json
@@ -9,10 +9,10 @@ import sympy as sp
 from scipy import integrate
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.errors import ValidationError
-from krasovskii.model.expressions import TAU
-from krasovskii.judges.frequency import L2GainResult, l2_gain, transfer_function
-from krasovskii.interface.files import example_path, read_system_file, to_json
+from krasovskii._errors import ValidationError
+from krasovskii._model.expressions import TAU
+from krasovskii._judges.frequency import L2GainResult, l2_gain, transfer_function
+from krasovskii._interface.files import example_path, read_system_file, to_json
 
 K_PAPER = [[1.7839, -6.3792]]
 
@@ -204,7 +204,7 @@ def test_bad_delay_is_rejected(closed, r):
 
 def test_high_frequency_envelope_bounds_the_gain(closed):
     # F(w, z) with z free on the unit circle: max_z sigma_max F >= sigma_max G(i w)
-    from krasovskii.judges.frequency.transfer import Channel
+    from krasovskii._judges.frequency.transfer import Channel
     ch = Channel(closed, 1.0)
     w = np.linspace(400.0, 460.0, 301)
     f, _ = ch.envelope(w)

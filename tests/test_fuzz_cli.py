@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cli_fuzz import command_line, judge_case, run_case, system_file
-from krasovskii.interface.files import example_path
+from krasovskii._interface.files import example_path
 
 EX41 = str(example_path("example_4_1"))
 EX421 = str(example_path("example_4_2_1"))
@@ -126,16 +126,16 @@ def test_negative_eta1_is_a_clean_answer():
 
 
 def test_api_solver_type_is_validated(ex41_system):
-    from krasovskii.errors import ValidationError
-    from krasovskii.tasks.stability import analyze_stability
+    from krasovskii._errors import ValidationError
+    from krasovskii._tasks.stability import analyze_stability
     with pytest.raises(ValidationError, match="solver"):
         analyze_stability(ex41_system, 0.13, solver=3)
 
 
 @pytest.mark.parametrize("call", ["r=1e6", "N=100000"])
 def test_api_spectrum_limits(ex41_system, call):
-    from krasovskii.errors import KrasovskiiError
-    from krasovskii.judges.spectrum import spectrum
+    from krasovskii._errors import KrasovskiiError
+    from krasovskii._judges.spectrum import spectrum
     kwargs = {"r": 1e6} if call == "r=1e6" else {"r": 0.13, "N": 100000}
     with pytest.raises(KrasovskiiError):
         spectrum(ex41_system, **kwargs)

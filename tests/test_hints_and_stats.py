@@ -13,9 +13,9 @@ import pytest
 
 import krasovskii as kr
 from krasovskii import example_path, read_system_file
-from krasovskii.interface.cli import main
-from krasovskii.tasks.stability import analyze_stability
-from krasovskii.tasks.sweep import make_judge, stability_intervals
+from krasovskii._interface.cli import main
+from krasovskii._tasks.stability import analyze_stability
+from krasovskii._tasks.sweep import make_judge, stability_intervals
 
 #: the delay margin of the classic benchmark, independently of the code: its
 #: characteristic equation factors, s + 0.9 + exp(-s r) = 0 has the roots +-i w,
@@ -86,7 +86,7 @@ def test_the_cli_renders_the_hint_once(capsys):
 
 
 def test_the_sweep_hint_is_the_library_s_and_costs_no_root_computation(monkeypatch, capsys):
-    from krasovskii.judges import spectrum
+    from krasovskii._judges import spectrum
     sf = read_system_file(example_path("example_4_2_1"))
     K = json.loads(K_PAPER)
     import numpy as np

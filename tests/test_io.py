@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from krasovskii.errors import (DimensionError, ExpressionError, KernelError, SystemFileError,
+from krasovskii._errors import (DimensionError, ExpressionError, KernelError, SystemFileError,
                                ValidationError)
-from krasovskii.interface.files import example_path, parse_system, read_system_file, to_json
+from krasovskii._interface.files import example_path, parse_system, read_system_file, to_json
 
 GOOD = """\
 [system]

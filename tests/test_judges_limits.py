@@ -19,15 +19,15 @@ from hypothesis import strategies as st
 from scipy.special import lambertw
 
 from krasovskii import DelaySystem, KernelBasis, limits
-from krasovskii.errors import KrasovskiiError, ValidationError
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.frequency import l2_gain
-from krasovskii.judges.simulation import simulate, worst_case_sinusoid
-from krasovskii.judges.spectrum import spectral_abscissa, spectral_verdict, spectrum
-from krasovskii.judges.spectrum import collocation
-from krasovskii.judges.spectrum import roots as roots_module
-from krasovskii.judges.spectrum.caches import gauss
-from krasovskii.limits import LimitError
+from krasovskii._errors import KrasovskiiError, ValidationError
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges.frequency import l2_gain
+from krasovskii._judges.simulation import simulate, worst_case_sinusoid
+from krasovskii._judges.spectrum import spectral_abscissa, spectral_verdict, spectrum
+from krasovskii._judges.spectrum import collocation
+from krasovskii._judges.spectrum import roots as roots_module
+from krasovskii._judges.spectrum.caches import gauss
+from krasovskii._limits import LimitError
 
 
 def _lambert_abscissa(a, b, r):

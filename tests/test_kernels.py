@@ -7,11 +7,11 @@ import pytest
 import sympy as sp
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.interface import files as io
-from krasovskii.errors import DimensionError, ExpressionError, KernelError, ValidationError
-from krasovskii.model.expressions import TAU, parse_expression
-from krasovskii.model.kernels import derive_basis, project_onto_basis
-from krasovskii.model.system import system_from_kernels
+from krasovskii._interface import files as io
+from krasovskii._errors import DimensionError, ExpressionError, KernelError, ValidationError
+from krasovskii._model.expressions import TAU, parse_expression
+from krasovskii._model.kernels import derive_basis, project_onto_basis
+from krasovskii._model.system import system_from_kernels
 
 # eq (71): the kernels of Examples 4.2.1 / 4.2.2
 A3_71 = [["-0.4 - 0.1*exp(tau)*sin(20*tau) + 0.3*exp(tau)*cos(20*tau)",

@@ -13,27 +13,27 @@ import pytest
 from scipy.integrate import quad
 
 from krasovskii import limits
-from krasovskii.errors import ValidationError
-from krasovskii.interface import cli
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges import spectrum as spectrum_pkg
-from krasovskii.judges.spectrum import SpectrumResult
-from krasovskii.lmi.analysis import stability_program
-from krasovskii.lmi.data import window_data
-from krasovskii.lmi.program import Block, LMIProgram, Var
-from krasovskii.lmi.solve import (Solver, SolverStatus, check_solver, sdp_size,
+from krasovskii._errors import ValidationError
+from krasovskii._interface import cli
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges import spectrum as spectrum_pkg
+from krasovskii._judges.spectrum import SpectrumResult
+from krasovskii._lmi.analysis import stability_program
+from krasovskii._lmi.data import window_data
+from krasovskii._lmi.program import Block, LMIProgram, Var
+from krasovskii._lmi.solve import (Solver, SolverStatus, check_solver, sdp_size,
                                   sdp_solvers)
-from krasovskii.model.basis import KernelBasis
-from krasovskii.model.system import DelaySystem
-from krasovskii.tasks import checks
-from krasovskii.tasks.dissipativity import analyze_dissipativity
-from krasovskii.tasks.results import Verdict
-from krasovskii.tasks.stability import StabilityTest, analyze_stability
-from krasovskii.tasks.sweep import (LMIJudge, SpectralJudge, _bisect, make_judge,
+from krasovskii._model.basis import KernelBasis
+from krasovskii._model.system import DelaySystem
+from krasovskii._tasks import checks
+from krasovskii._tasks.dissipativity import analyze_dissipativity
+from krasovskii._tasks.results import Verdict
+from krasovskii._tasks.stability import StabilityTest, analyze_stability
+from krasovskii._tasks.sweep import (LMIJudge, SpectralJudge, _bisect, make_judge,
                                     stability_intervals)
-from krasovskii.tasks.options import TuningOptions
-from krasovskii.tasks.synthesis import Designer, certified_gamma, synthesize
-from krasovskii.tasks.tuning import kernel_integrals
+from krasovskii._tasks.options import TuningOptions
+from krasovskii._tasks.synthesis import Designer, certified_gamma, synthesize
+from krasovskii._tasks.tuning import kernel_integrals
 
 EX41 = str(example_path("example_4_1"))
 
@@ -162,7 +162,7 @@ def test_interrupts_are_never_swallowed(s41, monkeypatch):
 
 
 def test_lapack_texts_are_translated(s41, monkeypatch):
-    from krasovskii.lmi.solve import clarabel_direct
+    from krasovskii._lmi.solve import clarabel_direct
 
     def bad(self, x, rel_tol=1e-10):
         raise np.linalg.LinAlgError("Eigenvalues did not converge")
@@ -346,7 +346,7 @@ def _fake_spectrum(abscissa, complete, N=399):
 
 def test_an_incomplete_spectrum_is_unknown_with_its_reason(s41, monkeypatch):
     monkeypatch.setattr(spectrum_pkg, "spectrum", _fake_spectrum(-2.09, complete=False))
-    from krasovskii.tasks import crossing_sweep  # the spectral sweep counts roots there
+    from krasovskii._tasks import crossing_sweep  # the spectral sweep counts roots there
     monkeypatch.setattr(crossing_sweep, "spectrum", _fake_spectrum(-2.09, complete=False))
     chk = checks.spectral_check(s41, 1.0)
     assert not chk.known and not chk.stable and math.isnan(chk.abscissa)
@@ -393,8 +393,8 @@ def test_an_unknown_gain_is_no_contradiction(s421, monkeypatch):
     # the mechanism of the false "contradiction" of issue 12: the gain search asks for more
     # roots than the abscissa, its spectrum can be incomplete while the abscissa's is not,
     # and it then returns gain = inf with status "stability unknown"
-    from krasovskii.judges import frequency
-    from krasovskii.judges.frequency import L2GainResult
+    from krasovskii._judges import frequency
+    from krasovskii._judges.frequency import L2GainResult
 
     def unknown_gain(system, r, **k):
         return L2GainResult(gain=np.inf, peak_frequency=np.nan, status="stability unknown",
@@ -474,7 +474,7 @@ def test_scs_solves_are_capped_in_time_unless_lifted(monkeypatch, ex41_system):
     import cvxpy as cp
 
     from krasovskii import limits
-    from krasovskii.tasks.stability import analyze_stability
+    from krasovskii._tasks.stability import analyze_stability
     seen = []
     real = cp.Problem.solve
 

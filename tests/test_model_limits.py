@@ -1,6 +1,6 @@
 """The documented limits of the model layer, the reproducers of issue 12, and a fuzz test.
 
-Every limit of :mod:`krasovskii.limits` that the model and the file reader check is
+Every limit of :mod:`krasovskii._limits` that the model and the file reader check is
 exercised at its value (accepted) and just beyond it (a one-line LimitError naming the
 field, the value and the limit).  The reproducers of issue 12 (tracebacks from the TOML
 reader, the expression builder, ``ast.parse``, sympy's printer and mpmath) are regression
@@ -21,14 +21,14 @@ from hypothesis import strategies as st
 
 from krasovskii import limits
 from krasovskii._validate import as_matrix
-from krasovskii.errors import (ExpressionError, KernelError, KrasovskiiError,
+from krasovskii._errors import (ExpressionError, KernelError, KrasovskiiError,
                                SystemFileError, ValidationError)
-from krasovskii.interface.files import parse_system, parse_system_text, read_system_file
-from krasovskii.limits import ExpressionLimitError, KernelLimitError, LimitError
-from krasovskii.model.basis import KernelBasis
-from krasovskii.model.expressions import TAU, parse_expression
-from krasovskii.model.system import DelaySystem, system_from_kernels
-from krasovskii.model.windows import window_growth
+from krasovskii._interface.files import parse_system, parse_system_text, read_system_file
+from krasovskii._limits import ExpressionLimitError, KernelLimitError, LimitError
+from krasovskii._model.basis import KernelBasis
+from krasovskii._model.expressions import TAU, parse_expression
+from krasovskii._model.system import DelaySystem, system_from_kernels
+from krasovskii._model.windows import window_growth
 
 
 def _warnings_are_errors():
@@ -149,7 +149,7 @@ def test_state_dimension_is_a_soft_limit():
 
 
 def test_state_dimension_is_checked_before_a_kernel_derivation(monkeypatch):
-    import krasovskii.model.kernels as kernels_mod
+    import krasovskii._model.kernels as kernels_mod
 
     def boom(**kwargs):
         raise AssertionError("the derivation ran before the limit on n")
@@ -174,7 +174,7 @@ def test_given_basis_size_is_bounded():
 def test_derived_basis_of_118_functions_refused_before_it_is_built(monkeypatch):
     # issue 12: a kernel that derives 118 basis functions ran > 180 s; the size is known
     # from the decomposition, before the basis is built and verified (work ~ rho^3)
-    import krasovskii.model.derived_basis as db
+    import krasovskii._model.derived_basis as db
 
     def boom(*args, **kwargs):
         raise AssertionError("the basis was built before the limit on rho")
@@ -269,7 +269,7 @@ def test_overflowing_kernel_constants_are_kernel_errors(kernel, fragment):
 # ------------------------------------------------------------------ kernel growth per r
 def test_issue12_kernel_growth_exp_minus_800_tau_at_r_half():
     # issue 12: ZeroDivisionError from mpmath in the basis change at r = 0.5
-    from krasovskii.lmi.data import window_data
+    from krasovskii._lmi.data import window_data
     S = parse_system_text('[system]\nA1 = [[1.0]]\n[kernel]\nA3_tau = [["exp(-800*tau)"]]\n'
                           ).system
     for call in (lambda: S.basis.gram(0.5), lambda: S.basis.at_minus_r(0.5),
@@ -378,7 +378,7 @@ def _list_depth(v):
 @settings(max_examples=60, deadline=None)
 @given(value=_NESTED, comment=st.text(alphabet="[]{}\"'#ab", max_size=8))
 def test_text_nesting_counts_only_real_brackets(value, comment):
-    from krasovskii.interface.toml_scan import text_nesting
+    from krasovskii._interface.toml_scan import text_nesting
     import tomllib
     text = f"# {comment}\n[section]\nx = {_toml_value(value)}  # {comment}\n"
     assert tomllib.loads(text)["section"]["x"] == value          # the text is valid TOML
@@ -738,7 +738,7 @@ _CLI_REPRODUCERS = {
 @pytest.mark.parametrize("name", sorted(_CLI_REPRODUCERS))
 @pytest.mark.parametrize("command", ["stability", "roots"])
 def test_issue12_reproducers_exit_2_with_one_line(tmp_path, capsys, name, command):
-    from krasovskii.interface.cli.main import main
+    from krasovskii._interface.cli.main import main
     text, extra, limit = _CLI_REPRODUCERS[name]
     p = tmp_path / f"{name}.toml"
     p.write_text(text)
@@ -750,7 +750,7 @@ def test_issue12_reproducers_exit_2_with_one_line(tmp_path, capsys, name, comman
 
 
 def test_issue12_sum_of_1000_terms_through_the_cli(tmp_path, capsys):
-    from krasovskii.interface.cli.main import main
+    from krasovskii._interface.cli.main import main
     p = tmp_path / "plus.toml"
     p.write_text('[system]\nA1 = [[-2000.0]]\n[kernel]\nA3_tau = [["' + "1+" * 1000
                  + 'tau"]]\n')

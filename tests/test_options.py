@@ -10,8 +10,8 @@ import pickle
 import pytest
 
 import krasovskii as kr
-from krasovskii.lmi.augmented import MAX_AUTO_DEGREE
-from krasovskii.lmi.solve import DEFAULT_SOLVER
+from krasovskii._lmi.augmented import MAX_AUTO_DEGREE
+from krasovskii._lmi.solve import DEFAULT_SOLVER
 
 
 def _one_line(exc) -> str:

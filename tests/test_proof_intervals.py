@@ -8,20 +8,20 @@ import numpy as np
 import pytest
 
 from krasovskii import paper
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.lmi.analysis import stability_program
-from krasovskii.lmi.data import window_data
-from krasovskii.lmi.dissipative import dissipativity_program
-from krasovskii.lmi.solve import Solver
-from krasovskii.lmi.solve.certificate import check_certificate
-from krasovskii.model.supply import SupplyRate
-from krasovskii.model.system import DelaySystem
-from krasovskii.proofs import (PROVED_STABLE, ProofContext, exact_system, prove_interval,
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._lmi.analysis import stability_program
+from krasovskii._lmi.data import window_data
+from krasovskii._lmi.dissipative import dissipativity_program
+from krasovskii._lmi.solve import Solver
+from krasovskii._lmi.solve.certificate import check_certificate
+from krasovskii._model.supply import SupplyRate
+from krasovskii._model.system import DelaySystem
+from krasovskii._proofs import (PROVED_STABLE, ProofContext, exact_system, prove_interval,
                                prove_program)
-from krasovskii.proofs.exact import exact_slot
-from krasovskii.tasks.certify import certify_windows
-from krasovskii.tasks.dissipativity import solve_certified
-from krasovskii.tasks.sweep import LMIJudge, stability_intervals
+from krasovskii._proofs.exact import exact_slot
+from krasovskii._tasks.certify import certify_windows
+from krasovskii._tasks.dissipativity import solve_certified
+from krasovskii._tasks.sweep import LMIJudge, stability_intervals
 
 pytestmark = pytest.mark.proofs
 
@@ -147,7 +147,7 @@ def test_no_certificate_of_mutated_data_is_proved(ex421_system):
 def test_sweep_degree_auto_proves_at_the_degree_that_certified(capsys):
     """The classic benchmark on [4.6, 5.0] is certified at degree 1 only (degree 0 stops at
     4.472); ``--degree auto --prove`` must prove it with the degree-1 functional."""
-    from krasovskii.interface.cli import main
+    from krasovskii._interface.cli import main
     assert main(["sweep", "classic_gkc", "--from", "4.6", "--to", "5.0", "--degree", "auto",
                  "--max-degree", "2", "--prove", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

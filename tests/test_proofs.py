@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 
 from krasovskii import paper
-from krasovskii.interface import cli
-from krasovskii.interface.files import example_path, parse_system, read_system_file
-from krasovskii.lmi.analysis import stability_program
-from krasovskii.lmi.blocks import ARB, NUMPY
-from krasovskii.lmi.data import window_data
-from krasovskii.proofs import (PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED, exact_system,
+from krasovskii._interface import cli
+from krasovskii._interface.files import example_path, parse_system, read_system_file
+from krasovskii._lmi.analysis import stability_program
+from krasovskii._lmi.blocks import ARB, NUMPY
+from krasovskii._lmi.data import window_data
+from krasovskii._proofs import (PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED, exact_system,
                                prove_stability)
-from krasovskii.proofs.balls import arb_array, decimal_fraction, ldl_pivots
-from krasovskii.tasks.options import ProofOptions
-from krasovskii.tasks.stability import analyze_stability
+from krasovskii._proofs.balls import arb_array, decimal_fraction, ldl_pivots
+from krasovskii._tasks.options import ProofOptions
+from krasovskii._tasks.stability import analyze_stability
 
 pytestmark = pytest.mark.proofs
 
@@ -94,7 +94,7 @@ def test_a_model_that_cannot_be_made_exact_is_undecided_never_stable():
 def test_a_stable_point_the_lmis_miss_is_undecided_with_reasons():
     # x' = -x(t - r) is stable for r < pi/2; the LMIs (49)+(52) with the constant basis
     # stop short of it: at r = 1.5 nothing is proved either way
-    from krasovskii.model.system import DelaySystem
+    from krasovskii._model.system import DelaySystem
     s = DelaySystem(A1=[[0.0]], A2=[[-1.0]])
     res = analyze_stability(s, 1.5, prove=True)
     assert not res.feasible and res.spectral_abscissa < 0
@@ -173,8 +173,8 @@ def test_kernels_given_as_expressions_are_verified_exactly():
 def test_the_arb_back_end_is_the_float_back_end_on_the_same_numbers():
     from flint import ctx
     sf = read_system_file(example_path("example_4_2_1"))
-    from krasovskii.lmi.dissipative import dissipativity_program
-    from krasovskii.model.supply import SupplyRate
+    from krasovskii._lmi.dissipative import dissipativity_program
+    from krasovskii._model.supply import SupplyRate
     rng = np.random.default_rng(1)
     for prog in (stability_program(sf.system),
                  dissipativity_program(sf.system, SupplyRate.l2_gain())):
@@ -226,7 +226,7 @@ def test_proofs_from_several_threads_give_the_serial_answer():
 
 
 def test_a_legendre_augmented_dissipativity_certificate_is_proved():
-    from krasovskii.tasks.dissipativity import analyze_dissipativity
+    from krasovskii._tasks.dissipativity import analyze_dissipativity
     sf = read_system_file(example_path("example_4_2_1"))
     cl = sf.system.closed_loop(paper.EXAMPLE_4_2_1["K_paper"])
     res = analyze_dissipativity(cl, 1.0, degree=1, prove=True)

@@ -146,7 +146,7 @@ def test_no_new_public_function_takes_more_than_ten_parameters():
 
 # ------------------------------------------------------------------ lazy, and no aliases
 def test_import_krasovskii_is_lazy():
-    proc = _run("import sys, krasovskii, krasovskii.interface.cli\n"
+    proc = _run("import sys, krasovskii, krasovskii._interface.cli\n"
                 "heavy = [m for m in ('numpy', 'scipy', 'cvxpy', 'sympy') if m in sys.modules]\n"
                 "assert not heavy, heavy\n"
                 "import krasovskii as kr\n"
@@ -157,7 +157,7 @@ def test_import_krasovskii_is_lazy():
 
 def test_old_flat_paths_raise_import_error():
     code = ("import importlib, krasovskii\n"
-            "import krasovskii.judges.spectrum, krasovskii.interface.files\n"
+            "import krasovskii._judges.spectrum, krasovskii._interface.files\n"
             f"for old in {OLD_FLAT_PATHS!r}:\n"
             "    try:\n"
             "        importlib.import_module('krasovskii.' + old)\n"

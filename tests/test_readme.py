@@ -66,7 +66,7 @@ def test_synthesis_block_writes_a_gain_file_that_reads_back(outputs):
 
 
 def test_cli_lines_use_existing_commands():
-    from krasovskii.interface.cli import build_parser
+    from krasovskii._interface.cli import build_parser
     parser = build_parser()
     commands = set(parser._subparsers._group_actions[0].choices)
     used = set(re.findall(r"^\s+krasovskii (\w+)", README.read_text(), flags=re.M))

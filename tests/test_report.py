@@ -4,8 +4,8 @@ import re
 
 import pytest
 
-from krasovskii.interface.cli import main
-from krasovskii.paper import EXAMPLE_4_1, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
+from krasovskii._interface.cli import main
+from krasovskii._paper import EXAMPLE_4_1, EXAMPLE_4_2_1, EXAMPLE_4_2_2, exact_intervals_4_1
 
 pytestmark = pytest.mark.plot
 

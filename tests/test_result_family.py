@@ -239,5 +239,5 @@ def test_studies_derive_their_status_from_the_dataset():
         data = xr.Dataset({"status": ("sample", np.array(got, dtype=np.int8))})
         _check(kr.MonteCarloResult(data, **mc), want, RESULTS["MonteCarloResult"])
     assert codes["unstable"] == 1  # the codes used above are the library's
-    from krasovskii.studies.montecarlo import STATUS_CODES
+    from krasovskii._studies.montecarlo import STATUS_CODES
     assert all(STATUS_CODES[k] == v for k, v in codes.items())

@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.errors import DimensionError
-from krasovskii.judges.frequency import l2_gain
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.lmi.data import window_data
-from krasovskii.tasks.results import Verdict
-from krasovskii.tasks.stability import analyze_stability
-from krasovskii.model.supply import SupplyRate
-from krasovskii.tasks.options import Problem
-from krasovskii.tasks.synthesis import synthesize
+from krasovskii._errors import DimensionError
+from krasovskii._judges.frequency import l2_gain
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._lmi.data import window_data
+from krasovskii._tasks.results import Verdict
+from krasovskii._tasks.stability import analyze_stability
+from krasovskii._model.supply import SupplyRate
+from krasovskii._tasks.options import Problem
+from krasovskii._tasks.synthesis import synthesize
 
 
 def benign_system():
@@ -84,8 +84,8 @@ def test_replaced_basis_has_its_own_cache():
 
 def test_short_entries_cannot_demand_huge_bases():
     import time
-    from krasovskii.errors import ExpressionError, KernelError
-    from krasovskii.model.kernels import derive_basis
+    from krasovskii._errors import ExpressionError, KernelError
+    from krasovskii._model.kernels import derive_basis
     five = "(sin(tau)+sin(2.1*tau)+sin(3.3*tau)+sin(4.7*tau)+sin(5.9*tau))"
     t0 = time.perf_counter()
     for entry in (five + "**8", "((1+sin(tau))**64)**64", five + "**4"):
@@ -99,7 +99,7 @@ def test_abscissa_is_not_reported_stable_when_the_size_cap_is_hit():
     # an oscillator at 40 rad/s with a long delay, n = 4: N hits its cap before the result
     # is certified complete; the true abscissa is +0.0278 (unstable)
     from scipy.linalg import block_diag
-    from krasovskii.judges.spectrum import spectral_abscissa
+    from krasovskii._judges.spectrum import spectral_abscissa
     w = 40.0
     r = 2 * np.pi * 64 / w
     A1 = block_diag([[-0.01, w], [-w, -0.01]], [[-1.0]], [[-1.0]])

@@ -1,4 +1,4 @@
-"""Tests of krasovskii.judges.simulation: the method of steps with the exact distributed term (27)."""
+"""Tests of krasovskii._judges.simulation: the method of steps with the exact distributed term (27)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 import scipy.integrate as si
 
 from krasovskii import DelaySystem, IntegratorOptions, KernelBasis
-from krasovskii.errors import ExpressionError, ValidationError
-from krasovskii.judges.simulation import (SimulationResult, disturbance_from_expressions,
+from krasovskii._errors import ExpressionError, ValidationError
+from krasovskii._judges.simulation import (SimulationResult, disturbance_from_expressions,
                                  l2_gain_estimate, simulate, worst_case_sinusoid)
 
 K_PAPER = [[1.7839, -6.3792]]  # Example 4.2.1, Theorem 1
@@ -307,7 +307,7 @@ def test_plot_to_path(tmp_path, ex41_system):
 
 
 def test_solver_failure_carries_partial_result(ex421_system):
-    from krasovskii.errors import SolverFailure
+    from krasovskii._errors import SolverFailure
 
     def w(t):
         return np.array([np.nan if t > 2.5 else 0.0, 0.0])

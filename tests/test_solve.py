@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.lmi.analysis import stability_program
-from krasovskii.lmi.blocks import CVXPY, NUMPY
-from krasovskii.lmi.data import window_data
-from krasovskii.lmi.dissipative import dissipativity_program, slack_program, theorem1_program
-from krasovskii.lmi.robust import (robust_analysis_program, robust_slack_program,
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._lmi.analysis import stability_program
+from krasovskii._lmi.blocks import CVXPY, NUMPY
+from krasovskii._lmi.data import window_data
+from krasovskii._lmi.dissipative import dissipativity_program, slack_program, theorem1_program
+from krasovskii._lmi.robust import (robust_analysis_program, robust_slack_program,
                                    theorem2_program, uncertainty_H_rows)
-from krasovskii.lmi.solve import Solver, SolverStatus, check_certificate
-from krasovskii.lmi.solve.clarabel_direct import DirectClarabel
-from krasovskii.model.supply import SupplyRate
+from krasovskii._lmi.solve import Solver, SolverStatus, check_certificate
+from krasovskii._lmi.solve.clarabel_direct import DirectClarabel
+from krasovskii._model.supply import SupplyRate
 
 
 def programs():
@@ -115,7 +115,7 @@ def test_persistent_solver_gives_the_same_answer_as_a_fresh_one(progs):
 
 
 def test_unknown_solver_and_option_are_clear_errors(progs):
-    from krasovskii.errors import ValidationError
+    from krasovskii._errors import ValidationError
     prog, data = progs["stability"]
     with pytest.raises(ValidationError, match=r"^solver 'NOPE': not installed \(cvxpy knows no "
                                               r"such solver\); installed solvers with the PSD cone"):
@@ -127,7 +127,7 @@ def test_unknown_solver_and_option_are_clear_errors(progs):
 
 
 def test_tables_are_used_only_for_bilinear_blocks():
-    from krasovskii.lmi.program import Block, LMIProgram, Var
+    from krasovskii._lmi.program import Block, LMIProgram, Var
     # r enters squared: not bilinear in the data -> the engine must notice and evaluate
     # the builder directly, with the same answers as fresh solves
     prog = LMIProgram(
@@ -150,8 +150,8 @@ def test_tables_are_skipped_when_making_them_costs_more_than_they_save(ex41_syst
     """A bilinear block is tabulated (one builder evaluation per data parameter) only when
     (parameters + 1) x NDV^2 is within TABLE_MAX_WORK: n = 8, rho = 3 spent 4.8 s on the
     table of the trace normalisation for a 1.5 s solve.  Both paths give the same answer."""
-    from krasovskii.lmi.solve.clarabel_direct import DirectClarabel
-    from krasovskii.tasks.stability import StabilityTest
+    from krasovskii._lmi.solve.clarabel_direct import DirectClarabel
+    from krasovskii._tasks.stability import StabilityTest
     tab = StabilityTest(ex41_system)
     a = tab(0.13)
     assert not any(isinstance(v, str) for v in tab.solver._impl._tables.values())

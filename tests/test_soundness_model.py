@@ -21,10 +21,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from krasovskii.errors import KernelError
-from krasovskii.interface import cli
-from krasovskii.model.basis import KernelBasis
-from krasovskii.model.kernels import derive_basis, kernel_coefficients
+from krasovskii._errors import KernelError
+from krasovskii._interface import cli
+from krasovskii._model.basis import KernelBasis
+from krasovskii._model.kernels import derive_basis, kernel_coefficients
 
 SETTINGS = dict(deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -199,7 +199,7 @@ def test_closed_bases_are_accepted_and_reproduce_their_functions(case, r):
 @settings(max_examples=15, **SETTINGS)
 @given(case=closed_bases())
 def test_the_numpy_free_route_gives_the_sympy_route_exact_m(case):
-    from krasovskii.model.expressions import parse_expression
+    from krasovskii._model.expressions import parse_expression
     texts, _ = case
     fast = KernelBasis.from_expressions(texts)
     slow = KernelBasis.from_expressions([parse_expression(t) for t in texts])  # sympy route

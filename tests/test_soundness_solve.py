@@ -17,16 +17,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.errors import ValidationError
-from krasovskii.judges.frequency import l2_gain, transfer_function
-from krasovskii.judges.spectrum import spectral_abscissa
-from krasovskii.lmi.augmented import added_functions, polynomial_chain
-from krasovskii.lmi.data import window_data
-from krasovskii.lmi.program import Block, LMIProgram
-from krasovskii.lmi.solve import MARGIN_REL_TOL, Solver, check_solver, sdp_solvers
-from krasovskii.tasks.results import Verdict
-from krasovskii.tasks.stability import StabilityTest
-from krasovskii.tasks.synthesis import synthesize
+from krasovskii._errors import ValidationError
+from krasovskii._judges.frequency import l2_gain, transfer_function
+from krasovskii._judges.spectrum import spectral_abscissa
+from krasovskii._lmi.augmented import added_functions, polynomial_chain
+from krasovskii._lmi.data import window_data
+from krasovskii._lmi.program import Block, LMIProgram
+from krasovskii._lmi.solve import MARGIN_REL_TOL, Solver, check_solver, sdp_solvers
+from krasovskii._tasks.results import Verdict
+from krasovskii._tasks.stability import StabilityTest
+from krasovskii._tasks.synthesis import synthesize
 
 # a 4-state system with a distributed kernel: stable at r = 0.5 (abscissa -1.47), unstable
 # at r = 3 (abscissa +0.095); the LMIs (49)+(52) at degree 2 certify r = 0.5
@@ -93,7 +93,7 @@ def test_an_engine_that_is_not_installed_is_refused_in_one_line(tmp_path, capsys
     with pytest.raises(ValidationError) as exc:
         check_solver(name)
     assert "not installed" in str(exc.value) and "\n" not in str(exc.value)
-    from krasovskii.interface.cli import main
+    from krasovskii._interface.cli import main
     f = tmp_path / "sys4.toml"
     f.write_text(TOML_4)
     code = main(["stability", str(f), "--delay", "0.5", "--degree", "2", "--solver", name])
@@ -115,7 +115,7 @@ def test_the_cli_with_scs_at_n4_degree2_gives_the_default_verdicts(tmp_path, cap
                                                                   default4):
     import json
 
-    from krasovskii.interface.cli import main
+    from krasovskii._interface.cli import main
     f = tmp_path / "sys4.toml"
     f.write_text(TOML_4)
     for r in (STABLE_R, UNSTABLE_R):

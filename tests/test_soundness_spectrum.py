@@ -28,12 +28,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from krasovskii.judges.spectrum import spectrum
-from krasovskii.judges.spectrum.characteristic import CharacteristicProblem
-from krasovskii.judges.spectrum.collocation import resolved_rho
-from krasovskii.judges.spectrum.transform import kernel_transform
-from krasovskii.model.basis import KernelBasis
-from krasovskii.model.system import DelaySystem
+from krasovskii._judges.spectrum import spectrum
+from krasovskii._judges.spectrum.characteristic import CharacteristicProblem
+from krasovskii._judges.spectrum.collocation import resolved_rho
+from krasovskii._judges.spectrum.transform import kernel_transform
+from krasovskii._model.basis import KernelBasis
+from krasovskii._model.system import DelaySystem
 
 SETTINGS = dict(max_examples=8, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

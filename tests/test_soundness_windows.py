@@ -22,13 +22,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.spectrum.crossings import imaginary_axis_crossings
-from krasovskii.model.system import DelaySystem
-from krasovskii.paper import exact_margin_gkc
-from krasovskii.tasks.certify import certify_windows
-from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges.spectrum.crossings import imaginary_axis_crossings
+from krasovskii._model.system import DelaySystem
+from krasovskii._paper import exact_margin_gkc
+from krasovskii._tasks.certify import certify_windows
+from krasovskii._tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
 
 SETTINGS = dict(deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

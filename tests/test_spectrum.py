@@ -1,4 +1,4 @@
-"""Characteristic roots: collocation + Newton (krasovskii.judges.spectrum)."""
+"""Characteristic roots: collocation + Newton (krasovskii._judges.spectrum)."""
 
 import dataclasses
 import json
@@ -12,10 +12,10 @@ from scipy import integrate
 from scipy.special import lambertw
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.errors import ValidationError
-from krasovskii.model.expressions import TAU
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.spectrum import (SpectrumResult, characteristic_matrix, spectral_abscissa,
+from krasovskii._errors import ValidationError
+from krasovskii._model.expressions import TAU
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges.spectrum import (SpectrumResult, characteristic_matrix, spectral_abscissa,
                                  spectrum)
 
 K_PAPER = [[1.7839, -6.3792]]

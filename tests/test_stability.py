@@ -1,7 +1,7 @@
 """Stability by the LMIs (49) + (52) (Remark 3), margin formulation, both engines.
 
 Reference verdicts: PAPER-NOTES (Example 4.1 is stable at r = 0.13, unstable at r = 0.3)
-and the exact stability intervals of (69), krasovskii.paper.exact_intervals_4_1.
+and the exact stability intervals of (69), krasovskii._paper.exact_intervals_4_1.
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from krasovskii import DelaySystem, KernelBasis, paper
-from krasovskii.errors import KrasovskiiError, ValidationError
-from krasovskii.tasks.results import Verdict
-from krasovskii.judges.spectrum import spectral_abscissa
-from krasovskii.tasks.options import SolverOptions
-from krasovskii.tasks.stability import DEFAULT_MARGIN_TOL, StabilityTest, analyze_stability
+from krasovskii._errors import KrasovskiiError, ValidationError
+from krasovskii._tasks.results import Verdict
+from krasovskii._judges.spectrum import spectral_abscissa
+from krasovskii._tasks.options import SolverOptions
+from krasovskii._tasks.stability import DEFAULT_MARGIN_TOL, StabilityTest, analyze_stability
 
 EXACT = paper.exact_intervals_4_1(5)
 # midpoints of the exact stable intervals and of the gaps between them

@@ -17,14 +17,14 @@ import krasovskii as kr
 import xarray as xr
 
 from krasovskii import limits, paper
-from krasovskii.errors import ValidationError
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path
-from krasovskii.judges.spectrum import spectral_abscissa
-from krasovskii.studies import chart_study, stability_chart
-from krasovskii.studies.chart import degree_available
-from krasovskii.studies.options import StudyOptions
-from krasovskii.studies.spec import parse_delays, parse_entry, parse_grid, parse_param
+from krasovskii._errors import ValidationError
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path
+from krasovskii._judges.spectrum import spectral_abscissa
+from krasovskii._studies import chart_study, stability_chart
+from krasovskii._studies.chart import degree_available
+from krasovskii._studies.options import StudyOptions
+from krasovskii._studies.spec import parse_delays, parse_entry, parse_grid, parse_param
 
 pytestmark = pytest.mark.dask
 
@@ -133,7 +133,7 @@ def test_degree_is_passed_through_only_when_the_lmi_layer_has_it(ex41_system):
     if degree_available():
         # the classic benchmark (stable for r < 6.1725814): degree 0 certifies up to 4.472,
         # 1 up to 6.0593, 2 up to 6.1689 (the hierarchy measured independently, issue 8)
-        from krasovskii.interface.files import read_system_file
+        from krasovskii._interface.files import read_system_file
         gkc = read_system_file(example_path("classic_gkc")).system
         ds = stability_chart(gkc, [4.4, 5.0, 6.1, 6.2], "A1[1,1]", [-0.9], judge="both",
                              degree=kr.DegreePolicy("auto", max_degree=3),
@@ -292,7 +292,7 @@ def test_chart_bad_input_is_one_line_exit_2(extra, match, tmp_path, capsys):
 
 
 def test_the_lmi_program_compiles_once_per_chunk_and_value(ex41_system, monkeypatch):
-    import krasovskii.tasks.stability as stab
+    import krasovskii._tasks.stability as stab
     made = []
     original = stab.StabilityTest.__init__
 

@@ -7,10 +7,10 @@ import os
 import psutil
 import pytest
 
-from krasovskii.errors import ValidationError
-from krasovskii.studies.cluster import SERIAL, connect, run_chunks
-from krasovskii.studies.options import StudyOptions
-from krasovskii.studies.cluster import dask_client as client_context
+from krasovskii._errors import ValidationError
+from krasovskii._studies.cluster import SERIAL, connect, run_chunks
+from krasovskii._studies.options import StudyOptions
+from krasovskii._studies.cluster import dask_client as client_context
 
 pytestmark = pytest.mark.dask
 
@@ -21,7 +21,7 @@ def _listening():
 
 
 def test_the_default_cluster_binds_localhost_only(dask_client):
-    # dask_client (conftest) is krasovskii.studies.cluster.embedded_cluster() with defaults
+    # dask_client (conftest) is krasovskii._studies.cluster.embedded_cluster() with defaults
     cluster = dask_client.cluster
     assert cluster.scheduler_address.startswith("inproc://")  # no network transport at all
     assert all(w.address.startswith("inproc://") for w in cluster.workers.values())
@@ -156,7 +156,7 @@ def test_worker_processes_bind_localhost_and_give_the_serial_chart(ex41_system):
     import numpy as np
     import xarray as xr
 
-    from krasovskii.studies import stability_chart
+    from krasovskii._studies import stability_chart
     with client_context(processes=True, threads=2) as c:
         procs = [psutil.Process(os.getpid())] + psutil.Process(os.getpid()).children(
             recursive=True)

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from krasovskii import paper
-from krasovskii.errors import ValidationError
-from krasovskii.interface.cli import main
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.frequency import l2_gain
-from krasovskii.studies.montecarlo import monte_carlo
-from krasovskii.studies.options import StudyOptions
-from krasovskii.tasks.options import DegreePolicy
-from krasovskii.studies.sampling import (admissibility, feedthrough_supremum, geometry,
+from krasovskii._errors import ValidationError
+from krasovskii._interface.cli import main
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges.frequency import l2_gain
+from krasovskii._studies.montecarlo import monte_carlo
+from krasovskii._studies.options import StudyOptions
+from krasovskii._tasks.options import DegreePolicy
+from krasovskii._studies.sampling import (admissibility, feedthrough_supremum, geometry,
                                          sample_deltas)
 
 pytestmark = pytest.mark.dask
@@ -92,7 +92,7 @@ def test_population_gains_include_the_limit_and_stay_below_the_certificate(popul
     assert population.feedthrough_sup >= f.max()
     # the certified robust gamma of the paper's K (Remark 9) bounds every sample; with one
     # multiplier per uncertainty block it is at most the single-multiplier (67) value
-    from krasovskii.tasks.dissipativity import analyze_robust_dissipativity
+    from krasovskii._tasks.dissipativity import analyze_robust_dissipativity
     single = analyze_robust_dissipativity(ex422_file.system, 1.0, ex422_file.uncertainty, K=K,
                                           check=False, multipliers="single")
     assert population.certified_gamma <= single.gamma + 1e-7

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from krasovskii.errors import DimensionError, ValidationError
-from krasovskii.model.supply import SupplyRate
+from krasovskii._errors import DimensionError, ValidationError
+from krasovskii._model.supply import SupplyRate
 
 
 def test_l2_matrices_give_gain_gamma():

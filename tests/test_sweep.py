@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from krasovskii import paper
-from krasovskii.errors import ValidationError
-from krasovskii.judges.spectrum import spectral_abscissa
-from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, make_judge, stability_intervals
+from krasovskii._errors import ValidationError
+from krasovskii._judges.spectrum import spectral_abscissa
+from krasovskii._tasks.sweep import LMIJudge, SpectralJudge, make_judge, stability_intervals
 
 A, B = paper.EXAMPLE_4_1["sweep"]
 TOL = 1e-5

@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 from dataclasses import replace
 
-from krasovskii.tasks.dissipativity import analyze_dissipativity
-from krasovskii.judges.frequency import l2_gain, transfer_function
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
-from krasovskii.tasks.results import Verdict
-from krasovskii.judges.spectrum import spectral_abscissa
-from krasovskii.model.supply import SupplyRate
-from krasovskii.tasks.options import Problem, TuningOptions
-from krasovskii.tasks.synthesis import synthesize
+from krasovskii._tasks.dissipativity import analyze_dissipativity
+from krasovskii._judges.frequency import l2_gain, transfer_function
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._paper import EXAMPLE_4_2_1, EXAMPLE_4_2_2
+from krasovskii._tasks.results import Verdict
+from krasovskii._judges.spectrum import spectral_abscissa
+from krasovskii._model.supply import SupplyRate
+from krasovskii._tasks.options import Problem, TuningOptions
+from krasovskii._tasks.synthesis import synthesize
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_explicit_tuning_factors_and_eps_validation(s421):
     res = synthesize(s421, 1.0, tune=TuningOptions(False, 1.0, 0.1, [0.0, 0.0, 0.0]),
                      check=False)
     assert res.verdict == Verdict.FEASIBLE
-    from krasovskii.errors import ValidationError
+    from krasovskii._errors import ValidationError
     with pytest.raises(ValidationError, match="eps: expected 3 values"):
         synthesize(s421, 1.0, tune=TuningOptions(False, eps=[0.1, 0.2]))
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from krasovskii import DelaySystem, KernelBasis
-from krasovskii.errors import DimensionError, ValidationError
+from krasovskii._errors import DimensionError, ValidationError
 
 BASIS_70 = KernelBasis.from_expressions(["1", "sin(12*tau)", "cos(12*tau)"])
 

@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 
 from krasovskii._threads import single_threaded_blas
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.lmi.analysis import stability_program
-from krasovskii.lmi.data import window_data
-from krasovskii.lmi.dissipative import theorem1_program
-from krasovskii.lmi.robust import theorem2_program
-from krasovskii.lmi.solve import Solver
-from krasovskii.model.supply import SupplyRate
-from krasovskii.tasks import lmi_judge as lmi_judge_mod
-from krasovskii.tasks.stability import StabilityTest
-from krasovskii.tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._lmi.analysis import stability_program
+from krasovskii._lmi.data import window_data
+from krasovskii._lmi.dissipative import theorem1_program
+from krasovskii._lmi.robust import theorem2_program
+from krasovskii._lmi.solve import Solver
+from krasovskii._model.supply import SupplyRate
+from krasovskii._tasks import lmi_judge as lmi_judge_mod
+from krasovskii._tasks.stability import StabilityTest
+from krasovskii._tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from krasovskii import DelaySystem
-from krasovskii.errors import DimensionError, ValidationError
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.model.uncertainty import Uncertainty
+from krasovskii._errors import DimensionError, ValidationError
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._model.uncertainty import Uncertainty
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_file_errors(tmp_path):
     base = (example_path("example_4_2_1")).read_text()
     p = tmp_path / "u.toml"
     p.write_text(base + '\n[[uncertainty]]\non = "A1"\nG = [[1, 0], [0, 1]]\n')
-    from krasovskii.errors import KrasovskiiError
+    from krasovskii._errors import KrasovskiiError
     with pytest.raises(KrasovskiiError, match="missing field 'H'"):
         read_system_file(p)
     p.write_text(base + '\n[[uncertainty]]\non = "A1"\nG = [[1, 0], [0, 1]]\nH = [[1, 0], [0, 1]]\n'

@@ -14,14 +14,14 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from krasovskii.interface import cli
-from krasovskii.interface.files import example_path, read_system_file
-from krasovskii.judges.spectrum import spectrum
-from krasovskii.judges.spectrum.validate import validate_roots
-from krasovskii.model.basis import KernelBasis
-from krasovskii.model.expressions import TAU
-from krasovskii.model.system import DelaySystem
-from krasovskii.proofs import characteristic_data
+from krasovskii._interface import cli
+from krasovskii._interface.files import example_path, read_system_file
+from krasovskii._judges.spectrum import spectrum
+from krasovskii._judges.spectrum.validate import validate_roots
+from krasovskii._model.basis import KernelBasis
+from krasovskii._model.expressions import TAU
+from krasovskii._model.system import DelaySystem
+from krasovskii._proofs import characteristic_data
 
 pytestmark = pytest.mark.proofs
 
@@ -110,7 +110,7 @@ def test_roots_json_contract(capsys):
 
 # ----------------------------------------------------------------------------- spurious
 def test_a_spurious_candidate_fails_and_never_sets_the_abscissa(monkeypatch, ex41_system):
-    import krasovskii.judges.spectrum.roots as roots_mod
+    import krasovskii._judges.spectrum.roots as roots_mod
     real = roots_mod._compute
 
     def with_a_fake(system, r, count, N):
@@ -183,7 +183,7 @@ def test_stable_is_not_kept_when_a_validated_disc_reaches_the_right_half_plane(m
     proved and must read "unknown"."""
     import dataclasses
 
-    import krasovskii.judges.spectrum.validate as val
+    import krasovskii._judges.spectrum.validate as val
     real = val.validate_roots
 
     def wide(system, r, roots, exact=None):

@@ -2,6 +2,6 @@
 
 import sys
 
-from .interface.cli import main
+from ._interface.cli import main
 
 sys.exit(main())

@@ -9,8 +9,8 @@ import numbers
 
 import numpy as np
 
-from . import limits
-from .errors import DimensionError, ValidationError
+from . import _limits as limits
+from ._errors import DimensionError, ValidationError
 
 __all__ = ["as_matrix", "as_real", "as_positive", "frozen", "check_magnitude", "short_repr",
            "as_invertible"]
@@ -136,7 +136,7 @@ def _first_non_numeric(value):
 
 
 def check_magnitude(arr: np.ndarray, name: str) -> None:
-    """Raise :class:`~krasovskii.limits.LimitError` (limit ``entry_magnitude``) naming the
+    """Raise :class:`~krasovskii._limits.LimitError` (limit ``entry_magnitude``) naming the
     largest entry of ``arr`` if its magnitude exceeds the limit (NaN counts as exceeding).
 
     Used on the matrices of a model (system, basis, uncertainty, supply), not on every

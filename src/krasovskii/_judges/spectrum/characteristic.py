@@ -1,0 +1,372 @@
+"""The characteristic matrix Delta(s) of one system at one delay, and what is built on it.
+
+    Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i.
+
+:class:`CharacteristicProblem` gathers the system matrices (cached per system in :class:`_SystemData`),
+evaluates Delta(s) and Delta'(s) vectorised over s, the relative residual
+sigma_min(Delta(s)) / scale(s) by which roots are accepted, the a-priori root bound
+R(alpha) (norm bounds and a Bauer-Fike bound around the eigenvalues of A1), an upper
+bound of the spectral abscissa, and the eigenvalues of the collocation matrix.
+
+Every norm is computed scaled (entries up to the float64 maximum do not overflow) and
+everything non-finite becomes a status: an infinite residual (not a root), an infinite
+bound (completeness out of reach) or :class:`NumericalTrouble` (the eigenvalue problem
+failed), never a numpy warning or a LAPACK message.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections import OrderedDict
+
+import numpy as np
+
+from ..._errors import ValidationError
+from ..._model.system import DelaySystem
+from .caches import lru_get
+from .collocation import RESOLUTION_TOL, collocation_data, derivative_rows
+from .norms import (eigen_data, finite_or_inf, fro, norm2, smallest_singular_values,
+                    times_exp)
+from .transform import kernel_transform
+
+
+class NumericalTrouble(Exception):
+    """The collocation eigenvalue problem failed; ``str(exc)`` says what happened."""
+
+
+class _SystemData:
+    """What depends only on the (immutable) system: blocks, norms, flags."""
+
+    def __init__(self, system: DelaySystem):
+        self.n = n = system.n
+        self.A1 = np.asarray(system.A1)
+        self.A2 = np.asarray(system.A2)
+        self.A3b = np.ascontiguousarray(system.kernel_blocks("A3"))  # (rho, n, n)
+        self.has_delay = bool(np.any(self.A2 != 0))
+        self.has_kernel = bool(np.any(self.A3b != 0))
+        self.basis = system.basis
+        self.I = np.eye(n)
+        self.nA1 = norm2(self.A1)
+        self.nA2 = norm2(self.A2)
+        self.fA1 = fro(self.A1)
+        self.fA2 = fro(self.A2)
+        self.fA3 = np.array([fro(B) for B in self.A3b])  # (rho,)
+        # ||A3~(tau)||_F^2 = s3^2 m(tau)^T G m(tau), G_ij = <A3_i, A3_j>_F / s3^2 (scaled)
+        self.s3 = float(np.max(np.abs(self.A3b))) if self.A3b.size else 0.0
+        A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
+        self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
+        eig = eigen_data(self.A1)
+        # (plain lists: the root bound is evaluated some 30 times per call)
+        self.eigen = None if eig is None else (eig[0].real.tolist(), np.abs(eig[0]).tolist(),
+                                               eig[1], eig[2], np.abs(eig[0].imag).tolist())
+        self.colloc_ev = OrderedDict()  # (r, N) -> collocation eigenvalues (a few kept)
+        self.Iflat = self.I.ravel().astype(complex)
+        self.A1flat = self.A1.ravel()
+        self.A2flat = self.A2.ravel()
+        self.A3flat = self.A3b.reshape(self.A3b.shape[0], n * n)
+
+
+_SYSTEM_CACHE: "weakref.WeakKeyDictionary[DelaySystem, _SystemData]" = weakref.WeakKeyDictionary()
+
+
+def _system_data(system: DelaySystem) -> _SystemData:
+    try:
+        return _SYSTEM_CACHE[system]
+    except KeyError:
+        d = _SystemData(system)
+        _SYSTEM_CACHE[system] = d
+        return d
+
+
+class CharacteristicProblem:
+    """One system at one delay: matrices, characteristic matrix, root bound."""
+
+    def __init__(self, system: DelaySystem, r: float):
+        d = _system_data(system)
+        self.r = r
+        self.n = d.n
+        self.A1, self.A2, self.A3b, self.I = d.A1, d.A2, d.A3b, d.I
+        self.has_delay, self.has_kernel, self.basis = d.has_delay, d.has_kernel, d.basis
+        self.nA1, self.nA2, self.fA1, self.fA2, self.fA3 = d.nA1, d.nA2, d.fA1, d.fA2, d.fA3
+        self.G3, self.s3, self.eigen = d.G3, d.s3, d.eigen
+        self._colloc_ev = d.colloc_ev
+        self.Iflat, self.A1flat, self.A2flat, self.A3flat = d.Iflat, d.A1flat, d.A2flat, d.A3flat
+        if d.n == 1:
+            self.a1, self.a2, self.a3 = float(d.A1[0, 0]), float(d.A2[0, 0]), d.A3flat[:, 0]
+        self.tr = kernel_transform(d.basis, r) if d.has_kernel else None
+        self._kernel_norms = None
+        self._K00 = None
+
+    # -------------------------------------------------------------- Delta(s)
+    def delta(self, s: np.ndarray, derivative: bool = False):
+        """Delta(s) (and Delta'(s)) as (k, n, n) arrays; also J(s) (or None)."""
+        r, n = self.r, self.n
+        k = s.shape[0]
+        if n == 1:
+            return self._delta_scalar(s, derivative)
+        with np.errstate(over="ignore", invalid="ignore"):
+            D = np.multiply.outer(s, self.Iflat) - self.A1flat
+            Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
+            if self.has_delay:  # (no 0 * inf where e^{-s r} overflows without a delay)
+                E = np.exp(-r * s)
+                D = D - np.multiply.outer(E, self.A2flat)
+                if derivative:
+                    Dp = Dp + np.multiply.outer(r * E, self.A2flat)
+            J = None
+            if self.has_kernel:
+                if derivative:
+                    J, dJ = self.tr.J(s, True)
+                    Dp = Dp - dJ @ self.A3flat
+                else:
+                    J = self.tr.J(s)
+                D = D - J @ self.A3flat
+        D = D.reshape(k, n, n)
+        if derivative:
+            Dp = Dp.reshape(k, n, n)
+        return D, Dp, J
+
+    def _delta_scalar(self, s, derivative):
+        r = self.r
+        with np.errstate(over="ignore", invalid="ignore"):
+            D = s - self.a1
+            Dp = np.ones(s.shape, complex) if derivative else None
+            if self.has_delay:
+                E = np.exp(-r * s)
+                D = D - self.a2 * E
+                if derivative:
+                    Dp = Dp + (r * self.a2) * E
+            J = None
+            if self.has_kernel:
+                if derivative:
+                    J, dJ = self.tr.J(s, True)
+                    Dp = Dp - dJ @ self.a3
+                else:
+                    J = self.tr.J(s)
+                D = D - J @ self.a3
+        D = D.reshape(-1, 1, 1)
+        if derivative:
+            Dp = Dp.reshape(-1, 1, 1)
+        return D, Dp, J
+
+    def scale(self, s: np.ndarray, J) -> np.ndarray:
+        """The size of the terms of Delta(s): residuals are relative to it."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            sc = np.abs(s) + self.fA1
+            if self.has_delay:
+                sc = sc + self.fA2 * np.exp(-s.real * self.r)
+            if J is not None:
+                sc = sc + np.abs(J) @ self.fA3
+        return np.maximum(sc, np.finfo(float).tiny)
+
+    def residual(self, s: np.ndarray) -> np.ndarray:
+        """sigma_min(Delta(s)) / scale(s); inf where not finite."""
+        if s.size == 0:
+            return np.zeros(0)
+        D, _, J = self.delta(s)
+        return self.residual_of(D, s, J)
+
+    def residual_of(self, D, s, J) -> np.ndarray:
+        """The relative residual from Delta(s) (and J(s)) already computed."""
+        with np.errstate(all="ignore"):
+            if self.n == 1:
+                smin = np.abs(D[:, 0, 0])
+            else:
+                ok = np.all(np.isfinite(D), axis=(1, 2))
+                smin = np.full(s.shape, np.inf)
+                if np.any(ok):
+                    smin[ok] = smallest_singular_values(D[ok])
+            sc = self.scale(s, J)
+            res = smin / sc
+        # an overflowing scale would make any point look like a root: not a root
+        res[~np.isfinite(res) | ~np.isfinite(sc) | ~np.isfinite(smin)] = np.inf
+        return res
+
+    # -------------------------------------------------------------- root bound
+    def _kernel_terms(self, alpha: float):
+        """(K0, K1) of :meth:`bound` (0, 0 without a kernel), for every alpha.
+
+        ||A3~|| and ||A3~'|| (Frobenius) are sampled on a fine Gauss-Legendre grid of
+        [-r, 0] plus its ends (the kernel is smooth and the grid resolves it); on each
+        panel between neighbouring nodes the norm is bounded by 1.05 times the larger end
+        value and e^{alpha tau} is integrated exactly, so the bound holds for every alpha
+        (a quadrature of the product would miss the spike of e^{alpha tau} at tau = 0 for
+        large alpha).
+        """
+        if not self.has_kernel:
+            return 0.0, 0.0
+        r = self.r
+        if self._kernel_norms is None:
+            tau, _, mq = self.tr.norm_grid()
+            with np.errstate(all="ignore"):
+                t = np.concatenate([[-r], tau, [0.0]])
+                order = np.argsort(t)
+                t = t[order]
+                mt = np.concatenate([self.tr.m(np.array([-r])), mq,
+                                     self.tr.m(np.array([0.0]))])[order]
+                quad = lambda X: self.s3 * np.sqrt(
+                    np.maximum(np.einsum("qi,ij,qj->q", X, self.G3, X), 0.0))
+                kn, dkn = quad(mt), quad(mt @ self.basis.M.T)
+                pk = 1.05 * np.maximum(kn[1:], kn[:-1])  # panel maxima
+                pdk = 1.05 * np.maximum(dkn[1:], dkn[:-1])
+            self._kernel_norms = (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]))
+        right, h, pk, pdk, k_0, k_r = self._kernel_norms
+        with np.errstate(all="ignore"):
+            # int over [right - h, right] of e^{alpha tau} = e^{alpha right} (1 - e^{-alpha h})
+            # / alpha (h > 0, so the quotient is exact for every alpha != 0)
+            if alpha == 0.0:
+                E = h
+            else:
+                E = np.exp(alpha * right) * (-np.expm1(-alpha * h) / alpha)
+            K0 = float(pk @ E)
+            K1 = k_0 + times_exp(k_r, -alpha * r) + float(pdk @ E)
+        return finite_or_inf(K0), finite_or_inf(K1)
+
+    def _bounds(self, alpha: float):
+        """(R(alpha), the largest real part and the largest |Im s| allowed by the
+        Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha."""
+        r = self.r
+        c2 = times_exp(self.nA2, -alpha * r)
+        K0, K1 = self._kernel_terms(alpha)
+        c = finite_or_inf(self.nA1 + c2)
+        R = finite_or_inf(c + K0)
+        if self.has_kernel:
+            R1 = 0.5 * (c + math.sqrt(c * c + 4.0 * K1)) if math.isfinite(c * c + 4.0 * K1) \
+                else math.inf
+            R = min(R, R1)
+        re_max = im_max = math.inf
+        if self.eigen is not None:
+            # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
+            lam_re, lam_abs, kappa, fres, lam_im = self.eigen
+            rad = 1.01 * kappa * (fres + c2 + K0) + 1e-12 * (1.0 + self.nA1)
+            if math.isfinite(rad):
+                sel = [i for i, x in enumerate(lam_re) if x + rad >= alpha]
+                if not sel:
+                    return 0.0, -math.inf, 0.0  # no root at all with Re s >= alpha
+                R = min(R, max(lam_abs[i] for i in sel) + rad)
+                re_max = max(lam_re[i] for i in sel) + rad
+                # the part of each disc right of alpha: |Im s| <= |Im lam| + its half chord
+                im = []
+                for i in sel:
+                    w = max(alpha - lam_re[i], 0.0)
+                    im.append(lam_im[i] + math.sqrt(max((rad - w) * (rad + w), 0.0)))
+                im_max = max(im) * (1.0 + 1e-12) + 1e-300
+        return R, min(R, re_max), min(R, im_max)
+
+    def region(self, alpha: float):
+        """A box [alpha, x] x [-y, y] holding every root with Re s >= alpha, as (x, y);
+        None when no root has Re s >= alpha (inf entries when the bound is not finite)."""
+        R, x, y = self._bounds(alpha)
+        if x < alpha:
+            return None
+        return x, y
+
+    def bound(self, alpha: float) -> float:
+        """R(alpha): every root with Re s >= alpha has |s| <= R(alpha) (non-increasing).
+
+        From s v = A(s) v: |s| <= c + K0 with c = ||A1|| + ||A2|| e^{-alpha r} and
+        K0 = int ||A3~(tau)|| e^{alpha tau} dtau; and, integrating the kernel term by parts,
+        |s| <= c + K1 / |s| with K1 = ||A3~(0)|| + ||A3~(-r)|| e^{-alpha r} +
+        int ||A3~'(tau)|| e^{alpha tau} dtau.  And (Bauer-Fike) s is an eigenvalue of
+        A1 + P(s) with ||P(s)|| <= ||A2|| e^{-alpha r} + K0 =: p: it lies within
+        kappa(V) p of an eigenvalue of A1 = V Lambda V^{-1}, which confines the roots near
+        the eigenvalues of A1 that are not far to the left (large stable gains).  The
+        smallest of the three bounds is returned (inf when it overflows).
+        """
+        return self._bounds(alpha)[0]
+
+    def resolution_tol(self, alpha: float, R: float = None) -> float:
+        """The interpolation error of e^{s theta} to accept for roots with Re s >= alpha.
+
+        The collocation replaces e^{s theta} by a polynomial whose error is relative to
+        max |e^{s theta}| = max(1, e^{-Re(s) r}); the delayed terms turn it into an error
+        (||A2|| + int ||A3~||) max(1, e^{-alpha r}) tol in Delta, which must stay small
+        against the roots, |s| <= R(alpha).  So tol = 1e-6 min(1, R / that scale): 1e-6
+        for data of the size of the roots, smaller (a larger N) when the delayed terms
+        are much larger (a large ||A2|| balanced by e^{-s r}).
+        """
+        if self._K00 is None:
+            self._K00 = self._kernel_terms(0.0)[0]
+        S = times_exp(self.nA2 + self._K00, max(-alpha * self.r, 0.0))
+        R = self.bound(alpha) if R is None else R  # (R: the bound at alpha, if known)
+        if not (S > 0 and R > 0) or R >= S:
+            return RESOLUTION_TOL
+        return RESOLUTION_TOL * (R / S) if math.isfinite(S) else 0.0
+
+    def abscissa_bound(self) -> float:
+        """alpha*: every root has Re s <= alpha* (-inf when there is no root at all).
+
+        A root s satisfies Re s <= u(Re s) with u(alpha) = min(R(alpha), the largest real
+        part of the Bauer-Fike discs reaching Re s >= alpha), a non-increasing function, so
+        Re s <= alpha* = sup {alpha : alpha <= u(alpha)} (bisection).
+        """
+        r = self.r
+        u = lambda a: self._bounds(a)[1]
+        hi = max(self.bound(0.0), 0.0) + 1.0
+        if not math.isfinite(hi):
+            return math.inf
+        lo = -1.0 / r
+        while lo > u(lo):  # every root lies left of lo: go further left
+            if lo < -700.0 / r:
+                return lo
+            lo *= 2.0
+        for _ in range(200):  # bisection in asinh: the bracket may span 600 decades
+            try:
+                mid = math.sinh(0.5 * (math.asinh(lo) + math.asinh(hi)))
+            except OverflowError:  # pragma: no cover - a bracket at the float64 maximum
+                break
+            if not lo < mid < hi:
+                break
+            if mid <= u(mid):
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-6 * (1.0 + abs(lo)):  # ample: it only steers the work
+                break
+        return hi
+
+    # -------------------------------------------------------------- collocation
+    def collocation_eigenvalues(self, N: int) -> np.ndarray:
+        """The eigenvalues of the collocation matrix with N intervals (cached per system,
+        r and N: spectral_abscissa, then l2_gain at the same delay pay once)."""
+        return lru_get(self._colloc_ev, (self.r, N), lambda: self._collocation_eigenvalues(N),
+                        size=4)
+
+    def _collocation_eigenvalues(self, N: int) -> np.ndarray:
+        n, r = self.n, self.r
+        A = derivative_rows(N, r, n).copy()
+        if n == 1:
+            if self.has_kernel:
+                W = collocation_data(self.basis, r, N)["W"]  # (N+1, rho)
+                A[0] = W @ self.a3  # int A3~(tau) l_k(tau) dtau
+            A[0, 0] += self.a1
+            A[0, N] += self.a2
+        else:
+            row0 = A[:n]
+            if self.has_kernel:
+                W = collocation_data(self.basis, r, N)["W"]
+                # block k of row 0: sum_i W[k, i] A3_i
+                row0[:] = np.tensordot(W, self.A3b, axes=(1, 0)).transpose(1, 0, 2).reshape(
+                    n, (N + 1) * n)
+            row0[:, :n] += self.A1
+            row0[:, N * n:] += self.A2
+        if not np.all(np.isfinite(A)):
+            raise NumericalTrouble(
+                f"the collocation matrix of order {A.shape[0]} has entries beyond the float64 "
+                f"range (ill-scaled data)")
+        try:
+            with np.errstate(all="ignore"):
+                ev = np.linalg.eigvals(A)
+        except (np.linalg.LinAlgError, ValueError):
+            raise NumericalTrouble(
+                f"the eigenvalues of the collocation matrix (order {A.shape[0]}) did not "
+                f"converge in LAPACK (ill-scaled data?)") from None
+        ev = ev if ev.dtype == complex else ev.astype(complex)
+        ev = ev[np.isfinite(ev)]
+        ev.setflags(write=False)
+        return ev
+
+
+def check_system(system):
+    if not isinstance(system, DelaySystem):
+        raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")

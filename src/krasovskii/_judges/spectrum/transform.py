@@ -1,0 +1,148 @@
+"""The kernel transform J(s) = int_{-r}^0 e^{s tau} m(tau) dtau, its derivative and m(tau).
+
+One :class:`_KernelTransform` per (basis, r), cached on the basis (:func:`kernel_transform`):
+closed forms through the eigen-decomposition of M when that is safe; otherwise (defective
+M: polynomial and quasi-polynomial bases) composite Gauss-Legendre quadrature where
+|s| r is moderate -- the block-exponential closed form cancels there (a relative error
+1e-6 near s = 0 for the basis 1..tau^4 at r = 200) -- and the closed form beyond
+(:func:`~krasovskii._model.windows.laplace_window`; the rule, chosen by an a-priori error
+bound, is cached per (basis, r)).  Used by the characteristic matrix, the collocation
+quadrature and the transfer function of :mod:`krasovskii._judges.frequency`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..._model.basis import KernelBasis
+from ..._model.windows import laplace_nodes, laplace_window
+from .caches import basis_cache, gauss, lru_get, round_up
+
+
+class _KernelTransform:
+    """m(tau), J(s) = int_{-r}^0 e^{s tau} m dtau and dJ/ds for one (basis, r), in closed form.
+
+    When M is diagonalisable with well-conditioned eigenvectors (every basis of sines,
+    cosines and exponentials), M = V diag(mu) V^{-1} and
+
+        J(s) = V diag(phi(s + mu)) V^{-1} m(0),   phi(z) = (1 - e^{-z r}) / z = r E(-z r),
+
+    E(w) = expm1(w) / w, with Taylor polynomials where |w| is tiny, so that s = -mu (where
+    s I + M is singular) is handled exactly.  This is about 100 times faster than
+    :meth:`KernelBasis.laplace` (one block exponential per s) and agrees with it to
+    rounding; the agreement is checked once per basis, and the basis' own methods are used
+    when the check fails or M is defective (polynomial bases).
+    """
+
+    def __init__(self, basis: KernelBasis, r: float):
+        basis.check_window(r)  # the limit kernel_growth (krasovskii._limits), before any work
+        self.basis = basis
+        self.r = r
+        self.rho = basis.rho
+        info = lru_get(basis_cache(basis), "eigen", lambda: _basis_eigen(basis))
+        self.mu_max = info["mu_max"]
+        self.fast = info["fast"]
+        if self.fast:
+            self.mu = info["mu"]
+            self.Vc = info["Vc"]
+            self.VcT = np.ascontiguousarray(self.Vc.T)
+        self._norm_grid = None
+        self._nodes = None
+
+    # -------------------------------------------------------------- m(tau)
+    def m(self, tau: np.ndarray) -> np.ndarray:
+        """m at every tau at once: (len(tau), rho)."""
+        tau = np.asarray(tau, dtype=float)
+        if self.fast:
+            return _fast_m(self.mu, self.Vc, tau)
+        return np.asarray(self.basis(tau), dtype=float).reshape(tau.shape + (self.rho,))
+
+    def norm_grid(self):
+        """A fine Gauss-Legendre grid on [-r, 0] with m at its nodes (root bounds)."""
+        if self._norm_grid is None:
+            Q = round_up(64 + int(math.ceil(2.0 * self.r * self.mu_max)))
+            xg, wg = gauss(Q, f"kernel norm quadrature at r = {self.r:g}")
+            tau = 0.5 * self.r * (xg - 1.0)
+            self._norm_grid = (tau, 0.5 * self.r * wg, self.m(tau))
+        return self._norm_grid
+
+    # -------------------------------------------------------------- J(s)
+    def J(self, s, derivative: bool = False):
+        """J(s) (and dJ/ds): (..., rho) complex arrays, vectorised over s."""
+        s = np.asarray(s, dtype=complex)
+        if self.fast:
+            return _fast_J(self.mu, self.VcT, self.r, s, derivative)
+        if self._nodes is None:
+            b = self.basis
+            self._nodes = (laplace_nodes(b.M, b.m0, self.r, evaluator=b.evaluator),)
+        return laplace_window(self.basis.M, self.basis.m0, s, self.r, derivative=derivative,
+                              nodes=self._nodes[0])
+
+
+def _fast_m(mu, Vc, tau):
+    return (np.exp(np.multiply.outer(tau, mu)) @ Vc.T).real
+
+
+_TINY_W = 1e-3
+
+
+def _fast_J(mu, VcT, r, s, derivative):
+    """J(s) = V diag(r E(-(s + mu) r)) V^{-1} m0 and dJ/ds = -r^2 V diag(E'(..)) V^{-1} m0."""
+    w = np.add.outer(s, mu) * (-r)  # (..., rho)
+    aw = np.abs(w)
+    with np.errstate(all="ignore"):
+        e = np.exp(w)
+        E = np.expm1(w) / w
+        tiny = aw < _TINY_W
+        if tiny.any():
+            wt = w[tiny]
+            # E(w) = sum w^k/(k+1)!  (error < |w|^5 / 720)
+            E[tiny] = 1.0 + wt * (0.5 + wt * (1.0 / 6 + wt * (1.0 / 24 + wt / 120)))
+        J = (r * E) @ VcT
+        if not derivative:
+            return J
+        # E'(w) = (e^w - E(w)) / w = sum (k+1) w^k / (k+2)!
+        dE = (e - E) / w
+        if tiny.any():
+            dE[tiny] = 0.5 + wt * (1.0 / 3 + wt * (0.125 + wt * (1.0 / 30 + wt / 144)))
+    return J, (-r * r * dE) @ VcT
+
+
+def _basis_eigen(basis: KernelBasis) -> dict:
+    """Eigen-decomposition of M for the fast transforms, checked once against the basis."""
+    M = basis.M
+    mu_all = np.linalg.eigvals(M)
+    info = {"fast": False, "mu_max": float(np.max(np.abs(mu_all))) if M.size else 0.0}
+    try:
+        mu, V = np.linalg.eig(M)
+        cond = np.linalg.cond(V)
+    except np.linalg.LinAlgError:  # pragma: no cover
+        return info
+    if not (np.isfinite(cond) and cond < 1e4):
+        return info
+    mu = mu.astype(complex)
+    V = V.astype(complex)
+    c = np.linalg.solve(V, basis.m0.astype(complex))
+    Vc = V * c[None, :]
+    # one check against the block-exponential formulas of the basis (r = 1 and r = 0.1)
+    try:
+        for r in (1.0, 0.1):
+            s = np.concatenate([[0.0, 1.0 / r, 1j / r, (-2.0 + 3.0j) / r], -mu, -mu + 0.3 / r])
+            J_ref, dJ_ref = basis.laplace(s, r, derivative=True)
+            J, dJ = _fast_J(mu, np.ascontiguousarray(Vc.T), r, s, True)
+            tau = np.array([0.0, -0.37 * r, -r])
+            m_ref = basis(tau)
+            m = _fast_m(mu, Vc, tau)
+            for a, b in ((J, J_ref), (dJ, dJ_ref), (m, m_ref)):
+                if not np.all(np.abs(a - b) <= 1e-11 * (1.0 + np.max(np.abs(b)))):
+                    return info
+    except Exception:  # pragma: no cover - any failure selects the safe path
+        return info
+    info.update(fast=True, mu=mu, Vc=Vc)
+    return info
+
+
+def kernel_transform(basis: KernelBasis, r: float) -> _KernelTransform:
+    return lru_get(basis_cache(basis), ("transform", r), lambda: _KernelTransform(basis, r))

@@ -1,0 +1,342 @@
+"""The ``direct`` engine (default with Clarabel).
+
+The builders are evaluated once per solve on the stacked unit vectors of the decision
+variables (:data:`~krasovskii._lmi.blocks.BATCH`), which yields the conic data
+A x + s = b, s in K directly; Clarabel is called without a modelling layer.  The variable
+layout, index maps and cones are compiled once.  The coefficient tensors of every block
+are kept for the certificate check (:meth:`DirectClarabel.affine_checks`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sps
+
+from ..._errors import ValidationError
+from ..blocks import BATCH
+from ..program import Block, LMIProgram
+from .cache import same_data
+from .certificate import block_check
+from .solution import Solution, SolverStatus
+
+
+def _svec_indices(k):
+    iu, ju = [], []
+    for j in range(k):
+        for i in range(j + 1):
+            iu.append(i)
+            ju.append(j)
+    iu, ju = np.array(iu), np.array(ju)
+    scale = np.where(iu == ju, 1.0, np.sqrt(2.0))
+    return iu, ju, scale
+
+
+def _coefficient_scale(B0, Bk, bound: float = 1.0) -> float:
+    """The scale of the entries of B(x) = B0 + sum_k x_k B_k for variables of size
+    ``bound``: max(max|B0|, bound max|B_k|)."""
+    s0 = float(np.abs(B0).max()) if B0.size else 0.0
+    sk = float(np.abs(Bk).max()) if Bk.size else 0.0
+    return max(s0, bound * sk)
+
+
+def data_scale(program, coeffs) -> float:
+    """The data scale of a program from its blocks' coefficients ``(blk, B0, Bk)``: the
+    largest :func:`_coefficient_scale` of a strict block, with the variables bounded by
+    the normalisation bound of a margin program (1 otherwise)."""
+    bound = float(program.normalization_bound) if program.objective == "margin" else 1.0
+    return max((_coefficient_scale(B0, Bk, bound) for blk, B0, Bk in coeffs if blk.strict),
+               default=0.0)
+
+
+class DirectClarabel:
+    engine = "direct"
+    #: conic rows up to which the settings of small programs are used (see _solve_small)
+    SMALL_MAX_ROWS = 400
+
+    def __init__(self, program: LMIProgram, *, tabulate: bool = True):
+        self.program = program
+        self.tabulate = bool(tabulate)
+        self.offsets = {}
+        off = 0
+        for v in program.variables:
+            self.offsets[v.name] = off
+            off += v.size
+        self.nvar = off
+        self.margin_index = off if program.objective == "margin" else None
+        self.nx = off + (1 if self.margin_index is not None else 0)
+        self._units = None  # built at the first solve, after the size check of Solver
+        self._svec = {}
+        self._objective = None
+        self.last_coeffs = ()
+        self._static = {}
+        self._tables = {}
+
+    @property
+    def units(self):
+        """The stacked unit vectors of the decision variables, per variable:
+        (N + 1, rows, cols) with slice 0 all zeros (the constant term)."""
+        if self._units is None:
+            N = self.nvar
+            units = {}
+            for v in self.program.variables:
+                arr = np.zeros((N + 1,) + tuple(v.shape))
+                base = self.offsets[v.name]
+                for k, (i, j) in enumerate(v.coordinates()):
+                    arr[1 + base + k, i, j] = 1.0
+                    if v.symmetric:
+                        arr[1 + base + k, j, i] = 1.0
+                units[v.name] = arr
+            self._units = units
+        return self._units
+
+    def reset(self):
+        """Forget the data-dependent state (after a crash it is not trusted)."""
+        self._tables = {}
+        self._objective = None
+
+    #: largest table (entries) kept for the bilinear evaluation of a block
+    TABLE_MAX_ENTRIES = 2_000_000
+    #: largest (parameters + 1) x (decision variables)^2: making a table costs one builder
+    #: evaluation per parameter, which pays back only over many solves (n = 8, rho = 3: 1729
+    #: parameters, 4.8 s to tabulate the trace normalisation against 14 ms a direct
+    #: evaluation, while Clarabel takes 1.5 s); a size rule, not a timing, so that every run
+    #: and every thread takes the same arithmetic path
+    TABLE_MAX_WORK = 50_000_000
+
+    def _bilinear_coeffs(self, i, blk, dd, data):
+        """Coefficients of a data-dependent block by contraction of a table.
+
+        The blocks are bilinear in (per-solve parameters, decision variables): the
+        parameters only multiply variables or constants (as in cvxpy's DPP).  So B(x; p)
+        is tabulated once at the unit vectors of p and contracted per solve, instead of
+        re-running the builder.  The table is made at the first solve of an engine built
+        with ``tabulate=True`` (programs solved many times: sweeps, tuning), checked against
+        a direct evaluation, and rebuilt when the other data change; None when not
+        applicable (``tabulate=False``, not bilinear, too large).
+        """
+        pkeys = tuple(k for k in self.program.parameters if k in data)
+        fixed = {k: v for k, v in data.items() if k not in pkeys}
+        state = self._tables.get(i)
+        if isinstance(state, str):  # "direct": not bilinear or too large to tabulate
+            return None
+        pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
+        pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
+        layout = tuple((k, v.shape) for k, v in zip(pkeys, pvals))
+        if state is not None and state[2] == layout and same_data(state[0], fixed):
+            B = state[1][0] + np.tensordot(pvec, state[1][1:], axes=1)
+            return B[0], B[1:] - B[0]
+        B = np.asarray(blk.builder(self.units, dd, BATCH), dtype=float)
+        if not self.tabulate:
+            # one-off programs: evaluate directly, always (no table to pay for)
+            self._tables[i] = "direct"
+            return B[0], B[1:] - B[0]
+        if (B.ndim != 3 or B.size * (pvec.size + 1) > self.TABLE_MAX_ENTRIES
+                or (pvec.size + 1) * self.nvar ** 2 > self.TABLE_MAX_WORK):
+            self._tables[i] = "direct"
+            return B[0], B[1:] - B[0]
+        zero = {k: np.zeros_like(v) if v.ndim else 0.0 for k, v in zip(pkeys, pvals)}
+        table = np.empty((pvec.size + 1,) + B.shape)
+        table[0] = np.asarray(blk.builder(self.units, {**dd, **zero}, BATCH), dtype=float)
+        j = 0
+        for k, v in zip(pkeys, pvals):
+            for idx in range(v.size):
+                unit = np.zeros(v.size)
+                unit[idx] = 1.0
+                dj = {**dd, **zero, k: unit.reshape(v.shape) if v.ndim else 1.0}
+                table[1 + j] = np.asarray(blk.builder(self.units, dj, BATCH), dtype=float) - table[0]
+                j += 1
+        # bilinear?  Checked at fixed pseudo-random parameters (seeded), not at the data
+        # of this solve, so that the decision, like the table, never depends on which data
+        # came first (or in which thread): every solve of a compiled program then takes the
+        # same arithmetic path and its answer depends on its data only
+        rng = np.random.default_rng(20240611)
+        probe = [rng.uniform(0.5, 1.5, v.shape) if v.ndim else float(rng.uniform(0.5, 1.5))
+                 for v in pvals]
+        pprobe = np.concatenate([np.ravel(v) for v in probe]) if probe else np.zeros(0)
+        Bp = np.asarray(blk.builder(self.units, {**dd, **dict(zip(pkeys, probe))}, BATCH),
+                        dtype=float)
+        approx = table[0] + np.tensordot(pprobe, table[1:], axes=1)
+        scale = max(1.0, float(np.abs(Bp).max()))
+        if Bp.shape == approx.shape and np.allclose(approx, Bp, rtol=0, atol=1e-12 * scale):
+            self._tables[i] = (fixed, table, layout)
+            B = table[0] + np.tensordot(pvec, table[1:], axes=1)  # the contraction, also now
+            return B[0], B[1:] - B[0]
+        self._tables[i] = "direct"  # not bilinear: evaluate directly from now on
+        return B[0], B[1:] - B[0]
+
+    def _coeffs(self, fn, dd):
+        B = np.asarray(fn(self.units, dd, BATCH), dtype=float)
+        if B.ndim == 2 or (B.ndim == 1 and B.shape[0] != self.nvar + 1):
+            B = np.broadcast_to(B, (self.nvar + 1,) + B.shape)
+        return B[0], B[1:] - B[0]
+
+    def build(self, data, strict_margin):
+        """Conic data (q, A, b, cones) of the program for ``data``; keeps the coefficient
+        tensors of every block for the certificate check."""
+        import clarabel
+        prog = self.program
+        dd = {**prog.constant_data, **data}
+        rows_A, rows_b, cones, coeffs = [], [], [], []
+        for i, blk in enumerate(prog.blocks):
+            key = (i, strict_margin)
+            if blk.static and key in self._static:
+                B0, Bk, Afull, b = self._static[key]
+            else:
+                got = None if blk.static else self._bilinear_coeffs(i, blk, dd, data)
+                B0, Bk = got if got is not None else self._coeffs(blk.builder, dd)
+                k = B0.shape[0]
+                if k not in self._svec:
+                    self._svec[k] = _svec_indices(k)
+                iu, ju, sc = self._svec[k]
+                sgn = float(blk.sign)
+                b = sgn * 0.5 * (B0[iu, ju] + B0[ju, iu]) * sc
+                Afull = np.zeros((iu.size, self.nx))
+                Afull[:, :self.nvar] = (-sgn * 0.5 * sc[:, None]) * (Bk[:, iu, ju] + Bk[:, ju, iu]).T
+                if blk.strict:
+                    eye = (iu == ju).astype(float)
+                    if self.margin_index is not None:
+                        Afull[:, self.margin_index] = eye
+                    else:
+                        b = b - strict_margin * eye
+                if blk.static:
+                    self._static[key] = (B0, Bk, Afull, b)
+            k = B0.shape[0]
+            coeffs.append((blk, B0, Bk))
+            rows_A.append(Afull)
+            rows_b.append(b)
+            cones.append(clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1))
+        self.last_coeffs = coeffs
+        self.last_scale = data_scale(prog, coeffs)
+        # recomputed for every solve (through its table: cheap), even when the program
+        # says it does not depend on the data: the trace normalisation contains F (x) S,
+        # and F = I only up to rounding, which differs from r to r
+        q, extra_row, extra_b = self._objective_rows(dd, data)
+        if extra_row is not None:
+            rows_A.append(extra_row)
+            rows_b.append(extra_b)
+            cones.append(clarabel.NonnegativeConeT(1))
+        A = np.vstack(rows_A)  # dense: the LMIs here are dense blocks
+        b = np.concatenate(rows_b)
+        return q, A, b, cones
+
+    def _objective_rows(self, dd, data):
+        prog = self.program
+        if self._objective is None:
+            fn = prog.normalization if self.margin_index is not None else prog.cost
+            self._objective = Block("objective", lambda v, d, xp: np.reshape(fn(v, d, xp),
+                                                                             (-1, 1, 1)))
+        got = self._bilinear_coeffs("objective", self._objective, dd, data)
+        if got is None or got[1].shape[0] != self.nvar:
+            got = self._coeffs(self._objective.builder, dd)
+        c0, ck = got
+        q = np.zeros(self.nx)
+        if self.margin_index is not None:
+            row = np.zeros((1, self.nx))
+            row[0, :self.nvar] = ck[:, 0, 0]
+            q[self.margin_index] = -1.0
+            return q, row, np.array([prog.normalization_bound - c0[0, 0]])
+        q[:self.nvar] = ck[:, 0, 0]
+        return q, None, None
+
+    def affine_checks(self, x, *, rel_tol: float = 1e-10) -> tuple:
+        """The certificate check: every block rebuilt in float64 from the solver's variables
+        as B(x) = B0 + sum_k x_k B_k (the exact affine map the block defines), symmetrised,
+        its eigenvalues checked with a margin (see :func:`check_certificate`)."""
+        out = []
+        xv = np.asarray(x[:self.nvar], dtype=float)
+        for blk, B0, Bk in self.last_coeffs:
+            k = B0.shape[0]
+            B = B0 + (xv @ Bk.reshape(self.nvar, k * k)).reshape(k, k)
+            out.append(block_check(blk, B, rel_tol))
+        return tuple(out)
+
+    def solve(self, data, *, strict_margin, options):
+        import clarabel
+        t0 = time.perf_counter()
+        q, A, b, cones = self.build(data, strict_margin)
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for key, val in (options or {}).items():
+            if not hasattr(settings, key):
+                raise ValidationError(f"solver option {key!r}: not a Clarabel setting")
+            setattr(settings, key, val)
+        # Small programs solved many times (sweeps): presolve, zero-dropping and chordal
+        # decomposition off (see _solve_small).  Large programs keep Clarabel's
+        # defaults: chordal decomposition of the sparse LMI blocks (Lemma 6) is worth far
+        # more there (measured 0.2 s against 6 s for Theorem 2's robust slack program).
+        try:
+            if A.shape[0] <= self.SMALL_MAX_ROWS:
+                sol = self._solve_small(q, A, b, cones, settings,
+                                        threads_given="max_threads" in (options or {}))
+            else:
+                P = sps.csc_matrix((self.nx, self.nx))
+                sol = clarabel.DefaultSolver(P, q, sps.csc_matrix(A), b, cones, settings).solve()
+        except BaseException:
+            # a crash, not an answer (Solver.solve turns it into a status; a pyo3
+            # PanicException is a BaseException): the tables are not trusted
+            self.reset()
+            raise
+        wall = time.perf_counter() - t0
+        st = str(sol.status)
+        status = {"Solved": SolverStatus.SOLVED, "AlmostSolved": SolverStatus.INACCURATE,
+                  "PrimalInfeasible": SolverStatus.INFEASIBLE,
+                  "AlmostPrimalInfeasible": SolverStatus.INFEASIBLE,
+                  "DualInfeasible": SolverStatus.UNBOUNDED,
+                  "AlmostDualInfeasible": SolverStatus.UNBOUNDED}.get(st, SolverStatus.ERROR)
+        x = np.asarray(sol.x, dtype=float)
+        self.last_x = x
+        values = self.unpack(x)
+        t = float(x[self.margin_index]) if self.margin_index is not None else strict_margin
+        obj = -t if self.margin_index is not None else float(sol.obj_val)
+        return Solution(status=status, values=values, objective=obj, margin=t,
+                        solver="CLARABEL", engine=self.engine,
+                        solve_time_s=float(sol.solve_time), wall_time_s=wall,
+                        message=f"Clarabel: {st}", data_scale=self.last_scale,
+                        solver_status=st, iterations=getattr(sol, "iterations", None))
+
+    def _solve_small(self, q, A, b, cones, settings, threads_given=False):
+        """A fresh Clarabel solver with the settings of small programs (no presolve, no
+        zero-dropping, no chordal decomposition) on the exact sparsity pattern of ``A``.
+
+        Deliberately not Clarabel's data update of a persistent solver: that keeps the
+        equilibration of the first data it saw, so its answers depend on the order of the
+        solves (measured: up to 1e-2 in x, 5e-10 in t* on Example 4.1) and a sweep on a
+        thread pool would not give the serial answer.  A fresh solver costs ~0.3-0.6 ms
+        more per solve there (2.5-2.8 against 2.1-2.6 ms, all included)."""
+        import clarabel
+        mask = A != 0
+        cols, rows = np.nonzero(mask.T)
+        indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
+        Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
+        settings.presolve_enable = False
+        settings.input_sparse_dropzeros = False
+        if hasattr(settings, "chordal_decomposition_enable"):
+            settings.chordal_decomposition_enable = False
+        if hasattr(settings, "max_threads") and not threads_given:
+            # one thread: Clarabel's automatic threading costs more than it gives on these
+            # small programs (degree-4 classic benchmark: 17.2 -> 13.1 ms a solve on 2
+            # cores, benchmarks/hierarchy.py), and Dask's thread workers need no more
+            settings.max_threads = 1
+        P = sps.csc_matrix((self.nx, self.nx))
+        return clarabel.DefaultSolver(P, q, Acsc, b, cones, settings).solve()
+
+    def unpack(self, x):
+        if not hasattr(self, "_unpack_maps"):
+            maps = []
+            for v in self.program.variables:
+                base = self.offsets[v.name]
+                coords = v.coordinates()
+                ii = np.array([c[0] for c in coords], dtype=int)
+                jj = np.array([c[1] for c in coords], dtype=int)
+                maps.append((v, base + np.arange(len(coords)), ii, jj))
+            self._unpack_maps = maps
+        values = {}
+        for v, idx, ii, jj in self._unpack_maps:
+            X = np.zeros(v.shape)
+            X[ii, jj] = x[idx]
+            if v.symmetric:
+                X[jj, ii] = x[idx]
+            values[v.name] = X
+        return values

@@ -1,0 +1,441 @@
+"""Result types: one frozen dataclass per kind of answer, each with ``to_dict()``.
+
+The LMI results carry their solver facts in one :class:`~krasovskii._lmi.solve.stats.
+SolverStats` (``stats``, JSON "solver_stats", built from the flat fields so they never
+disagree) and the library's hints in ``hints`` (JSON "hint"); the CLI only renders them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Optional
+
+import numpy as np
+
+from .._lmi.solve.stats import SolverStats
+from .._status import Status, raise_unless
+
+__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
+
+
+class Verdict(str, Enum):
+    """The answer to "do the LMIs hold?"."""
+
+    FEASIBLE = "feasible"
+    INFEASIBLE = "infeasible"
+    INCONCLUSIVE = "inconclusive"
+
+    @property
+    def status(self) -> Status:
+        """The :class:`~krasovskii._status.Status` of this verdict (a vocabulary, not a
+        result: FEASIBLE -> CERTIFIED, INFEASIBLE -> INFEASIBLE, INCONCLUSIVE -> UNKNOWN)."""
+        return {Verdict.FEASIBLE: Status.CERTIFIED, Verdict.INFEASIBLE: Status.INFEASIBLE,
+                Verdict.INCONCLUSIVE: Status.UNKNOWN}[self]
+
+
+def _lmi_status(verdict, certified, proof) -> Status:
+    """PROVED / UNSTABLE from a proof when it settled; else the LMI verdict (FEASIBLE
+    without a float64 certificate: UNKNOWN)."""
+    if proof is not None:
+        if getattr(proof, "status", None) in (Status.PROVED, Status.UNSTABLE):
+            return proof.status
+    if verdict == Verdict.FEASIBLE and not certified:
+        return Status.UNKNOWN
+    return verdict.status
+
+
+def _lmi_why(message, proof) -> str:
+    """The result's message, and the proof's when the proof did not prove it."""
+    if proof is None or proof.status == Status.PROVED or not proof.message:
+        return message
+    return f"{message}; proof: {proof.message}" if message else f"proof: {proof.message}"
+
+
+def _with_status(d: dict, result) -> dict:
+    """``d`` with "status" and "why" last (they win over a proof's merged keys)."""
+    d["status"] = result.status.value
+    d["why"] = result.why
+    return d
+
+
+def _with_hints(d: dict, result) -> dict:
+    """``d`` with "solver_stats", and "hint" (the result's :attr:`hints`, "; "-joined)
+    when it has any ("hint" is left out when there is none)."""
+    d["solver_stats"] = result.stats.to_dict()
+    if result.hints:
+        d["hint"] = "; ".join(result.hints)
+    return d
+
+
+def _ro(a):
+    a = np.array(a, dtype=float, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class AnalysisResult:
+    """Stability analysis by (49) + (52) at one delay.
+
+    Attributes
+    ----------
+    verdict : Verdict
+    feasible : bool
+        True only when the margin t* exceeds ``margin_tol`` *and* the certificate checks.
+    certified : bool
+        Every block rebuilt in float64 from the solver's variables holds with margin.
+    margin : float
+        t*: the largest t with every block >= t I under the normalisation.
+    """
+
+    verdict: Verdict
+    feasible: bool
+    certified: bool
+    margin: float
+    margin_tol: float
+    r: float
+    decision_variables: int
+    solver: str
+    engine: str
+    solve_time_s: float
+    wall_time_s: float
+    checks: tuple = ()
+    variables: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    equations: str = "(49), (52)"
+    spectral_abscissa: Optional[float] = None
+    #: the Legendre degree of the functional used (0: the paper's (20))
+    degree: int = 0
+    #: the degrees tried (``degree="auto"``: 0, 1, ... up to the one used or the cap)
+    degrees_tried: tuple = ()
+    #: the ball-arithmetic verdict (:class:`~krasovskii._proofs.StabilityProof`) when asked
+    proof: Optional[object] = None
+    #: the solver's own status word and iteration count (see :attr:`stats`)
+    solver_status: str = ""
+    iterations: Optional[int] = None
+    #: what the library suggests about this answer (:mod:`~krasovskii._tasks.hints`), e.g.
+    #: that the LMI test is sufficient only where the roots say stable; JSON key "hint"
+    hints: tuple = ()
+
+    @property
+    def stats(self) -> SolverStats:
+        """The solver facts of this answer in one object (from the flat fields)."""
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations,
+                           int(self.decision_variables), float(self.margin_tol))
+
+    @property
+    def status(self) -> Status:
+        """PROVED (the proof), CERTIFIED (feasible: margin above tolerance and the float64
+        certificate checks), UNSTABLE (proved unstable), INFEASIBLE or UNKNOWN."""
+        return _lmi_status(self.verdict, self.feasible, self.proof)
+
+    @property
+    def why(self) -> str:
+        """The message (and the proof's, when the proof did not prove stability)."""
+        return _lmi_why(self.message, self.proof)
+
+    def to_dict(self) -> dict:
+        return _with_status(_with_hints(self._dict(), self), self)
+
+    def _dict(self) -> dict:
+        return {**_proof_keys(self.proof), "degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+            "feasible": bool(self.feasible),
+            "certified": bool(self.certified),
+            "margin": float(self.margin),
+            "decision_variables": int(self.decision_variables),
+            "solver": self.solver,
+            "solve_time_s": float(self.solve_time_s),
+            "verdict": self.verdict.value,
+            "delay": float(self.r),
+            "engine": self.engine,
+            "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
+            "equations": self.equations,
+            "message": self.message,
+            "spectral_abscissa": self.spectral_abscissa,
+        }
+
+    def raise_for_status(self):
+        """Return self when the status is PROVED or CERTIFIED, else raise
+        :class:`~krasovskii._errors.ResultError` (a KrasovskiiError) carrying self."""
+        from .._errors import ResultError
+        if self.status not in (Status.PROVED, Status.CERTIFIED):
+            raise ResultError(f"LMIs {self.equations} not certified at r={self.r:g}: "
+                              f"{self.status.value} ({self.why})", self)
+        return self
+
+    def __str__(self):
+        rows = [("verdict", self.verdict.value), ("delay r", f"{self.r:g}"),
+                ("margin t*", f"{self.margin:.3e} (tol {self.margin_tol:.0e})"),
+                ("certified", str(self.certified)),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
+                ("decision variables", str(self.decision_variables)),
+                ("solver", f"{self.solver} ({self.engine})"),
+                ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.spectral_abscissa is not None:
+            rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
+        rows += _check_rows(self.checks)
+        rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
+        return format_table(f"Stability LMIs {self.equations}", rows)
+
+
+@dataclass(frozen=True, eq=False)
+class DissipativityResult:
+    """Dissipativity analysis by (33) + (49) for a given system (open or closed loop)."""
+
+    verdict: Verdict
+    gamma: Optional[float]
+    certified: bool
+    r: float
+    decision_variables: int
+    solver: str
+    engine: str
+    solve_time_s: float
+    wall_time_s: float
+    supply: str
+    checks: tuple = ()
+    variables: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    equations: str = "(33), (49)"
+    spectral_abscissa: Optional[float] = None
+    l2_gain: Optional[float] = None
+    #: the Legendre degree of the functional used (0: the paper's (20)), the degrees
+    #: tried (``degree="auto"``) and one record per degree tried
+    degree: int = 0
+    degrees_tried: tuple = ()
+    degree_history: tuple = ()
+    #: no certified L2 gain can be below it: sigma_max(D2), or for robust analysis the
+    #: worst admissible feedthrough as omega -> infinity (None for other supplies)
+    gamma_floor: Optional[float] = None
+    #: the ball-arithmetic re-check (:class:`~krasovskii._proofs.GainProof`) when asked
+    proof: Optional[object] = None
+    #: the solver's own status word and iteration count (see :attr:`stats`)
+    solver_status: str = ""
+    iterations: Optional[int] = None
+    #: what the library suggests about this answer (JSON key "hint", when any)
+    hints: tuple = ()
+
+    @property
+    def stats(self) -> SolverStats:
+        """The solver facts of this answer in one object (from the flat fields; no margin
+        threshold: gamma is a bound, not a margin test)."""
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations,
+                           int(self.decision_variables))
+
+    @property
+    def feasible(self) -> bool:
+        return self.verdict == Verdict.FEASIBLE
+
+    @property
+    def status(self) -> Status:
+        """PROVED (the gain proof), CERTIFIED (feasible and the float64 certificate
+        checks), INFEASIBLE or UNKNOWN."""
+        return _lmi_status(self.verdict, self.certified, self.proof)
+
+    @property
+    def why(self) -> str:
+        """The message (and the proof's, when the proof did not prove the bound)."""
+        return _lmi_why(self.message, self.proof)
+
+    def raise_for_status(self):
+        """Return self when the status is PROVED or CERTIFIED, else raise
+        :class:`~krasovskii._errors.ResultError` carrying self."""
+        return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
+
+    def to_dict(self) -> dict:
+        return _with_status(_with_hints(self._dict(), self), self)
+
+    def _dict(self) -> dict:
+        return {"degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+                "degree_history": list(self.degree_history),
+                "gamma_floor": self.gamma_floor,
+                "gamma": self.gamma, "certified": bool(self.certified),
+                "decision_variables": int(self.decision_variables),
+                "verdict": self.verdict.value, "feasible": self.feasible,
+                "delay": float(self.r), "supply": self.supply, "solver": self.solver,
+                "solve_time_s": float(self.solve_time_s),
+                "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
+                "equations": self.equations, "message": self.message,
+                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain,
+                **_proof_keys(self.proof)}
+
+    def __str__(self):
+        rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
+                ("gamma", "-" if self.gamma is None else f"{self.gamma:.6g}"),
+                ("certified", str(self.certified)), ("delay r", f"{self.r:g}"),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
+                ("decision variables", str(self.decision_variables)),
+                ("solver", f"{self.solver} ({self.engine})"),
+                ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.spectral_abscissa is not None:
+            rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
+        if self.l2_gain is not None:
+            rows.append(("true L2 gain sup sigma(G(iw))", f"{self.l2_gain:.6g}"))
+        if self.gamma_floor is not None:
+            rows.append(("gamma floor (w -> inf)", f"{self.gamma_floor:.6g}"))
+        rows += _check_rows(self.checks)
+        rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
+        return format_table(f"Dissipativity LMIs {self.equations}", rows)
+
+
+def _proof_keys(proof) -> dict:
+    """The JSON keys of a proof (``proved``, ``proof``, ...), none when none was asked."""
+    return {} if proof is None else proof.to_dict()
+
+
+def _proof_rows(proof) -> list:
+    return [] if proof is None else proof.rows()
+
+
+def _degree_text(degree, tried) -> str:
+    """"2" or "2 (tried 0, 1, 2)" for the degree row of a table."""
+    tried = tuple(tried or ())
+    if len(tried) > 1:
+        return f"{degree} (tried {', '.join(str(d) for d in tried)})"
+    return str(degree)
+
+
+def _check_rows(checks):
+    """Table rows of the float64 certificate checks (min eigenvalue of sign * block)."""
+    return [(f"  block {c.name} {c.equation}", f"min eig {c.min_eigenvalue:+.3e}") for c in checks]
+
+
+def format_table(title, rows) -> str:
+    """A two-column plain-text table."""
+    w = max((len(str(a)) for a, _ in rows), default=0)
+    lines = [title, "-" * max(len(title), 20)]
+    lines += [f"{str(a).ljust(w)}  {b}" for a, b in rows]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True, eq=False)
+class SynthesisResult:
+    """A state-feedback design u = K x (Theorem 1 or 2) and its checks.
+
+    Attributes
+    ----------
+    verdict : Verdict
+        FEASIBLE when the design LMIs were solved and certified.
+    K : ndarray or None
+    gamma : float or None
+        The smallest certified bound for the returned K: min(gamma_design, gamma_analysis).
+    gamma_design : float or None
+        The bound of the design LMIs (21)+(22) or (21)+(62) that produced K (None when K
+        came from a redesign whose own certificate failed but whose re-analysis holds).
+    gamma_analysis : float or None
+        The bound of the slack-free re-analysis (33)+(49) (or (67) when robust) of K.
+    certified : bool
+        The design certificate holds (after a fallback, :attr:`attempts`: the re-analysis
+        certificate of K), the closed loop's spectral abscissa is negative, and (for an
+        L2 gain) gamma is not below the closed loop's true L2 gain.
+    attempts : tuple of dict
+        The first design's attempts (:mod:`krasovskii._tasks.attempts`): one record each
+        (``attempt``, ``solver``, ``status``, ``certified``, ``gamma``, ``outcome``).
+    """
+
+    verdict: Verdict
+    K: Optional[np.ndarray]
+    gamma: Optional[float]
+    gamma_design: Optional[float]
+    gamma_analysis: Optional[float]
+    certified: bool
+    closed_loop_abscissa: Optional[float]
+    closed_loop_l2_gain: Optional[float]
+    decision_variables: int
+    solve_time_s: float
+    wall_time_s: float
+    r: float
+    supply: str
+    robust: bool
+    solver: str
+    tuning: dict = field(default_factory=dict)
+    checks: tuple = ()
+    message: str = ""
+    equations: str = ""
+    #: the Legendre degree of every LMI of the design (0: the paper's), the degrees tried
+    #: (``degree="auto"``) with one record each, and the floor no gamma can beat
+    degree: int = 0
+    degrees_tried: tuple = ()
+    degree_history: tuple = ()
+    gamma_floor: Optional[float] = None
+    #: the ball-arithmetic proof that gamma bounds the closed loop's L2 gain, when asked
+    proof: Optional[object] = None
+    #: the first design's attempts (:mod:`~krasovskii._tasks.attempts`), one dict each
+    attempts: tuple = ()
+    #: the engine, status word and iteration count of the first design solve ("" / None
+    #: when there was none); ``solve_time_s`` is the design's solves in all
+    engine: str = ""
+    solver_status: str = ""
+    iterations: Optional[int] = None
+    #: what the library suggests about this answer (JSON key "hint", when any)
+    hints: tuple = ()
+
+    @property
+    def stats(self) -> SolverStats:
+        """The solver facts of the design in one object (from the flat fields)."""
+        return SolverStats(self.solver, self.engine, self.solver_status,
+                           float(self.solve_time_s), self.iterations,
+                           int(self.decision_variables))
+
+    @property
+    def status(self) -> Status:
+        """PROVED (the gain proof), CERTIFIED (a design whose checks all hold, see
+        :attr:`certified`), INFEASIBLE or UNKNOWN."""
+        return _lmi_status(self.verdict, self.certified, self.proof)
+
+    @property
+    def why(self) -> str:
+        """The message (and the proof's, when the proof did not prove the bound)."""
+        return _lmi_why(self.message, self.proof)
+
+    def raise_for_status(self):
+        """Return self when the status is PROVED or CERTIFIED, else raise
+        :class:`~krasovskii._errors.ResultError` carrying self."""
+        return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
+
+    def to_dict(self) -> dict:
+        return _with_status(_with_hints(self._dict(), self), self)
+
+    def _dict(self) -> dict:
+        return {**_proof_keys(self.proof), "degree": int(self.degree),
+                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
+                "degree_history": list(self.degree_history),
+                "attempts": [dict(a) for a in self.attempts],
+                "gamma_floor": self.gamma_floor,
+                "K": None if self.K is None else np.asarray(self.K).tolist(),
+                "gamma": self.gamma, "gamma_design": self.gamma_design,
+                "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
+                "closed_loop_abscissa": self.closed_loop_abscissa,
+                "closed_loop_l2_gain": self.closed_loop_l2_gain,
+                "decision_variables": int(self.decision_variables),
+                "solve_time_s": float(self.solve_time_s), "wall_time_s": float(self.wall_time_s),
+                "verdict": self.verdict.value, "delay": self.r, "supply": self.supply,
+                "robust": self.robust, "solver": self.solver, "tuning": self.tuning,
+                "equations": self.equations, "message": self.message}
+
+    def __str__(self):
+        f = lambda x: "-" if x is None else f"{x:.6g}"  # noqa: E731
+        from .._display import format_matrix
+        K = "-" if self.K is None else format_matrix(self.K)
+        rows = [("verdict", self.verdict.value), ("design", self.equations),
+                ("supply rate", self.supply), ("K", K), ("gamma (certified)", f(self.gamma)),
+                ("gamma design", f(self.gamma_design)), ("gamma re-analysis", f(self.gamma_analysis)),
+                ("gamma floor (w -> inf)", f(self.gamma_floor)),
+                ("certified", str(self.certified)),
+                ("degree", _degree_text(self.degree, self.degrees_tried)),
+                ("closed-loop abscissa", f(self.closed_loop_abscissa)),
+                ("closed-loop L2 gain", f(self.closed_loop_l2_gain)),
+                ("decision variables", str(self.decision_variables)),
+                ("solve time", f"{self.solve_time_s * 1e3:.1f} ms"), ("delay r", f"{self.r:g}")]
+        if self.tuning:
+            rows.append(("tuning", ", ".join(f"{k}={v}" for k, v in self.tuning.items()
+                                            if k != "history")))
+        rows.append(("note", self.message))
+        rows += _proof_rows(self.proof)
+        return format_table("State-feedback synthesis", rows)
