@@ -76,7 +76,7 @@ _LAZY = {
     "prove_instability": ("_proofs.verdict", "prove_instability"),
     "prove_interval": ("_proofs.interval", "prove_interval"),
     "prove_windows": ("_proofs.interval", "prove_windows"),
-    "prove_design": ("_tasks.gain_proof", "prove_design"),
+    "prove_design": ("_tasks.design_proof", "prove_design"),
     "exact_system": ("_proofs.exact", "exact_system"),
     "closed_loop_model": ("_proofs.exact", "closed_loop_model"),
     # ---- files: system files, gain files, JSON

@@ -13,7 +13,7 @@ from . import _limits as limits
 from ._errors import DimensionError, ValidationError
 
 __all__ = ["as_matrix", "as_real", "as_positive", "frozen", "check_magnitude", "short_repr",
-           "as_invertible"]
+           "as_invertible", "check_delay"]
 
 
 def short_repr(value, width: int = 60) -> str:
@@ -196,3 +196,11 @@ def as_positive(value, name: str) -> float:
     if v <= 0:
         raise ValidationError(f"{name}: expected a positive number, got {v:g}")
     return v
+
+
+def check_delay(r, field: str = "r") -> float:
+    """A finite delay r > 0 within the documented limit ``delay`` (hard), checked before any
+    work is done: the one check of a delay, used by every judge and task; one-line errors."""
+    r = as_positive(r, field)
+    limits.check("delay", r, field)
+    return r

@@ -5,15 +5,10 @@ from __future__ import annotations
 from numbers import Integral
 
 from .. import _limits as limits
-from .._validate import as_positive
+from .._validate import check_delay
 from .._errors import ValidationError
 
-
-def check_delay(r, field: str = "r") -> float:
-    """A finite r > 0 within the documented limit ``delay`` (one-line errors)."""
-    r = as_positive(r, field)
-    limits.check("delay", r, field)
-    return r
+__all__ = ["check_delay", "check_count", "check_collocation"]
 
 
 def check_count(count, field: str = "count") -> int:

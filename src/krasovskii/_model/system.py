@@ -212,10 +212,9 @@ class DelaySystem:
     to_statespace = _statespace.to_statespace
 
 
-def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=None,
-                        C1=None, C2=None, D1=None, D2=None,
-                        basis: Optional[KernelBasis] = None,
-                        scale_on: Optional[float] = None, include_constant: bool = True):
+def system_from_kernels(*, A3_tau=None, C3_tau=None, basis: Optional[KernelBasis] = None,
+                        scale_on: Optional[float] = None, include_constant: bool = True,
+                        **matrices):
     """A :class:`DelaySystem` from kernels written as expressions.
 
     The distributed terms are given as the kernels themselves, A3~(tau) (n x n) and
@@ -230,8 +229,10 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
         The kernel of the state equation, e.g. ``[["-5*cos(12*tau)"]]`` (eq 69).
     C3_tau : (m, n) nested list of str or number, optional
         The kernel of the output equation.
-    A1, A2, B1, B2, C1, C2, D1, D2 : array_like
-        As in :class:`DelaySystem`.
+    **matrices : array_like
+        The lumped matrices ``A1`` (required), ``A2``, ``B1``, ``B2``, ``C1``, ``C2``,
+        ``D1``, ``D2``, as in :class:`DelaySystem`; any other name is a
+        :class:`~krasovskii.ValidationError` naming it.
     basis : KernelBasis, optional
         Use this basis instead of deriving one; every entry must lie in its span exactly
         (e.g. eq (70) for Example 4.1).  For an approximation use
@@ -264,9 +265,19 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
     A3 (m(tau) (x) I_n), evaluated through m(tau) = expm(M tau) m(0), against the parsed
     expressions on 201 points of [-10, 0] (see its Notes for the tolerance).
     """
-    n = _state_matrix(A1).shape[0]  # the limits on n and on A1, before the derivation
+    allowed = ("A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2")
+    unknown = sorted(set(matrices) - set(allowed))
+    if unknown:
+        hint = " (the distributed terms are given as A3_tau / C3_tau)" if (
+            set(unknown) & {"A3", "C3"}) else ""
+        raise ValidationError(f"{unknown[0]}: not a matrix of system_from_kernels; expected "
+                              f"one of {', '.join(allowed)}{hint}")
+    if "A1" not in matrices:
+        raise ValidationError("A1: required (the state matrix)")
+    n = _state_matrix(matrices["A1"]).shape[0]  # the limits on n and A1, before the derivation
     m_other, m_from = None, None
-    for fname, val in (("C1", C1), ("C2", C2), ("D1", D1), ("D2", D2)):
+    for fname in ("C1", "C2", "D1", "D2"):
+        val = matrices.get(fname)
         if val is not None:
             m_other, m_from = as_matrix(val, fname, (None, None)).shape[0], fname
             break
@@ -274,8 +285,7 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, A1, A2=None, B1=None, B2=No
     the_basis, A3, C3 = kernel_coefficients(A3_tau=A3_tau, C3_tau=C3_tau, n=n, m=m_other,
                                             m_from=m_from, basis=basis, scale_on=scale_on,
                                             include_constant=include_constant)
-    return DelaySystem(A1=A1, A2=A2, A3=A3, B1=B1, B2=B2, C1=C1, C2=C2, C3=C3, D1=D1, D2=D2,
-                       basis=the_basis)
+    return DelaySystem(A3=A3, C3=C3, basis=the_basis, **matrices)
 
 
 def _state_matrix(A1) -> np.ndarray:

@@ -22,18 +22,9 @@ from dataclasses import dataclass
 from typing import Optional
 
 from .._errors import KrasovskiiError
+from .._validate import check_delay
 
 __all__ = ["SpectralCheck", "GainCheck", "spectral_check", "gain_check", "check_delay"]
-
-
-def check_delay(r, field: str = "r") -> float:
-    """A finite delay r > 0 within the documented limit ``delay`` (hard), checked before
-    any LMI data are computed; one-line errors."""
-    from .. import _limits as limits
-    from .._validate import as_positive
-    r = as_positive(r, field)
-    limits.check("delay", r, field)
-    return r
 
 
 @dataclass(frozen=True)

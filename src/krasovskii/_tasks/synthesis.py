@@ -81,7 +81,7 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
         Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
         the returned K, at the degree used (``result.proof``, a
         :class:`~krasovskii._proofs.GainProof`; see
-        :func:`~krasovskii._tasks.gain_proof.prove_design`), on the exact model of the
+        :func:`~krasovskii._tasks.design_proof.prove_design`), on the exact model of the
         :class:`~krasovskii._tasks.options.ProofOptions` or of the problem.
     check : bool
         Compute the closed loop's spectral abscissa and true L2 gain.
@@ -364,10 +364,10 @@ def _first_solve(sol) -> dict:
 
 
 def _with_proof(res, job: _Job, proof: ProofOptions):
-    """``res`` with the proof of its gamma (:func:`~.gain_proof.prove_design`)."""
+    """``res`` with the proof of its gamma (:func:`~.design_proof.prove_design`)."""
     from dataclasses import replace
 
-    from .gain_proof import prove_design
+    from .design_proof import prove_design
     if res.K is None:
         return res
     return replace(res, proof=prove_design(job.system, res.r, res.K, res.gamma,

@@ -771,7 +771,7 @@ def test_the_readme_limits_table_is_the_table():
     """README "Limits and exit codes" lists exactly the rows of ``limits.describe()``."""
     import pathlib
     import re
-    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     rows = [r for r in limits.describe().splitlines() if r.startswith("| `")]
     listed = [ln for ln in readme.splitlines() if re.match(r"\| `[a-z_]+` \|", ln)]
     assert listed == rows

@@ -12,7 +12,7 @@ from pathlib import Path
 from pyflakes.api import checkRecursive
 from pyflakes.reporter import Reporter
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "krasovskii"
+SRC = Path(__file__).resolve().parents[2] / "src" / "krasovskii"
 
 
 def test_pyflakes_reports_nothing_on_the_package():

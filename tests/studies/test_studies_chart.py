@@ -30,7 +30,7 @@ pytestmark = pytest.mark.dask
 
 EX41 = str(example_path("example_4_1"))
 EX421 = str(example_path("example_4_2_1"))
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(Path(__file__).resolve().parents[2] / "src")
 
 
 # ------------------------------------------------------------------ specs

@@ -8,7 +8,7 @@ import is still an arrow.
 import ast
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "krasovskii"
+SRC = Path(__file__).resolve().parents[2] / "src" / "krasovskii"
 
 #: layer of each top-level part; an import may only point to a layer of lower or equal rank
 #: (equal: within the same subpackage, or a task using another task)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 SKIPPED_PARTS = (re.compile(r"^python -m pip install\b"), re.compile(r"^python -m pytest\b"),
                  re.compile(r"^bash docs/build\.sh\b"))

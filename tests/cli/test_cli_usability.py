@@ -17,7 +17,7 @@ import pytest
 from krasovskii._interface.cli import build_parser, main
 from krasovskii._tasks.options import TuningOptions
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 K_PAPER = "[[1.7839, -6.3792]]"
 
 

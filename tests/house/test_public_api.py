@@ -43,13 +43,6 @@ KNOWN_DOC_GAPS = {
     "prove_windows",
 }
 
-#: public functions that take more than ten parameters today (issue 16: option objects
-#: will bring each to ten or fewer); no other public function may exceed ten
-KNOWN_OVER_TEN = {
-    "system_from_kernels",  # a data constructor: the eight matrices of eq (1), two kernels
-}
-
-
 def _public():
     return [n for n in kr.__all__ if not n.startswith("__")]
 
@@ -137,11 +130,11 @@ def test_the_docstring_check_sees_a_gap():
     assert _doc_gap(g) == ""
 
 
-def test_no_new_public_function_takes_more_than_ten_parameters():
+def test_no_public_function_takes_more_than_ten_parameters():
     over = {n for n in _public() if callable(getattr(kr, n))
             and not inspect.isclass(getattr(kr, n))
             and len(inspect.signature(getattr(kr, n)).parameters) > 10}
-    assert over <= KNOWN_OVER_TEN, over - KNOWN_OVER_TEN
+    assert not over, over
 
 
 # ------------------------------------------------------------------ lazy, and no aliases
