@@ -30,6 +30,10 @@ _LAZY = {
     "DelaySystem": ("_model.system", "DelaySystem"),
     "system_from_kernels": ("_model.system", "system_from_kernels"),
     "KernelBasis": ("_model.basis", "KernelBasis"),
+    "DelayTerm": ("_model.delays", "DelayTerm"),
+    "KernelSegment": ("_model.delays", "KernelSegment"),
+    "Lag": ("_model.delays", "Lag"),
+    "UnsupportedModelError": ("_model.delays", "UnsupportedModelError"),
     "SupplyRate": ("_model.supply", "SupplyRate"),
     "Uncertainty": ("_model.uncertainty", "Uncertainty"),
     # ---- the problem and the options every task takes

@@ -214,6 +214,8 @@ def augmented_system(system: DelaySystem, degree: int) -> DelaySystem:
     The same system (A3~ and C3~ are unchanged); the LMI programs of degree d are built
     from it.  Returns ``system`` itself when nothing is added.
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the LMIs")
     J = added_functions(system.basis, degree)
     if not J:
         return system

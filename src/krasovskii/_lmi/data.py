@@ -80,6 +80,8 @@ def window_data(system: DelaySystem, r: float, *, degree: int = 0) -> WindowData
         coefficients), see :mod:`krasovskii._lmi.augmented`; build the programs from
         :func:`~krasovskii._lmi.augmented.augmented_system` of the same degree.
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the LMIs")
     r = as_positive(r, "r")
     limits.check("delay", r, "r")
     base = user_window(system, r)

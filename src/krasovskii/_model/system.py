@@ -10,14 +10,17 @@ with the basis and coefficients of :func:`krasovskii._model.kernels.kernel_coeff
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
 
 from .. import _limits as limits
-from .._validate import as_invertible, as_matrix, check_magnitude
+from .._validate import as_invertible, as_matrix, check_magnitude, frozen
 from .basis import KernelBasis
+from .delays import (DelayTerm, DiscreteTerm, DistributedTerm, KernelSegment,
+                     UnsupportedModelError)
 from .._errors import DimensionError, ValidationError
 from . import statespace as _statespace
 
@@ -49,6 +52,13 @@ class DelaySystem:
     basis : KernelBasis, optional
         The functions m(tau).  Defaults to the constant basis [1] (with A3 = 0 when no
         distributed term is given).
+    delays : sequence of DelayTerm, optional
+        Further discrete delays h_k (numbers or affine expressions of r) with the matrices
+        on x(t - h_k), u(t - h_k), w(t - h_k) (issue 17; the system file's ``[[delay]]``
+        tables).  Two terms at the same delay are merged (their matrices added).
+    segments : sequence of KernelSegment, optional
+        Further distributed terms, each on its own window [a_j, b_j] of the history with
+        its own basis (the system file's ``[[kernel]]`` tables).
 
     Notes
     -----
@@ -72,6 +82,8 @@ class DelaySystem:
     D1: Optional[np.ndarray] = None
     D2: Optional[np.ndarray] = None
     basis: Optional[KernelBasis] = None
+    delays: tuple = ()
+    segments: tuple = ()
 
     def __post_init__(self):
         A1 = _state_matrix(self.A1)
@@ -114,6 +126,8 @@ class DelaySystem:
             check_magnitude(val, name)
             object.__setattr__(self, name, val)
         object.__setattr__(self, "basis", basis)
+        object.__setattr__(self, "delays", _checked_delays(self.delays, n, m, p, q))
+        object.__setattr__(self, "segments", _checked_segments(self.segments, n, m))
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -142,8 +156,86 @@ class DelaySystem:
         return self.basis.rho
 
     def __repr__(self):
+        extra = ""
+        if self.delays:
+            extra += ", delays=[" + ", ".join(str(d.at) for d in self.delays) + "]"
+        if self.segments:
+            extra += ", segments=[" + ", ".join(
+                f"[{s.window[0]}, {s.window[1]}]" for s in self.segments) + "]"
         return (f"DelaySystem(n={self.n}, p={self.p}, q={self.q}, m={self.m}, "
-                f"rho={self.rho}, basis={self.basis!r})")
+                f"rho={self.rho}, basis={self.basis!r}{extra})")
+
+    # ------------------------------------------------------------------ several delays
+    @property
+    def single_delay(self) -> bool:
+        """True for the paper's model: one discrete delay r and one kernel on [-r, 0]."""
+        return not self.delays and not self.segments
+
+    def require_single_delay(self, what: str) -> None:
+        """Raise :class:`UnsupportedModelError` naming ``what`` when the system has further
+        delays or kernel segments (for the methods that handle only the paper's model)."""
+        if not self.single_delay:
+            raise UnsupportedModelError(
+                f"{what}: systems with further delays ([[delay]]) or kernel segments "
+                "([[kernel]] with a window) are not supported by this method yet")
+
+    def discrete_terms(self, r: float) -> tuple:
+        """The discrete delays at the analysis delay r, each a :class:`DiscreteTerm`.
+
+        The paper's x(t - r) (A2, C2) comes first when either is non-zero, then the
+        ``delays`` in order.  Raises :class:`~krasovskii.ValidationError` naming the field
+        (``delay[k].at``) if a delay is not > 0 at r.
+        """
+        r = float(r)
+        n, m, p, q = self.n, self.m, self.p, self.q
+        out = []
+        if np.any(self.A2) or np.any(self.C2):
+            out.append(DiscreteTerm(r, self.A2, self.C2, np.zeros((n, p)), np.zeros((n, q)),
+                                    np.zeros((m, p)), "A2/C2"))
+        for k, d in enumerate(self.delays):
+            h = d.at.at(r)
+            if not (math.isfinite(h) and h > 0):
+                raise ValidationError(f"delay[{k}].at: {d.at} = {h:g} at r = {r:g}; "
+                                      "expected a delay > 0")
+            out.append(DiscreteTerm(h, d.A, d.C, d.B1, d.B2, d.D1, f"delay[{k}]"))
+        return tuple(out)
+
+    def distributed_terms(self, r: float) -> tuple:
+        """The distributed terms at r, each a :class:`DistributedTerm` on its window.
+
+        The paper's term on [-r, 0] (A3, C3) comes first when either is non-zero, then the
+        ``segments``.  Raises :class:`~krasovskii.ValidationError` naming the field
+        (``kernel[j].window``) if a window is empty, reaches beyond 0, or overlaps another.
+        """
+        r = float(r)
+        out = []
+        if np.any(self.A3) or np.any(self.C3):
+            out.append(DistributedTerm(-r, 0.0, self.basis, self.A3, self.C3, "A3/C3"))
+        for j, s in enumerate(self.segments):
+            a, b = s.window[0].at(r), s.window[1].at(r)
+            f = f"kernel[{j}].window"
+            if not (math.isfinite(a) and math.isfinite(b)):
+                raise ValidationError(f"{f}: not finite at r = {r:g}")
+            if b > 0:
+                raise ValidationError(f"{f}: [{s.window[0]}, {s.window[1]}] = [{a:g}, {b:g}] "
+                                      f"at r = {r:g} reaches beyond 0 (the present)")
+            if not a < b:
+                raise ValidationError(f"{f}: [{s.window[0]}, {s.window[1]}] = [{a:g}, {b:g}] "
+                                      f"at r = {r:g} is empty; expected a < b <= 0")
+            out.append(DistributedTerm(a, b, s.basis, s.A3, s.C3, f"kernel[{j}]"))
+        spans = sorted((t.a, t.b, t.source) for t in out)
+        for (a0, b0, s0), (a1, b1, s1) in zip(spans, spans[1:]):
+            if a1 < b0 - 1e-12 * max(1.0, abs(b0)):
+                name = s1 if s1.startswith("kernel") else s0
+                raise ValidationError(f"{name}.window: the windows of {s0} [{a0:g}, {b0:g}] "
+                                      f"and {s1} [{a1:g}, {b1:g}] overlap at r = {r:g}")
+        return tuple(out)
+
+    def history_length(self, r: float) -> float:
+        """The length of the history the system reads at r: the largest delay or window
+        edge, and at least r."""
+        hs = [t.h for t in self.discrete_terms(r)] + [-t.a for t in self.distributed_terms(r)]
+        return max([float(r)] + hs)
 
     # ------------------------------------------------------------------ kernels
     def A3_tilde(self, tau):
@@ -171,10 +263,19 @@ class DelaySystem:
             Pi1, Om1 = self.A1 + self.B1 @ K, self.C1 + self.D1 @ K
         check_magnitude(Pi1, "A1 + B1 K")
         check_magnitude(Om1, "C1 + D1 K")
+        # u(t - h) = K x(t - h): an input delay becomes a state delay of the closed loop
+        delays = []
+        for k, d in enumerate(self.delays):
+            with np.errstate(all="ignore"):
+                Ak, Ck = d.A + d.B1 @ K, d.C + d.D1 @ K
+            check_magnitude(Ak, f"delay[{k}].A + delay[{k}].B1 K")
+            check_magnitude(Ck, f"delay[{k}].C + delay[{k}].D1 K")
+            delays.append(DelayTerm(at=d.at, A=Ak, C=Ck, B2=d.B2))
         return DelaySystem(A1=Pi1, A2=self.A2, A3=self.A3,
                            B1=np.zeros((self.n, 0)), B2=self.B2,
                            C1=Om1, C2=self.C2, C3=self.C3,
-                           D1=np.zeros((self.m, 0)), D2=self.D2, basis=self.basis)
+                           D1=np.zeros((self.m, 0)), D2=self.D2, basis=self.basis,
+                           delays=tuple(delays), segments=self.segments)
 
     def with_basis(self, T) -> "DelaySystem":
         """The same system written in the equivalent basis m~ = T m (no change of the model).
@@ -187,11 +288,26 @@ class DelaySystem:
 
     def without_output(self) -> "DelaySystem":
         """The system with no disturbance and no output (for plain stability analysis)."""
-        return DelaySystem(A1=self.A1, A2=self.A2, A3=self.A3, B1=self.B1, basis=self.basis)
+        return DelaySystem(A1=self.A1, A2=self.A2, A3=self.A3, B1=self.B1, basis=self.basis,
+                           delays=tuple(DelayTerm(at=d.at, A=d.A, B1=d.B1) for d in self.delays),
+                           segments=tuple(KernelSegment(s.window, s.basis, s.A3)
+                                          for s in self.segments))
 
     def to_dict(self) -> dict:
-        """The matrices as nested lists (JSON-ready)."""
-        return {k: getattr(self, k).tolist() for k in _FIELDS}
+        """The matrices as nested lists (JSON-ready); ``delays`` and ``segments`` only when
+        the system has them."""
+        out = {k: getattr(self, k).tolist() for k in _FIELDS}
+        if self.delays:
+            out["delays"] = [{"at": str(d.at), **{k: getattr(d, k).tolist()
+                                                  for k in DelayTerm.MATRICES}}
+                             for d in self.delays]
+        if self.segments:
+            out["segments"] = [{"window": [str(s.window[0]), str(s.window[1])],
+                                "basis": list(s.basis.expressions) if s.basis.expressions
+                                else repr(s.basis),
+                                "A3": s.A3.tolist(), "C3": s.C3.tolist()}
+                               for s in self.segments]
+        return out
 
     @classmethod
     def from_kernels(cls, **kwargs) -> "DelaySystem":
@@ -286,6 +402,78 @@ def system_from_kernels(*, A3_tau=None, C3_tau=None, basis: Optional[KernelBasis
                                             m_from=m_from, basis=basis, scale_on=scale_on,
                                             include_constant=include_constant)
     return DelaySystem(A3=A3, C3=C3, basis=the_basis, **matrices)
+
+
+def _checked_delays(delays, n, m, p, q) -> tuple:
+    """The further delays with every matrix coerced (zeros where absent), shapes named
+    ``delay[k].A`` etc.; terms at the same delay merged."""
+    if isinstance(delays, (str, bytes)) or not hasattr(delays, "__iter__"):
+        raise ValidationError(f"delays: expected a sequence of DelayTerm, got "
+                              f"{type(delays).__name__}")
+    shapes = {"A": (n, n), "C": (m, n), "B1": (n, p), "B2": (n, q), "D1": (m, p)}
+    merged = []
+    for k, d in enumerate(delays):
+        if isinstance(d, dict):
+            try:
+                d = DelayTerm(**d)
+            except TypeError as exc:
+                raise ValidationError(f"delay[{k}]: {exc}") from None
+        if not isinstance(d, DelayTerm):
+            raise ValidationError(f"delay[{k}]: expected a DelayTerm, got {type(d).__name__}")
+        mats = {}
+        for name, shape in shapes.items():
+            v = getattr(d, name)
+            field = f"delay[{k}].{name}"
+            mats[name] = as_matrix(np.zeros(shape) if v is None else v, field, shape)
+            check_magnitude(mats[name], field)
+        if d.at.fixed and not d.at.offset > 0:
+            raise ValidationError(f"delay[{k}].at: {d.at} is not a delay > 0")
+        for j, other in enumerate(merged):
+            if other.at.same_as(d.at):
+                merged[j] = DelayTerm(at=other.at, **{nm: getattr(other, nm) + mats[nm]
+                                                      for nm in shapes})
+                break
+        else:
+            merged.append(DelayTerm(at=d.at, **mats))
+    out = []
+    for d in merged:
+        for name in shapes:
+            object.__setattr__(d, name, frozen(getattr(d, name)))
+        out.append(d)
+    return tuple(out)
+
+
+def _checked_segments(segments, n, m) -> tuple:
+    """The kernel segments with A3, C3 coerced to (n, n rho_j), (m, n rho_j)."""
+    if isinstance(segments, (str, bytes)) or not hasattr(segments, "__iter__"):
+        raise ValidationError(f"segments: expected a sequence of KernelSegment, got "
+                              f"{type(segments).__name__}")
+    out = []
+    for j, s in enumerate(segments):
+        if not isinstance(s, KernelSegment):
+            raise ValidationError(f"kernel[{j}]: expected a KernelSegment, got "
+                                  f"{type(s).__name__}")
+        if not isinstance(s.basis, KernelBasis):
+            raise ValidationError(f"kernel[{j}].basis: expected a KernelBasis, got "
+                                  f"{type(s.basis).__name__}")
+        rho = s.basis.rho
+        A3 = as_matrix(np.zeros((n, n * rho)) if s.A3 is None else s.A3, f"kernel[{j}].A3",
+                       (n, n * rho))
+        C3 = as_matrix(np.zeros((m, n * rho)) if s.C3 is None else s.C3, f"kernel[{j}].C3",
+                       (m, n * rho))
+        check_magnitude(A3, f"kernel[{j}].A3")
+        check_magnitude(C3, f"kernel[{j}].C3")
+        a, b = s.window
+        if a.fixed and b.fixed and not (a.offset < b.offset <= 0):
+            raise ValidationError(f"kernel[{j}].window: [{a}, {b}]: expected a < b <= 0")
+        if b.fixed and b.offset > 0 or (b.scale > 0 and b.offset >= 0):
+            raise ValidationError(f"kernel[{j}].window: the edge {b} reaches beyond 0 "
+                                  "(the present) for r > 0")
+        seg = KernelSegment(window=(a, b), basis=s.basis, A3=A3, C3=C3)
+        object.__setattr__(seg, "A3", frozen(A3))
+        object.__setattr__(seg, "C3", frozen(C3))
+        out.append(seg)
+    return tuple(out)
 
 
 def _state_matrix(A1) -> np.ndarray:

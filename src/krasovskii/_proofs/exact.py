@@ -156,6 +156,8 @@ def exact_system(system, literals=None) -> ExactSystem:
         If the basis or kernel coefficients cannot be made exact, or an exact model
         given is not ``system``.
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the proofs")
     if isinstance(literals, ExactSystem):
         _check_model(literals, system)
         return literals

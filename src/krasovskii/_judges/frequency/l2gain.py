@@ -212,6 +212,8 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     the imaginary part of each root is a candidate resonance.  See the module docstring
     for the three parts of the search (band, envelope, limit).
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the L2 gain")
     check_system(system)
     r = check_delay(r)
     rtol = as_positive(rtol, "rtol")

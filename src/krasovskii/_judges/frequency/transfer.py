@@ -250,6 +250,8 @@ def transfer_function(system: DelaySystem, r: float, s) -> np.ndarray:
     ndarray of complex, shape s.shape + (m, q)
         NaN where s is a characteristic root.
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the frequency response")
     check_system(system)
     r = check_delay(r)
     try:

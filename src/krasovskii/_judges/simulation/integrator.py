@@ -146,6 +146,8 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     Gauss-Kronrod quadrature (``scipy.integrate.quad_vec``) to epsrel = rtol,
     epsabs = atol.
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the simulation")
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     r, T = check_horizon(r, T)

@@ -370,3 +370,4 @@ class CharacteristicProblem:
 def check_system(system):
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
+    system.require_single_delay("the characteristic roots")

@@ -277,6 +277,8 @@ def imaginary_axis_crossings(system: DelaySystem, a: float, b: float, *, tol: fl
         Zones (sorted, disjoint) with their crossings; every delay of [a, b] outside them
         is proved (up to the rounding allowance of Delta) to have no root on the axis.
     """
+    if hasattr(system, "require_single_delay"):
+        system.require_single_delay("the crossing scan")
     a, b, tol = float(a), float(b), float(tol)
     ev = _Evaluator(system)
     ev.check(b)
