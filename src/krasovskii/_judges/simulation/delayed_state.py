@@ -79,6 +79,10 @@ class _DelayedState:
         return np.dot((1.0, u, t2, t3, t4, t5, t6, t7), self.coef[i])
 
 
+#: the public name of the evaluator (used by the method of steps for several delays)
+DelayedState = _DelayedState
+
+
 def delayed_from(prev, p0, p1, r, n):
     """x(t - r) from the previous segment's dense output (clipped to its interval)."""
     ev = _DelayedState(prev, p0, p1, n)

@@ -1,8 +1,11 @@
-"""The initial function phi(tau), tau in [-r, 0], of a simulation, and zeta(0).
+"""The initial function phi(tau), tau in [-H, 0], of a simulation, and zeta(0).
 
-A history is a constant, samples (interpolated by a not-a-knot cubic spline) or a callable;
-:meth:`History.zeta0` gives the initial value of the distributed term
-zeta(0) = int_{-r}^0 (m(tau) (x) I_n) phi(tau) dtau, exactly for a constant history.
+H is the delay r for the paper's model and ``system.history_length(r)`` (the largest delay
+or window edge) for a system with several delays.  A history is a constant, samples
+(interpolated by a not-a-knot cubic spline) or a callable; :meth:`History.zeta0` gives the
+initial value of the distributed term zeta(0) = int_{-r}^0 (m(tau) (x) I_n) phi(tau) dtau,
+exactly for a constant history, and :meth:`History.window_integral` the same integral on
+any window of the history (the segments of a system with several delays).
 """
 
 from __future__ import annotations
@@ -14,12 +17,14 @@ import scipy.integrate as si
 from scipy.interpolate import CubicSpline
 
 from ..._errors import ValidationError
+from ..._model.windows import laplace_window
 
 
 class History:
-    """The initial function phi(tau), tau in [-r, 0], and zeta(0)."""
+    """The initial function phi(tau), tau in [-r, 0] (r: the length of the history, named
+    ``label`` in messages: "r" or "H"), and zeta(0)."""
 
-    def __init__(self, history, history_grid, n, r):
+    def __init__(self, history, history_grid, n, r, label="r"):
         self.n = n
         self.r = r
         self.constant = None
@@ -54,7 +59,7 @@ class History:
             tol = 1e-9 * max(1.0, r)
             if abs(grid[0] + r) > tol or abs(grid[-1]) > tol:
                 raise ValidationError(
-                    f"history_grid: expected times from -r = {-r:g} to 0, got "
+                    f"history_grid: expected times from -{label} = {-r:g} to 0, got "
                     f"[{grid[0]:g}, {grid[-1]:g}]")
             grid[0], grid[-1] = -r, 0.0
             if arr.size != grid.size * n or (arr.ndim == 2 and arr.shape != (grid.size, n)) \
@@ -77,7 +82,7 @@ class History:
         else:
             raise ValidationError(
                 f"history: expected a number, a vector of length {n}, samples of shape "
-                f"(k, {n}) on a uniform grid of [-r, 0] (or on history_grid), or a callable "
+                f"(k, {n}) on a uniform grid of [-{label}, 0] (or on history_grid), or a callable "
                 f"phi(tau) -> ({n},), got shape {arr.shape}")
 
     def _set_constant(self, v):
@@ -110,7 +115,7 @@ class History:
         return v
 
     def __call__(self, tau):
-        """phi(tau) for a scalar tau in [-r, 0]."""
+        """phi(tau) for a scalar tau in [-r, 0] (the history's own window)."""
         if self.constant is not None:
             return self.constant
         return self._fun(float(tau))
@@ -155,3 +160,37 @@ class History:
             raise ValidationError("history: the integral zeta(0) of phi against the kernel "
                                   "basis is not finite")
         return res
+
+    def window_integral(self, basis, lo, hi, shift, rtol, atol):
+        """int_lo^hi (m(s + shift) (x) I_n) phi(s) ds for -r <= lo < hi <= 0: (rho n,).
+
+        Exact for a constant history (int_lo^hi m(s + shift) ds =
+        int_{-(hi - lo)}^0 e^{M sigma} m(hi + shift) dsigma in closed form); otherwise
+        adaptive Gauss-Kronrod as in :meth:`zeta0`, splitting at the sample points inside
+        (lo, hi).  Returns (value, error estimate, converged).
+        """
+        if not hi > lo:
+            return np.zeros(basis.rho * self.n), 0.0, True
+        if self.constant is not None:
+            if not np.any(self.constant):
+                return np.zeros(basis.rho * self.n), 0.0, True
+            mb = np.asarray(basis(hi + shift), dtype=float)
+            Jm = np.real(laplace_window(np.asarray(basis.M, float), mb, 0.0, hi - lo))
+            return np.kron(Jm, self.constant), 0.0, True
+
+        def f(s):
+            return np.kron(basis(s + shift), self(s))
+
+        pts = None
+        if self.knots is not None:
+            inner = self.knots[(self.knots > lo) & (self.knots < hi)]
+            pts = tuple(inner) if inner.size else None
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res, err, info = si.quad_vec(f, lo, hi, epsabs=atol, epsrel=rtol, norm="max",
+                                         points=pts, full_output=True, limit=10000)
+        res = np.asarray(res, dtype=float)
+        if not np.all(np.isfinite(res)):
+            raise ValidationError("history: the integral of phi against a kernel basis "
+                                  "is not finite")
+        return res, float(err), bool(info.success)

@@ -43,6 +43,7 @@ from .delayed_state import delayed_from
 from .history import History
 from .options import IntegratorOptions
 from .result import SimulationResult
+from .several import check_steps, integrate_several, prepare
 from .trajectory import GL_W, GL_X, Trajectory
 
 __all__ = ["simulate"]
@@ -93,6 +94,14 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     distributed term is exact: no quadrature of the stored trajectory enters the
     dynamics (except the re-synchronisation ``resync`` below, for decaying bases).
 
+    A system with several delays (``system.delays``, ``system.segments``; issue 17) is
+    integrated likewise (:mod:`~krasovskii._judges.simulation.several`): one augmented
+    state zeta_j per distributed term of ``system.distributed_terms(r)``, exact on its
+    own window [a_j, b_j]; a mesh holding every breakpoint (sums of the lags), no step
+    longer than the smallest lag of the state.  Its history is given on [-H, 0],
+    H = ``system.history_length(r)`` (the largest delay or window edge).  Delayed inputs
+    u(t - h), w(t - h) are zero for t < h: the inputs start at t = 0 and have no history.
+
     Parameters
     ----------
     system : DelaySystem
@@ -104,16 +113,17 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         A state-feedback gain: simulate ``system.closed_loop(K)`` (u = K x, eq 3).
         Cannot be combined with ``u``.
     history : float, (n,) array_like, (k, n) array_like or callable, default 0
-        The initial function phi(tau), tau in [-r, 0]: a constant (a scalar is applied to
-        every component), samples on ``history_grid`` (or, without it, on the uniform grid
-        ``linspace(-r, 0, k)``; interpolated by a not-a-knot cubic spline), or a callable
-        phi(tau) -> (n,).  x(0) = phi(0).
+        The initial function phi(tau), tau in [-r, 0] ([-H, 0] with several delays): a
+        constant (a scalar is applied to every component), samples on ``history_grid``
+        (or, without it, on the uniform grid ``linspace(-r, 0, k)``, resp. of [-H, 0];
+        interpolated by a not-a-knot cubic spline), or a callable phi(tau) -> (n,).
+        x(0) = phi(0).
     history_grid : (k,) array_like, optional
-        Increasing times from -r to 0 at which the samples in ``history`` are given.
+        Increasing times from -r (-H) to 0 at which the samples in ``history`` are given.
     w : callable, optional
-        The disturbance, t -> (q,) array.
+        The disturbance, t -> (q,) array, for t >= 0 (w(t - h) = 0 for t < h).
     u : callable, optional
-        An open-loop control input, t -> (p,) array.
+        An open-loop control input, t -> (p,) array, for t >= 0 (u(t - h) = 0 for t < h).
     t_eval : array_like, optional
         Output times in [0, T], non-decreasing; T is appended when missing.  Default: a
         uniform grid with at least 20 points per delay interval (501 to 20001 points).
@@ -133,7 +143,9 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         For invalid arguments (the message names the argument).
     LimitError
         Checked before any work: r beyond the limit ``delay``, T beyond
-        ``simulation_horizon``, T / r beyond ``simulation_delays``, or at least
+        ``simulation_horizon``, T / r (and T over the smallest delay of the state) beyond
+        ``simulation_delays``, a kernel basis growing beyond ``kernel_growth`` on its
+        window, or at least
         ||A_aug|| T / 6 explicit steps beyond ``simulation_steps`` (stiff data).
     SolverFailure
         If the integrator fails on a segment; ``exc.result`` holds the trajectory up to the
@@ -146,12 +158,10 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
     Gauss-Kronrod quadrature (``scipy.integrate.quad_vec``) to epsrel = rtol,
     epsabs = atol.
     """
-    if hasattr(system, "require_single_delay"):
-        system.require_single_delay("the simulation")
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
     r, T = check_horizon(r, T)
-    if system.rho:
+    if system.single_delay and system.rho:
         # a kernel basis that grows beyond float64 over [-r, 0] (exp(-800 tau) at r = 2.5)
         # is refused by the documented limit before the history is integrated
         system.basis.check_window(r)
@@ -172,7 +182,11 @@ def simulate(system: DelaySystem, r, T, *, K=None, history=0.0, history_grid=Non
         if system.q == 0:
             raise ValidationError("w: the system has no disturbance input (q = 0, B2 absent)")
         w = _checked_signal(w, "w", system.q)
-    hist = History(history, history_grid, n, r)
+    if system.single_delay:
+        hist = History(history, history_grid, n, r)
+    else:
+        mdl = prepare(system, r, T)  # the terms at r and the limits, before any work
+        hist = History(history, history_grid, n, mdl.H, label="H")
     t_out = _output_times(t_eval, T, r)
     return integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync)
 
@@ -187,21 +201,12 @@ def check_horizon(r, T, field: str = "T"):
     return r, T
 
 
-def _check_steps(Ay, Bd, T):
-    """The least number of explicit steps, ||A_aug|| T / 6 (DOP853 is stable for
-    |h lambda| up to about 6 on the negative axis), against ``simulation_steps``."""
-    big = float(max(np.max(np.abs(Ay), initial=0.0), np.max(np.abs(Bd), initial=0.0)))
-    if big == 0.0:
-        return
-    with np.errstate(all="ignore"):
-        size = big * (np.linalg.norm(Ay / big, 2) + np.linalg.norm(Bd / big, 2))
-    limits.check("simulation_steps", float(size) * T / 6.0, "T",
-                 shown=f"||A_aug|| T / 6 = {float(size) * T / 6.0:.3g} steps")
-
-
 def integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync=None):
     """The method of steps on validated arguments (see :func:`simulate`); numerical
-    overflow ends as :class:`SolverFailure`, never as a numpy warning."""
+    overflow ends as :class:`SolverFailure`, never as a numpy warning.  A system with
+    several delays goes to :func:`~.several.integrate_several` (``hist`` on [-H, 0])."""
+    if not system.single_delay:
+        return integrate_several(system, r, T, hist, u, w, rtol, atol, t_out, resync)
     with np.errstate(all="ignore"):
         return _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync)
 
@@ -222,7 +227,7 @@ def _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync):
     Bd = np.vstack([system.A2, -np.kron(mr[:, None], In)])
     Bu = np.vstack([system.B1, np.zeros((n * rho, system.p))])
     Bw = np.vstack([system.B2, np.zeros((n * rho, system.q))])
-    _check_steps(Ay, Bd, T)
+    check_steps(Ay, Bd, T)
     if resync is None:
         resync = bool(np.max(np.real(np.linalg.eigvals(-basis.M))) > 1e-12)
 

@@ -28,7 +28,9 @@ class SimulationResult:
     z : (N, m) ndarray or None
         The output z(t) of eq (1); ``None`` when the system has no output (m = 0).
     zeta : (N, n rho) ndarray
-        zeta(t) = int_{-r}^0 (m(tau) (x) I_n) x(t + tau) dtau, integrated with eq (27).
+        zeta(t) = int_{-r}^0 (m(tau) (x) I_n) x(t + tau) dtau, integrated with eq (27);
+        for a system with several distributed terms, the zeta_j of every term (the
+        order of ``system.distributed_terms(r)``) side by side, (N, n sum_j rho_j).
     r : float
         The delay.
     system : DelaySystem
@@ -40,7 +42,8 @@ class SimulationResult:
         error estimate and whether it met the tolerance -- reported here, not warned).
 
     All arrays are read-only.  :meth:`state_at`, :meth:`zeta_at` and :meth:`output_at`
-    evaluate the dense solution anywhere in [0, T] (the state also on [-r, 0]).
+    evaluate the dense solution anywhere in [0, T] (the state also on the history
+    [-H, 0], H = :attr:`history_length`).
     """
 
     t: np.ndarray
@@ -77,6 +80,13 @@ class SimulationResult:
         return float(self.t[-1])
 
     @property
+    def history_length(self) -> float:
+        """H: the state is the initial history on [-H, 0] (H = r for the paper's model,
+        ``system.history_length(r)`` with several delays)."""
+        tr = self._trajectory
+        return float(tr.H) if tr is not None else float(self.r)
+
+    @property
     def final_norm(self) -> float:
         """||x(T)||, the Euclidean norm of the final state."""
         return float(np.linalg.norm(self.x[-1]))
@@ -93,12 +103,13 @@ class SimulationResult:
         return arr
 
     def state_at(self, times) -> np.ndarray:
-        """x at arbitrary times in [-r, T] from the dense output (history for t < 0).
+        """x at arbitrary times in [-H, T] from the dense output (history for t < 0).
 
         Returns shape (n,) for a scalar time and (k, n) for k times.
         """
-        arr = self._times(times, -self.r)
-        out = self._trajectory.x_at(np.clip(arr.ravel(), -self.r, self.T))
+        H = self.history_length
+        arr = self._times(times, -H)
+        out = self._trajectory.x_at(np.clip(arr.ravel(), -H, self.T))
         return out[0] if arr.ndim == 0 else out.reshape(arr.shape + (out.shape[1],))
 
     def zeta_at(self, times) -> np.ndarray:

@@ -1,4 +1,6 @@
-"""The dense solution of a simulation: the history on [-r, 0] and one segment per delay.
+"""The dense solution of a simulation: the history on [-r, 0] and one segment per delay
+(on [-H, 0] and one segment per step of the method of steps for several delays:
+:class:`~krasovskii._judges.simulation.several.SeveralTrajectory`).
 
 :class:`Trajectory` evaluates x, zeta and the output z of eq (1) anywhere in [-r, T]
 from the solver's dense output, and gives the Gauss-Legendre nodes (8 per solver step)
@@ -27,6 +29,9 @@ class Trajectory:
         self.n = system.n
         self.segments = []  # (t0, t1, OdeSolution)
         self.starts = np.zeros(0)
+        #: the width of the augmented state [x; zeta] and the length of the history
+        self.width = self.n * (1 + system.rho)
+        self.H = r
 
     def add(self, t0, t1, sol):
         self.segments.append((t0, t1, sol))
@@ -39,7 +44,7 @@ class Trajectory:
     def y_at(self, times):
         """[x; zeta] at times in [0, T], shape (k, n (1 + rho))."""
         times = np.asarray(times, dtype=float).ravel()
-        out = np.empty((times.size, self.n * (1 + self.system.rho)))
+        out = np.empty((times.size, self.width))
         if times.size == 0:
             return out
         idx = np.clip(np.searchsorted(self.starts, times, side="right") - 1,
@@ -51,12 +56,12 @@ class Trajectory:
         return out
 
     def x_at(self, times):
-        """x at times in [-r, T] (the history for negative times), shape (k, n)."""
+        """x at times in [-H, T] (the history for negative times), shape (k, n)."""
         times = np.asarray(times, dtype=float).ravel()
         out = np.empty((times.size, self.n))
         neg = times < 0
         if np.any(neg):
-            out[neg] = self.history.values(np.maximum(times[neg], -self.r))
+            out[neg] = self.history.values(np.maximum(times[neg], -self.H))
         if np.any(~neg):
             out[~neg] = self.y_at(times[~neg])[:, :self.n]
         return out
