@@ -16,6 +16,18 @@ int |tau| ||A3~||, ||dDelta/dr|| = ||s A2 e^{-sr} - e^{-sr} A3~(-r)|| <= Lr = om
 max ||A3~(-r)|| over the cell's delays (the kernel norms are bounded panel by panel: on
 [t, t + h], ||m(tau) - m(t)|| <= (e^{||M|| h} - 1) ||m(t)||); eps allows for the rounding
 of Delta.
+With several delays (issue 17: h_k(r) = c_k r + o_k, window edges affine in r, the paper's
+A2 at r and A3 on [-r, 0] among them) the same scan runs on
+
+    Delta(i omega; r) = i omega I - A1 - sum_k A_k e^{-i omega h_k(r)}
+                        - sum_j int_{a_j(r)}^{b_j(r)} A3~_j(tau) e^{i omega tau} dtau
+
+with W = ||A1|| + sum ||A_k|| + sum_j int ||A3~_j||, Lw = 1 + sum_k ||A_k|| max h_k +
+sum_j int |tau| ||A3~_j|| and Lr = omega sum_k |c_k| ||A_k|| + sum over the moving window
+edges e of |de/dr| max ||A3~_j(e)|| over the cell (d/dr e^{-i omega h_k} =
+-i omega c_k e^{-i omega h_k}; a moving edge adds the integrand there times its speed),
+the kernel norms bounded panel by panel on the union of each window over [a, b]
+(:class:`~.axis_delta.SeveralAxisDelta`).
 Strips of delays are halved (and the cells of a strip halved in omega) until every cell is
 excluded or the strip is narrower than ``tol / 4``; what remains are small boxes around
 the crossings.  Each connected group of boxes is polished by Newton's method in
@@ -37,7 +49,7 @@ import numpy as np
 from ..._display import progress_bar
 from ..._model.system import DelaySystem
 from .axis_delta import AxisDelta as _Evaluator
-from .roots import characteristic_matrix
+from .axis_delta import SeveralAxisDelta
 
 __all__ = ["Crossing", "CrossingZone", "CrossingScan", "imaginary_axis_crossings"]
 
@@ -129,7 +141,7 @@ class _Cover:
     def scan(self, lo, hi, intervals, width):
         """Boxes (w_lo, w_hi, r_lo, r_hi) not excluded, and the r-ranges left unscanned
         when the budget ran out."""
-        Lw, nA2, K3 = self.Lw, self.ev.nA2, self.K3
+        Lw, K3 = self.Lw, self.K3
         floor = self.rounding * self.size
         wc = np.array([0.5 * (x + y) for x, y in intervals])
         hw = np.array([0.5 * (y - x) for x, y in intervals])
@@ -142,7 +154,7 @@ class _Cover:
             self.evaluations += wc.size
             if self.bar is not None:
                 self.bar.update(wc.size)
-            lr = ((wc + hw) * nA2 + self.ev.kernel_bound(rc - hr, rc + hr, K3)) * hr
+            lr = self.ev.slope_r(wc + hw, rc - hr, rc + hr, K3) * hr
             slack = Lw * hw + lr + self.rounding * (wc + hw + self.size)
             keep = ~(sig > slack)  # NaN: kept
             wc, hw, rc, hr, lr = wc[keep], hw[keep], rc[keep], hr[keep], lr[keep]
@@ -191,10 +203,7 @@ def _groups(boxes):
 def _direction(ev, w, r):
     """sign Re ds/dr at the crossing (w, r)."""
     s = 1j * w
-    if ev.fast or not ev.has_kernel:
-        D, Ds = (x[0] for x in ev.delta(np.array([w]), np.array([r]), derivative=True))
-    else:
-        D, Ds = characteristic_matrix(ev.system, r, s, derivative=True)
+    D, Ds = ev.delta_and_ds(w, r)
     U, S, Vh = np.linalg.svd(D)
     u, v = U[:, -1], Vh[-1].conj()
     den = u.conj() @ Ds @ v
@@ -261,7 +270,9 @@ def imaginary_axis_crossings(system: DelaySystem, a: float, b: float, *, tol: fl
     Parameters
     ----------
     system : DelaySystem
-        Real data (A1, A2, A3 and the basis; the open loop, as :func:`spectrum`).
+        Real data (A1, A2, A3 and the basis; the open loop, as :func:`spectrum`); with
+        several delays (issue 17) every delay h_k(r) = c_k r + o_k and every window edge
+        moves with r as written (fixed ones stay fixed).
     a, b : float
         0 < a < b.
     tol : float
@@ -277,10 +288,16 @@ def imaginary_axis_crossings(system: DelaySystem, a: float, b: float, *, tol: fl
         Zones (sorted, disjoint) with their crossings; every delay of [a, b] outside them
         is proved (up to the rounding allowance of Delta) to have no root on the axis.
     """
-    if hasattr(system, "require_single_delay"):
-        system.require_single_delay("the crossing scan")
     a, b, tol = float(a), float(b), float(tol)
-    ev = _Evaluator(system)
+    if getattr(system, "single_delay", True):
+        ev = _Evaluator(system)
+    else:
+        # every delay > 0 and every window valid at both ends is valid between them
+        # (affine in r); a one-line error naming the field otherwise
+        for r in (a, b):
+            system.discrete_terms(r)
+            system.distributed_terms(r)
+        ev = SeveralAxisDelta(system)
     ev.check(b)
     with progress_bar(None, "sweep (spectral): crossings", enabled=progress,
                       unit="cell") as bar:

@@ -36,6 +36,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from ..._model.system import DelaySystem
+from ..._serial import serial_dict
 from ..._status import Status, raise_unless
 from .._checks import check_collocation, check_count, check_delay
 from .characteristic import NumericalTrouble, CharacteristicProblem, check_system
@@ -43,7 +44,7 @@ from .evidence import Outcome, settle, verdict_of
 from .collocation import (RESOLUTION_TOL, FIRST_MATRIX_SIZE, N_MIN, SEARCH_MATRIX_SIZE,
                           automatic_N_cap, N_for, N_needed, resolved_rho)
 from .refine import RESIDUAL_TOL, dedupe, order_roots, refine_roots, roots_at, with_conjugates
-from .result import SpectrumResult
+from .result import SpectrumResult, verdict_status
 
 __all__ = ["spectrum", "spectral_abscissa", "spectral_verdict", "characteristic_matrix",
            "SpectralVerdict"]
@@ -52,10 +53,22 @@ __all__ = ["spectrum", "spectral_abscissa", "spectral_verdict", "characteristic_
 class SpectralVerdict(NamedTuple):
     """What the characteristic roots say about exponential stability.
 
-    ``abscissa`` is the spectral abscissa when settled (``verdict`` "stable", or
-    "unstable": then the real part of a verified root with Re s >= 0, a lower bound of
-    the abscissa when the list is incomplete) and NaN when ``verdict`` is "unknown";
-    ``reason`` says why it is unknown (empty otherwise).
+    Attributes
+    ----------
+    abscissa : float
+        The spectral abscissa when settled (``verdict`` "stable", or "unstable": then the
+        real part of a verified root with Re s >= 0, a lower bound of the abscissa when
+        the list is incomplete); NaN when ``verdict`` is "unknown".
+    verdict : str
+        ``"stable"``, ``"unstable"`` or ``"unknown"``.
+    reason : str
+        Why the verdict is unknown (empty otherwise).
+    status : Status
+        :attr:`verdict` in the library's vocabulary (the one map of
+        :data:`~krasovskii._judges.spectrum.result.VERDICT_STATUS`, shared with
+        :class:`SpectrumResult`).
+    why : str
+        :attr:`reason`.
     """
 
     abscissa: float
@@ -65,8 +78,7 @@ class SpectralVerdict(NamedTuple):
     @property
     def status(self) -> Status:
         """STABLE, UNSTABLE or UNKNOWN: :attr:`verdict` in the library's vocabulary."""
-        return {"stable": Status.STABLE, "unstable": Status.UNSTABLE}.get(
-            self.verdict, Status.UNKNOWN)
+        return verdict_status(self.verdict)
 
     @property
     def why(self) -> str:
@@ -79,8 +91,7 @@ class SpectralVerdict(NamedTuple):
 
     def to_dict(self) -> dict:
         """{"abscissa" (NaN: null in JSON), "verdict", "reason", "status", "why"}."""
-        return {"abscissa": float(self.abscissa), "verdict": self.verdict,
-                "reason": self.reason, "status": self.status.value, "why": self.why}
+        return serial_dict(self)
 
 
 def _ode_roots(P: CharacteristicProblem):
