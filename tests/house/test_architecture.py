@@ -13,6 +13,7 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "krasovskii"
 #: layer of each top-level part; an import may only point to a layer of lower or equal rank
 #: (equal: within the same subpackage, or a task using another task)
 LAYERS = {"_errors": 0, "_validate": 0, "_threads": 0, "_display": 0, "_paper": 0, "_limits": 0, "_status": 0,
+          "_serial": 0,
           "_model": 1, "_lmi": 2, "_judges": 2, "_proofs": 2.5, "_tasks": 3, "_studies": 3.5,
           "_interface": 4}
 

@@ -7,13 +7,44 @@ from typing import Optional
 
 import numpy as np
 
+from ..._serial import OMIT, JsonLayout, Serialised
 from ..._status import Status, raise_unless
 
-__all__ = ["SpectrumResult"]
+__all__ = ["SpectrumResult", "VERDICT_STATUS", "verdict_status"]
+
+#: the spectral verdicts in the library's vocabulary: one map for :class:`SpectrumResult`
+#: and :class:`~krasovskii._judges.spectrum.roots.SpectralVerdict`
+VERDICT_STATUS = {"stable": Status.STABLE, "unstable": Status.UNSTABLE,
+                  "unknown": Status.UNKNOWN}
+
+
+def verdict_status(verdict: str) -> Status:
+    """STABLE, UNSTABLE or UNKNOWN for a spectral verdict ("stable", "unstable",
+    "unknown"; anything else: UNKNOWN).
+
+    Parameters
+    ----------
+    verdict : str
+
+    Returns
+    -------
+    Status
+    """
+    return VERDICT_STATUS.get(verdict, Status.UNKNOWN)
+
+
+def _with_validation(attr):
+    """A computed key present only when the roots were validated."""
+    return lambda res: OMIT if res.validated is None else getattr(res, attr)
+
+
+def _count_alpha(value, res):
+    """The left edge of the counted region: null when not finite (-inf, NaN)."""
+    return float(value) if np.isfinite(value) else None
 
 
 @dataclass(frozen=True, eq=False)
-class SpectrumResult:
+class SpectrumResult(Serialised):
     """Rightmost characteristic roots of a delay system.
 
     Attributes
@@ -74,6 +105,13 @@ class SpectrumResult:
     count_alpha: Optional[float] = None
     counted: Optional[int] = None
 
+    _json = JsonLayout(omit=("enclosures",),
+                       omit_none=("validated", "enclosure_radius", "count_alpha", "counted"),
+                       convert={"count_alpha": _count_alpha},
+                       extra={"stable": "stable",
+                              "abscissa_validated": _with_validation("abscissa_validated"),
+                              "unvalidated": _with_validation("unvalidated")})
+
     def __post_init__(self):
         if not self.verdict:  # built by hand: derive it (never "stable" if incomplete)
             if self.roots.size and self.abscissa >= 0:
@@ -95,8 +133,7 @@ class SpectrumResult:
     @property
     def status(self) -> Status:
         """STABLE, UNSTABLE or UNKNOWN: :attr:`verdict` in the library's vocabulary."""
-        return {"stable": Status.STABLE, "unstable": Status.UNSTABLE}.get(
-            self.verdict, Status.UNKNOWN)
+        return verdict_status(self.verdict)
 
     @property
     def why(self) -> str:
@@ -137,37 +174,12 @@ class SpectrumResult:
 
     def to_dict(self) -> dict:
         """JSON-ready: {"abscissa", "roots": [[re, im], ...], "dropped_spurious", "residuals",
-        "N", "r", "complete", "stable" (true / false / null = unknown), "verdict", "reason"};
-        "count_alpha" (null when no count matched) and "counted"; with validation also
-        "validated", "enclosure_radius", "abscissa_validated" and "unvalidated".
+        "N", "r", "complete", "verdict", "reason", "stable" (true / false / null =
+        unknown), "status", "why"}; "count_alpha" (null when no count matched) and
+        "counted" when a count was made; with validation also "validated",
+        "enclosure_radius", "abscissa_validated" and "unvalidated".
         """
-        out = self._float_dict()
-        if self.validated is not None:
-            out.update(validated=[bool(v) for v in self.validated],
-                       enclosure_radius=[float(e) for e in self.enclosure_radius],
-                       abscissa_validated=bool(self.abscissa_validated),
-                       unvalidated=[[float(z.real), float(z.imag)] for z in self.unvalidated])
-        return out
-
-    def _float_dict(self) -> dict:
-        return {
-            "abscissa": float(self.abscissa),
-            "roots": [[float(z.real), float(z.imag)] for z in self.roots],
-            "dropped_spurious": int(self.dropped_spurious),
-            "residuals": [float(e) for e in self.residuals],
-            "N": int(self.N),
-            "r": float(self.r),
-            "complete": bool(self.complete),
-            "stable": self.stable,
-            "verdict": self.verdict,
-            "reason": self.reason,
-            "status": self.status.value,
-            "why": self.why,
-            **({} if self.count_alpha is None else {
-                "count_alpha": (float(self.count_alpha) if np.isfinite(self.count_alpha)
-                                else None),
-                "counted": int(self.counted)}),
-        }
+        return super().to_dict()
 
     def __str__(self) -> str:
         head = (f"characteristic roots at r = {self.r:g} ("
