@@ -10,7 +10,10 @@ degree, so each degree starts from the window sampled by the one before and only
 ends outwards.  What is *certified* is what the ball-arithmetic interval proofs cover
 (:func:`krasovskii._proofs.prove_windows`, at the window's degree): every delay of it is
 proved stable.  An LMI can only prove: a window the proofs do not reach is reported as such
-("certified": null), never as unstable.
+("certified": null), never as unstable.  Where the LMIs or the proofs refuse the system
+(several delays, issue 17, not yet generalised there) the windows still come from the
+roots; each says why it has no LMI sample (``lmi_message``) or no proof
+(``proof_refused``), and the result is never CERTIFIED or PROVED.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from dataclasses import dataclass
 from .._threads import with_single_threaded_blas
 from .._validate import as_positive
 from .._lmi.augmented import MAX_AUTO_DEGREE, as_degree
+from .._model.delays import UnsupportedModelError
 from .._model.system import DelaySystem
 from .._status import Status, raise_unless
 from .degree import fit_largest, policy_degrees, search_degrees
@@ -74,9 +78,15 @@ class CertifyResult:
             return Status.UNSTABLE
         if all(w.get("proven_fraction", 0.0) >= 1.0 for w in self.windows):
             return Status.PROVED
-        if all(w.get("sampled") is not None for w in self.windows):
+        if all(w.get("sampled") is not None for w in self.windows) \
+                and not self._refused():
             return Status.CERTIFIED
         return Status.STABLE
+
+    def _refused(self) -> str:
+        """Why the LMIs or the proofs refused this system (several delays), or ""."""
+        return next((w.get("proof_refused") or w.get("lmi_message") for w in self.windows
+                     if w.get("proof_refused") or w.get("lmi_message")), "")
 
     @property
     def why(self) -> str:
@@ -89,6 +99,9 @@ class CertifyResult:
         if s == Status.CERTIFIED:
             return "not every window is proved for every delay"
         if s == Status.STABLE:
+            if self._refused():
+                return ("the windows stand by counted roots only, sampled by the LMIs where "
+                        f"they run and not proved: {self._refused()}")
             return "not every window has an LMI-certified delay"
         return ""
 
@@ -127,6 +140,9 @@ class CertifyResult:
             lines.append(f"{'':>24}  {w['proof_verdict']}: {100 * w['proven_fraction']:.2f} % "
                          f"of the window proved in {len(w['proven'])} piece(s)"
                          + "".join(f"\n{'':>26}[{a!r}, {b!r}]" for a, b in w["proven"]))
+            for key, what in (("lmi_message", "no LMI sample"), ("proof_refused", "not proved")):
+                if w.get(key):
+                    lines.append(f"{'':>24}  {what}: {w[key]}")
         lines.append("sampled: the LMIs certified at the delays evaluated only; certified: "
                      "every delay proved stable (ball arithmetic)")
         if self.crossings:
@@ -206,13 +222,17 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
     policy = DegreePolicy("auto", max_degree)
     degrees = policy_degrees(policy, system)
     judges = {}
+    refused = {}  # degree -> why the LMIs refuse this system (several delays, issue 17)
 
     def judge(d):
         if d not in judges:
             judges[d] = _Counted(LMIJudge(system, solver=solver, degree=d, reuse=True))
         return judges[d]
 
-    fit_largest(degrees, judge)  # before the spectral sweep: once for every window
+    try:
+        fit_largest(degrees, judge)  # before the spectral sweep: once for every window
+    except UnsupportedModelError as exc:  # the windows are found by the roots all the same
+        refused.update({d: str(exc) for d in degrees})
     spec = stability_intervals(SpectralJudge(system), a, b, tol=tol / 4, grid=grid,
                                progress=progress)
     windows = []
@@ -221,7 +241,13 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
         best = {"cert": None}  # the last window certified: the next degree's seed
 
         def attempt(d, lo=lo, hi=hi, best=best):
-            got = _certify_window(judge(d), lo, hi, tol / 4, best["cert"])
+            if d in refused:
+                return d, None
+            try:
+                got = _certify_window(judge(d), lo, hi, tol / 4, best["cert"])
+            except UnsupportedModelError as exc:
+                refused[d] = str(exc)
+                return d, None
             if got is not None:
                 best["cert"] = got
             return d, got
@@ -234,17 +260,28 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
         cert = found.best[1] if found.found else None
         used = found.best[0] if found.found else degrees[0]
         tried, agrees = list(found.tried), close(found.last)
+        try:
+            ndv = 0 if used in refused else int(judge(used).judge.info()["decision_variables"])
+        except UnsupportedModelError as exc:
+            refused[used], ndv = str(exc), 0
         windows.append({"spectral": [float(lo), float(hi)], "sampled": cert,
-                        "degree": int(used),
-                        "decision_variables": int(judge(used).judge.info()["decision_variables"]),
+                        "degree": int(used), "decision_variables": ndv,
                         "time_s": time.perf_counter() - t1, "agrees": agrees,
                         "degrees_tried": tried})
+        if cert is None and refused:
+            windows[-1]["lmi_message"] = refused.get(used) or next(iter(refused.values()))
     if windows:
-        from .._proofs import prove_windows
+        from .._proofs import IntervalProof, prove_windows
         t1 = time.perf_counter()
-        proofs = prove_windows(system, [tuple(w["spectral"]) for w in windows],
-                               literals=literals, solver=solver,
-                               degree=[w["degree"] for w in windows])
+        try:
+            proofs = prove_windows(system, [tuple(w["spectral"]) for w in windows],
+                                   literals=literals, solver=solver,
+                                   degree=[w["degree"] for w in windows])
+        except UnsupportedModelError as exc:  # several delays: not proved, and says why
+            proofs = [IntervalProof(*w["spectral"], message=f"not proved: {exc}")
+                      for w in windows]
+            for w in windows:
+                w["proof_refused"] = str(exc)
         share = (time.perf_counter() - t1) / len(windows)
         for w, p in zip(windows, proofs):
             w.update({k: v for k, v in p.to_dict().items() if k != "interval"})

@@ -31,6 +31,7 @@ from .. import _limits as limits
 from .._display import progress_bar
 from .._validate import as_positive, as_real
 from .._errors import ValidationError
+from .._model.delays import UnsupportedModelError
 from .._model.system import DelaySystem
 from .._status import Status, raise_unless
 from .checks import spectral_check
@@ -439,8 +440,11 @@ def _prove_intervals(judge, intervals, literals):
         degree = max(used) if used else getattr(judge, "max_degree", 0)
     degree = degree if isinstance(degree, int) else 0
     wide = [(lo, hi) for lo, hi in intervals if hi > lo]
-    got = iter(prove_windows(system, wide, literals=literals, degree=degree,
-                             solver=getattr(judge, "solver_name", "CLARABEL")))
+    try:
+        got = iter(prove_windows(system, wide, literals=literals, degree=degree,
+                                 solver=getattr(judge, "solver_name", "CLARABEL")))
+    except UnsupportedModelError as exc:  # several delays: the proofs refuse, say why
+        got = iter([IntervalProof(lo, hi, message=f"not proved: {exc}") for lo, hi in wide])
     return tuple(next(got) if hi > lo else
                  IntervalProof(lo, hi, message="a single delay: no interval to prove")
                  for lo, hi in intervals)
