@@ -1,12 +1,18 @@
 """The characteristic matrix Delta(s) of one system at one delay, and what is built on it.
 
-    Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i.
+    Delta(s) = s I - A1 - sum_k A_k e^{-s h_k} - sum_j sum_i J_ji(s) A3_ji,
+    J_j(s) = int_{a_j}^{b_j} e^{s tau} m_j(tau) dtau,
+
+the discrete delays h_k and the windows [a_j, b_j] of :meth:`DelaySystem.discrete_terms`
+and :meth:`DelaySystem.distributed_terms` at r (the paper's model: A2 at h = r and A3 on
+[-r, 0], Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i).
 
 :class:`CharacteristicProblem` gathers the system matrices (cached per system in :class:`_SystemData`),
 evaluates Delta(s) and Delta'(s) vectorised over s, the relative residual
 sigma_min(Delta(s)) / scale(s) by which roots are accepted, the a-priori root bound
-R(alpha) (norm bounds and a Bauer-Fike bound around the eigenvalues of A1), an upper
-bound of the spectral abscissa, and the eigenvalues of the collocation matrix.
+R(alpha) (norm bounds of every term and a Bauer-Fike bound around the eigenvalues of
+A1), an upper bound of the spectral abscissa, and the eigenvalues of the collocation
+matrix on [-H, 0], H the longest delay or window edge.
 
 Every norm is computed scaled (entries up to the float64 maximum do not overflow) and
 everything non-finite becomes a status: an infinite residual (not a root), an infinite
@@ -25,10 +31,29 @@ import numpy as np
 from ..._errors import ValidationError
 from ..._model.system import DelaySystem
 from .caches import lru_get
-from .collocation import RESOLUTION_TOL, collocation_data, derivative_rows
+from .collocation import RESOLUTION_TOL, delay_row, derivative_rows, segment_weights
 from .norms import (eigen_data, finite_or_inf, fro, norm2, smallest_singular_values,
                     times_exp)
-from .transform import kernel_transform
+from .transform import segment_transform
+
+
+def _panel_norms(seg, ker):
+    """||A3~(tau)|| and ||A3~'(tau)|| on the panels of a fine grid of one window
+    [a, b]: (panel right ends, widths, 1.05 x panel maxima of both, the norms at b and
+    at a, a, b)."""
+    a, b = seg.a, seg.b
+    tau, _, mq = seg.norm_grid()
+    with np.errstate(all="ignore"):
+        t = np.concatenate([[a], tau, [b]])
+        order = np.argsort(t)
+        t = t[order]
+        mt = np.concatenate([seg.m(np.array([a])), mq, seg.m(np.array([b]))])[order]
+        quad = lambda X: ker.s3 * np.sqrt(
+            np.maximum(np.einsum("qi,ij,qj->q", X, ker.G3, X), 0.0))
+        kn, dkn = quad(mt), quad(mt @ seg.M.T)
+        pk = 1.05 * np.maximum(kn[1:], kn[:-1])  # panel maxima
+        pdk = 1.05 * np.maximum(dkn[1:], dkn[:-1])
+    return (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]), a, b)
 
 
 class NumericalTrouble(Exception):
@@ -36,26 +61,15 @@ class NumericalTrouble(Exception):
 
 
 class _SystemData:
-    """What depends only on the (immutable) system: blocks, norms, flags."""
+    """What depends only on the (immutable) system: A1, its eigen-decomposition, and the
+    matrices of every delayed term with their norms (per source, filled on first use)."""
 
     def __init__(self, system: DelaySystem):
         self.n = n = system.n
         self.A1 = np.asarray(system.A1)
-        self.A2 = np.asarray(system.A2)
-        self.A3b = np.ascontiguousarray(system.kernel_blocks("A3"))  # (rho, n, n)
-        self.has_delay = bool(np.any(self.A2 != 0))
-        self.has_kernel = bool(np.any(self.A3b != 0))
-        self.basis = system.basis
         self.I = np.eye(n)
         self.nA1 = norm2(self.A1)
-        self.nA2 = norm2(self.A2)
         self.fA1 = fro(self.A1)
-        self.fA2 = fro(self.A2)
-        self.fA3 = np.array([fro(B) for B in self.A3b])  # (rho,)
-        # ||A3~(tau)||_F^2 = s3^2 m(tau)^T G m(tau), G_ij = <A3_i, A3_j>_F / s3^2 (scaled)
-        self.s3 = float(np.max(np.abs(self.A3b))) if self.A3b.size else 0.0
-        A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
-        self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
         eig = eigen_data(self.A1)
         # (plain lists: the root bound is evaluated some 30 times per call)
         self.eigen = None if eig is None else (eig[0].real.tolist(), np.abs(eig[0]).tolist(),
@@ -63,8 +77,38 @@ class _SystemData:
         self.colloc_ev = OrderedDict()  # (r, N) -> collocation eigenvalues (a few kept)
         self.Iflat = self.I.ravel().astype(complex)
         self.A1flat = self.A1.ravel()
-        self.A2flat = self.A2.ravel()
-        self.A3flat = self.A3b.reshape(self.A3b.shape[0], n * n)
+        self.discrete = {}     # source -> (A, A flat, ||A||_2, ||A||_F)
+        self.distributed = {}  # source -> _Kernel
+
+    def discrete_data(self, term):
+        d = self.discrete.get(term.source)
+        if d is None:
+            A = np.asarray(term.A)
+            d = (A, A.ravel(), norm2(A), fro(A))
+            self.discrete[term.source] = d
+        return d
+
+    def kernel_data(self, term):
+        d = self.distributed.get(term.source)
+        if d is None:
+            d = _Kernel(term.A3, term.basis, self.n)
+            self.distributed[term.source] = d
+        return d
+
+
+class _Kernel:
+    """The coefficient blocks of one distributed term and their norms."""
+
+    def __init__(self, A3, basis, n):
+        rho = basis.rho
+        A3 = np.asarray(A3)
+        self.A3b = np.ascontiguousarray(A3.reshape(n, rho, n).transpose(1, 0, 2))  # (rho, n, n)
+        self.fA3 = np.array([fro(B) for B in self.A3b])  # (rho,)
+        # ||A3~(tau)||_F^2 = s3^2 m(tau)^T G m(tau), G_ij = <A3_i, A3_j>_F / s3^2 (scaled)
+        self.s3 = float(np.max(np.abs(self.A3b))) if self.A3b.size else 0.0
+        A3s = self.A3b / self.s3 if self.s3 > 0 else self.A3b
+        self.G3 = np.einsum("iab,jab->ij", A3s, A3s)
+        self.A3flat = self.A3b.reshape(rho, n * n)
 
 
 _SYSTEM_CACHE: "weakref.WeakKeyDictionary[DelaySystem, _SystemData]" = weakref.WeakKeyDictionary()
@@ -80,46 +124,85 @@ def _system_data(system: DelaySystem) -> _SystemData:
 
 
 class CharacteristicProblem:
-    """One system at one delay: matrices, characteristic matrix, root bound."""
+    """One system at one delay: matrices, characteristic matrix, root bound.
+
+    The terms are those of :meth:`DelaySystem.discrete_terms` and
+    :meth:`DelaySystem.distributed_terms` at r with a non-zero state matrix (the output
+    matrices do not enter Delta); ``H`` is the history they read (the largest delay and
+    window edge; r for the paper's model), the interval of the collocation and the time
+    scale of every resolution and sampling rule.
+    """
 
     def __init__(self, system: DelaySystem, r: float):
         d = _system_data(system)
         self.r = r
-        self.n = d.n
-        self.A1, self.A2, self.A3b, self.I = d.A1, d.A2, d.A3b, d.I
-        self.has_delay, self.has_kernel, self.basis = d.has_delay, d.has_kernel, d.basis
-        self.nA1, self.nA2, self.fA1, self.fA2, self.fA3 = d.nA1, d.nA2, d.fA1, d.fA2, d.fA3
-        self.G3, self.s3, self.eigen = d.G3, d.s3, d.eigen
+        self.n = n = d.n
+        self.A1, self.I = d.A1, d.I
+        self.nA1, self.fA1, self.eigen = d.nA1, d.fA1, d.eigen
         self._colloc_ev = d.colloc_ev
-        self.Iflat, self.A1flat, self.A2flat, self.A3flat = d.Iflat, d.A1flat, d.A2flat, d.A3flat
-        if d.n == 1:
-            self.a1, self.a2, self.a3 = float(d.A1[0, 0]), float(d.A2[0, 0]), d.A3flat[:, 0]
-        self.tr = kernel_transform(d.basis, r) if d.has_kernel else None
+        self.Iflat, self.A1flat = d.Iflat, d.A1flat
+        disc = [t for t in system.discrete_terms(r) if np.any(t.A)]
+        dist = [t for t in system.distributed_terms(r) if np.any(t.A3)]
+        self.has_delay, self.has_kernel = bool(disc), bool(dist)
+        self.H = float(max([t.h for t in disc] + [-t.a for t in dist], default=r))
+        dd = [d.discrete_data(t) for t in disc]
+        self.h = [float(t.h) for t in disc]
+        self.Ak = [x[0] for x in dd]
+        self.Akflat = [x[1] for x in dd]
+        self.nAk = [x[2] for x in dd]
+        self.fAk = [x[3] for x in dd]
+        self.nA_sum = float(sum(self.nAk))
+        self.kernels = [d.kernel_data(t) for t in dist]
+        self.segments = [segment_transform(t.basis, t.a, t.b) for t in dist]
+        if dist:
+            self.fA3 = np.concatenate([k.fA3 for k in self.kernels])
+            self.A3flat = np.concatenate([k.A3flat for k in self.kernels], axis=0)
+        if n == 1:
+            self.a1 = float(d.A1[0, 0])
+            self.ak = [float(A[0, 0]) for A in self.Ak]
+            if dist:
+                self.a3 = self.A3flat[:, 0]
         self._kernel_norms = None
         self._K00 = None
 
     # -------------------------------------------------------------- Delta(s)
+    def kernel_J(self, s, derivative: bool = False):
+        """The transforms of every distributed term side by side: (k, sum rho_j) (and dJ)."""
+        if len(self.segments) == 1:
+            return self.segments[0].J(s, derivative)
+        got = [t.J(s, derivative) for t in self.segments]
+        if not derivative:
+            return np.concatenate(got, axis=-1)
+        return (np.concatenate([g[0] for g in got], axis=-1),
+                np.concatenate([g[1] for g in got], axis=-1))
+
     def delta(self, s: np.ndarray, derivative: bool = False):
-        """Delta(s) (and Delta'(s)) as (k, n, n) arrays; also J(s) (or None)."""
-        r, n = self.r, self.n
+        """Delta(s) (and Delta'(s)) as (k, n, n) arrays; also J(s) (or None).
+
+        Delta(s) = s I - A1 - sum_k A_k e^{-s h_k} - sum_j sum_i J_ji(s) A3_ji and
+        Delta'(s) = I + sum_k h_k A_k e^{-s h_k} - sum_j sum_i J_ji'(s) A3_ji, with
+        J_j(s) = int_{a_j}^{b_j} e^{s tau} m_j(tau) dtau (:class:`~.transform.SegmentTransform`).
+        """
+        n = self.n
         k = s.shape[0]
         if n == 1:
             return self._delta_scalar(s, derivative)
         with np.errstate(over="ignore", invalid="ignore"):
             D = np.multiply.outer(s, self.Iflat) - self.A1flat
             Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
-            if self.has_delay:  # (no 0 * inf where e^{-s r} overflows without a delay)
-                E = np.exp(-r * s)
-                D = D - np.multiply.outer(E, self.A2flat)
+            # (no 0 * inf where e^{-s h} overflows without a delay)
+            for h, Af in zip(self.h, self.Akflat):
+                E = np.exp(-h * s)
+                D = D - np.multiply.outer(E, Af)
                 if derivative:
-                    Dp = Dp + np.multiply.outer(r * E, self.A2flat)
+                    Dp = Dp + np.multiply.outer(h * E, Af)
             J = None
             if self.has_kernel:
                 if derivative:
-                    J, dJ = self.tr.J(s, True)
+                    J, dJ = self.kernel_J(s, True)
                     Dp = Dp - dJ @ self.A3flat
                 else:
-                    J = self.tr.J(s)
+                    J = self.kernel_J(s)
                 D = D - J @ self.A3flat
         D = D.reshape(k, n, n)
         if derivative:
@@ -127,22 +210,21 @@ class CharacteristicProblem:
         return D, Dp, J
 
     def _delta_scalar(self, s, derivative):
-        r = self.r
         with np.errstate(over="ignore", invalid="ignore"):
             D = s - self.a1
             Dp = np.ones(s.shape, complex) if derivative else None
-            if self.has_delay:
-                E = np.exp(-r * s)
-                D = D - self.a2 * E
+            for h, a in zip(self.h, self.ak):
+                E = np.exp(-h * s)
+                D = D - a * E
                 if derivative:
-                    Dp = Dp + (r * self.a2) * E
+                    Dp = Dp + (h * a) * E
             J = None
             if self.has_kernel:
                 if derivative:
-                    J, dJ = self.tr.J(s, True)
+                    J, dJ = self.kernel_J(s, True)
                     Dp = Dp - dJ @ self.a3
                 else:
-                    J = self.tr.J(s)
+                    J = self.kernel_J(s)
                 D = D - J @ self.a3
         D = D.reshape(-1, 1, 1)
         if derivative:
@@ -153,8 +235,8 @@ class CharacteristicProblem:
         """The size of the terms of Delta(s): residuals are relative to it."""
         with np.errstate(over="ignore", invalid="ignore"):
             sc = np.abs(s) + self.fA1
-            if self.has_delay:
-                sc = sc + self.fA2 * np.exp(-s.real * self.r)
+            for h, f in zip(self.h, self.fAk):
+                sc = sc + f * np.exp(-s.real * h)
             if J is not None:
                 sc = sc + np.abs(J) @ self.fA3
         return np.maximum(sc, np.finfo(float).tiny)
@@ -186,47 +268,40 @@ class CharacteristicProblem:
     def _kernel_terms(self, alpha: float):
         """(K0, K1) of :meth:`bound` (0, 0 without a kernel), for every alpha.
 
-        ||A3~|| and ||A3~'|| (Frobenius) are sampled on a fine Gauss-Legendre grid of
-        [-r, 0] plus its ends (the kernel is smooth and the grid resolves it); on each
-        panel between neighbouring nodes the norm is bounded by 1.05 times the larger end
-        value and e^{alpha tau} is integrated exactly, so the bound holds for every alpha
-        (a quadrature of the product would miss the spike of e^{alpha tau} at tau = 0 for
-        large alpha).
+        On each window [a_j, b_j], ||A3~_j|| and ||A3~_j'|| (Frobenius) are sampled on a
+        fine Gauss-Legendre grid plus the window's ends (the kernel is smooth and the grid
+        resolves it); on each panel between neighbouring nodes the norm is bounded by 1.05
+        times the larger end value and e^{alpha tau} is integrated exactly, so the bound
+        holds for every alpha (a quadrature of the product would miss the spike of
+        e^{alpha tau} at tau = b for large alpha).  The windows' contributions add up.
         """
         if not self.has_kernel:
             return 0.0, 0.0
-        r = self.r
         if self._kernel_norms is None:
-            tau, _, mq = self.tr.norm_grid()
-            with np.errstate(all="ignore"):
-                t = np.concatenate([[-r], tau, [0.0]])
-                order = np.argsort(t)
-                t = t[order]
-                mt = np.concatenate([self.tr.m(np.array([-r])), mq,
-                                     self.tr.m(np.array([0.0]))])[order]
-                quad = lambda X: self.s3 * np.sqrt(
-                    np.maximum(np.einsum("qi,ij,qj->q", X, self.G3, X), 0.0))
-                kn, dkn = quad(mt), quad(mt @ self.basis.M.T)
-                pk = 1.05 * np.maximum(kn[1:], kn[:-1])  # panel maxima
-                pdk = 1.05 * np.maximum(dkn[1:], dkn[:-1])
-            self._kernel_norms = (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]))
-        right, h, pk, pdk, k_0, k_r = self._kernel_norms
+            self._kernel_norms = [_panel_norms(seg, ker)
+                                  for seg, ker in zip(self.segments, self.kernels)]
+        K0 = K1 = 0.0
         with np.errstate(all="ignore"):
-            # int over [right - h, right] of e^{alpha tau} = e^{alpha right} (1 - e^{-alpha h})
-            # / alpha (h > 0, so the quotient is exact for every alpha != 0)
-            if alpha == 0.0:
-                E = h
-            else:
-                E = np.exp(alpha * right) * (-np.expm1(-alpha * h) / alpha)
-            K0 = float(pk @ E)
-            K1 = k_0 + times_exp(k_r, -alpha * r) + float(pdk @ E)
+            for right, h, pk, pdk, k_b, k_a, a, b in self._kernel_norms:
+                # int over [right - h, right] of e^{alpha tau} = e^{alpha right}
+                # (1 - e^{-alpha h}) / alpha (h > 0: the quotient is exact for alpha != 0)
+                if alpha == 0.0:
+                    E = h
+                else:
+                    E = np.exp(alpha * right) * (-np.expm1(-alpha * h) / alpha)
+                K0 += float(pk @ E)
+                # by parts: the ends A3~(b) e^{alpha b} and A3~(a) e^{alpha a}
+                kb = k_b if b == 0.0 else times_exp(k_b, alpha * b)
+                K1 += kb + times_exp(k_a, alpha * a) + float(pdk @ E)
         return finite_or_inf(K0), finite_or_inf(K1)
 
     def _bounds(self, alpha: float):
         """(R(alpha), the largest real part and the largest |Im s| allowed by the
         Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha."""
-        r = self.r
-        c2 = times_exp(self.nA2, -alpha * r)
+        c2 = 0.0
+        for h, nA in zip(self.h, self.nAk):
+            c2 += times_exp(nA, -alpha * h)
+        c2 = finite_or_inf(c2)
         K0, K1 = self._kernel_terms(alpha)
         c = finite_or_inf(self.nA1 + c2)
         R = finite_or_inf(c + K0)
@@ -264,14 +339,16 @@ class CharacteristicProblem:
     def bound(self, alpha: float) -> float:
         """R(alpha): every root with Re s >= alpha has |s| <= R(alpha) (non-increasing).
 
-        From s v = A(s) v: |s| <= c + K0 with c = ||A1|| + ||A2|| e^{-alpha r} and
-        K0 = int ||A3~(tau)|| e^{alpha tau} dtau; and, integrating the kernel term by parts,
-        |s| <= c + K1 / |s| with K1 = ||A3~(0)|| + ||A3~(-r)|| e^{-alpha r} +
-        int ||A3~'(tau)|| e^{alpha tau} dtau.  And (Bauer-Fike) s is an eigenvalue of
-        A1 + P(s) with ||P(s)|| <= ||A2|| e^{-alpha r} + K0 =: p: it lies within
-        kappa(V) p of an eigenvalue of A1 = V Lambda V^{-1}, which confines the roots near
-        the eigenvalues of A1 that are not far to the left (large stable gains).  The
-        smallest of the three bounds is returned (inf when it overflows).
+        From s v = A(s) v: |s| <= c + K0 with c = ||A1|| + sum_k ||A_k|| e^{-alpha h_k}
+        and K0 = sum_j int_{a_j}^{b_j} ||A3~_j(tau)|| e^{alpha tau} dtau; and, integrating
+        each kernel term by parts, |s| <= c + K1 / |s| with K1 = sum_j (||A3~_j(b_j)||
+        e^{alpha b_j} + ||A3~_j(a_j)|| e^{alpha a_j} + int ||A3~_j'(tau)|| e^{alpha tau}
+        dtau).  And (Bauer-Fike) s is an eigenvalue of A1 + P(s) with ||P(s)|| <=
+        sum_k ||A_k|| e^{-alpha h_k} + K0 =: p: it lies within kappa(V) p of an eigenvalue
+        of A1 = V Lambda V^{-1}, which confines the roots near the eigenvalues of A1 that
+        are not far to the left (large stable gains).  The smallest of the three bounds is
+        returned (inf when it overflows).  For the paper's model: one delay h = r (A2)
+        and one window [-r, 0] (A3).
         """
         return self._bounds(alpha)[0]
 
@@ -279,15 +356,16 @@ class CharacteristicProblem:
         """The interpolation error of e^{s theta} to accept for roots with Re s >= alpha.
 
         The collocation replaces e^{s theta} by a polynomial whose error is relative to
-        max |e^{s theta}| = max(1, e^{-Re(s) r}); the delayed terms turn it into an error
-        (||A2|| + int ||A3~||) max(1, e^{-alpha r}) tol in Delta, which must stay small
+        max |e^{s theta}| = max(1, e^{-Re(s) H}) on [-H, 0]; the delayed terms turn it into
+        an error (sum_k ||A_k|| + sum_j int ||A3~_j||) max(1, e^{-alpha H}) tol in Delta
+        (||A2|| + int ||A3~|| and H = r for the paper's model), which must stay small
         against the roots, |s| <= R(alpha).  So tol = 1e-6 min(1, R / that scale): 1e-6
         for data of the size of the roots, smaller (a larger N) when the delayed terms
         are much larger (a large ||A2|| balanced by e^{-s r}).
         """
         if self._K00 is None:
             self._K00 = self._kernel_terms(0.0)[0]
-        S = times_exp(self.nA2 + self._K00, max(-alpha * self.r, 0.0))
+        S = times_exp(self.nA_sum + self._K00, max(-alpha * self.H, 0.0))
         R = self.bound(alpha) if R is None else R  # (R: the bound at alpha, if known)
         if not (S > 0 and R > 0) or R >= S:
             return RESOLUTION_TOL
@@ -300,14 +378,14 @@ class CharacteristicProblem:
         part of the Bauer-Fike discs reaching Re s >= alpha), a non-increasing function, so
         Re s <= alpha* = sup {alpha : alpha <= u(alpha)} (bisection).
         """
-        r = self.r
+        H = self.H
         u = lambda a: self._bounds(a)[1]
         hi = max(self.bound(0.0), 0.0) + 1.0
         if not math.isfinite(hi):
             return math.inf
-        lo = -1.0 / r
+        lo = -1.0 / H
         while lo > u(lo):  # every root lies left of lo: go further left
-            if lo < -700.0 / r:
+            if lo < -700.0 / H:
                 return lo
             lo *= 2.0
         for _ in range(200):  # bisection in asinh: the bracket may span 600 decades
@@ -333,23 +411,41 @@ class CharacteristicProblem:
                         size=4)
 
     def _collocation_eigenvalues(self, N: int) -> np.ndarray:
-        n, r = self.n, self.r
-        A = derivative_rows(N, r, n).copy()
+        """Chebyshev collocation on [-H, 0]: A1 at node 0, each A_k on the interpolated
+        value at -h_k (node N when h_k = H), each kernel integrated on its window."""
+        n, H = self.n, self.H
+        A = derivative_rows(N, H, n).copy()
         if n == 1:
-            if self.has_kernel:
-                W = collocation_data(self.basis, r, N)["W"]  # (N+1, rho)
-                A[0] = W @ self.a3  # int A3~(tau) l_k(tau) dtau
+            for j, (seg, ker) in enumerate(zip(self.segments, self.kernels)):
+                W = segment_weights(seg, H, N)  # (N+1, rho_j): int m_j l_k on [a_j, b_j]
+                a3 = ker.A3flat[:, 0]
+                if j == 0:
+                    A[0] = W @ a3  # int A3~(tau) l_k(tau) dtau
+                else:
+                    A[0] += W @ a3
             A[0, 0] += self.a1
-            A[0, N] += self.a2
+            for h, a in zip(self.h, self.ak):
+                if h == H:
+                    A[0, N] += a
+                else:
+                    A[0] += a * delay_row(N, H, h)
         else:
             row0 = A[:n]
-            if self.has_kernel:
-                W = collocation_data(self.basis, r, N)["W"]
+            for j, (seg, ker) in enumerate(zip(self.segments, self.kernels)):
+                W = segment_weights(seg, H, N)
                 # block k of row 0: sum_i W[k, i] A3_i
-                row0[:] = np.tensordot(W, self.A3b, axes=(1, 0)).transpose(1, 0, 2).reshape(
+                blk = np.tensordot(W, ker.A3b, axes=(1, 0)).transpose(1, 0, 2).reshape(
                     n, (N + 1) * n)
+                if j == 0:
+                    row0[:] = blk
+                else:
+                    row0 += blk
             row0[:, :n] += self.A1
-            row0[:, N * n:] += self.A2
+            for h, Ak in zip(self.h, self.Ak):
+                if h == H:
+                    row0[:, N * n:] += Ak
+                else:
+                    row0 += np.kron(delay_row(N, H, h)[None, :], Ak)
         if not np.all(np.isfinite(A)):
             raise NumericalTrouble(
                 f"the collocation matrix of order {A.shape[0]} has entries beyond the float64 "
@@ -370,4 +466,3 @@ class CharacteristicProblem:
 def check_system(system):
     if not isinstance(system, DelaySystem):
         raise ValidationError(f"system: expected a DelaySystem, got {type(system).__name__}")
-    system.require_single_delay("the characteristic roots")

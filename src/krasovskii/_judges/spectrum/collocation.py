@@ -1,12 +1,16 @@
 """Stage 1: Chebyshev collocation of the infinitesimal generator of the solution semigroup.
 
-The nodes are theta_0 = 0 > ... > theta_N = -r (Breda, Maset & Vermiglio, "Pseudospectral
+The nodes are theta_0 = 0 > ... > theta_N = -H, H the history the system reads (H = r
+for the paper's model; below, r stands for H) (Breda, Maset & Vermiglio, "Pseudospectral
 differencing methods for characteristic roots of delay differential equations", SIAM J.
 Sci. Comput. 27 (2005) 482-495; and "Stability of linear delay differential equations",
 Springer 2015).  Rows 1..N of the matrix are the differentiation matrix (x) I_n; row 0 is
 the right-hand side of the equation applied to the interpolating polynomial:
 A1 at node 0, A2 at node N and sum_k [int_{-r}^0 A3~(tau) l_k(tau) dtau] at node k
-(l_k the Lagrange polynomials), the integrals by Gauss-Legendre quadrature.
+(l_k the Lagrange polynomials), the integrals by Gauss-Legendre quadrature.  With several
+delays (issue 17) each A_k acts on the interpolated value at -h_k (the row l_k(-h_k),
+:func:`delay_row`) and each kernel is integrated on its own window
+(:func:`segment_weights`).
 
 This module holds what depends only on (N, r) or (basis, r, N) -- nodes, differentiation
 matrix, block rows 1..N, the quadrature weights W[k, i] = int m_i l_k, all cached -- and
@@ -101,6 +105,48 @@ def collocation_data(basis: KernelBasis, r: float, N: int):
             W += L.T @ (wq[a:a + step, None] * mq[a:a + step])  # (N+1, rho)
         return {"theta": theta, "D": D, "W": W}
     return lru_get(basis_cache(basis), ("colloc", r, N), make)
+
+
+def segment_weights(seg, H: float, N: int) -> np.ndarray:
+    """W[k, i] = int_a^b m_i(tau) l_k(tau) dtau for a window [a, b] of [-H, 0].
+
+    ``seg`` is a :class:`~.transform.SegmentTransform`; l_k are the Lagrange polynomials
+    of the Chebyshev nodes on [-H, 0].  The window [-H, 0] itself is
+    :func:`collocation_data` (the paper's); any other by Gauss-Legendre on [a, b], exact
+    for polynomials of degree 2Q - 1 >= N + (the degree resolving m on the window).
+    Cached on the basis per (a, b, H, N).
+    """
+    if seg.b == 0.0 and seg.L == H:
+        return collocation_data(seg.basis, H, N)["W"]
+
+    def make():
+        _, _, x, w = _chebyshev(N, H)
+        L, b = seg.L, seg.b
+        Q = round_up(N + 24 + int(math.ceil(1.5 * L * seg.mu_max)))
+        xg, wg = gauss(Q, f"collocation quadrature on [{seg.a:g}, {b:g}], N = {N}")
+        tau = b + 0.5 * L * (xg - 1.0)
+        wq = 0.5 * L * wg
+        mq = seg.m(tau)  # (Q, rho)
+        xe = np.clip(2.0 * tau / H + 1.0, -1.0, 1.0)  # the Chebyshev coordinate of tau
+        W = np.zeros((N + 1, mq.shape[1]))
+        step = max(1, (1 << 22) // (N + 1))
+        for i in range(0, xg.size, step):
+            Lm = _lagrange_matrix(xe[i:i + step], x, w)
+            W += Lm.T @ (wq[i:i + step, None] * mq[i:i + step])
+        return W
+    return lru_get(basis_cache(seg.basis), ("colloc_segment", seg.a, seg.b, H, N), make)
+
+
+def delay_row(N: int, H: float, h: float) -> np.ndarray:
+    """l_k(-h), k = 0..N: the interpolated value at theta = -h of the Chebyshev nodes on
+    [-H, 0] (a delayed value between the nodes), cached."""
+    def make():
+        _, _, x, w = _chebyshev(N, H)
+        xe = min(max(1.0 - 2.0 * h / H, -1.0), 1.0)
+        row = _lagrange_matrix(np.array([xe]), x, w)[0]
+        row.setflags(write=False)
+        return row
+    return lru_get(_CHEB_CACHE, ("delay", N, H, h), make)
 
 
 def derivative_rows(N: int, r: float, n: int) -> np.ndarray:

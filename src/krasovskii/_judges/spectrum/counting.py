@@ -104,17 +104,18 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
     x, y = box
     if not (math.isfinite(x) and math.isfinite(y)):
         return RootCount(None, alpha, "the root bound is not finite", 0)
-    pad = 0.05 * max(x - alpha, y) + 1e-3 * (1.0 + abs(alpha)) + 0.1 / P.r
+    pad = 0.05 * max(x - alpha, y) + 1e-3 * (1.0 + abs(alpha)) + 0.1 / P.H
     X, Y = x + pad, y + pad
-    if not (X - alpha + Y) * P.r <= _MAX_REGION:
+    if not (X - alpha + Y) * P.H <= _MAX_REGION:
         return RootCount(None, alpha, f"the counting region is too large (|s| r up to "
-                                      f"{(X - alpha + Y) * P.r:.3g})", 0)
+                                      f"{(X - alpha + Y) * P.H:.3g})", 0)
     corners = np.array([complex(X, 0.0), complex(X, Y), complex(alpha, Y), complex(alpha, 0.0)])
     lengths = np.abs(np.diff(corners))
-    # first samples: a few per unit of |s| r on each edge (e^{-s r} turns by r Im s)
+    # first samples: a few per unit of |s| H on each edge (e^{-s h} turns by h Im s,
+    # h <= H the longest delay or window edge; H = r for the paper's model)
     t = [np.zeros(1)]
     for k, L in enumerate(lengths):
-        m = int(min(max(8, math.ceil(L * P.r * 0.7) + 8), max_samples // 4))
+        m = int(min(max(8, math.ceil(L * P.H * 0.7) + 8), max_samples // 4))
         t.append(k + np.arange(1, m + 1) / m)
     # next to a known root at distance d from the left edge, samples at d 2^k around it
     for zh in np.asarray(hints, complex).ravel():

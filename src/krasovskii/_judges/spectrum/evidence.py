@@ -51,7 +51,7 @@ def _count_at(P: CharacteristicProblem, z: np.ndarray, k: int):
     """(count, matched, found) just left of z[k].real; when a root lies next to the
     contour, retried further from z[k] (within the gap) and then closer."""
     for f in (1.0, 8.0, 0.125):
-        c = count_roots(P, _gap_alpha(z, k, P.r, f), hints=z)
+        c = count_roots(P, _gap_alpha(z, k, P.H, f), hints=z)
         if c.number is not None or "next to the counting contour" not in c.reason:
             break
     found = int(np.count_nonzero(z.real >= c.alpha))
@@ -86,7 +86,7 @@ def gather(P: CharacteristicProblem, z: np.ndarray, count: int) -> Evidence:
         reason = _why(c, found)
     a0 = float(z[0].real)
     if a0 < 0:  # no root at all right of a point between the abscissa and 0
-        c = count_roots(P, -min(0.5 * abs(a0), 1.0 / P.r), hints=z)
+        c = count_roots(P, -min(0.5 * abs(a0), 1.0 / P.H), hints=z)
         if c.number == 0:
             return Evidence(False, False, True, c.alpha, 0, missing, reason)
         if c.number is not None:

@@ -159,7 +159,7 @@ def roots_at(P: CharacteristicProblem, N: int, count: int, trusted_only: bool = 
     rho_max = resolved_rho(N)
     cand = ev[ev.imag >= 0]
     if trusted_only:  # eigenvalues beyond the resolved disc are discretisation artefacts
-        cand = cand[np.abs(cand) * P.r <= 1.25 * rho_max]
+        cand = cand[np.abs(cand) * P.H <= 1.25 * rho_max]
     cand = cand[np.argsort(-cand.real, kind="stable")]
     found_r = np.zeros(0, complex)
     found_e = np.zeros(0)

@@ -14,6 +14,10 @@ Chebyshev interpolation error of e^{s theta} on [-r, 0] is below 1e-6 there).  N
 increased until R(alpha) r <= rho_max(N) for alpha the real part of the last reported root,
 so that the collocation resolves every root to the right of it.
 
+With several delays and kernel segments (issue 17) the same holds with every term in the
+bound (:meth:`~.characteristic.CharacteristicProblem.bound`) and H, the longest delay or
+window edge, in place of r: the collocation lives on [-H, 0] and resolves |s| H <= rho_max(N).
+
 The work is bounded before anything is allocated: r, ``count`` and an explicit N are
 checked against the documented limits (``delay``, ``root_count``, ``collocation_size``,
 ``collocation_memory``); the automatic N stops at the cap of
@@ -153,11 +157,12 @@ def _need(P, z):
         return math.inf, RESOLUTION_TOL
     a = float(z[-1].real)
     R = P.bound(a)  # once: resolution_tol needs the same bound
-    return R * P.r * 1.1, max(P.resolution_tol(a, R), _TOL_FLOOR)
+    return R * P.H * 1.1, max(P.resolution_tol(a, R), _TOL_FLOOR)
 
 
 def _compute_checked(system, r, count, N) -> Outcome:
     P = CharacteristicProblem(system, r)
+    H = P.H  # the collocation interval [-H, 0] (H = r for the paper's model)
     if not (P.has_delay or P.has_kernel):
         z, e = _ode_roots(P)
         z, e = z[:count], e[:count]
@@ -183,7 +188,7 @@ def _compute_checked(system, r, count, N) -> Outcome:
     alpha_star = P.abscissa_bound()
     # (just left of alpha*: the Bauer-Fike bound jumps where a disc stops reaching alpha)
     a_low = alpha_star - 2e-6 * (1.0 + abs(alpha_star))
-    need_min = P.bound(a_low) * r * 1.1 if math.isfinite(alpha_star) else math.inf
+    need_min = P.bound(a_low) * H * 1.1 if math.isfinite(alpha_star) else math.inf
     tol_star = P.resolution_tol(alpha_star) if math.isfinite(alpha_star) else RESOLUTION_TOL
     if tol_star < _TOL_FLOOR:
         return _ill_scaled(P, count, alpha_star, tol_star)
@@ -191,14 +196,14 @@ def _compute_checked(system, r, count, N) -> Outcome:
         # completeness is out of reach: look for unstable roots (real even when the list
         # is incomplete) with a moderate N -- enough to resolve every root with Re s >= 0
         # when R(0) allows -- and say why the rest is unknown
-        N = N_for(P.bound(0.0) * r * 1.1, P.n, automatic_N_cap(P.n, SEARCH_MATRIX_SIZE), tol_star)
+        N = N_for(P.bound(0.0) * H * 1.1, P.n, automatic_N_cap(P.n, SEARCH_MATRIX_SIZE), tol_star)
         z, e, dropped, _ = roots_at(P, N, count, trusted_only=True)
         return settle(P, z, e, dropped, N, count,
                        _cap_reason(P, N, need_min, N_cap, tol_star))
     # the usual first try: the bound at alpha = -1/r (at most the first-try size), or the
     # lower bound; before it, a much cheaper try at the lower bound itself when that is
     # far smaller (a large delayed gain: the rightmost roots sit near alpha*)
-    guess = min(P.bound(-1.0 / r) * r * 1.1, resolved_rho(N_first, tol_star))
+    guess = min(P.bound(-1.0 / H) * H * 1.1, resolved_rho(N_first, tol_star))
     N = N_for(max(_MARGIN * need_min, guess), P.n, N_cap, tol_star)
     N_small = N_for(_MARGIN * need_min, P.n, N_cap, tol_star)
     if 4 * N_MIN < min(N, N_small):
@@ -291,8 +296,9 @@ def spectrum(system: DelaySystem, r: float, *, count: int = 6,
     Parameters
     ----------
     system : DelaySystem
-        Only A1, A2, A3 and the basis are used (apply :meth:`DelaySystem.closed_loop`
-        first for a closed loop).
+        Only the state matrices are used: A1, A2, A3 with the basis, and the ``A`` of
+        every further delay and the ``A3`` of every kernel segment (apply
+        :meth:`DelaySystem.closed_loop` first for a closed loop).
     r : float
         The delay, 0 < r <= the documented limit ``delay``.
     count : int
@@ -405,6 +411,10 @@ def spectral_abscissa(system: DelaySystem, r: float, *, N: Optional[int] = None)
 
 def characteristic_matrix(system: DelaySystem, r: float, s, *, derivative: bool = False):
     """Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i, vectorised over s.
+
+    With further delays and kernel segments, Delta(s) = s I - A1 - sum_k A_k e^{-s h_k}
+    - sum_j int_{a_j}^{b_j} A3_j (m_j(tau) (x) I) e^{s tau} dtau (the paper's A2 and A3
+    among them), and dDelta/ds = I + sum_k h_k A_k e^{-s h_k} - sum_j int tau (...).
 
     Parameters
     ----------

@@ -8,6 +8,15 @@ M: polynomial and quasi-polynomial bases) composite Gauss-Legendre quadrature wh
 (:func:`~krasovskii._model.windows.laplace_window`; the rule, chosen by an a-priori error
 bound, is cached per (basis, r)).  Used by the characteristic matrix, the collocation
 quadrature and the transfer function of :mod:`krasovskii._judges.frequency`.
+
+A distributed term on a window [a, b] of the history (issue 17) is a
+:class:`SegmentTransform`: with L = b - a and sigma = tau - b,
+
+    int_a^b e^{s tau} m(tau) dtau = e^{s b} int_{-L}^0 e^{s sigma} e^{M sigma} m(b) dsigma,
+
+the transform of the shifted functions sigma -> m(b + sigma) (the same M, m(b) in place of
+m(0)) on [-L, 0], so that the same closed forms and quadrature rules apply.  A window
+[-r, 0] is the paper's and uses :func:`kernel_transform` itself.
 """
 
 from __future__ import annotations
@@ -16,8 +25,9 @@ import math
 
 import numpy as np
 
+from ..._limits import KernelLimitError
 from ..._model.basis import KernelBasis
-from ..._model.windows import laplace_nodes, laplace_window
+from ..._model.windows import check_growth, laplace_nodes, laplace_window, window_growth
 from .caches import basis_cache, gauss, lru_get, round_up
 
 
@@ -146,3 +156,109 @@ def _basis_eigen(basis: KernelBasis) -> dict:
 
 def kernel_transform(basis: KernelBasis, r: float) -> _KernelTransform:
     return lru_get(basis_cache(basis), ("transform", r), lambda: _KernelTransform(basis, r))
+
+
+class SegmentTransform:
+    """m(tau), J(s) = int_a^b e^{s tau} m(tau) dtau and dJ/ds for one window [a, b], b <= 0.
+
+    J(s) = e^{s b} J~(s) and dJ/ds = e^{s b} (b J~(s) + dJ~/ds), J~ the transform of the
+    shifted functions sigma -> m(b + sigma) on [-L, 0], L = b - a.  For b = 0 this is
+    exactly :func:`kernel_transform` (the paper's window when L = r).  The shifted
+    functions reuse the eigen-decomposition of M (fast path: V diag(e^{mu b}) V^{-1} m(0)
+    = m(b)) or, for defective M, the composite Gauss-Legendre rule of
+    :func:`~krasovskii._model.windows.laplace_nodes` on [-L, 0] with m(b) in place of m(0)
+    (and the basis' stable evaluator, shifted).  The growth of m over [a, b] relative to
+    m(b) is checked against the limit ``kernel_growth`` first.
+
+    Attributes
+    ----------
+    a, b, L : float
+        The window and its length.
+    basis : KernelBasis
+        The functions m(tau) (tau absolute).
+    mu_max : float
+        The spectral radius of M.
+    """
+
+    def __init__(self, basis: KernelBasis, a: float, b: float):
+        self.a, self.b = float(a), float(b)
+        self.L = L = self.b - self.a
+        self.basis = basis
+        self.M = basis.M
+        self.rho = basis.rho
+        if self.b == 0.0:
+            self._tr = kernel_transform(basis, L)
+            self.mu_max = self._tr.mu_max
+            self.fast = self._tr.fast
+            return
+        self._tr = None
+        info = lru_get(basis_cache(basis), "eigen", lambda: _basis_eigen(basis))
+        self.mu_max = info["mu_max"]
+        b = self.b
+        ev = basis.evaluator
+        self._ev = None if ev is None else (lambda sig: np.asarray(ev(np.asarray(sig) + b)))
+        mb = np.asarray(basis(b), dtype=float).reshape(self.rho)
+        name = basis.name or f"rho={self.rho}"
+        if not np.all(np.isfinite(mb)) or not np.any(mb):
+            check_growth(math.inf, name, L)
+        with np.errstate(all="ignore"):
+            growth = window_growth(basis.M, mb, L, evaluator=self._ev)
+        check_growth(growth, name, L)
+        self.mb = mb
+        self.fast = bool(info["fast"])
+        if self.fast:
+            with np.errstate(all="ignore"):
+                Vc = info["Vc"] * np.exp(info["mu"] * b)[None, :]
+            if not np.all(np.isfinite(Vc)):  # pragma: no cover - caught by the growth check
+                raise KernelLimitError(f"kernel basis {name}: m(b) beyond the float64 range")
+            self.mu = info["mu"]
+            self.Vc = Vc  # m(b + sigma) = Re V diag(e^{mu sigma}) c_b
+            self.VcT = np.ascontiguousarray(Vc.T)
+        self._nodes = None
+        self._norm_grid = None
+
+    def m(self, tau) -> np.ndarray:
+        """m at the absolute tau (in [a, b]): (len(tau), rho)."""
+        tau = np.asarray(tau, dtype=float)
+        if self._tr is not None:
+            return self._tr.m(tau)
+        if self.fast:
+            return _fast_m(self.mu, self.Vc, tau - self.b)
+        return np.asarray(self.basis(tau), dtype=float).reshape(tau.shape + (self.rho,))
+
+    def norm_grid(self):
+        """A fine Gauss-Legendre grid on [a, b] (absolute tau), its weights and m there."""
+        if self._tr is not None:
+            return self._tr.norm_grid()
+        if self._norm_grid is None:
+            Q = round_up(64 + int(math.ceil(2.0 * self.L * self.mu_max)))
+            xg, wg = gauss(Q, f"kernel norm quadrature on [{self.a:g}, {self.b:g}]")
+            tau = self.b + 0.5 * self.L * (xg - 1.0)
+            self._norm_grid = (tau, 0.5 * self.L * wg, self.m(tau))
+        return self._norm_grid
+
+    def J(self, s, derivative: bool = False):
+        """J(s) (and dJ/ds): (..., rho) complex arrays, vectorised over s."""
+        if self._tr is not None:
+            return self._tr.J(s, derivative)
+        s = np.asarray(s, dtype=complex)
+        b = self.b
+        if self.fast:
+            Jt, dJt = _fast_J(self.mu, self.VcT, self.L, s, True)
+        else:
+            if self._nodes is None:
+                self._nodes = (laplace_nodes(self.M, self.mb, self.L, evaluator=self._ev),)
+            Jt, dJt = laplace_window(self.M, self.mb, s, self.L, derivative=True,
+                                     nodes=self._nodes[0])
+        with np.errstate(all="ignore"):
+            e = np.exp(s * b)[..., None]
+            J = e * Jt
+            if not derivative:
+                return J
+            return J, e * (b * Jt + dJt)
+
+
+def segment_transform(basis: KernelBasis, a: float, b: float) -> SegmentTransform:
+    """The :class:`SegmentTransform` of ``basis`` on [a, b] (cached on the basis)."""
+    return lru_get(basis_cache(basis), ("segment", float(a), float(b)),
+                   lambda: SegmentTransform(basis, a, b))

@@ -7,7 +7,10 @@ the exact characteristic equation
     Delta(s) v = 0,   Delta(s) = s I - A1 - A2 e^{-s r} - sum_i J_i(s) A3_i,
     J(s) = int_{-r}^0 e^{s tau} m(tau) dtau   (one block exponential, as in :mod:`.transform`)
 
-has a solution near it:
+has a solution near it (with several delays and kernel segments, issue 17:
+Delta(s) = s I - A1 - sum_k A_k e^{-s h_k} - sum_j sum_i J_ji(s) A3_ji, each
+J_j(s) = int_{a_j}^{b_j} e^{s tau} m_j(tau) dtau = e^{s b_j} times the block exponential
+on [-L_j, 0] with m_j(b_j) in place of m_j(0), m_j(b_j) = e^{M_j b_j} m_j(0) in balls):
 
 * **Krawczyk's test** (simple roots) on F(s, v) = [Delta(s) v; c^T v - 1] (c = e_k at the
   largest entry of the approximate null vector): x~ the approximation, Y ~ F'(x~)^{-1},
@@ -20,7 +23,9 @@ has a solution near it:
 
 The system's data are read exactly: by default the binary rationals of the model's
 floats (A1, A2, A3, M, m(0), r); a caller with exact rationals (the file's decimals,
-:mod:`krasovskii._proofs`) passes them as ``exact``.
+:mod:`krasovskii._proofs`) passes them as ``exact``.  Further delays and segments are read
+from the model's floats, their delays and window edges as exact affine functions
+scale r + offset of the exact r.
 """
 
 from __future__ import annotations
@@ -83,7 +88,7 @@ class _ExactDelta:
     """Delta(s) and Delta'(s) in acb for a ball s, from exact data."""
 
     def __init__(self, system, r, exact):
-        from flint import acb, arb, fmpq_mat
+        from flint import acb, arb, arb_mat, fmpq_mat
         ex = exact or {}
         n, rho = system.n, system.rho
         self.n, self.rho = n, rho
@@ -117,8 +122,29 @@ class _ExactDelta:
         self.has_kernel = any(self.nonzero)
         self.M = mat("M", system.basis.M)
         self.m0 = mat("m0", system.basis.m0)
-        self.r = arb(_q(ex["r"] if ex.get("r") is not None else r))
+        rq = _q(ex["r"] if ex.get("r") is not None else r)
+        self.r = arb(rq)
         self._acb = acb
+        # further delays and kernel segments (issue 17): the model's floats, delays and
+        # window edges exact affine functions of the exact r
+        self.delays = []    # (h, A) with A an fmpq_mat
+        self.segments = []  # (a, b, L, M, m(b), [blocks], [nonzero])
+        for k, d in enumerate(getattr(system, "delays", ())):
+            if np.any(d.A):
+                self.delays.append((arb(_q(d.at.scale) * rq + _q(d.at.offset)),
+                                    _fmpq_matrix(d.A)))
+        for j, sg in enumerate(getattr(system, "segments", ())):
+            if not np.any(sg.A3):
+                continue
+            (la, lb), rho_j = sg.window, sg.basis.rho
+            a = arb(_q(la.scale) * rq + _q(la.offset))
+            b = arb(_q(lb.scale) * rq + _q(lb.offset))
+            Mj = _fmpq_matrix(sg.basis.M)
+            m0j = _fmpq_matrix(np.reshape(sg.basis.m0, (rho_j, 1)))
+            mb = m0j if lb.scale == 0 and lb.offset == 0 else (arb_mat(Mj) * b).exp() * arb_mat(m0j)
+            blocks = [_fmpq_matrix(np.asarray(sg.A3)[:, i * n:(i + 1) * n]) for i in range(rho_j)]
+            nz = [bool(np.any(np.asarray(sg.A3)[:, i * n:(i + 1) * n])) for i in range(rho_j)]
+            self.segments.append((a, b, b - a, Mj, mb, blocks, nz))
 
     def _J(self, s):
         """J(s) and dJ/ds (lists of acb) for a ball s."""
@@ -134,6 +160,25 @@ class _ExactDelta:
         E = (B * self.r).exp()
         J = [E[i, rho] for i in range(rho)]
         dJ = [-(self.r * E[i, rho] - E[i, rho + 1]) for i in range(rho)]
+        return J, dJ
+
+    def _segment_J(self, seg, s):
+        """J(s) = int_a^b e^{s tau} m(tau) dtau = e^{s b} J~(s) and its derivative
+        e^{s b} (b J~ + J~') for a ball s, J~ on [-L, 0] with m(b) for m(0)."""
+        from flint import acb_mat
+        a, b, L, M, mb, _, _ = seg
+        rho = M.nrows()
+        B = acb_mat(rho + 2, rho + 2)
+        for i in range(rho):
+            for j in range(rho):
+                B[i, j] = -M[i, j]
+            B[i, i] = B[i, i] - s
+            B[i, rho] = mb[i, 0]
+        B[rho, rho + 1] = 1
+        E = (B * L).exp()
+        e = (s * b).exp()
+        J = [e * E[i, rho] for i in range(rho)]
+        dJ = [e * (b * E[i, rho] - (L * E[i, rho] - E[i, rho + 1])) for i in range(rho)]
         return J, dJ
 
     def __call__(self, s, derivative=False):
@@ -158,7 +203,31 @@ class _ExactDelta:
                 D = D - acb_mat(Bi) * J[i]
                 if derivative:
                     Dp = Dp - acb_mat(Bi) * dJ[i]
+        for h, A in self.delays:
+            e = (-s * h).exp()
+            D = D - acb_mat(A) * e
+            if derivative:
+                Dp = Dp + acb_mat(A) * (h * e)
+        for seg in self.segments:
+            J, dJ = self._segment_J(seg, s)
+            for i, (Bi, nz) in enumerate(zip(seg[5], seg[6])):
+                if not nz:
+                    continue
+                D = D - acb_mat(Bi) * J[i]
+                if derivative:
+                    Dp = Dp - acb_mat(Bi) * dJ[i]
         return D, Dp
+
+
+def _fmpq_matrix(X):
+    """The binary rationals of a float matrix as an fmpq_mat."""
+    from flint import fmpq_mat
+    X = np.asarray(X, dtype=float)
+    out = fmpq_mat(X.shape[0], X.shape[1])
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            out[i, j] = _q(X[i, j])
+    return out
 
 
 def _box(z: complex, rad: float):
