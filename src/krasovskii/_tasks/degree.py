@@ -37,6 +37,9 @@ def auto_degrees(system: DelaySystem, max_degree: int) -> list:
     """The degrees 0 ... max_degree that give different LMIs (a degree adding no new
     function, e.g. below the order of a polynomial kernel basis, is the same as the last)."""
     from .._lmi.augmented import added_functions
+    if not getattr(system, "single_delay", True):
+        # several delays: a segment without kernel gains l_d at every degree d
+        return list(range(int(max_degree) + 1))
     out, seen = [], set()
     for d in range(int(max_degree) + 1):
         key = len(added_functions(system.basis, d))

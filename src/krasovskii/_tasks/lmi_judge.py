@@ -142,11 +142,14 @@ class LMIJudge:
         values = self._last.get(d)
         if values is None:
             return None, None
-        from .._lmi.data import window_data
         from .._lmi.solve import check_certificate
         test = self._compiled(d)
-        data = window_data(self.system, r, degree=d).as_dict()
-        margin = min(c.min_eigenvalue for c in check_certificate(test.program, values, data))
+        data = test.lmi_data(r)
+        program = test.program_for(data)
+        if {v.name for v in program.variables} != set(values) or any(
+                tuple(v.shape) != tuple(values[v.name].shape) for v in program.variables):
+            return None, data  # another structure of the cut history (several delays)
+        margin = min(c.min_eigenvalue for c in check_certificate(program, values, data))
         return (margin if margin > test.margin_tol else None), data
 
     def __call__(self, r: float):

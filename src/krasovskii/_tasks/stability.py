@@ -8,6 +8,8 @@ from .._errors import KrasovskiiError
 from .._lmi.analysis import stability_program
 from .._lmi.augmented import as_degree, augmented_system
 from .._lmi.data import window_data
+from .._lmi.segments import segment_data, signature_of
+from .multi import MultiDelayPrograms
 from .checks import check_delay, spectral_check
 from .degree import check_program_size, search_degrees
 from .hints import lmi_gap_hints
@@ -68,9 +70,16 @@ class StabilityTest:
                                  opts.margin_tol if margin_tol is None else margin_tol)
         self.system = system
         self.degree = as_degree(degree, allow_auto=False)
-        self.program = stability_program(augmented_system(system, self.degree))
+        self.multi = not system.single_delay
+        if self.multi:  # several delays: one program per structure of the cut history
+            self._multi = MultiDelayPrograms(system, self.degree, opts)
+            self.program = self._multi.reference_program()
+            self.solver = None
+        else:
+            self.program = stability_program(augmented_system(system, self.degree))
         check_program_size(self.program, self.degree)
-        self.solver = Solver(self.program, reuse=True, **opts.keywords)
+        if not self.multi:
+            self.solver = Solver(self.program, reuse=True, **opts.keywords)
         self.options = opts
         self.margin_tol = opts.margin_tol
         self._args = {"solver": opts, "degree": self.degree}
@@ -88,6 +97,19 @@ class StabilityTest:
     def decision_variables(self) -> int:
         return self.program.decision_variables
 
+    def lmi_data(self, r: float) -> dict:
+        """The per-solve data of the LMIs at ``r`` (window data; for several delays the
+        segment data of :mod:`krasovskii._lmi.segments`)."""
+        if self.multi:
+            return segment_data(self.system, r, degree=self.degree).as_dict()
+        return window_data(self.system, r, degree=self.degree).as_dict()
+
+    def program_for(self, data: dict):
+        """The program that ``data`` (of :meth:`lmi_data`) are solved with."""
+        if self.multi:
+            return self._multi.program(signature_of(data, self.system.n))
+        return self.program
+
     def __call__(self, r: float, *, data: dict = None) -> AnalysisResult:
         """The LMIs (49), (52) at ``r``; ``data``: the window data of ``r`` at this degree
         when the caller has them already (a sweep's certificate re-check)."""
@@ -97,7 +119,7 @@ class StabilityTest:
         """:meth:`__call__` at a delay already validated (:func:`analyze_stability`)."""
         try:
             if data is None:
-                data = window_data(self.system, r, degree=self.degree).as_dict()
+                data = self.lmi_data(r)
         except (KeyboardInterrupt, SystemExit):
             raise
         except KrasovskiiError:
@@ -105,7 +127,11 @@ class StabilityTest:
         except Exception as exc:  # ill-scaled data: a status, not a crash
             return self._unsolved(r, f"the LMI data at r = {r:g} could not be computed "
                                      f"({type(exc).__name__}: {exc})")
-        sol = self.solver.solve(data)  # solver trouble is a status (error), never a raise
+        if self.multi:
+            program, solver = self._multi.solver(signature_of(data, self.system.n))
+        else:
+            program, solver = self.program, self.solver
+        sol = solver.solve(data)  # solver trouble is a status (error), never a raise
         if sol.status == SolverStatus.ERROR and not sol.checks:
             return self._unsolved(r, f"solver status error ({sol.message})", sol)
         certified = sol.certified
@@ -124,10 +150,11 @@ class StabilityTest:
         return AnalysisResult(verdict=verdict, feasible=verdict == Verdict.FEASIBLE,
                               certified=certified and verdict == Verdict.FEASIBLE,
                               margin=sol.margin, margin_tol=tol, r=r,
-                              decision_variables=self.decision_variables,
+                              decision_variables=program.decision_variables,
                               solver=sol.solver, engine=sol.engine,
                               solve_time_s=sol.solve_time_s, wall_time_s=sol.wall_time_s,
                               checks=sol.checks, variables=sol.values, message=msg,
+                              equations=program.equations if self.multi else "(49), (52)",
                               degree=self.degree, degrees_tried=(self.degree,),
                               solver_status=sol.solver_status, iterations=sol.iterations)
 
@@ -135,7 +162,8 @@ class StabilityTest:
         return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,
                               margin=float("nan"), margin_tol=self.margin_tol, r=r,
                               decision_variables=self.decision_variables,
-                              solver=self.solver.solver, engine=self.solver.engine,
+                              solver=self.options.name,
+                              engine=self.solver.engine if self.solver is not None else "",
                               solve_time_s=float("nan"),
                               wall_time_s=sol.wall_time_s if sol is not None else float("nan"),
                               message=message, degree=self.degree, degrees_tried=(self.degree,))
