@@ -136,3 +136,114 @@ def test_judge_across_structures():
     got = [judge(r)[0] for r in np.linspace(0.1, 0.11, 4)]
     assert all(got) and judge.reused >= 2
     assert judge(1.0)[0] and judge(1.5)[0] and judge(0.5)[0]
+
+
+# ------------------------------------------------------------------------ dissipativity
+def positive_system(delayed_w=False):
+    """x' = -3x + 0.5 x(t - r) + int_{-r}^{-r/2} x + int_{-r/2}^0 e^tau x (+ w(t - 1)) + w,
+    z = x: every coefficient and kernel is >= 0, so |G(i w)| <= G(0) and the L2 gain is
+    G(0) = (1 [+ 1]) / (3 - 0.5 - r/2 - (1 - e^{-r/2})) exactly (attained at w = 0)."""
+    seg1 = kr.KernelSegment(window=("-r", "-r/2"), basis=kr.KernelBasis.from_expressions(["1"]),
+                            A3=[[1.0]])
+    seg2 = kr.KernelSegment(window=("-r/2", "0"),
+                            basis=kr.KernelBasis.from_expressions(["exp(tau)"]), A3=[[1.0]])
+    delays = [kr.DelayTerm(at="r", A=[[0.5]])]
+    if delayed_w:
+        delays.append(kr.DelayTerm(at=1, B2=[[1.0]]))
+    return kr.DelaySystem(A1=[[-3.0]], B2=[[1.0]], C1=[[1.0]], delays=tuple(delays),
+                          segments=(seg1, seg2))
+
+
+def positive_gain(r, delayed_w=False):
+    return (2.0 if delayed_w else 1.0) / (3 - 0.5 - r / 2 - (1 - np.exp(-r / 2)))
+
+
+@pytest.mark.parametrize("delayed_w", [False, True])
+def test_l2_gain_of_a_kernel_in_two_segments(delayed_w):
+    system = positive_system(delayed_w)
+    true = positive_gain(1.0, delayed_w)
+    g = [kr.analyze_dissipativity(system, 1.0, degree=d, check=False) for d in (0, 2)]
+    assert all(x.certified for x in g)
+    assert all(x.gamma >= true for x in g)  # an upper bound, always
+    assert g[1].gamma <= true * (1 + 1e-4)  # and tight at degree 2
+    assert "several delays" in g[1].equations
+
+
+def test_fixed_supply_is_certified_above_the_gain_only():
+    system = positive_system()
+    true = positive_gain(1.0)
+    up = kr.analyze_dissipativity(system, 1.0, degree=1, check=False,
+                                  supply=kr.SupplyRate.l2_gain(1.01 * true))
+    down = kr.analyze_dissipativity(system, 1.0, degree=3, check=False,
+                                    supply=kr.SupplyRate.l2_gain(0.99 * true))
+    assert up.certified and not down.certified
+
+
+def test_dissipativity_one_segment_is_the_paper():
+    from krasovskii._lmi.multi_delay import multi_dissipativity_program
+    from krasovskii._tasks.dissipativity import solve_certified
+    s0 = kr.read_system_file(kr.example_path("example_4_1")).system
+    system = kr.DelaySystem(A1=s0.A1, A2=s0.A2, A3=s0.A3, basis=s0.basis, B2=[[1.0]],
+                            C1=[[1.0]])
+    ref = kr.analyze_dissipativity(system, 0.13, degree=0, check=False)
+    sd = segment_data(system, 0.13)
+    sig = sd.signature(with_w=True)
+    _, sol, _ = solve_certified(
+        lambda sup, b: multi_dissipativity_program(system, sup, sig, margin_bound=b),
+        kr.SupplyRate.l2_gain(), sd.as_dict())
+    assert sol.certified
+    assert float(sol.values["gamma"][0, 0]) == pytest.approx(ref.gamma, rel=1e-6)
+
+
+def test_robust_analysis_and_proofs_refuse_several_delays():
+    system = positive_system()
+    with pytest.raises(kr.UnsupportedModelError, match="robust"):
+        kr.analyze_robust_dissipativity(system, 1.0, uncertainty=object())
+    with pytest.raises(kr.UnsupportedModelError, match="proofs"):
+        kr.analyze_dissipativity(system, 1.0, prove=True)
+
+
+# ------------------------------------------------------------------------ synthesis
+def delayed_double_integrator():
+    """x1' = x2, x2' = u(t - r) + w, z = [x1; 0.1 u]: the only input is delayed."""
+    return kr.DelaySystem(A1=[[0.0, 1.0], [0.0, 0.0]], B1=np.zeros((2, 1)), B2=[[0.0], [1.0]],
+                          C1=[[1.0, 0.0], [0.0, 0.0]], D1=[[0.0], [0.1]],
+                          delays=(kr.DelayTerm(at="r", B1=[[0.0], [1.0]]),))
+
+
+def closed_loop_checks(K, r):
+    """Independent of the library: the RHP zeros of Delta(s) = s^2 - (k2 s + k1) e^{-s r}
+    (|k2 s + k1| < |s|^2 on |s| = 10) and the largest |G(i w)| on a grid, G the map w -> z
+    of x' = A1 x + B K x(t - r) + B2 w, z = (C1 + D1 K) x."""
+    k1, k2 = float(K[0, 0]), float(K[0, 1])
+    zeros = rhp_zeros(lambda s: s ** 2 - (k2 * s + k1) * np.exp(-s * r), 10.0)
+    A1, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    Cz = np.array([[1.0, 0.0], [0.0, 0.0]]) + np.array([[0.0], [0.1]]) @ K
+    w = np.concatenate([np.linspace(0.0, 2.0, 20001), np.linspace(2.0, 50.0, 4801)])
+    gains = [np.linalg.norm(Cz @ np.linalg.solve(1j * x * np.eye(2) - A1 - B @ K * np.exp(-1j * x * r),
+                                                B), 2) for x in w]
+    return zeros, max(gains)
+
+
+def test_synthesis_with_a_delayed_input():
+    res = kr.synthesize(delayed_double_integrator(), 2.0, degree=1)
+    assert res.K is not None and res.gamma is not None
+    assert res.verdict == kr.Verdict.FEASIBLE
+    zeros, gain = closed_loop_checks(res.K, 2.0)
+    assert zeros == 0  # the closed loop is stable
+    assert gain <= res.gamma * (1 + 1e-6)  # the certified gamma bounds its true L2 gain
+    assert gain >= 0.99 * res.gamma  # and is nearly tight here
+
+
+def test_synthesis_tuning_improves_gamma():
+    plain = kr.synthesize(delayed_double_integrator(), 2.0, degree=1)
+    tuned = kr.synthesize(delayed_double_integrator(), 2.0, degree=1, tune=True)
+    assert tuned.gamma < 0.9 * plain.gamma
+    zeros, gain = closed_loop_checks(tuned.K, 2.0)
+    assert zeros == 0 and gain <= tuned.gamma * (1 + 1e-6)
+
+
+def test_synthesis_refuses_what_it_cannot_do():
+    plant = delayed_double_integrator()
+    with pytest.raises(kr.ValidationError, match="eps"):
+        kr.synthesize(plant, 2.0, tune=kr.TuningOptions(eps=[0.5]))

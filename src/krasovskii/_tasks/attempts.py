@@ -104,22 +104,39 @@ def _pow2(v):
 def rescaled_system(system):
     """(system~, D, S): the same system in state coordinates x = D x~ and inputs u = S u~
     (D, S diagonal, powers of two): A~ = D^-1 A D, A3~ = D^-1 A3 (I (x) D), B1~ = D^-1 B1 S,
-    B2~ = D^-1 B2, C~ = C D, C3~ = C3 (I (x) D), D1~ = D1 S.  A gain K~ of system~ is
+    B2~ = D^-1 B2, C~ = C D, C3~ = C3 (I (x) D), D1~ = D1 S, and likewise every further
+    delay's matrices and kernel segment's coefficients.  A gain K~ of system~ is
     K = S K~ D^-1 for the original."""
     import scipy.linalg as sla
     n, rho = system.n, system.rho
     blk = np.abs(system.A1) + np.abs(system.A2)
     for i in range(rho):
         blk = blk + np.abs(system.A3[:, i * n:(i + 1) * n])
+    for dt in system.delays:
+        blk = blk + np.abs(dt.A)
+    for sg in system.segments:
+        for i in range(sg.basis.rho):
+            blk = blk + np.abs(sg.A3[:, i * n:(i + 1) * n])
     _, (d, _) = sla.matrix_balance(blk + 1e-300, permute=False, separate=True)
     d = _pow2(d)
     Dinv, Dk = np.diag(1.0 / d), np.kron(np.eye(rho), np.diag(d))
     B1 = Dinv @ system.B1
     s = _pow2(1.0 / np.maximum(np.linalg.norm(B1, axis=0), 1e-300))
     from dataclasses import replace
+
+    from .._model.delays import DelayTerm, KernelSegment
+    # the further delays and kernel segments (issue 17) in the same coordinates
+    delays = tuple(DelayTerm(at=dt.at, A=Dinv @ dt.A * d, C=dt.C * d, B1=Dinv @ dt.B1 * s,
+                             B2=Dinv @ dt.B2, D1=dt.D1 * s) for dt in system.delays)
+    segments = []
+    for sg in system.segments:
+        Dj = np.kron(np.eye(sg.basis.rho), np.diag(d))
+        segments.append(KernelSegment(window=sg.window, basis=sg.basis, A3=Dinv @ sg.A3 @ Dj,
+                                      C3=sg.C3 @ Dj))
     out = replace(system, A1=Dinv @ system.A1 * d, A2=Dinv @ system.A2 * d,
                   A3=Dinv @ system.A3 @ Dk, B1=B1 * s, B2=Dinv @ system.B2,
-                  C1=system.C1 * d, C2=system.C2 * d, C3=system.C3 @ Dk, D1=system.D1 * s)
+                  C1=system.C1 * d, C2=system.C2 * d, C3=system.C3 @ Dk, D1=system.D1 * s,
+                  delays=delays, segments=tuple(segments))
     return out, d, s
 
 

@@ -65,7 +65,8 @@ def solve_certified(make_program, supply, data, *, solver=DEFAULT_SOLVER, engine
             or not finite:
         return prog, sol, supply
     dd = {**prog.constant_data, **data}
-    bound = max(1.0, 10.0 * float(regular_cost(sol.values, dd, NUMPY)))
+    cost = prog.normalization or regular_cost  # the programs with several delays carry theirs
+    bound = max(1.0, 10.0 * float(cost(sol.values, dd, NUMPY)))
     if supply.minimizes_gamma:
         g = float(sol.values["gamma"][0, 0])
         if not np.isfinite(g) or g <= 0:
@@ -241,6 +242,13 @@ def analyze_dissipativity(system, r: float = None, *, supply: Optional[SupplyRat
     supply = supply or SupplyRate.l2_gain()
     floor = gamma_floor(system, supply)
     solved = {}  # degree -> (program, solution, data, T), for the proof
+    if not system.single_delay:
+        if proof.prove:
+            system.require_single_delay("the proofs")
+        res = _run_degrees(lambda d: _multi_run_at(system, r, supply, opts, d), system,
+                           policy, floor)
+        res = replace(res, gamma_floor=floor)
+        return _with_checks(res, system, r) if check else res
 
     def run_at(d):
         lsys = augmented_system(system, d)
@@ -269,6 +277,33 @@ def analyze_dissipativity(system, r: float = None, *, supply: Optional[SupplyRat
     if proof.prove:
         res = _proved(res, system, r, solved.get(res.degree), supply, proof.literals)
     return _with_checks(res, system, r) if check else res
+
+
+def _multi_run_at(system, r, supply, opts, d):
+    """(33) + (49) per segment at degree ``d`` for a system with several delays
+    (:mod:`krasovskii._lmi.multi_delay`)."""
+    from .._lmi.multi_delay import EQ_DISS, multi_dissipativity_program
+    from .._lmi.segments import reference_signature, segment_data
+    sig0 = reference_signature(system, d, with_w=True) or (1, (d + 1,), ())
+    check_program_size(multi_dissipativity_program(system, supply, sig0), d)
+    try:
+        sd = segment_data(system, r, degree=d)
+    except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # ill-scaled data: a status, not a crash
+        program = multi_dissipativity_program(system, supply, sig0)
+        return replace(_failure(program, r, supply, _data_failure(exc, r), EQ_DISS), degree=d)
+    sig, data = sd.signature(with_w=True), sd.as_dict()
+
+    def factory(sup, bound):
+        return multi_dissipativity_program(system, sup, sig, margin_bound=bound)
+    program = factory(supply, None)
+    try:
+        program, sol, _ = solve_certified(factory, supply, data, **opts.keywords)
+    except SolverFailure as exc:
+        return replace(_failure(program, r, supply, exc, EQ_DISS), degree=d)
+    return replace(result_from_solution(sol, program, r, supply, equations=EQ_DISS),
+                   degree=d, degrees_tried=(d,))
 
 
 def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K=None,
@@ -311,6 +346,7 @@ def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K
     if uncertainty is None:
         from .._errors import ValidationError
         raise ValidationError("uncertainty: expected an Uncertainty (the problem has none)")
+    system.require_single_delay("robust dissipativity analysis (Remark 9, Lemma 6)")
     opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
     proof = ProofOptions.parse(prove, literals)
     supply = supply or SupplyRate.l2_gain()

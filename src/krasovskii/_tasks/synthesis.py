@@ -32,6 +32,7 @@ from .._model.supply import SupplyRate
 from .checks import gain_check, spectral_check
 from .attempts import first_design, second_solver_options
 from .designer import Designer, certified_gamma
+from .multi_designer import MultiDesigner
 from .floors import gamma_floor
 from .options import DegreePolicy, ProofOptions, SolverOptions, TuningOptions, unpack
 from .results import SynthesisResult, Verdict
@@ -101,6 +102,10 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
     system, r, supply, uncertainty, literals = unpack(system, r, uncertainty=uncertainty)
     opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
     proof, tuning = ProofOptions.parse(prove, literals), TuningOptions.parse(tune)
+    if uncertainty is not None:
+        system.require_single_delay("robust synthesis (Theorem 2)")
+    if proof.prove:
+        system.require_single_delay("the proofs")
     rho = system.rho
     eps = np.zeros(rho) if tuning.eps is None else np.asarray(tuning.eps, float)
     if eps.shape != (rho,):
@@ -127,8 +132,9 @@ class _Job:
         self.check, self.progress, self.fallback = check, progress, fallback
 
     def designer(self, system, opts: SolverOptions, degree: int) -> Designer:
-        return Designer(system, self.r, supply=self.supply, uncertainty=self.uncertainty,
-                        solver=opts, degree=degree, multipliers=self.tuning.multipliers)
+        cls = Designer if system.single_delay else MultiDesigner
+        return cls(system, self.r, supply=self.supply, uncertainty=self.uncertainty,
+                   solver=opts, degree=degree, multipliers=self.tuning.multipliers)
 
     def design(self, degree: int) -> SynthesisResult:
         return _design(self, degree)
@@ -151,9 +157,15 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
         raise
     except Exception as exc:  # the LMI data cannot be computed (ill-scaled): a status
         sup = supply or SupplyRate.l2_gain()
-        lsys = augmented_system(system, degree)
-        prog = (theorem1_program(lsys, sup) if uncertainty is None
-                else theorem2_program(lsys, sup, uncertainty, multipliers=multipliers))
+        if not system.single_delay:
+            from .._lmi.multi_delay import multi_synthesis_program
+            from .._lmi.segments import reference_signature
+            sig = reference_signature(system, degree, with_w=True) or (1, (degree + 1,), ())
+            prog = multi_synthesis_program(system, sup, sig)
+        else:
+            lsys = augmented_system(system, degree)
+            prog = (theorem1_program(lsys, sup) if uncertainty is None
+                    else theorem2_program(lsys, sup, uncertainty, multipliers=multipliers))
         return SynthesisResult(verdict=Verdict.INCONCLUSIVE, K=None, gamma=None,
                                gamma_design=None, gamma_analysis=None, certified=False,
                                closed_loop_abscissa=None, closed_loop_l2_gain=None,
@@ -225,17 +237,21 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
                        enabled=progress and tune and has_gamma, unit="solve")
     if tune and has_gamma:
         from scipy.optimize import minimize
-        x0 = np.concatenate([[eta1, eta2], eps_int[:rho]])  # the kernel's own functions
+        if getattr(des, "multi", False):  # several delays: eta1 (and eta2 on x(t - r))
+            x0 = np.array([eta1, eta2][:des.search_dims], dtype=float)
+            J0 = des.kernel_integrals()
+        else:
+            x0 = np.concatenate([[eta1, eta2], eps_int[:rho]])  # the kernel's own functions
+            J0 = kernel_integrals(system, des.r, internal=des)
         cache = {}
-
-        J0 = kernel_integrals(system, des.r, internal=des)
 
         def f(x):
             key = tuple(np.round(x, 12))
-            if key not in cache and not x[0] + x[1] + float(np.dot(x[2:], J0)) > 0:
+            e2 = x[1] if x.size > 1 else 0.0
+            if key not in cache and not x[0] + e2 + float(np.dot(x[2:], J0)) > 0:
                 cache[key] = (np.inf, None)  # cannot work (see check_tuning_factors)
             if key not in cache:
-                s_ = des.design(eta1=x[0], eta2=x[1], eps=x[2:])
+                s_ = des.design(eta1=x[0], eta2=e2, eps=x[2:])
                 g = certified_gamma(s_)
                 cache[key] = (np.inf if g is None else g, s_)
                 bar.update()
@@ -251,7 +267,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
         if np.isfinite(gb) and (gamma_design is None or gb < gamma_design):
             gamma_design = gb
             xb = np.asarray(xb)
-            tuning.update(eta1=float(xb[0]), eta2=float(xb[1]),
+            tuning.update(eta1=float(xb[0]), eta2=float(xb[1]) if xb.size > 1 else 0.0,
                           eps=des.eps_user(xb[2:]).tolist())
             consider(gb, des.gain(sb), "design (tuned scalar factors)", "design")
         tuning["scalar_search_solves"] = len(cache)
