@@ -23,6 +23,8 @@ import numpy as np
 
 from .._threads import arb_precision
 from .._lmi.blocks import ARB
+from .._serial import JsonLayout, Serialised
+from .._status import Status, raise_unless
 from .balls import DEFAULT_PRECISION, Taylor1, arb_array, ldl_pivots, lower_float, taylor_ends
 from .exact import ExactSystem, NotProvable, stacked_G
 from .window import kron_eye, fraction_array, rigorous_window
@@ -61,8 +63,13 @@ class ProofContext:
     uncertainty: Optional[dict] = None
 
 
+def _blocks_json(blocks, proof) -> list:
+    return [{"name": b[0], "equation": b[1], "min_pivot_lower_bound": b[2],
+             "proved": bool(b[3])} for b in blocks]
+
+
 @dataclass(frozen=True)
-class Proof:
+class Proof(Serialised):
     """The outcome of a ball-arithmetic re-check of a certificate.
 
     Attributes
@@ -78,6 +85,14 @@ class Proof:
         The delays covered (equal ends for a point).
     blocks : tuple of (name, equation, min pivot lower bound, proved)
     message : str
+    status : Status
+        PROVED when every block is proved, else UNKNOWN (see ``why``).
+    why : str
+        The message.
+
+    ``to_dict`` writes the fields but ``proved`` (``blocks`` as dicts) and no status key:
+    this outcome is nested in a :class:`~.verdict.StabilityProof` or
+    :class:`~.verdict.GainProof` ("certificate"), whose own ``proved`` and status say it.
     """
 
     proved: bool
@@ -88,13 +103,21 @@ class Proof:
     blocks: tuple = field(default=())
     message: str = ""
 
-    def to_dict(self) -> dict:
-        return {"min_pivot_lower_bound": self.min_pivot_lower_bound,
-                "precision_bits": int(self.precision_bits), "time_s": float(self.time_s),
-                "delays": [float(self.delays[0]), float(self.delays[1])],
-                "blocks": [{"name": b[0], "equation": b[1], "min_pivot_lower_bound": b[2],
-                            "proved": bool(b[3])} for b in self.blocks],
-                "message": self.message}
+    _json = JsonLayout(omit=("proved",), convert={"blocks": _blocks_json}, status=None)
+
+    @property
+    def status(self) -> Status:
+        """PROVED when every block is proved, else UNKNOWN."""
+        return Status.PROVED if self.proved else Status.UNKNOWN
+
+    @property
+    def why(self) -> str:
+        """The message (which block failed, or why nothing could be proved)."""
+        return self.message
+
+    def raise_for_status(self):
+        """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED,))
 
 
 def _check_agree(key, ball, flt):

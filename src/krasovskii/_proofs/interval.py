@@ -20,6 +20,7 @@ from typing import Optional
 import numpy as np
 
 from .._threads import single_threaded_blas
+from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .balls import DEFAULT_PRECISION
 from .certificate import ProofContext, prove_program
@@ -42,7 +43,7 @@ _MAX_HALVINGS = 4
 
 
 @dataclass(frozen=True)
-class IntervalProof:
+class IntervalProof(Serialised):
     """Which parts of a window [a, b] of delays are proved stable.
 
     Attributes
@@ -71,6 +72,14 @@ class IntervalProof:
     precision_bits: int = DEFAULT_PRECISION
     message: str = ""
 
+    _json = JsonLayout(keys={"message": "proof_message"},
+                       omit=("a", "b", "time_s", "min_pivot_lower_bound", "precision_bits"),
+                       extra={"interval": lambda p: [p.a, p.b], "proof_verdict": "verdict",
+                              "proof": lambda p: {
+                                  "min_pivot_lower_bound": p.min_pivot_lower_bound,
+                                  "precision_bits": int(p.precision_bits),
+                                  "time_s": float(p.time_s)}})
+
     @property
     def verdict(self) -> str:
         """"proved stable" when the whole window is covered, else "undecided"."""
@@ -89,16 +98,6 @@ class IntervalProof:
     def raise_for_status(self):
         """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.PROVED,))
-
-    def to_dict(self) -> dict:
-        return {"interval": [self.a, self.b], "status": self.status.value, "why": self.why,
-                "proven": [[lo, hi] for lo, hi in self.proven],
-                "proven_fraction": float(self.proven_fraction),
-                "proof_verdict": self.verdict, "solves": int(self.solves),
-                "proof": {"min_pivot_lower_bound": self.min_pivot_lower_bound,
-                          "precision_bits": int(self.precision_bits),
-                          "time_s": float(self.time_s)},
-                "proof_message": self.message}
 
 
 def prove_interval(system, a: float, b: float, *, literals=None, solver=None,

@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .balls import DEFAULT_PRECISION, decimal_fraction
 from .certificate import Proof, ProofContext, prove_program
@@ -34,6 +35,18 @@ PROVED_UNSTABLE = "proved unstable"
 UNDECIDED = "undecided"
 
 
+def _proof_facts(result, **more) -> dict:
+    """The nested "proof" of a proof's JSON: the smallest pivot lower bound, the precision
+    (the certificate's when there is one), the time, ``more``, then the certificate."""
+    c = result.certificate
+    out = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
+           "precision_bits": int(c.precision_bits if c is not None else result.precision_bits),
+           "time_s": float(result.time_s), **more}
+    if c is not None:
+        out["certificate"] = c.to_dict()
+    return out
+
+
 def _root_dict(e) -> dict:
     return {"root": [e.root.real, e.root.imag], "center": [e.center.real, e.center.imag],
             "enclosure_radius": e.radius, "real_part_lower_bound": e.real_lower,
@@ -42,7 +55,7 @@ def _root_dict(e) -> dict:
 
 
 @dataclass(frozen=True)
-class StabilityProof:
+class StabilityProof(Serialised):
     """The proved verdict on stability at one delay.
 
     Attributes
@@ -65,6 +78,11 @@ class StabilityProof:
     time_s: float
     precision_bits: int = DEFAULT_PRECISION
 
+    _json = JsonLayout(keys={"verdict": "proof_verdict", "message": "proof_message"},
+                       omit=("certificate", "root", "time_s", "precision_bits"),
+                       extra={"proved": "proved", "proof": lambda p: _proof_facts(p, **(
+                           {} if p.root is None else {"unstable_root": _root_dict(p.root)}))})
+
     @property
     def proved(self) -> bool:
         """Stability is proved."""
@@ -84,21 +102,6 @@ class StabilityProof:
     def raise_for_status(self):
         """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.PROVED,))
-
-    def to_dict(self) -> dict:
-        return {**self._dict(), "status": self.status.value, "why": self.why}
-
-    def _dict(self) -> dict:
-        c = self.certificate
-        proof = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
-                 "precision_bits": int(c.precision_bits if c is not None else self.precision_bits),
-                 "time_s": float(self.time_s)}
-        if c is not None:
-            proof["certificate"] = c.to_dict()
-        if self.root is not None:
-            proof["unstable_root"] = _root_dict(self.root)
-        return {"proved": self.proved, "proof": proof, "proof_verdict": self.verdict,
-                "proof_message": self.message}
 
     def rows(self) -> list:
         """Table rows for the readable output."""
@@ -224,7 +227,7 @@ def prove_stability(system, r: float, result, *, literals=None,
 
 # ----------------------------------------------------------------------------- gains
 @dataclass(frozen=True)
-class GainProof:
+class GainProof(Serialised):
     """A proved dissipativity statement ("gamma is an upper bound on the L2 gain").
 
     Attributes
@@ -246,6 +249,11 @@ class GainProof:
     gamma: Optional[float] = None
     precision_bits: int = DEFAULT_PRECISION
 
+    _json = JsonLayout(keys={"message": "proof_message"},
+                       omit=("statement", "certificate", "time_s", "gamma", "precision_bits"),
+                       extra={"proof": lambda p: _proof_facts(p, statement=p.statement,
+                                                              gamma=p.gamma)})
+
     @property
     def status(self) -> Status:
         """PROVED when the statement is proved, else UNKNOWN (not proved: see why)."""
@@ -259,19 +267,6 @@ class GainProof:
     def raise_for_status(self):
         """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.PROVED,))
-
-    def to_dict(self) -> dict:
-        return {**self._dict(), "status": self.status.value, "why": self.why}
-
-    def _dict(self) -> dict:
-        c = self.certificate
-        proof = {"min_pivot_lower_bound": None if c is None else c.min_pivot_lower_bound,
-                 "precision_bits": int(c.precision_bits if c is not None else self.precision_bits),
-                 "time_s": float(self.time_s), "statement": self.statement,
-                 "gamma": self.gamma}
-        if c is not None:
-            proof["certificate"] = c.to_dict()
-        return {"proved": bool(self.proved), "proof": proof, "proof_message": self.message}
 
     def rows(self) -> list:
         rows = [("proof", ("proved: " if self.proved else "not proved: ") + self.statement),

@@ -34,6 +34,7 @@ from .. import _limits as limits
 from .._threads import single_threaded_blas
 from .._errors import ValidationError
 from .._model.system import DelaySystem
+from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .cluster import require_dependencies, run_chunks
 from .options import StudyOptions
@@ -146,8 +147,14 @@ def _stability_test(system, degree, solver):
     return StabilityTest(system, solver=solver)
 
 
+def _spectral_count(test):
+    """The number of points whose abscissa passes ``test`` (None for the LMI judge)."""
+    return lambda run: (None if run.judge == "lmi" else
+                        int(np.sum(test(run.dataset["abscissa"].values))))
+
+
 @dataclass(frozen=True, eq=False)
-class ChartRun:
+class ChartRun(Serialised):
     """A computed chart and how it was computed.
 
     Attributes
@@ -172,6 +179,11 @@ class ChartRun:
     judge: str
     param: str
 
+    _json = JsonLayout(omit=("dataset",), extra={
+        "stable_points": _spectral_count(lambda a: a < 0),
+        "unknown_points": _spectral_count(np.isnan),
+        "certified_points": lambda run: int(np.sum(run.dataset["certified"].values))})
+
     @property
     def status(self) -> Status:
         """COMPUTED (every point decided: a map, no claim of its own) or UNKNOWN (a
@@ -191,21 +203,6 @@ class ChartRun:
     def raise_for_status(self):
         """Return self when COMPUTED, else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.COMPUTED,))
-
-    def to_dict(self) -> dict:
-        return {**self._dict(), "status": self.status.value, "why": self.why}
-
-    def _dict(self) -> dict:
-        ds = self.dataset
-        a = ds["abscissa"].values
-        return {"store": self.store, "points": int(self.points),
-                "chunks_computed": int(self.chunks_computed),
-                "chunks_reused": int(self.chunks_reused),
-                "wall_time_s": float(self.wall_time_s), "judge": self.judge,
-                "param": self.param,
-                "stable_points": int(np.sum(a < 0)) if self.judge != "lmi" else None,
-                "unknown_points": int(np.sum(np.isnan(a))) if self.judge != "lmi" else None,
-                "certified_points": int(np.sum(ds["certified"].values))}
 
     def __str__(self) -> str:
         d = self.to_dict()

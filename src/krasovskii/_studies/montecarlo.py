@@ -29,6 +29,7 @@ from .._threads import single_threaded_blas
 from .._validate import as_matrix, as_positive
 from .._errors import ValidationError
 from .._model.system import DelaySystem
+from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .cluster import require_dependencies, run_chunks
 from .options import StudyOptions
@@ -126,7 +127,7 @@ def _delta_name(j, block):
 
 
 @dataclass(frozen=True, eq=False)
-class MonteCarloResult:
+class MonteCarloResult(Serialised):
     """A robustness population and its summary.
 
     Attributes
@@ -180,6 +181,8 @@ class MonteCarloResult:
     wall_time_s: float
     certified_degree: int = 0
 
+    _json = JsonLayout(omit=("dataset", "worst_system", "worst_deltas"))
+
     def _codes(self):
         return np.asarray(self.dataset["status"].values)
 
@@ -208,22 +211,6 @@ class MonteCarloResult:
     def raise_for_status(self):
         """Return self when COMPUTED, else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.COMPUTED,))
-
-    def to_dict(self) -> dict:
-        return {**self._dict(), "status": self.status.value, "why": self.why}
-
-    def _dict(self) -> dict:
-        return {"worst_l2_gain": self.worst_l2_gain, "worst_abscissa": self.worst_abscissa,
-                "quantiles": self.quantiles, "abscissa_quantiles": self.abscissa_quantiles,
-                "worst_sample": self.worst_sample, "not_stable_samples": self.not_stable_samples,
-                "certified_gamma": self.certified_gamma,
-                "certified_degree": self.certified_degree,
-                "feedthrough_sup": self.feedthrough_sup,
-                "nominal_l2_gain": self.nominal_l2_gain, "samples": self.samples,
-                "boundary": self.boundary, "seed": self.seed, "r": self.r,
-                "K": np.asarray(self.K).tolist(), "store": self.store,
-                "chunks_computed": self.chunks_computed, "chunks_reused": self.chunks_reused,
-                "wall_time_s": self.wall_time_s}
 
     def __str__(self) -> str:
         def f(x):

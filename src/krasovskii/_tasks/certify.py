@@ -26,6 +26,7 @@ from .._validate import as_positive
 from .._lmi.augmented import MAX_AUTO_DEGREE, as_degree
 from .._model.delays import UnsupportedModelError
 from .._model.system import DelaySystem
+from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .degree import fit_largest, policy_degrees, search_degrees
 from .options import DegreePolicy
@@ -38,7 +39,7 @@ SEEDS = (0.5, 0.25, 0.75, 0.125, 0.875, 0.0625, 0.9375)
 
 
 @dataclass(frozen=True, eq=False)
-class CertifyResult:
+class CertifyResult(Serialised):
     """The stability windows of a sweep, each with its LMI certificate.
 
     Attributes
@@ -66,6 +67,8 @@ class CertifyResult:
     lmi_evaluations: int = 0
     crossings: tuple = ()
     unknown_reason: str = ""
+
+    _json = JsonLayout(keys={"a": "from", "b": "to", "unknown_reason": "spectral_unknown_reason"})
 
     @property
     def status(self) -> Status:
@@ -109,17 +112,6 @@ class CertifyResult:
         """Return self when PROVED, CERTIFIED or STABLE, else raise
         :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED, Status.STABLE))
-
-    def to_dict(self) -> dict:
-        return {**self._dict(), "status": self.status.value, "why": self.why}
-
-    def _dict(self) -> dict:
-        return {"windows": self.windows, "from": self.a, "to": self.b, "tol": self.tol,
-                "max_degree": self.max_degree, "wall_time_s": self.wall_time_s,
-                "spectral_evaluations": self.spectral_evaluations,
-                "lmi_evaluations": self.lmi_evaluations,
-                "crossings": [c.to_dict() for c in self.crossings],
-                "spectral_unknown_reason": self.unknown_reason}
 
     def __str__(self):
         def fmt(w, none="-"):

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from .._threads import with_single_threaded_blas
 from .._model.system import DelaySystem
+from .._serial import Serialised
 from .._status import Status, raise_unless
 from .stability import StabilityTest
 
@@ -21,8 +22,26 @@ __all__ = ["HierarchyRow", "margin_hierarchy"]
 
 
 @dataclass(frozen=True)
-class HierarchyRow:
-    """One degree of the hierarchy."""
+class HierarchyRow(Serialised):
+    """One degree of the hierarchy.
+
+    Attributes
+    ----------
+    degree : int
+        The Legendre degree of the functional (0: the paper's (20)).
+    decision_variables : int
+        Scalar decision variables of the LMI program of that degree.
+    margin : float
+        The last delay the bisection certified (NaN when the LMIs do not hold at ``lo``).
+    ms_per_solve : float
+        Median wall time of one re-solve of the compiled program, in milliseconds.
+    solves : int
+        LMI solves of the bisection.
+    status : Status
+        CERTIFIED (a margin) or INFEASIBLE (none).
+    why : str
+        Empty, or why there is no margin.
+    """
 
     degree: int
     decision_variables: int
@@ -46,19 +65,30 @@ class HierarchyRow:
         """Return self when CERTIFIED, else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.CERTIFIED,))
 
-    def to_dict(self) -> dict:
-        return {"degree": self.degree, "decision_variables": self.decision_variables,
-                "margin": self.margin, "ms_per_solve": self.ms_per_solve, "solves": self.solves,
-                "status": self.status.value, "why": self.why}
-
 
 @with_single_threaded_blas
 def margin_hierarchy(system: DelaySystem, degrees, *, lo: float, hi: float,
                      tol: float = 1e-6) -> list:
     """Certified delay margins of ``system`` for each of ``degrees``.
 
-    ``lo`` must be certified at every degree (e.g. a small delay of a system stable for
-    small delays); ``hi`` must be beyond the exact margin.  The margin is found to ``tol``.
+    Parameters
+    ----------
+    system : DelaySystem
+    degrees : iterable of int
+        The Legendre degrees of the functional, one row each.
+    lo : float
+        A delay certified at every degree (e.g. a small delay of a system stable for small
+        delays); where it is not, that row's margin is NaN.
+    hi : float
+        A delay beyond the exact margin.
+    tol : float
+        The width of the final bisection bracket.
+
+    Returns
+    -------
+    list of HierarchyRow
+        One per degree, in the order given: the margins grow with the degree (the
+        feasible sets are nested) and never exceed the exact margin.
     """
     rows = []
     for d in degrees:

@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from .._lmi.solve.stats import SolverStats
+from .._serial import OMIT, JsonLayout, Serialised
 from .._status import Status, raise_unless
 
 __all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
@@ -52,20 +53,26 @@ def _lmi_why(message, proof) -> str:
     return f"{message}; proof: {proof.message}" if message else f"proof: {proof.message}"
 
 
-def _with_status(d: dict, result) -> dict:
-    """``d`` with "status" and "why" last (they win over a proof's merged keys)."""
-    d["status"] = result.status.value
-    d["why"] = result.why
-    return d
+def _degrees_tried(value, result):
+    """The degrees tried, or the degree used when none was recorded."""
+    return [int(d) for d in (value or (result.degree,))]
 
 
-def _with_hints(d: dict, result) -> dict:
-    """``d`` with "solver_stats", and "hint" (the result's :attr:`hints`, "; "-joined)
-    when it has any ("hint" is left out when there is none)."""
-    d["solver_stats"] = result.stats.to_dict()
-    if result.hints:
-        d["hint"] = "; ".join(result.hints)
-    return d
+def _hint(value, result):
+    """The hints "; "-joined; the key is left out when there is none."""
+    return "; ".join(value) if value else OMIT
+
+
+def _min_eigenvalue(result):
+    """The smallest eigenvalue over the float64 certificate checks (None without checks)."""
+    return min((c.min_eigenvalue for c in result.checks), default=None)
+
+
+#: the JSON layout the three LMI results share: the delay is "delay", the hints "hint",
+#: the solver facts "solver_stats", a proof's keys merged into the top level
+_LMI_JSON = dict(keys={"r": "delay", "hints": "hint"},
+                 convert={"degrees_tried": _degrees_tried, "hints": _hint},
+                 merge=("proof",))
 
 
 def _ro(a):
@@ -75,7 +82,7 @@ def _ro(a):
 
 
 @dataclass(frozen=True, eq=False)
-class AnalysisResult:
+class AnalysisResult(Serialised):
     """Stability analysis by (49) + (52) at one delay.
 
     Attributes
@@ -118,6 +125,11 @@ class AnalysisResult:
     #: that the LMI test is sufficient only where the roots say stable; JSON key "hint"
     hints: tuple = ()
 
+    _json = JsonLayout(omit=("margin_tol", "wall_time_s", "checks", "variables",
+                             "solver_status", "iterations"),
+                       extra={"min_eigenvalue": _min_eigenvalue, "solver_stats": "stats"},
+                       **_LMI_JSON)
+
     @property
     def stats(self) -> SolverStats:
         """The solver facts of this answer in one object (from the flat fields)."""
@@ -135,27 +147,6 @@ class AnalysisResult:
     def why(self) -> str:
         """The message (and the proof's, when the proof did not prove stability)."""
         return _lmi_why(self.message, self.proof)
-
-    def to_dict(self) -> dict:
-        return _with_status(_with_hints(self._dict(), self), self)
-
-    def _dict(self) -> dict:
-        return {**_proof_keys(self.proof), "degree": int(self.degree),
-                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
-            "feasible": bool(self.feasible),
-            "certified": bool(self.certified),
-            "margin": float(self.margin),
-            "decision_variables": int(self.decision_variables),
-            "solver": self.solver,
-            "solve_time_s": float(self.solve_time_s),
-            "verdict": self.verdict.value,
-            "delay": float(self.r),
-            "engine": self.engine,
-            "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
-            "equations": self.equations,
-            "message": self.message,
-            "spectral_abscissa": self.spectral_abscissa,
-        }
 
     def raise_for_status(self):
         """Return self when the status is PROVED or CERTIFIED, else raise
@@ -183,7 +174,7 @@ class AnalysisResult:
 
 
 @dataclass(frozen=True, eq=False)
-class DissipativityResult:
+class DissipativityResult(Serialised):
     """Dissipativity analysis by (33) + (49) for a given system (open or closed loop)."""
 
     verdict: Verdict
@@ -218,6 +209,12 @@ class DissipativityResult:
     #: what the library suggests about this answer (JSON key "hint", when any)
     hints: tuple = ()
 
+    _json = JsonLayout(omit=("engine", "wall_time_s", "checks", "variables", "solver_status",
+                             "iterations"),
+                       extra={"feasible": "feasible", "min_eigenvalue": _min_eigenvalue,
+                              "solver_stats": "stats"},
+                       **_LMI_JSON)
+
     @property
     def stats(self) -> SolverStats:
         """The solver facts of this answer in one object (from the flat fields; no margin
@@ -246,24 +243,6 @@ class DissipativityResult:
         :class:`~krasovskii._errors.ResultError` carrying self."""
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
 
-    def to_dict(self) -> dict:
-        return _with_status(_with_hints(self._dict(), self), self)
-
-    def _dict(self) -> dict:
-        return {"degree": int(self.degree),
-                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
-                "degree_history": list(self.degree_history),
-                "gamma_floor": self.gamma_floor,
-                "gamma": self.gamma, "certified": bool(self.certified),
-                "decision_variables": int(self.decision_variables),
-                "verdict": self.verdict.value, "feasible": self.feasible,
-                "delay": float(self.r), "supply": self.supply, "solver": self.solver,
-                "solve_time_s": float(self.solve_time_s),
-                "min_eigenvalue": min((c.min_eigenvalue for c in self.checks), default=None),
-                "equations": self.equations, "message": self.message,
-                "spectral_abscissa": self.spectral_abscissa, "l2_gain": self.l2_gain,
-                **_proof_keys(self.proof)}
-
     def __str__(self):
         rows = [("verdict", self.verdict.value), ("supply rate", self.supply),
                 ("gamma", "-" if self.gamma is None else f"{self.gamma:.6g}"),
@@ -282,11 +261,6 @@ class DissipativityResult:
         rows.append(("note", self.message))
         rows += _proof_rows(self.proof)
         return format_table(f"Dissipativity LMIs {self.equations}", rows)
-
-
-def _proof_keys(proof) -> dict:
-    """The JSON keys of a proof (``proved``, ``proof``, ...), none when none was asked."""
-    return {} if proof is None else proof.to_dict()
 
 
 def _proof_rows(proof) -> list:
@@ -315,7 +289,7 @@ def format_table(title, rows) -> str:
 
 
 @dataclass(frozen=True, eq=False)
-class SynthesisResult:
+class SynthesisResult(Serialised):
     """A state-feedback design u = K x (Theorem 1 or 2) and its checks.
 
     Attributes
@@ -376,6 +350,9 @@ class SynthesisResult:
     #: what the library suggests about this answer (JSON key "hint", when any)
     hints: tuple = ()
 
+    _json = JsonLayout(omit=("checks", "engine", "solver_status", "iterations"),
+                       extra={"solver_stats": "stats"}, **_LMI_JSON)
+
     @property
     def stats(self) -> SolverStats:
         """The solver facts of the design in one object (from the flat fields)."""
@@ -398,26 +375,6 @@ class SynthesisResult:
         """Return self when the status is PROVED or CERTIFIED, else raise
         :class:`~krasovskii._errors.ResultError` carrying self."""
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED))
-
-    def to_dict(self) -> dict:
-        return _with_status(_with_hints(self._dict(), self), self)
-
-    def _dict(self) -> dict:
-        return {**_proof_keys(self.proof), "degree": int(self.degree),
-                "degrees_tried": [int(d) for d in (self.degrees_tried or (self.degree,))],
-                "degree_history": list(self.degree_history),
-                "attempts": [dict(a) for a in self.attempts],
-                "gamma_floor": self.gamma_floor,
-                "K": None if self.K is None else np.asarray(self.K).tolist(),
-                "gamma": self.gamma, "gamma_design": self.gamma_design,
-                "gamma_analysis": self.gamma_analysis, "certified": bool(self.certified),
-                "closed_loop_abscissa": self.closed_loop_abscissa,
-                "closed_loop_l2_gain": self.closed_loop_l2_gain,
-                "decision_variables": int(self.decision_variables),
-                "solve_time_s": float(self.solve_time_s), "wall_time_s": float(self.wall_time_s),
-                "verdict": self.verdict.value, "delay": self.r, "supply": self.supply,
-                "robust": self.robust, "solver": self.solver, "tuning": self.tuning,
-                "equations": self.equations, "message": self.message}
 
     def __str__(self):
         f = lambda x: "-" if x is None else f"{x:.6g}"  # noqa: E731

@@ -33,6 +33,7 @@ from .._validate import as_positive, as_real
 from .._errors import ValidationError
 from .._model.delays import UnsupportedModelError
 from .._model.system import DelaySystem
+from .._serial import OMIT, JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .checks import spectral_check
 from .lmi_judge import LMIJudge
@@ -75,7 +76,7 @@ def make_judge(system: DelaySystem, judge: str, *, solver: str = "CLARABEL", deg
 
 
 @dataclass(frozen=True, eq=False)
-class SweepResult:
+class SweepResult(Serialised):
     """Stability intervals of a sweep.
 
     Attributes
@@ -129,6 +130,13 @@ class SweepResult:
     #: grid delay the LMIs failed; JSON key "hint" (left out when there is none)
     hints: tuple = ()
 
+    _json = JsonLayout(keys={"a": "from", "b": "to", "boundaries": "brackets",
+                             "hints": "hint"},
+                       omit=("grid", "verdicts", "values"), omit_none=("proofs", "crossings"),
+                       convert={"unknown": lambda v, _: len(v),
+                                "hints": lambda v, _: "; ".join(v) if v else OMIT},
+                       extra={"evidence": "evidence"}, merge=("judge_info", "extra"))
+
     @property
     def evidence(self) -> str:
         """"crossings" (the spectral judge: every delay of an interval is covered by the
@@ -170,26 +178,6 @@ class SweepResult:
         """Return self when PROVED, CERTIFIED or STABLE (stability intervals found, no
         delay undecided), else raise :class:`~krasovskii._errors.ResultError`."""
         return raise_unless(self, (Status.PROVED, Status.CERTIFIED, Status.STABLE))
-
-    def to_dict(self) -> dict:
-        out = {**self._dict(), "status": self.status.value, "why": self.why}
-        if self.hints:
-            out["hint"] = "; ".join(self.hints)
-        return out
-
-    def _dict(self) -> dict:
-        out = {} if self.proofs is None else {"proofs": [p.to_dict() for p in self.proofs]}
-        if self.crossings is not None:
-            out["crossings"] = [c.to_dict() for c in self.crossings]
-        out.update(self.extra)
-        out["evidence"] = self.evidence
-        return {**out, "intervals": [[float(lo), float(hi)] for lo, hi in self.intervals],
-                "judge": self.judge, "evaluations": int(self.evaluations),
-                "wall_time_s": float(self.wall_time_s), "from": self.a, "to": self.b,
-                "tol": self.tol,
-                "brackets": [[float(x), float(y)] for x, y in self.boundaries],
-                "unknown": len(self.unknown), "unknown_reason": self.unknown_reason,
-                **self.judge_info}
 
     def __str__(self):
         lines = [f"Stability intervals in r over [{self.a:g}, {self.b:g}] "

@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..._serial import JsonLayout, Serialised
 from ..._status import Status, raise_unless
 
 __all__ = ["L2GainResult"]
 
 
 @dataclass(frozen=True, eq=False)
-class L2GainResult:
+class L2GainResult(Serialised):
     """The L2 gain (H-infinity norm) of w -> z.
 
     Attributes
@@ -57,6 +58,9 @@ class L2GainResult:
     r: float
     reason: str = ""
 
+    #: ``status`` is the older field (its own words): the Status is "answer_status"
+    _json = JsonLayout(status="answer_status")
+
     @property
     def answer_status(self) -> Status:
         """:attr:`status` in the library's vocabulary (named so because ``status`` is the
@@ -78,14 +82,9 @@ class L2GainResult:
         """The fields as a dict of plain floats/ints/strings.
 
         Non-finite values (an infinite gain or peak frequency) stay floats;
-        :func:`krasovskii.io.to_json` writes them as null.
+        :func:`krasovskii.to_json` writes them as null.
         """
-        return {"gain": float(self.gain), "peak_frequency": float(self.peak_frequency),
-                "status": self.status, "abscissa": float(self.abscissa),
-                "limit": float(self.limit), "tail_bound": float(self.tail_bound),
-                "band": float(self.band), "evaluations": int(self.evaluations),
-                "r": float(self.r), "reason": self.reason,
-                "answer_status": self.answer_status.value, "why": self.why}
+        return super().to_dict()
 
     def __str__(self) -> str:
         if self.status == "unstable":

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..._errors import ValidationError
 from ..._model.system import DelaySystem
+from ..._serial import JsonLayout, Serialised
 from ..._status import Status, raise_unless
 from .trajectory import Trajectory
 
@@ -16,7 +17,7 @@ __all__ = ["SimulationResult"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class SimulationResult:
+class SimulationResult(Serialised):
     """A trajectory of eq (1) (or of the closed loop (3) when a gain was given).
 
     Attributes
@@ -54,6 +55,9 @@ class SimulationResult:
     system: DelaySystem = field(repr=False)
     stats: dict = field(default_factory=dict)
     _trajectory: Optional[Trajectory] = field(default=None, repr=False)
+
+    _json = JsonLayout(omit=("zeta", "r", "system", "stats"), omit_none=("z",),
+                       extra={"final_norm": "final_norm"})
 
     def __repr__(self):
         return (f"SimulationResult(n={self.x.shape[1]}, r={self.r:g}, T={self.T:g}, "
@@ -149,13 +153,7 @@ class SimulationResult:
     def to_dict(self) -> dict:
         """JSON-ready dict: ``t``, ``x``, ``z`` (only when there is an output),
         ``final_norm``, ``status`` and ``why``."""
-        d = {"t": self.t.tolist(), "x": self.x.tolist()}
-        if self.z is not None:
-            d["z"] = self.z.tolist()
-        d["final_norm"] = self.final_norm
-        d["status"] = self.status.value
-        d["why"] = self.why
-        return d
+        return super().to_dict()
 
     def plot(self, ax=None, path=None):
         """Plot the state components (and the output, if any) against t.
