@@ -17,6 +17,8 @@ from ... import _limits as limits
 from ..._validate import as_positive, frozen
 from ..._errors import ValidationError
 from ..._model.system import DelaySystem
+from ..._serial import JsonLayout, Serialised
+from ..._status import Status, raise_unless
 from .history import History
 from .integrator import integrate, check_horizon
 from .l2_estimate import check_io, l2_norms
@@ -61,7 +63,7 @@ def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
-class SinusoidSearch:
+class SinusoidSearch(Serialised):
     """The outcome of :func:`worst_case_sinusoid`.
 
     Attributes
@@ -83,6 +85,11 @@ class SinusoidSearch:
         Every simulated candidate.
     T : float
         The horizon.
+    status : Status
+        COMPUTED (a simulated lower bound of the L2 gain, within the integrator's
+        tolerances) or UNKNOWN (the ratio is not finite).
+    why : str
+        Empty, or why the ratio is unknown.
     """
 
     ratio: float
@@ -94,12 +101,26 @@ class SinusoidSearch:
     candidates: tuple = ()
     T: float = 0.0
 
+    _json = JsonLayout(omit=("frequencies", "gains"))
+
+    @property
+    def status(self) -> Status:
+        """COMPUTED when the best ratio is finite, else UNKNOWN."""
+        return Status.COMPUTED if np.isfinite(self.ratio) else Status.UNKNOWN
+
+    @property
+    def why(self) -> str:
+        """Empty, or why the ratio is unknown."""
+        return "" if np.isfinite(self.ratio) else "the simulated L2 ratio is not finite"
+
+    def raise_for_status(self):
+        """Return self when COMPUTED, else raise :class:`~krasovskii._errors.ResultError`."""
+        return raise_unless(self, (Status.COMPUTED,))
+
     def to_dict(self) -> dict:
-        """JSON-ready dict (complex direction entries as [re, im])."""
-        return {"ratio": self.ratio, "frequency": self.frequency,
-                "direction": [[float(v.real), float(v.imag)] for v in self.direction],
-                "peak_gain": self.peak_gain, "T": self.T,
-                "candidates": [list(c) for c in self.candidates]}
+        """JSON-ready dict: ``ratio``, ``frequency``, ``direction`` (complex entries as
+        [re, im]), ``peak_gain``, ``candidates``, ``T``, ``status`` and ``why``."""
+        return super().to_dict()
 
 
 def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,

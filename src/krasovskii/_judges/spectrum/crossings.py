@@ -48,6 +48,7 @@ import numpy as np
 
 from ..._display import progress_bar
 from ..._model.system import DelaySystem
+from ..._serial import JsonLayout, Serialised
 from .axis_delta import AxisDelta as _Evaluator
 from .axis_delta import SeveralAxisDelta
 
@@ -60,7 +61,7 @@ _ROUNDING = {True: 1e-10, False: 1e-8}  # closed form through eig M / the spectr
 
 
 @dataclass(frozen=True)
-class Crossing:
+class Crossing(Serialised):
     """A root on the imaginary axis: s = +-i ``frequency`` at ``delay``.
 
     ``direction`` is sign Re ds/dr (+1 entering the right half-plane as r grows, -1
@@ -72,14 +73,13 @@ class Crossing:
     direction: int
     roots: int
 
+    #: a fact found by the scan, not an answer: its fields only, no status
+    _json = JsonLayout(status=None)
+
     @property
     def change(self) -> int:
         """The change of the number of roots in the right half-plane."""
         return self.direction * self.roots
-
-    def to_dict(self) -> dict:
-        return {"delay": float(self.delay), "frequency": float(self.frequency),
-                "direction": int(self.direction), "roots": int(self.roots)}
 
 
 @dataclass(frozen=True)
