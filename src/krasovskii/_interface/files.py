@@ -46,6 +46,7 @@ from .._model.basis import KernelBasis
 from .._model.supply import SupplyRate
 from .._model.system import DelaySystem, system_from_kernels
 from .._model.uncertainty import Uncertainty
+from .delay_tables import kernel_tables, read_delays, read_segments
 from .toml_scan import data_nesting, text_nesting
 
 __all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text",
@@ -53,7 +54,7 @@ __all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text"
 
 _SYSTEM_KEYS = {"A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2"}
 _KERNEL_KEYS = {"basis", "A3", "C3", "A3_tau", "C3_tau"}
-_TOP_KEYS = {"system", "kernel", "supply", "uncertainty", "analysis"}
+_TOP_KEYS = {"system", "kernel", "delay", "supply", "uncertainty", "analysis"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,50 +300,24 @@ def _parse(data: dict, source: str) -> SystemFile:
                               f"{sorted(_SYSTEM_KEYS)} (A3, C3 belong to [kernel])")
     if "A1" not in sysd:
         raise SystemFileError("[system]: missing required field A1")
-    kern = data.get("kernel", {})
-    if not isinstance(kern, dict):
-        raise SystemFileError("[kernel]: expected a table")
+    paper, seg_tables = kernel_tables(data.get("kernel"))
+    kern, klabel = paper if paper is not None else ({}, "[kernel]")
     bad = set(kern) - _KERNEL_KEYS
     if bad:
-        raise SystemFileError(f"[kernel]: unknown field(s) {_names(bad)}; expected some of "
+        raise SystemFileError(f"{klabel}: unknown field(s) {_names(bad)}; expected some of "
                               f"{sorted(_KERNEL_KEYS)}")
-    delay = None
-    an = data.get("analysis", {})
-    if not isinstance(an, dict):
-        raise SystemFileError("[analysis]: expected a table")
-    bad = set(an) - {"delay"}
-    if bad:
-        raise SystemFileError(f"[analysis]: unknown field(s) {_names(bad)}; expected 'delay'")
-    if "delay" in an:
-        d = an["delay"]
-        try:
-            ok = not isinstance(d, bool) and isinstance(d, (int, float)) and \
-                math.isfinite(float(d)) and d > 0
-        except OverflowError:
-            ok = False
-        if not ok:
-            raise ValidationError(f"[analysis] delay: expected a positive number, got "
-                                  f"{short_repr(d)}")
-        delay = float(d)
-        limits.check("delay", delay, "[analysis] delay")
+    delay = _analysis_delay(data.get("analysis", {}))
     mats = {k: sysd[k] for k in sysd}
-    if "A3_tau" in kern or "C3_tau" in kern:
-        if "A3" in kern or "C3" in kern:
-            raise SystemFileError("[kernel]: give either A3/C3 coefficients (with a basis) or "
-                                  "the kernels A3_tau/C3_tau, not both")
-        # kernels as expressions (Remark 11), with an optional basis: the kernels are then
-        # written in it exactly (needed when uncertainty blocks on A3 / C3 refer to the
-        # coordinates of a given basis)
-        basis = KernelBasis.from_expressions(kern["basis"]) if "basis" in kern else None
-        system = system_from_kernels(A3_tau=kern.get("A3_tau"), C3_tau=kern.get("C3_tau"),
-                                     basis=basis, **mats)
-    else:
-        basis = None
-        if "basis" in kern:
-            basis = KernelBasis.from_expressions(kern["basis"])
-        elif "A3" in kern or "C3" in kern:
-            raise SystemFileError("[kernel]: A3/C3 given without a basis")
-        system = DelaySystem(**mats, A3=kern.get("A3"), C3=kern.get("C3"), basis=basis)
+    if klabel == "[kernel]":
+        system = _paper_system(mats, kern, klabel)
+    else:  # one [[kernel]] table on [-r, 0]: [system] first, so its errors name [system]
+        DelaySystem(**mats)
+        try:
+            system = _paper_system(mats, kern, klabel)
+        except KrasovskiiError as exc:
+            raise _table_error(exc, klabel) from None
+    if "delay" in data or seg_tables:
+        system = _with_delays(system, mats, data.get("delay"), seg_tables)
     supply = None
     if "supply" in data:
         supply = SupplyRate.from_dict(data["supply"], m=system.m, q=system.q)
@@ -351,6 +326,97 @@ def _parse(data: dict, source: str) -> SystemFile:
         uncertainty = Uncertainty.from_dicts(data["uncertainty"], system)
     return SystemFile(system=system, supply=supply, uncertainty=uncertainty, delay=delay,
                       source=source, raw=data)
+
+
+def _analysis_delay(an) -> Optional[float]:
+    """``[analysis] delay``, or None."""
+    if not isinstance(an, dict):
+        raise SystemFileError("[analysis]: expected a table")
+    bad = set(an) - {"delay"}
+    if bad:
+        raise SystemFileError(f"[analysis]: unknown field(s) {_names(bad)}; expected 'delay'")
+    if "delay" not in an:
+        return None
+    d = an["delay"]
+    try:
+        ok = not isinstance(d, bool) and isinstance(d, (int, float)) and \
+            math.isfinite(float(d)) and d > 0
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise ValidationError(f"[analysis] delay: expected a positive number, got "
+                              f"{short_repr(d)}")
+    limits.check("delay", float(d), "[analysis] delay")
+    return float(d)
+
+
+def _paper_system(mats: dict, kern: dict, label: str) -> DelaySystem:
+    """[system] with the paper's distributed term on [-r, 0] (``[kernel]``)."""
+    if "A3_tau" in kern or "C3_tau" in kern:
+        if "A3" in kern or "C3" in kern:
+            raise SystemFileError(f"{label}: give either A3/C3 coefficients (with a basis) "
+                                  "or the kernels A3_tau/C3_tau, not both")
+        # kernels as expressions (Remark 11), with an optional basis: the kernels are then
+        # written in it exactly (needed when uncertainty blocks on A3 / C3 refer to the
+        # coordinates of a given basis)
+        basis = KernelBasis.from_expressions(kern["basis"]) if "basis" in kern else None
+        return system_from_kernels(A3_tau=kern.get("A3_tau"), C3_tau=kern.get("C3_tau"),
+                                   basis=basis, **mats)
+    basis = None
+    if "basis" in kern:
+        basis = KernelBasis.from_expressions(kern["basis"])
+    elif "A3" in kern or "C3" in kern:
+        raise SystemFileError(f"{label}: A3/C3 given without a basis")
+    return DelaySystem(**mats, A3=kern.get("A3"), C3=kern.get("C3"), basis=basis)
+
+
+def _table_error(exc: KrasovskiiError, label: str) -> KrasovskiiError:
+    """An error of the single ``[[kernel]]`` table, its message led by ``kernel[0]``."""
+    msg = str(exc)
+    if msg.startswith(label):
+        return exc
+    lead = msg.split(":", 1)[0]
+    if lead.split("[", 1)[0].split(" ", 1)[0] in _KERNEL_KEYS:
+        return _prefixed(exc, f"{label}.")
+    return _prefixed(exc, f"{label}: ")
+
+
+def _with_delays(system: DelaySystem, mats: dict, delays, seg_tables) -> DelaySystem:
+    """The system with its ``[[delay]]`` and ``[[kernel]]`` segment tables.
+
+    The output dimension m is read off ``[system]`` / ``[kernel]`` as for the paper's
+    model; when neither has an output, the first delay's ``C`` / ``D1`` or segment's
+    ``C3`` / ``C3_tau`` fixes it (``C1`` is then zero).
+    """
+    import numpy as np
+
+    n = system.n
+    terms = read_delays(delays, n)
+    m, m_from = (system.m, "C1") if system.m else (None, None)
+    if m is None:
+        m, m_from = _output_rows(delays, seg_tables)
+    segments = read_segments(seg_tables, n=n, m=m, m_from=m_from)
+    if not system.m and m:
+        mats = dict(mats, C1=np.zeros((m, n)))
+    return DelaySystem(**dict(mats, **{"A3": system.A3, "C3": system.C3 if system.m else None,
+                                       "basis": system.basis}),
+                       delays=terms, segments=segments)
+
+
+def _output_rows(delays, seg_tables):
+    """(m, field) from the first delay matrix or segment kernel on the output, or (None,
+    None)."""
+    from .._validate import as_matrix
+    tables = delays if isinstance(delays, list) else [delays] if isinstance(delays, dict) else []
+    for k, t in enumerate(tables):
+        for name in ("C", "D1"):
+            if isinstance(t, dict) and name in t:
+                return as_matrix(t[name], f"delay[{k}].{name}").shape[0], f"delay[{k}].{name}"
+    for j, t in enumerate(seg_tables):
+        for name in ("C3", "C3_tau"):
+            if name in t and isinstance(t[name], list):
+                return len(t[name]), f"kernel[{j}].{name}"
+    return None, None
 
 
 def _default(o):
