@@ -59,6 +59,7 @@ SLOW = {
     "test_soundness_model.py::test_closed_bases_are_accepted_and_reproduce_their_functions",
     "test_multi_delay_lmi.py::test_two_delay_margin_converges_to_the_true_one",
     "test_multi_delay_lmi.py::test_synthesis_tuning_improves_gamma",
+    "test_cli_interrupt.py",                # Ctrl-C to chart --processes, twice (~14 s)
 }
 
 

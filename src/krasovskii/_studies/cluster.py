@@ -98,18 +98,75 @@ def embedded_cluster(*, workers: int = 1, threads: int = None, dashboard: bool =
     if threads is None:
         threads = max(1, _machine_threads() // max(1, workers))
     http = "127.0.0.1:8787" if dashboard else "127.0.0.1:0"
+    # dask's own logs stay quiet below CRITICAL: a failed chunk raises in the caller (with
+    # its traceback there), and a shutdown after Ctrl-C logs only lost heartbeats
     kwargs = dict(n_workers=int(workers), threads_per_worker=int(threads),
                   processes=bool(processes), dashboard_address=http,
                   scheduler_kwargs={"dashboard": bool(dashboard)},
-                  worker_dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                  worker_dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
     if processes:  # every server binds 127.0.0.1: the workers' HTTP servers take their host
         kwargs.update(host="127.0.0.1", protocol="tcp://", worker_dashboard_address=None)
     else:
         kwargs.update(worker_class=_local_worker_class())
     import warnings
-    with warnings.catch_warnings():  # "Port 8787 is already in use": a free one is taken
-        warnings.simplefilter("ignore", UserWarning)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "Port 8787 is already in use"
+        if processes:
+            return _start_quiet_workers(lambda: LocalCluster(**kwargs), int(workers))
         return LocalCluster(**kwargs)
+
+
+def _start_quiet_workers(start, workers: int):
+    """``start()`` (a cluster with ``workers`` worker processes), the workers deaf to Ctrl-C.
+
+    Ctrl-C in a terminal signals the whole foreground process group: worker processes
+    would each raise KeyboardInterrupt and print dask's tracebacks.  An ignored signal
+    stays ignored across ``fork`` and ``exec`` (Python then installs no KeyboardInterrupt
+    handler; a blocked one would not survive the spawn), so SIGINT is ignored here until
+    the worker processes exist -- some 50 ms, while the rest of the start-up (their
+    imports, about a second) runs with this process listening again.  The cluster is
+    started by a helper thread meanwhile; an interrupt closes it once it is up.  The
+    workers leave the interrupt to this process, which cancels the chunks and closes the
+    cluster (the nanny ends the workers).  Only from the main thread, the one that may
+    set signal handlers; elsewhere ``start()`` is simply called.
+    """
+    import multiprocessing
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return start()
+    box = {}
+
+    def build():
+        try:
+            box["cluster"] = start()
+        except BaseException as exc:  # noqa: BLE001 -- re-raised in the caller's thread
+            box["error"] = exc
+
+    def spawned() -> int:
+        return sum(p.name.startswith("Dask Worker") for p in multiprocessing.active_children())
+
+    helper = threading.Thread(target=build, name="krasovskii-cluster-start", daemon=True)
+    old = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        helper.start()
+        while helper.is_alive() and spawned() < workers:
+            helper.join(0.005)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    try:
+        while helper.is_alive():
+            helper.join(0.05)
+    except KeyboardInterrupt:
+        helper.join(60.0)
+        if "cluster" in box:
+            with contextlib.suppress(Exception):
+                box["cluster"].close()
+        raise
+    if "error" in box:
+        raise box["error"]
+    return box["cluster"]
 
 
 def _is_loopback(host: str) -> bool:
