@@ -310,8 +310,29 @@ def prove_windows(system, windows, *, literals=None, solver=None,
                   budget: int = DEFAULT_BUDGET, precision: int = DEFAULT_PRECISION,
                   degree=0) -> list:
     """:func:`prove_interval` for each window ``(a, b)`` (one compiled program per
-    degree): the hook of ``sweep --prove`` and ``certify --prove``.  ``degree``: one
-    degree for all windows, or a sequence with one per window."""
+    degree): the hook of ``sweep --prove`` and ``certify --prove``.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    windows : sequence of (float, float)
+        The windows 0 < a < b (binary floats, read exactly).
+    literals : dict or ExactSystem, optional
+        The exact model (a system file's literal table), else the floats' decimals.
+    solver : str or SolverOptions, optional
+        The SDP solver of the certificates (default the library's default solver).
+    budget : int
+        SDP solves allowed per window.
+    precision : int
+        The working precision of the balls, in bits.
+    degree : int or sequence of int
+        One Legendre degree for all windows, or one per window.
+
+    Returns
+    -------
+    list of IntervalProof
+        One per window, in order.
+    """
     from .._lmi.augmented import augmented_system
     from .._lmi.solve import DEFAULT_SOLVER, Solver
     name = getattr(solver, "name", solver) or DEFAULT_SOLVER

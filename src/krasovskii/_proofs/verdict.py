@@ -157,7 +157,25 @@ def prove_instability(system, r: float, *, literals=None,
                       precision: int = DEFAULT_PRECISION) -> Optional[StabilityProof]:
     """"proved unstable" when a root with a proved positive real part is found, else None
     (cheap: one spectrum and a few ball evaluations; it settles the question before any
-    LMI of higher degree is tried)."""
+    LMI of higher degree is tried).
+
+    Parameters
+    ----------
+    system : DelaySystem
+    r : float
+        The delay, read as the decimal it spells.
+    literals : dict or ExactSystem, optional
+        The exact model (a system file's literal table), else the decimals of the floats.
+    precision : int
+        The working precision of the balls, in bits.
+
+    Returns
+    -------
+    StabilityProof or None
+        Verdict "proved unstable" with the validated root (``root``) and its enclosure in
+        ``message``; None when the model cannot be made exact or no root with a proved
+        positive real part was found (which proves nothing either way).
+    """
     t0 = time.perf_counter()
     try:
         exact = exact_system(system, literals)
@@ -177,13 +195,31 @@ def _unstable_message(w) -> str:
 
 def prove_stability(system, r: float, result, *, literals=None,
                     precision: int = DEFAULT_PRECISION) -> StabilityProof:
-    """The proved verdict at delay ``r`` from a float stability analysis ``result``
-    (an :class:`~krasovskii._tasks.results.AnalysisResult` with its variables, at its
-    ``degree``).
+    """The proved verdict at delay ``r`` from a float stability analysis ``result``.
 
-    The delay is read as the decimal it spells, the model from ``literals`` (a system
-    file's literal table, or an :class:`~.exact.ExactSystem`) or as the decimals of its
-    floats.
+    The LMI certificate of ``result`` (when feasible) is re-checked in ball arithmetic on
+    the exact model; when that does not prove stability, a validated root with a proved
+    positive real part is looked for.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    r : float
+        The delay, read as the decimal it spells.
+    result : AnalysisResult
+        From :func:`krasovskii.analyze_stability` at ``r``, with its variables, at its
+        ``degree``.
+    literals : dict or ExactSystem, optional
+        The exact model (a system file's literal table, or an
+        :class:`~.exact.ExactSystem`), else the decimals of the floats.
+    precision : int
+        The working precision of the balls, in bits.
+
+    Returns
+    -------
+    StabilityProof
+        "proved stable" (the certificate, every block proved), "proved unstable" (the
+        validated root) or "undecided" with the reasons in ``message``.
     """
     from .._lmi.analysis import stability_program
     from .._lmi.augmented import augmented_system

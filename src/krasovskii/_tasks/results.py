@@ -175,7 +175,41 @@ class AnalysisResult(Serialised):
 
 @dataclass(frozen=True, eq=False)
 class DissipativityResult(Serialised):
-    """Dissipativity analysis by (33) + (49) for a given system (open or closed loop)."""
+    """Dissipativity analysis by (33) + (49) for a given system (open or closed loop).
+
+    Attributes
+    ----------
+    verdict : Verdict
+        FEASIBLE when the LMIs were solved (see :attr:`certified` for the re-check).
+    gamma : float or None
+        The smallest certified L2-gain bound (L2 supply; None for another supply rate or
+        when infeasible).
+    certified : bool
+        Every block rebuilt in float64 from the solver's variables holds with margin.
+    r : float
+        The delay (JSON key "delay").
+    supply : str
+        The supply rate, described.
+    spectral_abscissa : float or None
+        Of the characteristic roots at r, when checked.
+    l2_gain : float or None
+        The true L2 gain sup sigma_max(G(i w)), when checked: gamma is never below it.
+    degree, degrees_tried, degree_history :
+        The Legendre degree used, those tried (``degree="auto"``) and one record each.
+    gamma_floor : float or None
+        No certified L2 gain can be below it (sigma_max(D2), or the worst admissible
+        feedthrough for robust analysis).
+    proof : GainProof or None
+        The ball-arithmetic re-check, when asked (its keys are merged into ``to_dict``).
+    stats : SolverStats
+        The solver facts (JSON key "solver_stats").
+    hints : tuple of str
+        What the library suggests about this answer (JSON key "hint", when any).
+    status : Status
+        PROVED, CERTIFIED, INFEASIBLE or UNKNOWN (see :attr:`status`).
+    why : str
+        The message (and the proof's, when the proof did not prove the bound).
+    """
 
     verdict: Verdict
     gamma: Optional[float]

@@ -45,7 +45,24 @@ class SpectralJudge:
     """Verdict of the characteristic roots: stable iff the spectral abscissa is known and
     < 0.  The value is the abscissa, NaN when unknown (the roots could not be certified
     complete, the data exceed a limit, ...): read as not stable.  Stateless, so safe to
-    share between threads and cheap to pickle."""
+    share between threads and cheap to pickle.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The system judged (a closed loop: apply ``closed_loop`` first).
+
+    Attributes
+    ----------
+    name : str
+        ``"spectral"``.
+    system : DelaySystem
+
+    Notes
+    -----
+    ``judge(r)`` returns ``(stable, abscissa)``; ``judge.explain(r)`` says why in one
+    line (the :class:`~krasovskii._tasks.judge_protocol.Judge` protocol).
+    """
 
     name = "spectral"
 
