@@ -92,7 +92,19 @@ def _well_posed(b: UncertaintyBlock) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class Uncertainty:
-    """A set of uncertainty blocks on a system (eq 54), Delta = (+) Delta_i in U (56)."""
+    """A set of uncertainty blocks on a system (eq 54), Delta = (+) Delta_i in U (56).
+
+    Parameters
+    ----------
+    blocks : tuple of UncertaintyBlock
+        One term G (I - Delta F)^{-1} Delta H each, validated against the system by
+        :meth:`block` (or read from a system file's ``[[uncertainty]]`` array by
+        :meth:`from_dicts`).
+
+    Attributes
+    ----------
+    blocks : tuple of UncertaintyBlock
+    """
 
     blocks: tuple
 

@@ -155,6 +155,12 @@ def exact_system(system, literals=None) -> ExactSystem:
     NotProvable
         If the basis or kernel coefficients cannot be made exact, or an exact model
         given is not ``system``.
+
+    Returns
+    -------
+    ExactSystem
+        The matrices, basis and kernel coefficients as exact rationals (or exact
+        expressions), with the source of each.
     """
     if hasattr(system, "require_single_delay"):
         system.require_single_delay("the proofs")
@@ -186,7 +192,22 @@ def exact_system(system, literals=None) -> ExactSystem:
 
 def closed_loop_model(system, literals, K):
     """The exact closed loop under a gain typed by a user (its decimals), or ``literals``
-    unchanged when the model cannot be made exact (the proof then says why)."""
+    unchanged when the model cannot be made exact (the proof then says why).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The open loop.
+    literals : dict or ExactSystem or None
+        The open loop's exact model (a system file's literal table).
+    K : (p, n) array_like
+        The gain, read as the decimals it spells.
+
+    Returns
+    -------
+    ExactSystem or dict or None
+        The exact closed loop, or ``literals`` when the model cannot be made exact.
+    """
     try:
         return exact_system(system, literals).closed_loop(
             np.asarray(K, dtype=float).reshape(system.p, system.n), decimal=True)

@@ -49,6 +49,32 @@ class LMIJudge:
 
     The value returned beside the verdict is t*, or NaN when the LMIs could not be decided
     (solver trouble, a failed float64 re-check): unknown, read as not stable.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The system judged (a closed loop: apply ``closed_loop`` first).
+    solver : str
+        The SDP solver (checked at construction).
+    engine : str
+        The solve engine (``"auto"``: the direct engine where it applies).
+    margin_tol : float, optional
+        The threshold t* must exceed (default: the program's own, relative to its data).
+    degree : int or "auto"
+        The Legendre degree of the functional.
+    max_degree : int, optional
+        The cap of ``degree="auto"`` (default the library's cap).
+    reuse : bool
+        Re-check the last certificate before solving (see above).
+
+    Attributes
+    ----------
+    name : str
+        ``"lmi"``.
+    system : DelaySystem
+    degree : int or "auto"
+    max_degree : int
+    reuse : bool
     """
 
     name = "lmi"
