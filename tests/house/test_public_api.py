@@ -32,16 +32,11 @@ OLD_FLAT_PATHS = ["expressions", "basis", "kernels", "system", "supply", "uncert
                   "results", "stability", "dissipativity", "synthesis", "sweep", "spectrum",
                   "frequency", "simulate", "io", "cli", "plot", "report", "reproduce"]
 
-#: public names whose docstrings still lack a numpydoc section (Parameters / Returns for a
-#: function, Attributes / Parameters for a class); they live in modules being reworked for
-#: issue 15.  The test fails when a name here is fixed (so the list only shrinks) and when
-#: a name not listed lacks its sections.
-KNOWN_DOC_GAPS = {
-    "DissipativityResult", "HierarchyRow", "LMIJudge", "SpectralJudge", "SpectralVerdict",
-    "Uncertainty", "closed_loop_model", "exact_system",
-    "margin_hierarchy", "prove_instability", "prove_stability",
-    "prove_windows",
-}
+#: public names whose docstrings may lack a numpydoc section (Parameters / Returns for a
+#: function, Attributes / Parameters for a class): none.  The mechanism stays: the test
+#: fails when a name here is fixed (so the list only shrinks) and when a name not listed
+#: lacks its sections, so a new public name comes with its sections.
+KNOWN_DOC_GAPS: set = set()
 
 def _public():
     return [n for n in kr.__all__ if not n.startswith("__")]
