@@ -19,6 +19,7 @@ from ..._errors import ValidationError
 from ..._model.system import DelaySystem
 from ..._serial import JsonLayout, Serialised
 from ..._status import Status, raise_unless
+from ..._model.windows import laplace_nodes, laplace_window
 from .history import History
 from .integrator import integrate, check_horizon
 from .l2_estimate import check_io, l2_norms
@@ -58,8 +59,62 @@ def _frequency_response(system: DelaySystem, r, omegas, *, K=None) -> np.ndarray
         raise ValidationError("omegas: expected an array of real frequencies") from None
     if om.ndim != 1 or not np.all(np.isfinite(om)):
         raise ValidationError("omegas: expected a 1-D array of finite frequencies")
+    if not system.single_delay:
+        return SeveralResponse(system, r)(om)
     from ..frequency import transfer_function  # the closed form, shared with l2_gain
     return transfer_function(system, r, 1j * om)
+
+
+class SeveralResponse:
+    """G(i omega) of a system with several delays (issue 17), shape (k, m, q):
+
+        G(s) = C(s) (s I - A(s))^{-1} B(s) + D2,
+        A(s) = A1 + sum_k A_k e^{-s h_k} + sum_j A3_j (J_j(s) (x) I_n),
+        C(s) = C1 + sum_k C_k e^{-s h_k} + sum_j C3_j (J_j(s) (x) I_n),
+        B(s) = B2 + sum_k B2_k e^{-s h_k},
+
+    with J_j(s) = int_{a_j}^{b_j} e^{s tau} m_j(tau) dtau = e^{s b_j} int_{-L_j}^0
+    e^{s sigma} m_j(b_j + sigma) dsigma in closed form (``laplace_window``, its quadrature
+    nodes computed once per window).  It only picks the frequencies and directions to
+    simulate; NaN where sI - A(s) is singular.
+    """
+
+    def __init__(self, system: DelaySystem, r: float):
+        self.system = system
+        self.disc = system.discrete_terms(r)
+        self.windows = []
+        for t in system.distributed_terms(r):
+            ev = t.basis.evaluator
+            shifted = None if ev is None else (lambda x, ev=ev, b=t.b: ev(np.asarray(x) + b))
+            M, mb = np.asarray(t.basis.M, float), np.asarray(t.basis(t.b), float)
+            nodes = laplace_nodes(M, mb, t.b - t.a, evaluator=shifted)
+            self.windows.append((t, M, mb, nodes, shifted))
+
+    def __call__(self, om) -> np.ndarray:
+        system = self.system
+        s = 1j * np.asarray(om, float).ravel()
+        k, n = s.size, system.n
+        A = np.broadcast_to(system.A1, (k, n, n)).astype(complex)
+        C = np.broadcast_to(system.C1, (k, system.m, n)).astype(complex)
+        B = np.broadcast_to(system.B2, (k, n, system.q)).astype(complex)
+        with np.errstate(all="ignore"):
+            for t in self.disc:
+                e = np.exp(-s * t.h)[:, None, None]
+                A, C, B = A + e * t.A, C + e * t.C, B + e * t.B2
+            for t, M, mb, nodes, shifted in self.windows:
+                rho = t.basis.rho
+                J = laplace_window(M, mb, s, t.b - t.a, nodes=nodes, evaluator=shifted) \
+                    * np.exp(s * t.b)[:, None]
+                A = A + np.einsum("ki,aib->kab", J, np.asarray(t.A3).reshape(n, rho, n))
+                C = C + np.einsum("ki,aib->kab", J, np.asarray(t.C3).reshape(-1, rho, n))
+            Dl = s[:, None, None] * np.eye(n) - A
+            G = np.full((k, system.m, system.q), np.nan, complex)
+            for i in range(k):
+                try:
+                    G[i] = C[i] @ np.linalg.solve(Dl[i], B[i]) + system.D2
+                except np.linalg.LinAlgError:
+                    pass
+        return G
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,10 +227,13 @@ def worst_case_sinusoid(system: DelaySystem, r, *, K=None, frequencies=None,
             raise ValidationError("K: the system has no control input (p = 0, B1 absent)")
         system = system.closed_loop(K)
     if frequencies is None:
-        eig = np.abs(np.imag(np.linalg.eigvals(system.basis.M)))
+        bases = [system.basis] + [t.basis for t in system.distributed_terms(r)]
+        eig = np.abs(np.imag(np.concatenate([np.linalg.eigvals(b.M) for b in bases])))
         hi = max(100.0, 50.0 / r, 10.0 * float(np.max(eig, initial=0.0)))
-        # log-spaced, plus 8 points per period 2 pi / r of the factor e^{-i omega r}
-        nlin = int(min(20000, np.ceil(8.0 * hi * r / (2.0 * np.pi)) + 1))
+        # log-spaced, plus 8 points per period 2 pi / H of the factor e^{-i omega H}
+        # (H = r for one delay; the longest delay or window edge for several)
+        H = r if system.single_delay else system.history_length(r)
+        nlin = int(min(20000, np.ceil(8.0 * hi * H / (2.0 * np.pi)) + 1))
         om = np.unique(np.concatenate([np.logspace(-3, np.log10(hi), 400),
                                        np.linspace(0.0, hi, nlin)[1:], eig[eig > 0]]))
     else:
@@ -209,10 +267,16 @@ def _sigma_max(G: np.ndarray) -> np.ndarray:
 
 
 def _search(system, r, om, T, candidates, rtol, atol):
-    def sigma(o):
-        return float(_sigma_max(_frequency_response(system, r, [o]))[0])
+    if system.single_delay:
+        def response(o):
+            return _frequency_response(system, r, o)
+    else:  # several delays: the windows' quadrature nodes once for the whole search
+        response = SeveralResponse(system, r)
 
-    gains = _sigma_max(_frequency_response(system, r, om))
+    def sigma(o):
+        return float(_sigma_max(response([o]))[0])
+
+    gains = _sigma_max(response(om))
     if not np.any(np.isfinite(gains)):
         raise ValidationError("frequencies: the frequency response is not finite at any "
                               "of them (ill-scaled data, or roots on the imaginary axis)")
@@ -235,11 +299,12 @@ def _search(system, r, om, T, candidates, rtol, atol):
     fastest = max((o for _, o in refined[:candidates]), default=0.0)
     limits.check("simulation_steps", fastest * T / 6.0, "T",
                  shown=f"omega T / 6 = {fastest * T / 6.0:.3g} steps")
-    hist = History(0.0, None, system.n, r)
+    hist = History(0.0, None, system.n,
+                   r if system.single_delay else system.history_length(r))
     tried, best = [], None
     for _, o in refined[:candidates]:
         try:
-            _, sv, Vh = np.linalg.svd(_frequency_response(system, r, [o])[0])
+            _, sv, Vh = np.linalg.svd(response([o])[0])
         except (np.linalg.LinAlgError, ValueError):
             continue  # not finite at this frequency
         v = Vh[0].conj()
