@@ -16,6 +16,12 @@ searched in three parts:
 3. the limit: sigma_max G(i w) -> sigma_max(D2) as w -> infinity (the C2 e^{-i w r} term
    multiplies (i w I - A)^{-1} B2 = O(1/w)).  When no finite frequency beats it, the gain
    is sigma_max(D2) and ``peak_frequency`` is inf.
+
+With further delays and kernel segments (issue 17) r is H, the longest delay or window
+edge, in the grid step; the envelope has one factor e^{-i w l} per distinct lag l
+(:meth:`~.transfer.Channel.envelope`); and the limit is still sigma_max(D2): the delayed
+inputs B2_k w(t - h_k) act through Delta(i w)^{-1} = O(1/w) like B2, and the model has no
+delayed feedthrough of w.
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ from .._checks import check_delay
 from ..spectrum.characteristic import check_system
 from ..spectrum.roots import spectrum
 from .result import L2GainResult
-from .transfer import Channel, scaled_norm2
+from .transfer import Channel, lag_max, scaled_norm2
 
 __all__ = ["l2_gain", "L2GainResult"]
 
@@ -212,8 +218,6 @@ def l2_gain(system: DelaySystem, r: float, *, rtol: float = 1e-7) -> L2GainResul
     the imaginary part of each root is a candidate resonance.  See the module docstring
     for the three parts of the search (band, envelope, limit).
     """
-    if hasattr(system, "require_single_delay"):
-        system.require_single_delay("the L2 gain")
     check_system(system)
     r = check_delay(r)
     rtol = as_positive(rtol, "rtol")
@@ -239,7 +243,8 @@ def _unsettled(sp, limit, r) -> "L2GainResult":
 
 
 def _l2_gain(system, r, rtol):
-    lin = np.pi / (6.0 * r)  # 12 points per period of e^{-i w r}
+    H = lag_max(system, r)  # the longest delay or window edge (r for the paper's model)
+    lin = np.pi / (6.0 * H)  # 12 points per period of e^{-i w H}, the fastest factor
     # the roots decide stability and seed the search: every root closer to the axis than
     # the grid step (a peak narrower than the grid) must be among them
     count = max(12, 4 * system.n)
@@ -259,9 +264,9 @@ def _l2_gain(system, r, rtol):
     ch = Channel(system, r)
     roots = np.asarray(sp.roots)
     roots = roots[roots.imag >= 0]
-    mu_max = ch.tr.mu_max if ch.has_kernel else 0.0
+    mu_max = ch.mu_max
     im_max = float(np.max(roots.imag)) if roots.size else 0.0
-    scale = max(ch.a_bar, mu_max, im_max, 1.0 / r)
+    scale = max(ch.a_bar, mu_max, im_max, 1.0 / H)
     w_hi = 20.0 * scale
     w_lo = 1e-4 * min(1.0, float(np.min(np.abs(roots))) if roots.size else 1.0)
     w_lo = max(w_lo, 1e-12)

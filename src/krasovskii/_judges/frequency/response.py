@@ -3,7 +3,8 @@
     H(s) = C(s) (s I - A(s))^{-1} [B1 B2] + [D1 D2],
 
 with A(s), C(s) as in :mod:`.transfer` (the delay e^{-s r} and the kernel's J(s) in closed
-form).  Under a gain K (u = K x) the closed loop (3) has only the disturbance w as input.
+form).  With further delays h_k the input matrices are B1 + sum_k B1_k e^{-s h_k},
+B2 + sum_k B2_k e^{-s h_k} and the feedthrough D1 + sum_k D1_k e^{-s h_k}.  Under a gain K (u = K x) the closed loop (3) has only the disturbance w as input.
 ``as_control=True`` returns python-control's ``FrequencyResponseData`` (python-control is
 imported only then).
 """
@@ -19,14 +20,6 @@ from ..spectrum.characteristic import check_system
 from .transfer import Channel
 
 __all__ = ["frequency_response"]
-
-
-def _all_inputs(system: DelaySystem) -> DelaySystem:
-    """The same dynamics with u and w joined into one disturbance [u; w] (for the channel)."""
-    return DelaySystem(A1=system.A1, A2=system.A2, A3=system.A3,
-                       B2=np.hstack([system.B1, system.B2]),
-                       C1=system.C1, C2=system.C2, C3=system.C3,
-                       D2=np.hstack([system.D1, system.D2]), basis=system.basis)
 
 
 def frequency_response(system: DelaySystem, r, omegas, *, K=None, as_control: bool = False):
@@ -83,7 +76,7 @@ def frequency_response(system: DelaySystem, r, omegas, *, K=None, as_control: bo
     if plant.m == 0 or p + q == 0:
         H = np.zeros((w.size, plant.m, p + q), complex)
     else:
-        H = Channel(_all_inputs(plant), r).G(1j * w)
+        H = Channel(plant, r, all_inputs=True).G(1j * w)
     if not as_control:
         return H
     if H.shape[1] == 0 or H.shape[2] == 0:
