@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from .._model.delays import UnsupportedModelError
 from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .balls import DEFAULT_PRECISION, decimal_fraction
@@ -133,7 +134,7 @@ def characteristic_data(system, r: float, literals=None) -> Optional[dict]:
     the model cannot be made exact (the model's floats are then validated)."""
     try:
         return _exact_roots_data(exact_system(system, literals), decimal_fraction(r))
-    except NotProvable:
+    except (NotProvable, UnsupportedModelError):  # several delays: the floats
         return None
 
 
