@@ -18,6 +18,7 @@ except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
 from .._errors import SystemFileError
+from .._model.delays import DelayTerm, KernelSegment, Lag
 from .._model.system import DelaySystem
 
 __all__ = ["system_toml", "write_system_file"]
@@ -95,14 +96,30 @@ def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=Non
         if M.size == 0:
             continue
         lines.append(f"{name} = {_matrix(M)}")
-    if np.any(system.A3) or (system.m and np.any(system.C3)):
+    paper_kernel = bool(np.any(system.A3) or (system.m and np.any(system.C3)))
+    if paper_kernel and not system.segments:
         lines.append("")
         lines.append("[kernel]")
-        basis = _basis_strings(system, basis_strings)
-        lines.append("basis = [" + ", ".join('"' + b.replace('"', "") + '"' for b in basis) + "]")
-        lines.append(f"A3 = {_matrix(system.A3)}")
-        if system.m:
-            lines.append(f"C3 = {_matrix(system.C3)}")
+        lines += _kernel_lines(system.basis, system.A3, system.C3, system.m,
+                               _basis_strings(system, basis_strings))
+    for d in system.delays:
+        lines += ["", "[[delay]]", f"at = {_lag(d.at)}"]
+        for name in DelayTerm.MATRICES:
+            M = getattr(d, name)
+            if M.size and np.any(M):
+                lines.append(f"{name} = {_matrix(M)}")
+    if system.segments:
+        # TOML has no [kernel] next to [[kernel]]: the paper's term (if any) is the first
+        # segment, on ["-r", "0"] (an equivalent system; read back, it is kernel[0])
+        if paper_kernel:
+            lines += ["", "[[kernel]]", 'window = ["-r", "0"]']
+            lines += _kernel_lines(system.basis, system.A3, system.C3, system.m,
+                                   _basis_strings(system, basis_strings))
+        for j, seg in enumerate(system.segments):
+            lines += ["", "[[kernel]]",
+                      f"window = [{_lag(seg.window[0], True)}, {_lag(seg.window[1], True)}]"]
+            lines += _kernel_lines(seg.basis, seg.A3, seg.C3, system.m,
+                                   _segment_basis(seg.basis, j), zero_C3=False)
     if l2_supply:
         lines += ["", "[supply]", 'type = "l2"']
     if delay is not None:
@@ -112,16 +129,84 @@ def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=Non
     return text
 
 
+def _lag(lag, quoted_always: bool = False) -> str:
+    """A delay or a window edge as written in the file: its text (quoted), or the number."""
+    if lag.fixed and not quoted_always:
+        return _num(lag.offset)
+    text = str(lag)
+    if Lag.parse(text).same_as(lag) and '"' not in text and "\\" not in text:
+        return f'"{text}"'
+    # a Lag made in Python without a readable text: write it from scale and offset
+    text = f"{lag.scale!r}*r + {lag.offset!r}" if not lag.fixed else repr(lag.offset)
+    return f'"{text}"'
+
+
+def _segment_basis(basis, j):
+    if basis.expressions is None:
+        raise SystemFileError(f"cannot write the system: the basis of kernel[{j}] has no "
+                              "expressions (a transformed or numeric basis)")
+    return [str(e) for e in basis.expressions]
+
+
+def _kernel_lines(basis, A3, C3, m, strings, zero_C3: bool = True):
+    out = ["basis = [" + ", ".join('"' + b.replace('"', "") + '"' for b in strings) + "]",
+           f"A3 = {_matrix(A3)}"]
+    if m and (zero_C3 or np.any(C3)):
+        out.append(f"C3 = {_matrix(C3)}")
+    return out
+
+
+def _same_basis(a, b) -> bool:
+    return (a.M.shape == b.M.shape
+            and np.allclose(a.M, b.M, rtol=1e-13, atol=1e-13)
+            and np.allclose(a.m0, b.m0, rtol=1e-13, atol=1e-13))
+
+
 def _check_round_trip(text, system):
     from .files import parse_system
     back = parse_system(tomllib.loads(text)).system
-    for name in ("A1", "A2", "A3", "B1", "B2", "C1", "C2", "C3", "D1", "D2"):
+    segments = list(system.segments)
+    paper = (system.A3, system.C3, system.basis)
+    if segments and (np.any(system.A3) or (system.m and np.any(system.C3))):
+        # written as the first [[kernel]] table: compare it there
+        segments = [KernelSegment(("-r", 0), system.basis, system.A3, system.C3)] + segments
+        paper = (np.zeros_like(back.A3), np.zeros_like(back.C3), back.basis)
+    names = ("A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2")
+    for name in names:
         a, b = getattr(system, name), getattr(back, name)
         if a.shape != b.shape or not np.array_equal(a, b):
             raise SystemFileError(f"the written system file would not reproduce {name}")
-    if not (np.allclose(back.basis.M, system.basis.M, rtol=1e-13, atol=1e-13)
-            and np.allclose(back.basis.m0, system.basis.m0, rtol=1e-13, atol=1e-13)):
+    for name, a, b in (("A3", paper[0], back.A3), ("C3", paper[1], back.C3)):
+        if a.shape != b.shape or not np.array_equal(a, b):
+            raise SystemFileError(f"the written system file would not reproduce {name}")
+    if not _same_basis(back.basis, paper[2]):
         raise SystemFileError("the written system file would not reproduce the kernel basis")
+    if len(back.delays) != len(system.delays):
+        raise SystemFileError("the written system file would not reproduce the delays")
+    for k, (d, e) in enumerate(zip(system.delays, back.delays)):
+        if not d.at.same_as(e.at):
+            raise SystemFileError(f"the written system file would not reproduce delay[{k}].at")
+        for name in DelayTerm.MATRICES:
+            if not np.array_equal(getattr(d, name), getattr(e, name)):
+                raise SystemFileError(f"the written system file would not reproduce "
+                                      f"delay[{k}].{name}")
+    if len(back.segments) != len(segments):
+        raise SystemFileError("the written system file would not reproduce the kernels")
+    for j, (s, t) in enumerate(zip(segments, back.segments)):
+        if not (s.window[0].same_as(t.window[0]) and s.window[1].same_as(t.window[1])):
+            raise SystemFileError(f"the written system file would not reproduce "
+                                  f"kernel[{j}].window")
+        for name in ("A3", "C3"):
+            a = np.asarray(getattr(s, name) if getattr(s, name) is not None else 0.0)
+            b = getattr(t, name)
+            if name == "C3" and not system.m:
+                continue
+            if a.shape != b.shape or not np.array_equal(a, b):
+                raise SystemFileError(f"the written system file would not reproduce "
+                                      f"kernel[{j}].{name}")
+        if not _same_basis(s.basis, t.basis):
+            raise SystemFileError(f"the written system file would not reproduce the basis "
+                                  f"of kernel[{j}]")
 
 
 def write_system_file(path, system: DelaySystem, **kwargs) -> str:

@@ -323,8 +323,12 @@ class DelaySystem:
     #: ``DelaySystem.from_statespace(ss, *, inputs, A2=None, A3=None, C2=None, C3=None,
     #: basis=None)``: see :func:`krasovskii._model.statespace.from_statespace`.
     from_statespace = classmethod(_statespace.from_statespace)
-    #: ``system.to_statespace()``: the delay-free part (A1, [B1 B2], C1, [D1 D2]) as a
-    #: ``control.StateSpace``; see :func:`krasovskii._model.statespace.to_statespace`.
+    #: ``DelaySystem.from_delay_lft(lft, tau, *, inputs)``: the LFT of exact delays
+    #: (getDelayModel); see :func:`krasovskii._model.statespace.from_delay_lft`.
+    from_delay_lft = classmethod(_statespace.from_delay_lft)
+    #: ``system.to_statespace(pade=None)``: the delay-free part (A1, [B1 B2], C1, [D1 D2])
+    #: as a ``control.StateSpace``, or with ``pade=(r, order)`` the Pade model; see
+    #: :func:`krasovskii._model.statespace.to_statespace`.
     to_statespace = _statespace.to_statespace
 
 
