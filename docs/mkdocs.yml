@@ -75,6 +75,7 @@ nav:
       - "Example 4.2.2: robust synthesis": examples/example-4-2-2.md
   - python-control: python-control.md
   - "Proofs: ball arithmetic": proofs.md
+  - "Several delays: a functional per segment": several-delays.md
   - Reference:
       - System files: system-files.md
       - Command line: cli.md
