@@ -119,14 +119,14 @@ def _make_figures(folder: Path) -> list:
     timed("example_4_2_1_roots.png", lambda p: plot_roots(
         spectrum(s421.closed_loop(d421.K), 1.0, count=12), path=p,
         title=f"Example 4.2.1: closed-loop roots, K = {figures.format_gain(d421.K)}, r = 1"))
-    timed("example_4_2_1_sigma.png", lambda p: figures.plot_sigma(
+    timed("example_4_2_1_sigma.png", lambda p: figures.sigma_figure(
         s421, 1.0, K=d421.K, gamma=d421.gamma, path=p, title="Example 4.2.1, Theorem 1"))
     timed("example_4_2_1_response.png", lambda p: figures.plot_disturbance_response(
         s421, 1.0, d421.K, path=p, title="Example 4.2.1, Theorem 1"))
     # Example 4.2.2: Theorem 2 at r = 1, bands of sampled admissible Deltas
     f422 = read_system_file(example_path("example_4_2_2"))
     d422 = synthesize(f422.system, 1.0, uncertainty=f422.uncertainty)
-    timed("example_4_2_2_sigma.png", lambda p: figures.plot_sigma(
+    timed("example_4_2_2_sigma.png", lambda p: figures.sigma_figure(
         f422.system, 1.0, K=d422.K, gamma=d422.gamma, uncertainty=f422.uncertainty,
         samples=8, path=p, title="Example 4.2.2, Theorem 2"))
     timed("example_4_2_2_response.png", lambda p: figures.plot_disturbance_response(
@@ -142,7 +142,7 @@ def _make_figures(folder: Path) -> list:
     timed("tutorial_closed_loop_chart.png", lambda p: figures.plot_abscissa_chart(
         tut, 0.05, 6.0, K=dt.K, windows=cl_lmi.intervals, points=300, path=p,
         title="Oscillator with fading memory"))
-    timed("tutorial_sigma.png", lambda p: figures.plot_sigma(
+    timed("tutorial_sigma.png", lambda p: figures.sigma_figure(
         tut, 1.0, K=dt.K, gamma=dt.gamma, path=p, title="Oscillator with fading memory"))
     timed("tutorial_response.png", lambda p: figures.plot_disturbance_response(
         tut, 1.0, dt.K, T=12.0, path=p, title="Oscillator with fading memory"))

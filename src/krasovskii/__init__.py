@@ -96,7 +96,8 @@ _LAZY = {
     "gain_as_statespace": ("_interface.control", "gain_as_statespace"),
     # ---- plotting (matplotlib) and the paper's Section 4
     "plot_roots": ("_interface.plot", "plot_roots"),
-    "plot_sigma": ("_interface.figures", "plot_sigma"),
+    "plot_sigma": ("_interface.plot", "plot_sigma"),
+    "sigma_figure": ("_interface.figures", "sigma_figure"),
     "plot_abscissa_chart": ("_interface.figures", "plot_abscissa_chart"),
     "plot_disturbance_response": ("_interface.figures", "plot_disturbance_response"),
     "plot_simulation": ("_interface.figures", "plot_simulation"),

@@ -44,19 +44,49 @@ def test_abscissa_chart(ex41, tmp_path):
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_sigma_plot_lines(tmp_path):
+def test_sigma_figure_lines(tmp_path):
     s = read_system_file(example_path("example_4_2_1")).system
     K = np.array(EXAMPLE_4_2_1["K_paper"])
-    fig = figures.plot_sigma(s, 1.0, K=K, gamma=0.2708, omegas=np.logspace(-1, 2, 200))
+    fig = figures.sigma_figure(s, 1.0, K=K, gamma=0.2708, omegas=np.logspace(-1, 2, 200))
     ax = fig.axes[0]
     hlines = {round(float(line.get_ydata()[0]), 5) for line in ax.get_lines()
               if len(set(line.get_ydata())) == 1 and len(line.get_ydata()) == 2}
     assert 0.2708 in hlines
     assert round(float(np.linalg.norm(s.D2, 2)), 5) in hlines  # the floor
-    assert "K = [1.7839, -6.3792]" in ax.get_title() and "r = 1" in ax.get_title()
+    # the title names K (as the one sigma plot writes a gain) and r
+    assert "K = [[1.7839, -6.3792]]" in ax.get_title() and "r = 1" in ax.get_title()
     assert ax.get_xscale() == "log"
+    # drawn by the public plot_sigma on the grid given (and the peak): the curve is the
+    # closed loop's sigma_max, never above its L2 gain
+    from krasovskii._judges.frequency import l2_gain
+    lg = l2_gain(s.closed_loop(K), 1.0)
+    curve = max(ax.get_lines(), key=lambda ln: len(ln.get_xdata()))
+    assert len(curve.get_xdata()) == 201 and curve.get_xdata()[0] == pytest.approx(0.1)
+    assert np.nanmax(curve.get_ydata()) == pytest.approx(lg.gain, rel=1e-9)
+    assert round(lg.gain, 5) in hlines
+    assert not ax.collections  # no band without an uncertainty
     with pytest.raises(ValidationError, match="disturbance"):
-        figures.plot_sigma(read_system_file(example_path("example_4_1")).system, 0.13)
+        figures.sigma_figure(read_system_file(example_path("example_4_1")).system, 0.13)
+
+
+def test_sigma_figure_band_of_sampled_deltas(tmp_path):
+    f = read_system_file(example_path("example_4_2_2"))
+    K = np.array(EXAMPLE_4_2_2["K_paper"])
+    gamma = EXAMPLE_4_2_2["gamma_paper"]  # the paper's robust bound for its K
+    fig = figures.sigma_figure(f.system, 1.0, K=K, gamma=gamma, uncertainty=f.uncertainty,
+                               samples=3, omegas=np.logspace(-1, 1.5, 120),
+                               path=tmp_path / "s.png")
+    ax = fig.axes[0]
+    (band,) = ax.collections
+    top = max(float(np.max(p.vertices[:, 1])) for p in band.get_paths())
+    # every sampled Delta stays below the robust bound certified for all of them
+    assert 0 < top < gamma
+    legend = _legend(ax)
+    assert any("3 sampled admissible" in t for t in legend)
+    assert any(t.startswith("certified") and "every admissible" in t for t in legend)
+    assert any("floor" in t and "nominal" in t for t in legend)
+    assert ax.get_ylim()[1] >= top
+    assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_response_with_band_of_sampled_deltas(tmp_path):

@@ -6,8 +6,9 @@
 * :func:`plot_disturbance_response` -- the closed loop's response to a disturbance, the
   disturbance drawn above it and, for a robust design, the band swept by sampled
   admissible uncertainties;
-* :func:`plot_sigma` -- sigma_max G(i w) over w (log axis) with the certified gamma and
-  the floor sigma_max(D2) as lines (and the band of sampled uncertainties when given).
+* :func:`sigma_figure` -- sigma_max G(i w) over w (log axis) with the certified gamma and
+  the floor sigma_max(D2) as lines (and the band of sampled uncertainties when given),
+  drawn through the one sigma plot, :func:`krasovskii.plot_sigma`.
 
 Every function returns the matplotlib Figure; with ``path`` it is written as a PNG (the
 Agg canvas: the global matplotlib back end is left alone).
@@ -20,7 +21,7 @@ import numpy as np
 from .._errors import KrasovskiiError, ValidationError
 from .pulses import pulse, staggered_pulses
 
-__all__ = ["plot_abscissa_chart", "plot_disturbance_response", "plot_simulation", "plot_sigma",
+__all__ = ["plot_abscissa_chart", "plot_disturbance_response", "plot_simulation", "sigma_figure",
            "pulse", "staggered_pulses", "format_gain"]
 
 _DPI = 130
@@ -281,22 +282,41 @@ def plot_simulation(system, r, result, *, K=None, w=None, history=1.0, uncertain
 
 
 # ------------------------------------------------------------------ sigma plot
-def plot_sigma(system, r, *, K=None, gamma=None, uncertainty=None, samples=12, seed=0,
-               omegas=None, path=None, title=None):
-    """sigma_max G(i w) of w -> z over w (log axis), with the certified gamma and the floor.
+def sigma_figure(system, r, *, K=None, gamma=None, uncertainty=None, samples=12, seed=0,
+                 omegas=None, path=None, title=None):
+    """sigma_max G(i w) of w -> z over w (log axis), with the certified gamma and the floor,
+    as a figure of the report and the docs.
+
+    It computes what the plot needs (the closed loop, its true L2 gain, the frequency
+    grid) and draws through :func:`krasovskii.plot_sigma` (the curve, the L2 gain at its
+    peak, the floor sigma_max(D2), gamma, the title with K and r); with ``uncertainty``
+    it shades, below the curve, the band of sigma_max over ``samples`` sampled admissible
+    Deltas on the same grid.
 
     Parameters
     ----------
     system : DelaySystem
+        The open loop (eq 1); the closed loop is ``system.closed_loop(K)``.
     r : float
+        The delay.
     K : (p, n) array_like, optional
-        The closed loop under u = K x.
+        The closed loop under u = K x (named in the title).
     gamma : float, optional
-        A certified bound on the L2 gain (drawn as a dashed line).
+        A certified bound on the L2 gain (drawn as a line; for a robust design it holds
+        for every admissible Delta).
     uncertainty : Uncertainty, optional
         Shade the band of sigma_max over ``samples`` sampled admissible Deltas.
+    samples : int
+        Sampled Deltas of the band (on the boundary of the set (56)).
+    seed : int
+        Seed of the samples.
     omegas : array_like, optional
-        The frequency grid (default 1e-2 .. 1e3, refined at the peak).
+        The frequency grid (default :func:`~krasovskii._interface.plot.sigma_grid`; the
+        peak is added).
+    path : str or path-like, optional
+        Write the figure there as a PNG.
+    title : str, optional
+        The first line of the title (default "Largest singular value of w -> z").
 
     Returns
     -------
@@ -304,54 +324,33 @@ def plot_sigma(system, r, *, K=None, gamma=None, uncertainty=None, samples=12, s
         The true L2 gain (:func:`~krasovskii._judges.frequency.l2_gain`) is marked at its
         peak frequency (or named as the limit w -> inf when the floor is the supremum).
     """
-    from .._judges.frequency import frequency_response, l2_gain
+    from .._judges.frequency import l2_gain
+    from .plot import plot_sigma, sigma_curve, sigma_grid
     sysp = system if K is None else system.closed_loop(K)
     if sysp.m == 0 or sysp.q == 0:
-        raise ValidationError("plot_sigma: the system needs a disturbance w and an output z")
+        raise ValidationError("sigma_figure: the system needs a disturbance w and an output z")
     lg = l2_gain(sysp, r)
-    if omegas is None:
-        top = 3.0 if not np.isfinite(lg.peak_frequency) else \
-            max(3.0, np.log10(max(lg.peak_frequency, 1e-2)) + 0.7)
-        w = np.logspace(-2, top, 1500)
-    else:
-        w = np.asarray(omegas, dtype=float)
-    if np.isfinite(lg.peak_frequency) and lg.peak_frequency > 0:
-        w = np.union1d(w, lg.peak_frequency * (1 + np.linspace(-0.02, 0.02, 41)))
-
-    def smax(sp):
-        H = frequency_response(sp, r, w)
-        G = H[:, :, sp.p:]  # the w -> z channel
-        return np.linalg.svd(G, compute_uv=False)[:, 0]
-
-    s = smax(sysp)
-    fig, (ax,) = _figure(1, (8, 4))
+    w = sigma_grid(r, lg, omegas=omegas)
+    fig, (ax,) = _figure(1, (8.5, 4))
+    band = None
     if uncertainty is not None:
-        runs = np.stack([smax(sp.closed_loop(K) if K is not None else sp)
+        runs = np.stack([sigma_curve(sp.closed_loop(K) if K is not None else sp, r, w)
                          for sp in _sampled_systems(system, uncertainty, samples, seed)])
-        ax.fill_between(w, runs.min(axis=0), runs.max(axis=0), color="tab:blue", alpha=0.2,
-                        lw=0, label=f"{int(samples)} sampled admissible Δ")
-    ax.plot(w, s, color="tab:blue", lw=1.5, label=r"$\sigma_{\max}\,G(i\omega)$"
-            + (" (nominal)" if uncertainty is not None else ""))
-    floor = lg.limit
-    ax.axhline(floor, color="0.35", ls=":", lw=1.3,
-               label=(r"nominal " if uncertainty is not None else "")
-               + rf"floor $\sigma_{{\max}}(D_2)$ = {floor:.5f} ($\omega\to\infty$)")
-    if gamma is not None and np.isfinite(gamma):
-        ax.axhline(gamma, color="tab:red", ls="--", lw=1.3, label=f"certified γ = {gamma:.5f}"
-                   + (" (every admissible Δ)" if uncertainty is not None else ""))
-    if np.isfinite(lg.gain):
-        if np.isfinite(lg.peak_frequency):
-            ax.plot([lg.peak_frequency], [lg.gain], "o", color="k", ms=4,
-                    label=f"L2 gain {lg.gain:.5f} at ω = {lg.peak_frequency:.4g}")
-        else:
-            ax.plot([], [], " ", label=f"L2 gain {lg.gain:.5f} (the limit ω → ∞)")
-    ax.set_xscale("log")
-    ax.set_xlim(w[0], w[-1])
-    ax.set_xlabel("frequency ω (rad per unit time)")
-    ax.set_ylabel(r"$\sigma_{\max}\,G(i\omega)$")
-    head = title or "Largest singular value of w → z"
-    ax.set_title(head + (f": K = {format_gain(K)}" if K is not None else "") + f", r = {r:g}")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
-              frameon=False)
+        band = (runs.min(axis=0), runs.max(axis=0))
+        ax.fill_between(w, band[0], band[1], color="tab:blue", alpha=0.2, lw=0,
+                        label=f"{int(samples)} sampled admissible Δ")
+    g = float(gamma) if gamma is not None and np.isfinite(gamma) else None
+    plot_sigma(sysp, r, lg, gamma=g, K=K, ax=ax, omegas=w,
+               title=title or "Largest singular value of w → z")
+    if band is not None:  # the curve and the lines are the nominal loop's; gamma is robust
+        for line in ax.get_lines():
+            text = line.get_label()
+            if text.startswith("certified"):
+                line.set_label(text + " (every admissible Δ)")
+            elif not text.startswith("_"):
+                line.set_label(text + " (nominal)")
+        lo, hi = ax.get_ylim()
+        top = float(np.nanmax(band[1]))
+        ax.set_ylim(min(lo, float(np.nanmin(band[0]))), max(hi, top + 0.05 * (top - lo)))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     return _save(fig, path)

@@ -12,7 +12,7 @@ import numpy as np
 
 from .._errors import KrasovskiiError
 
-__all__ = ["plot_roots", "plot_sigma", "sigma_curve", "new_axes"]
+__all__ = ["plot_roots", "plot_sigma", "sigma_curve", "sigma_grid", "new_axes"]
 
 
 def new_axes(path=None, figsize=(7, 4)):
@@ -125,6 +125,42 @@ def _frequency_grid(r, lo, top, points, cap=40000):
     return w
 
 
+def sigma_grid(r, l2, points: int = 3000, omegas=None):
+    """The frequencies :func:`plot_sigma` draws sigma_max at: ``omegas`` (or, by default,
+    geometric from 1e-3 to max(100, 30 / r, 10 x the peak), linear where the ripple of
+    e^{-i w r} needs it), with the peak frequency of ``l2`` added.
+
+    Parameters
+    ----------
+    r : float
+        The delay.
+    l2 : L2GainResult
+        Its peak frequency is added to the grid (and sets the default top).
+    points : int
+        Points of the default geometric grid.
+    omegas : array_like, optional
+        The grid to use instead of the default one.
+
+    Returns
+    -------
+    ndarray
+        Increasing frequencies > 0.
+    """
+    import math
+    peak = float(l2.peak_frequency)
+    if omegas is None:
+        top = max(1e2, 30.0 / r, 10 * peak if math.isfinite(peak) else 0.0)
+        w = _frequency_grid(r, 1e-3, top, int(points))
+    else:
+        w = np.asarray(omegas, dtype=float).ravel()
+        if w.size < 2 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            from .._errors import ValidationError
+            raise ValidationError("omegas: expected at least two finite frequencies > 0")
+    if math.isfinite(peak) and peak > 0:
+        w = np.append(w, peak)
+    return np.unique(w)
+
+
 def _zoom_near_floor(ins, w, sig, l2, gamma):
     """A panel of the frequencies where sigma_max comes near the gain, for when the L2 gain
     and the floor sigma_max(D2) are too close to tell apart at full scale."""
@@ -153,26 +189,45 @@ def _zoom_near_floor(ins, w, sig, l2, gamma):
 
 
 def plot_sigma(system, r, l2, *, gamma=None, K=None, path=None, ax=None, title=None,
-               points: int = 3000):
+               points: int = 3000, omegas=None):
     """sigma_max(G(i w)) over w on a log axis, with the L2 gain (its peak), the floor
     sigma_max(D2) (the limit w -> inf) and the certified gamma (when known) as lines.
+
+    The one sigma plot of the library: :func:`~krasovskii._interface.figures.sigma_figure`
+    (the report's and the docs' figure) draws through it, adding the band of sampled
+    uncertainties.
 
     Parameters
     ----------
     system : DelaySystem
         The system whose channel w -> z is drawn (a closed loop: apply ``closed_loop``).
     r : float
+        The delay.
     l2 : L2GainResult
-        From :func:`krasovskii._judges.frequency.l2_gain` (peak, floor).
+        From :func:`krasovskii.l2_gain` of ``system`` at ``r`` (gain, peak, floor).
     gamma : float, optional
         A certified bound (e.g. from the design) drawn as a line.
+    K : (p, n) array_like, optional
+        The gain of the closed loop, named in the title (``system`` is already closed).
+    path : str or path-like, optional
+        Write the figure there (PNG, SVG or PDF by the suffix).
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes (default: a new figure, with a zoom panel below when the
+        gain and the floor are too close to tell apart).
+    title : str, optional
+        The first line of the title (the second names r and K).
+    points : int
+        Points of the default frequency grid (:func:`sigma_grid`).
+    omegas : array_like, optional
+        The frequency grid instead of the default one (the peak is added to it).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
     import math
     peak = float(l2.peak_frequency)
-    top = max(1e2, 30.0 / r, 10 * peak if math.isfinite(peak) else 0.0)
-    w = _frequency_grid(r, 1e-3, top, int(points))
-    if math.isfinite(peak) and peak > 0:
-        w = np.sort(np.append(w, peak))
+    w = sigma_grid(r, l2, points, omegas)
     sig = sigma_curve(system, r, w)
     zoom = None
     if ax is None:

@@ -7,7 +7,7 @@ The figures (PNG, next to ``report.md``):
 * ``roots_4_2_1_closed_loop.png`` -- the rightmost closed-loop roots of 4.2.1;
 * ``sigma_4_2_1.png``, ``sigma_4_2_2.png`` -- sigma_max G(i w) of the closed loops with
   the certified gamma and the floor sigma_max(D2) (4.2.2: the band of sampled admissible
-  Deltas) (:func:`.figures.plot_sigma`);
+  Deltas) (:func:`.figures.sigma_figure`);
 * ``response_4_2_1.png``, ``response_4_2_2.png`` -- the closed loops' outputs under a
   disturbance drawn above them (4.2.2: the band of sampled admissible Deltas)
   (:func:`.figures.plot_disturbance_response`).
@@ -97,13 +97,13 @@ def write_report(rep, directory, *, ctx1, ctx2, ctx3, say=None) -> Path:
     s422, d422 = ctx3
     unc = read_system_file(example_path(paper.EXAMPLE_4_2_2["file"])).uncertainty
     say("sigma plots")
-    figures.plot_sigma(s421, d421.r, K=d421.K, gamma=d421.gamma, path=out / "sigma_4_2_1.png",
-                       title="Example 4.2.1, Theorem 1")
+    figures.sigma_figure(s421, d421.r, K=d421.K, gamma=d421.gamma, path=out / "sigma_4_2_1.png",
+                         title="Example 4.2.1, Theorem 1")
     figs.append(("Example 4.2.1: sigma_max of the closed loop, the certified gamma and the "
                  "floor sigma_max(D2)", "sigma_4_2_1.png"))
-    figures.plot_sigma(s422, d422.r, K=d422.K, gamma=d422.gamma, uncertainty=unc,
-                       samples=BAND_SAMPLES, path=out / "sigma_4_2_2.png",
-                       title="Example 4.2.2, Theorem 2")
+    figures.sigma_figure(s422, d422.r, K=d422.K, gamma=d422.gamma, uncertainty=unc,
+                         samples=BAND_SAMPLES, path=out / "sigma_4_2_2.png",
+                         title="Example 4.2.2, Theorem 2")
     figs.append(("Example 4.2.2: sigma_max of the nominal closed loop, the band of "
                  f"{BAND_SAMPLES} sampled admissible Deltas and the certified robust gamma",
                  "sigma_4_2_2.png"))
