@@ -247,3 +247,47 @@ def test_synthesis_refuses_what_it_cannot_do():
     plant = delayed_double_integrator()
     with pytest.raises(kr.ValidationError, match="eps"):
         kr.synthesize(plant, 2.0, tune=kr.TuningOptions(eps=[0.5]))
+
+
+# ------------------------------------------------------------------------ segment data
+def test_segment_data_describe_the_kernel_on_its_segment():
+    """Rebuilt with scipy from the data alone (f(sigma) = expm(N sigma) f(top)): the kernel
+    0.3 - 0.5 sin 12 tau + 2 cos 12 tau on [-r, -r/2] (numpy's cos and sin), the Gram
+    matrix (Gauss-Legendre, 40 nodes) and the bottom values."""
+    import scipy.linalg as sla
+    basis = kr.KernelBasis.from_expressions(["1", "sin(12*tau)", "cos(12*tau)"])
+    seg = kr.KernelSegment(window=("-r", "-r/2"), basis=basis, A3=[[0.3, -0.5, 2.0]])
+    system = kr.DelaySystem(A1=[[-1.0]], segments=(seg,))
+    r = 0.8
+    sd = segment_data(system, r, degree=2)
+    assert sd.cuts == (-0.4, -0.8)
+    free, kern = sd.segments
+    assert free.kernel is None and free.rho == 3  # l_0, l_1, l_2
+    assert kern.kernel == 0 and kern.rho == 3 + 2  # the constant is in span(m): l_1, l_2
+    x, wq = np.polynomial.legendre.leggauss(40)
+    for s in (free, kern):
+        L = s.length
+        N, f0 = s.Mhat, s.M0.ravel()
+        sig = 0.5 * L * (x - 1.0)
+        f = np.array([sla.expm(N * t) @ f0 for t in sig])
+        gram = (f * (0.5 * L * wq)[:, None]).T @ f
+        assert np.allclose(gram @ s.F, np.eye(s.rho), atol=1e-9)
+        assert np.allclose(sla.expm(-N * L) @ f0, s.Mr.ravel(), atol=1e-9)
+        tau = sig + s.top
+        want = (0.3 - 0.5 * np.sin(12 * tau) + 2 * np.cos(12 * tau)) if s.kernel == 0 else 0 * tau
+        assert np.allclose(f @ s.A3.ravel(), want, atol=1e-9)
+
+
+def test_a_kernel_split_in_two_segments_certifies_at_least_the_paper():
+    """Example 4.1 with its kernel written as two segments [-r, -r/2], [-r/2, 0]: the same
+    system; the functional per segment contains the paper's, so it certifies where the
+    paper's does (r = 0.13) and still not where the system is unstable (r = 0.3)."""
+    s0 = kr.read_system_file(kr.example_path("example_4_1")).system
+    split = kr.DelaySystem(A1=s0.A1, A2=s0.A2, segments=(
+        kr.KernelSegment(window=("-r", "-r/2"), basis=s0.basis, A3=s0.A3),
+        kr.KernelSegment(window=("-r/2", "0"), basis=s0.basis, A3=s0.A3)))
+    assert segment_data(split, 0.13).signature() == (2, (3, 3))
+    for d in (0, 1):
+        assert StabilityTest(s0, degree=d)(0.13).feasible
+        assert StabilityTest(split, degree=d)(0.13).feasible
+        assert not StabilityTest(split, degree=d)(0.3).feasible
