@@ -270,10 +270,11 @@ def certify_windows(system: DelaySystem, a: float, b: float, *, tol: float = 1e-
                                    literals=literals, solver=solver,
                                    degree=[w["degree"] for w in windows])
         except UnsupportedModelError as exc:  # several delays: not proved, and says why
-            proofs = [IntervalProof(*w["spectral"], message=f"not proved: {exc}")
+            why = f"the interval proofs do not handle this system yet ({exc})"
+            proofs = [IntervalProof(*w["spectral"], message=f"not proved: {why}")
                       for w in windows]
             for w in windows:
-                w["proof_refused"] = str(exc)
+                w["proof_refused"] = why
         share = (time.perf_counter() - t1) / len(windows)
         for w, p in zip(windows, proofs):
             w.update({k: v for k, v in p.to_dict().items() if k != "interval"})

@@ -449,7 +449,8 @@ def _prove_intervals(judge, intervals, literals):
         got = iter(prove_windows(system, wide, literals=literals, degree=degree,
                                  solver=getattr(judge, "solver_name", "CLARABEL")))
     except UnsupportedModelError as exc:  # several delays: the proofs refuse, say why
-        got = iter([IntervalProof(lo, hi, message=f"not proved: {exc}") for lo, hi in wide])
+        why = f"not proved: the interval proofs do not handle this system yet ({exc})"
+        got = iter([IntervalProof(lo, hi, message=why) for lo, hi in wide])
     return tuple(next(got) if hi > lo else
                  IntervalProof(lo, hi, message="a single delay: no interval to prove")
                  for lo, hi in intervals)

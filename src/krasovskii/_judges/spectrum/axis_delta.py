@@ -369,19 +369,19 @@ class SeveralAxisDelta(AxisDelta):
         self._norms = norms
 
     def check(self, r: float) -> None:
-        """Compare the closed form of each fast segment with the block-exponential one at r
-        (a few frequencies); on a disagreement beyond rounding use the latter for it."""
+        """Compare Delta with the public :func:`characteristic_matrix` at r (a few
+        frequencies); on a disagreement beyond rounding evaluate every segment by the
+        block-exponential transform (``laplace_window``) instead of eig M."""
+        if not (self.has_kernel and any(sg.fast for sg in self.segs)):
+            return
         w = np.array([0.0, 0.7 / r, 7.0 / r, 1.0 + self.nA1 + self.nA2])
-        rr = np.full(w.size, float(r))
-        for sg in self.segs:
-            if not sg.fast:
-                continue
-            got, _ = sg.J(1j * w, rr, False, fast=True)
-            ref, _ = sg.J(1j * w, rr, False, fast=False)
-            err = np.max(np.abs(got - ref), axis=1)
-            if not np.all(err <= 1e-9 * (1.0 + w + np.max(np.abs(ref)))):
+        ref = characteristic_matrix(self.system, r, 1j * w)
+        got = self.delta(w, np.full(w.size, float(r)))
+        err = np.max(np.abs(got - ref), axis=(1, 2))
+        if not np.all(err <= 1e-9 * (1.0 + w + self.nA1 + self.nA2 + np.max(np.abs(ref)))):
+            for sg in self.segs:
                 sg.fast = False
-        self.fast = all(sg.fast for sg in self.segs)
+            self.fast = False
 
     def delta(self, w, r, derivative=False):
         """Delta(i w; r) (and dDelta/ds) for arrays w, r of one shape: (K, n, n)."""
