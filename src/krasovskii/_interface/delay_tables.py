@@ -34,6 +34,8 @@ one-line :class:`~krasovskii.ValidationError` naming ``delay[k].at`` or
 
 from __future__ import annotations
 
+import re
+
 from .._errors import KrasovskiiError, SystemFileError, ValidationError
 from .._limits import LimitError
 from .._model.basis import KernelBasis
@@ -45,7 +47,7 @@ __all__ = ["DELAY_KEYS", "KERNEL_KEYS", "kernel_tables", "read_delays", "read_se
 
 DELAY_KEYS = ("at",) + DelayTerm.MATRICES
 KERNEL_KEYS = ("window", "basis", "A3", "C3", "A3_tau", "C3_tau")
-_KERNEL_FIELDS = ("basis", "A3_tau", "C3_tau", "A3", "C3")
+_FIELD_LEAD = re.compile(r"^(basis|A3_tau|C3_tau|A3|C3)[\[:. ]")
 
 
 def _names(keys) -> str:
@@ -58,7 +60,7 @@ def _prefixed(exc: KrasovskiiError, field: str) -> KrasovskiiError:
     """The same error, its message led by ``field`` (``kernel[1].A3_tau[0][0]: ...`` when
     the message starts with a field of the table, else ``kernel[1]: ...``)."""
     msg = str(exc)
-    if msg.startswith(_KERNEL_FIELDS):
+    if _FIELD_LEAD.match(msg):
         msg = f"{field}.{msg}"
     else:
         msg = f"{field}: {msg}"
