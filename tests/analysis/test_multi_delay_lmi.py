@@ -69,6 +69,7 @@ def test_example_c_certified_below_the_margin_and_never_above():
     assert ok.feasible and ok.certified and ok.degree >= 1
     assert "several delays" in ok.equations
     assert all(c.holds for c in ok.checks)
+    assert ok.spectral_abscissa < 0  # the multi-delay roots agree
     bad = kr.analyze_stability(example_c(3.01), 1.0, degree="auto")
     assert not bad.feasible and not bad.certified
     assert bad.degrees_tried[-1] == 6  # up to the cap, and then "not certified"
@@ -233,6 +234,9 @@ def test_synthesis_with_a_delayed_input():
     assert zeros == 0  # the closed loop is stable
     assert gain <= res.gamma * (1 + 1e-6)  # the certified gamma bounds its true L2 gain
     assert gain >= 0.99 * res.gamma  # and is nearly tight here
+    # the library's own judges (multi-delay roots and L2 gain) agree
+    assert res.certified and res.closed_loop_abscissa < 0
+    assert res.closed_loop_l2_gain == pytest.approx(gain, rel=1e-4)
 
 
 def test_synthesis_tuning_improves_gamma():
@@ -247,6 +251,10 @@ def test_synthesis_refuses_what_it_cannot_do():
     plant = delayed_double_integrator()
     with pytest.raises(kr.ValidationError, match="eps"):
         kr.synthesize(plant, 2.0, tune=kr.TuningOptions(eps=[0.5]))
+    with pytest.raises(kr.UnsupportedModelError, match="robust synthesis"):
+        kr.synthesize(plant, 2.0, uncertainty=object())
+    with pytest.raises(kr.UnsupportedModelError, match="proofs"):
+        kr.synthesize(plant, 2.0, prove=True)
 
 
 # ------------------------------------------------------------------------ segment data
