@@ -79,6 +79,7 @@ nav:
   - Reference:
       - System files: system-files.md
       - Command line: cli.md
+      - "Results and their status": results.md
       - "API: model": api/model.md
       - "API: tasks": api/tasks.md
       - "API: judges": api/judges.md

@@ -75,6 +75,7 @@ class Status(str, Enum):
                                                      stability unknown,           UNKNOWN
                                                      tail uncertain, other
     SimulationResult                                 (a trajectory)               COMPUTED
+                                                     zeta(0) short of tolerance   UNKNOWN
     SweepResult (evidence, unknown, intervals)       some delay undecided         UNKNOWN
                                                      proved                       PROVED
                                                      crossings (spectral judge)   STABLE
@@ -101,6 +102,9 @@ class Status(str, Enum):
 
     (``Solution`` and ``L2GainResult`` already have a field ``status`` of the old
     vocabulary: there the new one is ``answer_status``, JSON key ``"answer_status"``.)
+    The docs page "Results and their status" (``docs/pages/results.md``) has this table
+    with the statuses each ``raise_for_status()`` accepts; every ``to_dict`` is generated
+    from the result's fields by :mod:`krasovskii._serial`.
     """
 
     PROVED = "proved"

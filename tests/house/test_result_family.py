@@ -241,3 +241,173 @@ def test_studies_derive_their_status_from_the_dataset():
     assert codes["unstable"] == 1  # the codes used above are the library's
     from krasovskii._studies.montecarlo import STATUS_CODES
     assert all(STATUS_CODES[k] == v for k, v in codes.items())
+
+
+# ------------------------------------------------------ to_dict generated from the fields
+def _serialised_classes():
+    """Every class whose to_dict is generated (krasovskii._serial): the public results and
+    the values nested in them."""
+    from krasovskii._judges.simulation.sinusoid_search import SinusoidSearch
+    from krasovskii._judges.spectrum.crossings import Crossing
+    from krasovskii._proofs.certificate import Proof
+    return [getattr(kr, n) for n in sorted(RESULTS)] + [Proof, SinusoidSearch, Crossing]
+
+
+@pytest.mark.parametrize("cls", _serialised_classes(), ids=lambda c: c.__name__)
+def test_every_to_dict_is_generated_by_a_layout_of_real_fields(cls):
+    from krasovskii._serial import JsonLayout, Serialised, field_names
+    if cls is kr.SpectralVerdict:  # a NamedTuple: no mixin, the same serialiser
+        assert "serial_dict(self)" in inspect.getsource(cls.to_dict)
+    else:
+        assert issubclass(cls, Serialised)
+    lay = getattr(cls, "_json", None) or JsonLayout()
+    fields = {name for name, _ in field_names(cls)}
+    # a misspelt field in a layout would silently write (or drop) the wrong thing
+    for what in ("keys", "omit", "convert", "merge"):
+        assert set(getattr(lay, what)) <= fields, (what, set(getattr(lay, what)) - fields)
+    assert set(lay.omit_none) <= fields | set(lay.extra)
+    for key, how in lay.extra.items():
+        assert callable(how) or hasattr(cls, how), (key, how)
+    # one key per value: renames and computed keys never collide, status and why last
+    written = [lay.keys.get(n, n) for n, _ in field_names(cls)
+               if not n.startswith("_") and n not in lay.omit and n not in lay.merge]
+    keys = written + list(lay.extra) + ([lay.status, "why"] if lay.status else [])
+    assert len(keys) == len(set(keys)), sorted(k for k in keys if keys.count(k) > 1)
+
+
+#: the JSON keys of the hand-written to_dicts before they were generated (read from the
+#: previous commit's output on these cases): the contract the layouts keep
+OLD_KEYS = {
+    "AnalysisResult": ["certified", "decision_variables", "degree", "degrees_tried", "delay",
+                       "engine", "equations", "feasible", "margin", "message",
+                       "min_eigenvalue", "solve_time_s", "solver", "solver_stats",
+                       "spectral_abscissa", "status", "verdict", "why"],
+    "proof": ["proof", "proof_message", "proof_verdict", "proved"],
+    "SpectrumResult": ["N", "abscissa", "complete", "count_alpha", "counted",
+                       "dropped_spurious", "r", "reason", "residuals", "roots", "stable",
+                       "status", "verdict", "why"],
+    "validation": ["abscissa_validated", "enclosure_radius", "unvalidated", "validated"],
+    "SweepResult": ["brackets", "crossings", "evaluations", "evidence", "frequency_bound",
+                    "from", "intervals", "judge", "notes", "pieces", "status", "to", "tol",
+                    "unknown", "unknown_reason", "wall_time_s", "why"],
+    "L2GainResult": ["abscissa", "answer_status", "band", "evaluations", "gain", "limit",
+                     "peak_frequency", "r", "reason", "status", "tail_bound", "why"],
+    "SimulationResult": ["final_norm", "status", "t", "why", "x"],
+    "DissipativityResult": ["certified", "decision_variables", "degree", "degree_history",
+                            "degrees_tried", "delay", "equations", "feasible", "gamma",
+                            "gamma_floor", "l2_gain", "message", "min_eigenvalue",
+                            "solve_time_s", "solver", "solver_stats", "spectral_abscissa",
+                            "status", "supply", "verdict", "why"],
+    "SynthesisResult": ["K", "attempts", "certified", "closed_loop_abscissa",
+                        "closed_loop_l2_gain", "decision_variables", "degree",
+                        "degree_history", "degrees_tried", "delay", "equations", "gamma",
+                        "gamma_analysis", "gamma_design", "gamma_floor", "message", "robust",
+                        "solve_time_s", "solver", "solver_stats", "status", "supply",
+                        "tuning", "verdict", "wall_time_s", "why"],
+}
+
+
+def test_the_json_keys_are_the_old_ones(ex41):
+    ex421 = kr.read_system_file(kr.example_path("example_4_2_1"))
+    a = kr.analyze_stability(ex41.problem, 0.13).to_dict()
+    assert sorted(a) == OLD_KEYS["AnalysisResult"]
+    assert a["delay"] == 0.13 and a["degrees_tried"] == [0] and "hint" not in a
+    assert a["solver_stats"]["margin_tol"] > 0 and isinstance(a["solver_stats"], dict)
+    p = kr.analyze_stability(ex41.problem, 0.13, prove=True).to_dict()
+    assert sorted(p) == sorted(OLD_KEYS["AnalysisResult"] + OLD_KEYS["proof"])
+    assert p["status"] == "proved" and p["proved"] is True  # the result's status wins
+    assert "proved" not in p["proof"]["certificate"]  # Proof's own keys, as before
+    s = kr.spectrum(ex41.system, 0.13).to_dict()
+    assert sorted(s) == OLD_KEYS["SpectrumResult"]
+    assert s["roots"][0] == [pytest.approx(-0.02208, abs=1e-5), 0.0]  # complex as [re, im]
+    v = kr.spectrum(ex41.system, 0.13, validate=True).to_dict()
+    assert sorted(v) == sorted(OLD_KEYS["SpectrumResult"] + OLD_KEYS["validation"])
+    assert v["validated"][0] is True and v["abscissa_validated"] is True
+    sw = kr.stability_intervals(kr.SpectralJudge(ex41.system), 0.11, 0.15, tol=1e-3)
+    d = sw.to_dict()
+    assert sorted(d) == OLD_KEYS["SweepResult"]
+    assert d["from"] == 0.11 and d["to"] == 0.15 and d["unknown"] == 0
+    assert d["intervals"] == [[0.11, 0.15]] and d["evidence"] == "crossings"
+    assert sorted(kr.l2_gain(ex41.system, 0.13).to_dict()) == OLD_KEYS["L2GainResult"]
+    assert sorted(kr.simulate(ex41.system, 0.13, 1.0).to_dict()) == OLD_KEYS["SimulationResult"]
+    d = kr.analyze_dissipativity(ex421.problem, 1.0).to_dict()
+    assert sorted(d) == OLD_KEYS["DissipativityResult"]
+    # the open loop is unstable (abscissa +0.713): no LMI can hold
+    assert d["feasible"] is False and d["verdict"] == "infeasible"
+    y = kr.synthesize(ex421.problem, 1.0).to_dict()
+    assert sorted(y) == OLD_KEYS["SynthesisResult"]
+    assert np.asarray(y["K"]).shape == (1, 2) and isinstance(y["K"][0][0], float)
+
+
+def test_plain_converts_what_json_cannot_hold():
+    from krasovskii._serial import plain
+    assert plain(np.array([[1.0, 2.0]])) == [[1.0, 2.0]]
+    assert plain(np.array([1 + 2j, 3.0])) == [[1.0, 2.0], [3.0, 0.0]]
+    assert plain(2 - 1j) == [2.0, -1.0]
+    for x, want in ((np.int64(3), int), (np.float32(0.5), float), (np.bool_(True), bool)):
+        assert type(plain(x)) is want
+    assert plain(kr.Status.PROVED) == "proved" and plain(kr.Verdict.FEASIBLE) == "feasible"
+    assert plain({"a": (1, (2, np.float64(3.5)))}) == {"a": [1, [2, 3.5]]}
+    row = kr.HierarchyRow(np.int64(1), 12, 0.15, 1.0, 3)
+    assert plain({"row": row}) == {"row": row.to_dict()}  # a nested result: its to_dict
+    assert type(row.to_dict()["degree"]) is int  # coerced by the field's annotation
+    assert math.isnan(plain(float("nan")))  # kr.to_json writes it as null
+    assert json.loads(kr.to_json(kr.HierarchyRow(0, 1, float("nan"), 1.0, 1).to_dict())
+                      )["margin"] is None
+
+
+def test_a_layout_renames_omits_converts_computes_and_merges():
+    from dataclasses import dataclass
+    from typing import Optional
+
+    from krasovskii._serial import OMIT, JsonLayout, Serialised
+
+    @dataclass(frozen=True)
+    class Inner(Serialised):
+        x: float
+        _json = JsonLayout(status=None)
+
+    @dataclass(frozen=True)
+    class Made(Serialised):
+        r: float
+        big: np.ndarray
+        maybe: Optional[int]
+        tags: tuple
+        inner: Optional[Inner]
+        extra: dict
+        _private: int = 0
+        _json = JsonLayout(keys={"r": "delay"}, omit=("big",), omit_none=("maybe",),
+                           convert={"tags": lambda v, _: "; ".join(v) if v else OMIT},
+                           extra={"twice": lambda m: 2 * m.r, "n": "n"},
+                           merge=("inner", "extra"))
+
+        @property
+        def n(self):
+            return len(self.big)
+
+        @property
+        def status(self):
+            return kr.Status.COMPUTED
+
+        @property
+        def why(self):
+            return ""
+
+    m = Made(1, np.ones(4), None, (), Inner(2), {"delay": -1, "twice": -1, "kept": 7})
+    d = m.to_dict()
+    assert d == {"delay": 1.0, "twice": 2.0, "n": 4, "x": 2.0, "kept": 7,
+                 "status": "computed", "why": ""}
+    assert type(d["delay"]) is float  # an int delay written 1.0, as a float field
+    assert list(d)[-2:] == ["status", "why"]  # last; merged keys never replace declared ones
+    d = Made(0.5, np.ones(1), 3, ("a", "b"), None, {}).to_dict()
+    assert d["maybe"] == 3 and d["tags"] == "a; b" and "x" not in d
+    assert Inner(1.5).to_dict() == {"x": 1.5}  # status=None: no status keys
+
+
+def test_the_results_page_maps_every_old_status_field():
+    from pathlib import Path
+    page = (Path(__file__).resolve().parents[2] / "docs" / "pages" / "results.md").read_text()
+    for name in RESULTS:
+        assert f"`{name}`" in page, name
+    for member in kr.Status:
+        assert f"`{member.name}`" in page, member
