@@ -250,7 +250,8 @@ def _serialised_classes():
     from krasovskii._judges.simulation.sinusoid_search import SinusoidSearch
     from krasovskii._judges.spectrum.crossings import Crossing
     from krasovskii._proofs.certificate import Proof
-    return [getattr(kr, n) for n in sorted(RESULTS)] + [Proof, SinusoidSearch, Crossing]
+    return [getattr(kr, n) for n in sorted(RESULTS)] + [Proof, SinusoidSearch, Crossing,
+                                                        kr.SolverStats]
 
 
 @pytest.mark.parametrize("cls", _serialised_classes(), ids=lambda c: c.__name__)

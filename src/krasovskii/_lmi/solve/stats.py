@@ -5,11 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
+from ..._serial import JsonLayout, Serialised
+
 __all__ = ["SolverStats"]
 
 
 @dataclass(frozen=True)
-class SolverStats:
+class SolverStats(Serialised):
     """What the solver did for one LMI answer (frozen; ``to_dict`` for JSON).
 
     Built from the facts a result already carries (its flat fields ``solver``,
@@ -53,11 +55,10 @@ class SolverStats:
     decision_variables: int
     margin_tol: Optional[float] = None
 
+    #: solver facts, not an answer: ``status`` is the solver's own word, no Status added
+    _json = JsonLayout(status=None)
+
     def to_dict(self) -> dict:
         """The facts as a JSON-ready dict (keys: the attribute names)."""
-        return {"solver": self.solver, "engine": self.engine, "status": self.status,
-                "solve_time_s": float(self.solve_time_s),
-                "iterations": None if self.iterations is None else int(self.iterations),
-                "decision_variables": int(self.decision_variables),
-                "margin_tol": None if self.margin_tol is None else float(self.margin_tol)}
+        return super().to_dict()
 
