@@ -134,7 +134,8 @@ def read_delays(value, n: int):
                                   "or an affine expression of r such as \"r/2\")")
         at = Lag.parse(t["at"], f"{field}.at")
         if at.scale <= 0 and at.offset <= 0:
-            raise ValidationError(f"{field}.at: {at} is not a delay > 0 for any r > 0")
+            raise ValidationError(f"{field}.at: {at} is not a delay > 0"
+                                  + ("" if at.fixed else " for any r > 0"))
         out.append(DelayTerm(at=at, **{k2: t[k2] for k2 in DelayTerm.MATRICES if k2 in t}))
     return tuple(out)
 
