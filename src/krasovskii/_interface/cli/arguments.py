@@ -217,6 +217,10 @@ def delay(args, sf, gain=None):
         r = sf.delay
     if r is None:
         raise CLIError("--delay: required (the file has no [analysis] delay)")
+    from ... import _limits as limits
+    limits.check("delay", r, "--delay" if getattr(args, "delay", None) is not None else
+                 ("the gain file's delay" if gain is not None and gain.delay == r
+                  else "[analysis] delay"))
     return r
 
 
@@ -285,8 +289,9 @@ def progress(args) -> bool:
     return not (getattr(args, "json", False) or getattr(args, "no_progress", False))
 
 
-def add_prove(sp, what="the verdict"):
-    """``--prove``: re-check ``what`` in ball arithmetic on the file's exact numbers."""
+def add_prove(sp, what="the verdict", keys="JSON: proved, proof, proof_verdict"):
+    """``--prove``: re-check ``what`` in ball arithmetic on the file's exact numbers; the
+    help names the JSON ``keys`` the proof adds (a test runs the command and finds them)."""
     sp.add_argument("--prove", action="store_true",
                     help=f"prove {what} in ball arithmetic on the file's exact numbers "
-                         "(JSON: proved, proof, proof_verdict)")
+                         f"({keys})")

@@ -40,3 +40,13 @@ def proof_model(args, sf, g):
         return sf.literals
     from ...._proofs import closed_loop_model
     return closed_loop_model(sf.system, sf.literals, g.K)
+
+
+def gain_proof_verdict(payload: dict) -> dict:
+    """``payload`` with ``proof_verdict`` beside a gain proof's ``proof_message`` (the key
+    ``--prove`` promises on every command): ``"proved"`` when the statement (gamma an
+    upper bound on the L2 gain, or the supply rate's dissipativity) is proved, else
+    ``"undecided"``.  Nothing is renamed; a verdict already there is kept."""
+    if "proof_message" in payload and "proof_verdict" not in payload:
+        payload["proof_verdict"] = "proved" if payload.get("proved") else "undecided"
+    return payload

@@ -23,8 +23,9 @@ def register(sub):
                     help="kept for compatibility and ignored (default: none): the windows are "
                          "found by their crossings, without a grid")
     add_prove(sp, "each window stable for every delay in it -- always done now: 'certified' "
-                  "is what the proofs cover (JSON per window: sampled, certified, proven, "
-                  "proven_fraction, proof_verdict)")
+                  "is what the proofs cover",
+              keys="JSON per window: sampled, certified, proven, proven_fraction, proof, "
+                   "proof_verdict")
 
 
 def run(args):

@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_degree, add_gain, add_prove, check_outputs, closed_loop,
                          degree_policy, delay, load, solver_options)
-from ._common import answer, proof_model
+from ._common import answer, gain_proof_verdict, proof_model
 
 
 def register(sub):
@@ -13,7 +13,8 @@ def register(sub):
     add_common(sp)
     add_gain(sp)
     add_degree(sp)
-    add_prove(sp, "the certificate (gamma an upper bound on the L2 gain)")
+    add_prove(sp, "the certificate (gamma an upper bound on the L2 gain)",
+              keys="JSON: proved, proof, proof_verdict 'proved' or 'undecided', proof_message")
 
 
 def run(args):
@@ -25,5 +26,5 @@ def run(args):
     res = analyze_dissipativity(system, delay(args, sf, g), supply=sf.supply,
                                 solver=solver_options(args), degree=degree_policy(args),
                                 prove=ProofOptions(bool(args.prove), proof_model(args, sf, g)))
-    payload, text = answer(res, g)
+    payload, text = answer(res, g, gain_proof_verdict(res.to_dict()))
     return payload, text

@@ -40,12 +40,17 @@ def whole_pairs(res, k: int):
 
 
 def run(args):
+    from .... import _limits as limits
     from ...._judges.spectrum import spectrum
+    limits.check("root_count", args.count, "--count")  # the count typed, before any work
     check_outputs(args)
     sf = load(args)
     system, g = closed_loop(args, sf)
     r = delay(args, sf, g)
-    res = whole_pairs(spectrum(system, r, count=args.count + 1), args.count)
+    # one root more is asked for, within the limit, so that a conjugate pair is not cut
+    # (at the limit itself the last pair may be)
+    asked = min(args.count + 1, int(limits.value("root_count")))
+    res = whole_pairs(spectrum(system, r, count=asked), args.count)
     if not args.no_validate:  # on the file's exact numbers, when the model can be made exact
         from ...._judges.spectrum.validate import validated_result
         from ...._proofs import characteristic_data

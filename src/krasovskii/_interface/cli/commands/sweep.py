@@ -35,7 +35,8 @@ def register(sub):
                     help="draw the spectral abscissa against r, the LMI-certified windows shaded "
                          "(with --judge lmi) (default: no plot)")
     add_degree(sp)
-    add_prove(sp, "each interval stable for every delay in it")
+    add_prove(sp, "each interval stable for every delay in it",
+              keys="JSON: proofs, per interval: proven, proven_fraction, proof, proof_verdict")
 
 
 def run(args):

@@ -3,6 +3,7 @@
 from ..arguments import (CLIError, add_common, add_degree, add_prove, check_outputs,
                          degree_policy, delay, finite, floats, load, progress, solver_options,
                          wrote)
+from ._common import gain_proof_verdict
 
 
 def register(sub):
@@ -32,7 +33,8 @@ def register(sub):
     sp.add_argument("--multipliers", choices=("block", "single"), default="block",
                     help="Lemma 6 with one multiplier per uncertainty block, or the paper's "
                          "single kappa (default: block)")
-    add_prove(sp, "gamma an upper bound on the closed loop's L2 gain")
+    add_prove(sp, "gamma an upper bound on the closed loop's L2 gain",
+              keys="JSON: proved, proof, proof_verdict 'proved' or 'undecided', proof_message")
 
 
 def run(args):
@@ -51,7 +53,7 @@ def run(args):
     res = synthesize(problem, delay(args, sf), tune=tuning, solver=solver_options(args),
                      degree=degree_policy(args), prove=bool(args.prove),
                      progress=progress(args))
-    payload, text = res.to_dict(), str(res)
+    payload, text = gain_proof_verdict(res.to_dict()), str(res)
     if args.save and res.K is None:  # an infeasible design is an answer, not an error
         import sys
         sys.stderr.write(f"krasovskii: --save: nothing written, no gain ({res.message})\n")
