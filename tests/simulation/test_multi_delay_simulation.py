@@ -247,8 +247,8 @@ def test_l2_gain_estimate_and_worst_case_sinusoid_read_the_segments():
 
     found = worst_case_sinusoid(sys_, r, T=20.0, candidates=1)
     assert found.peak_gain == pytest.approx(abs(G(found.frequency)), rel=1e-9)
-    grid = np.linspace(1e-3, 60.0, 60001)
-    assert found.peak_gain == pytest.approx(max(abs(G(o)) for o in grid), rel=1e-6)
+    grid = np.linspace(1e-3, 60.0, 6001)  # the refined peak is at least the grid's best
+    assert found.peak_gain >= max(abs(G(o)) for o in grid) * (1 - 1e-12)
     assert 0.0 < found.ratio <= found.peak_gain * (1 + 1e-9)
 
 

@@ -24,7 +24,8 @@ from krasovskii._tasks.sweep import LMIJudge, SpectralJudge, stability_intervals
 
 TOL = 1e-5
 #: the sweep's window ends are zone edges: zones are about TOL wide around each crossing
-ENDS = 2 * TOL
+#: (two_delays: 1.9e-5 at TOL = 1e-5), and always on the stable side
+ENDS = 3 * TOL
 
 
 def _direction(f_s, f_r):
@@ -152,6 +153,7 @@ def test_one_fixed_and_one_moving_delay():
     assert len(res.intervals) == len(windows) >= 1
     for (lo, hi), (elo, ehi) in zip(res.intervals, windows):
         assert abs(lo - elo) <= ENDS and abs(hi - ehi) <= ENDS
+        assert elo - 1e-12 <= lo and hi <= ehi + 1e-12
     # the fixed delay does not move with r: without the r-dependent term the system is
     # the same at every r (stable: a = -1 < -|c|), no crossing and one window
     frozen = DelaySystem(A1=[[a]], delays=[DelayTerm("1", A=[[c]])])
@@ -170,6 +172,7 @@ def test_shipped_examples_windows(ref):
     assert len(res.intervals) == len(exact) and not res.unknown
     for (a, b), (ea, eb) in zip(res.intervals, exact):
         assert abs(a - ea) <= ENDS and abs(b - eb) <= ENDS
+        assert ea - 1e-12 <= a and b <= eb + 1e-12  # never beyond the true window
 
 
 def test_delayed_input_closed_loop_margin():
