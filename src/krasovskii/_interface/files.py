@@ -8,6 +8,9 @@ A system file::
     basis = ["1", "sin(12*tau)", "cos(12*tau)"]
     A3 = [[0, 0, -5]]   # n x (n rho); C3 likewise when there is an output
     # or the kernels themselves (Remark 11):  A3_tau = [["-5*cos(12*tau)"]]
+    [[delay]]           # optional, repeatable: at = 1.5 or "r/2" (affine in r); A C B1 B2 D1
+    [[kernel]]          # instead of [kernel], repeatable: window = ["-r", "-r/2"], basis, A3
+                        #           C3 (or A3_tau, C3_tau); see .delay_tables for the mapping
     [supply]            # optional: type = "l2" | "passivity" | "sector", alpha, beta,
                         #           or explicit J1inv, J2, J3
     [[uncertainty]]     # optional, repeatable: on = "A1", G, H, F, Xi, Lambda, Gamma
