@@ -10,6 +10,8 @@ directions of the crossings between them: a piece is stable when N = 0 there and
 agree (or no prediction is possible: an unexplained zone before it); a disagreement, a
 negative prediction or an incomplete spectrum make the piece unknown (not stable), with
 the reason.  No grid: a stability change as narrow as the zones (about ``tol``) is found.
+Systems with several delays (issue 17) are swept the same way: every delay and window edge
+that depends on r moves with it, the fixed ones stay (the scan's bounds cover each term).
 """
 
 from __future__ import annotations

@@ -7,6 +7,8 @@ Modules, lowest first (each imports only those above it):
 * ``delayed_state`` -- x(t - r) from a finished segment, fast for scalar times;
 * ``result`` -- :class:`SimulationResult`;
 * ``options`` -- :class:`IntegratorOptions` (tolerances, re-synchronisation);
+* ``several`` -- the method of steps for several delays and kernel segments (issue 17):
+  one exact zeta_j per window, the mesh of every breakpoint, delayed inputs;
 * ``integrator`` -- :func:`simulate`, the method of steps with the exact distributed
   term (eq 27);
 * ``l2_estimate`` -- :func:`l2_gain_estimate`, ||z||_2 / ||w||_2 from zero history;
