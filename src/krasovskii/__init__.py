@@ -100,7 +100,7 @@ _LAZY = {
     "sigma_figure": ("_interface.figures", "sigma_figure"),
     "plot_abscissa_chart": ("_interface.figures", "plot_abscissa_chart"),
     "plot_disturbance_response": ("_interface.figures", "plot_disturbance_response"),
-    "plot_simulation": ("_interface.figures", "plot_simulation"),
+    "plot_simulation": ("_interface.plot", "plot_simulation"),
     "plot_chart": ("_interface.chart_plot", "plot_chart"),
     "reproduce": ("_interface.reproduce", "reproduce"),
     # ---- results

@@ -337,18 +337,19 @@ def test_sweep_plot_is_the_abscissa_chart_with_the_degree(tmp_path, capsys, monk
 @pytest.mark.plot
 def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_path, capsys,
                                                                            monkeypatch):
-    """``simulate --plot``: w on its own panel, K and r in the title, and for a closed loop
-    of a file with [[uncertainty]] a band of sampled admissible Delta per output."""
+    """``simulate --plot``: w, x, u = K x and z each on a panel of its own, K and r in the
+    title, and for a closed loop of a file with [[uncertainty]] a band of sampled
+    admissible Delta per signal."""
     import matplotlib
     matplotlib.use("Agg")
-    from krasovskii._interface import figures
+    from krasovskii._interface import plot
     figs = []
-    real = figures.plot_simulation
+    real = plot.plot_simulation
 
     def spy(*a, **kw):
         figs.append(real(*a, **{**kw, "samples": 3}))
         return figs[-1]
-    monkeypatch.setattr(figures, "plot_simulation", spy)
+    monkeypatch.setattr(plot, "plot_simulation", spy)
     png = tmp_path / "sim.png"
     code = main(["simulate", "example_4_2_2", "--delay", "1", "--until", "4",
                  "--gain", "[[3.2847, -16.7739]]", "--history", "[0, 0]",
@@ -356,13 +357,15 @@ def test_simulate_plot_draws_the_disturbance_and_the_band_of_a_robust_loop(tmp_p
     err = capsys.readouterr().err
     assert code == 0 and png.stat().st_size > 10_000 and "wrote the response plot" in err
     fig, = figs
-    ax_w, ax = fig.axes
-    assert ax_w.get_ylabel() == "disturbance w" and len(ax_w.lines) == 2
+    panels = {ax.get_ylabel(): ax for ax in fig.axes}
+    assert list(panels) == ["disturbance w", "state x", "control u = K x", "output z"]
+    assert len(panels["disturbance w"].lines) >= 2
     title = fig._suptitle.get_text()
     assert "K = [3.2847, -16.774]" in title and "r = 1" in title
-    assert len(ax.collections) == 2  # one band per output z1, z2
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "z1, 3 sampled admissible Δ" in labels and "x1" in labels
+    assert len(panels["output z"].collections) == 2  # one band per output z1, z2
+    labels = [t.get_text() for t in panels["output z"].get_legend().get_texts()]
+    assert "z1, 3 sampled admissible Δ" in labels and "z1" in labels
+    assert "x1" in [t.get_text() for t in panels["state x"].get_legend().get_texts()]
 
 
 @pytest.mark.plot

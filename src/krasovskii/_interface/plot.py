@@ -3,6 +3,7 @@
 * Figure 1 as a chart: :func:`krasovskii._interface.figures.plot_abscissa_chart`;
 * :func:`plot_roots`: rightmost characteristic roots in the complex plane (whole pairs);
 * :func:`plot_sigma`: sigma_max(G(i w)) over w with the L2 gain, the floor and gamma;
+* :func:`plot_simulation`: a simulation, each signal (w, x, u = K x, z) on its own panel;
 * time responses: :meth:`krasovskii.SimulationResult.plot`.
 """
 
@@ -12,7 +13,8 @@ import numpy as np
 
 from .._errors import KrasovskiiError
 
-__all__ = ["plot_roots", "plot_sigma", "sigma_curve", "sigma_grid", "new_axes"]
+__all__ = ["plot_roots", "plot_sigma", "sigma_curve", "sigma_grid", "new_axes",
+           "plot_simulation"]
 
 
 def new_axes(path=None, figsize=(7, 4)):
@@ -264,3 +266,122 @@ def plot_sigma(system, r, l2, *, gamma=None, K=None, path=None, ax=None, title=N
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     ax.grid(alpha=0.3, which="both")
     return finish_plot(ax, path)
+
+
+# ------------------------------------------------------------------ simulate --plot
+#: the panels of :func:`plot_simulation`, top to bottom: (key, y label, relative height)
+SIMULATION_PANELS = (("w", "disturbance w", 1.0), ("x", "state x", 2.0),
+                     ("u", "control u = K x", 1.4), ("z", "output z", 2.0))
+
+
+def _short_gain(K) -> str:
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    rows = ["[" + ", ".join(f"{v:.5g}" for v in row) + "]" for row in K]
+    return rows[0] if len(rows) == 1 else "[" + "; ".join(rows) + "]"
+
+
+def plot_simulation(system, r, result, *, K=None, w=None, history=1.0, uncertainty=None,
+                    samples=12, seed=0, path=None):
+    """The figure of ``krasovskii simulate --plot``: every signal on a panel of its own.
+
+    Top to bottom, sharing the time axis: the disturbance w(t) (when there is one), the
+    state x(t), the control u(t) = K x(t) (for a closed loop), the output z(t) (when
+    there is one).  Each panel has its own scale, so a large control or output never
+    flattens the state.  K and r are in the title; with ``uncertainty``, every panel but
+    w shows the band of ``samples`` sampled admissible Delta around the nominal curves
+    (a sample the integrator cannot follow is left out, and the label says so).
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The open loop (eq 1); ``result`` is its response under u = K x.
+    r : float
+    result : SimulationResult
+        From :func:`~krasovskii._judges.simulation.simulate` (its ``t``, ``x``, ``z``).
+    K : (p, n) array_like, optional
+        The gain (None: the open loop, no control panel).
+    w : callable, optional
+        t -> (q,) disturbance used for ``result``.
+    history : as in :func:`~krasovskii._judges.simulation.simulate`
+        The initial function used for ``result`` (for the band's runs).
+    uncertainty : Uncertainty, optional
+        Draw the band of sampled admissible uncertainties.
+    samples, seed : int
+        Number of sampled Deltas and the random seed.
+    path : str or Path, optional
+        Write the figure there.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Its axes are the panels, top to bottom; each panel's y label names its signal.
+    """
+    from .._errors import KrasovskiiError as _Error
+    from .._judges import simulation as sim_mod
+    from .._judges.simulation.options import IntegratorOptions
+    import importlib.util
+    if importlib.util.find_spec("matplotlib") is None:  # pragma: no cover
+        raise _Error("plots need matplotlib: pip install 'krasovskii[plot]'")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    t = np.asarray(result.t)
+    x = np.asarray(result.x)
+    Kmat = None if K is None else np.atleast_2d(np.asarray(K, dtype=float))
+    signals = {"x": x}
+    if w is not None:
+        signals["w"] = np.array([np.atleast_1d(w(tt)) for tt in t], dtype=float)
+    if Kmat is not None and Kmat.size:
+        signals["u"] = x @ Kmat.T
+    if result.z is not None and np.asarray(result.z).size:
+        signals["z"] = np.asarray(result.z)
+    panels = [p for p in SIMULATION_PANELS if p[0] in signals]
+    fig = Figure(figsize=(8, 1.0 + 1.15 * sum(h for _, _, h in panels)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True,
+                                      gridspec_kw={"height_ratios": [h for _, _, h in panels]}))
+    bands = {}
+    if uncertainty is not None:
+        rng = np.random.default_rng(seed)
+        runs = []
+        for _ in range(int(samples)):
+            sp = uncertainty.perturbed(system, uncertainty.sample(rng))
+            try:  # a sample that diverges or defeats the integrator is left out, and counted
+                s = sim_mod.simulate(sp, r, float(t[-1]), K=Kmat, w=w, history=history,
+                                     t_eval=t, integrator=IntegratorOptions(rtol=1e-7,
+                                                                            atol=1e-10))
+            except _Error:
+                continue
+            run = {"x": np.asarray(s.x)}
+            if "u" in signals:
+                run["u"] = run["x"] @ Kmat.T
+            if "z" in signals:
+                run["z"] = np.asarray(s.z)
+            if all(np.all(np.isfinite(v)) for v in run.values()):
+                runs.append(run)
+        shown = f"{len(runs)} of {int(samples)}" if len(runs) < int(samples) else f"{int(samples)}"
+        bands = {"runs": runs, "shown": shown}
+    for ax, (key, label, _) in zip(axes, panels):
+        v = signals[key]
+        for j in range(v.shape[1]):
+            ax.plot(t, v[:, j], lw=1.3, color=f"C{j}", label=f"{key}{j + 1}")
+        if bands and key != "w":
+            if bands["runs"]:
+                stack = np.array([run[key] for run in bands["runs"]])
+                lo, hi = stack.min(axis=0), stack.max(axis=0)
+                for j in range(v.shape[1]):
+                    ax.fill_between(t, lo[:, j], hi[:, j], lw=0, alpha=0.2, color=f"C{j}",
+                                    label=f"{key}{j + 1}, {bands['shown']} sampled "
+                                          "admissible Δ")
+            else:
+                ax.plot([], [], " ", label=f"no band: all {int(samples)} sampled Δ failed")
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    axes[-1].set_xlim(float(t[0]), float(t[-1]))
+    axes[-1].set_xlabel("t")
+    loop = "open loop" if Kmat is None else f"closed loop K = {_short_gain(Kmat)}"
+    fig.suptitle(f"Simulation, {loop}, r = {r:g}", fontsize=11)
+    if path is not None:
+        fig.savefig(str(path), dpi=130)
+    return fig

@@ -44,9 +44,9 @@ def run(args):
     r = delay(args, sf, g)
     res = simulate(sf.system, r, args.until, K=None if g is None else g.K, history=history, w=w)
     payload, text = answer(res, g)
-    if args.plot:  # w on its own panel; a band of sampled admissible Delta for a closed
-        # loop of a file with [[uncertainty]] (the set a robust design is made for)
-        from ...figures import plot_simulation
+    if args.plot:  # w, x, u = K x and z each on its own panel; a band of sampled
+        # admissible Delta for a closed loop of a file with [[uncertainty]]
+        from ...plot import plot_simulation
         plot_simulation(sf.system, r, res, K=None if g is None else g.K, w=w, history=history,
                         uncertainty=sf.uncertainty if g is not None else None, path=args.plot)
         wrote(args.plot, "the response plot")
