@@ -277,8 +277,9 @@ def _segment(system, kernels, j, top, bottom, degree) -> Segment:
         A3, C3 = np.zeros((n, n)), np.zeros((m, n))
     else:
         t = kernels[j]
-        basis = shifted_basis(t.basis, top)
-        A3, C3 = np.asarray(t.A3, float), np.asarray(t.C3, float)
+        basis, d = shifted_basis(t.basis, top, bottom)
+        Dk = np.kron(np.diag(d), np.eye(n))
+        A3, C3 = np.asarray(t.A3, float) @ Dk, np.asarray(t.C3, float) @ Dk
     wsys = SimpleNamespace(n=n, basis=basis, A3=A3, C3=C3, rho=basis.rho)
     wd = window_data(wsys, L, degree=degree)
     rho = wd.Mhat.shape[0] // n
@@ -287,35 +288,44 @@ def _segment(system, kernels, j, top, bottom, degree) -> Segment:
                    added=wd.added)
 
 
-def shifted_basis(b: KernelBasis, top: float) -> KernelBasis:
-    """The basis sigma -> m(sigma + top) (the same functions, seen from the top of a
-    segment): M unchanged, m~(0) = m(top).  ``b`` itself for top = 0.
+def shifted_basis(b: KernelBasis, top: float, bottom: float = None):
+    """The basis sigma -> D m(sigma + top) (the same functions, seen from the top of a
+    segment, each scaled by a power of two): (basis, d) with D = diag(1/d); M~ = D M D^{-1},
+    m~(0) = D m(top), so a kernel A3 (m (x) I) reads A3 (diag(d) (x) I)(m~ (x) I).
+    ``(b, ones)`` itself for top = 0.
 
-    The powers of tau in its span are those of ``b`` (read exactly when ``b`` carries its
-    exact form): sigma^p = sum_l C(p, l) (-top)^(p - l) tau^l, so the chain of
+    The scaling brings every function to size ~1 on [bottom, top] (a window far back in the
+    history may hold exp(5 tau) ~ 1e-20 next to exp(tau) ~ 1e-4, which no float test of
+    independence would tell apart from zero).  The powers of tau in the span are those of
+    ``b`` (read exactly when ``b`` carries its exact form):
+    sigma^p = sum_l C(p, l) (-top)^(p - l) tau^l, so the chain of
     :func:`~krasovskii._lmi.augmented.polynomial_chain` is carried over rather than found
     again by the float rule.
     """
     if top == 0.0:
-        return b
-    ev = None if b.evaluator is None else _Shifted(b.evaluator, top)
-    nb = KernelBasis(M=b.M, m0=np.asarray(b(top), dtype=float), evaluator=ev,
-                     name=f"{b.name or 'm'} from {top:g}")
+        return b, np.ones(b.rho)
+    bottom = top - 1.0 if bottom is None else bottom
+    vals = np.abs(np.asarray(b(np.linspace(bottom, top, 17)), dtype=float)).max(axis=0)
+    d = np.where(np.isfinite(vals) & (vals > 0), 2.0 ** np.round(np.log2(
+        np.where(vals > 0, vals, 1.0))), 1.0)
+    ev = None if b.evaluator is None else _Shifted(b.evaluator, top, 1.0 / d)
+    nb = KernelBasis(M=(b.M / d[:, None]) * d[None, :], m0=np.asarray(b(top), float) / d,
+                     evaluator=ev, name=f"{b.name or 'm'} from {top:g}")
     chain = polynomial_chain(b)
     nb._cache["polynomial_chain"] = tuple(
-        sum((comb(p, l) * (-top) ** (p - l) * chain[l] for l in range(p + 1)),
-            np.zeros(b.rho)) for p in range(len(chain)))
-    return nb
+        d * sum((comb(p, l) * (-top) ** (p - l) * chain[l] for l in range(p + 1)),
+                np.zeros(b.rho)) for p in range(len(chain)))
+    return nb, d
 
 
 class _Shifted:
-    """sigma -> evaluator(sigma + top) (a class, so that the basis can be pickled)."""
+    """sigma -> evaluator(sigma + top) * scale (a class, so that the basis can be pickled)."""
 
-    def __init__(self, base, top):
-        self.base, self.top = base, float(top)
+    def __init__(self, base, top, scale):
+        self.base, self.top, self.scale = base, float(top), np.asarray(scale, float)
 
     def __call__(self, s):
-        return self.base(np.asarray(s, dtype=float) + self.top)
+        return np.asarray(self.base(np.asarray(s, dtype=float) + self.top)) * self.scale
 
 
 def added_count(basis, degree: int) -> int:
