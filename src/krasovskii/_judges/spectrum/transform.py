@@ -198,7 +198,7 @@ class SegmentTransform:
         ev = basis.evaluator
         self._ev = None if ev is None else (lambda sig: np.asarray(ev(np.asarray(sig) + b)))
         mb = np.asarray(basis(b), dtype=float).reshape(self.rho)
-        name = basis.name or f"rho={self.rho}"
+        name = f"{basis.name or f'rho={self.rho}'} on the window [{self.a:g}, {self.b:g}]"
         if not np.all(np.isfinite(mb)) or not np.any(mb):
             check_growth(math.inf, name, L)
         with np.errstate(all="ignore"):
