@@ -95,8 +95,8 @@ def _python_blocks():
     for page in sorted(PAGES.rglob("*.md")):
         for opts, code in re.findall(r"^```python([^\n]*)\n(.*?)^```", page.read_text(),
                                      flags=re.S | re.M):
-            if "docs_helpers" in code:
-                continue
+            if re.search(r"^from docs_helpers import .*\bcli\b", code, flags=re.M):
+                continue  # a CLI call: run by the build, in a fresh folder (docs_helpers.cli)
             session = re.search(r'session="([^"]+)"', opts)
             out.append((page.relative_to(PAGES).as_posix(),
                         session.group(1) if session else None, code))
@@ -112,10 +112,18 @@ def _sessions():
     return scripts
 
 
+def _shown(code: str) -> str:
+    """The code as the page shows it (markdown-exec leaves out ``# markdown-exec: hide``
+    lines: the build's own set-up, such as entering the reader's folder)."""
+    return "\n".join(ln for ln in code.splitlines() if "markdown-exec: hide" not in ln)
+
+
 def test_page_snippets_use_only_the_public_surface():
     blocks = _python_blocks()
     assert len(blocks) >= 15
     for page, _, code in blocks:
+        code = _shown(code)
+        assert "docs_helpers" not in code, page  # the helpers only on hidden lines
         imports = re.findall(r"^\s*(?:from|import)\s+(krasovskii\S*)", code, flags=re.M)
         assert set(imports) <= {"krasovskii"}, (page, imports)
         assert not re.search(r"^\s*from krasovskii\b", code, flags=re.M), page
@@ -124,11 +132,15 @@ def test_page_snippets_use_only_the_public_surface():
 
 
 @pytest.mark.parametrize("key", sorted(_sessions()))
-def test_page_snippets_run_without_deprecation_warnings(key):
+def test_page_snippets_run_without_deprecation_warnings(key, tmp_path):
+    """Each session runs as a reader runs it: in a fresh empty folder (a page that needs a
+    file enters a folder holding it, on a hidden line), DeprecationWarning an error."""
     import subprocess
     import sys
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(DOCS), str(ROOT / "src")] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     proc = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c",
-                           _sessions()[key]], cwd=ROOT, capture_output=True, text=True,
-                          timeout=900)
+                           _sessions()[key]], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=900, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip()  # every session prints what the page shows

@@ -4,7 +4,9 @@ The lines are taken from the README's code blocks (indented blocks and ``sh``/``
 fences): every line that starts with ``krasovskii`` or ``python``.  They run with bash in a
 temporary copy of the repository (what a fresh clone holds: no ``.git``, no caches, no
 build output), in README order, with ``krasovskii`` on PATH as a wrapper of
-``python -m krasovskii`` for the copied tree.  Three parts of lines are CI's own job and
+``python -W error::DeprecationWarning -m krasovskii`` for the copied tree (a command
+that leans on a deprecated path fails; ``PYTHONWARNINGS`` says the same to the ``python``
+lines).  Three parts of lines are CI's own job and
 left out: ``python -m pip install ...``, ``python -m pytest`` (the suite that runs this
 test) and ``bash docs/build.sh`` (the docs build); a line with such a part must appear
 verbatim in ``.ci/run``, and what remains of it runs here.
@@ -77,7 +79,27 @@ def runnable(line: str) -> str:
     return " && ".join(keep)
 
 
-LINES = shell_lines(README.read_text(encoding="utf-8"))
+def inline_commands(text: str) -> list:
+    """The command lines the README's prose shows as inline code: ``krasovskii COMMAND
+    ...`` with a real command and no placeholder (an upper-case word such as FILE), the
+    bare command only where it needs no argument."""
+    from krasovskii._interface.cli import build_parser
+    commands = set(build_parser()._subparsers._group_actions[0].choices)
+    prose = re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    prose = "\n".join(ln for ln in prose.splitlines() if not ln.startswith("    "))
+    out = []
+    for span in re.findall(r"`(krasovskii [^`]+)`", prose):
+        words = span.split()
+        if words[1] not in commands or any(w.isupper() for w in words):
+            continue
+        if len(words) > 2 or words[1] in ("examples", "reproduce"):
+            out.append(" ".join(words))
+    return out
+
+
+_TEXT = README.read_text(encoding="utf-8")
+LINES = shell_lines(_TEXT)
+LINES += [ln for ln in dict.fromkeys(inline_commands(_TEXT)) if ln not in LINES]
 
 
 def test_the_readme_has_the_lines_the_issue_names():
@@ -110,7 +132,8 @@ def fresh_clone(tmp_path_factory):
     assert not (root / "examples").exists() and (root / "src" / "krasovskii").is_dir()
     bindir = tmp_path_factory.mktemp("bin")
     wrapper = bindir / "krasovskii"
-    wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m krasovskii "$@"\n')
+    wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -W error::DeprecationWarning '
+                       f'-m krasovskii "$@"\n')
     wrapper.chmod(0o755)
     pydir = Path(sys.executable).parent
     env = dict(os.environ)
@@ -118,6 +141,7 @@ def fresh_clone(tmp_path_factory):
     env["PYTHONPATH"] = os.pathsep.join([str(root / "src")] +
                                         [p for p in [env.get("PYTHONPATH")] if p])
     env["MPLBACKEND"] = "Agg"
+    env["PYTHONWARNINGS"] = "error::DeprecationWarning"  # the `python ...` lines too
     return root, env
 
 

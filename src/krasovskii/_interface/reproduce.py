@@ -266,10 +266,15 @@ def _example_4_2_2(progress, data, quick):
     if not quick:
         _say(progress, "Example 4.2.2: tuned robust design (beyond the paper)")
         tuned = synthesize(s, r, uncertainty=unc, tune=True)
-        rows += [["tuned + re-certified robust gamma (beyond)", "-", _fmt(tuned.gamma, 5)],
+        rows += [["tuned + re-certified robust gamma (beyond, per block)", "-",
+                  _fmt(tuned.gamma, 5)],
                  ["  its K", "-", _gain(tuned.K)]]
         d["tuned"] = tuned.to_dict()
     sec.notes.append("robust gamma holds for every Delta in the set (56); the nominal L2 gain is smaller")
+    sec.notes.append("Theorem 2 and (67) with the paper's single multiplier kappa (synthesize "
+                     "--robust --multipliers single)" + ("" if quick else
+                     "; the tuned design with one multiplier per uncertainty block (synthesize "
+                     "--robust --tune, the default multipliers)"))
     data["example_4_2_2"] = d
     return sec, (s, res)
 

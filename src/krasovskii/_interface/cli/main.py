@@ -76,6 +76,22 @@ def main(argv=None) -> int:
         return EXIT_INTERRUPTED
 
 
+_DEPRECATIONS = ("DeprecationWarning", "PendingDeprecationWarning", "FutureWarning")
+
+
+def _deprecations_as_asked() -> None:
+    """Keep ``-W error::DeprecationWarning`` (or ``PYTHONWARNINGS``) an error inside the
+    command: the test suite and the docs build run every documented command so, and a
+    command that leans on a deprecated path fails there (one line, exit 1) instead of
+    breaking later.  Only ``error`` actions of the deprecation categories are honoured;
+    every other warning stays silent without ``--debug``."""
+    import builtins
+    for opt in sys.warnoptions:
+        parts = (opt.split(":") + ["", "", ""])[:3]
+        if parts[0] == "error" and parts[2] in _DEPRECATIONS:
+            warnings.simplefilter("error", getattr(builtins, parts[2]))
+
+
 def _run(args, debug: bool) -> int:
     from ... import _limits as limits
     from ..._errors import KrasovskiiError
@@ -86,6 +102,7 @@ def _run(args, debug: bool) -> int:
                 # numerical trouble is a status in the result; a solver's own warnings
                 # ("Solution may be inaccurate") are read into its status too
                 warnings.simplefilter("ignore")
+                _deprecations_as_asked()
             if getattr(args, "force", False):
                 with limits.lifted():
                     payload, text = COMMANDS[args.command].run(args)
