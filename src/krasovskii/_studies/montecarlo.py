@@ -107,6 +107,11 @@ class GammaTask:
     def __call__(self):
         from .._model.supply import SupplyRate
         from .._tasks.dissipativity import analyze_robust_dissipativity
+        if not self.system.single_delay:  # the robust LMIs refuse several delays: the
+            from .._judges.frequency import l2_gain  # samples still run, gamma is NaN
+            nominal = l2_gain(self.system.closed_loop(self.K), self.r)
+            return {"kind": "gamma", "gamma": math.nan, "degree": 0,
+                    "nominal": float(nominal.gain)}
         res = analyze_robust_dissipativity(
             self.system, self.r, self.uncertainty, K=self.K, supply=SupplyRate.l2_gain(),
             solver=self.solver, degree=self.degree)
@@ -147,7 +152,8 @@ class MonteCarloResult(Serialised):
     quantiles, abscissa_quantiles : dict
         Level (as a string) -> sample value, levels :data:`QUANTILES`.
     certified_gamma : float
-        The certified robust gamma of K (NaN: not certified).
+        The certified robust gamma of K (NaN: not certified, or a system with several
+        delays, which the robust LMIs do not handle yet; the samples are computed).
     certified_degree : int
         The Legendre degree of the LMIs that certified it.
     feedthrough_sup : float or None
@@ -226,7 +232,9 @@ class MonteCarloResult(Serialised):
                      f"{k}: {f(v)}" for k, v in self.quantiles.items()),
                  f"  certified robust gamma     {f(self.certified_gamma)}  (LMIs (49), (67), "
                  "(59)" + ("" if math.isnan(self.certified_gamma)
-                           else f", degree {self.certified_degree}") + ")",
+                           else f", degree {self.certified_degree}") + ")"
+                 + ("" if self.worst_system.single_delay else
+                    "  not available: the robust LMIs do not handle several delays yet"),
                  f"  worst admissible feedthrough (w -> inf)  {f(self.feedthrough_sup)}",
                  f"  nominal closed-loop L2 gain {f(self.nominal_l2_gain)}",
                  f"  chunks: {self.chunks_computed} computed, {self.chunks_reused} reused   "

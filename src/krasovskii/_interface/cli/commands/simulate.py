@@ -10,13 +10,18 @@ from ._common import answer
 def register(sub):
     sp = sub.add_parser("simulate", help="time response from an initial history",
                         description="Integrate the system (open loop, or closed loop with "
-                                    "--gain) from a constant initial history on [-r, 0].")
+                                    "--gain) from a constant initial history on [-H, 0], H "
+                                    "the longest delay or kernel window edge (H = r for the "
+                                    "paper's model); "
+                                    "with --gain, u(t - h) = K x(t - h) reads that history; "
+                                    "a delayed disturbance w(t - h) is zero for t < h.")
     add_common(sp, solver=False)
     sp.add_argument("--until", type=positive, required=True, metavar="T",
                     help="final time T > 0 (required)")
     add_gain(sp)
     sp.add_argument("--history", type=json_matrix, metavar="JSON",
-                    help="constant initial history on [-r, 0], e.g. '[1, -1]' "
+                    help="constant initial history on [-H, 0] (H: the longest delay or window "
+                         "edge), e.g. '[1, -1]' "
                          "(default: all ones)")
     sp.add_argument("--disturbance", metavar="EXPR",
                     help="JSON list of expressions in t, one per disturbance component, "
