@@ -196,10 +196,9 @@ def test_dissipativity_one_segment_is_the_paper():
     assert float(sol.values["gamma"][0, 0]) == pytest.approx(ref.gamma, rel=1e-6)
 
 
-def test_robust_analysis_and_proofs_refuse_several_delays():
+def test_proofs_refuse_several_delays():
+    # (the robust analysis of several delays: tests/analysis/test_multi_delay_robust.py)
     system = positive_system()
-    with pytest.raises(kr.UnsupportedModelError, match="robust"):
-        kr.analyze_robust_dissipativity(system, 1.0, uncertainty=object())
     with pytest.raises(kr.UnsupportedModelError, match="proofs"):
         kr.analyze_dissipativity(system, 1.0, prove=True)
 
@@ -251,8 +250,6 @@ def test_synthesis_refuses_what_it_cannot_do():
     plant = delayed_double_integrator()
     with pytest.raises(kr.ValidationError, match="eps"):
         kr.synthesize(plant, 2.0, tune=kr.TuningOptions(eps=[0.5]))
-    with pytest.raises(kr.UnsupportedModelError, match="robust synthesis"):
-        kr.synthesize(plant, 2.0, uncertainty=object())
     with pytest.raises(kr.UnsupportedModelError, match="proofs"):
         kr.synthesize(plant, 2.0, prove=True)
 

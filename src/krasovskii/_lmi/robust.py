@@ -16,7 +16,8 @@ from .dissipative import (gamma_vars, I_tilde, objective_keywords, synthesis_blo
                           zcols, psi_matrix, supply_slot, synthesis_variables, theta_matrix)
 from .program import Block, LMIProgram, Var, variable
 
-__all__ = ["theorem2_program", "robust_analysis_program"]
+__all__ = ["theorem2_program", "robust_analysis_program", "lemma6", "multiplier_vars",
+           "multiplier_values", "multiplier_positivity"]
 
 
 # ----------------------------------------------------------------------------- Theorem 2
@@ -135,6 +136,14 @@ def _mult(v, d):
 
 def _positivity(vars_, equation):
     return tuple(Block(x.name, variable(x.name), +1, True, equation, static=True) for x in vars_)
+
+
+# the same pieces under public names, for the programs of several delays
+# (:mod:`.multi_delay_robust`), which apply Lemma 6 to the matrices of one block per segment
+lemma6 = _lemma6
+multiplier_vars = _multiplier_vars
+multiplier_values = _mult
+multiplier_positivity = _positivity
 
 
 # the robust blocks (module-level functions, so that the programs can be pickled)

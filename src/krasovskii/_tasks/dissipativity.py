@@ -306,6 +306,40 @@ def _multi_run_at(system, r, supply, opts, d):
                    degree=d, degrees_tried=(d,))
 
 
+def _multi_robust_run_at(system, r, supply, uncertainty, K, multipliers, opts, d):
+    """(67) per segment with Lemma 6 at degree ``d`` for a system with several delays
+    (:mod:`krasovskii._lmi.multi_delay_robust`): the closed loop under K of the model
+    whose history has the uncertainty's slots."""
+    from .._lmi.multi_delay_robust import (EQ_ROBUST_ANALYSIS, analysis_rows,
+                                           multi_robust_analysis_program, robust_model)
+    from .._lmi.segments import reference_signature, segment_data
+    model = robust_model(system, uncertainty, r)
+    cl = model.closed_loop(K)
+
+    def factory(sup, bound, sig):
+        return multi_robust_analysis_program(cl, sup, uncertainty, sig, margin_bound=bound,
+                                             multipliers=multipliers)
+    sig0 = reference_signature(cl, d, with_w=True) or (1, (d + 1,), ())
+    check_program_size(factory(supply, None, sig0), d)
+    try:
+        sd = segment_data(cl, r, degree=d)
+        data = {**sd.as_dict(), **analysis_rows(uncertainty, sd, model, r, K, base=system)}
+    except (KrasovskiiError, KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as exc:  # ill-scaled data: a status, not a crash
+        return replace(_failure(factory(supply, None, sig0), r, supply, _data_failure(exc, r),
+                                EQ_ROBUST_ANALYSIS), degree=d)
+    sig = sd.signature(with_w=True)
+    program = factory(supply, None, sig)
+    try:
+        program, sol, _ = solve_certified(lambda sup, bound: factory(sup, bound, sig), supply,
+                                          data, **opts.keywords)
+    except SolverFailure as exc:
+        return replace(_failure(program, r, supply, exc, EQ_ROBUST_ANALYSIS), degree=d)
+    return replace(result_from_solution(sol, program, r, supply, equations=EQ_ROBUST_ANALYSIS),
+                   degree=d, degrees_tried=(d,))
+
+
 def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K=None,
                                  supply: Optional[SupplyRate] = None, solver=None, degree=0,
                                  multipliers: str = "block", prove=False,
@@ -346,7 +380,6 @@ def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K
     if uncertainty is None:
         from .._errors import ValidationError
         raise ValidationError("uncertainty: expected an Uncertainty (the problem has none)")
-    system.require_single_delay("robust dissipativity analysis (Remark 9, Lemma 6)")
     opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
     proof = ProofOptions.parse(prove, literals)
     supply = supply or SupplyRate.l2_gain()
@@ -355,6 +388,14 @@ def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K
     K = as_matrix(K, "K", (system.p, system.n))
     floor = gamma_floor(system, supply, uncertainty)
     solved = {}  # degree -> (program, solution, data, T), for the proof
+    if not system.single_delay:
+        if proof.prove:
+            system.require_single_delay("the proofs")
+        res = _run_degrees(lambda d: _multi_robust_run_at(system, r, supply, uncertainty, K,
+                                                          multipliers, opts, d),
+                           system, policy, floor)
+        res = replace(res, gamma_floor=floor)
+        return _with_checks(res, system.closed_loop(K), r, robust=True) if check else res
 
     def run_at(d):
         lsys = augmented_system(system, d)

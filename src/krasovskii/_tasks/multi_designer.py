@@ -1,7 +1,9 @@
 """The design programs of a system with several delays at one r: Theorem 1 with one block
 per segment of the history (:func:`~krasovskii._lmi.multi_delay.multi_synthesis_program`),
 the re-analysis (33) + (49) per segment of a gain, and the matrix tuning factors of the
-full-slack condition (40).  The counterpart of :class:`~krasovskii._tasks.designer.Designer`
+full-slack condition (40); with an uncertainty, Theorem 2 per segment, the robust
+re-analysis (67) per segment and the robust slack (40) with Lemma 6
+(:mod:`~krasovskii._lmi.multi_delay_robust`).  The counterpart of :class:`~krasovskii._tasks.designer.Designer`
 with the same interface, used by :func:`krasovskii._tasks.synthesis.synthesize` for such
 systems.
 
@@ -22,7 +24,11 @@ from .._lmi.augmented import as_degree
 from .._lmi.multi_delay import (EQ_DISS, multi_dissipativity_program, multi_paper_itil,
                                 multi_slack_program, multi_synthesis_program,
                                 multi_tuning_from_slack)
-from .._lmi.segments import CUT_TOL, segment_data
+from .._lmi.multi_delay_robust import (EQ_ROBUST_ANALYSIS, analysis_rows,
+                                       multi_robust_analysis_program,
+                                       multi_robust_slack_program, multi_theorem2_program,
+                                       r_cut_index, robust_model, synthesis_rows)
+from .._lmi.segments import segment_data
 from .._lmi.solve import Solver, SolverStatus
 from .._model.supply import SupplyRate
 from .degree import check_program_size
@@ -41,12 +47,14 @@ class MultiDesigner:
     r : float
     supply : SupplyRate, optional
         Default: L2 gain, gamma minimised.
-    uncertainty : None
-        Robust design (Theorem 2) is not available for several delays.
+    uncertainty : Uncertainty, optional
+        Theorem 2 per segment when given (the blocks on A1 ... D2 as on one delay; the
+        history is cut at -r too when A2/C2 or A3/C3 carry uncertainty,
+        :func:`~krasovskii._lmi.multi_delay_robust.robust_model`), Theorem 1 otherwise.
     solver : SolverOptions or str, optional
     degree : int
-    multipliers : str
-        Unused (no uncertainty).
+    multipliers : {"block", "single"}
+        Lemma 6 with one multiplier per uncertainty block, or the paper's single one.
     """
 
     multi = True
@@ -54,23 +62,30 @@ class MultiDesigner:
     def __init__(self, system, r: float, *, supply: Optional[SupplyRate] = None,
                  uncertainty=None, solver=None, degree: int = 0, multipliers: str = "block"):
         from .options import SolverOptions
-        if uncertainty is not None:
-            system.require_single_delay("robust synthesis (Theorem 2)")
         opts = SolverOptions.parse(solver)
         self.system = system
         self.r = float(r)
         self.supply = supply or SupplyRate.l2_gain()
-        self.uncertainty = None
+        self.uncertainty = uncertainty
         self.degree, self.multipliers = as_degree(degree, allow_auto=False), multipliers
-        self.sd = segment_data(system, self.r, degree=self.degree)
+        # the model whose history has the uncertainty's slots (the system itself when
+        # nominal, or when -r and the kernel on [-r, 0] are already there)
+        self.model = model = system if uncertainty is None else \
+            robust_model(system, uncertainty, self.r)
+        self.sd = segment_data(model, self.r, degree=self.degree)
         self.sig = self.sd.signature(with_w=True)
         self.base = self.sd.as_dict()
-        self.r_cut = next((i for i, c in enumerate(self.sd.cuts, start=1)
-                           if abs(c + self.r) <= CUT_TOL * max(1.0, self.r)), 0)
+        self.r_cut = r_cut_index(self.sd.cuts, self.r)
         kw = opts.keywords
         self.solver_name = opts.name
-        self._design_factory = lambda sup, bound: multi_synthesis_program(
-            system, sup, self.sig, margin_bound=bound)
+        if uncertainty is None:
+            self._design_factory = lambda sup, bound: multi_synthesis_program(
+                model, sup, self.sig, margin_bound=bound)
+        else:
+            self.base.update(synthesis_rows(uncertainty, self.sd, model, self.r, base=system))
+            self._design_factory = lambda sup, bound: multi_theorem2_program(
+                model, sup, uncertainty, self.sig, margin_bound=bound,
+                multipliers=multipliers)
         self.design_program = self._design_factory(self.supply, None)
         check_program_size(self.design_program, self.degree)
         self._design = Solver(self.design_program, **kw)
@@ -142,23 +157,40 @@ class MultiDesigner:
 
     def analyze(self, K):
         """Slack-free re-analysis of K: (33) + (49) per segment of the closed loop, whose
-        input delays B1_k K act on x(t - h_k)."""
-        cl = self.system.closed_loop(K)
+        input delays B1_k K act on x(t - h_k); with an uncertainty the robust (67) per
+        segment (Lemma 6)."""
+        cl = self.model.closed_loop(K)
         sd = segment_data(cl, self.r, degree=self.degree)
         sig = sd.signature(with_w=True)
+        unc, mult = self.uncertainty, self.multipliers
+        data = sd.as_dict()
+        if unc is None:
+            def factory(sup, b):
+                return multi_dissipativity_program(cl, sup, sig, margin_bound=b)
+            eq = EQ_DISS
+        else:
+            data.update(analysis_rows(unc, sd, self.model, self.r, K, base=self.system))
 
-        def factory(sup, b):
-            return multi_dissipativity_program(cl, sup, sig, margin_bound=b)
-        got = self._solve_once(factory, sd.as_dict())
+            def factory(sup, b):
+                return multi_robust_analysis_program(cl, sup, unc, sig, margin_bound=b,
+                                                     multipliers=mult)
+            eq = EQ_ROBUST_ANALYSIS
+        got = self._solve_once(factory, data)
         if got is None:
             return None
         prog, sol = got
-        return result_from_solution(sol, prog, self.r, self.supply, equations=EQ_DISS)
+        return result_from_solution(sol, prog, self.r, self.supply, equations=eq)
 
     def slack_tuning(self, K):
-        """Matrix tuning factors ``{"Itil": ...}`` from the full-slack condition (40) at K."""
+        """Matrix tuning factors ``{"Itil": ...}`` from the full-slack condition (40) at K
+        (with Lemma 6 when robust)."""
+        unc, mult = self.uncertainty, self.multipliers
+
         def factory(sup, b):
-            return multi_slack_program(self.system, sup, self.sig, margin_bound=b)
+            if unc is None:
+                return multi_slack_program(self.model, sup, self.sig, margin_bound=b)
+            return multi_robust_slack_program(self.model, sup, unc, self.sig,
+                                              margin_bound=b, multipliers=mult)
         data = {**self.base, "X": np.eye(self.system.n), "V": np.asarray(K, float)}
         got = self._solve_once(factory, data)
         if got is None:

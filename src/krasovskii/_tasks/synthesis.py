@@ -102,8 +102,6 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
     system, r, supply, uncertainty, literals = unpack(system, r, uncertainty=uncertainty)
     opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
     proof, tuning = ProofOptions.parse(prove, literals), TuningOptions.parse(tune)
-    if uncertainty is not None:
-        system.require_single_delay("robust synthesis (Theorem 2)")
     if proof.prove:
         system.require_single_delay("the proofs")
     rho = system.rho
@@ -159,9 +157,12 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
         sup = supply or SupplyRate.l2_gain()
         if not system.single_delay:
             from .._lmi.multi_delay import multi_synthesis_program
+            from .._lmi.multi_delay_robust import multi_theorem2_program
             from .._lmi.segments import reference_signature
             sig = reference_signature(system, degree, with_w=True) or (1, (degree + 1,), ())
-            prog = multi_synthesis_program(system, sup, sig)
+            prog = (multi_synthesis_program(system, sup, sig) if uncertainty is None else
+                    multi_theorem2_program(system, sup, uncertainty, sig,
+                                           multipliers=multipliers))
         else:
             lsys = augmented_system(system, degree)
             prog = (theorem1_program(lsys, sup) if uncertainty is None
