@@ -29,7 +29,7 @@ from .balls import DEFAULT_PRECISION, Taylor1, arb_array, ldl_pivots, lower_floa
 from .exact import ExactSystem, NotProvable, stacked_G
 from .window import kron_eye, fraction_array, rigorous_window
 
-__all__ = ["Proof", "ProofContext", "prove_program", "rigorous_data"]
+__all__ = ["Proof", "ProofContext", "prove_program", "rigorous_data", "check_agree"]
 
 _WINDOW_KEYS = ("r", "M0", "Mr", "Mhat", "A3", "C3", "Fk")
 _SYSTEM_KEYS = ("A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2")
@@ -120,7 +120,9 @@ class Proof(Serialised):
         return raise_unless(self, (Status.PROVED,))
 
 
-def _check_agree(key, ball, flt):
+def check_agree(key, ball, flt):
+    """Raise :class:`~.exact.NotProvable` unless the exact data ``ball`` round to the solved
+    data ``flt`` (same shape, within the ball radius plus 1e-6 relative)."""
     flt = np.asarray(flt, dtype=float)
     ball = np.asarray(ball, dtype=object)
     if ball.shape != flt.shape:
@@ -147,6 +149,8 @@ def rigorous_data(program, data: dict, ctx: ProofContext, r, T) -> dict:
         For a data key without a known exact source, or exact data that do not agree
         with the solved ones.
     """
+    if getattr(T, "several_delays", False):  # one block per segment (issue 17): the
+        return T.rigorous_data(program, data, ctx, r)  # data of .segments.SegmentWindows
     dd = {**program.constant_data, **data}
     win = rigorous_window(ctx.exact, r, T, data)
     out = {}
@@ -177,7 +181,7 @@ def rigorous_data(program, data: dict, ctx: ProofContext, r, T) -> dict:
                 rows.append((on, arb_array(H)))
             out[key] = tuple(rows)
             for (on_f, Hf), (on_b, Hb) in zip(val, rows):
-                _check_agree(f"unc_H ({on_f})", Hb, Hf)
+                check_agree(f"unc_H ({on_f})", Hb, Hf)
             continue
         elif key in ("unc_blocks", "unc_sizes", "unc_mult"):
             out[key] = val  # structure only: block objects, sizes, multiplier names
@@ -190,7 +194,7 @@ def rigorous_data(program, data: dict, ctx: ProofContext, r, T) -> dict:
         else:
             raise NotProvable(f"LMI data {key!r}: no exact source known to the proof")
         if key not in _SIZES:
-            _check_agree(key, out[key] if key != "r" else np.array(out[key]), val)
+            check_agree(key, out[key] if key != "r" else np.array(out[key]), val)
     return out
 
 

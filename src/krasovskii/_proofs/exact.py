@@ -8,11 +8,19 @@ document with every float kept as a ``Fraction``) a matrix is taken from it when
 rounds to the model's floats entry by entry; otherwise each float is read as the decimal
 it spells (:func:`~.balls.decimal_fraction`), which is the literal for any literal of at
 most 15 significant digits.  Every matrix records where it came from (``sources``).
+
+A system with further delays and kernel segments (issue 17) gets them exact as well
+(:class:`ExactDelay`, :class:`ExactSegment`): each delay and window edge an affine function
+``scale r + offset`` with rational coefficients read from the text it was written as
+(``"r/2"``, ``"0.5*r"``, ``"r + 0.2"``: the decimals as written), the matrices of each
+``[[delay]]`` (tables at the same delay summed, as the model merges them) and of each
+``[[kernel]]`` from the file's literals, each segment's basis exact as the paper's is.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import ast
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Optional
 
@@ -21,8 +29,9 @@ import numpy as np
 from .balls import decimal_fraction, fmpq_of
 from .symbolic import NotProvable, exact_basis, exact_expression, verify_combination
 
-__all__ = ["ExactSystem", "exact_system", "closed_loop_model", "exact_slot",
-           "exact_uncertainty", "stacked_G", "as_fmpq", "NotProvable"]
+__all__ = ["ExactSystem", "ExactDelay", "ExactSegment", "exact_system", "exact_lag",
+           "closed_loop_model", "exact_slot", "exact_uncertainty", "stacked_G", "as_fmpq",
+           "NotProvable"]
 
 _MATS = ("A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2")
 
@@ -109,14 +118,25 @@ class ExactSystem:
     sources: dict = field(default_factory=dict)
     #: the file's literal table it was read from (supply, uncertainty), if any
     literals: Optional[dict] = field(default=None, repr=False)
+    #: the further discrete delays (:class:`ExactDelay`, the model's ``delays`` in order)
+    delays: tuple = ()
+    #: the kernel segments (:class:`ExactSegment`, the model's ``segments`` in order)
+    segments: tuple = ()
 
     def __getitem__(self, name):
         return self.mats[name]
+
+    @property
+    def multi(self) -> bool:
+        """The model has further delays or kernel segments (issue 17)."""
+        return bool(self.delays or self.segments)
 
     def rational(self) -> bool:
         """Every entry is a rational (none is an exact irrational such as ``pi/3``)."""
         from .balls import is_exact_irrational
         arrays = [self.M, self.m0] + [np.asarray(X, dtype=object) for X in self.mats.values()]
+        arrays += [X for d in self.delays for X in d.mats.values()]
+        arrays += [X for sg in self.segments for X in (sg.M, sg.m0, *sg.mats.values())]
         return not any(is_exact_irrational(x) for A in arrays
                        for x in np.asarray(A, dtype=object).flat)
 
@@ -134,9 +154,21 @@ class ExactSystem:
         mats["C1"] = m["C1"] + m["D1"].dot(Kx)
         mats["B1"] = np.zeros((self.n, 0), dtype=object)
         mats["D1"] = np.zeros((m["C1"].shape[0], 0), dtype=object)
-        return ExactSystem(mats=mats, M=self.M, m0=self.m0, n=self.n, rho=self.rho,
-                           sources={**self.sources, "A1": "A1 + B1 K (exact)",
-                                    "C1": "C1 + D1 K (exact)"}, literals=self.literals)
+        out = ExactSystem(mats=mats, M=self.M, m0=self.m0, n=self.n, rho=self.rho,
+                          sources={**self.sources, "A1": "A1 + B1 K (exact)",
+                                   "C1": "C1 + D1 K (exact)"}, literals=self.literals)
+        if not self.multi:
+            return out
+        # u(t - h) = K x(t - h): an input delay becomes a state delay of the closed loop
+        delays = []
+        for d in self.delays:
+            dm = dict(d.mats)
+            dm["A"] = d.mats["A"] + d.mats["B1"].dot(Kx)
+            dm["C"] = d.mats["C"] + d.mats["D1"].dot(Kx)
+            dm["B1"] = np.zeros((self.n, 0), dtype=object)
+            dm["D1"] = np.zeros((d.mats["C"].shape[0], 0), dtype=object)
+            delays.append(replace(d, mats=dm, source=d.source + " closed by K (exact)"))
+        return replace(out, delays=tuple(delays), segments=self.segments)
 
 
 def exact_system(system, literals=None) -> ExactSystem:
@@ -160,16 +192,20 @@ def exact_system(system, literals=None) -> ExactSystem:
     -------
     ExactSystem
         The matrices, basis and kernel coefficients as exact rationals (or exact
-        expressions), with the source of each.
+        expressions), with the source of each; for a system with further delays or
+        kernel segments also its :attr:`~ExactSystem.delays` and
+        :attr:`~ExactSystem.segments`.
     """
-    if hasattr(system, "require_single_delay"):
-        system.require_single_delay("the proofs")
     if isinstance(literals, ExactSystem):
         _check_model(literals, system)
         return literals
     lit = literals or {}
     sysl = lit.get("system", {}) if isinstance(lit.get("system"), dict) else {}
     kern = lit.get("kernel", {}) if isinstance(lit.get("kernel"), dict) else {}
+    multi = not getattr(system, "single_delay", True)
+    if multi and not getattr(system, "segments", ()) and isinstance(lit.get("kernel"), list) \
+            and len(lit["kernel"]) == 1 and isinstance(lit["kernel"][0], dict):
+        kern = lit["kernel"][0]  # one [[kernel]] table on [-r, 0]: the paper's term
     sources = {}
     mats = {name: _matrix(name, sysl.get(name), np.asarray(getattr(system, name)), sources)
             for name in _MATS}
@@ -186,8 +222,219 @@ def exact_system(system, literals=None) -> ExactSystem:
             sources[name] = f"{name}_tau of the file, coefficients verified symbolically"
         else:
             mats[name] = _matrix(name, kern.get(name), F, sources)
-    return ExactSystem(mats=mats, M=M, m0=m0, n=n, rho=system.rho, sources=sources,
-                       literals=literals)
+    out = ExactSystem(mats=mats, M=M, m0=m0, n=n, rho=system.rho, sources=sources,
+                      literals=literals)
+    if not multi:
+        return out
+    delays = _exact_delays(system, lit.get("delay"), sources)
+    segments = _exact_segments(system, lit.get("kernel") if isinstance(lit.get("kernel"), list)
+                               else None, sources)
+    return replace(out, delays=delays, segments=segments)
+
+
+# ----------------------------------------------------------------------------- several delays
+@dataclass(frozen=True, eq=False)
+class ExactDelay:
+    """A further discrete delay h = scale r + offset of the exact model.
+
+    Attributes
+    ----------
+    scale, offset : Fraction
+        The delay as an affine function of the analysis delay r, exact.
+    mats : dict
+        ``A, C, B1, B2, D1`` -> object arrays of Fraction (the model's shapes).
+    source : str
+        ``delay[k]`` and where its numbers came from.
+    """
+
+    scale: Fraction
+    offset: Fraction
+    mats: dict
+    source: str = ""
+
+    def at(self, r):
+        """h at the exact delay r."""
+        return self.scale * r + self.offset
+
+
+@dataclass(frozen=True, eq=False)
+class ExactSegment:
+    """A kernel segment on [a, b] of the exact model.
+
+    Attributes
+    ----------
+    a, b : (Fraction, Fraction)
+        The window edges as (scale, offset) of r.
+    M, m0 : object arrays
+        The segment's basis m' = M m, m(0) = m0 (absolute tau), exact.
+    mats : dict
+        ``A3``, ``C3`` -> object arrays (the model's shapes).
+    rho : int
+    source : str
+    """
+
+    a: tuple
+    b: tuple
+    M: np.ndarray
+    m0: np.ndarray
+    mats: dict
+    rho: int
+    source: str = ""
+
+    def window(self, r):
+        """(a, b) at the exact delay r."""
+        return (self.a[0] * r + self.a[1], self.b[0] * r + self.b[1])
+
+
+def _exact_number(node, src):
+    """(scale, offset) Fractions of an affine expression tree, the decimals as written."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
+            and not isinstance(node.value, bool):
+        if isinstance(node.value, int):
+            return Fraction(0), Fraction(node.value)
+        seg = ast.get_source_segment(src, node)
+        return Fraction(0), Fraction((seg or repr(node.value)).replace("_", ""))
+    if isinstance(node, ast.Name) and node.id == "r":
+        return Fraction(1), Fraction(0)
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        s, o = _exact_number(node.operand, src)
+        return (-s, -o) if isinstance(node.op, ast.USub) else (s, o)
+    if isinstance(node, ast.BinOp):
+        ls, lo = _exact_number(node.left, src)
+        rs, ro = _exact_number(node.right, src)
+        if isinstance(node.op, ast.Add):
+            return ls + rs, lo + ro
+        if isinstance(node.op, ast.Sub):
+            return ls - rs, lo - ro
+        if isinstance(node.op, ast.Mult) and (ls == 0 or rs == 0):
+            return ls * ro + rs * lo, lo * ro
+        if isinstance(node.op, ast.Div) and rs == 0 and ro != 0:
+            return ls / ro, lo / ro
+    raise ValueError("not an affine expression of r")
+
+
+def exact_lag(lag, literal=None) -> tuple:
+    """(scale, offset, source) of a :class:`~krasovskii.Lag` as exact rationals.
+
+    The text it was written as (``literal`` from the file, else ``lag.text``) is parsed
+    with every decimal the rational it spells (``"0.5*r"`` -> 1/2, ``"r + 0.2"`` ->
+    offset 1/5); a number literal is itself.  The result must round to the Lag's floats
+    (1e-12 relative), else, or without a text, the decimals of the floats are used.
+    """
+    def close(x, f):
+        return abs(float(x) - f) <= 1e-12 * max(1.0, abs(f))
+
+    if isinstance(literal, (int, Fraction)) and not isinstance(literal, bool):
+        got = (Fraction(0), Fraction(literal))
+        if close(got[0], lag.scale) and close(got[1], lag.offset):
+            return got + ("the file's number",)
+    text = literal if isinstance(literal, str) else lag.text
+    if isinstance(text, str) and text.strip():
+        src = text.strip()
+        try:
+            got = _exact_number(ast.parse(src, mode="eval").body, src)
+        except (SyntaxError, ValueError, ZeroDivisionError):
+            got = None
+        if got is not None and close(got[0], lag.scale) and close(got[1], lag.offset):
+            return got + (f"{src!r} read exactly",)
+    return (decimal_fraction(lag.scale), decimal_fraction(lag.offset),
+            "decimals of the floats")
+
+
+def _tables(value) -> list:
+    if isinstance(value, dict):
+        return [value]
+    return [t for t in value if isinstance(t, dict)] if isinstance(value, list) else []
+
+
+def _exact_delays(system, tables, sources) -> tuple:
+    """The model's ``delays`` exact: the file's ``[[delay]]`` tables grouped as the model
+    merges them (the same affine delay), their literals summed exactly."""
+    from .._model.delays import Lag
+    groups = []  # (Lag, [tables])
+    for t in _tables(tables):
+        try:
+            at = Lag.parse(t.get("at"), "at")
+        except Exception:  # noqa: BLE001 - a table the model refused cannot be matched
+            groups = None
+            break
+        for lag, ts in groups:
+            if lag.same_as(at):
+                ts.append(t)
+                break
+        else:
+            groups.append((at, [t]))
+    if groups is not None and len(groups) != len(system.delays):
+        groups = None
+    out = []
+    for k, d in enumerate(system.delays):
+        group = groups[k][1] if groups is not None and groups[k][0].same_as(d.at) else []
+        scale, offset, lsrc = exact_lag(d.at, group[0].get("at") if group else None)
+        mats, src = {}, {}
+        for name in ("A", "C", "B1", "B2", "D1"):
+            F = np.asarray(getattr(d, name))
+            mats[name] = _matrix(name, _summed(group, name, F.shape), F, src)
+        sources[f"delay[{k}]"] = f"at {lsrc}; " + ", ".join(f"{a}: {b}" for a, b in src.items())
+        out.append(ExactDelay(scale, offset, mats, f"delay[{k}]"))
+    return tuple(out)
+
+
+def _summed(group, name, shape):
+    """The literals of ``name`` in the tables of a merged delay, summed exactly (None when
+    no table has it; a table without it adds zero)."""
+    if not group or not any(name in t for t in group):
+        return None
+    total = None
+    for t in group:
+        if name not in t:
+            continue
+        try:
+            arr = np.array(t[name], dtype=object)
+            if arr.shape != shape or any(isinstance(v, bool) or not isinstance(v, (int, Fraction))
+                                         for v in arr.flat):
+                return None
+        except (TypeError, ValueError):
+            return None
+        total = arr if total is None else total + arr
+    return total.tolist()
+
+
+def _exact_segments(system, tables, sources) -> tuple:
+    """The model's ``segments`` exact: each basis (as the paper's, from the table's
+    ``basis`` texts when given) and its A3, C3 (``A3_tau`` verified symbolically)."""
+    tables = _tables(tables) if tables is not None else []
+    if len(tables) != len(system.segments):
+        tables = [{} for _ in system.segments]
+    out = []
+    n = system.n
+    for j, sg in enumerate(system.segments):
+        t = tables[j]
+        texts = t.get("basis")
+        texts = [x for x in texts if isinstance(x, str)] if isinstance(texts, list) else None
+        try:
+            M, m0, exprs, bsrc = exact_basis(sg.basis, texts)
+        except NotProvable as exc:
+            raise NotProvable(f"kernel[{j}].{exc}") from None
+        mats, src = {}, {"basis": bsrc}
+        for name in ("A3", "C3"):
+            F = np.asarray(getattr(sg, name))
+            kernels = t.get(name + "_tau")
+            if kernels is not None and exprs is not None and F.size:
+                try:
+                    mats[name] = _kernel_coefficients(name, kernels, F, exprs, n)
+                except NotProvable as exc:
+                    raise NotProvable(f"kernel[{j}].{exc}") from None
+                src[name] = f"{name}_tau of the file, coefficients verified symbolically"
+            else:
+                mats[name] = _matrix(name, t.get(name), F, src)
+        wa = t.get("window") if isinstance(t.get("window"), list) and len(t["window"]) == 2 \
+            else (None, None)
+        a = exact_lag(sg.window[0], wa[0])
+        b = exact_lag(sg.window[1], wa[1])
+        src["window"] = f"{a[2]}, {b[2]}"
+        sources[f"kernel[{j}]"] = ", ".join(f"{x}: {y}" for x, y in src.items())
+        out.append(ExactSegment(a[:2], b[:2], M, m0, mats, sg.basis.rho, f"kernel[{j}]"))
+    return tuple(out)
 
 
 def closed_loop_model(system, literals, K):
@@ -219,6 +466,29 @@ def _check_model(exact, system):
     """An exact model given for ``system`` must round to it (same shapes, 1e-12)."""
     pairs = [(name, exact.mats[name], np.asarray(getattr(system, name)))
              for name in _MATS + ("A3", "C3")]
+    for name, X, F in pairs:
+        if X.shape != F.shape:
+            raise NotProvable(f"{name}: the exact model has shape {X.shape}, the system {F.shape}")
+        if F.size:
+            Xf = np.array(X.astype(float), dtype=float)
+            if np.max(np.abs(Xf - F)) > 1e-12 * (1.0 + np.max(np.abs(F))):
+                raise NotProvable(f"{name}: the exact model given is not this system's")
+    delays, segments = getattr(system, "delays", ()), getattr(system, "segments", ())
+    if len(exact.delays) != len(delays) or len(exact.segments) != len(segments):
+        raise NotProvable("the exact model given has other delays or kernel segments than "
+                          "the system")
+    for k, (ed, d) in enumerate(zip(exact.delays, delays)):
+        if abs(float(ed.scale) - d.at.scale) > 1e-12 * max(1.0, abs(d.at.scale)) or \
+                abs(float(ed.offset) - d.at.offset) > 1e-12 * max(1.0, abs(d.at.offset)):
+            raise NotProvable(f"delay[{k}].at: the exact model given is not this system's")
+        _check_pairs([(f"delay[{k}].{nm}", ed.mats[nm], np.asarray(getattr(d, nm)))
+                      for nm in ("A", "C", "B1", "B2", "D1")])
+    for j, (es, sg) in enumerate(zip(exact.segments, segments)):
+        _check_pairs([(f"kernel[{j}].{nm}", es.mats[nm], np.asarray(getattr(sg, nm)))
+                      for nm in ("A3", "C3")])
+
+
+def _check_pairs(pairs):
     for name, X, F in pairs:
         if X.shape != F.shape:
             raise NotProvable(f"{name}: the exact model has shape {X.shape}, the system {F.shape}")

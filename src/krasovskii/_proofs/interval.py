@@ -139,6 +139,7 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver=None,
     (:meth:`~krasovskii._lmi.solve.Solution.margin_threshold`); the ball check decides.
     """
     from .._lmi.solve import DEFAULT_SOLVER, Solver
+    system.require_single_delay("the proofs")
     lsys = system
     if degree:
         from .._lmi.augmented import augmented_system
@@ -335,6 +336,7 @@ def prove_windows(system, windows, *, literals=None, solver=None,
     """
     from .._lmi.augmented import augmented_system
     from .._lmi.solve import DEFAULT_SOLVER, Solver
+    system.require_single_delay("the proofs")
     name = getattr(solver, "name", solver) or DEFAULT_SOLVER
     degrees = list(degree) if isinstance(degree, (list, tuple)) else [degree] * len(windows)
     solvers = {}

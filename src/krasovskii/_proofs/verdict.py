@@ -124,8 +124,13 @@ def _exact_roots_data(exact, r_exact) -> dict:
     if not exact.rational():
         raise NotProvable("the exact model has irrational entries (pi); the root "
                           "validation takes rationals")
-    return {"A1": exact["A1"], "A2": exact["A2"], "A3": exact["A3"], "M": exact.M,
-            "m0": exact.m0, "r": r_exact}
+    out = {"A1": exact["A1"], "A2": exact["A2"], "A3": exact["A3"], "M": exact.M,
+           "m0": exact.m0, "r": r_exact}
+    if exact.multi:  # every further delay and window edge exact in the exact r
+        out["delays"] = [(d.scale, d.offset, d.mats["A"]) for d in exact.delays]
+        out["segments"] = [(sg.a[0], sg.a[1], sg.b[0], sg.b[1], sg.M, sg.m0, sg.mats["A3"])
+                           for sg in exact.segments]
+    return out
 
 
 def characteristic_data(system, r: float, literals=None) -> Optional[dict]:
@@ -134,7 +139,7 @@ def characteristic_data(system, r: float, literals=None) -> Optional[dict]:
     the model cannot be made exact (the model's floats are then validated)."""
     try:
         return _exact_roots_data(exact_system(system, literals), decimal_fraction(r))
-    except (NotProvable, UnsupportedModelError):  # several delays: the floats
+    except (NotProvable, UnsupportedModelError):  # not exact: the model's floats
         return None
 
 
@@ -234,6 +239,8 @@ def prove_stability(system, r: float, result, *, literals=None,
                               time.perf_counter() - t0, precision)
     r_exact = decimal_fraction(r)
     degree = int(getattr(result, "degree", 0) or 0)
+    if not system.single_delay:
+        return _prove_several(system, r, result, exact, r_exact, degree, precision, t0)
     cert = None
     if result.feasible:
         wd = window_data(system, r, degree=degree) if degree else window_data(system, r)
@@ -249,6 +256,11 @@ def prove_stability(system, r: float, result, *, literals=None,
     else:
         reasons.append(f"LMIs (49)+(52) not certified at r = {r:g} "
                        f"({result.verdict.value}, degree {degree})")
+    return _unstable_or_undecided(system, r, exact, r_exact, cert, reasons, t0, precision)
+
+
+def _unstable_or_undecided(system, r, exact, r_exact, cert, reasons, t0, precision):
+    """"proved unstable" by a validated root in Re s > 0, else "undecided" (``reasons``)."""
     witness, rightmost = instability_witness(system, r, exact, r_exact)
     if witness is not None:
         return StabilityProof(PROVED_UNSTABLE, cert, witness, _unstable_message(witness),
@@ -260,6 +272,28 @@ def prove_stability(system, r: float, result, *, literals=None,
                        f"{rightmost.real_upper:.6g})")
     return StabilityProof(UNDECIDED, cert, None, "; ".join(reasons), time.perf_counter() - t0,
                           precision)
+
+
+def _prove_several(system, r, result, exact, r_exact, degree, precision, t0):
+    """:func:`prove_stability` for a system with further delays or kernel segments: the
+    certificate of (49), (52) per segment of the history re-checked in ball arithmetic
+    (:func:`~.segments.segment_certificate`), else a validated unstable root."""
+    from .segments import segment_certificate
+    reasons = []
+    cert = None
+    if result.feasible:
+        cert = segment_certificate(system, r, r_exact, degree, result.variables,
+                                   ProofContext(exact), precision=precision)
+        if cert.proved:
+            return StabilityProof(PROVED_STABLE, cert, None,
+                                  f"LMIs (49)+(52) per segment of the history at r = {r:g} "
+                                  f"(degree {degree}): every block proved in ball arithmetic "
+                                  "on the exact model", time.perf_counter() - t0, precision)
+        reasons.append(f"LMI certificate not proved ({cert.message})")
+    else:
+        reasons.append(f"LMIs (49)+(52) per segment not certified at r = {r:g} "
+                       f"({result.verdict.value}, degree {degree})")
+    return _unstable_or_undecided(system, r, exact, r_exact, cert, reasons, t0, precision)
 
 
 # ----------------------------------------------------------------------------- gains

@@ -194,7 +194,11 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
 
 
 def _rational(A) -> bool:
-    return not any(is_exact_irrational(x) for x in np.asarray(A, dtype=object).flat)
+    """No entry is an exact irrational (``pi/3``) or a ball (a basis value m(theta) of a
+    kernel segment, :mod:`.segments`)."""
+    from flint import arb
+    return not any(is_exact_irrational(x) or isinstance(x, arb)
+                   for x in np.asarray(A, dtype=object).flat)
 
 
 def _arb_mat(A):

@@ -126,24 +126,31 @@ class _ExactDelta:
         self.r = arb(rq)
         self._acb = acb
         # further delays and kernel segments (issue 17): the model's floats, delays and
-        # window edges exact affine functions of the exact r
+        # window edges exact affine functions of the exact r; or, when the caller has them
+        # (``exact["delays"]``: (scale, offset, A) per delay; ``exact["segments"]``:
+        # (a scale, a offset, b scale, b offset, M, m0, A3) per segment), the exact ones
         self.delays = []    # (h, A) with A an fmpq_mat
         self.segments = []  # (a, b, L, M, m(b), [blocks], [nonzero])
+        ex_d, ex_s = ex.get("delays"), ex.get("segments")
         for k, d in enumerate(getattr(system, "delays", ())):
-            if np.any(d.A):
-                self.delays.append((arb(_q(d.at.scale) * rq + _q(d.at.offset)),
-                                    _fmpq_matrix(d.A)))
+            sc, off, Ad = ex_d[k] if ex_d is not None else (d.at.scale, d.at.offset, d.A)
+            if np.any(np.asarray(Ad, dtype=object) != 0):
+                self.delays.append((arb(_q(sc) * rq + _q(off)), _fmpq_matrix(Ad)))
         for j, sg in enumerate(getattr(system, "segments", ())):
-            if not np.any(sg.A3):
+            asc, aof, bsc, bof, Mj, m0j, A3j = ex_s[j] if ex_s is not None else (
+                sg.window[0].scale, sg.window[0].offset, sg.window[1].scale,
+                sg.window[1].offset, sg.basis.M, sg.basis.m0, sg.A3)
+            A3j = np.asarray(A3j, dtype=object)
+            if not np.any(A3j != 0):
                 continue
-            (la, lb), rho_j = sg.window, sg.basis.rho
-            a = arb(_q(la.scale) * rq + _q(la.offset))
-            b = arb(_q(lb.scale) * rq + _q(lb.offset))
-            Mj = _fmpq_matrix(sg.basis.M)
-            m0j = _fmpq_matrix(np.reshape(sg.basis.m0, (rho_j, 1)))
-            mb = m0j if lb.scale == 0 and lb.offset == 0 else (arb_mat(Mj) * b).exp() * arb_mat(m0j)
-            blocks = [_fmpq_matrix(np.asarray(sg.A3)[:, i * n:(i + 1) * n]) for i in range(rho_j)]
-            nz = [bool(np.any(np.asarray(sg.A3)[:, i * n:(i + 1) * n])) for i in range(rho_j)]
+            rho_j = sg.basis.rho
+            a = arb(_q(asc) * rq + _q(aof))
+            b = arb(_q(bsc) * rq + _q(bof))
+            Mj = _fmpq_matrix(Mj)
+            m0j = _fmpq_matrix(np.reshape(np.asarray(m0j, dtype=object), (rho_j, 1)))
+            mb = m0j if bsc == 0 and bof == 0 else (arb_mat(Mj) * b).exp() * arb_mat(m0j)
+            blocks = [_fmpq_matrix(A3j[:, i * n:(i + 1) * n]) for i in range(rho_j)]
+            nz = [bool(np.any(A3j[:, i * n:(i + 1) * n] != 0)) for i in range(rho_j)]
             self.segments.append((a, b, b - a, Mj, mb, blocks, nz))
 
     def _J(self, s):
@@ -220,9 +227,10 @@ class _ExactDelta:
 
 
 def _fmpq_matrix(X):
-    """The binary rationals of a float matrix as an fmpq_mat."""
+    """The binary rationals of a float matrix (the rationals themselves of a matrix of
+    Fractions) as an fmpq_mat."""
     from flint import fmpq_mat
-    X = np.asarray(X, dtype=float)
+    X = np.asarray(X, dtype=object)
     out = fmpq_mat(X.shape[0], X.shape[1])
     for i in range(X.shape[0]):
         for j in range(X.shape[1]):
@@ -376,7 +384,8 @@ def validate_roots(system, r: float, roots, *, exact: Optional[dict] = None,
         Candidates (conjugate pairs validated once, by symmetry of a real system).
     exact : dict, optional
         Exact data overriding the model's floats: ``A1, A2, A3`` (n x n, n x n rho),
-        ``M``, ``m0`` (the basis) and ``r``, as Fractions, ints or floats.
+        ``M``, ``m0`` (the basis) and ``r``, as Fractions, ints or floats; for further
+        delays and segments ``delays`` and ``segments`` (see :class:`_ExactDelta`).
     precision : int
         Bits of the ball arithmetic.
 
