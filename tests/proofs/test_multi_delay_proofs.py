@@ -1,0 +1,234 @@
+"""Proofs for systems with several delays and kernel segments (issue 17).
+
+References are independent of the code under test: closed forms (Example C's margin
+b = 3 from Delta(0) = 3 - b; the two-delay margin r* = 2 pi / (3 sqrt 3) from
+Delta(i sqrt 3) = 0, re-checked with mpmath), the stability windows of ``two_segments``
+and the roots of ``krasovskii._paper`` (mpmath on hand-written characteristic functions).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from fractions import Fraction
+
+import mpmath as mp
+import numpy as np
+import pytest
+
+import krasovskii as kr
+from krasovskii import _paper as paper
+from krasovskii._interface import cli
+from krasovskii._interface.files import example_path, parse_system_text, read_system_file
+from krasovskii._model.delays import Lag
+from krasovskii._proofs import (PROVED_STABLE, PROVED_UNSTABLE, UNDECIDED, exact_system,
+                               prove_instability, prove_stability)
+from krasovskii._proofs.exact import exact_lag
+from krasovskii._tasks.options import ProofOptions
+from krasovskii._tasks.stability import analyze_stability
+
+pytestmark = pytest.mark.proofs
+
+PIETOOLS_C = example_path("pietools_c")
+#: the delay margin of x' = -x(t - r) - x(t - r/2): at s = i sqrt 3, e^{-s r*/2} = e^{-i pi/3}
+R_STAR = 2 * math.pi / (3 * math.sqrt(3))
+
+
+def run_json(argv, capsys):
+    code = cli.main(argv + ["--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out)
+
+
+def example_c_text(b: str) -> str:
+    return PIETOOLS_C.read_text().replace("A = [[2.99]]", f"A = [[{b}]]")
+
+
+def two_delay_scalar():
+    return kr.DelaySystem(A1=[[0.0]], delays=(kr.DelayTerm("r", A=[[-1.0]]),
+                                              kr.DelayTerm("r/2", A=[[-1.0]])))
+
+
+def proved(system_or_problem, r, degree):
+    return analyze_stability(system_or_problem, r, degree=degree, prove=True, check=False)
+
+
+# ----------------------------------------------------------------------------- exact model
+def test_lags_are_read_exactly_from_their_text():
+    cases = {"r/2": (Fraction(1, 2), 0), "0.5*r": (Fraction(1, 2), 0),
+             "r + 0.2": (1, Fraction(1, 5)), "2*r - 0.1": (2, Fraction(-1, 10)),
+             "r/3": (Fraction(1, 3), 0), "(r + 0.3)/2": (Fraction(1, 2), Fraction(3, 20)),
+             "-r": (-1, 0), "1.5": (0, Fraction(3, 2))}
+    for text, (scale, offset) in cases.items():
+        got = exact_lag(Lag.parse(text))
+        assert got[:2] == (scale, offset), text
+    # a TOML number literal is itself; a float Lag without text: the decimal it spells
+    assert exact_lag(Lag.parse(0.1), Fraction(1, 10))[:2] == (0, Fraction(1, 10))
+    assert exact_lag(Lag(0.0, 0.1, ""))[:2] == (0, Fraction(1, 10))
+
+
+def test_exact_model_of_the_shipped_files_comes_from_their_literals():
+    sf = read_system_file(PIETOOLS_C)
+    ex = exact_system(sf.system, sf.literals)
+    assert ex.multi and [(d.scale, d.offset) for d in ex.delays] == [(0, 1), (0, 2)]
+    assert ex.delays[0].mats["A"][0, 0] == Fraction(299, 100)
+    assert "file literal" in ex.sources["delay[0]"]
+    sf = read_system_file(example_path("two_segments"))
+    ex = exact_system(sf.system, sf.literals)
+    (a0, b0), (a1, b1) = (s.window(Fraction(3, 10)) for s in ex.segments)
+    assert (a0, b0, a1, b1) == (Fraction(-3, 10), Fraction(-3, 20), Fraction(-3, 20), 0)
+    # -5 cos(12 tau) in the basis derived from it, verified symbolically
+    k = ex.segments[1]
+    assert "verified symbolically" in ex.sources["kernel[1]"]
+    assert sum(1 for x in k.mats["A3"].flat if x != 0) == 1 and Fraction(-5) in k.mats["A3"]
+    assert ex.segments[0].mats["A3"][0, 0] == -1
+
+
+def test_merged_delay_tables_sum_their_literals_exactly():
+    text = example_c_text("2.99") + '\n[[delay]]\nat = 1.0\nA = [[0.01]]\n'
+    sf = parse_system_text(text)
+    assert len(sf.system.delays) == 2  # at = 1 and at = 1.0 merged
+    ex = exact_system(sf.system, sf.literals)
+    assert ex.delays[0].mats["A"][0, 0] == Fraction(3)
+
+
+def test_exact_closed_loop_moves_input_delays_to_the_state():
+    sf = read_system_file(example_path("delayed_input_plant"))
+    K = np.array(paper.DELAYED_INPUT["K"])
+    ex = kr.closed_loop_model(sf.system, sf.literals, K)
+    d = ex.delays[0]
+    assert d.mats["A"].tolist() == [[0, 0], [Fraction(-1), Fraction(-3, 2)]]
+    assert d.mats["B1"].shape == (2, 0)
+
+
+# ----------------------------------------------------------------------------- Example C
+def test_cli_example_c_is_proved_stable_at_2_99(capsys):
+    d = run_json(["stability", str(PIETOOLS_C), "--degree", "auto", "--prove"], capsys)
+    assert d["proof_verdict"] == PROVED_STABLE and d["proved"] is True
+    assert d["proof"]["min_pivot_lower_bound"] > 0
+    # the pivots sit where the float check put the margin t*
+    assert d["proof"]["min_pivot_lower_bound"] == pytest.approx(d["margin"], rel=5e-2)
+    cli.main(["stability", str(PIETOOLS_C), "--degree", "auto", "--prove"])
+    out = capsys.readouterr().out
+    assert "proved stable" in out
+
+
+def test_example_c_at_3_01_is_proved_unstable_and_never_proved_stable():
+    problem = parse_system_text(example_c_text("3.01")).problem
+    ref = paper.PIETOOLS_C["rightmost_root"][3.01]  # mpmath, 30 digits
+    res = proved(problem, 1.0, "auto")
+    assert res.proof.verdict == PROVED_UNSTABLE
+    e = res.proof.root
+    assert e.real_lower > 0 and abs(e.center - ref) <= e.radius + 1e-12
+    for degree in (0, 1, 2, 3):
+        res = proved(problem, 1.0, degree)
+        assert not res.feasible
+        assert res.proof.verdict == PROVED_UNSTABLE
+    # the margin is 3: just below it the LMIs prove stability again
+    res = proved(parse_system_text(example_c_text("2.9")).problem, 1.0, "auto")
+    assert res.proof.verdict == PROVED_STABLE
+
+
+# ----------------------------------------------------------------------------- two delays r, r/2
+def test_two_delay_margin_reference():
+    with mp.workdps(30):
+        r = 2 * mp.pi / (3 * mp.sqrt(3))
+        s = 1j * mp.sqrt(3)
+        assert abs(s + mp.exp(-s * r) + mp.exp(-s * r / 2)) < 1e-25
+    assert R_STAR == pytest.approx(1.2091995761561452, rel=1e-15)
+
+
+def test_two_delays_proved_stable_below_the_margin():
+    system = two_delay_scalar()
+    res = proved(system, 1.15, 2)
+    assert res.feasible and res.proof.verdict == PROVED_STABLE
+    cert = res.proof.certificate
+    assert cert.proved and cert.min_pivot_lower_bound > 0
+    # every block of the segment program is in the proof: 2 segments
+    names = {b[0] for b in cert.blocks}
+    assert names == {"functional", "derivative", "S_1", "U_1", "S_2", "U_2"}
+    assert 1.15 < R_STAR < 1.25
+
+
+def test_two_delays_never_proved_stable_beyond_the_margin():
+    system = two_delay_scalar()
+    for degree in (0, 1, 2, 3):
+        res = proved(system, 1.25, degree)
+        assert res.proof.verdict != PROVED_STABLE
+        assert res.proof.verdict == PROVED_UNSTABLE
+        assert res.proof.root.real_lower > 0
+
+
+# ----------------------------------------------------------------------------- two segments
+@pytest.mark.parametrize("k", [0, 1])
+def test_two_segments_proved_inside_its_windows(k):
+    lo, hi = paper.TWO_SEGMENTS["windows"][k]
+    r = round(0.5 * (lo + hi), 2)
+    problem = read_system_file(example_path("two_segments")).problem
+    res = proved(problem, r, "auto")
+    assert res.proof.verdict == PROVED_STABLE, res.proof.message
+    assert res.proof.certificate.min_pivot_lower_bound > 0
+
+
+def test_two_segments_unstable_below_its_first_window():
+    problem = read_system_file(example_path("two_segments")).problem
+    assert paper.TWO_SEGMENTS["windows"][0][0] > 0.1
+    for degree in (0, 2):
+        res = proved(problem, 0.1, degree)
+        assert res.proof.verdict == PROVED_UNSTABLE
+
+
+def test_delayed_input_loop_proved_inside_its_margin_only():
+    sf = read_system_file(example_path("delayed_input_plant"))
+    K = np.array(paper.DELAYED_INPUT["K"])
+    loop = sf.system.closed_loop(K)
+    lit = kr.closed_loop_model(sf.system, sf.literals, K)
+    margin = paper.DELAYED_INPUT["margin"]
+    res = analyze_stability(loop, 0.5, degree="auto", prove=ProofOptions(True, lit),
+                            check=False)
+    assert 0.5 < margin and res.proof.verdict == PROVED_STABLE
+    res = analyze_stability(loop, 0.8, degree=2, prove=ProofOptions(True, lit), check=False)
+    assert 0.8 > margin and res.proof.verdict == PROVED_UNSTABLE
+
+
+# ----------------------------------------------------------------------------- soundness
+def test_a_perturbed_certificate_is_not_proved():
+    system = two_delay_scalar()
+    res = proved(system, 1.15, 2)
+    assert res.proof.verdict == PROVED_STABLE
+    v = dict(res.variables)
+    v["U_2"] = -np.asarray(v["U_2"])  # the block U_2 > 0 fails
+    bad = prove_stability(system, 1.15, replace(res, variables=v))
+    assert bad.verdict != PROVED_STABLE and not bad.certificate.proved
+    assert "U_2" in bad.certificate.message
+    # S_1 raised beyond what the derivative block allows: (52) indefinite
+    v = dict(res.variables)
+    v["S_1"] = np.asarray(v["S_1"]) * 50.0
+    bad = prove_stability(system, 1.15, replace(res, variables=v))
+    assert bad.verdict == UNDECIDED and not bad.certificate.proved
+    assert "derivative" in bad.certificate.message
+
+
+def test_cut_points_the_floats_merge_are_not_proved():
+    # x' = -x(t - 1/2) - x(t - (1/2 + 1e-13)) at r = 1: the floats see one delay, the exact
+    # model two distinct ones; nothing is proved on the float structure
+    system = kr.DelaySystem(A1=[[0.0]], delays=(kr.DelayTerm("r/2", A=[[-0.5]]),
+                                                kr.DelayTerm("r/2 + 0.0000000000001",
+                                                             A=[[-0.5]])))
+    res = proved(system, 1.0, 1)
+    assert res.feasible
+    assert res.proof.verdict == UNDECIDED
+    assert "cut points" in res.proof.message
+
+
+def test_the_exact_delays_are_those_the_proof_validates():
+    # prove_instability reads the file's decimals: 3.01 is the rational 301/100
+    problem = parse_system_text(example_c_text("3.01")).problem
+    p = prove_instability(problem.system, 1.0, literals=problem.literals)
+    assert p is not None and p.verdict == PROVED_UNSTABLE
+    assert prove_instability(problem.system, 1.0, literals=problem.literals) is not None
+    # stable at 2.99: no witness
+    sf = read_system_file(PIETOOLS_C)
+    assert prove_instability(sf.system, 1.0, literals=sf.literals) is None
