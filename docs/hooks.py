@@ -118,7 +118,7 @@ def _make_figures(folder: Path) -> list:
     d421 = synthesize(s421, 1.0)
     timed("example_4_2_1_roots.png", lambda p: plot_roots(
         spectrum(s421.closed_loop(d421.K), 1.0, count=12), path=p,
-        title=f"Example 4.2.1: closed-loop roots, K = {figures.format_gain(d421.K)}, r = 1"))
+        title="Example 4.2.1: closed-loop roots", K=d421.K))
     timed("example_4_2_1_sigma.png", lambda p: figures.sigma_figure(
         s421, 1.0, K=d421.K, gamma=d421.gamma, path=p, title="Example 4.2.1, Theorem 1"))
     timed("example_4_2_1_response.png", lambda p: figures.plot_disturbance_response(
