@@ -64,6 +64,7 @@ _LAZY = {
     "validate_roots": ("_judges.spectrum.validate", "validate_roots"),
     "transfer_function": ("_judges.frequency", "transfer_function"),
     "l2_gain": ("_judges.frequency", "l2_gain"),
+    "h2_norm": ("_judges.frequency.h2", "h2_norm"),
     "frequency_response": ("_judges.frequency", "frequency_response"),
     "simulate": ("_judges.simulation", "simulate"),
     "IntegratorOptions": ("_judges.simulation.options", "IntegratorOptions"),
