@@ -351,7 +351,10 @@ def analyze_robust_dissipativity(system, r: float = None, uncertainty=None, *, K
     ----------
     system : DelaySystem or Problem
         The open loop, or a :class:`~krasovskii._tasks.options.Problem` (its uncertainty,
-        supply, literals and delay fill in what is not given).
+        supply, literals and delay fill in what is not given).  With further delays or
+        kernel segments: (67) per segment of the history
+        (:mod:`krasovskii._lmi.multi_delay_robust`; the blocks perturb A1 ... D2 as on one
+        delay, the further delays and segment kernels are nominal).
     r : float, optional
         The delay (validated here, once); default the problem's delay.
     uncertainty : Uncertainty, optional

@@ -58,7 +58,8 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
         The delay (validated here, once); default the problem's delay.
     uncertainty : Uncertainty, optional
         Linear-fractional uncertainty (54)-(56): robust design by Theorem 2 (default the
-        problem's).
+        problem's); for several delays Theorem 2 per segment of the history
+        (:mod:`krasovskii._lmi.multi_delay_robust`).
     tune : bool or TuningOptions
         The tuning factors of (23), the search and the Lemma 6 multipliers
         (:class:`~krasovskii._tasks.options.TuningOptions`; ``True``: search from the
