@@ -232,3 +232,100 @@ def test_the_exact_delays_are_those_the_proof_validates():
     # stable at 2.99: no witness
     sf = read_system_file(PIETOOLS_C)
     assert prove_instability(sf.system, 1.0, literals=sf.literals) is None
+
+
+# ----------------------------------------------------------------------------- intervals
+def test_interval_proofs_stop_at_the_two_delay_margin():
+    system = two_delay_scalar()
+    (inside,) = kr.prove_windows(system, [(0.2, 1.15)], degree=1)
+    assert inside.verdict == PROVED_STABLE and inside.proven == [(0.2, 1.15)]
+    assert inside.min_pivot_lower_bound > 0
+    (across,) = kr.prove_windows(system, [(1.0, 1.3)], degree=2, budget=60)
+    assert across.proven and across.verdict == UNDECIDED
+    assert all(hi <= R_STAR for _, hi in across.proven)  # never past the true margin
+    assert across.proven[0][0] == 1.0 and across.proven[-1][1] > 1.2  # and close to it
+
+
+def test_a_certificate_is_not_proved_over_delays_it_does_not_hold_for():
+    from krasovskii._lmi.multi_delay import multi_stability_program
+    from krasovskii._lmi.segments import segment_data
+    from krasovskii._proofs import ProofContext, prove_program
+    from krasovskii._proofs.segments import SegmentWindows
+    system = two_delay_scalar()
+    res = proved(system, 1.15, 2)
+    assert res.proof.verdict == PROVED_STABLE
+    sd = segment_data(system, 1.15, degree=2)
+    program = multi_stability_program(system, sd.signature())
+    names = {v.name for v in program.variables}
+    values = {k: v for k, v in res.variables.items() if k in names}
+    ctx = ProofContext(exact_system(system))
+    # a tiny piece around the point is proved; across the margin (1.25 is unstable) never
+    small = prove_program(program, values, sd.as_dict(), ctx, (1.1499, 1.1501),
+                          SegmentWindows(system, sd))
+    assert small.proved
+    wide = prove_program(program, values, sd.as_dict(), ctx, (1.05, 1.25),
+                         SegmentWindows(system, sd))
+    assert not wide.proved
+
+
+def test_interval_data_enclose_the_data_at_each_delay_of_the_piece():
+    from krasovskii._lmi.segments import segment_data
+    from krasovskii._proofs.balls import Taylor1
+    from krasovskii._proofs.segment_interval import node_data
+    from krasovskii._proofs.segments import rigorous_segments
+    from flint import arb
+    sf = read_system_file(example_path("two_segments"))
+    lo, hi = Fraction(29, 100), Fraction(31, 100)
+    c = (lo + hi) / 2
+    sd = segment_data(sf.system, float(c), degree=1)
+    ex = exact_system(sf.system, sf.literals)
+    balls = rigorous_segments(sf.system, ex, c, sd, interval=(lo, hi))
+    # both segments move with r: [-r, -r/2] and [-r/2, 0]; slopes (top, bottom)
+    slopes = [(0.0, -0.5), (-0.5, -1.0)]
+    for r in (lo, Fraction(297, 1000), c, hi):
+        ref = node_data(sd, slopes, 1, float(r))  # scipy expm in the centre's basis
+        h = arb(float(r - c))
+        for key in ("M0_1", "Mr_1", "Fk_1", "L_1", "M0_2", "Mr_2", "Fk_2", "L_2"):
+            got = np.asarray(balls[key], dtype=object)
+            want = np.asarray(ref[key], dtype=float)
+            for idx in np.ndindex(want.shape):
+                x = got[idx] if got.ndim else got.item()
+                assert isinstance(x, Taylor1)
+                b = x.at(h)
+                assert abs(float(b.mid()) - want[idx]) <= float(b.rad()) + 1e-8 * (
+                    1 + abs(want[idx])), (key, float(r))
+
+
+def test_interval_proofs_of_two_segments_inside_its_windows():
+    sf = read_system_file(example_path("two_segments"))
+    (lo0, hi0), (lo1, hi1) = paper.TWO_SEGMENTS["windows"]
+    proofs = kr.prove_windows(sf.system, [(0.2, 0.4), (1.1, 1.8)], literals=sf.literals,
+                              degree=1)
+    for p, (lo, hi) in zip(proofs, [(lo0, hi0), (lo1, hi1)]):
+        assert p.verdict == PROVED_STABLE, p.message
+        assert all(lo <= a <= b <= hi for a, b in p.proven)
+
+
+def test_interval_proofs_do_not_cross_a_crossing_of_two_delays():
+    # x' = -x(t - r)/2 - x(t - 1)/2: at r = 1 the two delays cross (the structure of the
+    # history changes), so no piece holds r = 1; stable around it (x' = -x(t - 1) at 1)
+    system = kr.DelaySystem(A1=[[0.0]], delays=(kr.DelayTerm("r", A=[[-0.5]]),
+                                                kr.DelayTerm(1.0, A=[[-0.5]])))
+    assert proved(system, 1.0, 1).proof.verdict == PROVED_STABLE  # the point itself
+    (p,) = kr.prove_windows(system, [(0.9, 1.1)], degree=1, budget=80)
+    assert p.verdict == UNDECIDED and p.proven_fraction > 0.5
+    assert all(not (a <= 1.0 <= b) for a, b in p.proven)
+    assert "cross" in p.message
+
+
+def test_certify_two_segments_proves_inside_the_true_windows(capsys):
+    d = run_json(["certify", "two_segments", "--from", "0.01", "--to", "3",
+                  "--max-degree", "2"], capsys)
+    true = paper.TWO_SEGMENTS["windows"]
+    assert len(d["windows"]) == 2
+    for w, (lo, hi) in zip(d["windows"], true):
+        assert w["certified"] is not None and "proof_refused" not in w
+        assert lo <= w["certified"][0] <= w["certified"][1] <= hi
+        assert w["proven_fraction"] > 0.99
+        for a, b in w["proven"]:
+            assert lo <= a <= b <= hi

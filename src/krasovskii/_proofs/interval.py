@@ -139,12 +139,15 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver=None,
     (:meth:`~krasovskii._lmi.solve.Solution.margin_threshold`); the ball check decides.
     """
     from .._lmi.solve import DEFAULT_SOLVER, Solver
-    system.require_single_delay("the proofs")
+    name = getattr(solver, "name", solver) or DEFAULT_SOLVER
+    if not system.single_delay:  # one block per segment of the history
+        return _several_windows(system, [(a, b)], literals=literals, solver=name,
+                                budget=budget, min_width=min_width, precision=precision,
+                                degrees=[degree])[0]
     lsys = system
     if degree:
         from .._lmi.augmented import augmented_system
         lsys = augmented_system(system, int(degree))
-    name = getattr(solver, "name", solver) or DEFAULT_SOLVER
     multi = Solver(multi_delay_program(lsys), solver=name)
     return _prove_with(multi, system, a, b, literals=literals, budget=budget,
                        min_width=min_width, precision=precision, degree=degree)
@@ -203,6 +206,13 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
             state["reasons"].add("certificates not proved on wider pieces")
         return pr.proved
 
+    proven = _cover(a, b, attempt, state, budget, width_min)
+    return _interval_proof(a, b, proven, state, budget, t0)
+
+
+def _cover(a, b, attempt, state, budget, width_min) -> list:
+    """The pieces of [a, b] that ``attempt(lo, hi)`` proves, laid from the centre outwards
+    (see the module docstring); ``state["solves"]`` counts the solves against ``budget``."""
     proven = []
 
     def sweep(lo_lim, hi_lim):
@@ -236,6 +246,10 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
             if not sweep(lo_lim, hi_lim) and depth < _MAX_HALVINGS:
                 c = 0.5 * (lo_lim + hi_lim)
                 regions += [(lo_lim, c, depth + 1), (c, hi_lim, depth + 1)]
+    return proven
+
+
+def _interval_proof(a, b, proven, state, budget, t0) -> IntervalProof:
     pieces = _merge(sorted(proven))
     frac = sum(hi - lo for lo, hi in pieces) / (b - a)
     if frac >= 1.0:
@@ -336,9 +350,12 @@ def prove_windows(system, windows, *, literals=None, solver=None,
     """
     from .._lmi.augmented import augmented_system
     from .._lmi.solve import DEFAULT_SOLVER, Solver
-    system.require_single_delay("the proofs")
     name = getattr(solver, "name", solver) or DEFAULT_SOLVER
     degrees = list(degree) if isinstance(degree, (list, tuple)) else [degree] * len(windows)
+    if not system.single_delay:  # one block per segment of the history
+        return _several_windows(system, windows, literals=literals, solver=name,
+                                budget=budget, min_width=None, precision=precision,
+                                degrees=degrees)
     solvers = {}
     out = []
     for (lo, hi), d in zip(windows, degrees):
@@ -348,4 +365,45 @@ def prove_windows(system, windows, *, literals=None, solver=None,
             solvers[d] = Solver(multi_delay_program(lsys), solver=name)
         out.append(_prove_with(solvers[d], system, lo, hi, literals=literals, budget=budget,
                                min_width=None, precision=precision, degree=d))
+    return out
+
+
+def _several_windows(system, windows, *, literals, solver, budget, min_width, precision,
+                     degrees) -> list:
+    """:func:`prove_windows` for a system with several delays or kernel segments
+    (:mod:`.segment_interval`): the same covering of each window by pieces, each piece
+    one certificate of (49), (52) per segment proved over all its delays."""
+    from .segment_interval import SeveralDelayPieces
+    out = []
+    pieces = {}
+    try:
+        exact = exact_system(system, literals)
+    except NotProvable as exc:
+        return [IntervalProof(float(lo), float(hi), message=f"the model is not exact: {exc}")
+                for lo, hi in windows]
+    for (a, b), d in zip(windows, degrees):
+        t0 = time.perf_counter()
+        a, b = float(a), float(b)
+        if not 0 < a < b:
+            from .._errors import ValidationError
+            raise ValidationError(f"interval: expected 0 < a < b, got [{a:g}, {b:g}]")
+        d = int(d or 0)
+        if d not in pieces:
+            pieces[d] = SeveralDelayPieces(system, exact, d, solver, precision)
+        width_min = (b - a) * DEFAULT_MIN_WIDTH if min_width is None else float(min_width)
+        state = {"solves": 0, "low": float("inf"), "bits": precision, "reasons": set()}
+        # the history changes its structure where two delays or window edges cross: no
+        # piece holds such a delay, so each part between them is covered on its own, with
+        # its share of the budget
+        cross = pieces[d].crossings(a, b)
+        if cross:
+            state["reasons"].add("delays or window edges cross at r = " + ", ".join(
+                f"{x:.10g}" for x in cross) + " (no piece holds such a delay)")
+        ends = [a] + cross + [b]
+        proven = []
+        for lo, hi in zip(ends, ends[1:]):
+            share = state["solves"] + max(1, int(round(budget * (hi - lo) / (b - a))))
+            proven += _cover(lo, hi, lambda x, y, p=pieces[d], st=state: p.attempt(x, y, st),
+                             state, min(budget, share), width_min)
+        out.append(_interval_proof(a, b, proven, state, budget, t0))
     return out

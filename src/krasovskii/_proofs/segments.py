@@ -33,13 +33,13 @@ from fractions import Fraction
 
 import numpy as np
 
-from .balls import arb_array, arb_of, is_exact_irrational
+from .balls import Taylor1, arb_array, arb_of, fmpq_of, is_exact_irrational
 from .certificate import ProofContext, check_agree, prove_program
 from .exact import NotProvable
 from .window import delay_ball, rigorous_window
 
-__all__ = ["SegmentWindows", "exact_terms", "rigorous_segments", "multi_rigorous_data",
-           "segment_certificate"]
+__all__ = ["SegmentWindows", "exact_terms", "exact_cuts", "rigorous_segments",
+           "multi_rigorous_data", "segment_certificate"]
 
 #: exact and float cut points must agree to this relative distance (the floats are
 #: affine functions of r computed in float64)
@@ -86,45 +86,80 @@ def _eq_float(x, f) -> bool:
     return abs(float(x) - float(f)) <= _CUT_AGREE * max(1.0, abs(float(f)))
 
 
-def exact_terms(system, exact, r) -> tuple:
-    """(discrete, distributed) terms of the exact model at the exact delay r.
+def exact_terms(system, exact) -> tuple:
+    """(discrete, distributed) terms of the exact model, delays and edges affine in r.
 
-    ``discrete``: (h, {A, C, B1, B2, D1}, source) in the order of
-    ``system.discrete_terms``; ``distributed``: (a, b, M, m0, {A3, C3}, source) in the
-    order of ``system.distributed_terms`` (the paper's terms first, when non-zero).
+    ``discrete``: ((scale, offset) of h, {A, C, B1, B2, D1}, source) in the order of
+    ``system.discrete_terms``; ``distributed``: ((scale, offset) of a, of b, M, m0,
+    {A3, C3}, source) in the order of ``system.distributed_terms`` (the paper's terms
+    first, when non-zero).
     """
     n, m, p, q = system.n, system.m, system.p, system.q
+    one, zero = Fraction(1), Fraction(0)
     disc, dist = [], []
     if np.any(system.A2) or np.any(system.C2):
-        disc.append((r, {"A": exact["A2"], "C": exact["C2"], "B1": _zeros(n, p),
-                         "B2": _zeros(n, q), "D1": _zeros(m, p)}, "A2/C2"))
+        disc.append(((one, zero), {"A": exact["A2"], "C": exact["C2"], "B1": _zeros(n, p),
+                                   "B2": _zeros(n, q), "D1": _zeros(m, p)}, "A2/C2"))
     for k, d in enumerate(exact.delays):
-        h = d.at(r)
-        if not h > 0:
-            raise NotProvable(f"delay[{k}].at: {h} at r = {r} is not a delay > 0")
-        disc.append((h, d.mats, f"delay[{k}]"))
+        disc.append(((d.scale, d.offset), d.mats, f"delay[{k}]"))
     if np.any(system.A3) or np.any(system.C3):
-        dist.append((-r, Fraction(0), exact.M, exact.m0,
+        dist.append(((-one, zero), (zero, zero), exact.M, exact.m0,
                      {"A3": exact["A3"], "C3": exact["C3"]}, "A3/C3"))
     for j, sg in enumerate(exact.segments):
-        a, b = sg.window(r)
-        if not a < b <= 0:
-            raise NotProvable(f"kernel[{j}].window: [{a}, {b}] at r = {r} is not a window "
-                              "a < b <= 0")
-        dist.append((a, b, sg.M, sg.m0, sg.mats, f"kernel[{j}]"))
+        dist.append((sg.a, sg.b, sg.M, sg.m0, sg.mats, f"kernel[{j}]"))
     return tuple(disc), tuple(dist)
 
 
-def _exact_cuts(disc, dist, sd):
-    """The exact cut points theta_1 > ... > theta_S, checked against the float ones."""
-    values = {-h for h, _, _ in disc} | {t[0] for t in dist} | {t[1] for t in dist}
-    cuts = sorted((v for v in values if v < 0), reverse=True)
+def _at(f, r):
+    return f[0] * r + f[1]
+
+
+def _check_terms(disc, dist, r):
+    for h, _, src in disc:
+        if not _at(h, r) > 0:
+            raise NotProvable(f"{src}: the delay {_at(h, r)} at r = {r} is not > 0")
+    for a, b, _, _, _, src in dist:
+        if not _at(a, r) < _at(b, r) <= 0:
+            raise NotProvable(f"{src}.window: [{_at(a, r)}, {_at(b, r)}] at r = {r} is not a "
+                              "window a < b <= 0")
+
+
+def exact_cuts(disc, dist, r, sd, ends=None):
+    """The exact cut points theta_1 > ... > theta_S at r, checked against the float ones,
+    and the affine function (scale, offset) of each (None where several coincide at r).
+
+    With ``ends`` (the ends of an interval of delays around r) the history must keep its
+    structure over the whole interval: each cut one affine function, negative and in
+    the same strict order at both ends (affine functions: then at every r between)."""
+    funs = {(-h[0], -h[1]) for h, _, _ in disc} | {t[0] for t in dist} | {t[1] for t in dist}
+    for x in (r,) + tuple(ends or ()):
+        _check_terms(disc, dist, x)
+    groups = {}
+    for f in funs:
+        v = _at(f, r)
+        if v < 0:
+            groups.setdefault(v, set()).add(f)
+        elif ends is not None and f != (0, 0):
+            raise NotProvable(f"the delay or window edge {f[0]} r + {f[1]} is 0 at r = {r}")
+    cuts = sorted(groups, reverse=True)
     if len(cuts) != len(sd.cuts) or not all(_eq_float(c, f) for c, f in zip(cuts, sd.cuts)):
         raise NotProvable(
             f"the exact cut points of the history ({', '.join(f'{float(c):.12g}' for c in cuts)})"
             f" are not those of the float data ({', '.join(f'{c:.12g}' for c in sd.cuts)}): "
             "two delays or window edges closer than the float tolerance")
-    return cuts
+    if ends is None:
+        return cuts, [None] * len(cuts)
+    fs = []
+    for c in cuts:
+        if len(groups[c]) != 1:
+            raise NotProvable("two delays or window edges cross inside the interval")
+        fs.append(next(iter(groups[c])))
+    for x in ends:
+        vals = [_at(f, x) for f in fs]
+        if not (all(v < 0 for v in vals) and all(u > v for u, v in zip(vals, vals[1:]))):
+            raise NotProvable("the cut points of the history change order or reach 0 inside "
+                              "the interval (two delays or window edges cross)")
+    return cuts, fs
 
 
 def _arb_matrix(A):
@@ -195,7 +230,7 @@ def _segment_model(system, seg, term, top, float_basis) -> _SegmentModel:
     return _SegmentModel(n, rho, Mt, m0t, out)
 
 
-def rigorous_segments(system, exact, r, sd) -> dict:
+def rigorous_segments(system, exact, r, sd, interval=None) -> dict:
     """The per-solve data of :meth:`~krasovskii._lmi.segments.SegmentData.as_dict` at the
     exact delay ``r`` in ball arithmetic (see the module docstring).
 
@@ -209,12 +244,17 @@ def rigorous_segments(system, exact, r, sd) -> dict:
         The delay, read exactly.
     sd : SegmentData
         The float data the program was solved with.
+    interval : (number, number), optional
+        An interval of delays [lo, hi] (read exactly) whose centre is ``r``: the data are
+        then first-order Taylor models in r - centre valid over all of it (each segment
+        through :func:`~.window.rigorous_window` with its edges' slopes), provided the
+        structure of the history is the same all over it.
 
     Returns
     -------
     dict
         The keys of ``sd.as_dict()`` as balls (object arrays of arb; ``L_i`` and ``r``
-        balls).
+        balls), or Taylor models over an interval.
 
     Raises
     ------
@@ -223,21 +263,27 @@ def rigorous_segments(system, exact, r, sd) -> dict:
         data's.
     """
     r = Fraction(r) if not isinstance(r, Fraction) else r
-    disc, dist = exact_terms(system, exact, r)
-    cuts = _exact_cuts(disc, dist, sd)
+    ends, eta = None, None
+    if interval is not None:
+        ends = tuple(Fraction(x) if isinstance(x, Fraction) else Fraction(float(x))
+                     for x in interval)
+        eta = (ends[1] - ends[0]) / 2
+    disc, dist = exact_terms(system, exact)
+    cuts, funs = exact_cuts(disc, dist, r, sd, ends)
     index = {c: i for i, c in enumerate(cuts, start=1)}
     n, m, p, q = system.n, system.m, system.p, system.q
     shapes = {"A": (n, n), "C": (m, n), "B1": (n, p), "B2": (n, q), "D1": (m, p)}
     sums = {name: [_zeros(*shapes[name]) for _ in cuts] for name in shapes}
     for h, mats, _ in disc:
-        i = index[-h] - 1
+        i = index[-_at(h, r)] - 1
         for name in shapes:
             X = np.asarray(mats[name], dtype=object)
             if X.size:
                 sums[name][i] = sums[name][i] + X
-    out = {"r": delay_ball(r)}
+    out = {"r": delay_ball(r) if interval is None else
+           Taylor1(arb_of(fmpq_of(r)), 1, 0, arb_of(fmpq_of(eta)))}
     float_terms = system.distributed_terms(float(sd.r))
-    top = Fraction(0)
+    top, top_slope = Fraction(0), Fraction(0)
     for i, seg in enumerate(sd.segments, start=1):
         bottom = cuts[i - 1]
         j = seg.kernel
@@ -246,21 +292,28 @@ def rigorous_segments(system, exact, r, sd) -> dict:
             if j >= len(dist) or dist[j][5] != float_terms[j].source:
                 raise NotProvable(f"segment {i}: its kernel is not the exact model's")
             term = dist[j]
-            if not (term[0] <= bottom and top <= term[1]):
+            if not (_at(term[0], r) <= bottom and top <= _at(term[1], r)):
                 raise NotProvable(f"segment {i} [{bottom}, {top}] is not inside the window of "
-                                  f"{term[5]} [{term[0]}, {term[1]}]")
+                                  f"{term[5]} [{_at(term[0], r)}, {_at(term[1], r)}]")
         else:
             for t in dist:
-                if t[0] < top and bottom < t[1]:
+                if _at(t[0], r) < top and bottom < _at(t[1], r):
                     raise NotProvable(f"segment {i} [{bottom}, {top}] meets the window of "
                                       f"{t[5]}, which the float data do not put there")
         model = _segment_model(system, seg, term, top,
                                float_terms[j].basis if j is not None else None)
         L = top - bottom
-        win = rigorous_window(model, L, seg.T, {"Mhat": seg.Mhat, "M0": seg.M0})
+        fd = {"Mhat": seg.Mhat, "M0": seg.M0}
+        if interval is None:
+            win = rigorous_window(model, L, seg.T, fd)
+            out[f"L_{i}"] = arb_of(L)
+        else:
+            bottom_slope = funs[i - 1][0]
+            win = rigorous_window(model, L, seg.T, fd, slopes=(top_slope, bottom_slope, eta))
+            out[f"L_{i}"] = win["r"]
+            top_slope = bottom_slope
         for key in ("M0", "Mr", "Mhat", "Fk", "A3", "C3"):
             out[f"{key}_{i}"] = win[key]
-        out[f"L_{i}"] = arb_of(L)
         top = bottom
     for i in range(1, len(cuts) + 1):
         for key, name in _CUT_MATS.items():
@@ -278,11 +331,13 @@ def multi_rigorous_data(program, data: dict, ctx: ProofContext, r, windows) -> d
         For a data key without a known exact source, or exact data that do not agree
         with the solved ones.
     """
-    if isinstance(r, tuple):
-        raise NotProvable("several delays: the proofs over an interval of delays are not "
-                          "implemented")
     dd = {**program.constant_data, **data}
-    seg = rigorous_segments(windows.system, ctx.exact, r, windows.data)
+    if isinstance(r, tuple):  # every delay of an interval: Taylor models around its centre
+        lo, hi = (x if isinstance(x, Fraction) else Fraction(float(x)) for x in r)
+        seg = rigorous_segments(windows.system, ctx.exact, (lo + hi) / 2, windows.data,
+                                interval=(lo, hi))
+    else:
+        seg = rigorous_segments(windows.system, ctx.exact, r, windows.data)
     out = {}
     for key, val in dd.items():
         if key in _SIZES:

@@ -114,7 +114,65 @@ def _window_taylor(blk, Mt, m0t, rho, r):
     return F, m, Taylor1(arb_of(c), 1, 0, eta)
 
 
-def rigorous_window(exact, r, T, float_data=None) -> dict:
+def _segment_taylor(blk, Mt, m0t, rho, Lc, at, ab, eta_q):
+    """The data of one segment of the history over an interval of delays r = c + h,
+    h in [-eta, eta], as first-order Taylor models in h (several delays, :mod:`.segments`).
+
+    The basis is fixed in absolute time, u(sigma) = e^{M~ sigma} u0 with sigma measured
+    from the segment's top at the centre; the segment is [-Lc + ab h, at h] (its edges
+    affine in r with slopes ``at`` (top) and ``ab`` (bottom), exact).  Then
+
+        f(0)  = u(at h),          d/dh = at M~ f(0),
+        f(-L) = u(-Lc + ab h),    d/dh = ab M~ f(-L),
+        G     = int u u^T,        G' = at f(0) f(0)^T - ab f(-L) f(-L)^T,
+        G''   = at^2 (M~ f0 f0^T + f0 f0^T M~^T) - ab^2 (M~ fL fL^T + fL fL^T M~^T),
+        F     = G^{-1},           F' = -F G' F,   F'' = 2 F G' F G' F - F G'' F,
+
+    the second derivatives enclosed over the whole interval (G by its mean-value form),
+    the rest at the centre; with at = 0, ab = -1 these are :func:`_window_taylor`'s.
+    Returns (F, f(-L), f(0), L) as object arrays of Taylor models (L one model).
+    """
+    from flint import arb, arb_mat
+    eta = arb_of(eta_q)
+    H = arb(0, eta)
+    quarter = eta * eta * 0.25
+    HH = arb(0, quarter) + quarter  # [0, eta^2 / 2]: every h^2 / 2
+    at_b, ab_b = arb_of(fmpq_of(at)), arb_of(fmpq_of(ab))
+    Gc, bc = _gram_and_end(blk, m0t, rho, Lc)
+    Ma = arb_mat(Mt)
+    tc = arb_mat(m0t)
+    try:
+        Fc = Gc.inv()
+        tI = (Ma * (at_b * H)).exp() * tc   # f(0) for every h of the interval
+        bI = (Ma * (ab_b * H)).exp() * bc   # f(-L) likewise
+        G1I = tI * tI.transpose() * at_b - bI * bI.transpose() * ab_b
+        FI = (Gc + G1I * H).inv()
+    except ZeroDivisionError:
+        from .symbolic import NotProvable
+        raise NotProvable("the Gram matrix of a segment is not proved invertible over the "
+                          "delays (interval too wide for the basis change)") from None
+    Fc = (Fc + Fc.transpose()) * 0.5
+    G1c = tc * tc.transpose() * at_b - bc * bc.transpose() * ab_b
+    F1 = -(Fc * G1c * Fc)
+    Mt_I, Mb_I = Ma * tI, Ma * bI
+    G2I = (Mt_I * tI.transpose() + tI * Mt_I.transpose()) * (at_b * at_b) \
+        - (Mb_I * bI.transpose() + bI * Mb_I.transpose()) * (ab_b * ab_b)
+    F2 = (FI * G1I * FI * G1I * FI) * 2 - FI * G2I * FI
+    t1, b1 = (Ma * tc) * at_b, (Ma * bc) * ab_b
+    t2, b2 = (Ma * Mt_I) * (at_b * at_b), (Ma * Mb_I) * (ab_b * ab_b)
+    F = np.empty((rho, rho), dtype=object)
+    fL = np.empty((rho, 1), dtype=object)
+    f0 = np.empty((rho, 1), dtype=object)
+    for i in range(rho):
+        fL[i, 0] = Taylor1(bc[i, 0], b1[i, 0], HH * b2[i, 0], eta)
+        f0[i, 0] = Taylor1(tc[i, 0], t1[i, 0], HH * t2[i, 0], eta)
+        for j in range(rho):
+            F[i, j] = Taylor1(Fc[i, j], 0.5 * (F1[i, j] + F1[j, i]),
+                              HH * (0.5 * (F2[i, j] + F2[j, i])), eta)
+    return F, fL, f0, Taylor1(arb_of(fmpq_of(Lc)), at_b - ab_b, 0, eta)
+
+
+def rigorous_window(exact, r, T, float_data=None, *, slopes=None) -> dict:
     """The LMI data at delay ``r`` (a number, or an interval ``(a, b)``) in ball arithmetic.
 
     Parameters
@@ -133,6 +191,13 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
         coupling to the added functions, m~(0) = T m(0)) and the added functions' rows the
         binary rationals of the solved ones: any such functions give a valid functional,
         and the kernel coefficients [A3 (T^{-1} (x) I), 0] are exact for them.
+
+    slopes : (at, ab, eta), optional
+        A segment of the history over an interval of delays (several delays,
+        :mod:`.segments`): ``r`` is then its length at the centre, ``at`` and ``ab`` the
+        slopes in r of its top and bottom and ``eta`` the half width of the interval
+        (exact); ``r``, ``M0``, ``Mr`` and ``Fk`` are returned as Taylor models
+        (:func:`_segment_taylor`; ``r`` is the length).
 
     Returns
     -------
@@ -166,7 +231,10 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
             blk[i, j] = Mt[i, j]
             blk[i, rho_u + j] = m0t[i, 0] * m0t[j, 0]
             blk[rho_u + i, rho_u + j] = -Mt[j, i]
-    if isinstance(r, tuple):
+    m0_data = None
+    if slopes is not None:
+        F, mrt, m0_data, r_ball = _segment_taylor(blk, Mt, m0t, rho_u, r, *slopes)
+    elif isinstance(r, tuple):
         F, mrt, r_ball = _window_taylor(blk, Mt, m0t, rho_u, r)
     else:
         Gt, mr_ = _gram_and_end(blk, m0t, rho_u, r)
@@ -181,7 +249,7 @@ def rigorous_window(exact, r, T, float_data=None) -> dict:
     pad = (lambda X: np.hstack([X, np.zeros((X.shape[0], n * added), dtype=object)])) \
         if added else (lambda X: X)
     out = {"r": r_ball,
-           "M0": kron_eye(arb_array(m0t), n),
+           "M0": kron_eye(arb_array(m0t) if m0_data is None else m0_data, n),
            "Mr": kron_eye(mrt, n),
            "Mhat": kron_eye(arb_array(Mt), n),
            "Fk": kron_eye(F, n),
