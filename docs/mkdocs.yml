@@ -76,6 +76,7 @@ nav:
   - python-control: python-control.md
   - "Proofs: ball arithmetic": proofs.md
   - "Several delays: a functional per segment": several-delays.md
+  - "Several delays: the shipped examples": examples/several-delays-examples.md
   - Reference:
       - System files: system-files.md
       - Command line: cli.md

@@ -60,6 +60,9 @@ SLOW = {
     "test_multi_delay_lmi.py::test_two_delay_margin_converges_to_the_true_one",
     "test_multi_delay_lmi.py::test_synthesis_tuning_improves_gamma",
     "test_cli_interrupt.py",                # Ctrl-C to chart --processes, twice (~14 s)
+    "test_several_delays_examples.py::test_the_typed_two_delay_windows_hold_to_their_printed_digits",
+    "test_several_delays_examples.py::test_the_lmis_never_certify_an_unstable_delay",
+    "test_several_delays_examples.py::test_lmi_sweeps_of_two_delays_reach_the_first_window_end",
     "test_docs_commands.py::test_every_command_a_page_shows_runs_from_a_fresh_folder",
     "test_documented_numbers.py::test_every_documented_number_is_a_fresh_runs",  # reproduce
     "test_documented_numbers.py::test_the_claims_beside_the_numbers_hold",
