@@ -50,6 +50,8 @@ _LAZY = {
     "analyze_dissipativity": ("_tasks.dissipativity", "analyze_dissipativity"),
     "analyze_robust_dissipativity": ("_tasks.dissipativity", "analyze_robust_dissipativity"),
     "synthesize": ("_tasks.synthesis", "synthesize"),
+    "analyze_h2": ("_tasks.h2", "analyze_h2"),
+    "synthesize_h2": ("_tasks.h2", "synthesize_h2"),
     "stability_intervals": ("_tasks.sweep", "stability_intervals"),
     "LMIJudge": ("_tasks.sweep", "LMIJudge"),
     "SpectralJudge": ("_tasks.sweep", "SpectralJudge"),
