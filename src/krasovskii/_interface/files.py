@@ -16,6 +16,8 @@ A system file::
     [[uncertainty]]     # optional, repeatable: on = "A1", G, H, F, Xi, Lambda, Gamma
                         #           or norm_bound = true
     [analysis]          # optional: delay = 1.0 (a default for --delay)
+    [measurement]       # optional: the measured output y of an estimator (issue 18):
+                        #           C1 C2 C3 D2, shaped as z's (see _model.measurement)
 
 Every error is a :class:`~krasovskii._errors.SystemFileError` or a validation error with
 a one-line message naming the section and field.  The documented limits of
@@ -57,7 +59,7 @@ __all__ = ["SystemFile", "read_system_file", "parse_system", "parse_system_text"
 
 _SYSTEM_KEYS = {"A1", "A2", "B1", "B2", "C1", "C2", "D1", "D2"}
 _KERNEL_KEYS = {"basis", "A3", "C3", "A3_tau", "C3_tau"}
-_TOP_KEYS = {"system", "kernel", "delay", "supply", "uncertainty", "analysis"}
+_TOP_KEYS = {"system", "kernel", "delay", "supply", "uncertainty", "analysis", "measurement"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +95,9 @@ class SystemFile:
     #: rational the decimal spells), for the proofs (:mod:`krasovskii._proofs`); None when
     #: the file was not read from text
     literals: Optional[dict] = field(default=None, repr=False)
+    #: ``[measurement]``: the measured output y of an estimator (a
+    #: :class:`~krasovskii._model.measurement.Measurement`), when the file has one
+    measurement: Any = None
 
     @property
     def problem(self):
@@ -101,7 +106,7 @@ class SystemFile:
         the record of the *file* (source, parsed document)."""
         from .._tasks.options import Problem
         return Problem(self.system, supply=self.supply, uncertainty=self.uncertainty,
-                       literals=self.literals, delay=self.delay)
+                       literals=self.literals, delay=self.delay, measurement=self.measurement)
 
 
 def example_path(name: str) -> Path:
@@ -327,8 +332,12 @@ def _parse(data: dict, source: str) -> SystemFile:
     uncertainty = None
     if "uncertainty" in data:
         uncertainty = Uncertainty.from_dicts(data["uncertainty"], system)
+    measurement = None
+    if "measurement" in data:
+        from .._model.measurement import Measurement
+        measurement = Measurement.from_dict(data["measurement"], system)
     return SystemFile(system=system, supply=supply, uncertainty=uncertainty, delay=delay,
-                      source=source, raw=data)
+                      source=source, raw=data, measurement=measurement)
 
 
 def _analysis_delay(an) -> Optional[float]:

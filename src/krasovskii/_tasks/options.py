@@ -332,6 +332,9 @@ class Problem:
         The exact model for proofs.
     delay : float, optional
         A default delay.
+    measurement : Measurement, optional
+        The measured output y of an estimator (:func:`~krasovskii._tasks.estimator.
+        design_estimator`), a system file's ``[measurement]``.
 
     Examples
     --------
@@ -345,6 +348,7 @@ class Problem:
     uncertainty: Any = None
     literals: Any = None
     delay: Optional[float] = None
+    measurement: Any = None
 
     def __post_init__(self):
         from .._model.system import DelaySystem
@@ -354,6 +358,12 @@ class Problem:
         if self.delay is not None:
             from .checks import check_delay
             object.__setattr__(self, "delay", check_delay(self.delay, "delay"))
+        if self.measurement is not None:
+            from .._model.measurement import Measurement
+            if not isinstance(self.measurement, Measurement):
+                raise ValidationError(f"measurement: expected a Measurement, got "
+                                      f"{type(self.measurement).__name__}")
+            object.__setattr__(self, "measurement", self.measurement.for_system(self.system))
 
 
 def unpack(system, r=None, *, supply=None, uncertainty=None):
