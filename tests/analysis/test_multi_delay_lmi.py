@@ -196,11 +196,11 @@ def test_dissipativity_one_segment_is_the_paper():
     assert float(sol.values["gamma"][0, 0]) == pytest.approx(ref.gamma, rel=1e-6)
 
 
-def test_proofs_refuse_several_delays():
-    # (the robust analysis of several delays: tests/analysis/test_multi_delay_robust.py)
-    system = positive_system()
-    with pytest.raises(kr.UnsupportedModelError, match="proofs"):
-        kr.analyze_dissipativity(system, 1.0, prove=True)
+def test_proofs_of_several_delays():
+    # (the robust analysis of several delays: tests/analysis/test_multi_delay_robust.py;
+    # the proofs: tests/proofs/test_multi_delay_proofs.py)
+    res = kr.analyze_dissipativity(positive_system(), 1.0, prove=True)
+    assert res.proof.proved and res.gamma >= positive_gain(1.0)
 
 
 # ------------------------------------------------------------------------ synthesis
@@ -250,8 +250,6 @@ def test_synthesis_refuses_what_it_cannot_do():
     plant = delayed_double_integrator()
     with pytest.raises(kr.ValidationError, match="eps"):
         kr.synthesize(plant, 2.0, tune=kr.TuningOptions(eps=[0.5]))
-    with pytest.raises(kr.UnsupportedModelError, match="proofs"):
-        kr.synthesize(plant, 2.0, prove=True)
 
 
 # ------------------------------------------------------------------------ segment data

@@ -329,3 +329,56 @@ def test_certify_two_segments_proves_inside_the_true_windows(capsys):
         assert w["proven_fraction"] > 0.99
         for a, b in w["proven"]:
             assert lo <= a <= b <= hi
+
+
+# ----------------------------------------------------------------------------- gains
+def _positive_kernel_system():
+    """x' = -3x + 0.5 x(t - r) + int_{-r}^{-r/2} x + int_{-r/2}^0 e^tau x + w(t - 1) + w,
+    z = x: non-negative coefficients and kernels, so the L2 gain is G(0) =
+    2 / (3 - 0.5 - r/2 - (1 - e^{-r/2})) exactly (attained at w = 0)."""
+    seg1 = kr.KernelSegment(window=("-r", "-r/2"), basis=kr.KernelBasis.from_expressions(["1"]),
+                            A3=[[1.0]])
+    seg2 = kr.KernelSegment(window=("-r/2", "0"),
+                            basis=kr.KernelBasis.from_expressions(["exp(tau)"]), A3=[[1.0]])
+    return kr.DelaySystem(A1=[[-3.0]], B2=[[1.0]], C1=[[1.0]],
+                          delays=(kr.DelayTerm(at="r", A=[[0.5]]), kr.DelayTerm(at=1, B2=[[1.0]])),
+                          segments=(seg1, seg2))
+
+
+def test_gain_bound_of_two_segments_and_a_delayed_disturbance_is_proved():
+    r = 1.0
+    true = 2.0 / (3 - 0.5 - r / 2 - (1 - math.exp(-r / 2)))
+    res = kr.analyze_dissipativity(_positive_kernel_system(), r, degree=1, prove=True,
+                                   check=False)
+    assert res.proof.proved and res.proof.certificate.min_pivot_lower_bound > 0
+    assert res.proof.gamma == res.gamma and true <= res.gamma <= 1.01 * true
+    # the shipped two_segments: the true gain 6.2200719 at r = 0.3 (krasovskii._paper)
+    sf = read_system_file(example_path("two_segments"))
+    res = kr.analyze_dissipativity(sf.problem, 0.3, degree=2, prove=True, check=False)
+    assert res.proof.proved
+    assert paper.TWO_SEGMENTS["l2_gain"] <= res.gamma <= 1.001 * paper.TWO_SEGMENTS["l2_gain"]
+
+
+def test_a_gamma_below_the_true_gain_is_never_proved():
+    sf = read_system_file(example_path("two_segments"))
+    true = paper.TWO_SEGMENTS["l2_gain"]
+    res = kr.analyze_dissipativity(sf.problem, 0.3, degree=2, supply=kr.SupplyRate.l2_gain(
+        0.99 * true), prove=True, check=False)
+    assert not res.proof.proved
+
+
+def test_synthesized_gain_with_a_delayed_input_is_proved():
+    plant = kr.DelaySystem(A1=[[0.0, 1.0], [0.0, 0.0]], B1=np.zeros((2, 1)), B2=[[0.0], [1.0]],
+                           C1=[[1.0, 0.0], [0.0, 0.0]], D1=[[0.0], [0.1]],
+                           delays=(kr.DelayTerm(at="r", B1=[[0.0], [1.0]]),))
+    r = 2.0
+    res = kr.synthesize(plant, r, degree=1, prove=True)
+    assert res.proof.proved and res.proof.gamma <= res.gamma
+    # independent: |G(i w)| of x' = A1 x + B K x(t - r) + B2 w, z = (C1 + D1 K) x on a grid
+    K = np.asarray(res.K)
+    A1, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    Cz = np.array([[1.0, 0.0], [0.0, 0.0]]) + np.array([[0.0], [0.1]]) @ K
+    w = np.linspace(0.0, 5.0, 20001)
+    peak = max(np.linalg.norm(Cz @ np.linalg.solve(1j * x * np.eye(2) - A1 - B @ K
+                                                   * np.exp(-1j * x * r), B), 2) for x in w)
+    assert peak <= res.proof.gamma

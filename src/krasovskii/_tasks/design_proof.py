@@ -70,17 +70,21 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
     r, opts = check_delay(r), SolverOptions.parse(solver)
     K = np.asarray(K, dtype=float)
     supply = supply or SupplyRate.l2_gain()
-    wd = window_data(system, r, degree=degree)
-    data = wd.as_dict()
-    lsys = augmented_system(system, degree)
-    if uncertainty is None:
-        cl = lsys.closed_loop(K)
-        factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
+    if not system.single_delay:  # several delays: (33) + (49) per segment of the history
+        data, T, factory = _several_delays(system, r, K, degree, uncertainty)
     else:
-        factory = lambda sup, b: robust_analysis_program(  # noqa: E731
-            lsys, sup, uncertainty, K, margin_bound=b, multipliers=multipliers)
-        data["unc_H"] = uncertainty_H_rows(factory(supply, None).constant_data["unc_blocks"],
-                                           wd.T, system.n, added=wd.added)
+        wd = window_data(system, r, degree=degree)
+        data, T = wd.as_dict(), wd.T
+        lsys = augmented_system(system, degree)
+        if uncertainty is None:
+            cl = lsys.closed_loop(K)
+            factory = lambda sup, b: dissipativity_program(cl, sup, margin_bound=b)  # noqa: E731
+        else:
+            factory = lambda sup, b: robust_analysis_program(  # noqa: E731
+                lsys, sup, uncertainty, K, margin_bound=b, multipliers=multipliers)
+            data["unc_H"] = uncertainty_H_rows(
+                factory(supply, None).constant_data["unc_blocks"], wd.T, system.n,
+                added=wd.added)
     what = ("robust " if uncertainty is not None else "") + "L2 gain"
     statement = (f"gamma = {gamma!r} is an upper bound on the {what}" if supply.kind == "l2"
                  else f"the closed loop is dissipative for {supply.describe()}")
@@ -103,7 +107,7 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
             continue
         if sup.minimizes_gamma and not float(sol.values["gamma"][0, 0]) <= gamma:
             continue  # its bound is above the gamma to prove
-        got = prove_dissipativity_solution(system, r, prog, sol, sup, data=data, T=wd.T,
+        got = prove_dissipativity_solution(system, r, prog, sol, sup, data=data, T=T,
                                            literals=literals, K=K, uncertainty=uncertainty)
         if got.proved:
             return GainProof(True, statement, got.certificate,
@@ -113,3 +117,22 @@ def prove_design(system: DelaySystem, r: float, K, gamma: Optional[float], *,
                              time.perf_counter() - t0, got.gamma)
         why = got.message
     return GainProof(False, statement, None, why, time.perf_counter() - t0, gamma)
+
+
+def _several_delays(system, r, K, degree, uncertainty):
+    """(data, T, program factory) of the analysis of the closed loop under K of a system
+    with several delays: its segment data (u(t - h_k) = K x(t - h_k) a state delay) and
+    (33) + (49) per segment; T the :class:`~krasovskii._proofs.segments.SegmentWindows`
+    the proof rebuilds the data from."""
+    from .._lmi.multi_delay import multi_dissipativity_program
+    from .._lmi.segments import segment_data
+    from .._proofs.segments import SegmentWindows
+    if uncertainty is not None:
+        system.require_single_delay("the proofs of robust bounds")
+    cl = system.closed_loop(K)
+    sd = segment_data(cl, r, degree=int(degree))
+    sig = sd.signature(with_w=True)
+
+    def factory(sup, bound):
+        return multi_dissipativity_program(cl, sup, sig, margin_bound=bound)
+    return sd.as_dict(), SegmentWindows(cl, sd), factory

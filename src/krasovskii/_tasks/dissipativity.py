@@ -243,11 +243,11 @@ def analyze_dissipativity(system, r: float = None, *, supply: Optional[SupplyRat
     floor = gamma_floor(system, supply)
     solved = {}  # degree -> (program, solution, data, T), for the proof
     if not system.single_delay:
-        if proof.prove:
-            system.require_single_delay("the proofs")
-        res = _run_degrees(lambda d: _multi_run_at(system, r, supply, opts, d), system,
+        res = _run_degrees(lambda d: _multi_run_at(system, r, supply, opts, d, solved), system,
                            policy, floor)
         res = replace(res, gamma_floor=floor)
+        if proof.prove:  # the certificate per segment, re-checked in balls
+            res = _proved(res, system, r, solved.get(res.degree), supply, proof.literals)
         return _with_checks(res, system, r) if check else res
 
     def run_at(d):
@@ -279,9 +279,9 @@ def analyze_dissipativity(system, r: float = None, *, supply: Optional[SupplyRat
     return _with_checks(res, system, r) if check else res
 
 
-def _multi_run_at(system, r, supply, opts, d):
+def _multi_run_at(system, r, supply, opts, d, solved=None):
     """(33) + (49) per segment at degree ``d`` for a system with several delays
-    (:mod:`krasovskii._lmi.multi_delay`)."""
+    (:mod:`krasovskii._lmi.multi_delay`); ``solved[d]`` gets what the proof needs."""
     from .._lmi.multi_delay import EQ_DISS, multi_dissipativity_program
     from .._lmi.segments import reference_signature, segment_data
     sig0 = reference_signature(system, d, with_w=True) or (1, (d + 1,), ())
@@ -302,6 +302,9 @@ def _multi_run_at(system, r, supply, opts, d):
         program, sol, _ = solve_certified(factory, supply, data, **opts.keywords)
     except SolverFailure as exc:
         return replace(_failure(program, r, supply, exc, EQ_DISS), degree=d)
+    if solved is not None:
+        from .._proofs.segments import SegmentWindows
+        solved[d] = (program, sol, data, SegmentWindows(system, sd))
     return replace(result_from_solution(sol, program, r, supply, equations=EQ_DISS),
                    degree=d, degrees_tried=(d,))
 

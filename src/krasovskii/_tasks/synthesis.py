@@ -103,8 +103,8 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
     system, r, supply, uncertainty, literals = unpack(system, r, uncertainty=uncertainty)
     opts, policy = SolverOptions.parse(solver), DegreePolicy.parse(degree)
     proof, tuning = ProofOptions.parse(prove, literals), TuningOptions.parse(tune)
-    if proof.prove:
-        system.require_single_delay("the proofs")
+    if proof.prove and uncertainty is not None:  # several delays: robust bounds not proved
+        system.require_single_delay("the proofs of robust bounds")
     rho = system.rho
     eps = np.zeros(rho) if tuning.eps is None else np.asarray(tuning.eps, float)
     if eps.shape != (rho,):
