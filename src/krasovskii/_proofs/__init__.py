@@ -14,9 +14,16 @@ The float answers stay the fast default; ``prove=True`` (``--prove``) re-checks 
   equation with a positive real part (:mod:`krasovskii._judges.spectrum.validate`);
 * otherwise **undecided**, with the reasons (:mod:`.verdict`).
 
+Several delays and kernel segments (issue 17) are proved the same way, with one block per
+segment of the history: the exact delays and window edges (affine in r), the exact cut
+points checked against the float structure, each segment's data in arb
+(:mod:`.segments`), and over intervals of delays where the history keeps its structure
+(:mod:`.segment_interval`).
+
 Modules, lowest first: ``balls`` (conversions, LDL^T, Taylor models), ``symbolic`` (exact
 basis data), ``exact`` (the exact model), ``window`` (per-delay data in arb),
-``certificate`` (the ball re-check), ``verdict``, ``interval``.
+``certificate`` (the ball re-check), ``segments`` (the data of several delays), ``verdict``,
+``segment_interval``, ``interval``.
 """
 
 from __future__ import annotations
