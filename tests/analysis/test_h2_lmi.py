@@ -138,3 +138,28 @@ def test_h2_design_refusals(plant):
         kr.synthesize_h2(f.system, 0.5)
     with pytest.raises(kr.DimensionError, match="B1"):
         kr.synthesize_h2(kr.DelaySystem(A1=[[0.0]], A2=[[-1.0]], B2=[[2.0]], C1=[[2.0]]), 0.5)
+
+
+def test_cli_synthesize_h2_save_and_judge(tmp_path, capsys):
+    import json
+
+    from krasovskii._interface.cli import main
+    path = tmp_path / "k.json"
+    code = main(["synthesize", "example_4_2_1_h2", "--h2", "--degree", "1", "--save",
+                 str(path), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["certified"] is True and d["closed_loop_h2_norm"] <= d["h2_bound"]
+    saved = json.loads(path.read_text())
+    assert saved["K"] == d["K"] and saved["gamma"] is None and saved["h2_bound"] == d["h2_bound"]
+    code = main(["h2norm", "example_4_2_1_h2", "--gain-file", str(path), "--lmi", "--degree",
+                 "1", "--json"])
+    out, err = capsys.readouterr()
+    e = json.loads(out)
+    assert code == 0 and e["h2_norm"] == pytest.approx(d["closed_loop_h2_norm"], rel=1e-9)
+    assert e["h2_norm"] <= e["h2_bound"] == pytest.approx(d["h2_bound"], rel=1e-3)
+    for bad in (["--robust"], ["--prove"]):
+        code = main(["synthesize", "example_4_2_1_h2", "--h2"] + bad)
+        out, err = capsys.readouterr()
+        assert code == 2 and f"{bad[0]}: not available with --h2" in err

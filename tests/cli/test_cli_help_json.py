@@ -29,6 +29,9 @@ RUNS = {
     ("dissipativity", "--prove"): ["dissipativity", "example_4_2_1", "--delay", "1",
                                    "--gain", "[[1.7839, -6.3792]]", "--prove"],
     ("synthesize", "--prove"): ["synthesize", "example_4_2_1", "--delay", "1", "--prove"],
+    ("h2norm", "description"): ["h2norm", "h2_scalar"],
+    ("h2norm", "--lmi"): ["h2norm", "h2_scalar", "--lmi", "--degree", "auto"],
+    ("synthesize", "--h2"): ["synthesize", "example_4_2_1_h2", "--h2", "--degree", "1"],
 }
 
 #: README: the keys its command-line section names, and a run that prints them

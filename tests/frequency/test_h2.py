@@ -154,3 +154,40 @@ def test_no_channel_is_zero_and_bad_input_is_one_line():
         kr.h2_norm(scalar(), -0.5)
     with pytest.raises(kr.KrasovskiiError, match="K"):
         kr.h2_norm(scalar(), 0.5, K=[[1.0, 2.0]])
+
+
+def _cli(capsys, *args):
+    from krasovskii._interface.cli import main
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_h2norm_json(capsys):
+    code, out, err = _cli(capsys, "h2norm", "h2_scalar", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert {"h2_norm", "h2_error_estimate", "stable"} <= set(d) and "h2_bound" not in d
+    assert abs(d["h2_norm"] - closed_form(2, 2, 0.5)) <= 1e-7 * d["h2_norm"]
+    assert d["stable"] is True and d["delay"] == 0.5 and d["status"] == "computed"
+    code, out, err = _cli(capsys, "h2norm", "h2_scalar", "--lmi", "--degree", "auto", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["certified"] is True and d["lmi_status"] == "certified"
+    assert d["h2_norm"] <= d["h2_bound"] <= 1.05 * d["h2_norm"]
+    assert d["degrees_tried"][0] == 0 and d["degree"] == d["degrees_tried"][-1]
+    code, out, err = _cli(capsys, "h2norm", "h2_scalar", "--delay", "1")
+    assert code == 0 and "H2 norm at r = 1" in out
+
+
+def test_cli_h2norm_infinite_undefined_and_refused(capsys):
+    code, out, err = _cli(capsys, "h2norm", "example_4_2_1", "--gain", json.dumps(K_PAPER),
+                          "--json")
+    d = json.loads(out)
+    assert code == 0 and d["h2_norm"] is None and d["outcome"] == "infinite"
+    assert "D2 != 0" in d["why"] and d["stable"] is True and d["K"] == K_PAPER
+    code, out, err = _cli(capsys, "h2norm", "example_4_2_1_h2", "--json")  # open loop
+    d = json.loads(out)
+    assert code == 0 and d["h2_norm"] is None and d["stable"] is False
+    assert d["status"] == "unstable" and "undefined" in d["why"]
+    code, out, err = _cli(capsys, "h2norm", "example_4_1", "--delay", "0.13")  # no w, no z
+    assert code == 2 and out == "" and err.count("\n") == 1 and "no channel w -> z" in err

@@ -85,8 +85,8 @@ class H2BoundResult(Serialised):
     spectral_abscissa : float or None
     degrees_tried : tuple of int
     degree_history : tuple of dict
-        One ``{"degree", "gamma", "certified", "decision_variables", "time_s"}`` per degree
-        of ``degree="auto"`` (``gamma`` is the bound).
+        One ``{"degree", "h2_bound", "certified", "decision_variables", "time_s"}`` per
+        degree of ``degree="auto"``.
     checks : tuple
         The float64 re-check of every block (name, equation, smallest eigenvalue).
     status : Status
@@ -149,7 +149,7 @@ class H2BoundResult(Serialised):
             if self.h2_error_estimate is not None and math.isfinite(self.h2_norm):
                 text += f" +- {self.h2_error_estimate:.2g}"
         for row in self.degree_history:
-            g = row["gamma"]
+            g = row["h2_bound"]
             text += (f"\n  degree {row['degree']}: "
                      + (f"{g:.10g}" if g is not None else "not certified")
                      + f" ({row['decision_variables']} variables, {row['time_s']:.2f} s)")
@@ -480,9 +480,15 @@ def analyze_h2(system, r: float = None, *, solver=None, degree=0, K=None,
     if not best.certified:
         msg = (f"not certified up to degree {tried[-1]} (degrees tried {tried}); the LMIs "
                f"can only prove, this is not a refutation. Last: {msg}")
-    best = replace(best, degrees_tried=tuple(tried), degree_history=tuple(history),
+    best = replace(best, degrees_tried=tuple(tried), degree_history=_bound_rows(history),
                    message=msg)
     return _judged(best, exact)
+
+
+def _bound_rows(history) -> tuple:
+    """The degree search's rows with its ``gamma`` named ``h2_bound``."""
+    return tuple({("h2_bound" if k == "gamma" else k): v for k, v in row.items()}
+                 for row in history)
 
 
 # ----------------------------------------------------------------------------- synthesis
@@ -675,7 +681,7 @@ def synthesize_h2(system, r: float = None, *, tune=False, solver=None, degree=0,
         check_program_size(h2_synthesis_program(augmented_system(system, d)), d)
     best, tried, history = auto_gamma(at, policy_degrees(policy, system),
                                       time_budget=policy.time_budget, fit=fit)
-    return replace(best, degrees_tried=tuple(tried), degree_history=tuple(history))
+    return replace(best, degrees_tried=tuple(tried), degree_history=_bound_rows(history))
 
 
 def _labelled(label, iterates):

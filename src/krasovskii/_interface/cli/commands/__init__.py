@@ -2,11 +2,12 @@
 ``(payload, text)`` — the JSON object and the readable table.  ``_common`` holds pieces of
 text shared by several commands."""
 
-from . import (certify, chart, dissipativity, examples, l2gain, montecarlo, reproduce, roots,
-               simulate, stability, sweep, synthesize)
+from . import (certify, chart, dissipativity, estimate, examples, h2norm, l2gain, montecarlo,
+               reproduce, roots, simulate, stability, sweep, synthesize)
 
 #: command name -> its module, in the order ``--help`` lists them
 COMMANDS = {"stability": stability, "roots": roots, "sweep": sweep, "certify": certify,
-            "dissipativity": dissipativity, "l2gain": l2gain, "synthesize": synthesize,
-            "simulate": simulate, "chart": chart, "montecarlo": montecarlo,
-            "reproduce": reproduce, "examples": examples}
+            "dissipativity": dissipativity, "l2gain": l2gain, "h2norm": h2norm,
+            "synthesize": synthesize, "estimate": estimate, "simulate": simulate,
+            "chart": chart, "montecarlo": montecarlo, "reproduce": reproduce,
+            "examples": examples}

@@ -1,8 +1,8 @@
 """``krasovskii synthesize``: state feedback by Theorem 1, or Theorem 2 with ``--robust``."""
 
 from ..arguments import (CLIError, add_common, add_degree, add_prove, check_outputs,
-                         degree_policy, delay, finite, floats, load, progress, solver_options,
-                         wrote)
+                         degree_policy, delay, finite, floats, load, positive, progress,
+                         solver_options, wrote)
 from ._common import gain_proof_verdict
 
 
@@ -35,15 +35,36 @@ def register(sub):
                          "single kappa (default: block)")
     add_prove(sp, "gamma an upper bound on the closed loop's L2 gain",
               keys="JSON: proved, proof, proof_verdict 'proved' or 'undecided', proof_message")
+    sp.add_argument("--output-feedback", action="store_true",
+                    help="observer-based output feedback u = K x^: K by Theorem 1, the "
+                         "estimator of the file's [measurement] ('estimate'), and the loop "
+                         "of plant and observer (2n states) judged by its roots, its true L2 "
+                         "gain and its own certificate (33)+(49); prints K, L, "
+                         "closed_loop_abscissa, l2_gain with --json (default: off)")
+    sp.add_argument("--gain-bound", type=positive, default=None, metavar="KAPPA",
+                    help="with --output-feedback: keep the estimator's ||L||_2 < KAPPA "
+                         "(default: no bound)")
+    sp.add_argument("--h2", action="store_true",
+                    help="design K minimising the certified H2 bound of w -> z instead of "
+                         "gamma (needs D2 = 0; --tune, --eta1, --eta2, --eps, --degree apply; "
+                         "JSON: K, h2_bound, h2_bound_design, closed_loop_h2_norm, "
+                         "closed_loop_abscissa, certified) (default: off, L2)")
 
 
 def run(args):
     from dataclasses import replace
 
+    if args.output_feedback:
+        return _output_feedback(args)
+    if args.gain_bound is not None:
+        raise CLIError("--gain-bound: only with --output-feedback (or 'estimate')")
+
     from ...._tasks.options import TuningOptions
     from ...._tasks.synthesis import synthesize
     check_outputs(args)
     sf = load(args)
+    if args.h2:
+        return _run_h2(args, sf)
     if args.robust and sf.uncertainty is None:
         raise CLIError("--robust: the file has no [[uncertainty]] blocks")
     # the file's problem (supply, literals); its uncertainty only with --robust
@@ -67,3 +88,54 @@ def run(args):
         wrote(args.save, "the gain")
         payload["saved"] = str(args.save)
     return payload, text
+
+
+def _run_h2(args, sf):
+    """``synthesize --h2``: :func:`~krasovskii._tasks.h2.synthesize_h2` (nominal, no proof)."""
+    from ...._tasks.h2 import synthesize_h2
+    from ...._tasks.options import TuningOptions
+    for flag, on in (("--robust", args.robust), ("--prove", args.prove)):
+        if on:
+            raise CLIError(f"{flag}: not available with --h2 (the H2 design is nominal and "
+                           "its bound is certified in float64, not proved)")
+    tuning = TuningOptions(search=bool(args.tune), eta1=args.eta1, eta2=args.eta2,
+                           eps=args.eps)
+    res = synthesize_h2(sf.problem, delay(args, sf), tune=tuning, solver=solver_options(args),
+                        degree=degree_policy(args))
+    payload, text = res.to_dict(), str(res)
+    if args.save and res.K is None:
+        import sys
+        sys.stderr.write(f"krasovskii: --save: nothing written, no gain ({res.message})\n")
+    elif args.save:
+        from ...._errors import SystemFileError
+        from ...gain_file import write_gain_file
+        try:
+            write_gain_file(args.save, res.K, delay=res.r, source=str(sf.source),
+                            h2_bound=res.h2_bound, certified=bool(res.certified),
+                            equations=res.equations)
+        except SystemFileError as exc:
+            raise CLIError(f"--save: {exc}") from None
+        wrote(args.save, "the gain")
+        payload["saved"] = str(args.save)
+    return payload, text
+
+
+def _output_feedback(args):
+    """``--output-feedback``: u = K x^ from Theorem 1 and the estimator, the 2n loop judged."""
+    from ...._tasks.options import TuningOptions
+    from ...._tasks.output_feedback import design_output_feedback
+    for flag, given in (("--robust", args.robust), ("--prove", args.prove),
+                        ("--save", args.save), ("--h2", getattr(args, "h2", False))):
+        if given:
+            raise CLIError(f"{flag}: not available with --output-feedback")
+    check_outputs(args)
+    sf = load(args)
+    if sf.measurement is None:
+        raise CLIError("--output-feedback: the file has no [measurement] table (the measured "
+                       "output y: C1, C2, C3, D2, shaped as z's); add one")
+    tuning = TuningOptions(search=bool(args.tune), eta1=args.eta1, eta2=args.eta2,
+                           eps=args.eps, multipliers=args.multipliers)
+    res = design_output_feedback(sf.problem, delay(args, sf), solver=solver_options(args),
+                                 degree=degree_policy(args), tune=tuning,
+                                 gain_bound=args.gain_bound)
+    return res.to_dict(), str(res)
