@@ -21,6 +21,8 @@ RESULTS = {
     "AnalysisResult": {kr.Status.PROVED, kr.Status.CERTIFIED},
     "DissipativityResult": {kr.Status.PROVED, kr.Status.CERTIFIED},
     "SynthesisResult": {kr.Status.PROVED, kr.Status.CERTIFIED},
+    "EstimatorResult": {kr.Status.CERTIFIED},
+    "OutputFeedbackResult": {kr.Status.CERTIFIED},
     "SweepResult": {kr.Status.PROVED, kr.Status.CERTIFIED, kr.Status.STABLE},
     "CertifyResult": {kr.Status.PROVED, kr.Status.CERTIFIED, kr.Status.STABLE},
     "HierarchyRow": {kr.Status.CERTIFIED},
