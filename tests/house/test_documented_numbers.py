@@ -30,9 +30,11 @@ ROOT = Path(__file__).resolve().parents[2]
 PAGES = ROOT / "docs" / "pages"
 README = ROOT / "README.md"
 #: the documents read here (the system-file reference and a several-delays page are kept
-#: by others and state no results)
+#: by others and state no results; the several-delays examples page checks its own typed
+#: numbers: tests/sweeps/test_several_delays_examples.py)
 DOCUMENTS = [README] + sorted(p for p in PAGES.rglob("*.md")
-                               if p.name not in ("system-files.md", "several-delays.md"))
+                               if p.name not in ("system-files.md", "several-delays.md",
+                                                 "several-delays-examples.md"))
 
 
 @dataclass(frozen=True)

@@ -478,3 +478,30 @@ def test_pietools_example_c_certified_at_2_99_and_a_positive_root_at_3_01(capsys
     assert re0 == pytest.approx(paper.PIETOOLS_C["rightmost_root"][3.01], abs=1e-12)
     never = cli(capsys, "stability", variant, "--degree", "auto")
     assert not never["certified"] and never["status"] != "certified"
+
+
+# ---------------------------------------------------------------------- the page's prose
+def _prose_numbers():
+    """Numbers with three or more decimals typed into the page (outside the blocks the
+    build runs and the system files it includes)."""
+    text = re.sub(r"^```python exec=.*?^```", "", PAGE.read_text(), flags=re.S | re.M)
+    text = re.sub(r'--8<-- "[^"]+"', "", text)
+    return set(re.findall(r"(?<![\d.])\d+\.\d{3,}(?!\d)", text))
+
+
+def test_every_number_typed_in_the_page_is_checked():
+    """Each typed number is a typed table's (recomputed above), a reference of kr.paper at
+    its printed digits, a delay the soundness test checks, or an input of the files."""
+    tables = {v for mark in ("two_delays LMI windows", "two_segments LMI windows")
+              for _, wins in typed_rows(mark).values() for w in wins for v in w}
+    refs = {f"{e:.7f}" for w in paper.TWO_DELAYS["windows"] + paper.TWO_SEGMENTS["windows"]
+            for e in w} | {f"{paper.DELAYED_INPUT['margin']:.7f}",
+                           f"{paper.TWO_SEGMENTS['complex_crossing']['w']:.7f}",
+                           repr(paper.PIETOOLS_C["rightmost_root"][3.01])[:18]}
+    points = {f"{r:g}" for r in UNSTABLE_POINTS["two_delays"]}
+    claims = {"0.643871"}  # certified at degrees 3 and 4 (the typed-windows test)
+    inputs = {"0.395"}     # A1 of two_segments
+    typed = _prose_numbers()
+    assert typed <= tables | refs | points | claims | inputs, \
+        sorted(typed - (tables | refs | points | claims | inputs))
+    assert "0.5813318" in typed and "0.0049690941414911" in typed and "3.132" in typed
