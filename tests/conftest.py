@@ -58,6 +58,7 @@ SLOW = {
     "test_soundness_solve.py::test_a_program_scaled_by_1e6_gets_the_same_verdict",
     "test_soundness_model.py::test_closed_bases_are_accepted_and_reproduce_their_functions",
     "test_multi_delay_lmi.py::test_two_delay_margin_converges_to_the_true_one",
+    "test_estimator.py::test_tuning_and_degree_can_only_lower_gamma",
     "test_multi_delay_lmi.py::test_synthesis_tuning_improves_gamma",
     "test_cli_interrupt.py",                # Ctrl-C to chart --processes, twice (~14 s)
     "test_several_delays_examples.py::test_the_typed_two_delay_windows_hold_to_their_printed_digits",
