@@ -77,6 +77,7 @@ nav:
   - "Proofs: ball arithmetic": proofs.md
   - "Several delays: a functional per segment": several-delays.md
   - "Several delays: the shipped examples": examples/several-delays-examples.md
+  - "H2 norms and H2 design": h2.md
   - Reference:
       - System files: system-files.md
       - Command line: cli.md
