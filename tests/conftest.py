@@ -67,6 +67,9 @@ SLOW = {
     "test_docs_commands.py::test_every_command_a_page_shows_runs_from_a_fresh_folder",
     "test_documented_numbers.py::test_every_documented_number_is_a_fresh_runs",  # reproduce
     "test_documented_numbers.py::test_the_claims_beside_the_numbers_hold",
+    "test_h2.py::test_distributed_kernel_against_simulated_impulse_responses",
+    "test_h2.py::test_several_delays_against_mpmath_quadrature",
+    "test_h2_lmi.py::test_h2_design_with_tuning_at_degree_0",
 }
 
 

@@ -191,3 +191,13 @@ def test_cli_h2norm_infinite_undefined_and_refused(capsys):
     assert d["status"] == "unstable" and "undefined" in d["why"]
     code, out, err = _cli(capsys, "h2norm", "example_4_1", "--delay", "0.13")  # no w, no z
     assert code == 2 and out == "" and err.count("\n") == 1 and "no channel w -> z" in err
+
+
+def test_a_short_budget_is_inaccurate_with_an_honest_estimate(plant, monkeypatch):
+    from krasovskii._judges.frequency import h2 as module
+    exact = kr.h2_norm(plant, 1.0, K=K_PAPER)
+    monkeypatch.setattr(module.limits, "value", lambda name: 3000)
+    res = kr.h2_norm(plant, 1.0, K=K_PAPER)
+    assert res.outcome == "inaccurate" and res.status == kr.Status.UNKNOWN
+    assert "frequency_points" in res.why and res.h2_error_estimate > 1e-8 * res.h2_norm
+    assert abs(res.h2_norm - exact.h2_norm) <= res.h2_error_estimate  # the estimate holds
