@@ -143,6 +143,7 @@ _LAZY = {
     "SystemFileError": ("_errors", "SystemFileError"),
     "SolverFailure": ("_errors", "SolverFailure"),
     "ResultError": ("_errors", "ResultError"),
+    "ApproximationWarning": ("_errors", "ApproximationWarning"),
     "Status": ("_status", "Status"),
     "NotProvable": ("_proofs.exact", "NotProvable"),
     "LimitError": ("_limits", "LimitError"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __all__ = [
     "KrasovskiiError",
+    "ApproximationWarning",
     "DimensionError",
     "ValidationError",
     "KernelError",
@@ -71,3 +72,9 @@ class ResultError(KrasovskiiError):
     def __init__(self, message: str, result=None):
         super().__init__(message)
         self.result = result
+
+
+class ApproximationWarning(UserWarning):
+    """A result is an approximation the user asked for by name (e.g. the delay-free part of
+    a system with delay terms: ``to_statespace(delay_free=True)``); the message says what
+    was left out."""

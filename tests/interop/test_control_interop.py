@@ -12,6 +12,9 @@ import numpy as np
 import pytest
 import scipy.integrate as si
 
+#: the tests that compare the delay-free part with the whole system ask for it by name
+pytestmark = pytest.mark.filterwarnings("ignore::krasovskii.ApproximationWarning")
+
 from krasovskii import DelaySystem, frequency_response
 from krasovskii._errors import DimensionError, ValidationError
 from krasovskii._interface.control import gain_as_statespace
@@ -42,7 +45,7 @@ def _delay_terms(system, r, s):
 
 def _independent_response(system, r, omegas):
     """H(i w) from python-control's delay-free part and the delay terms, closed by hand."""
-    ss = system.to_statespace()
+    ss = system.to_statespace(delay_free=True)
     n, nin, nout = ss.nstates, ss.ninputs, ss.noutputs
     # P: inputs [v; d], outputs [z; x], with x' = A1 x + B v + d
     aug = control.ss(ss.A, np.hstack([ss.B, np.eye(n)]), np.vstack([ss.C, np.eye(n)]),
@@ -60,7 +63,7 @@ def _independent_response(system, r, omegas):
 
 
 def test_round_trip_example_4_2_1(ex421):
-    ss = ex421.to_statespace()
+    ss = ex421.to_statespace(delay_free=True)
     assert isinstance(ss, control.StateSpace) and ss.isctime() and ss.dt == 0
     assert ss.input_labels == ["u[0]", "w[0]", "w[1]"]
     assert ss.output_labels == ["z[0]", "z[1]"]
@@ -81,7 +84,7 @@ def test_frequency_response_matches_python_control_plus_delay_terms(ex421):
     ref = _independent_response(ex421, R, OMEGAS)
     np.testing.assert_allclose(H, ref, rtol=1e-9, atol=1e-12)
     # the delay terms matter: the delay-free part alone is far off
-    free = np.stack([np.asarray(ex421.to_statespace()(1j * w)) for w in OMEGAS])
+    free = np.stack([np.asarray(ex421.to_statespace(delay_free=True)(1j * w)) for w in OMEGAS])
     assert np.max(np.abs(free - H)) > 0.1
 
 
@@ -149,3 +152,23 @@ def test_a_system_without_output_has_an_empty_response():
     assert H.shape == (2, 0, 0)
     with pytest.raises(ValidationError, match="as_control"):
         frequency_response(s, 0.13, [1.0], as_control=True)
+
+
+def test_to_statespace_refuses_delay_terms_unless_an_approximation_is_named(ex421):
+    """Issue 19: the closed loop of Example 4.2.1 has A2, A3, C2, C3; a StateSpace of it
+    without a named approximation would silently drop them."""
+    import krasovskii as kr
+    closed = ex421.closed_loop([[1.7839, -6.3792]])
+    with pytest.raises(kr.ValidationError, match=r"delay terms \(A2, A3, C2, C3\)"):
+        closed.to_statespace()
+    with pytest.warns(kr.ApproximationWarning, match="A2, A3, C2, C3"):
+        ss = closed.to_statespace(delay_free=True)
+    np.testing.assert_array_equal(ss.A, closed.A1)
+    with pytest.raises(kr.ValidationError, match="not both"):
+        closed.to_statespace(delay_free=True, pade=(1.0, 2))
+    # a delay-free system converts exactly, with no warning
+    import warnings
+    free = kr.DelaySystem(A1=[[-1.0]], B1=[[1.0]], C1=[[1.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert free.to_statespace().nstates == 1

@@ -189,5 +189,8 @@ def test_pade_refusals():
                          ("r", r"^pade: expected \(r, order\)")):
         with pytest.raises(ValidationError, match=pattern):
             plant.to_statespace(pade=bad)
-    # without pade: the delay-free part, as before
-    assert plant.to_statespace().nstates == 2
+    # without pade: refused (it has delay terms) unless the delay-free part is asked for
+    with pytest.raises(ValidationError, match=r"delay terms \(delay\[0\]\).*delay_free=True"):
+        plant.to_statespace()
+    with pytest.warns(kr.ApproximationWarning, match=r"delay\[0\]"):
+        assert plant.to_statespace(delay_free=True).nstates == 2

@@ -111,12 +111,16 @@ def _empty_as(X, shape):
     return np.zeros(shape) if X.size == 0 and 0 in shape else X
 
 
-def to_statespace(self, *, pade=None):
-    """The delay-free part of eq (1) as a ``control.StateSpace``: (A1, [B1 B2], C1, [D1 D2]),
-    or with ``pade=(r, order)`` the whole system with every discrete delay approximated.
+def to_statespace(self, *, pade=None, delay_free: bool = False):
+    """Eq (1) as a ``control.StateSpace``, only where that is the system or asked for by name:
+    with ``pade=(r, order)`` the whole system with every discrete delay approximated; with
+    ``delay_free=True`` the delay-free part (A1, [B1 B2], C1, [D1 D2]).
 
-    Without ``pade`` the delay terms (A2, A3, C2, C3, the further delays and kernel
-    segments) are left out (a state-space system cannot hold them);
+    A state-space system cannot hold the delay terms (A2, A3, C2, C3, the further delays and
+    kernel segments).  A system that has any is therefore refused unless one of the two
+    approximations is named; ``delay_free=True`` then leaves them out with a
+    :class:`~krasovskii.ApproximationWarning` saying which.  A system without delay terms
+    converts exactly, with neither.
     :func:`krasovskii._judges.frequency.frequency_response` evaluates the whole system.
     With ``pade=(r, order)`` every discrete delay h_k at the analysis delay r (the paper's
     x(t - r) and each :class:`~krasovskii.DelayTerm`) is replaced by the [order/order] Pade
@@ -124,14 +128,17 @@ def to_statespace(self, *, pade=None):
     ``control.pade(h_k, order)``) on each delayed channel (the columns of x, u, w that the
     delay's matrices use), giving a rational model of n + (channels x order) states.
     Inputs are labelled ``u[i]`` then ``w[j]``, outputs ``z[k]``, states ``x[i]``, so that
-    ``DelaySystem.from_statespace(sys.to_statespace(), inputs=sys.p, A2=sys.A2, ...)``
-    gives back the same system.
+    ``DelaySystem.from_statespace(sys.to_statespace(delay_free=True), inputs=sys.p,
+    A2=sys.A2, ...)`` gives back the same system.
 
     Parameters
     ----------
     pade : (float, int), optional
         ``(r, order)``: the analysis delay r (it fixes every delay that moves with r) and the
         order of the Pade approximation (1 to 10).
+    delay_free : bool
+        Return the delay-free part even though the system has delay terms (they are left
+        out, with an :class:`~krasovskii.ApproximationWarning`).
 
     Returns
     -------
@@ -144,8 +151,9 @@ def to_statespace(self, *, pade=None):
     KrasovskiiError
         python-control is not installed.
     ValidationError
+        The system has delay terms and neither ``pade`` nor ``delay_free`` was given;
         python-control refuses the matrices (version 0.10 cannot hold a one-state system
-        without inputs); ``pade`` is malformed, a delay is not > 0 at r, or the system has a
+        without inputs); both ``pade`` and ``delay_free`` are given; ``pade`` is malformed, a delay is not > 0 at r, or the system has a
         distributed term (a Pade approximation replaces discrete delays only).
 
     Examples
@@ -156,9 +164,23 @@ def to_statespace(self, *, pade=None):
     >>> plant.to_statespace(pade=(0.5, 3)).nstates
     4
     """
+    if pade is not None and delay_free:
+        raise ValidationError("to_statespace: give pade=(r, order) or delay_free=True, not both")
+    dropped = _delay_terms(self)
+    if dropped and pade is None and not delay_free:
+        raise ValidationError(
+            f"to_statespace: the system has delay terms ({', '.join(dropped)}) that a "
+            "state-space model cannot hold; ask for an approximation by name: "
+            "pade=(r, order) (every discrete delay by its Pade approximation) or "
+            "delay_free=True (the delay-free part, the delay terms left out)")
     control = _require_control()
     if pade is not None:
         return _pade_statespace(self, control, pade)
+    if dropped:
+        import warnings
+        from .._errors import ApproximationWarning
+        warnings.warn(f"to_statespace(delay_free=True): the delay terms {', '.join(dropped)} "
+                      "are left out of the StateSpace", ApproximationWarning, stacklevel=2)
     B = np.hstack([self.B1, self.B2])
     D = np.hstack([self.D1, self.D2])
     labels = {"inputs": [f"u[{i}]" for i in range(self.p)] + [f"w[{j}]" for j in range(self.q)],
@@ -172,6 +194,14 @@ def to_statespace(self, *, pade=None):
         raise ValidationError(f"to_statespace: python-control cannot hold this system "
                               f"(n={self.n}, {B.shape[1]} inputs, {self.m} outputs): "
                               f"{' '.join(str(exc).split())}") from None
+
+
+def _delay_terms(system) -> list:
+    """The names of the non-zero delay terms of ``system`` (empty: delay-free)."""
+    names = [k for k in ("A2", "A3", "C2", "C3") if np.any(getattr(system, k))]
+    names += [f"delay[{k}]" for k in range(len(system.delays))]
+    names += [f"kernel[{j}]" for j in range(len(system.segments))]
+    return names
 
 
 # ------------------------------------------------------------------ Pade
