@@ -65,8 +65,8 @@ def test_kernel_closed_loop_bound_and_exact(plant):
     exact = kr.h2_norm(cl, 1.0).h2_norm
     prev = math.inf
     for d in (0, 1, 2):
-        res = kr.analyze_h2(plant, 1.0, degree=d, K=K_PAPER)  # K closes the loop
-        assert res.certified and res.h2_bound >= exact and res.h2_bound <= prev * (1 + 1e-6)
+        res = kr.analyze_h2(plant, 1.0, degree=d, K=K_PAPER, check=False)  # K: the loop
+        assert res.certified and res.h2_norm is None and res.h2_bound >= exact and res.h2_bound <= prev * (1 + 1e-6)
         prev = res.h2_bound
     auto = kr.analyze_h2(cl, 1.0, degree="auto")
     assert auto.certified and exact <= auto.h2_bound <= 1.05 * exact

@@ -363,15 +363,25 @@ def _h2(system, r, rtol):
     tail = _Tail(ch)
     roots = np.asarray(sp.roots)
 
-    def f(w):
-        Gv = ch.G(1j * w)
-        return np.sum(Gv.real ** 2 + Gv.imag ** 2, axis=(1, 2))
+    chunk = max(256, (1 << 22) // max(1, system.n * system.n + system.n * system.q))
+
+    def f(w):  # ||G(i w)||_F^2, in chunks (bounded memory for large n)
+        out = np.empty(w.size)
+        for i in range(0, w.size, chunk):
+            Gv = ch.G(1j * w[i:i + chunk])
+            out[i:i + chunk] = np.sum(Gv.real ** 2 + Gv.imag ** 2, axis=(1, 2))
+        return out
 
     budget = limits.value("frequency_points") if not limits.is_lifted() else math.inf
     res_roots = roots[roots.imag > 0]
     im_max = float(np.max(res_roots.imag)) if res_roots.size else 0.0
     W_min = max(tail.min_band(), 4.0 * im_max, 4.0 * width0)
 
+    # the smallest band must fit the documented budget before anything is evaluated
+    planned = 21.0 * (math.ceil(W_min / width0) + 5 * res_roots.size)
+    limits.check("frequency_points", planned, f"H2 norm at r = {r:g}",
+                 shown=f"{planned:.3g} frequencies (up to w = {W_min:.3g}, panels of "
+                       f"{width0:.3g})")
     # a first estimate of ||G||_2^2 (pi x): a coarse pass on [0, W_min] and the tail there
     breaks = _breaks(0.0, W_min, width0, res_roots)
     q0, _ = _gk(f, breaks[:-1], breaks[1:])
