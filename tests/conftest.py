@@ -64,6 +64,7 @@ SLOW = {
     "test_several_delays_examples.py::test_the_typed_two_delay_windows_hold_to_their_printed_digits",
     "test_several_delays_examples.py::test_the_lmis_never_certify_an_unstable_delay",
     "test_several_delays_examples.py::test_lmi_sweeps_of_two_delays_reach_the_first_window_end",
+    "test_multi_delay_proofs.py::test_certify_two_segments_proves_inside_the_true_windows",
     "test_docs_commands.py::test_every_command_a_page_shows_runs_from_a_fresh_folder",
     "test_documented_numbers.py::test_every_documented_number_is_a_fresh_runs",  # reproduce
     "test_documented_numbers.py::test_the_claims_beside_the_numbers_hold",
