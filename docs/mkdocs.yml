@@ -78,6 +78,7 @@ nav:
   - "Several delays: a functional per segment": several-delays.md
   - "Several delays: the shipped examples": examples/several-delays-examples.md
   - "H2 norms and H2 design": h2.md
+  - "Estimators and output feedback": estimators.md
   - Reference:
       - System files: system-files.md
       - Command line: cli.md

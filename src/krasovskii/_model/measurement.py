@@ -29,6 +29,11 @@ MEASUREMENT_FIELDS = ("C1", "C2", "C3", "D2")
 class Measurement:
     """A measured output y = Cy1 x + Cy2 x(t-r) + int Cy3 (m (x) I) x + Dy w.
 
+    At least one field is required; ny is read off the first one given, and the others
+    must have ny rows.  The columns are checked against a system by :meth:`for_system`
+    (every task does so), which also fills the absent fields with zeros.  Errors are one
+    line naming the field (``measurement.C2: expected shape (1, 2), got (1, 3)``).
+
     Parameters
     ----------
     C1 : (ny, n) array_like, optional
@@ -39,11 +44,6 @@ class Measurement:
         The kernel coefficients in the system's basis m(tau): C~y3(tau) = C3 (m(tau) (x) I_n).
     D2 : (ny, q) array_like, optional
         On the disturbance w (measurement noise when w has components of its own).
-
-    At least one field is required; ny is read off the first one given, and the others
-    must have ny rows.  The columns are checked against a system by :meth:`for_system`
-    (every task does so), which also fills the absent fields with zeros.  Errors are one
-    line naming the field (``measurement.C2: expected shape (1, 2), got (1, 3)``).
 
     Attributes
     ----------
