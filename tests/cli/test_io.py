@@ -201,3 +201,17 @@ def test_to_json_handles_numpy_complex_and_non_finite():
 def test_to_json_rejects_unknown_objects():
     with pytest.raises(TypeError, match=r"not JSON serialisable: object"):
         to_json({"x": object()})
+
+
+def test_measurement_table_round_trip(tmp_path):
+    """[measurement] (issue 18) is written back and reads back to the same floats."""
+    import krasovskii as kr
+    f = kr.read_system_file(kr.example_path("fattouh_estimator"))
+    given = kr.Measurement(C1=[[0.0, 7.0]], C2=[[0.5, 0.0]], D2=[[0.0, 0.01]])
+    meas = given.for_system(f.system)  # C3 = 0 of the system's shape
+    path = tmp_path / "est.toml"
+    kr.write_system_file(path, f.system, measurement=given, delay=0.3)
+    back = kr.read_system_file(path)
+    for name in ("C1", "C2", "C3", "D2"):
+        np.testing.assert_array_equal(getattr(back.measurement, name), getattr(meas, name))
+    assert "[measurement]" in path.read_text() and back.delay == 0.3

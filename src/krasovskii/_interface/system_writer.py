@@ -51,7 +51,7 @@ def _basis_strings(system: DelaySystem, basis_strings=None):
 
 
 def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=None,
-                l2_supply: bool = False) -> str:
+                l2_supply: bool = False, measurement=None) -> str:
     """The TOML text of ``system``, checked to read back to the same floats.
 
     Parameters
@@ -66,6 +66,9 @@ def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=Non
         The basis as written in the original file (default: the basis' expressions).
     l2_supply : bool
         Add ``[supply] type = "l2"``.
+    measurement : Measurement, optional
+        The measured output y of an estimator, written as ``[measurement]`` (its C1, and
+        C2, C3, D2 where non-zero; C3 in the system's basis).
 
     Returns
     -------
@@ -120,12 +123,19 @@ def system_toml(system: DelaySystem, *, delay=None, header=(), basis_strings=Non
                       f"window = [{_lag(seg.window[0], True)}, {_lag(seg.window[1], True)}]"]
             lines += _kernel_lines(seg.basis, seg.A3, seg.C3, system.m,
                                    _segment_basis(seg.basis, j), zero_C3=False)
+    if measurement is not None:
+        measurement = measurement.for_system(system)  # shapes checked, zeros filled in
+        lines += ["", "[measurement]"]
+        for name in ("C1", "C2", "C3", "D2"):
+            M = getattr(measurement, name)
+            if M.size and (name == "C1" or np.any(M)):
+                lines.append(f"{name} = {_matrix(M)}")
     if l2_supply:
         lines += ["", "[supply]", 'type = "l2"']
     if delay is not None:
         lines += ["", "[analysis]", f"delay = {_num(delay)}"]
     text = "\n".join(lines) + "\n"
-    _check_round_trip(text, system)
+    _check_round_trip(text, system, measurement)
     return text
 
 
@@ -162,9 +172,18 @@ def _same_basis(a, b) -> bool:
             and np.allclose(a.m0, b.m0, rtol=1e-13, atol=1e-13))
 
 
-def _check_round_trip(text, system):
+def _check_round_trip(text, system, measurement=None):
     from .files import parse_system
-    back = parse_system(tomllib.loads(text)).system
+    parsed = parse_system(tomllib.loads(text))
+    back = parsed.system
+    if measurement is not None:
+        got = parsed.measurement
+        for name in ("C1", "C2", "C3", "D2"):
+            a = getattr(measurement, name)
+            b = None if got is None else getattr(got, name)
+            if b is None or a.shape != b.shape or not np.array_equal(a, b):
+                raise SystemFileError(f"the written system file would not reproduce "
+                                      f"measurement.{name}")
     segments = list(system.segments)
     paper = (system.A3, system.C3, system.basis)
     if segments and (np.any(system.A3) or (system.m and np.any(system.C3))):
@@ -217,7 +236,8 @@ def write_system_file(path, system: DelaySystem, **kwargs) -> str:
     path : str or path-like
     system : DelaySystem
     **kwargs
-        ``delay``, ``header``, ``basis_strings``, ``l2_supply`` of :func:`system_toml`.
+        ``delay``, ``header``, ``basis_strings``, ``l2_supply``, ``measurement`` of
+        :func:`system_toml`.
 
     Returns
     -------
