@@ -193,18 +193,22 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None, fit=None):
     (best, tried, history)
         The best certified result (the last one when none is certified) with its
         ``wall_time_s`` the time of the whole search, the degrees tried, and one
-        ``{"degree", "gamma", "certified", "decision_variables", "time_s"}`` per degree.
+        ``{"degree", "gamma", "certified", "decision_variables", "time_s",
+        "solver_calls"}`` per degree (``solver_calls``: the SDP solves of that degree).
     """
+    from .._lmi.solve import count_solves
     history = []
     state = {"prev": None}
 
     def run(d):
         t1 = time.perf_counter()
-        res = run_at(d)
+        with count_solves() as counter:
+            res = run_at(d)
         history.append({"degree": d, "gamma": res.gamma if res.certified else None,
                         "certified": bool(res.certified),
                         "decision_variables": int(res.decision_variables),
-                        "time_s": time.perf_counter() - t1})
+                        "time_s": time.perf_counter() - t1,
+                        "solver_calls": int(counter.calls)})
         return res
 
     def improved(res, best):
@@ -235,10 +239,12 @@ def auto_gamma(run_at, degrees, *, floor=None, time_budget=None, fit=None):
 
 
 def synthesize_auto(design_at, designer_at, system, supply, uncertainty, policy):
-    """``synthesize(..., degree="auto")``: the whole design (tuning and alternation
-    included) at 0, 1, ... through :func:`auto_gamma`, with the design's floor.
+    """``synthesize(..., degree="auto")``: the design at 0, 1, ... through
+    :func:`auto_gamma`, with the design's floor.
 
-    ``design_at(d)`` is the design at degree d, ``designer_at(d)`` builds its programs
+    ``design_at(d)`` is the design at degree d (with ``tune``, the synthesis warm-starts
+    each degree from the best gain of the degrees before, see
+    :func:`~krasovskii._tasks.synthesis.synthesize`), ``designer_at(d)`` builds its programs
     (passed in: this module sits below the synthesis); ``policy`` the
     :class:`~krasovskii._tasks.options.DegreePolicy` (its cap and time budget)."""
     from dataclasses import replace

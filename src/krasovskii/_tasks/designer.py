@@ -88,8 +88,9 @@ class Designer:
     def eps_user(self, eps_internal):
         return self.wd.T.T @ np.asarray(eps_internal, float)[:self.system.rho]
 
-    def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None):
-        """Solve the design LMIs; ``eps`` in the orthonormal basis, or matrices ``N``."""
+    def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None, certify=True):
+        """Solve the design LMIs; ``eps`` in the orthonormal basis, or matrices ``N``;
+        ``certify=False`` skips the back-off solves of an uncertified answer."""
         data = dict(self.base)
         if N is not None:
             data.update(N)
@@ -103,7 +104,9 @@ class Designer:
             return None
         self.solves += 1
         self.solve_time += sol.solve_time_s
-        if not sol.certified:  # back off gamma and certify with a margin (see solve_certified)
+        # back off gamma and certify with a margin (see solve_certified); certify=False:
+        # the answer as it is (a redesign whose gain is certified by its re-analysis)
+        if certify and not sol.certified:
             _, sol, _ = solve_certified(self._design_factory, self.supply, data,
                                         first=(self.design_program, sol), **self._kw)
             self.solves += 1

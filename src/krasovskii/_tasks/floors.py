@@ -22,19 +22,52 @@ the largest value over sampled boundary Deltas (again attained, so valid).
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
+
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["feedthrough_floor", "robust_feedthrough_floor", "gamma_floor"]
+__all__ = ["feedthrough_floor", "robust_feedthrough_floor", "gamma_floor",
+           "rank_one_objective", "clear_floor_cache"]
+
+#: floors kept per process (least recently used dropped first)
+_CACHE_SIZE = 64
+_cache: "OrderedDict[tuple, float]" = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+def _array_key(a) -> tuple:
+    a = np.ascontiguousarray(np.asarray(a, float))
+    return (a.shape, a.tobytes())
+
+
+def _floor_key(system, uncertainty, seed) -> tuple:
+    """The floor depends on D2 and the blocks on D2 only: key on their numbers (so a
+    system rebuilt from the same data shares the entry, and an array changed in place
+    does not reuse a stale one)."""
+    blocks = () if uncertainty is None else tuple(
+        tuple(_array_key(getattr(b, f)) for f in ("G", "H", "F", "Xi", "Lambda", "Gamma"))
+        for b in uncertainty.blocks if b.on == "D2")
+    return (_array_key(system.D2), blocks, int(seed))
+
+
+def clear_floor_cache() -> None:
+    """Forget the memoised floors (tests, benchmarks)."""
+    with _cache_lock:
+        _cache.clear()
 
 
 def gamma_floor(system, supply, uncertainty=None):
     """The floor of a certified gamma for ``supply`` (None unless an L2 gain with an
-    output and a disturbance): nominal, or robust under ``uncertainty``."""
+    output and a disturbance): nominal, or robust under ``uncertainty``.  A pure function
+    of the data, memoised (thread-safe) on D2 and the uncertainty's blocks on D2."""
     if supply is None or supply.kind != "l2" or not (system.m and system.q):
         return None
-    return (feedthrough_floor(system) if uncertainty is None
-            else robust_feedthrough_floor(system, uncertainty))
+    from .meter import phase
+    with phase("floors"):
+        return (feedthrough_floor(system) if uncertainty is None
+                else robust_feedthrough_floor(system, uncertainty))
 
 
 def feedthrough_floor(system) -> float:
@@ -43,8 +76,41 @@ def feedthrough_floor(system) -> float:
     return float(np.linalg.norm(D2, 2)) if D2.size else 0.0
 
 
-def robust_feedthrough_floor(system, uncertainty, *, seed: int = 0) -> float:
-    """The worst admissible feedthrough sigma_max(D2(Delta)) as omega -> infinity."""
+def robust_feedthrough_floor(system, uncertainty, *, seed: int = 0,
+                             memo: bool = True) -> float:
+    """The worst admissible feedthrough sigma_max(D2(Delta)) as omega -> infinity.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    uncertainty : Uncertainty
+    seed : int
+        Of the random starts of the local search (and of the samples when F != 0).
+    memo : bool
+        Reuse the value computed for the same D2 and blocks on D2 (default); False
+        computes it afresh (and stores nothing).
+
+    Returns
+    -------
+    float
+        Attained by an admissible Delta, hence a valid floor of every robust gamma.
+    """
+    if not memo:
+        return _robust_floor(system, uncertainty, seed)
+    key = _floor_key(system, uncertainty, seed)
+    with _cache_lock:
+        if key in _cache:
+            _cache.move_to_end(key)
+            return _cache[key]
+    value = _robust_floor(system, uncertainty, seed)  # outside the lock: pure, idempotent
+    with _cache_lock:
+        _cache[key] = value
+        while len(_cache) > _CACHE_SIZE:
+            _cache.popitem(last=False)
+    return value
+
+
+def _robust_floor(system, uncertainty, seed) -> float:
     D2 = np.asarray(system.D2, float)
     if not D2.size:
         return 0.0
@@ -53,6 +119,12 @@ def robust_feedthrough_floor(system, uncertainty, *, seed: int = 0) -> float:
         return feedthrough_floor(system)
     if any(np.any(b.F) for b in blocks):
         return _sampled(system, blocks, seed)
+    D, As, Bs = _rank_one_data(D2, blocks)
+    return max(_worst_rank_one(D, As, Bs, seed), feedthrough_floor(system))
+
+
+def _rank_one_data(D2, blocks):
+    """(D2', [A_i], [B_i]) of the module docstring (F = 0)."""
     D, As, Bs = D2.copy(), [], []
     for b in blocks:
         Gi = np.linalg.inv(b.Gamma)
@@ -61,21 +133,59 @@ def robust_feedthrough_floor(system, uncertainty, *, seed: int = 0) -> float:
         D = D + b.G @ center @ b.H
         As.append(b.G @ np.real(sla.sqrtm(np.linalg.inv(-b.Gamma))))
         Bs.append(np.real(sla.sqrtm(0.5 * (W + W.T))) @ b.H)
-    return max(_worst_rank_one(D, As, Bs, seed), feedthrough_floor(system))
+    return D, As, Bs
+
+
+def rank_one_objective(z, D, As, Bs):
+    """The worst feedthrough over rank-one Q_i at the directions of ``z`` and its gradient.
+
+    With z = (a, b), u = a / |a|, v = b / |b| (unit vectors) and the rank-one
+    Q_i = (A_i^T u)(B_i v)^T / (|A_i^T u| |B_i v|) (||Q_i|| = 1, admissible),
+
+        f(z) = u^T D v + sum_i |A_i^T u| |B_i v| = u^T D2(Delta(z)) v <= sigma_max(D2(Delta(z))).
+
+    Its gradient: with g_u = D v + sum_i |B_i v| A_i A_i^T u / |A_i^T u| and
+    g_v = D^T u + sum_i |A_i^T u| B_i^T B_i v / |B_i v| (the gradient in the unit vectors;
+    a term with A_i^T u = 0 or B_i v = 0 contributes its subgradient 0), the projection
+    of the normalisation gives df/da = (I - u u^T) g_u / |a| and
+    df/db = (I - v v^T) g_v / |b|.
+
+    Returns
+    -------
+    (float, ndarray)
+        f(z) and df/dz (zeros where |a| = 0 or |b| = 0, where f is set to 0).
+    """
+    z = np.asarray(z, float)
+    m = D.shape[0]
+    a, b = z[:m], z[m:]
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na == 0 or nb == 0:
+        return 0.0, np.zeros_like(z)
+    u, v = a / na, b / nb
+    f = float(u @ D @ v)
+    gu, gv = D @ v, D.T @ u
+    for A, B in zip(As, Bs):
+        Au, Bv = A.T @ u, B @ v
+        nau, nbv = np.linalg.norm(Au), np.linalg.norm(Bv)
+        f += nau * nbv
+        if nau > 0:
+            gu = gu + (nbv / nau) * (A @ Au)
+        if nbv > 0:
+            gv = gv + (nau / nbv) * (B.T @ Bv)
+    da = (gu - u * (u @ gu)) / na
+    db = (gv - v * (v @ gv)) / nb
+    return f, np.concatenate([da, db])
 
 
 def _worst_rank_one(D, As, Bs, seed):
+    """max f over the two unit spheres (:func:`rank_one_objective`): BFGS with the
+    analytic gradient from the top singular pair of D and 40 random starts."""
     from scipy.optimize import minimize
     m, q = D.shape
 
-    def value(z):
-        u, v = z[:m], z[m:]
-        nu, nv = np.linalg.norm(u), np.linalg.norm(v)
-        if nu == 0 or nv == 0:
-            return 0.0
-        u, v = u / nu, v / nv
-        return float(u @ D @ v + sum(np.linalg.norm(A.T @ u) * np.linalg.norm(B @ v)
-                                     for A, B in zip(As, Bs)))
+    def neg(z):
+        f, g = rank_one_objective(z, D, As, Bs)
+        return -f, -g
 
     rng = np.random.default_rng(seed)
     U, s, Vt = np.linalg.svd(D)
@@ -83,8 +193,9 @@ def _worst_rank_one(D, As, Bs, seed):
     starts += [rng.standard_normal(m + q) for _ in range(40)]
     best = 0.0
     for z0 in starts:
-        res = minimize(lambda z: -value(z), z0, method="BFGS", options={"gtol": 1e-12})
-        best = max(best, value(res.x), value(z0))
+        res = minimize(neg, z0, jac=True, method="BFGS", options={"gtol": 1e-12})
+        best = max(best, rank_one_objective(res.x, D, As, Bs)[0],
+                   rank_one_objective(z0, D, As, Bs)[0])
     return best
 
 

@@ -120,7 +120,7 @@ class MultiDesigner:
                                   f"r = {self.r:g} (no delay or window edge at -r); leave it 0")
         return multi_paper_itil(self.system.n, self.sig, float(eta1), float(eta2), self.r_cut)
 
-    def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None):
+    def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None, certify=True):
         """Solve the design LMIs with the scalar factors, or the matrices ``N`` (a dict
         ``{"Itil": ...}`` from :meth:`slack_tuning`)."""
         data = dict(self.base)
@@ -136,7 +136,8 @@ class MultiDesigner:
             return None
         self.solves += 1
         self.solve_time += sol.solve_time_s
-        if not sol.certified:  # back off gamma and certify with a margin
+        # back off gamma and certify with a margin; certify=False: the answer as it is
+        if certify and not sol.certified:
             _, sol, _ = solve_certified(self._design_factory, self.supply, data,
                                         first=(self.design_program, sol), **self._kw)
             self.solves += 1

@@ -34,6 +34,8 @@ from .attempts import first_design, second_solver_options
 from .designer import Designer, certified_gamma
 from .multi_designer import MultiDesigner
 from .floors import gamma_floor
+from .meter import phase, span
+from .._lmi.solve import count_solves
 from .options import DegreePolicy, ProofOptions, SolverOptions, TuningOptions, unpack
 from .results import SynthesisResult, Verdict
 from .tuning import kernel_integrals, check_tuning_factors
@@ -78,7 +80,14 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
         (:mod:`krasovskii._lmi.augmented`; 0 is the paper's); ``"auto"`` keeps the best
         certified gamma of degrees 0, 1, ... (:func:`.degree.auto_gamma`: until the floor
         of :mod:`.floors` within 0.1 %, no improvement, the policy's ``max_degree`` or
-        ``time_budget`` s).
+        ``time_budget`` s).  With ``tune`` the search warm-starts: the first degree is
+        designed from the caller's factors with a scalar search of at most
+        :data:`AUTO_SCALAR_BUDGET` solves and alternation rounds while each lowers gamma
+        by :data:`PAY_REL`; every later degree re-analyses the best certified gain so far
+        (the feasible sets are nested, so its bound can only improve) and alternates from
+        it while that pays (at most :data:`AUTO_ROUNDS` rounds, or ``tune.rounds``).  On
+        Examples 4.2.1 and 4.2.2 (robust) this takes 32 and 49 SDP solves instead of
+        195 and ~340, for a gamma no worse (``benchmarks/synthesis_search.py``).
     prove : bool or ProofOptions
         Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
         the returned K, at the degree used (``result.proof``, a
@@ -110,88 +119,199 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
     if eps.shape != (rho,):
         raise ValidationError(f"eps: expected {rho} values (one per basis function), got {eps.size}")
     check_tuning_factors(system, r, tuning.eta1, tuning.eta2, eps)
-    job = _Job(system, r, supply, uncertainty, tuning, eps, opts, check, progress, fallback)
+    job = _Job(system, r, supply, uncertainty, tuning, eps, opts, check, progress, fallback,
+               auto=policy.auto and tuning.search)
     if policy.auto:
         from .degree import synthesize_auto
-        res = synthesize_auto(job.design, lambda d: job.designer(system, opts, d),
-                              system, supply, uncertainty, policy)
+        with span("degree_search"):
+            res = synthesize_auto(job.design, job.designer_at, system, supply, uncertainty,
+                                  policy)
     else:
         res = job.design(policy.degree)
-    return _with_proof(res, job, proof) if proof.prove else res
+    if not proof.prove:
+        return res
+    with phase("proof"):
+        return _with_proof(res, job, proof)
+
+
+#: the scalar search's budget (SDP solves) at the first degree of ``degree="auto"``; the
+#: later degrees start from the best gain found so far instead of searching again
+AUTO_SCALAR_BUDGET = 12
+#: in the ``degree="auto"`` search an alternation round earns the next one only when it
+#: lowered the best certified gamma by at least this (relative)
+PAY_REL = 1e-4
+#: alternation rounds at most, at each later degree of the ``degree="auto"`` search
+#: (unless the caller's ``TuningOptions.rounds`` says otherwise)
+AUTO_ROUNDS = 2
+
+
+class _Warm:
+    """What a degree of the ``"auto"`` search hands to the next: the best certified gains
+    so far (the best one, and the best re-analysed one when that is another), the best
+    gamma and its degree, and the scalar factors of the search."""
+
+    def __init__(self, gains, gamma, degree, factors):
+        self.gains, self.gamma, self.degree, self.factors = gains, gamma, degree, factors
 
 
 class _Job:
     """One :func:`synthesize` call on validated arguments and option objects: the design
-    at a degree (:meth:`design`), and its Designers (:meth:`designer`)."""
+    at a degree (:meth:`design`), and its Designers (:meth:`designer`).
+
+    In the ``degree="auto"`` search (``auto=True``) the first degree is designed from the
+    caller's factors with a small scalar search (:data:`AUTO_SCALAR_BUDGET`) and rounds of
+    alternation while they pay (:data:`PAY_REL`); every later degree starts from the best
+    certified gain so far (:class:`_Warm`): its re-analysis at the new degree (the feasible
+    sets are nested, so it can only improve), then alternation rounds from it while they
+    pay.  The Designers of the job's own system are built once per degree, the judges run
+    once per distinct gain."""
 
     def __init__(self, system, r, supply, uncertainty, tuning, eps, opts, check, progress,
-                 fallback):
+                 fallback, auto=False):
         self.system, self.r, self.supply, self.uncertainty = system, r, supply, uncertainty
         self.tuning, self.eps, self.opts = tuning, eps, opts
         self.check, self.progress, self.fallback = check, progress, fallback
+        self.auto = bool(auto)
+        self.warm = None  # _Warm of the best certified degree so far (auto only)
+        self.last_candidates = None  # the _Candidates of the last design
+        self._designers = {}  # degree -> Designer of (system, opts)
+        self._judged = {}  # K bytes -> (SpectralCheck, GainCheck or None)
 
     def designer(self, system, opts: SolverOptions, degree: int) -> Designer:
+        own = system is self.system and opts is self.opts
+        if own and degree in self._designers:
+            return self._designers[degree]
         cls = Designer if system.single_delay else MultiDesigner
-        return cls(system, self.r, supply=self.supply, uncertainty=self.uncertainty,
-                   solver=opts, degree=degree, multipliers=self.tuning.multipliers)
+        with phase("setup"):
+            des = cls(system, self.r, supply=self.supply, uncertainty=self.uncertainty,
+                      solver=opts, degree=degree, multipliers=self.tuning.multipliers)
+        if own:
+            self._designers[degree] = des
+        return des
+
+    def designer_at(self, degree: int) -> Designer:
+        return self.designer(self.system, self.opts, degree)
 
     def design(self, degree: int) -> SynthesisResult:
-        return _design(self, degree)
+        self.last_candidates = None
+        with count_solves() as counter:
+            res = _design(self, degree, counter)
+        if self.auto and res.K is not None and res.certified and res.gamma is not None and (
+                self.warm is None or res.gamma < self.warm.gamma):
+            t = res.tuning or {}
+            gains = [np.asarray(res.K)]
+            other = (self.last_candidates.best_of("analysis")
+                     if self.last_candidates is not None else None)
+            if other is not None and not np.array_equal(other[1], res.K):
+                gains.append(np.asarray(other[1]))
+            self.warm = _Warm(gains, res.gamma, degree,
+                              {k: t[k] for k in ("eta1", "eta2", "eps") if k in t})
+        return res
+
+    def judges(self, K):
+        """The spectral check and (L2, with an output and a disturbance, stable) the true
+        gain of the closed loop under K, computed once per gain."""
+        key = (np.asarray(K, float).shape, np.asarray(K, float).tobytes())
+        if key not in self._judged:
+            with phase("judges"):
+                cl = self.system.closed_loop(K)
+                spec = spectral_check(cl, self.r)
+                g = gain_check(cl, self.r, spec) if (spec.known and cl.m and cl.q
+                                                     and spec.stable) else None
+            self._judged[key] = (spec, g)
+        return self._judged[key]
 
 
-def _design(job: _Job, degree: int) -> SynthesisResult:
-    """The design at one degree (the body of :func:`synthesize`)."""
-    system, r, supply, uncertainty = job.system, job.r, job.supply, job.uncertainty
-    tuning, opts, check, progress = job.tuning, job.opts, job.check, job.progress
-    multipliers, tune, tune_budget = tuning.multipliers, tuning.search, tuning.budget
-    eta1, eta2, eps = tuning.eta1, tuning.eta2, job.eps
-    solver = opts.name
-    t0 = time.perf_counter()
-    rho = system.rho
-    rounds = (3 if degree == 0 else 6) if tuning.rounds is None else tuning.rounds
+class _Candidates:
+    """The certified bounds found for the gains of one design: the history, the best
+    (gamma, K, source) and the design and re-analysis bounds of each gain."""
+
+    def __init__(self):
+        self.history = []
+        self.best = None  # (gamma, K, source)
+        self.bounds = {}  # id(K) -> {"K": K, "design": gamma, "analysis": gamma}
+
+    def consider(self, gamma, K, source, kind):
+        if gamma is None or K is None:
+            return
+        self.history.append({"source": source, "gamma": gamma})
+        rec = self.bounds.setdefault(id(K), {"K": K})
+        rec[kind] = min(gamma, rec.get(kind, np.inf))
+        if self.best is None or gamma < self.best[0] - 1e-12:
+            self.best = (gamma, K, source)
+
+    def best_of(self, kind):
+        """(gamma, K) of the gain with the smallest bound of that kind, or None."""
+        recs = [(rec[kind], rec["K"]) for rec in self.bounds.values() if kind in rec]
+        return min(recs, key=lambda t: t[0]) if recs else None
+
+
+def _failed_data(job, degree, exc, t0) -> SynthesisResult:
+    """The LMI data cannot be computed (ill-scaled): a status."""
+    system, supply, uncertainty = job.system, job.supply, job.uncertainty
+    multipliers = job.tuning.multipliers
     eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
+    sup = supply or SupplyRate.l2_gain()
+    if not system.single_delay:
+        from .._lmi.multi_delay import multi_synthesis_program
+        from .._lmi.multi_delay_robust import multi_theorem2_program
+        from .._lmi.segments import reference_signature
+        sig = reference_signature(system, degree, with_w=True) or (1, (degree + 1,), ())
+        prog = (multi_synthesis_program(system, sup, sig) if uncertainty is None else
+                multi_theorem2_program(system, sup, uncertainty, sig,
+                                       multipliers=multipliers))
+    else:
+        lsys = augmented_system(system, degree)
+        prog = (theorem1_program(lsys, sup) if uncertainty is None
+                else theorem2_program(lsys, sup, uncertainty, multipliers=multipliers))
+    return SynthesisResult(verdict=Verdict.INCONCLUSIVE, K=None, gamma=None,
+                           gamma_design=None, gamma_analysis=None, certified=False,
+                           closed_loop_abscissa=None, closed_loop_l2_gain=None,
+                           decision_variables=prog.decision_variables, solve_time_s=0.0,
+                           wall_time_s=time.perf_counter() - t0, r=job.r,
+                           supply=sup.describe(), robust=uncertainty is not None,
+                           solver=job.opts.name, message=f"the LMI data at r = {job.r:g} "
+                           f"could not be computed ({type(exc).__name__}: {exc})",
+                           equations=eq, degree=degree, degrees_tried=(degree,))
+
+
+def _design(job: _Job, degree: int, counter=None) -> SynthesisResult:
+    """The design at one degree (the body of :func:`synthesize`); ``counter`` counts its
+    solves (``tuning["solves"]``)."""
+    t0 = time.perf_counter()
     try:
-        des = job.designer(system, opts, degree)
+        des = job.designer_at(degree)
     except (KrasovskiiError, KeyboardInterrupt, SystemExit):
         raise
     except Exception as exc:  # the LMI data cannot be computed (ill-scaled): a status
-        sup = supply or SupplyRate.l2_gain()
-        if not system.single_delay:
-            from .._lmi.multi_delay import multi_synthesis_program
-            from .._lmi.multi_delay_robust import multi_theorem2_program
-            from .._lmi.segments import reference_signature
-            sig = reference_signature(system, degree, with_w=True) or (1, (degree + 1,), ())
-            prog = (multi_synthesis_program(system, sup, sig) if uncertainty is None else
-                    multi_theorem2_program(system, sup, uncertainty, sig,
-                                           multipliers=multipliers))
-        else:
-            lsys = augmented_system(system, degree)
-            prog = (theorem1_program(lsys, sup) if uncertainty is None
-                    else theorem2_program(lsys, sup, uncertainty, multipliers=multipliers))
-        return SynthesisResult(verdict=Verdict.INCONCLUSIVE, K=None, gamma=None,
-                               gamma_design=None, gamma_analysis=None, certified=False,
-                               closed_loop_abscissa=None, closed_loop_l2_gain=None,
-                               decision_variables=prog.decision_variables, solve_time_s=0.0,
-                               wall_time_s=time.perf_counter() - t0, r=r,
-                               supply=sup.describe(), robust=uncertainty is not None,
-                               solver=solver, message=f"the LMI data at r = {r:g} could not "
-                               f"be computed ({type(exc).__name__}: {exc})", equations=eq,
-                               degree=degree, degrees_tried=(degree,))
+        return _failed_data(job, degree, exc, t0)
+    if job.auto and job.warm is not None:
+        return _design_warm(job, des, degree, counter, t0)
+    return _design_cold(job, des, degree, counter, t0)
+
+
+def _design_cold(job: _Job, des, degree: int, counter, t0, factors=None) -> SynthesisResult:
+    """The design from the caller's factors: the first design (with its fallbacks), the
+    scalar search, the re-analyses and the alternation.  ``factors`` (a later degree of
+    the auto search whose handed-on gains failed): start from those, without a search."""
+    system, uncertainty = job.system, job.uncertainty
+    tuning, opts, progress = job.tuning, job.opts, job.progress
+    tune, tune_budget = tuning.search, tuning.budget
+    eta1, eta2, eps = tuning.eta1, tuning.eta2, job.eps
+    solver = opts.name
+    rho = system.rho
+    rounds = (3 if degree == 0 else 6) if tuning.rounds is None else tuning.rounds
+    pay = None  # a fixed degree: every round, as long as its gain is certified
+    if job.auto:  # the first degree of the auto search: a small search, rounds that pay
+        tune_budget, pay = min(int(tune_budget), AUTO_SCALAR_BUDGET), PAY_REL
+    if factors:  # a later degree: the search's factors, rounds that pay, no new search
+        eta1, eta2 = factors.get("eta1", eta1), factors.get("eta2", eta2)
+        eps = np.asarray(factors.get("eps", eps), float)
+        tune_budget = 0
+        rounds = AUTO_ROUNDS if tuning.rounds is None else tuning.rounds
     supply = des.supply
-    history = []
-    best = None  # (gamma, K, source)
-
-    bounds = {}  # id(K) -> {"design": gamma, "analysis": gamma} of that very gain
-
-    def consider(gamma, K, source, kind):
-        nonlocal best
-        if gamma is None or K is None:
-            return
-        history.append({"source": source, "gamma": gamma})
-        rec = bounds.setdefault(id(K), {"K": K})
-        rec[kind] = min(gamma, rec.get(kind, np.inf))
-        if best is None or gamma < best[0] - 1e-12:
-            best = (gamma, K, source)
+    cands = _Candidates()
+    consider = cands.consider
 
     eps_int = des.eps_internal(eps)
 
@@ -200,35 +320,20 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
             solver_, second_solver_options(solver_))
         return job.designer(sys_, other, degree)
 
-    first = first_design(des, eta1=eta1, eta2=eta2, eps_int=eps_int,
-                         make_designer=make_designer, gamma_of=certified_gamma,
-                         fallback=job.fallback)
+    with phase("design"):
+        first = first_design(des, eta1=eta1, eta2=eta2, eps_int=eps_int,
+                             make_designer=make_designer, gamma_of=certified_gamma,
+                             fallback=job.fallback)
     attempts = tuple(first.attempts)
     sol = first.solution
     design_checks = sol.checks if sol is not None else ()
     if first.analysis is not None:  # K certified by its re-analysis, not by the design
         design_checks = first.analysis.checks
     if first.K is None:
-        msg = attempts[0]["outcome"] if attempts else "no design"
-        if len(attempts) > 1:
-            msg += (f"; {len(attempts) - 1} fallback attempt(s) (re-analysis of the gain, "
-                    "rescaled data, other starts, a second solver) gave no certified K "
-                    "either (see attempts)")
-        return SynthesisResult(verdict=Verdict.INFEASIBLE if sol is not None and
-                               sol.status == SolverStatus.INFEASIBLE else Verdict.INCONCLUSIVE,
-                               K=None, gamma=None, gamma_design=None, gamma_analysis=None,
-                               certified=False, closed_loop_abscissa=None,
-                               closed_loop_l2_gain=None,
-                               decision_variables=des.design_program.decision_variables,
-                               solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
-                               r=des.r, supply=supply.describe(), robust=uncertainty is not None,
-                               solver=des.solver_name, checks=design_checks, message=msg,
-                               equations=eq, degree=des.degree, degrees_tried=(des.degree,),
-                               gamma_floor=gamma_floor(system, supply, uncertainty),
-                               attempts=attempts, **_first_solve(sol))
+        return _no_design(job, des, sol, attempts, design_checks, t0)
     K0 = first.K
     g0 = gamma_design = first.gamma_design
-    tuning = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
+    tuned = {"eta1": eta1, "eta2": eta2, "eps": eps.tolist()}
     first_label = ("design (paper's factors)" if not tune else "design (initial factors)") \
         if first.analysis is None else first.label
     consider(g0, K0, first_label, "design")
@@ -237,7 +342,7 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
     bar = progress_bar(int(tune_budget) + 2 + 2 * int(rounds),
                        "robust tuning" if uncertainty is not None else "tuning",
                        enabled=progress and tune and has_gamma, unit="solve")
-    if tune and has_gamma:
+    if tune and has_gamma and tune_budget > 0:
         from scipy.optimize import minimize
         if getattr(des, "multi", False):  # several delays: eta1 (and eta2 on x(t - r))
             x0 = np.array([eta1, eta2][:des.search_dims], dtype=float)
@@ -261,26 +366,32 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
 
         step = np.full(x0.size, 0.25)
         simplex = np.vstack([x0] + [x0 + np.diag(step)[i] for i in range(x0.size)])
-        minimize(f, x0, method="Nelder-Mead",
-                 options={"maxfev": int(tune_budget), "initial_simplex": simplex,
-                          "xatol": 1e-4, "fatol": 1e-6})
+        with phase("tuning"):
+            minimize(f, x0, method="Nelder-Mead",
+                     options={"maxfev": int(tune_budget), "initial_simplex": simplex,
+                              "xatol": 1e-4, "fatol": 1e-6})
         xb = min(cache, key=lambda k: cache[k][0])
         gb, sb = cache[xb]
         if np.isfinite(gb) and (gamma_design is None or gb < gamma_design):
             gamma_design = gb
             xb = np.asarray(xb)
-            tuning.update(eta1=float(xb[0]), eta2=float(xb[1]) if xb.size > 1 else 0.0,
-                          eps=des.eps_user(xb[2:]).tolist())
+            tuned.update(eta1=float(xb[0]), eta2=float(xb[1]) if xb.size > 1 else 0.0,
+                         eps=des.eps_user(xb[2:]).tolist())
             consider(gb, des.gain(sb), "design (tuned scalar factors)", "design")
-        tuning["scalar_search_solves"] = len(cache)
+        tuned["scalar_search_solves"] = len(cache)
 
     # re-analysis of every candidate K (the paper's design and the tuned one), then
     # alternating redesign from the best certified one
+    best = cands.best
     gamma_analysis, K_start = None, best[1] if best is not None else K0
     candidates = [(K0, "initial")] + ([(best[1], "tuned")] if best is not None
                                       and best[1] is not K0 else [])
     for Kc, label in candidates:
-        a = first.analysis if Kc is K0 and first.analysis is not None else des.analyze(Kc)
+        if Kc is K0 and first.analysis is not None:
+            a = first.analysis
+        else:
+            with phase("analysis"):
+                a = des.analyze(Kc)
         bar.update()
         ga = a.gamma if a is not None and a.certified else None
         if has_gamma and ga is not None:
@@ -290,64 +401,158 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
             if gamma_analysis is None or ga < gamma_analysis:
                 gamma_analysis, K_start = ga, Kc
     if tune and has_gamma:
-        K = K_start
-        done = 0
-        for j in range(int(rounds)):
-            N = des.slack_tuning(K)
-            if N is None:
-                break
-            s_ = des.design(N=N)
-            if s_ is None or not np.all(np.isfinite(s_.values["X"])):
-                break
-            try:
-                Kn = des.gain(s_)
-            except np.linalg.LinAlgError:
-                break
-            g = certified_gamma(s_)  # None when the solver's point fails the float64 re-check
-            consider(g, Kn, f"redesign round {j + 1} (matrix factors)", "design")
-            # the gain is a candidate either way: its own certificate is the re-analysis
-            a = des.analyze(Kn)
-            bar.update(2)
-            ga = a.gamma if a is not None and a.certified else None
-            consider(ga, Kn, f"re-analysis round {j + 1}", "analysis")
-            done += 1
-            if ga is None:
-                break
-            if gamma_analysis is None or ga < gamma_analysis:
-                gamma_analysis = ga
-            if g is not None:
-                gamma_design = g if gamma_design is None else min(gamma_design, g)
-            K = Kn
-        tuning["rounds"] = done
+        with phase("tuning"):
+            done, gamma_analysis, g_des = _alternate(des, cands, K_start, rounds, bar,
+                                                     pay=pay, gamma_analysis=gamma_analysis)
+        if g_des is not None:
+            gamma_design = g_des if gamma_design is None else min(gamma_design, g_des)
+        tuned["rounds"] = done
     bar.close()
-    tuning["solves"] = des.solves
+    job.last_candidates = cands
+    return _finish(job, des, cands, tuned, counter, t0, sol=sol, K0=K0,
+                   first_analysis=first.analysis, first_label=first.label,
+                   attempts=attempts, design_checks=design_checks)
+
+
+def _alternate(des, cands, K, rounds, bar, *, pay=None, gamma_analysis=None,
+               certify_design=True, label=""):
+    """Rounds of alternating analysis and redesign from K: the matrix factors of the
+    full-slack condition (40) at K, Theorem 1 (or 2) with them, the re-analysis of the new
+    gain.  ``pay`` None: every round while the re-analysis certifies (the fixed-degree
+    search); a number: a round earns the next only when it lowered the best certified
+    gamma by that much (relative).  ``certify_design`` False: the redesign's own bound is
+    taken only when its first answer is certified (no back-off solves: the gain's
+    certificate is its re-analysis).  Returns (rounds done, best re-analysis gamma, best
+    design gamma of the rounds)."""
+    consider = cands.consider
+    done, g_des = 0, None
+    for j in range(int(rounds)):
+        before = cands.best[0] if cands.best is not None else np.inf
+        N = des.slack_tuning(K)
+        if N is None:
+            break
+        s_ = des.design(N=N, certify=certify_design)
+        if s_ is None or not np.all(np.isfinite(s_.values["X"])):
+            break
+        try:
+            Kn = des.gain(s_)
+        except np.linalg.LinAlgError:
+            break
+        g = certified_gamma(s_)  # None when the solver's point fails the float64 re-check
+        consider(g, Kn, f"redesign round {j + 1}{label} (matrix factors)", "design")
+        # the gain is a candidate either way: its own certificate is the re-analysis
+        with phase("analysis"):
+            a = des.analyze(Kn)
+        bar.update(2)
+        ga = a.gamma if a is not None and a.certified else None
+        consider(ga, Kn, f"re-analysis round {j + 1}{label}", "analysis")
+        done += 1
+        if ga is None:
+            break
+        if gamma_analysis is None or ga < gamma_analysis:
+            gamma_analysis = ga
+        if g is not None:
+            g_des = g if g_des is None else min(g_des, g)
+        K = Kn
+        if pay is not None and not cands.best[0] < before * (1 - pay):
+            break
+    return done, gamma_analysis, g_des
+
+
+def _design_warm(job: _Job, des, degree: int, counter, t0) -> SynthesisResult:
+    """A later degree of the auto search: the best certified gain so far re-analysed at
+    this degree (the feasible sets are nested: it can only improve), then alternation
+    rounds from it while they pay (at most :data:`AUTO_ROUNDS`).  When no gain handed on
+    is certified here (numerical trouble), the design starts from the search's scalar
+    factors, without a new search."""
+    warm = job.warm
+    uncertainty, tuning = job.uncertainty, job.tuning
+    cands = _Candidates()
+    rounds = AUTO_ROUNDS if tuning.rounds is None else tuning.rounds
+    K = a = None
+    for Kw in warm.gains:
+        with phase("analysis"):
+            aw = des.analyze(Kw)
+        if aw is not None and aw.certified and aw.gamma is not None:
+            K, a = Kw, aw
+            break
+    if K is None:
+        return _design_cold(job, des, degree, counter, t0, factors=warm.factors)
+    cands.consider(a.gamma, K, ("re-analysis (33)+(49)" if uncertainty is None else
+                                "robust re-analysis (67)") + f" of the degree-{warm.degree} "
+                   "gain", "analysis")
+    tuned = dict(warm.factors)
+    tuned["warm_start"] = {"degree": int(warm.degree), "gamma": float(warm.gamma)}
+    bar = progress_bar(2 * int(rounds), "robust tuning" if uncertainty is not None
+                       else "tuning", enabled=job.progress, unit="solve")
+    with phase("tuning"):
+        done, _, _ = _alternate(des, cands, K, rounds, bar, pay=PAY_REL,
+                                gamma_analysis=a.gamma, certify_design=False)
+    tuned["rounds"] = done
+    bar.close()
+    job.last_candidates = cands
+    return _finish(job, des, cands, tuned, counter, t0, sol=None, K0=K, first_analysis=a,
+                   first_label=f"re-analysis of the degree-{warm.degree} gain", attempts=(),
+                   design_checks=a.checks)
+
+
+def _no_design(job, des, sol, attempts, design_checks, t0) -> SynthesisResult:
+    """No certified K from the first design and its fallbacks: a status."""
+    uncertainty, supply = job.uncertainty, des.supply
+    eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
+    msg = attempts[0]["outcome"] if attempts else "no design"
+    if len(attempts) > 1:
+        msg += (f"; {len(attempts) - 1} fallback attempt(s) (re-analysis of the gain, "
+                "rescaled data, other starts, a second solver) gave no certified K "
+                "either (see attempts)")
+    return SynthesisResult(verdict=Verdict.INFEASIBLE if sol is not None and
+                           sol.status == SolverStatus.INFEASIBLE else Verdict.INCONCLUSIVE,
+                           K=None, gamma=None, gamma_design=None, gamma_analysis=None,
+                           certified=False, closed_loop_abscissa=None,
+                           closed_loop_l2_gain=None,
+                           decision_variables=des.design_program.decision_variables,
+                           solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
+                           r=des.r, supply=supply.describe(), robust=uncertainty is not None,
+                           solver=des.solver_name, checks=design_checks, message=msg,
+                           equations=eq, degree=des.degree, degrees_tried=(des.degree,),
+                           gamma_floor=gamma_floor(job.system, supply, uncertainty),
+                           attempts=attempts, **_first_solve(sol))
+
+
+def _finish(job, des, cands, tuned, counter, t0, *, sol, K0, first_analysis, first_label,
+            attempts, design_checks) -> SynthesisResult:
+    """The result of a design: the best gain, its own design and re-analysis bounds, the
+    independent judges."""
+    uncertainty, supply = job.uncertainty, des.supply
+    eq = "Theorem 1: (21), (22)" if uncertainty is None else "Theorem 2: (21), (62)"
+    has_gamma = supply.minimizes_gamma
+    tuned["solves"] = counter.calls if counter is not None else des.solves
     fixed_gamma = supply.gamma if supply.kind == "l2" and not has_gamma else None
+    gamma_design = gamma_analysis = None
     if has_gamma:
-        gamma, K, source = best
+        gamma, K, source = cands.best
         # report the design and re-analysis bounds of the returned gain itself
-        rec = bounds.get(id(K), {})
+        rec = cands.bounds.get(id(K), {})
         gamma_design, gamma_analysis = rec.get("design"), rec.get("analysis")
     else:  # a fixed L2 bound is certified by the design itself; other supplies have no gamma
-        gamma, K, source = fixed_gamma, K0, "design" if first.analysis is None else first.label
-    tuning["source"] = source
-    tuning["history"] = history
+        gamma, K, source = fixed_gamma, K0, "design" if first_analysis is None else first_label
+    tuned["source"] = source
+    tuned["history"] = cands.history
 
     abscissa = l2 = None
     ok = True
     msg = f"K from {source}"
     if len(attempts) > 1:
         msg += (f"; the first design gave no certified K ({attempts[0]['outcome']}): found at "
-                f"attempt {len(attempts)} ({first.label})")
-    if check:
+                f"attempt {len(attempts)} ({first_label})")
+    if job.check:
         # the independent judges; unknown is never "certified" and never a contradiction
-        cl = system.closed_loop(K)
-        spec = spectral_check(cl, des.r)
+        spec, g = job.judges(K)
         abscissa = spec.abscissa
         ok = spec.stable
         if not spec.known:
             msg += f"; {spec.describe('closed-loop spectrum')}"
-        elif cl.m and cl.q and ok:
-            g = gain_check(cl, des.r, spec)
+        elif g is not None:
             if not g.known:
                 msg += f"; closed-loop L2 gain unknown: {g.reason}"
             else:
@@ -357,19 +562,29 @@ def _design(job: _Job, degree: int) -> SynthesisResult:
                     msg += f"; WARNING: true L2 gain {l2:.6g} exceeds the certified gamma"
         if spec.unstable:
             msg += "; WARNING: closed loop not stable by its characteristic roots"
-    res = SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
-                          gamma_design=gamma_design if has_gamma else fixed_gamma,
-                          gamma_analysis=gamma_analysis, certified=bool(ok),
-                          closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
-                          decision_variables=des.design_program.decision_variables,
-                          solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
-                          r=des.r, supply=supply.describe(), robust=uncertainty is not None,
-                          solver=des.solver_name, tuning=tuning, checks=design_checks,
-                          message=msg, equations=eq, degree=des.degree,
-                          degrees_tried=(des.degree,), **_first_solve(sol),
-                          gamma_floor=gamma_floor(system, supply, uncertainty),
-                          attempts=attempts)
-    return res
+    first_solve = _first_solve(sol) if sol is not None else _first_solve_of(first_analysis)
+    return SynthesisResult(verdict=Verdict.FEASIBLE, K=np.asarray(K), gamma=gamma,
+                           gamma_design=gamma_design if has_gamma else fixed_gamma,
+                           gamma_analysis=gamma_analysis, certified=bool(ok),
+                           closed_loop_abscissa=abscissa, closed_loop_l2_gain=l2,
+                           decision_variables=des.design_program.decision_variables,
+                           solve_time_s=des.solve_time, wall_time_s=time.perf_counter() - t0,
+                           r=des.r, supply=supply.describe(), robust=uncertainty is not None,
+                           solver=des.solver_name, tuning=tuned, checks=design_checks,
+                           message=msg, equations=eq, degree=des.degree,
+                           degrees_tried=(des.degree,), **first_solve,
+                           gamma_floor=gamma_floor(job.system, supply, uncertainty),
+                           attempts=attempts)
+
+
+def _first_solve_of(analysis) -> dict:
+    """The engine, status word and iterations of a re-analysis (a warm degree's first
+    solve), empty when there was none."""
+    if analysis is None:
+        return {}
+    return {"engine": getattr(analysis, "engine", ""),
+            "solver_status": getattr(analysis, "solver_status", ""),
+            "iterations": getattr(analysis, "iterations", None)}
 
 
 def _first_solve(sol) -> dict:

@@ -27,7 +27,8 @@ Modules:
 * ``size`` -- the size of a program before it is built: :func:`sdp_size`,
   :func:`check_sdp_size` (limits ``sdp_variables``, ``sdp_memory``);
 * ``failures`` -- solver trouble as a status with a message;
-* ``solver`` -- the :class:`Solver` front (thread-safe, picklable), :func:`solve_program`.
+* ``solver`` -- the :class:`Solver` front (thread-safe, picklable), :func:`solve_program`;
+* ``counter`` -- :func:`count_solves`, the solves of a context (a context variable).
 
 The public names are re-exported here; the engines' internals stay in their modules.
 """
@@ -35,6 +36,7 @@ The public names are re-exported here; the engines' internals stay in their modu
 from __future__ import annotations
 
 from .certificate import check_certificate
+from .counter import SolveCounter, count_solves
 from .choice import check_solver, sdp_solvers, solver_accuracy
 from .solution import MARGIN_REL_TOL, BlockCheck, Solution, SolverStatus
 from .stats import SolverStats
@@ -44,4 +46,4 @@ from .solver import DEFAULT_SOLVER, Solver, solve_program
 __all__ = ["SolverStatus", "Solution", "BlockCheck", "Solver", "solve_program",
            "check_certificate", "DEFAULT_SOLVER", "check_solver", "sdp_solvers",
            "SDPSize", "sdp_size", "check_sdp_size", "MARGIN_REL_TOL", "solver_accuracy",
-           "SolverStats"]
+           "SolverStats", "SolveCounter", "count_solves"]

@@ -23,6 +23,7 @@ from .cache import same_data
 from .certificate import check_certificate
 from .choice import DEFAULT_SOLVER, check_solver
 from .clarabel_direct import DirectClarabel
+from .counter import record_solve
 from .cvxpy_engine import CvxpyEngine
 from .failures import error_solution, passes_through, where
 from .size import check_sdp_size, check_variables
@@ -125,9 +126,16 @@ class Solver:
 
     # ------------------------------------------------------------------------ solving
     def solve(self, data: dict) -> Solution:
-        """Solve for ``data`` and attach the certificate check (a status, never a crash)."""
+        """Solve for ``data`` and attach the certificate check (a status, never a crash).
+        Each call is one solve for the counters of :mod:`.counter`."""
         t0 = time.perf_counter()
         self._check_size(data)
+        try:
+            return self._solve(data, t0)
+        finally:
+            record_solve(time.perf_counter() - t0)
+
+    def _solve(self, data: dict, t0: float) -> Solution:
         try:
             if self.engine == "direct":
                 impl = self._impl

@@ -59,6 +59,7 @@ def run(args):
     if args.gain_bound is not None:
         raise CLIError("--gain-bound: only with --output-feedback (or 'estimate')")
 
+    from ...._tasks.meter import metered
     from ...._tasks.options import TuningOptions
     from ...._tasks.synthesis import synthesize
     check_outputs(args)
@@ -71,10 +72,12 @@ def run(args):
     problem = sf.problem if args.robust else replace(sf.problem, uncertainty=None)
     tuning = TuningOptions(search=bool(args.tune), eta1=args.eta1, eta2=args.eta2,
                            eps=args.eps, multipliers=args.multipliers)
-    res = synthesize(problem, delay(args, sf), tune=tuning, solver=solver_options(args),
-                     degree=degree_policy(args), prove=bool(args.prove),
-                     progress=progress(args))
+    with metered() as meter:  # JSON solver_calls (SDP solves), phase_times_s (seconds)
+        res = synthesize(problem, delay(args, sf), tune=tuning, solver=solver_options(args),
+                         degree=degree_policy(args), prove=bool(args.prove),
+                         progress=progress(args))
     payload, text = gain_proof_verdict(res.to_dict()), str(res)
+    payload.update(meter.to_dict())
     if args.save and res.K is None:  # an infeasible design is an answer, not an error
         import sys
         sys.stderr.write(f"krasovskii: --save: nothing written, no gain ({res.message})\n")
