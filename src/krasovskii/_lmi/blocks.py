@@ -19,7 +19,15 @@ class _Numpy:
 
     @staticmethod
     def bmat(rows):
-        return np.block([[np.asarray(b, dtype=float) for b in row] for row in rows])
+        arrs = [[np.asarray(b, dtype=float) for b in row] for row in rows]
+        if all(a.ndim == 2 for row in arrs for a in row):
+            # np.block's result for 2-D blocks (a copy, bit for bit) without its checks,
+            # which cost more than the copy for the small blocks of the certificate checks
+            try:
+                return np.concatenate([np.concatenate(row, axis=1) for row in arrs], axis=0)
+            except ValueError:
+                pass  # mismatched shapes: np.block's own message
+        return np.block(arrs)
 
     @staticmethod
     def transpose(x):

@@ -29,7 +29,8 @@ from .._errors import KernelError, ValidationError
 from .._limits import KernelLimitError
 from .closure import ExactBasis, build_from_expressions
 from .numeric_expressions import LazyExpressions
-from .windows import check_growth, gram_mp, laplace_window, van_loan_window, window_growth
+from .windows import (below_growth_limit, check_growth, gram_mp, growth_modes, growth_upper,
+                      laplace_window, van_loan_window, window_growth)
 
 __all__ = ["KernelBasis"]
 
@@ -264,14 +265,34 @@ class KernelBasis:
         :meth:`laplace`, :meth:`gram_mp`).
         """
         r = as_positive(r, "r")
-        check_growth(self.window_growth(r), self.name or f"rho={self.rho}", r)
+        if not self.growth_settled(r):
+            check_growth(self.window_growth(r), self.name or f"rho={self.rho}", r)
         return r
 
+    def growth_settled(self, L: float, b: float = 0.0, norm_b: Optional[float] = None) -> bool:
+        """True when the limit ``kernel_growth`` holds on the window [b - L, b] by the
+        closed-form bound of :func:`~krasovskii._model.windows.growth_upper` (half the
+        limit or less; the growth relative to m(b), ``norm_b`` = ||m(b)||, by default
+        ||m(0)|| for b = 0): the sampled check would pass, so it need not be run.
+
+        The bound is monotone in L and costs microseconds, so the fresh delays of a sweep
+        skip the 33 matrix exponentials of :meth:`window_growth`; False for a basis without
+        the bound (polynomials, a stable evaluator: they are sampled as before)."""
+        if self.evaluator is not None:
+            return False
+        hit = self._cache.get("growth_modes")
+        if hit is None:
+            hit = (growth_modes(self.M, self.m0), float(np.linalg.norm(self.m0)))
+            self._cache["growth_modes"] = hit
+        return below_growth_limit(growth_upper(hit[0], float(L), float(b),
+                                               hit[1] if norm_b is None else float(norm_b)))
+
     def _window(self, r: float):
-        r = self.check_window(r)
+        r = as_positive(r, "r")
         hit = self._cache.get(("window", r))
-        if hit is not None:
+        if hit is not None:  # (checked against the limit kernel_growth when it was made)
             return hit
+        r = self.check_window(r)
         rho = self.rho
         if self._nilpotent():
             # polynomial basis: Gauss-Legendre with rho + 1 nodes integrates m m^T (degree

@@ -9,7 +9,10 @@ the choice of method per basis live in :class:`~krasovskii._model.basis.KernelBa
   |s| r is large, and by composite Gauss-Legendre quadrature where |s| r is moderate (the
   closed form cancels there: 1e-6 relative error for a polynomial basis at r = 200);
 * the growth max ||m(tau)|| / ||m(0)|| over the window (the limit ``kernel_growth`` of
-  :mod:`krasovskii._limits`, checked by the basis before any of the above).
+  :mod:`krasovskii._limits`, checked by the basis before any of the above): sampled on 33
+  points (:func:`window_growth`), after a closed-form upper bound (:func:`growth_modes`,
+  :func:`growth_upper`) that settles the check without sampling when it is far below the
+  limit (a bound monotone in r: a sweep pays for nothing at its fresh delays).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from .._threads import mpmath_workdps
 from .._limits import KernelLimitError
 
 __all__ = ["van_loan_window", "van_loan_mp", "gram_mp", "laplace_window", "laplace_nodes",
-           "window_growth", "check_growth"]
+           "window_growth", "check_growth", "growth_modes", "growth_upper"]
 
 _GROWTH_POINTS = 33
 
@@ -54,6 +57,74 @@ def window_growth(M: np.ndarray, m0: np.ndarray, r: float, *, evaluator=None) ->
     if not np.all(np.isfinite(logs[1:])) or not np.isfinite(n0) or n0 == 0:
         return float("inf")
     return float(max(0.0, np.max(logs) - np.log10(n0)))
+
+
+#: the largest condition number of the eigenvectors of M for the closed-form growth bound
+_MODES_MAX_COND = 1e6
+
+
+def growth_modes(M: np.ndarray, m0: np.ndarray):
+    """The modes of m(tau) = sum_i V_i c_i e^{mu_i tau} (M = V diag(mu) V^{-1},
+    c = V^{-1} m(0)) behind :func:`growth_upper`: ``(log w_i, Re mu_i, kappa)`` with
+    w_i = ||V_i|| |c_i| and kappa = cond(V) ||M|| (the size of the rounding of the
+    decomposition) and ||M||, or None when M is not safely diagonalisable (defective or
+    nearly so, cond(V) > 1e6: polynomial bases) or the modes do not reproduce m(0)."""
+    M = np.asarray(M, dtype=float)
+    m0 = np.asarray(m0, dtype=float)
+    with np.errstate(all="ignore"):
+        try:
+            mu, V = np.linalg.eig(M)
+            sv = np.linalg.svd(V, compute_uv=False)
+            if not (sv[-1] > 0 and sv[0] / sv[-1] <= _MODES_MAX_COND):
+                return None
+            c = np.linalg.solve(V, m0.astype(complex))
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        n0 = float(np.linalg.norm(m0))
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(mu)) and n0 > 0
+                and float(np.linalg.norm(V @ c - m0)) <= 1e-10 * n0):
+            return None
+        w = np.linalg.norm(V, axis=0) * np.abs(c)
+        keep = w > 0
+        nM = float(np.linalg.norm(M, 2))
+    # plain floats: the bound is evaluated at every fresh delay, a few modes each
+    return (np.log(w[keep]).tolist(), mu.real[keep].tolist(), float(sv[0] / sv[-1]) * nM, nM)
+
+
+def growth_upper(modes, L: float, b: float, norm_b: float) -> float:
+    """log10 of an upper bound of max_{sigma in [-L, 0]} ||m(b + sigma)|| / ||m(b)||, in
+    closed form from :func:`growth_modes` (inf when no bound is available).
+
+    From m(tau) = sum_i V_i c_i e^{mu_i tau}: ||m(b + sigma)|| <= sum_i w_i e^{Re mu_i b}
+    max(1, e^{-Re mu_i L}) for -L <= sigma <= 0 (each mode's modulus is monotone in
+    sigma).  The bound is non-decreasing in L, and it is at least the growth the 33
+    samples of :func:`window_growth` see, up to the rounding of the decomposition (about
+    1e-16 kappa max(L, |b|) relative; inf is returned where that exceeds 1e-3).
+    ``norm_b`` is ||m(b)|| (||m(0)|| for the window [-L, 0]).
+
+    Also inf unless every sample's norm stays well inside the range where its float
+    evaluation neither underflows nor overflows (the samples lie within ||m(b)||
+    e^{+-2 ||M|| L}; required: ||m(b)|| in [1e-30, 1e30] and 2 ||M|| L <= 250): there
+    :func:`window_growth` reads an underflow or an overflow as an infinite growth, and so
+    must the check.
+    """
+    if modes is None or not (1e-30 <= norm_b <= 1e30):
+        return math.inf
+    logw, re, kappa, nM = modes
+    if not (kappa * max(L, abs(b)) * 1e-16 <= 1e-3 and 2.0 * nM * L <= 250.0):
+        return math.inf
+    e = [lw + x * b + max(0.0, -x * L) for lw, x in zip(logw, re)]
+    top = max(e)
+    if not math.isfinite(top):
+        return math.inf
+    log_u = top + math.log(math.fsum(math.exp(x - top) for x in e))
+    return (log_u - math.log(norm_b)) / math.log(10.0)
+
+
+def below_growth_limit(log10_bound: float) -> bool:
+    """The closed-form bound is below half the limit ``kernel_growth``: the sampled
+    check (:func:`check_growth` of :func:`window_growth`) passes, it need not be run."""
+    return log10_bound + math.log10(2.0) <= math.log10(limits.value("kernel_growth"))
 
 
 def check_growth(log10_growth: float, name: str, r: float) -> None:

@@ -95,6 +95,7 @@ class LMIJudge:
         self._tests = {}
         self._lock = threading.Lock()
         self._last = {}  # degree -> the variables of the last certificate (reuse)
+        self._failed = {}  # degree -> the block whose re-check failed last (reuse)
         self.reused = 0
         self.degrees_used = {}
         fit_largest(self._degrees(), self._compiled)  # before any solve
@@ -103,6 +104,7 @@ class LMIJudge:
         st = dict(self.__dict__)
         st["_tests"] = {}
         st["_last"] = {}
+        st["_failed"] = {}
         st.pop("_lock", None)
         return st
 
@@ -168,15 +170,34 @@ class LMIJudge:
         values = self._last.get(d)
         if values is None:
             return None, None
-        from .._lmi.solve import check_certificate
+        import numpy as np
+
+        from .._lmi.blocks import NUMPY
+        from .._lmi.solve.certificate import block_check
         test = self._compiled(d)
         data = test.lmi_data(r)
         program = test.program_for(data)
         if {v.name for v in program.variables} != set(values) or any(
                 tuple(v.shape) != tuple(values[v.name].shape) for v in program.variables):
             return None, data  # another structure of the cut history (several delays)
-        margin = min(c.min_eigenvalue for c in check_certificate(program, values, data))
-        return (margin if margin > test.margin_tol else None), data
+        # the blocks of check_certificate one at a time, the one that failed last first:
+        # the first block without the margin settles "not reused" (most re-checks of a
+        # sweep fail), the smallest margin over all of them is the value when it holds
+        dd = {**program.constant_data, **data}
+        blocks = list(program.blocks)
+        first = self._failed.get(d, 0)
+        order = [first] + [i for i in range(len(blocks)) if i != first] \
+            if first < len(blocks) else range(len(blocks))
+        margin = np.inf
+        for i in order:
+            blk = blocks[i]
+            chk = block_check(blk, np.asarray(blk.builder(values, dd, NUMPY), dtype=float),
+                              1e-10)
+            if not chk.min_eigenvalue > test.margin_tol:
+                self._failed[d] = i
+                return None, data
+            margin = min(margin, chk.min_eigenvalue)
+        return margin, data
 
     def __call__(self, r: float):
         from .results import Verdict

@@ -201,9 +201,10 @@ class SegmentTransform:
         name = f"{basis.name or f'rho={self.rho}'} on the window [{self.a:g}, {self.b:g}]"
         if not np.all(np.isfinite(mb)) or not np.any(mb):
             check_growth(math.inf, name, L)
-        with np.errstate(all="ignore"):
-            growth = window_growth(basis.M, mb, L, evaluator=self._ev)
-        check_growth(growth, name, L)
+        if not basis.growth_settled(L, b, float(np.linalg.norm(mb))):  # (closed form)
+            with np.errstate(all="ignore"):
+                growth = window_growth(basis.M, mb, L, evaluator=self._ev)
+            check_growth(growth, name, L)
         self.mb = mb
         self.fast = bool(info["fast"])
         if self.fast:

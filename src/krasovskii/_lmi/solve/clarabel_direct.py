@@ -33,6 +33,14 @@ def _svec_indices(k):
     return iu, ju, scale
 
 
+def _contract(pvec, flat):
+    """np.tensordot(pvec, table[1:], axes=1) for ``flat`` = (table[1:] as a (p, -1)
+    matrix, the shape of table[0]): the very (1, p) by (p, -1) dot that tensordot forms,
+    without its set-up on every solve."""
+    mat, shape = flat
+    return np.dot(pvec.reshape(1, -1), mat).reshape(shape)
+
+
 def _coefficient_scale(B0, Bk, bound: float = 1.0) -> float:
     """The scale of the entries of B(x) = B0 + sum_k x_k B_k for variables of size
     ``bound``: max(max|B0|, bound max|B_k|)."""
@@ -95,6 +103,7 @@ class DirectClarabel:
         """Forget the data-dependent state (after a crash it is not trusted)."""
         self._tables = {}
         self._objective = None
+        self._patterns = {}
 
     #: largest table (entries) kept for the bilinear evaluation of a block
     TABLE_MAX_ENTRIES = 2_000_000
@@ -125,7 +134,9 @@ class DirectClarabel:
         pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
         layout = tuple((k, v.shape) for k, v in zip(pkeys, pvals))
         if state is not None and state[2] == layout and same_data(state[0], fixed):
-            B = state[1][0] + np.tensordot(pvec, state[1][1:], axes=1)
+            table = state[1]
+            B = table[0] + (_contract(pvec, state[3]) if state[3] is not None
+                            else np.tensordot(pvec, table[1:], axes=1))
             return B[0], B[1:] - B[0]
         B = np.asarray(blk.builder(self.units, dd, BATCH), dtype=float)
         if not self.tabulate:
@@ -160,7 +171,10 @@ class DirectClarabel:
         approx = table[0] + np.tensordot(pprobe, table[1:], axes=1)
         scale = max(1.0, float(np.abs(Bp).max()))
         if Bp.shape == approx.shape and np.allclose(approx, Bp, rtol=0, atol=1e-12 * scale):
-            self._tables[i] = (fixed, table, layout)
+            # (with the parameter slices as one matrix: np.tensordot's own reshape, made once)
+            self._tables[i] = (fixed, table, layout,
+                               (table[1:].reshape(pvec.size, -1), table.shape[1:])
+                               if pvec.size else None)
             B = table[0] + np.tensordot(pvec, table[1:], axes=1)  # the contraction, also now
             return B[0], B[1:] - B[0]
         self._tables[i] = "direct"  # not bilinear: evaluate directly from now on
@@ -271,8 +285,8 @@ class DirectClarabel:
                 sol = self._solve_small(q, A, b, cones, settings,
                                         threads_given="max_threads" in (options or {}))
             else:
-                P = sps.csc_matrix((self.nx, self.nx))
-                sol = clarabel.DefaultSolver(P, q, sps.csc_matrix(A), b, cones, settings).solve()
+                sol = clarabel.DefaultSolver(self._zero_P(), q, self._sparse(A), b, cones,
+                                             settings).solve()
         except BaseException:
             # a crash, not an answer (Solver.solve turns it into a status; a pyo3
             # PanicException is a BaseException): the tables are not trusted
@@ -306,10 +320,7 @@ class DirectClarabel:
         thread pool would not give the serial answer.  A fresh solver costs ~0.3-0.6 ms
         more per solve there (2.5-2.8 against 2.1-2.6 ms, all included)."""
         import clarabel
-        mask = A != 0
-        cols, rows = np.nonzero(mask.T)
-        indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
-        Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
+        Acsc = self._sparse(A)
         settings.presolve_enable = False
         settings.input_sparse_dropzeros = False
         if hasattr(settings, "chordal_decomposition_enable"):
@@ -319,8 +330,43 @@ class DirectClarabel:
             # small programs (degree-4 classic benchmark: 17.2 -> 13.1 ms a solve on 2
             # cores, benchmarks/hierarchy.py), and Dask's thread workers need no more
             settings.max_threads = 1
-        P = sps.csc_matrix((self.nx, self.nx))
-        return clarabel.DefaultSolver(P, q, Acsc, b, cones, settings).solve()
+        return clarabel.DefaultSolver(self._zero_P(), q, Acsc, b, cones, settings).solve()
+
+    def _zero_P(self):
+        """The zero quadratic term (nx x nx), made once (Clarabel copies its input)."""
+        P = getattr(self, "_P", None)
+        if P is None or P.shape != (self.nx, self.nx):
+            P = self._P = sps.csc_matrix((self.nx, self.nx))
+        return P
+
+    #: sparsity patterns kept per engine (a value that cancels to exactly 0 at some data
+    #: gives a second pattern: Example 4.1 alternates between two)
+    PATTERNS_KEPT = 8
+
+    def _sparse(self, A):
+        """A (dense) as a CSC matrix on its exact sparsity pattern (the entries != 0).
+
+        The patterns of a program's conic data recur from solve to solve (the zeros are
+        structural: a variable absent from a block; and a value that cancels to exactly 0
+        at some data), so each is kept with its index arrays and the matrix object, and
+        only the values are filled in.  Either way the matrix handed to Clarabel is the
+        one the mask A != 0 defines, entry for entry (Clarabel copies it when a solver is
+        made)."""
+        mask = A != 0
+        key = (mask.shape, mask.tobytes())
+        patterns = self.__dict__.setdefault("_patterns", {})
+        hit = patterns.get(key)
+        if hit is not None:
+            rows, cols, Acsc = hit
+            Acsc.data = A[rows, cols]
+            return Acsc
+        cols, rows = np.nonzero(mask.T)
+        indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
+        Acsc = sps.csc_matrix((A[rows, cols], rows, indptr), shape=A.shape)
+        if len(patterns) >= self.PATTERNS_KEPT:
+            patterns.pop(next(iter(patterns)))
+        patterns[key] = (rows, cols, Acsc)
+        return Acsc
 
     def unpack(self, x):
         if not hasattr(self, "_unpack_maps"):
