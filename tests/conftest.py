@@ -71,6 +71,7 @@ SLOW = {
     "test_h2.py::test_distributed_kernel_against_simulated_impulse_responses",
     "test_h2.py::test_several_delays_against_mpmath_quadrature",
     "test_h2_lmi.py::test_h2_design_with_tuning_at_degree_0",
+    "test_search_budget.py::test_422_robust_tuned_auto_within_budget",  # ~10 s
 }
 
 

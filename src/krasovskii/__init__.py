@@ -51,6 +51,7 @@ _LAZY = {
     "analyze_dissipativity": ("_tasks.dissipativity", "analyze_dissipativity"),
     "analyze_robust_dissipativity": ("_tasks.dissipativity", "analyze_robust_dissipativity"),
     "synthesize": ("_tasks.synthesis", "synthesize"),
+    "metered": ("_tasks.meter", "metered"),
     "design_estimator": ("_tasks.estimator", "design_estimator"),
     "estimator_error_system": ("_tasks.estimator", "error_system"),
     "design_output_feedback": ("_tasks.output_feedback", "design_output_feedback"),

@@ -15,8 +15,10 @@ so D2(Delta) = D2' + sum A_i Q_i B_i and
     max sigma_max = max_{|u| = |v| = 1} u^T D2' v + sum_i |A_i^T u| |B_i v|,
 
 attained by rank-one Q_i; the maximum over the two unit spheres is found by multi-start
-local search (every value found is attained by an admissible Delta, so the floor reported
-is a valid lower bound even if a better local maximum exists).  With F != 0 the floor is
+local ascent with the analytic gradient (:func:`rank_one_objective`; every value found is
+attained by an admissible Delta, so the floor reported is a valid lower bound even if a
+better local maximum exists).  Floors are pure functions of the data: memoised per
+process on the numbers of D2 and of the blocks on D2 (thread-safe).  With F != 0 the floor is
 the largest value over sampled boundary Deltas (again attained, so valid).
 """
 
@@ -136,6 +138,22 @@ def _rank_one_data(D2, blocks):
     return D, As, Bs
 
 
+def _sphere_gradients(u, v, D, As, Bs):
+    """f(u, v) = u^T D v + sum_i |A_i^T u| |B_i v| at unit u, v and its gradients g_u, g_v
+    (a term with A_i^T u = 0 or B_i v = 0 contributes its subgradient 0)."""
+    f = float(u @ D @ v)
+    gu, gv = D @ v, D.T @ u
+    for A, B in zip(As, Bs):
+        Au, Bv = A.T @ u, B @ v
+        nau, nbv = np.linalg.norm(Au), np.linalg.norm(Bv)
+        f += nau * nbv
+        if nau > 0:
+            gu = gu + (nbv / nau) * (A @ Au)
+        if nbv > 0:
+            gv = gv + (nau / nbv) * (B.T @ Bv)
+    return f, gu, gv
+
+
 def rank_one_objective(z, D, As, Bs):
     """The worst feedthrough over rank-one Q_i at the directions of ``z`` and its gradient.
 
@@ -162,40 +180,53 @@ def rank_one_objective(z, D, As, Bs):
     if na == 0 or nb == 0:
         return 0.0, np.zeros_like(z)
     u, v = a / na, b / nb
-    f = float(u @ D @ v)
-    gu, gv = D @ v, D.T @ u
-    for A, B in zip(As, Bs):
-        Au, Bv = A.T @ u, B @ v
-        nau, nbv = np.linalg.norm(Au), np.linalg.norm(Bv)
-        f += nau * nbv
-        if nau > 0:
-            gu = gu + (nbv / nau) * (A @ Au)
-        if nbv > 0:
-            gv = gv + (nau / nbv) * (B.T @ Bv)
+    f, gu, gv = _sphere_gradients(u, v, D, As, Bs)
     da = (gu - u * (u @ gu)) / na
     db = (gv - v * (v @ gv)) / nb
     return f, np.concatenate([da, db])
 
 
+def _ascend(u, v, D, As, Bs, iters=2000):
+    """Monotone ascent of f on the two unit spheres: u <- g_u / |g_u|, then
+    v <- g_v / |g_v| (the power iteration when there are no blocks).  For fixed v, f is
+    convex and 1-homogeneous in u, so g_u . u = f and f(u', v) >= g_u . u' = |g_u| >= f(u, v)
+    for u' = g_u / |g_u|; likewise in v.  Returns the last value."""
+    f = _sphere_gradients(u, v, D, As, Bs)[0]
+    for _ in range(iters):
+        _, gu, _ = _sphere_gradients(u, v, D, As, Bs)
+        n = np.linalg.norm(gu)
+        if n == 0:
+            break
+        u = gu / n
+        _, _, gv = _sphere_gradients(u, v, D, As, Bs)
+        n = np.linalg.norm(gv)
+        if n == 0:
+            break
+        v = gv / n
+        f_new = _sphere_gradients(u, v, D, As, Bs)[0]
+        if f_new <= f + 1e-15 * max(1.0, abs(f)):
+            f = max(f, f_new)
+            break
+        f = f_new
+    return f
+
+
 def _worst_rank_one(D, As, Bs, seed):
-    """max f over the two unit spheres (:func:`rank_one_objective`): BFGS with the
-    analytic gradient from the top singular pair of D and 40 random starts."""
-    from scipy.optimize import minimize
+    """max f over the two unit spheres (:func:`rank_one_objective`) by the gradient
+    ascent of :func:`_ascend` (monotone, no line search) from the top singular pair of D
+    and 40 random starts; every value is attained (a valid floor)."""
     m, q = D.shape
-
-    def neg(z):
-        f, g = rank_one_objective(z, D, As, Bs)
-        return -f, -g
-
     rng = np.random.default_rng(seed)
     U, s, Vt = np.linalg.svd(D)
     starts = [np.concatenate([U[:, 0], Vt[0]])]
     starts += [rng.standard_normal(m + q) for _ in range(40)]
     best = 0.0
     for z0 in starts:
-        res = minimize(neg, z0, jac=True, method="BFGS", options={"gtol": 1e-12})
-        best = max(best, rank_one_objective(res.x, D, As, Bs)[0],
-                   rank_one_objective(z0, D, As, Bs)[0])
+        a, b = z0[:m], z0[m:]
+        na, nb = np.linalg.norm(a), np.linalg.norm(b)
+        if na == 0 or nb == 0:
+            continue
+        best = max(best, _ascend(a / na, b / nb, D, As, Bs))
     return best
 
 

@@ -118,7 +118,21 @@ class WorkMeter:
 
 
 def metered() -> WorkMeter:
-    """A fresh :class:`WorkMeter` to enter (``with metered() as m``)."""
+    """A fresh meter of SDP solves and phase times, to enter (``with metered() as m``).
+
+    Returns
+    -------
+    WorkMeter
+        Counts while entered, in this context only (threads count their own).
+
+    Examples
+    --------
+    >>> problem = kr.read_system_file(kr.example_path("example_4_2_1")).problem
+    >>> with kr.metered() as m:
+    ...     res = kr.synthesize(problem, 1.0)
+    >>> m.solver_calls >= 2, "design" in m.phase_times_s
+    (True, True)
+    """
     return WorkMeter()
 
 

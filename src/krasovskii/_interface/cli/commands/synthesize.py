@@ -11,7 +11,11 @@ def register(sub):
                         description="Design u = K x by Theorem 1 (or Theorem 2 with --robust), "
                                     "re-certify gamma by the slack-free analysis, and check "
                                     "the closed loop's roots and true L2 gain.  --save writes K "
-                                    "for --gain-file.")
+                                    "for --gain-file.  With --json, solver_calls is the number "
+                                    "of SDP solves made and phase_times_s the seconds of each "
+                                    "phase (floors, setup, design, tuning, analysis, judges, "
+                                    "proof, other, total; degree_search spans the phases of "
+                                    "--degree auto).")
     add_common(sp)
     sp.add_argument("--eta1", type=finite, default=None, metavar="X",
                     help="tuning factor eta1 of (23) (default: 1, as in the paper)")
@@ -22,7 +26,9 @@ def register(sub):
                          "(default: all 0)")
     sp.add_argument("--tune", action="store_true",
                     help="search the tuning factors (Nelder-Mead, 40 solves) then alternate "
-                         "analysis and redesign, and re-certify (default: off)")
+                         "analysis and redesign, and re-certify; with --degree auto the "
+                         "search is 12 solves at the first degree and each later degree "
+                         "starts from the best gain so far (default: off)")
     sp.add_argument("--robust", action="store_true",
                     help="Theorem 2 with the file's [[uncertainty]] blocks (default: off, "
                          "Theorem 1)")
