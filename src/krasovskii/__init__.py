@@ -113,6 +113,8 @@ _LAZY = {
     "plot_abscissa_chart": ("_interface.figures", "plot_abscissa_chart"),
     "plot_disturbance_response": ("_interface.figures", "plot_disturbance_response"),
     "plot_simulation": ("_interface.plot", "plot_simulation"),
+    "plot_h2": ("_interface.plot", "plot_h2"),
+    "plot_estimate": ("_interface.plot", "plot_estimate"),
     "plot_chart": ("_interface.chart_plot", "plot_chart"),
     "reproduce": ("_interface.reproduce", "reproduce"),
     # ---- results
