@@ -7,7 +7,7 @@ and its true L2 gain.  ``--json`` prints ``L``, ``gamma``, ``certified``,
 """
 
 from ..arguments import (CLIError, add_common, add_degree, check_outputs, degree_policy, delay,
-                         load, positive, solver_options)
+                         load, positive, solver_options, wrote)
 
 
 def register(sub):
@@ -29,6 +29,10 @@ def register(sub):
                     help="keep ||L||_2 < KAPPA (LMI (E8)); without measurement noise the best "
                          "gamma is often reached only as L grows without bound (default: no "
                          "bound)")
+    sp.add_argument("--plot", metavar="FILE.png",
+                    help="draw a simulation of the plant (u = 0) and the estimator: each state "
+                         "with its estimate on a panel, the error on a log panel (plant "
+                         "history 1, estimate 0, a unit pulse on every w) (default: no plot)")
 
 
 def run(args):
@@ -41,4 +45,12 @@ def run(args):
     res = design_estimator(sf.problem, delay(args, sf), solver=solver_options(args),
                            degree=degree_policy(args), tune=bool(args.tune),
                            gain_bound=args.gain_bound)
+    if getattr(args, "plot", None):
+        if res.L is None:
+            import sys
+            sys.stderr.write("krasovskii: --plot: not written, the design gave no L\n")
+        else:
+            from ...plot import plot_estimate
+            plot_estimate(res, sf.problem, path=args.plot)
+            wrote(args.plot, "the estimate plot")
     return res.to_dict(), str(res)

@@ -8,7 +8,7 @@ JSON: ``h2_norm`` (null when infinite or undefined), ``h2_error_estimate``, ``st
 """
 
 from ..arguments import (CLIError, add_common, add_degree, add_gain, check_outputs,
-                         closed_loop, degree_policy, delay, load, solver_options)
+                         closed_loop, degree_policy, delay, load, solver_options, wrote)
 
 
 def register(sub):
@@ -27,6 +27,10 @@ def register(sub):
                          "(49), (H4), (H6) at --degree (JSON: h2_bound, certified, degree, "
                          "degrees_tried, lmi_status, lmi_message)")
     add_degree(sp)
+    sp.add_argument("--plot", metavar="FILE.png",
+                    help="draw ||G(iw)||_F^2 over w with the H2 energy shaded, the exact norm "
+                         "and (with --lmi) the certified bound in the legend (default: no "
+                         "plot)")
 
 
 def no_channel(system) -> None:
@@ -61,8 +65,26 @@ def run(args):
         if lmi.certified and res.outcome == "ok":
             text += (f"\n  bound / exact - 1 = {lmi.h2_bound / res.h2_norm - 1:.3g}"
                      if res.h2_norm > 0 else "")
+    if getattr(args, "plot", None):
+        _plot(args, system, r, res, lmi.h2_bound if args.lmi else None, g)
     if g is not None:
         from ._common import gain_lines
         payload["K"] = g.K.tolist()
         text += gain_lines(g)
     return payload, text
+
+
+def _plot(args, system, r, res, bound, g):
+    """``--plot``: the shaded H2 energy (a note on stderr instead when there is none)."""
+    import sys
+    from ...plot import plot_h2
+    if not (res.outcome in ("ok", "inaccurate") and res.h2_norm == res.h2_norm):
+        sys.stderr.write(f"krasovskii: --plot: not written, no finite H2 norm to shade "
+                         f"({res.outcome}: {res.reason})\n")
+        return
+    title = None
+    if g is not None:
+        from ...plot import _short_gain
+        title = f"H2 energy of w -> z, closed loop K = {_short_gain(g.K)}"
+    plot_h2(system, r, bound=bound, h2=res, path=args.plot, title=title)
+    wrote(args.plot, "the H2 plot")

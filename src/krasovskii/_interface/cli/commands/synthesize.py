@@ -50,6 +50,11 @@ def register(sub):
     sp.add_argument("--gain-bound", type=positive, default=None, metavar="KAPPA",
                     help="with --output-feedback: keep the estimator's ||L||_2 < KAPPA "
                          "(default: no bound)")
+    sp.add_argument("--plot", metavar="FILE.png",
+                    help="with --output-feedback: draw a simulation of the 2n-state loop, "
+                         "each state with its estimate on a panel, the error on a log panel "
+                         "(plant history 1, estimate 0, a unit pulse on every w) (default: no "
+                         "plot)")
     sp.add_argument("--h2", action="store_true",
                     help="design K minimising the certified H2 bound of w -> z instead of "
                          "gamma (needs D2 = 0; --tune, --eta1, --eta2, --eps, --degree apply; "
@@ -64,6 +69,9 @@ def run(args):
         return _output_feedback(args)
     if args.gain_bound is not None:
         raise CLIError("--gain-bound: only with --output-feedback (or 'estimate')")
+    if getattr(args, "plot", None):
+        raise CLIError("--plot: only with --output-feedback (the closed loop's response: "
+                       "'simulate --gain-file K.json --plot FILE.png')")
 
     from ...._tasks.meter import metered
     from ...._tasks.options import TuningOptions
@@ -147,4 +155,12 @@ def _output_feedback(args):
     res = design_output_feedback(sf.problem, delay(args, sf), solver=solver_options(args),
                                  degree=degree_policy(args), tune=tuning,
                                  gain_bound=args.gain_bound)
+    if args.plot:
+        if res.loop is None:
+            import sys
+            sys.stderr.write("krasovskii: --plot: not written, the design gave no loop\n")
+        else:
+            from ...plot import plot_estimate
+            plot_estimate(res, path=args.plot)
+            wrote(args.plot, "the estimate plot")
     return res.to_dict(), str(res)
