@@ -84,7 +84,7 @@ def _plot(args, system, r, res, bound, g):
         return
     title = None
     if g is not None:
-        from ...plot import _short_gain
-        title = f"H2 energy of w -> z, closed loop K = {_short_gain(g.K)}"
+        from ...._display import format_matrix
+        title = f"H2 energy of w -> z, closed loop K = {format_matrix(g.K, 5)}"
     plot_h2(system, r, bound=bound, h2=res, path=args.plot, title=title)
     wrote(args.plot, "the H2 plot")
