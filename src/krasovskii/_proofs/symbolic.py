@@ -20,13 +20,16 @@ from __future__ import annotations
 
 import threading
 import weakref
+from collections.abc import Sequence
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
 
-from .._model.expressions import TAU, parse_expression
 from .balls import decimal_fraction
+
+if TYPE_CHECKING:  # sympy loads on first use (~0.4 s): not for a file's own basis texts
+    import sympy as sp
 
 __all__ = ["NotProvable", "exact_expression", "exact_basis", "verify_combination"]
 
@@ -39,6 +42,9 @@ def exact_expression(expr) -> sp.Expr:
     """``expr`` with every float read as the rational it spells: for a text, the decimal
     literals as written (``"0.3"`` -> 3/10, also beyond 17 digits); for a sympy
     expression, the decimal each float spells (its shortest ``repr``)."""
+    import sympy as sp
+
+    from .._model.expressions import parse_expression
     if isinstance(expr, str):
         parsed = parse_expression(expr)
         literal = _float_literals(expr)
@@ -55,6 +61,7 @@ def exact_expression(expr) -> sp.Expr:
 def _float_literals(text: str) -> dict:
     """float value -> the sympy Rational of its literal, for the float literals of ``text``
     (the same grammar as :func:`~krasovskii._model.expressions.parse_expression`)."""
+    import sympy as sp
     import ast
     src = text.replace("^", "**").strip()
     out = {}
@@ -68,6 +75,7 @@ def _float_literals(text: str) -> dict:
 
 def _is_zero(g) -> bool:
     """True only if ``g`` is identically zero (sound: sympy rewrites are identities)."""
+    import sympy as sp
     if g == 0:
         return True
     g = sp.expand(g.rewrite(sp.exp))
@@ -87,6 +95,7 @@ def verify_combination(target, exprs, coeffs_float) -> list:
 
     Raises :class:`NotProvable` if no rational reading of ``coeffs_float`` satisfies it.
     """
+    import sympy as sp
     tries = [list(_candidates(float(c))) for c in coeffs_float]
     first = [t[0] for t in tries]
     if _is_zero(target - sum(sp.Rational(str(c)) * e for c, e in zip(first, exprs))):
@@ -124,6 +133,7 @@ def _solve_exactly(target, exprs, coeffs_float):
 
 def _exact_entry(x):
     """A Fraction when ``x`` is rational, else the exact (simplified) sympy number."""
+    import sympy as sp
     x = sp.sympify(x)
     if not x.is_Rational:
         x = sp.simplify(x)
@@ -170,6 +180,9 @@ def exact_basis(basis, texts=None):
         m0 = np.array([decimal_fraction(x) for x in basis.m0], dtype=object)
         out = (M, m0, None, "the basis' own (M, m(0)) read as decimals")
     else:
+        import sympy as sp
+
+        from .._model.expressions import TAU
         if texts is not None and len(texts) == rho:
             exprs = [exact_expression(str(t)) for t in texts]
             _same_functions(basis, exprs)
@@ -202,11 +215,14 @@ def _proved_basis(basis, texts):
     (:class:`~krasovskii._model.closure.ExactBasis`): taken as they are, after a check that
     the file's functions, if given, are exactly the ones proved."""
     ex = basis.exact
-    exprs = ex.expressions()
+    exprs = _ProvedExpressions(ex)
     if texts is not None and len(texts) == basis.rho:
-        for i, (t, e) in enumerate(zip(texts, exprs)):
+        for i, t in enumerate(texts):
+            if isinstance(ex.functions[i], str) and str(t) == ex.functions[i]:
+                continue  # the very text the closure was proved for: the same function
+            e = exprs[i]
             f = exact_expression(str(t))
-            if f != e and not _is_zero(sp.sympify(f) - e):
+            if f != e and not _is_zero(_sympify(f) - e):
                 raise NotProvable(f"basis[{i}]: the file's function {f} is not the model's {e}")
     rho = basis.rho
     M = np.empty((rho, rho), dtype=object)
@@ -216,8 +232,37 @@ def _proved_basis(basis, texts):
     m0 = np.empty(rho, dtype=object)
     for i in range(rho):
         m0[i] = ex.m0[i]
-    return (M, m0, tuple(exprs), "the basis' exact M (closure under d/dtau proved in exact "
+    return (M, m0, exprs, "the basis' exact M (closure under d/dtau proved in exact "
             "arithmetic when it was built)")
+
+
+def _sympify(x):
+    import sympy as sp
+    return sp.sympify(x)
+
+
+class _ProvedExpressions(Sequence):
+    """The exact sympy expressions of a proved basis (:meth:`ExactBasis.expressions`),
+    parsed on first use: a file whose basis texts are the proved ones needs no sympy
+    (``roots`` validates on the file's numbers without it)."""
+
+    def __init__(self, ex):
+        self._ex = ex
+        self._parsed = None
+
+    def _exprs(self):
+        if self._parsed is None:
+            self._parsed = tuple(self._ex.expressions())
+        return self._parsed
+
+    def __len__(self):
+        return len(self._ex.functions)
+
+    def __getitem__(self, i):
+        return self._exprs()[i]
+
+    def __iter__(self):
+        return iter(self._exprs())
 
 
 def _same_functions(basis, exprs):
@@ -226,6 +271,9 @@ def _same_functions(basis, exprs):
     if basis.expressions is not None and all(
             exact_expression(a) == b for a, b in zip(basis.expressions, exprs)):
         return
+    import sympy as sp
+
+    from .._model.expressions import TAU
     from .._threads import single_threaded_blas
     taus = np.array([-0.7, -0.31, -0.05])
     with single_threaded_blas():
