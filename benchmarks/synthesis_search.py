@@ -14,13 +14,17 @@ equals the JSON's ``solver_calls``.  BLAS is single-threaded (as the synthesis i
 Measured on the 2-core development machine (load average 1.5, shared with other jobs;
 the solves and gamma do not depend on the load, the wall times do):
 
-    case      solves         ratio    wall s         ratio        gamma
-              before  after           before  after              before      after
-    4.2.1        195     32   0.16       6.2    1.3   0.21    0.2678810  0.2678245
-    4.2.2        347     49   0.14      63.1    8.3   0.13    0.3407323  0.3405037
+    case           solves         ratio    wall s         ratio        gamma
+                   before  after           before  after              before      after
+    4.2.1             195     45   0.23       7.7    1.8   0.23     0.267881    0.26782
+    4.2.2             347     47   0.14      73.3    6.2   0.09    0.3407323  0.3405037
+    delayed_input     231     51   0.22       4.0    1.1   0.28     14.61214   14.59611
+    two_delays        160     57   0.36      22.3    6.5   0.29    0.1009398   0.100788
+    two_segments      264     63   0.24       5.2    2.0   0.39    0.1004569  0.1003892
 
-(4.2.2 is robust: ``--robust``.)  After, 4.2.2's phases: tuning 3.9 s, analysis 3.6 s,
-setup 0.4 s, judges 0.1 s, floors 0.01 s (the floor was computed 6 times, ~1 s each).
+(4.2.2 is robust: ``--robust``.)  After, 4.2.2's phases: tuning 3.5 s, analysis 2.2 s,
+setup 0.3 s, judges 0.1 s, floors 0.01 s (before, the floor was computed 6 times, ~1 s
+each under the profiler).  ``--paper`` runs the first two rows only.
 """
 
 import argparse
@@ -39,6 +43,11 @@ CASES = {
               "--json"],
     "4.2.2": ["synthesize", "example_4_2_2", "--delay", "1", "--robust", "--tune",
               "--degree", "auto", "--json"],
+    # several delays (MultiDesigner), at the files' delays
+    "delayed_input": ["synthesize", "delayed_input_plant", "--tune", "--degree", "auto",
+                      "--json"],
+    "two_delays": ["synthesize", "two_delays", "--tune", "--degree", "auto", "--json"],
+    "two_segments": ["synthesize", "two_segments", "--tune", "--degree", "auto", "--json"],
 }
 
 #: the driver run in each interpreter: count the engine's solves, run the CLI, print one
@@ -83,6 +92,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--before", default=BEFORE, help="the commit to compare with")
     ap.add_argument("--only", choices=sorted(CASES), default=None)
+    ap.add_argument("--paper", action="store_true", help="Examples 4.2.1 and 4.2.2 only")
     ap.add_argument("--keep", action="store_true", help="keep the worktree")
     a = ap.parse_args()
     tree = Path(tempfile.mkdtemp(prefix="krasovskii_before_")) / "tree"
@@ -91,7 +101,7 @@ def main():
     rows = []
     try:
         for name, args in CASES.items():
-            if a.only and name != a.only:
+            if (a.only and name != a.only) or (a.paper and not name.startswith("4.")):
                 continue
             before = run(tree / "src", args)
             after = run(ROOT / "src", args)
@@ -101,15 +111,15 @@ def main():
         if not a.keep:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(tree)], check=False, capture_output=True)
-    head = (f"{'case':8} {'solves':>7} {'':>6} {'ratio':>6}   {'wall s':>7} {'':>6} "
+    head = (f"{'case':13} {'solves':>7} {'':>6} {'ratio':>6}   {'wall s':>7} {'':>6} "
             f"{'ratio':>6}   {'gamma':>10} {'':>10}")
     print(head)
-    print(f"{'':8} {'before':>7} {'after':>6} {'':>6}   {'before':>7} {'after':>6} {'':>6}   "
+    print(f"{'':13} {'before':>7} {'after':>6} {'':>6}   {'before':>7} {'after':>6} {'':>6}   "
           f"{'before':>10} {'after':>10}")
     for name, b, f in rows:
-        print(f"{name:8} {b['solves']:7d} {f['solves']:6d} {f['solves'] / b['solves']:6.2f}   "
+        print(f"{name:13} {b['solves']:7d} {f['solves']:6d} {f['solves'] / b['solves']:6.2f}   "
               f"{b['wall']:7.1f} {f['wall']:6.1f} {f['wall'] / b['wall']:6.2f}   "
-              f"{b['gamma']:10.7f} {f['gamma']:10.7f}")
+              f"{b['gamma']:10.7g} {f['gamma']:10.7g}")
     for name, b, f in rows:
         if f["phases"]:
             print(f"{name} after, phases (s): " + ", ".join(

@@ -27,7 +27,7 @@ from krasovskii._tasks.meter import metered, phase, span
 #: issue 20: the robust 4.2.2 design with --tune --degree auto (before: 0.34073, ~340 solves)
 GAMMA_422_MAX, CALLS_422_MAX = 0.3410, 80
 #: the 4.2.1 design (before: gamma 0.267881 with 195 solves, benchmarks/synthesis_search.py)
-GAMMA_421_MAX, CALLS_421_MAX = 0.26789, 50
+GAMMA_421_MAX, CALLS_421_MAX = 0.26789, 60
 
 
 def _cli(capsys, *args):

@@ -84,10 +84,12 @@ def synthesize(system, r: float = None, *, uncertainty=None, tune=False, solver=
         designed from the caller's factors with a scalar search of at most
         :data:`AUTO_SCALAR_BUDGET` solves and alternation rounds while each lowers gamma
         by :data:`PAY_REL`; every later degree re-analyses the best certified gain so far
-        (the feasible sets are nested, so its bound can only improve) and alternates from
-        it while that pays (at most :data:`AUTO_ROUNDS` rounds, or ``tune.rounds``).  On
-        Examples 4.2.1 and 4.2.2 (robust) this takes 32 and 49 SDP solves instead of
-        195 and ~340, for a gamma no worse (``benchmarks/synthesis_search.py``).
+        (the feasible sets are nested, so its bound can only improve) and runs only the
+        tools that paid at the degree before (a short scalar search from the factors
+        handed on, :data:`AUTO_WARM_BUDGET` solves; alternation rounds from the best
+        gain, at most :data:`AUTO_ROUNDS` or ``tune.rounds``).  On Examples 4.2.1 and
+        4.2.2 (robust) this takes 45 and 47 SDP solves instead of 195 and ~340, for a
+        gamma no worse (``benchmarks/synthesis_search.py``).
     prove : bool or ProofOptions
         Prove the returned gamma an upper bound on the closed loop's (robust) L2 gain under
         the returned K, at the degree used (``result.proof``, a
@@ -143,6 +145,12 @@ PAY_REL = 1e-4
 #: alternation rounds at most, at each later degree of the ``degree="auto"`` search
 #: (unless the caller's ``TuningOptions.rounds`` says otherwise)
 AUTO_ROUNDS = 2
+#: alternation rounds at most at the first degree of ``degree="auto"`` (while they pay)
+AUTO_FIRST_ROUNDS = 6
+#: the scalar search's budget (SDP solves) at each later degree of ``degree="auto"``,
+#: from the factors handed on, and its initial step
+AUTO_WARM_BUDGET = 6
+AUTO_WARM_STEP = 0.25
 
 
 class _Warm:
@@ -158,13 +166,17 @@ class _Job:
     """One :func:`synthesize` call on validated arguments and option objects: the design
     at a degree (:meth:`design`), and its Designers (:meth:`designer`).
 
-    In the ``degree="auto"`` search (``auto=True``) the first degree is designed from the
-    caller's factors with a small scalar search (:data:`AUTO_SCALAR_BUDGET`) and rounds of
-    alternation while they pay (:data:`PAY_REL`); every later degree starts from the best
-    certified gain so far (:class:`_Warm`): its re-analysis at the new degree (the feasible
-    sets are nested, so it can only improve), then alternation rounds from it while they
-    pay.  The Designers of the job's own system are built once per degree, the judges run
-    once per distinct gain."""
+    In the ``degree="auto"`` search with tuning (``auto=True``) the first degree is
+    designed from the caller's factors with a small scalar search
+    (:data:`AUTO_SCALAR_BUDGET`) and at most :data:`AUTO_FIRST_ROUNDS` rounds of
+    alternation, each earning the next by lowering gamma by :data:`PAY_REL`.  Every later
+    degree starts from the best certified gain so far (:class:`_Warm`): its re-analysis at
+    the new degree (the feasible sets are nested, so its bound can only improve), then the
+    tools that paid at the last degree that ran them (:attr:`pays`; both at first): a
+    scalar search of :data:`AUTO_WARM_BUDGET` solves from the factors handed on (with the
+    re-analysis of its gain), and at most :data:`AUTO_ROUNDS` alternation rounds from the
+    best gain.  The Designers of the job's own system are built once per degree, the
+    judges run once per distinct gain."""
 
     def __init__(self, system, r, supply, uncertainty, tuning, eps, opts, check, progress,
                  fallback, auto=False):
@@ -174,6 +186,8 @@ class _Job:
         self.auto = bool(auto)
         self.warm = None  # _Warm of the best certified degree so far (auto only)
         self.last_candidates = None  # the _Candidates of the last design
+        # which tools paid at the last later degree of the auto search that ran them
+        self.pays = {"scalar": True, "rounds": True}
         self._designers = {}  # degree -> Designer of (system, opts)
         self._judged = {}  # K bytes -> (SpectralCheck, GainCheck or None)
 
@@ -299,11 +313,12 @@ def _design_cold(job: _Job, des, degree: int, counter, t0, factors=None) -> Synt
     tune, tune_budget = tuning.search, tuning.budget
     eta1, eta2, eps = tuning.eta1, tuning.eta2, job.eps
     solver = opts.name
-    rho = system.rho
     rounds = (3 if degree == 0 else 6) if tuning.rounds is None else tuning.rounds
     pay = None  # a fixed degree: every round, as long as its gain is certified
     if job.auto:  # the first degree of the auto search: a small search, rounds that pay
         tune_budget, pay = min(int(tune_budget), AUTO_SCALAR_BUDGET), PAY_REL
+        if tuning.rounds is None:
+            rounds = AUTO_FIRST_ROUNDS
     if factors:  # a later degree: the search's factors, rounds that pay, no new search
         eta1, eta2 = factors.get("eta1", eta1), factors.get("eta2", eta2)
         eps = np.asarray(factors.get("eps", eps), float)
@@ -343,42 +358,14 @@ def _design_cold(job: _Job, des, degree: int, counter, t0, factors=None) -> Synt
                        "robust tuning" if uncertainty is not None else "tuning",
                        enabled=progress and tune and has_gamma, unit="solve")
     if tune and has_gamma and tune_budget > 0:
-        from scipy.optimize import minimize
-        if getattr(des, "multi", False):  # several delays: eta1 (and eta2 on x(t - r))
-            x0 = np.array([eta1, eta2][:des.search_dims], dtype=float)
-            J0 = des.kernel_integrals()
-        else:
-            x0 = np.concatenate([[eta1, eta2], eps_int[:rho]])  # the kernel's own functions
-            J0 = kernel_integrals(system, des.r, internal=des)
-        cache = {}
-
-        def f(x):
-            key = tuple(np.round(x, 12))
-            e2 = x[1] if x.size > 1 else 0.0
-            if key not in cache and not x[0] + e2 + float(np.dot(x[2:], J0)) > 0:
-                cache[key] = (np.inf, None)  # cannot work (see check_tuning_factors)
-            if key not in cache:
-                s_ = des.design(eta1=x[0], eta2=e2, eps=x[2:])
-                g = certified_gamma(s_)
-                cache[key] = (np.inf if g is None else g, s_)
-                bar.update()
-            return cache[key][0]
-
-        step = np.full(x0.size, 0.25)
-        simplex = np.vstack([x0] + [x0 + np.diag(step)[i] for i in range(x0.size)])
+        x0 = _search_start(des, system, eta1, eta2, eps_int)
         with phase("tuning"):
-            minimize(f, x0, method="Nelder-Mead",
-                     options={"maxfev": int(tune_budget), "initial_simplex": simplex,
-                              "xatol": 1e-4, "fatol": 1e-6})
-        xb = min(cache, key=lambda k: cache[k][0])
-        gb, sb = cache[xb]
+            xb, gb, sb, n_cache = _scalar_search(des, system, x0, tune_budget, bar)
         if np.isfinite(gb) and (gamma_design is None or gb < gamma_design):
             gamma_design = gb
-            xb = np.asarray(xb)
-            tuned.update(eta1=float(xb[0]), eta2=float(xb[1]) if xb.size > 1 else 0.0,
-                         eps=des.eps_user(xb[2:]).tolist())
+            tuned.update(_factors(des, xb))
             consider(gb, des.gain(sb), "design (tuned scalar factors)", "design")
-        tuned["scalar_search_solves"] = len(cache)
+        tuned["scalar_search_solves"] = n_cache
 
     # re-analysis of every candidate K (the paper's design and the tuned one), then
     # alternating redesign from the best certified one
@@ -412,6 +399,53 @@ def _design_cold(job: _Job, des, degree: int, counter, t0, factors=None) -> Synt
     return _finish(job, des, cands, tuned, counter, t0, sol=sol, K0=K0,
                    first_analysis=first.analysis, first_label=first.label,
                    attempts=attempts, design_checks=design_checks)
+
+
+def _search_start(des, system, eta1, eta2, eps_int):
+    """The scalar factors' start of the search: (eta1, eta2, eps in the LMIs' basis on the
+    kernel's own functions), or (eta1[, eta2]) with several delays."""
+    if getattr(des, "multi", False):  # several delays: eta1 (and eta2 on x(t - r))
+        return np.array([eta1, eta2][:des.search_dims], dtype=float)
+    return np.concatenate([[eta1, eta2], np.asarray(eps_int, float)[:system.rho]])
+
+
+def _factors(des, x) -> dict:
+    """The user's eta1, eta2, eps of a point of the scalar search."""
+    x = np.asarray(x, float)
+    return {"eta1": float(x[0]), "eta2": float(x[1]) if x.size > 1 else 0.0,
+            "eps": des.eps_user(x[2:]).tolist()}
+
+
+def _scalar_search(des, system, x0, budget, bar, step=0.25):
+    """Nelder-Mead over the scalar factors from ``x0`` within ``budget`` design solves
+    (points that cannot work, :func:`~.tuning.check_tuning_factors`, cost none).
+    Returns (best point, its certified design gamma or inf, its solution, points tried)."""
+    from scipy.optimize import minimize
+    J0 = des.kernel_integrals() if getattr(des, "multi", False) else \
+        kernel_integrals(system, des.r, internal=des)
+    cache = {}
+
+    def f(x):
+        key = tuple(np.round(x, 12))
+        e2 = x[1] if x.size > 1 else 0.0
+        if key not in cache and not x[0] + e2 + float(np.dot(x[2:], J0)) > 0:
+            cache[key] = (np.inf, None)  # cannot work (see check_tuning_factors)
+        if key not in cache:
+            s_ = des.design(eta1=x[0], eta2=e2, eps=x[2:])
+            g = certified_gamma(s_)
+            cache[key] = (np.inf if g is None else g, s_)
+            bar.update()
+        return cache[key][0]
+
+    x0 = np.asarray(x0, float)
+    steps = np.full(x0.size, float(step))
+    simplex = np.vstack([x0] + [x0 + np.diag(steps)[i] for i in range(x0.size)])
+    minimize(f, x0, method="Nelder-Mead",
+             options={"maxfev": int(budget), "initial_simplex": simplex,
+                      "xatol": 1e-4, "fatol": 1e-6})
+    xb = min(cache, key=lambda k: cache[k][0])
+    gb, sb = cache[xb]
+    return np.asarray(xb), gb, sb, len(cache)
 
 
 def _alternate(des, cands, K, rounds, bar, *, pay=None, gamma_analysis=None,
@@ -461,10 +495,11 @@ def _alternate(des, cands, K, rounds, bar, *, pay=None, gamma_analysis=None,
 
 def _design_warm(job: _Job, des, degree: int, counter, t0) -> SynthesisResult:
     """A later degree of the auto search: the best certified gain so far re-analysed at
-    this degree (the feasible sets are nested: it can only improve), then alternation
-    rounds from it while they pay (at most :data:`AUTO_ROUNDS`).  When no gain handed on
-    is certified here (numerical trouble), the design starts from the search's scalar
-    factors, without a new search."""
+    this degree (the feasible sets are nested: it can only improve), then the tools that
+    paid at the last degree that ran them (:attr:`_Job.pays`): a short scalar search from
+    the factors handed on, and alternation rounds from the best gain while they pay (at
+    most :data:`AUTO_ROUNDS`).  When no gain handed on is certified here (numerical
+    trouble), the design starts from the handed-on factors, without a new search."""
     warm = job.warm
     uncertainty, tuning = job.uncertainty, job.tuning
     cands = _Candidates()
@@ -483,11 +518,38 @@ def _design_warm(job: _Job, des, degree: int, counter, t0) -> SynthesisResult:
                    "gain", "analysis")
     tuned = dict(warm.factors)
     tuned["warm_start"] = {"degree": int(warm.degree), "gamma": float(warm.gamma)}
-    bar = progress_bar(2 * int(rounds), "robust tuning" if uncertainty is not None
-                       else "tuning", enabled=job.progress, unit="solve")
-    with phase("tuning"):
-        done, _, _ = _alternate(des, cands, K, rounds, bar, pay=PAY_REL,
-                                gamma_analysis=a.gamma, certify_design=False)
+    bar = progress_bar(int(AUTO_WARM_BUDGET) + 2 * int(rounds), "robust tuning"
+                       if uncertainty is not None else "tuning", enabled=job.progress,
+                       unit="solve")
+    if job.pays["scalar"] and AUTO_WARM_BUDGET > 0 and warm.factors:
+        # the search's factors at this degree, and a short search from them
+        before = cands.best[0]
+        eps_int = des.eps_internal(np.asarray(warm.factors.get("eps", job.eps), float))
+        x0 = _search_start(des, job.system, warm.factors.get("eta1", tuning.eta1),
+                           warm.factors.get("eta2", tuning.eta2), eps_int)
+        with phase("tuning"):
+            xb, gb, sb, n_cache = _scalar_search(des, job.system, x0, AUTO_WARM_BUDGET,
+                                                 bar, step=AUTO_WARM_STEP)
+        tuned["scalar_search_solves"] = n_cache
+        if np.isfinite(gb):
+            Kd = des.gain(sb)
+            cands.consider(gb, Kd, "design (warm scalar factors)", "design")
+            with phase("analysis"):
+                ad = des.analyze(Kd)
+            if ad is not None and ad.certified and ad.gamma is not None:
+                cands.consider(ad.gamma, Kd, ("re-analysis (33)+(49)" if uncertainty is None
+                                              else "robust re-analysis (67)")
+                               + " of the warm scalar design", "analysis")
+        job.pays["scalar"] = cands.best[0] < before * (1 - PAY_REL)
+        if job.pays["scalar"]:
+            tuned.update(_factors(des, xb))
+    done = 0
+    if job.pays["rounds"]:
+        before = cands.best[0]
+        with phase("tuning"):
+            done, _, _ = _alternate(des, cands, cands.best[1], rounds, bar, pay=PAY_REL,
+                                    gamma_analysis=a.gamma, certify_design=False)
+        job.pays["rounds"] = cands.best[0] < before * (1 - PAY_REL)
     tuned["rounds"] = done
     bar.close()
     job.last_candidates = cands
