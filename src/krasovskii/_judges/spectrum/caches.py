@@ -15,6 +15,8 @@ bounded LRU dictionaries.
 
 from __future__ import annotations
 
+import contextlib
+import threading
 import weakref
 from collections import OrderedDict
 
@@ -22,6 +24,34 @@ import numpy as np
 
 from ... import _limits as limits
 from ..._model.basis import KernelBasis
+
+class _Quiet(threading.local):
+    depth = 0
+
+
+_QUIET = _Quiet()
+_NO_CONTEXT = contextlib.nullcontext()
+
+
+@contextlib.contextmanager
+def quiet_numpy():
+    """``np.errstate(all="ignore")`` around a whole computation (a spectrum), marked so
+    that the hot functions inside skip their own (:func:`ignore_errors`): a nested
+    errstate costs ~2 us, and a spectrum evaluates Delta, J and the bounds hundreds of
+    times.  Per thread."""
+    with np.errstate(all="ignore"):
+        _QUIET.depth += 1
+        try:
+            yield
+        finally:
+            _QUIET.depth -= 1
+
+
+def ignore_errors():
+    """``np.errstate(all="ignore")``, or nothing inside :func:`quiet_numpy` (where every
+    floating-point error is ignored already)."""
+    return _NO_CONTEXT if _QUIET.depth else np.errstate(all="ignore")
+
 
 _BASIS_CACHE: "weakref.WeakKeyDictionary[KernelBasis, OrderedDict]" = weakref.WeakKeyDictionary()
 _CACHE_SIZE = 48

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..._errors import ValidationError
 from ..._model.system import DelaySystem
-from .caches import lru_get
+from .caches import ignore_errors, lru_get
 from .collocation import RESOLUTION_TOL, delay_row, derivative_rows, segment_weights
 from .norms import (eigen_data, finite_or_inf, fro, norm2, smallest_singular_values,
                     times_exp)
@@ -54,6 +54,19 @@ def _panel_norms(seg, ker):
         pk = 1.05 * np.maximum(kn[1:], kn[:-1])  # panel maxima
         pdk = 1.05 * np.maximum(dkn[1:], dkn[:-1])
     return (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]), a, b)
+
+
+_TINY = np.finfo(float).tiny
+
+
+def _times_exp(a: float, x: float) -> float:
+    """:func:`~.norms.times_exp` (a e^x, inf beyond the float64 range), inlined."""
+    if a == 0.0:
+        return 0.0
+    if x > 700.0:
+        return math.inf
+    v = a * math.exp(x)
+    return v if v == v and v != -math.inf else math.inf
 
 
 class NumericalTrouble(Exception):
@@ -164,6 +177,7 @@ class CharacteristicProblem:
                 self.a3 = self.A3flat[:, 0]
         self._kernel_norms = None
         self._K00 = None
+        self._bounds_memo = {}
 
     # -------------------------------------------------------------- Delta(s)
     def kernel_J(self, s, derivative: bool = False):
@@ -187,7 +201,7 @@ class CharacteristicProblem:
         k = s.shape[0]
         if n == 1:
             return self._delta_scalar(s, derivative)
-        with np.errstate(over="ignore", invalid="ignore"):
+        with ignore_errors():
             D = np.multiply.outer(s, self.Iflat) - self.A1flat
             Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
             # (no 0 * inf where e^{-s h} overflows without a delay)
@@ -210,7 +224,7 @@ class CharacteristicProblem:
         return D, Dp, J
 
     def _delta_scalar(self, s, derivative):
-        with np.errstate(over="ignore", invalid="ignore"):
+        with ignore_errors():
             D = s - self.a1
             Dp = np.ones(s.shape, complex) if derivative else None
             for h, a in zip(self.h, self.ak):
@@ -233,13 +247,13 @@ class CharacteristicProblem:
 
     def scale(self, s: np.ndarray, J) -> np.ndarray:
         """The size of the terms of Delta(s): residuals are relative to it."""
-        with np.errstate(over="ignore", invalid="ignore"):
+        with ignore_errors():
             sc = np.abs(s) + self.fA1
             for h, f in zip(self.h, self.fAk):
                 sc = sc + f * np.exp(-s.real * h)
             if J is not None:
                 sc = sc + np.abs(J) @ self.fA3
-        return np.maximum(sc, np.finfo(float).tiny)
+        return np.maximum(sc, _TINY)
 
     def residual(self, s: np.ndarray) -> np.ndarray:
         """sigma_min(Delta(s)) / scale(s); inf where not finite."""
@@ -250,18 +264,19 @@ class CharacteristicProblem:
 
     def residual_of(self, D, s, J) -> np.ndarray:
         """The relative residual from Delta(s) (and J(s)) already computed."""
-        with np.errstate(all="ignore"):
+        with ignore_errors():
             if self.n == 1:
                 smin = np.abs(D[:, 0, 0])
             else:
-                ok = np.all(np.isfinite(D), axis=(1, 2))
+                ok = np.isfinite(D).all(axis=(1, 2))
                 smin = np.full(s.shape, np.inf)
-                if np.any(ok):
+                if ok.any():
                     smin[ok] = smallest_singular_values(D[ok])
             sc = self.scale(s, J)
             res = smin / sc
-        # an overflowing scale would make any point look like a root: not a root
-        res[~np.isfinite(res) | ~np.isfinite(sc) | ~np.isfinite(smin)] = np.inf
+        # an overflowing scale would make any point look like a root: not a root (a
+        # non-finite sigma_min makes res non-finite already: sc is positive)
+        res[~(np.isfinite(res) & np.isfinite(sc))] = np.inf
         return res
 
     # -------------------------------------------------------------- root bound
@@ -280,36 +295,72 @@ class CharacteristicProblem:
         if self._kernel_norms is None:
             self._kernel_norms = [_panel_norms(seg, ker)
                                   for seg, ker in zip(self.segments, self.kernels)]
-        K0 = K1 = 0.0
-        with np.errstate(all="ignore"):
-            for right, h, pk, pdk, k_b, k_a, a, b in self._kernel_norms:
-                # int over [right - h, right] of e^{alpha tau} = e^{alpha right}
-                # (1 - e^{-alpha h}) / alpha (h > 0: the quotient is exact for alpha != 0)
-                if alpha == 0.0:
-                    E = h
-                else:
-                    E = np.exp(alpha * right) * (-np.expm1(-alpha * h) / alpha)
-                K0 += float(pk @ E)
-                # by parts: the ends A3~(b) e^{alpha b} and A3~(a) e^{alpha a}
-                kb = k_b if b == 0.0 else times_exp(k_b, alpha * b)
-                K1 += kb + times_exp(k_a, alpha * a) + float(pdk @ E)
+            # the largest |tau| and log of the largest panel sum: below e^{700} nothing
+            # overflows, and the sums need no errstate (evaluated ~25 times per delay)
+            with np.errstate(all="ignore"):
+                self._kernel_span = max(-t[6] for t in self._kernel_norms)
+                big = max(float(np.max(t[2], initial=0.0) + np.max(t[3], initial=0.0))
+                          * float(np.sum(t[1])) + t[4] + t[5] for t in self._kernel_norms)
+            self._kernel_log = math.log(big) if 0.0 < big < math.inf else (
+                -math.inf if big == 0.0 else math.inf)
+            # every window's panels side by side: e^{alpha tau} in one pass, the sums per
+            # window on its slice (the same numbers in the same order as window by window)
+            cut = np.cumsum([0] + [t[0].size for t in self._kernel_norms])
+            self._kernel_flat = (np.concatenate([t[0] for t in self._kernel_norms]),
+                                 np.concatenate([t[1] for t in self._kernel_norms]),
+                                 [slice(int(i), int(j)) for i, j in zip(cut[:-1], cut[1:])])
+        if abs(alpha) * self._kernel_span + self._kernel_log < 690.0:
+            K0, K1 = self._kernel_sums(alpha)
+        else:
+            with np.errstate(all="ignore"):
+                K0, K1 = self._kernel_sums(alpha)
         return finite_or_inf(K0), finite_or_inf(K1)
+
+    def _kernel_sums(self, alpha: float):
+        right, h, slices = self._kernel_flat
+        # int over [right - h, right] of e^{alpha tau} = e^{alpha right}
+        # (1 - e^{-alpha h}) / alpha (h > 0: the quotient is exact for alpha != 0;
+        # -x / alpha and x / (-alpha) are the same float)
+        E = h if alpha == 0.0 else np.exp(alpha * right) * (np.expm1(-alpha * h) / (-alpha))
+        K0 = K1 = 0.0
+        for sl, (_, _, pk, pdk, k_b, k_a, a, b) in zip(slices, self._kernel_norms):
+            Ej = E[sl]
+            K0 += float(pk @ Ej)
+            # by parts: the ends A3~(b) e^{alpha b} and A3~(a) e^{alpha a}
+            kb = k_b if b == 0.0 else _times_exp(k_b, alpha * b)
+            K1 += kb + _times_exp(k_a, alpha * a) + float(pdk @ Ej)
+        return K0, K1
 
     def _bounds(self, alpha: float):
         """(R(alpha), the largest real part and the largest |Im s| allowed by the
-        Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha."""
+        Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha
+        (remembered per alpha: the steering of one call asks for the same alpha again)."""
+        hit = self._bounds_memo.get(alpha)
+        if hit is None:
+            hit = self._bounds_memo[alpha] = self._bounds_at(alpha)
+        return hit
+
+    def _bounds_at(self, alpha: float):
+        # (times_exp and finite_or_inf of .norms written out: this runs ~25 times per
+        # delay, mostly in the bisection of abscissa_bound; the same floats)
+        inf = math.inf
         c2 = 0.0
         for h, nA in zip(self.h, self.nAk):
-            c2 += times_exp(nA, -alpha * h)
-        c2 = finite_or_inf(c2)
+            if nA != 0.0:
+                x = -alpha * h
+                v = inf if x > 700.0 else nA * math.exp(x)
+                c2 += v if v == v and v != -inf else inf
+        c2 = c2 if c2 == c2 and c2 != -inf else inf
         K0, K1 = self._kernel_terms(alpha)
-        c = finite_or_inf(self.nA1 + c2)
-        R = finite_or_inf(c + K0)
+        c = self.nA1 + c2
+        c = c if c == c and c != -inf else inf
+        R = c + K0
+        R = R if R == R and R != -inf else inf
         if self.has_kernel:
-            R1 = 0.5 * (c + math.sqrt(c * c + 4.0 * K1)) if math.isfinite(c * c + 4.0 * K1) \
-                else math.inf
+            q = c * c + 4.0 * K1
+            R1 = 0.5 * (c + math.sqrt(q)) if math.isfinite(q) else inf
             R = min(R, R1)
-        re_max = im_max = math.inf
+        re_max = im_max = inf
         if self.eigen is not None:
             # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
             lam_re, lam_abs, kappa, fres, lam_im = self.eigen
@@ -317,9 +368,9 @@ class CharacteristicProblem:
             if math.isfinite(rad):
                 sel = [i for i, x in enumerate(lam_re) if x + rad >= alpha]
                 if not sel:
-                    return 0.0, -math.inf, 0.0  # no root at all with Re s >= alpha
-                R = min(R, max(lam_abs[i] for i in sel) + rad)
-                re_max = max(lam_re[i] for i in sel) + rad
+                    return 0.0, -inf, 0.0  # no root at all with Re s >= alpha
+                R = min(R, max([lam_abs[i] for i in sel]) + rad)
+                re_max = max([lam_re[i] for i in sel]) + rad
                 # the part of each disc right of alpha: |Im s| <= |Im lam| + its half chord
                 im = []
                 for i in sel:

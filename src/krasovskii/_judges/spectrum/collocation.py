@@ -53,8 +53,16 @@ RESOLUTION_TOL = 1e-6
 _CHEB_CACHE: OrderedDict = OrderedDict()
 
 
-def _chebyshev(N: int, r: float):
-    """Nodes theta_j = (r/2)(cos(j pi/N) - 1), the differentiation matrix, barycentric weights."""
+_UNIT_CACHE: OrderedDict = OrderedDict()  # per N: what does not depend on r
+_LAGRANGE_CACHE: OrderedDict = OrderedDict()  # per (N, Q): l_k at the Gauss nodes
+#: largest Lagrange table kept (entries): the collocation quadrature of a delay reuses
+#: the one of the same (N, Q) at every other delay
+_LAGRANGE_MAX_ENTRIES = 1 << 20
+
+
+def _chebyshev_unit(N: int):
+    """x_j = cos(j pi/N), the differentiation matrix on [-1, 1] and the barycentric
+    weights: what depends on N only (cached; read-only)."""
     def make():
         j = np.arange(N + 1)
         x = np.cos(np.pi * j / N)
@@ -67,10 +75,38 @@ def _chebyshev(N: int, r: float):
         w = (-1.0) ** j
         w[0] *= 0.5
         w[-1] *= 0.5
+        for a in (x, D, w):
+            a.setflags(write=False)
+        return x, D, w
+    return lru_get(_UNIT_CACHE, N, make, size=8)
+
+
+def _chebyshev(N: int, r: float):
+    """Nodes theta_j = (r/2)(cos(j pi/N) - 1), the differentiation matrix, barycentric weights."""
+    def make():
+        x, D, w = _chebyshev_unit(N)
         theta = 0.5 * r * (x - 1.0)
         theta[0], theta[-1] = 0.0, -r
         return theta, D * (2.0 / r), x, w
     return lru_get(_CHEB_CACHE, (N, r), make)
+
+
+def _lagrange_blocks(N: int, Q: int, xg: np.ndarray, step: int):
+    """The Lagrange matrices l_k(xg[a:a + step]) of the Chebyshev nodes for every block a
+    of the Gauss nodes xg (Q of them): independent of r, so cached per (N, Q) when small
+    (None when not cached: the caller makes them block by block)."""
+    if (N + 1) * Q > _LAGRANGE_MAX_ENTRIES:
+        return None
+
+    def make():
+        x, _, w = _chebyshev_unit(N)
+        out = []
+        for a in range(0, xg.size, step):
+            L = _lagrange_matrix(xg[a:a + step], x, w)
+            L.setflags(write=False)
+            out.append(L)
+        return out
+    return lru_get(_LAGRANGE_CACHE, (N, Q, step), make, size=8)
 
 
 def _lagrange_matrix(t, x, w):
@@ -100,8 +136,9 @@ def collocation_data(basis: KernelBasis, r: float, N: int):
         W = np.zeros((N + 1, mq.shape[1]))
         # l_k at tau_q (same affine map), a block of nodes at a time (bounded memory)
         step = max(1, (1 << 22) // (N + 1))
-        for a in range(0, xg.size, step):
-            L = _lagrange_matrix(xg[a:a + step], x, w)
+        blocks = _lagrange_blocks(N, Q, xg, step)
+        for i, a in enumerate(range(0, xg.size, step)):
+            L = blocks[i] if blocks is not None else _lagrange_matrix(xg[a:a + step], x, w)
             W += L.T @ (wq[a:a + step, None] * mq[a:a + step])  # (N+1, rho)
         return {"theta": theta, "D": D, "W": W}
     return lru_get(basis_cache(basis), ("colloc", r, N), make)
@@ -154,7 +191,8 @@ def derivative_rows(N: int, r: float, n: int) -> np.ndarray:
     def make():
         _, D, _, _ = _chebyshev(N, r)
         A = np.zeros(((N + 1) * n, (N + 1) * n))
-        A[n:, :] = np.kron(D[1:, :], np.eye(n))
+        # (n = 1: D itself, which is what the Kronecker product with [[1.0]] gives)
+        A[n:, :] = D[1:, :] if n == 1 else np.kron(D[1:, :], np.eye(n))
         A.setflags(write=False)
         return A
     return lru_get(_CHEB_CACHE, ("rows", N, r, n), make)

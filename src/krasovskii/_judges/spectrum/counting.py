@@ -30,6 +30,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from .caches import ignore_errors
 from .characteristic import CharacteristicProblem
 
 #: smallest relative residual sigma_min(Delta) / scale accepted on the contour: Delta(s)
@@ -61,19 +62,19 @@ def _evaluate(P: CharacteristicProblem, s: np.ndarray):
     |det| / (||Delta||_F^{n-1} scale) (sigma_min >= |det| / sigma_max^{n-1}); the singular
     values are computed only where that bound is below :data:`_CONTOUR_TOL`."""
     D, _, J = P.delta(s)
-    with np.errstate(all="ignore"):
+    with ignore_errors():
         if P.n == 1:
             d = D[:, 0, 0]
             return d / np.abs(d), np.log(np.abs(d)), P.residual_of(D, s, J)
-        ok = np.all(np.isfinite(D), axis=(1, 2))
+        ok = np.isfinite(D).all(axis=(1, 2))
         ph = np.full(s.shape, np.nan, complex)
         lg = np.full(s.shape, np.nan)
-        if np.any(ok):
+        if ok.any():
             ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
         fro = np.sqrt(np.sum(np.abs(D) ** 2, axis=(1, 2)))
         res = np.exp(lg - (P.n - 1) * np.log(fro)) / P.scale(s, J)
     low = ~(res >= _CONTOUR_TOL)
-    if np.any(low):
+    if low.any():
         res[low] = P.residual_of(D[low], s[low], None if J is None else J[low])
     return ph, lg, res
 
@@ -118,15 +119,18 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         m = int(min(max(8, math.ceil(L * P.H * 0.7) + 8), max_samples // 4))
         t.append(k + np.arange(1, m + 1) / m)
     # next to a known root at distance d from the left edge, samples at d 2^k around it
-    for zh in np.asarray(hints, complex).ravel():
+    # (a conjugate pair gives the same samples: each (Re, |Im|) once)
+    seen = set()
+    for zh in np.asarray(hints, complex).ravel().tolist():
         d = abs(zh.real - alpha)
         yh = abs(zh.imag)
-        if not (np.isfinite(d) and 0 < d < Y and yh <= Y):
+        if (d, yh) in seen or not (math.isfinite(d) and 0 < d < Y and yh <= Y):
             continue
+        seen.add((d, yh))
         off = d * 2.0 ** np.arange(-1, min(int(math.log2(Y / d)), 60) + 2)
         ys = np.concatenate([[yh], yh + off, yh - off])
         ys = ys[(ys > 0) & (ys < Y)]
-        t = t + [3.0 - ys / Y]
+        t.append(3.0 - ys / Y)
     t = np.unique(np.concatenate(t))
 
     def point(tt):
@@ -141,10 +145,10 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
     ph, lg, res = at(t)
     verified = np.zeros(t.size - 1, bool)
     while True:
-        if not (np.all(np.isfinite(ph)) and np.all(np.isfinite(lg))):
+        if not (np.isfinite(ph).all() and np.isfinite(lg).all()):
             return RootCount(None, alpha, "det Delta is not finite on the counting contour "
                                           "(ill-scaled data)", t.size)
-        if np.any(res < _CONTOUR_TOL):
+        if (res < _CONTOUR_TOL).any():
             bad = point(t[res < _CONTOUR_TOL][:1])[0]
             return RootCount(None, alpha, f"a root lies next to the counting contour (near "
                                           f"{bad.real:.6g}{bad.imag:+.6g}i)", t.size)
@@ -152,7 +156,7 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         dl = np.abs(np.diff(lg))
         coarse = (np.abs(inc) > _MAX_ARG_STEP) | (dl > _MAX_LOG_STEP)
         todo = coarse | ~verified
-        if not np.any(todo):
+        if not todo.any():
             break
         if t.size + np.count_nonzero(todo) > max_samples:
             return RootCount(None, alpha, f"the argument of det Delta did not settle in "

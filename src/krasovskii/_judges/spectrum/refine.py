@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .caches import ignore_errors
 from .characteristic import CharacteristicProblem
 from .collocation import resolved_rho
 
@@ -50,7 +51,7 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
             break
         si = s[idx]
         D, Dp, J = P.delta(si, derivative=True)
-        with np.errstate(all="ignore"):
+        with ignore_errors():
             if n == 1:
                 step = D[:, 0, 0] / Dp[:, 0, 0]
             else:
@@ -59,7 +60,7 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
         snew[real[idx]] = snew[real[idx]].real
         bad = ~np.isfinite(snew) | (np.abs(snew - s0[idx]) > cap[idx])
         ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
-        if np.any(ok):
+        if ok.any():
             res[idx[ok]] = P.residual_of(D[ok], si[ok], None if J is None else J[ok])
         s[idx[~bad]] = snew[~bad]
         div[idx[bad]] = True
@@ -71,9 +72,9 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
 def _newton_steps(D, Dp):
     """1 / trace(D^{-1} Dp) for a stack of n x n matrices (0 where D is exactly singular)."""
     step = np.empty(D.shape[0], complex)
-    fin = np.all(np.isfinite(D), axis=(1, 2)) & np.all(np.isfinite(Dp), axis=(1, 2))
+    fin = np.isfinite(D).all(axis=(1, 2)) & np.isfinite(Dp).all(axis=(1, 2))
     step[~fin] = np.nan
-    if np.any(fin):
+    if fin.any():
         try:
             t = np.trace(np.linalg.solve(D[fin], Dp[fin]), axis1=1, axis2=2)
             step[fin] = 1.0 / t
@@ -98,12 +99,12 @@ def refine_roots(P: CharacteristicProblem, lam: np.ndarray, ev_all: np.ndarray):
     near = np.maximum(np.minimum(0.75 * dnn, 0.2 * scale), 1e-8 * scale)
     s, res, conv, div = _newton(P, lam, 2.0 * near)
     nc = ~conv & ~div  # ran out of iterations (e.g. a multiple root): judge the residual
-    if np.any(nc):
+    if nc.any():
         res[nc] = P.residual(s[nc])
     acc = ~div & (res <= RESIDUAL_TOL) & (np.abs(s - lam) <= near)
     # Newton failed: keep the collocation value only if it is itself a root
     fb = ~acc
-    if np.any(fb):
+    if fb.any():
         res_l = P.residual(lam[fb])
         keep = res_l <= RESIDUAL_TOL
         idx = np.flatnonzero(fb)[keep]
@@ -112,7 +113,7 @@ def refine_roots(P: CharacteristicProblem, lam: np.ndarray, ev_all: np.ndarray):
         acc[idx] = True
     # a real root: drop an imaginary part at rounding level
     tiny = acc & (s.imag != 0) & (np.abs(s.imag) <= 1e-9 * (1.0 + np.abs(s)))
-    if np.any(tiny):
+    if tiny.any():
         sr = s[tiny].real.astype(complex)
         rr = P.residual(sr)
         idx = np.flatnonzero(tiny)[rr <= RESIDUAL_TOL]

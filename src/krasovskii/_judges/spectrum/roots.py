@@ -43,6 +43,7 @@ from ..._model.system import DelaySystem
 from ..._serial import serial_dict
 from ..._status import Status, raise_unless
 from .._checks import check_collocation, check_count, check_delay
+from .caches import quiet_numpy
 from .characteristic import NumericalTrouble, CharacteristicProblem, check_system
 from .evidence import Outcome, settle, verdict_of
 from .collocation import (RESOLUTION_TOL, FIRST_MATRIX_SIZE, N_MIN, SEARCH_MATRIX_SIZE,
@@ -143,7 +144,7 @@ def _compute(system, r, count, N) -> Outcome:
     count = check_count(count)
     if N is not None:
         N = check_collocation(N, system.n)
-    with np.errstate(all="ignore"):
+    with quiet_numpy():
         try:
             return _compute_checked(system, r, count, N)
         except NumericalTrouble as exc:

@@ -28,7 +28,7 @@ import numpy as np
 from ..._limits import KernelLimitError
 from ..._model.basis import KernelBasis
 from ..._model.windows import check_growth, laplace_nodes, laplace_window, window_growth
-from .caches import basis_cache, gauss, lru_get, round_up
+from .caches import basis_cache, gauss, ignore_errors, lru_get, round_up
 
 
 class _KernelTransform:
@@ -101,12 +101,11 @@ _TINY_W = 1e-3
 def _fast_J(mu, VcT, r, s, derivative):
     """J(s) = V diag(r E(-(s + mu) r)) V^{-1} m0 and dJ/ds = -r^2 V diag(E'(..)) V^{-1} m0."""
     w = np.add.outer(s, mu) * (-r)  # (..., rho)
-    aw = np.abs(w)
-    with np.errstate(all="ignore"):
-        e = np.exp(w)
+    with ignore_errors():
+        tiny = np.abs(w) < _TINY_W
+        any_tiny = tiny.any()
         E = np.expm1(w) / w
-        tiny = aw < _TINY_W
-        if tiny.any():
+        if any_tiny:
             wt = w[tiny]
             # E(w) = sum w^k/(k+1)!  (error < |w|^5 / 720)
             E[tiny] = 1.0 + wt * (0.5 + wt * (1.0 / 6 + wt * (1.0 / 24 + wt / 120)))
@@ -114,8 +113,8 @@ def _fast_J(mu, VcT, r, s, derivative):
         if not derivative:
             return J
         # E'(w) = (e^w - E(w)) / w = sum (k+1) w^k / (k+2)!
-        dE = (e - E) / w
-        if tiny.any():
+        dE = (np.exp(w) - E) / w
+        if any_tiny:
             dE[tiny] = 0.5 + wt * (1.0 / 3 + wt * (0.125 + wt * (1.0 / 30 + wt / 144)))
     return J, (-r * r * dE) @ VcT
 
@@ -251,7 +250,7 @@ class SegmentTransform:
                 self._nodes = (laplace_nodes(self.M, self.mb, self.L, evaluator=self._ev),)
             Jt, dJt = laplace_window(self.M, self.mb, s, self.L, derivative=True,
                                      nodes=self._nodes[0])
-        with np.errstate(all="ignore"):
+        with ignore_errors():
             e = np.exp(s * b)[..., None]
             J = e * Jt
             if not derivative:
