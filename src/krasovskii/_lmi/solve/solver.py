@@ -119,6 +119,11 @@ class Solver:
             impl = self._local.impl = DirectClarabel(self.program, tabulate=self.reuse)
         return impl
 
+    @property
+    def direct_engine(self):
+        """This thread's compiled direct engine (made as by a solve), None with cvxpy."""
+        return self._impl if self.engine == "direct" else None
+
     def _check_size(self, data):
         with self._size_lock:
             if self._sized is None:
