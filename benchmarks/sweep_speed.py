@@ -9,10 +9,11 @@ One run, one table, every row measured here:
    command runs it (serial, certificate re-use on), the judge's CPU time per evaluation at
    the sweep's own delays (grid and bisection);
 2. the same LMI (49) + (52) in cvxpy with Parameters, compiled once
-   (``StabilityTest(engine="cvxpy")``), CPU time per solve at every delay of the sweep
-   (a fresh delay next to it: r (1 + 1e-9)), timed inside the sweep right after that evaluation
-   so that the load of the machine hits both alike; the ratio of (1) to (2) is the
-   figure of merit (goal <= 0.4);
+   (``StabilityTest(engine="cvxpy")``), CPU time per solve at every ``--every``-th delay
+   of the sweep; (1) and (2) alternate in ``--rounds`` rounds, each on a fresh copy of
+   the system (nothing cached from a round before), so that the load of the machine
+   hits both alike; the ratio of (1) to (2) per round, its median, is the figure of
+   merit (goal <= 0.4);
 3. where (1)'s time goes: the window data, the sampled kernel-growth check (33 matrix
    exponentials, ``window_growth``) that a fresh delay used to pay, Clarabel's own solve;
 4. the whole command ``krasovskii sweep example_4_1 --from 0.01 --to 2.6 --judge lmi``
@@ -46,27 +47,19 @@ A, B, TOL = 0.01, 2.6, 1e-5
 
 
 class _Timed:
-    """A judge that forwards to ``inner`` and records the CPU time and delay of each call;
-    every ``every``-th call also times ``other`` at a fresh delay next to it (side by
-    side: the load of the machine hits both alike)."""
+    """A judge that forwards to ``inner`` and records the CPU time and delay of each call."""
 
     name = "lmi"
 
-    def __init__(self, inner, other=None, every=1):
-        self.inner, self.other, self.every = inner, other, every
-        self.times, self.delays, self.other_times, self.paired = [], [], [], []
+    def __init__(self, inner):
+        self.inner = inner
+        self.times, self.delays = [], []
 
     def __call__(self, r):
         t0 = time.process_time()
         out = self.inner(r)
-        dt = time.process_time() - t0
-        self.times.append(dt)
+        self.times.append(time.process_time() - t0)
         self.delays.append(float(r))
-        if self.other is not None and len(self.times) % self.every == 0:
-            t0 = time.process_time()
-            self.other(float(r) * (1 + 1e-9))
-            self.other_times.append(time.process_time() - t0)
-            self.paired.append(dt)
         return out
 
 
@@ -96,21 +89,30 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=60,
                     help="delays of the sweep for the breakdown rows (default: 60)")
     ap.add_argument("--no-command", action="store_true", help="skip the command rows")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="rounds of (sweep, cvxpy) alternated (default: 3)")
+    ap.add_argument("--every", type=int, default=1,
+                    help="cvxpy at every k-th delay of the sweep (default: 1, all)")
     args = ap.parse_args(argv)
     s = read_system_file(example_path("example_4_1")).system
 
-    # 1. the sweep as the command runs it; 2. cvxpy at every 6th of its delays, side by side
-    cvx = StabilityTest(s, engine="cvxpy")
-    cvx(0.13)  # compiled once (not counted)
-    judge = _Timed(LMIJudge(s, reuse=True), cvx)
-    judge(0.13)  # compiles the program (not counted)
-    for x in (judge.times, judge.delays, judge.other_times, judge.paired):
-        x.clear()
-    t0 = time.process_time()
-    res = stability_intervals(judge, A, B, tol=TOL)
-    sweep_cpu = time.process_time() - t0 - sum(judge.other_times)
-    per_eval = 1e3 * sum(judge.times) / len(judge.times)
-    cvx_ms = 1e3 * statistics.mean(judge.other_times)
+    # 1. the sweep as the command runs it; 2. cvxpy at the same delays; alternated in
+    # rounds, each on a fresh copy of the system (nothing cached from a round before)
+    path = example_path("example_4_1")
+    per_eval, cvx_ms, sweep_cpu = [], [], []
+    for _ in range(args.rounds):
+        judge = _Timed(LMIJudge(read_system_file(path).system, reuse=True))
+        judge(0.13)  # compiles the program (not counted)
+        judge.times.clear()
+        judge.delays.clear()
+        t0 = time.process_time()
+        res = stability_intervals(judge, A, B, tol=TOL)
+        sweep_cpu.append(time.process_time() - t0)
+        per_eval.append(1e3 * sum(judge.times) / len(judge.times))
+        cvx = StabilityTest(read_system_file(path).system, engine="cvxpy")
+        cvx(0.13)  # compiled once (not counted)
+        cvx_ms.append(statistics.mean(_cpu_ms(cvx, judge.delays[::args.every])))
+    ratios = [a / b for a, b in zip(per_eval, cvx_ms)]
     rng = np.random.default_rng(7)
     rs = sorted(rng.choice(judge.delays, size=min(args.points, len(judge.delays)),
                            replace=False))
@@ -125,13 +127,15 @@ def main(argv=None):
     M, m0 = s.basis.M, s.basis.m0
     growth = statistics.mean(_cpu_ms(lambda r: window_growth(M, m0, r), rs))
 
+    med = statistics.median
     rows = [
         (f"sweep [{A:g}, {B:g}] tol {TOL:g}: {len(judge.times)} evaluations, CPU",
-         1e3 * sweep_cpu, "ms"),
-        ("  judge per evaluation (mean, CPU)", per_eval, "ms"),
-        (f"cvxpy Parameters compiled once, per solve (next to each evaluation, "
-         f"{len(judge.other_times)})", cvx_ms, "ms"),
-        ("RATIO sweep per evaluation / cvxpy per solve (goal <= 0.4)", per_eval / cvx_ms, "x"),
+         1e3 * med(sweep_cpu), "ms"),
+        ("  judge per evaluation (mean over the sweep, CPU)", med(per_eval), "ms"),
+        (f"cvxpy Parameters compiled once, per solve (every {args.every}th delay of the "
+         f"sweep)", med(cvx_ms), "ms"),
+        (f"RATIO sweep per evaluation / cvxpy per solve (median of {args.rounds} rounds; "
+         f"goal <= 0.4)", med(ratios), "x"),
         ("  window data at a fresh delay", wd, "ms"),
         ("  sampled kernel-growth check (33 expm) at a fresh delay", growth, "ms"),
         ("  Clarabel's own solve time", statistics.mean(solver_ms), "ms"),

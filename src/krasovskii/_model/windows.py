@@ -172,8 +172,11 @@ def van_loan_window(M: np.ndarray, m0: np.ndarray, r: float):
         # Rounding in the product is about eps |Em| |E12|; for strongly non-normal M that
         # cancels: recompute the same closed form in extended precision (rare: high-degree
         # quasi-polynomial bases).
-        growth = np.linalg.norm(Em) * np.linalg.norm(E[:rho, rho:]) / max(np.linalg.norm(G), 1e-300)
-    if not (np.all(np.isfinite(E)) and np.all(np.isfinite(G))):
+        growth = _fro(Em) * _fro(E[:rho, rho:]) / max(_fro(G), 1e-300)
+        finite = bool(np.isfinite(E).all() and np.isfinite(G).all())
+        if finite:
+            cond = _cond(0.5 * (G + G.T))
+    if not finite:
         # expm(M r) overflows although m decays over the window (e^{800 tau} at r = 1:
         # E11 = e^{800}); the extended-precision exponent range holds it
         G, Em = _window_mp(blk, r, rho, np.inf)
@@ -184,11 +187,24 @@ def van_loan_window(M: np.ndarray, m0: np.ndarray, r: float):
     # r = 1e-3) make F^{-1} ill-conditioned; its small eigenvalues then carry a relative
     # error ~ eps cond(F^{-1}), which the orthonormalisation would turn into F != I.
     # Both cases: recompute in extended precision (rare, cached per r by the basis).
-    with np.errstate(all="ignore"):
-        cond = np.linalg.cond(0.5 * (G + G.T))
     if not np.isfinite(growth) or growth > 1e6 or not np.isfinite(cond) or cond > 1e6:
         G, Em = _window_mp(blk, r, rho, max(growth, cond if np.isfinite(cond) else 1e30))
     return G, Em, float(cond)
+
+
+def _fro(X) -> float:
+    """np.linalg.norm(X) of a real matrix (the same float: the sum of squares in the
+    array's memory order), without its dispatch."""
+    x = X.ravel(order="K")
+    return float(np.sqrt(x.dot(x)))
+
+
+def _cond(X) -> float:
+    """np.linalg.cond(X) of a finite square matrix (the same float: the ratio of its
+    extreme singular values, inf when singular), without its dispatch."""
+    sv = np.linalg.svd(X, compute_uv=False)
+    c = sv[0] / sv[-1]
+    return float(c) if c == c else math.inf
 
 
 def _window_mp(blk, r, rho, growth):

@@ -16,6 +16,11 @@ from .options import DegreePolicy
 
 __all__ = ["LMIJudge"]
 
+#: the screen of a certificate's re-check: a block whose smallest eigenvalue, from the
+#: direct engine's affine form, is below the threshold by this times the size of the
+#: sum forming it (>= 1e6 times its rounding) fails the builder's check as well
+_SCREEN_GAP = 1e-8
+
 
 #: compiled stability tests of this process (the one cache), by judge token (and degree
 #: for "auto"): a judge pickled to a worker compiles its program once per worker
@@ -96,6 +101,7 @@ class LMIJudge:
         self._lock = threading.Lock()
         self._last = {}  # degree -> the variables of the last certificate (reuse)
         self._failed = {}  # degree -> the block whose re-check failed last (reuse)
+        self._packed = {}  # degree -> (certificate, engine, its decision vector) (reuse)
         self.reused = 0
         self.degrees_used = {}
         fit_largest(self._degrees(), self._compiled)  # before any solve
@@ -105,6 +111,7 @@ class LMIJudge:
         st["_tests"] = {}
         st["_last"] = {}
         st["_failed"] = {}
+        st["_packed"] = {}
         st.pop("_lock", None)
         return st
 
@@ -188,9 +195,24 @@ class LMIJudge:
         first = self._failed.get(d, 0)
         order = [first] + [i for i in range(len(blocks)) if i != first] \
             if first < len(blocks) else range(len(blocks))
+        # a screen first: the block from the direct engine's table (a contraction, no
+        # builder call); far below the threshold -- by a million times the rounding of
+        # either way of forming it -- the builder's block fails too, and is not built
+        engine = getattr(test.solver, "direct_engine", None) if test.solver is not None \
+            else None
+        x = None
+        if engine is not None:  # (the certificate packed once)
+            hit = self._packed.get(d)
+            if hit is None or hit[0] is not values or hit[1] is not engine:
+                hit = self._packed[d] = (values, engine, engine.pack(values))
+            x = hit[2]
         margin = np.inf
         for i in order:
             blk = blocks[i]
+            if engine is not None and i == first:
+                got = engine.affine_check(i, x, data)
+                if got is not None and got[0] + _SCREEN_GAP * got[1] <= test.margin_tol:
+                    return None, data
             chk = block_check(blk, np.asarray(blk.builder(values, dd, NUMPY), dtype=float),
                               1e-10)
             if not chk.min_eigenvalue > test.margin_tol:

@@ -114,7 +114,17 @@ class DirectClarabel:
     #: and every thread takes the same arithmetic path
     TABLE_MAX_WORK = 50_000_000
 
-    def _bilinear_coeffs(self, i, blk, dd, data):
+    def _parameters(self, data):
+        """(keys, the other data, values, their stacked vector, layout) of ``data``: the
+        same for every block of one build."""
+        pkeys = tuple(k for k in self.program.parameters if k in data)
+        fixed = {k: v for k, v in data.items() if k not in pkeys}
+        pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
+        pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
+        layout = tuple((k, v.shape) for k, v in zip(pkeys, pvals))
+        return pkeys, fixed, pvals, pvec, layout
+
+    def _bilinear_coeffs(self, i, blk, dd, data, pinfo=None):
         """Coefficients of a data-dependent block by contraction of a table.
 
         The blocks are bilinear in (per-solve parameters, decision variables): the
@@ -125,14 +135,12 @@ class DirectClarabel:
         a direct evaluation, and rebuilt when the other data change; None when not
         applicable (``tabulate=False``, not bilinear, too large).
         """
-        pkeys = tuple(k for k in self.program.parameters if k in data)
-        fixed = {k: v for k, v in data.items() if k not in pkeys}
         state = self._tables.get(i)
         if isinstance(state, str):  # "direct": not bilinear or too large to tabulate
             return None
-        pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
-        pvec = np.concatenate([v.ravel() for v in pvals]) if pvals else np.zeros(0)
-        layout = tuple((k, v.shape) for k, v in zip(pkeys, pvals))
+        if pinfo is None:
+            pinfo = self._parameters(data)
+        pkeys, fixed, pvals, pvec, layout = pinfo
         if state is not None and state[2] == layout and same_data(state[0], fixed):
             table = state[1]
             B = table[0] + (_contract(pvec, state[3]) if state[3] is not None
@@ -189,16 +197,16 @@ class DirectClarabel:
     def build(self, data, strict_margin):
         """Conic data (q, A, b, cones) of the program for ``data``; keeps the coefficient
         tensors of every block for the certificate check."""
-        import clarabel
         prog = self.program
         dd = {**prog.constant_data, **data}
-        rows_A, rows_b, cones, coeffs = [], [], [], []
+        pinfo = self._parameters(data)
+        parts, coeffs = [], []
         for i, blk in enumerate(prog.blocks):
             key = (i, strict_margin)
             if blk.static and key in self._static:
                 B0, Bk, Afull, b = self._static[key]
             else:
-                got = None if blk.static else self._bilinear_coeffs(i, blk, dd, data)
+                got = None if blk.static else self._bilinear_coeffs(i, blk, dd, data, pinfo)
                 B0, Bk = got if got is not None else self._coeffs(blk.builder, dd)
                 k = B0.shape[0]
                 if k not in self._svec:
@@ -206,42 +214,58 @@ class DirectClarabel:
                 iu, ju, sc = self._svec[k]
                 sgn = float(blk.sign)
                 b = sgn * 0.5 * (B0[iu, ju] + B0[ju, iu]) * sc
-                Afull = np.zeros((iu.size, self.nx))
-                Afull[:, :self.nvar] = (-sgn * 0.5 * sc[:, None]) * (Bk[:, iu, ju] + Bk[:, ju, iu]).T
+                Afull = (-sgn * 0.5 * sc[:, None]) * (Bk[:, iu, ju] + Bk[:, ju, iu]).T
                 if blk.strict:
                     eye = (iu == ju).astype(float)
-                    if self.margin_index is not None:
-                        Afull[:, self.margin_index] = eye
-                    else:
+                    if self.margin_index is None:
                         b = b - strict_margin * eye
                 if blk.static:
                     self._static[key] = (B0, Bk, Afull, b)
-            k = B0.shape[0]
             coeffs.append((blk, B0, Bk))
-            rows_A.append(Afull)
-            rows_b.append(b)
-            cones.append(clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1))
+            parts.append((Afull, b, blk.strict))
         self.last_coeffs = coeffs
         self.last_scale = data_scale(prog, coeffs)
         # recomputed for every solve (through its table: cheap), even when the program
         # says it does not depend on the data: the trace normalisation contains F (x) S,
         # and F = I only up to rounding, which differs from r to r
-        q, extra_row, extra_b = self._objective_rows(dd, data)
+        q, extra_row, extra_b = self._objective_rows(dd, data, pinfo)
+        # one dense A (the LMIs here are dense blocks), filled block by block: the
+        # variables' columns, and the margin's (the identity's diagonal) of a strict block
+        rows = sum(p[1].size for p in parts) + (1 if extra_row is not None else 0)
+        A = np.zeros((rows, self.nx))
+        bv = np.empty(rows)
+        r0 = 0
+        for (Afull, b, strict), (blk, B0, _) in zip(parts, coeffs):
+            r1 = r0 + b.size
+            A[r0:r1, :self.nvar] = Afull
+            if strict and self.margin_index is not None:
+                iu, ju, _ = self._svec[B0.shape[0]]
+                A[r0:r1, self.margin_index] = (iu == ju).astype(float)
+            bv[r0:r1] = b
+            r0 = r1
         if extra_row is not None:
-            rows_A.append(extra_row)
-            rows_b.append(extra_b)
-            cones.append(clarabel.NonnegativeConeT(1))
-        A = np.vstack(rows_A)  # dense: the LMIs here are dense blocks
-        b = np.concatenate(rows_b)
-        return q, A, b, cones
+            A[r0] = extra_row[0]
+            bv[r0] = extra_b[0]
+        return q, A, bv, self._cones(coeffs, extra_row is not None)
 
-    def _objective_rows(self, dd, data):
+    def _cones(self, coeffs, extra: bool):
+        """The cones of the blocks (and of the normalisation row), made once per layout."""
+        import clarabel
+        key = (tuple(B0.shape[0] for _, B0, _ in coeffs), extra)
+        hit = self.__dict__.setdefault("_cone_lists", {}).get(key)
+        if hit is None:
+            hit = [clarabel.PSDTriangleConeT(k) if k > 1 else clarabel.NonnegativeConeT(1)
+                   for k in key[0]] + ([clarabel.NonnegativeConeT(1)] if extra else [])
+            self._cone_lists[key] = hit
+        return list(hit)
+
+    def _objective_rows(self, dd, data, pinfo=None):
         prog = self.program
         if self._objective is None:
             fn = prog.normalization if self.margin_index is not None else prog.cost
             self._objective = Block("objective", lambda v, d, xp: np.reshape(fn(v, d, xp),
                                                                              (-1, 1, 1)))
-        got = self._bilinear_coeffs("objective", self._objective, dd, data)
+        got = self._bilinear_coeffs("objective", self._objective, dd, data, pinfo)
         if got is None or got[1].shape[0] != self.nvar:
             got = self._coeffs(self._objective.builder, dd)
         c0, ck = got
@@ -265,6 +289,39 @@ class DirectClarabel:
             B = B0 + (xv @ Bk.reshape(self.nvar, k * k)).reshape(k, k)
             out.append(block_check(blk, B, rel_tol))
         return tuple(out)
+
+    def pack(self, values) -> np.ndarray:
+        """The decision vector of the variables ``values`` (name -> matrix), the inverse
+        of :meth:`unpack` (without the margin variable)."""
+        if not hasattr(self, "_unpack_maps"):
+            self.unpack(np.zeros(self.nx))  # (makes the index maps)
+        x = np.zeros(self.nvar)
+        for v, idx, ii, jj in self._unpack_maps:
+            x[idx] = np.asarray(values[v.name], dtype=float)[ii, jj]
+        return x
+
+    def affine_check(self, i, x, data, *, rel_tol: float = 1e-10):
+        """Block ``i`` at the decision vector ``x`` from its affine form at ``data``,
+        B = B0 + sum_k x_k B_k with B0, B_k the contraction of its table (no builder
+        call): ``(min_eigenvalue, size)`` as :func:`~.certificate.block_check` reads it
+        (its margin included) and a bound on the entries the sum adds up,
+        max|B0| + sum_k |x_k| max|B_k| (the rounding of either way of forming B is a
+        tiny multiple of it); None when the block has no table (not bilinear, static or
+        too large: the caller builds it).  A screen for a certificate's re-check, never a
+        certificate itself."""
+        blk = self.program.blocks[i]
+        if blk.static or not self.tabulate:
+            return None
+        dd = {**self.program.constant_data, **data}
+        got = self._bilinear_coeffs(i, blk, dd, data)
+        if got is None:
+            return None
+        B0, Bk = got
+        k = B0.shape[0]
+        flat = Bk.reshape(self.nvar, k * k)
+        B = B0 + (x @ flat).reshape(k, k)
+        size = float(np.abs(B0).max(initial=0.0)) + float(np.abs(x) @ np.abs(flat).max(axis=1))
+        return block_check(blk, B, rel_tol).min_eigenvalue, size
 
     def solve(self, data, *, strict_margin, options):
         import clarabel
