@@ -43,6 +43,9 @@ _MAX_LOG_STEP = 0.5
 #: the largest (width + height) r of a counting box (beyond: the count is not attempted)
 _MAX_REGION = 1e6
 _DEBUG = False
+#: the new points of a coarse segment (quarters) and of a fine unverified one (midpoint)
+_QUARTERS = np.array([[0.25, 0.5, 0.75]])
+_MIDPOINT = np.array([[0.5, np.nan, np.nan]])
 
 
 class RootCount(NamedTuple):
@@ -118,17 +121,23 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
     for k, L in enumerate(lengths):
         m = int(min(max(8, math.ceil(L * P.H * 0.7) + 8), max_samples // 4))
         t.append(k + np.arange(1, m + 1) / m)
-    # next to a known root at distance d from the left edge, samples at d 2^k around it
-    # (a conjugate pair gives the same samples: each (Re, |Im|) once)
-    seen = set()
+    # next to a known root at distance d from the left edge, samples at d 2^k,
+    # k = -1 .. min(log2(Y / d), 60) + 1, around it (a conjugate pair gives the same
+    # samples: each (Re, |Im|) once; all hints at once, the same numbers as one by one)
+    seen = {}
     for zh in np.asarray(hints, complex).ravel().tolist():
         d = abs(zh.real - alpha)
         yh = abs(zh.imag)
-        if (d, yh) in seen or not (math.isfinite(d) and 0 < d < Y and yh <= Y):
-            continue
-        seen.add((d, yh))
-        off = d * 2.0 ** np.arange(-1, min(int(math.log2(Y / d)), 60) + 2)
-        ys = np.concatenate([[yh], yh + off, yh - off])
+        if math.isfinite(d) and 0 < d < Y and yh <= Y:
+            seen.setdefault((d, yh), min(int(math.log2(Y / d)), 60) + 1)
+    if seen:
+        dd = np.array([k[0] for k in seen])
+        yy = np.array([k[1] for k in seen])
+        top = np.array(list(seen.values()))
+        ks = np.arange(-1, int(top.max()) + 1)
+        off = dd[:, None] * 2.0 ** ks[None, :]
+        valid = ks[None, :] <= top[:, None]
+        ys = np.concatenate([yy, (yy[:, None] + off)[valid], (yy[:, None] - off)[valid]])
         ys = ys[(ys > 0) & (ys < Y)]
         t.append(3.0 - ys / Y)
     t = np.unique(np.concatenate(t))
@@ -166,7 +175,7 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
             print("iter", t.size, idx.size, np.count_nonzero(coarse))
         # a coarse segment is cut in four; a fine one unverified gets its midpoint, and is
         # confirmed when its halves add up to it and are fine themselves
-        frac = np.where(coarse[idx, None], [[0.25, 0.5, 0.75]], [[0.5, np.nan, np.nan]])
+        frac = np.where(coarse[idx, None], _QUARTERS, _MIDPOINT)
         tn = t[idx, None] + frac * (t[idx + 1] - t[idx])[:, None]
         keep = np.isfinite(tn)
         tm = tn[keep]

@@ -40,16 +40,17 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
     k = s0.size
     s = s0.copy()
     res = np.full(k, np.inf)
-    real = s0.imag == 0
-    done = np.zeros(k, bool)
     conv = np.zeros(k, bool)
     div = np.zeros(k, bool)
     n = P.n
+    # the iterates still running, compacted: their indices, values, starts, caps, and
+    # whether they are real (each element's arithmetic is the same as one by one)
+    idx = np.arange(k)
+    si, s0i, capi, real = s0.copy(), s0, cap, s0.imag == 0
+    any_real = bool(real.any())
     for _ in range(_NEWTON_MAXIT):
-        idx = np.flatnonzero(~done)
         if idx.size == 0:
             break
-        si = s[idx]
         D, Dp, J = P.delta(si, derivative=True)
         with ignore_errors():
             if n == 1:
@@ -57,15 +58,24 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
             else:
                 step = _newton_steps(D, Dp)
             snew = si - step
-        snew[real[idx]] = snew[real[idx]].real
-        bad = ~np.isfinite(snew) | (np.abs(snew - s0[idx]) > cap[idx])
-        ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
+            if any_real:
+                snew[real] = snew[real].real
+            bad = ~np.isfinite(snew) | (np.abs(snew - s0i) > capi)
+            ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
         if ok.any():
             res[idx[ok]] = P.residual_of(D[ok], si[ok], None if J is None else J[ok])
-        s[idx[~bad]] = snew[~bad]
-        div[idx[bad]] = True
-        conv[idx[ok]] = True
-        done[idx[bad | ok]] = True
+            conv[idx[ok]] = True
+        if bad.any():
+            div[idx[bad]] = True
+            good = ~bad
+            s[idx[good]] = snew[good]
+        else:
+            s[idx] = snew
+        go = ~(bad | ok)
+        if not go.all():
+            idx, snew, s0i, capi, real = idx[go], snew[go], s0i[go], capi[go], real[go]
+            any_real = bool(real.any())
+        si = snew
     return s, res, conv, div
 
 
@@ -167,6 +177,7 @@ def roots_at(P: CharacteristicProblem, N: int, count: int, trusted_only: bool = 
     dropped = 0
     pos = 0
     batch = count
+    z = e = None
     while pos < cand.size:
         lam = cand[pos:pos + batch]
         pos += lam.size
@@ -175,12 +186,13 @@ def roots_at(P: CharacteristicProblem, N: int, count: int, trusted_only: bool = 
         found_r = np.concatenate([found_r, s[acc]])
         found_e = np.concatenate([found_e, res[acc]])
         found_r, found_e = dedupe(found_r, found_e)
-        z, _ = with_conjugates(found_r, found_e)
+        z, e = with_conjugates(found_r, found_e)
         if z.size >= count:
             # stop once the next candidate is clearly to the left of the count-th root
             last = z[count - 1]
             if pos >= cand.size or cand[pos].real < last.real - 1e-3 * (1 + abs(last)):
                 break
         batch = max(batch, 2 * lam.size)
-    z, e = with_conjugates(found_r, found_e)
+    if z is None:  # (no candidate: the loop did not run)
+        z, e = with_conjugates(found_r, found_e)
     return z, e, dropped, rho_max

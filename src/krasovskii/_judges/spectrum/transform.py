@@ -243,13 +243,15 @@ class SegmentTransform:
             return self._tr.J(s, derivative)
         s = np.asarray(s, dtype=complex)
         b = self.b
+        # (J~ is the same number with or without its derivative)
         if self.fast:
-            Jt, dJt = _fast_J(self.mu, self.VcT, self.L, s, True)
+            got = _fast_J(self.mu, self.VcT, self.L, s, derivative)
         else:
             if self._nodes is None:
                 self._nodes = (laplace_nodes(self.M, self.mb, self.L, evaluator=self._ev),)
-            Jt, dJt = laplace_window(self.M, self.mb, s, self.L, derivative=True,
-                                     nodes=self._nodes[0])
+            got = laplace_window(self.M, self.mb, s, self.L, derivative=derivative,
+                                 nodes=self._nodes[0])
+        Jt, dJt = got if derivative else (got, None)
         with ignore_errors():
             e = np.exp(s * b)[..., None]
             J = e * Jt
