@@ -4,7 +4,8 @@
     PYTHONPATH=<another tree>/src python benchmarks/roots_speed.py    # e.g. before a change
 
 Side by side in one run, per case and at ``--delays`` fresh delays next to the case's delay
-(nothing cached from one delay to the next, as in a sweep or a one-off ``roots``):
+(nothing cached from one delay to the next, as in a sweep or a one-off ``roots``; the
+delays one after the other, then again with validation):
 
 * ``spectrum`` ms: the CPU time of ``spectrum(system, r)`` (six roots, counted);
 * ``eig`` ms: ``numpy.linalg.eigvals`` of exactly the collocation matrices that call built
@@ -104,16 +105,18 @@ def main(argv=None):
     worst = worst_v = 0.0
     for name, system, r0 in cases():
         spectrum(system, r0 * (1 - 1e-3))  # imports, per-system caches
-        rows = []
-        for k in range(args.delays):
-            r = float(r0 * (1.0 + 1e-7 * (1 + k + args.delays * rng.integers(1, 1000))))
+        rs = [float(r0 * (1.0 + 1e-7 * (1 + k + args.delays * rng.integers(1, 1000))))
+              for k in range(args.delays)]
+        rows, rows_v = [], []
+        for r in rs:  # one delay after the other, as in a sweep
             t_sp, res, mats = recorded(system, r)
-            e_sp = eig_time(mats)
+            rows.append((t_sp, eig_time(mats), res))
+        for r in rs:
             t_v, _, mats_v = recorded(system, r * (1 + 3e-9), validate=True)
-            e_v = eig_time(mats_v)
-            rows.append((t_sp, e_sp, t_v, e_v, res))
-        t_sp, e_sp, t_v, e_v = (statistics.median(x[i] for x in rows) for i in range(4))
-        res = rows[0][4]
+            rows_v.append((t_v, eig_time(mats_v)))
+        t_sp, e_sp = (statistics.median(x[i] for x in rows) for i in range(2))
+        t_v, e_v = (statistics.median(x[i] for x in rows_v) for i in range(2))
+        res = rows[0][2]
         ratio, ratio_v = t_sp / e_sp, t_v / e_v
         worst, worst_v = max(worst, ratio), max(worst_v, ratio_v)
         print(f"{name:<18}{r0:>5g}{res.N:>5} {res.verdict:<9}{1e3 * t_sp:9.2f}{1e3 * e_sp:7.2f}"

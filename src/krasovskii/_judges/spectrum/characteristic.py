@@ -214,10 +214,10 @@ class CharacteristicProblem:
             if self.has_kernel:
                 if derivative:
                     J, dJ = self.kernel_J(s, True)
-                    Dp = Dp - dJ @ self.A3flat
+                    Dp = Dp - dJ.dot(self.A3flat)
                 else:
                     J = self.kernel_J(s)
-                D = D - J @ self.A3flat
+                D = D - J.dot(self.A3flat)
         D = D.reshape(k, n, n)
         if derivative:
             Dp = Dp.reshape(k, n, n)
@@ -236,10 +236,10 @@ class CharacteristicProblem:
             if self.has_kernel:
                 if derivative:
                     J, dJ = self.kernel_J(s, True)
-                    Dp = Dp - dJ @ self.a3
+                    Dp = Dp - dJ.dot(self.a3)
                 else:
                     J = self.kernel_J(s)
-                D = D - J @ self.a3
+                D = D - J.dot(self.a3)
         D = D.reshape(-1, 1, 1)
         if derivative:
             Dp = Dp.reshape(-1, 1, 1)
@@ -252,7 +252,7 @@ class CharacteristicProblem:
             for h, f in zip(self.h, self.fAk):
                 sc = sc + f * np.exp(-s.real * h)
             if J is not None:
-                sc = sc + np.abs(J) @ self.fA3
+                sc = sc + np.abs(J).dot(self.fA3)
         return np.maximum(sc, _TINY)
 
     def residual(self, s: np.ndarray) -> np.ndarray:
@@ -317,6 +317,7 @@ class CharacteristicProblem:
         return finite_or_inf(K0), finite_or_inf(K1)
 
     def _kernel_sums(self, alpha: float):
+        # (ndarray.dot: the same BLAS dot as @, without the matmul dispatch; so in delta)
         right, h, slices = self._kernel_flat
         # int over [right - h, right] of e^{alpha tau} = e^{alpha right}
         # (1 - e^{-alpha h}) / alpha (h > 0: the quotient is exact for alpha != 0;
@@ -325,10 +326,10 @@ class CharacteristicProblem:
         K0 = K1 = 0.0
         for sl, (_, _, pk, pdk, k_b, k_a, a, b) in zip(slices, self._kernel_norms):
             Ej = E[sl]
-            K0 += float(pk @ Ej)
+            K0 += float(pk.dot(Ej))
             # by parts: the ends A3~(b) e^{alpha b} and A3~(a) e^{alpha a}
             kb = k_b if b == 0.0 else _times_exp(k_b, alpha * b)
-            K1 += kb + _times_exp(k_a, alpha * a) + float(pdk @ Ej)
+            K1 += kb + _times_exp(k_a, alpha * a) + float(pdk.dot(Ej))
         return K0, K1
 
     def _bounds(self, alpha: float):

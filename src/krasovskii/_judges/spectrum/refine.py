@@ -134,7 +134,7 @@ def refine_roots(P: CharacteristicProblem, lam: np.ndarray, ev_all: np.ndarray):
 
 def order_roots(z: np.ndarray) -> np.ndarray:
     """Rightmost first; for equal real parts the positive imaginary part first."""
-    return np.lexsort((-z.imag, -np.round(z.real, 12)))
+    return np.lexsort((-z.imag, -z.real.round(12)))  # (ndarray.round is np.round)
 
 
 def dedupe(roots, res):

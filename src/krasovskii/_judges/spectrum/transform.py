@@ -92,7 +92,7 @@ class _KernelTransform:
 
 
 def _fast_m(mu, Vc, tau):
-    return (np.exp(np.multiply.outer(tau, mu)) @ Vc.T).real
+    return np.exp(np.multiply.outer(tau, mu)).dot(Vc.T).real
 
 
 _TINY_W = 1e-3
@@ -109,14 +109,14 @@ def _fast_J(mu, VcT, r, s, derivative):
             wt = w[tiny]
             # E(w) = sum w^k/(k+1)!  (error < |w|^5 / 720)
             E[tiny] = 1.0 + wt * (0.5 + wt * (1.0 / 6 + wt * (1.0 / 24 + wt / 120)))
-        J = (r * E) @ VcT
+        J = (r * E).dot(VcT)
         if not derivative:
             return J
         # E'(w) = (e^w - E(w)) / w = sum (k+1) w^k / (k+2)!
         dE = (np.exp(w) - E) / w
         if any_tiny:
             dE[tiny] = 0.5 + wt * (1.0 / 3 + wt * (0.125 + wt * (1.0 / 30 + wt / 144)))
-    return J, (-r * r * dE) @ VcT
+    return J, (-r * r * dE).dot(VcT)
 
 
 def _basis_eigen(basis: KernelBasis) -> dict:
