@@ -66,9 +66,13 @@ def _evaluate(P: CharacteristicProblem, s: np.ndarray):
     values are computed only where that bound is below :data:`_CONTOUR_TOL`."""
     D, _, J = P.delta(s)
     with ignore_errors():
-        if P.n == 1:
+        if P.n == 1:  # (|d| once: it is also sigma_min, as in P.residual_of)
             d = D[:, 0, 0]
-            return d / np.abs(d), np.log(np.abs(d)), P.residual_of(D, s, J)
+            ad = np.abs(d)
+            sc = P.scale(s, J)
+            res = ad / sc
+            res[~(np.isfinite(res) & np.isfinite(sc))] = np.inf
+            return d / ad, np.log(ad), res
         ok = np.isfinite(D).all(axis=(1, 2))
         ph = np.full(s.shape, np.nan, complex)
         lg = np.full(s.shape, np.nan)

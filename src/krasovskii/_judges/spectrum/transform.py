@@ -196,26 +196,44 @@ class SegmentTransform:
         b = self.b
         ev = basis.evaluator
         self._ev = None if ev is None else (lambda sig: np.asarray(ev(np.asarray(sig) + b)))
-        mb = np.asarray(basis(b), dtype=float).reshape(self.rho)
-        name = f"{basis.name or f'rho={self.rho}'} on the window [{self.a:g}, {self.b:g}]"
-        if not np.all(np.isfinite(mb)) or not np.any(mb):
-            check_growth(math.inf, name, L)
-        if not basis.growth_settled(L, b, float(np.linalg.norm(mb))):  # (closed form)
-            with np.errstate(all="ignore"):
-                growth = window_growth(basis.M, mb, L, evaluator=self._ev)
-            check_growth(growth, name, L)
-        self.mb = mb
         self.fast = bool(info["fast"])
+        self._mb = None
+        settled = False
         if self.fast:
             with np.errstate(all="ignore"):
                 Vc = info["Vc"] * np.exp(info["mu"] * b)[None, :]
+                # m(b) from the modes: when the closed-form growth bound settles the limit
+                # with it, m(b) by a matrix exponential (the check's own) would too
+                mb_modes = Vc.sum(axis=1).real
+                nb = float(np.linalg.norm(mb_modes))
+            settled = bool(np.all(np.isfinite(Vc)) and nb > 0
+                           and basis.growth_settled(L, b, nb))
+        if not settled:
+            mb = self.mb
+            name = f"{basis.name or f'rho={self.rho}'} on the window [{self.a:g}, {self.b:g}]"
+            if not np.all(np.isfinite(mb)) or not np.any(mb):
+                check_growth(math.inf, name, L)
+            if not basis.growth_settled(L, b, float(np.linalg.norm(mb))):  # (closed form)
+                with np.errstate(all="ignore"):
+                    growth = window_growth(basis.M, mb, L, evaluator=self._ev)
+                check_growth(growth, name, L)
+        if self.fast:
             if not np.all(np.isfinite(Vc)):  # pragma: no cover - caught by the growth check
-                raise KernelLimitError(f"kernel basis {name}: m(b) beyond the float64 range")
+                raise KernelLimitError(f"kernel basis {basis.name or f'rho={self.rho}'} on "
+                                       f"the window [{self.a:g}, {self.b:g}]: m(b) beyond "
+                                       f"the float64 range")
             self.mu = info["mu"]
             self.Vc = Vc  # m(b + sigma) = Re V diag(e^{mu sigma}) c_b
             self.VcT = np.ascontiguousarray(Vc.T)
         self._nodes = None
         self._norm_grid = None
+
+    @property
+    def mb(self) -> np.ndarray:
+        """m(b) by the basis' own evaluation (a matrix exponential), made on first use."""
+        if self._mb is None:
+            self._mb = np.asarray(self.basis(self.b), dtype=float).reshape(self.rho)
+        return self._mb
 
     def m(self, tau) -> np.ndarray:
         """m at the absolute tau (in [a, b]): (len(tau), rho)."""
