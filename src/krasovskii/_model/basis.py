@@ -215,6 +215,13 @@ class KernelBasis:
     def __repr__(self):
         return f"KernelBasis({self.name or 'rho=%d' % self.rho})"
 
+    def __getstate__(self):
+        # the per-instance cache (windows, the growth bound's modes) is derived data: a
+        # copy (a judge sent to a worker) starts with an empty one, whatever this one holds
+        state = dict(self.__dict__)
+        state["_cache"] = {}
+        return state
+
     # ------------------------------------------------------------------ evaluation
     def __call__(self, tau):
         """m(tau) = expm(M tau) m(0): shape (rho,) for a scalar, (len(tau), rho) for an array."""
