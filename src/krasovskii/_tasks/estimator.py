@@ -42,7 +42,7 @@ from .degree import check_program_size
 from .dissipativity import analyze_dissipativity, solve_certified
 from .floors import gamma_floor
 from .options import DegreePolicy, SolverOptions, TuningOptions, unpack
-from .results import Verdict, format_table
+from .results import Verdict, format_table, lmi_status
 from .tuning import kernel_integrals
 
 __all__ = ["design_estimator", "EstimatorResult", "error_system", "EstimatorDesigner",
@@ -127,12 +127,6 @@ def degree_text(degree, tried) -> str:
     return str(degree)
 
 
-def _why_status(verdict, certified) -> Status:
-    if verdict == Verdict.FEASIBLE and not certified:
-        return Status.UNKNOWN
-    return verdict.status
-
-
 @dataclass(frozen=True, eq=False)
 class EstimatorResult(Serialised):
     """An H-infinity estimator (E2) with gain L and the judges of its error system (E3).
@@ -209,7 +203,7 @@ class EstimatorResult(Serialised):
     def status(self) -> Status:
         """CERTIFIED (an L whose certificate and judges all hold, see :attr:`certified`),
         INFEASIBLE or UNKNOWN."""
-        return _why_status(self.verdict, self.certified)
+        return lmi_status(self.verdict, self.certified, None)
 
     @property
     def why(self) -> str:

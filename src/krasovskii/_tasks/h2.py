@@ -32,7 +32,7 @@ from .._lmi.h2 import (EQ_H2, EQ_H2_MULTI, EQ_H2_SYN, h2_analysis_program, h2_bo
 from .._lmi.solve import MARGIN_REL_TOL, Solver, SolverStatus
 from .degree import auto_gamma, check_program_size, policy_degrees
 from .options import DegreePolicy, SolverOptions, TuningOptions, unpack
-from .results import Verdict
+from .results import Verdict, lmi_status
 from .tuning import check_tuning_factors, kernel_integrals
 
 __all__ = ["analyze_h2", "synthesize_h2", "H2BoundResult", "H2SynthesisResult"]
@@ -124,10 +124,9 @@ class H2BoundResult(Serialised):
 
     @property
     def status(self) -> Status:
-        """CERTIFIED when certified, INFEASIBLE for an infeasible verdict, else UNKNOWN."""
-        if self.certified:
-            return Status.CERTIFIED
-        return Status.INFEASIBLE if self.verdict == Verdict.INFEASIBLE else Status.UNKNOWN
+        """CERTIFIED when certified, INFEASIBLE for an infeasible verdict, else UNKNOWN
+        (the LMI tasks' one map, :func:`~krasovskii._tasks.results.lmi_status`)."""
+        return lmi_status(self.verdict, self.certified, None)
 
     @property
     def why(self) -> str:
@@ -224,10 +223,9 @@ class H2SynthesisResult(Serialised):
 
     @property
     def status(self) -> Status:
-        """CERTIFIED when certified, INFEASIBLE for an infeasible verdict, else UNKNOWN."""
-        if self.certified:
-            return Status.CERTIFIED
-        return Status.INFEASIBLE if self.verdict == Verdict.INFEASIBLE else Status.UNKNOWN
+        """CERTIFIED when certified, INFEASIBLE for an infeasible verdict, else UNKNOWN
+        (the LMI tasks' one map, :func:`~krasovskii._tasks.results.lmi_status`)."""
+        return lmi_status(self.verdict, self.certified, None)
 
     @property
     def why(self) -> str:

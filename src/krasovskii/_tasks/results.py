@@ -17,7 +17,7 @@ from .._lmi.solve.stats import SolverStats
 from .._serial import OMIT, JsonLayout, Serialised
 from .._status import Status, raise_unless
 
-__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table"]
+__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table", "lmi_status", "lmi_why"]
 
 
 class Verdict(str, Enum):
@@ -35,7 +35,7 @@ class Verdict(str, Enum):
                 Verdict.INCONCLUSIVE: Status.UNKNOWN}[self]
 
 
-def _lmi_status(verdict, certified, proof) -> Status:
+def lmi_status(verdict, certified, proof) -> Status:
     """PROVED / UNSTABLE from a proof when it settled; else the LMI verdict (FEASIBLE
     without a float64 certificate: UNKNOWN)."""
     if proof is not None:
@@ -46,7 +46,7 @@ def _lmi_status(verdict, certified, proof) -> Status:
     return verdict.status
 
 
-def _lmi_why(message, proof) -> str:
+def lmi_why(message, proof) -> str:
     """The result's message, and the proof's when the proof did not prove it."""
     if proof is None or proof.status == Status.PROVED or not proof.message:
         return message
@@ -141,12 +141,12 @@ class AnalysisResult(Serialised):
     def status(self) -> Status:
         """PROVED (the proof), CERTIFIED (feasible: margin above tolerance and the float64
         certificate checks), UNSTABLE (proved unstable), INFEASIBLE or UNKNOWN."""
-        return _lmi_status(self.verdict, self.feasible, self.proof)
+        return lmi_status(self.verdict, self.feasible, self.proof)
 
     @property
     def why(self) -> str:
         """The message (and the proof's, when the proof did not prove stability)."""
-        return _lmi_why(self.message, self.proof)
+        return lmi_why(self.message, self.proof)
 
     def raise_for_status(self):
         """Return self when the status is PROVED or CERTIFIED, else raise
@@ -265,12 +265,12 @@ class DissipativityResult(Serialised):
     def status(self) -> Status:
         """PROVED (the gain proof), CERTIFIED (feasible and the float64 certificate
         checks), INFEASIBLE or UNKNOWN."""
-        return _lmi_status(self.verdict, self.certified, self.proof)
+        return lmi_status(self.verdict, self.certified, self.proof)
 
     @property
     def why(self) -> str:
         """The message (and the proof's, when the proof did not prove the bound)."""
-        return _lmi_why(self.message, self.proof)
+        return lmi_why(self.message, self.proof)
 
     def raise_for_status(self):
         """Return self when the status is PROVED or CERTIFIED, else raise
@@ -398,12 +398,12 @@ class SynthesisResult(Serialised):
     def status(self) -> Status:
         """PROVED (the gain proof), CERTIFIED (a design whose checks all hold, see
         :attr:`certified`), INFEASIBLE or UNKNOWN."""
-        return _lmi_status(self.verdict, self.certified, self.proof)
+        return lmi_status(self.verdict, self.certified, self.proof)
 
     @property
     def why(self) -> str:
         """The message (and the proof's, when the proof did not prove the bound)."""
-        return _lmi_why(self.message, self.proof)
+        return lmi_why(self.message, self.proof)
 
     def raise_for_status(self):
         """Return self when the status is PROVED or CERTIFIED, else raise

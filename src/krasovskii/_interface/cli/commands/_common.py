@@ -1,6 +1,17 @@
 """Pieces of text and payload shared by the command modules."""
 
 from ...._display import format_matrix
+from ..errors import CLIError
+
+
+def require_channel(system, command: str, quantity: str) -> None:
+    """Refuse a system without a channel w -> z (no B2 or no C1): ``quantity`` of it does
+    not exist; one line, exit 2."""
+    missing = [what for what, size in (("disturbance w (B2)", system.q),
+                                       ("output z (C1)", system.m)) if size == 0]
+    if missing:
+        raise CLIError(f"{command}: the system has no {' and no '.join(missing)}, so there "
+                       f"is no channel w -> z and no {quantity}; give them in [system]")
 
 
 def gain_lines(g) -> str:

@@ -7,8 +7,9 @@ JSON: ``h2_norm`` (null when infinite or undefined), ``h2_error_estimate``, ``st
 ``degrees_tried``, ``degree_history``, ``lmi_status``, ``lmi_message``.
 """
 
-from ..arguments import (CLIError, add_common, add_degree, add_gain, check_outputs,
+from ..arguments import (add_common, add_degree, add_gain, check_outputs,
                          closed_loop, degree_policy, delay, load, solver_options, wrote)
+from ._common import require_channel
 
 
 def register(sub):
@@ -33,14 +34,6 @@ def register(sub):
                          "plot)")
 
 
-def no_channel(system) -> None:
-    """Refuse a system without a channel w -> z: it has no H2 norm (exit 2)."""
-    missing = [what for what, size in (("disturbance w (B2)", system.q),
-                                       ("output z (C1)", system.m)) if size == 0]
-    if missing:
-        raise CLIError(f"h2norm: the system has no {' and no '.join(missing)}, so there is "
-                       "no channel w -> z and no H2 norm; give them in [system]")
-
 
 def run(args):
     from ...._judges.frequency.h2 import h2_norm
@@ -48,7 +41,7 @@ def run(args):
     sf = load(args)
     system, g = closed_loop(args, sf)
     r = delay(args, sf, g)
-    no_channel(system)
+    require_channel(system, "h2norm", "H2 norm")
     res = h2_norm(system, r)
     payload = res.to_dict()
     payload["spectral_abscissa"] = payload.pop("abscissa")

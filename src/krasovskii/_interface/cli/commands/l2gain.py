@@ -7,9 +7,9 @@ supremum is the limit w -> inf), ``limit_gain`` = sigma_max(D2) (the limit w -> 
 
 import math
 
-from ..arguments import (CLIError, add_common, add_gain, check_outputs, closed_loop, delay,
+from ..arguments import (add_common, add_gain, check_outputs, closed_loop, delay,
                          load, positive, wrote)
-from ._common import answer
+from ._common import answer, require_channel
 
 
 def register(sub):
@@ -28,14 +28,6 @@ def register(sub):
                          "floor sigma_max(D2) and gamma as lines (default: no plot)")
 
 
-def no_channel(system) -> None:
-    """Refuse a system without a channel w -> z: its L2 gain does not exist (exit 2)."""
-    missing = [what for what, size in (("disturbance w (B2)", system.q),
-                                       ("output z (C1)", system.m)) if size == 0]
-    if missing:
-        raise CLIError(f"l2gain: the system has no {' and no '.join(missing)}, so there is "
-                       "no channel w -> z and no L2 gain; give them in [system]")
-
 
 def run(args):
     from ...._judges.frequency import l2_gain
@@ -43,7 +35,7 @@ def run(args):
     sf = load(args)
     system, g = closed_loop(args, sf)
     r = delay(args, sf, g)
-    no_channel(system)
+    require_channel(system, "l2gain", "L2 gain")
     res = l2_gain(system, r)
     stable = res.status not in ("unstable", "stability unknown", "no root verified") and \
         res.abscissa < 0
