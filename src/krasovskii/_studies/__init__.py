@@ -1,8 +1,9 @@
 """Studies of many independent points: stability charts and Monte Carlo populations.
 
-Work is cut into chunks and run by dask.distributed -- an embedded in-process cluster by
-default, an existing one when given -- and every finished chunk is written to a zarr store,
-so an interrupted study resumes where it stopped.
+Work is cut into chunks and run serially or by dask.distributed -- by default serially or
+on worker processes as the size of the job and the free cores say (``placement``), an
+embedded cluster or an existing one when asked -- and every finished chunk is written to a
+zarr store, so an interrupted study resumes where it stopped.
 
 Modules, lowest first:
 
@@ -13,6 +14,8 @@ Modules, lowest first:
 ``cluster``
     The embedded LocalCluster (localhost only), connections to a scheduler (TLS), and the
     loop that runs chunks and hands each result to the store.
+``placement``
+    The default: serial or worker processes, by the estimated work and the free cores.
 ``chart``
     :func:`stability_chart`: abscissa and LMI certificates on a (r, parameter) grid.
 ``sampling``

@@ -38,6 +38,7 @@ from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .cluster import require_dependencies, run_chunks
 from .options import StudyOptions
+from .placement import cost_per_point
 from .spec import ParamEntry, check_gain, parse_entry
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -168,6 +169,9 @@ class ChartRun(Serialised):
         Grid points; chunks computed by this run; chunks found done in the store.
     wall_time_s : float
         This run's time (cluster start-up included).
+    placement : Placement or None
+        Where the chunks ran and why (:class:`~krasovskii._studies.placement.Placement`;
+        the JSON key ``placement``).
     """
 
     dataset: object
@@ -178,6 +182,7 @@ class ChartRun(Serialised):
     wall_time_s: float
     judge: str
     param: str
+    placement: object = None
 
     _json = JsonLayout(omit=("dataset",), extra={
         "stable_points": _spectral_count(lambda a: a < 0),
@@ -218,6 +223,8 @@ class ChartRun(Serialised):
             lines.append(f"  LMI certified:          {d['certified_points']} points")
         lines.append(f"  chunks: {d['chunks_computed']} computed, {d['chunks_reused']} reused"
                      f"   wall time: {d['wall_time_s']:.2f} s")
+        if self.placement is not None:
+            lines.append(self.placement.line())
         if self.store:
             lines.append(f"  store: {self.store}")
         return "\n".join(lines)
@@ -314,14 +321,26 @@ def chart_study(system: DelaySystem, delays, param, values, *, judge: str = "spe
             st.write(res["index"], {name: res[name]
                                     for name in ("abscissa", "certified", "degree")})
 
+        left = sum(t.rs.size * t.ps.size for t in tasks)
+        where = study.placement(left, _cost(system, judge, degrees, float(np.max(rs))),
+                                tasks=len(tasks))
         if tasks:
             with single_threaded_blas():
-                run_chunks(get_client(), chart_chunk, tasks, write, progress=progress,
+                run_chunks(get_client(where), chart_chunk, tasks, write, progress=progress,
                            label="chart")
     return ChartRun(dataset=st.dataset(), store=None if store is None else str(store),
                     points=int(rs.size * ps.size), chunks_computed=len(tasks),
                     chunks_reused=reused, wall_time_s=time.perf_counter() - t0, judge=judge,
-                    param=entry.name)
+                    param=entry.name, placement=where)
+
+
+def _cost(system, judge, degrees, r):
+    """Estimated serial seconds per cell (:func:`~krasovskii._studies.placement.cost_per_point`)."""
+    try:
+        terms = len(system.discrete_terms(r)) + len(system.distributed_terms(r))
+    except Exception:  # noqa: BLE001 -- an estimate only: the judges report real errors
+        terms = 1
+    return cost_per_point(judge, system.n, degree=max(degrees), terms=terms)
 
 
 def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = "spectral",
@@ -351,8 +370,8 @@ def stability_chart(system: DelaySystem, delays, param, values, *, judge: str = 
         The LMI judge's solver (its name; :class:`~krasovskii._tasks.options.SolverOptions`).
     study : StudyOptions, optional
         Where and how the chart runs (:class:`~krasovskii._studies.options.StudyOptions`):
-        the client (None: an embedded in-process LocalCluster started for this call;
-        ``"serial"``), the zarr store (chunks written as they finish; a second call with
+        the client (None: serial or worker processes by the size of the job, or what
+        ``mode`` asks; ``"serial"``), the zarr store (chunks written as they finish; a second call with
         the same arguments computes only the chunks missing), the points per chunk along
         r and along the parameter.
     progress : bool

@@ -1,8 +1,10 @@
 """Where the chunks run: dask.distributed, an embedded local cluster unless told otherwise.
 
-* **Default** (no client, no address): an in-process ``LocalCluster`` with one worker whose
-  threads number the machine's cores.  Scheduler and worker talk over dask's ``inproc``
-  transport (no network socket at all); their HTTP servers (health and metrics routes,
+* **Default** (``StudyOptions(mode="auto")``, no client, no address): serial or worker
+  processes by the size of the job and the free cores (:mod:`krasovskii._studies.placement`).
+* **Threads** (``mode="threads"``, ``--threads N``): an in-process ``LocalCluster`` with
+  one worker whose threads number the machine's cores.  Scheduler and worker talk over
+  dask's ``inproc`` transport (no network socket at all); their HTTP servers (health and metrics routes,
   the dashboard when asked) bind ``127.0.0.1`` only, on a random port unless the dashboard
   is asked for (``127.0.0.1:8787``).  Nothing listens on another interface.
 * **An existing cluster**: ``scheduler="tls://HOST:PORT"`` (``--scheduler``).  A remote
@@ -11,12 +13,12 @@
   configuration (``distributed.comm.tls.*``).  Plain ``tcp://`` is accepted for a loopback
   address, and for another host only with ``insecure_local_network=True``
   (``--insecure-local-network``).  The workers need krasovskii installed.
-* **Worker processes** (``processes=True``, ``--processes``): the same on localhost, the
+* **Worker processes** (``mode="processes"``, ``processes=True``, ``--processes``): the same on localhost, the
   workers in processes of their own (TCP on 127.0.0.1 only).  On a 2-core machine the
   thread workers are *slower* than serial for these judges (Python-heavy small matrices:
   the GIL), the processes faster; see ``benchmarks/charts.py``.
-* **Serial**: ``client="serial"`` runs the chunks one after another in the calling thread
-  (no Dask; for small studies, tests and benchmarks).
+* **Serial**: ``client="serial"`` or ``mode="serial"`` (``--serial``) runs the chunks one
+  after another in the calling thread (no Dask; for small studies, tests and benchmarks).
 
 :func:`run_chunks` submits the chunk tasks and hands each result, as it finishes, to a
 callback (the store writes it at once), with a progress bar counting chunks.
@@ -34,7 +36,7 @@ import sys
 from .._errors import ValidationError
 
 __all__ = ["embedded_cluster", "connect", "dask_client", "study_client", "run_chunks",
-           "SERIAL", "require_dependencies"]
+           "SERIAL", "require_dependencies", "machine_threads"]
 
 #: the ``client`` value that runs the chunks in the calling thread, without Dask
 SERIAL = "serial"
@@ -53,11 +55,13 @@ def require_dependencies() -> None:
                               "pip install 'krasovskii[studies]'")
 
 
-def _machine_threads() -> int:
+def machine_threads() -> int:
+    """The cores this process may run on (``os.sched_getaffinity``, else ``os.cpu_count``)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
 
 
 def _local_worker_class():
@@ -96,7 +100,7 @@ def embedded_cluster(*, workers: int = 1, threads: int = None, dashboard: bool =
     """
     from distributed import LocalCluster
     if threads is None:
-        threads = max(1, _machine_threads() // max(1, workers))
+        threads = max(1, machine_threads() // max(1, workers))
     http = "127.0.0.1:8787" if dashboard else "127.0.0.1:0"
     # dask's own logs stay quiet below CRITICAL: a failed chunk raises in the caller (with
     # its traceback there), and a shutdown after Ctrl-C logs only lost heartbeats
@@ -308,7 +312,7 @@ def dask_client(client=None, *, scheduler=None, dashboard: bool = False, workers
         return
     from distributed import Client
     if processes:
-        n = threads or _machine_threads()
+        n = threads or machine_threads()
         cluster = embedded_cluster(workers=n, threads=1, dashboard=dashboard, processes=True)
     else:
         cluster = embedded_cluster(workers=workers, threads=threads, dashboard=dashboard)
@@ -324,20 +328,33 @@ def dask_client(client=None, *, scheduler=None, dashboard: bool = False, workers
 
 @contextlib.contextmanager
 def study_client(client=None, *, scheduler=None, **options):
-    """A context giving ``get()``, which returns the client a study runs on.
+    """A context giving ``get(placement=None)``, which returns the client a study runs on.
 
     A given ``scheduler`` is reached at once, so that a bad or unreachable address fails
     before a store is written; the embedded cluster (the default) starts only when
     ``get()`` is first called, so a study resumed with nothing left to do starts none.
-    Everything opened is closed on exit (:func:`dask_client`).
+    ``placement`` (:class:`~krasovskii._studies.placement.Placement`, for an embedded
+    cluster) says where: ``"serial"`` returns :data:`SERIAL` and starts nothing,
+    ``"threads"`` / ``"processes"`` an embedded cluster of that kind with
+    ``placement.workers`` workers.  Everything opened is closed on exit
+    (:func:`dask_client`).
     """
     with contextlib.ExitStack() as stack:
         box = []
 
-        def get():
+        def get(placement=None):
             if not box:
+                kw = dict(options)
+                mode = getattr(placement, "mode", None)
+                if client is None and scheduler is None and mode == "serial":
+                    box.append(SERIAL)
+                    return box[0]
+                if client is None and scheduler is None and mode in ("threads", "processes"):
+                    kw["processes"] = mode == "processes"
+                    if placement.workers:
+                        kw["threads"] = int(placement.workers)
                 box.append(stack.enter_context(dask_client(client, scheduler=scheduler,
-                                                           **options)))
+                                                           **kw)))
             return box[0]
         if scheduler is not None:
             get()

@@ -33,6 +33,7 @@ from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .cluster import require_dependencies, run_chunks
 from .options import StudyOptions
+from .placement import cost_per_point
 from .sampling import feedthrough_supremum, geometry, sample_deltas
 from .store import Layout, Variable, open_store, spec_hash
 
@@ -162,6 +163,9 @@ class MonteCarloResult(Serialised):
         The L2 gain of the nominal closed loop.
     worst_system : DelaySystem
         The perturbed closed loop of the worst sample (its reproducer).
+    placement : Placement or None
+        Where the chunks ran and why (:class:`~krasovskii._studies.placement.Placement`;
+        the JSON key ``placement``).
     """
 
     dataset: object
@@ -186,6 +190,7 @@ class MonteCarloResult(Serialised):
     chunks_reused: int
     wall_time_s: float
     certified_degree: int = 0
+    placement: object = None
 
     _json = JsonLayout(omit=("dataset", "worst_system", "worst_deltas"))
 
@@ -239,6 +244,8 @@ class MonteCarloResult(Serialised):
                  f"  nominal closed-loop L2 gain {f(self.nominal_l2_gain)}",
                  f"  chunks: {self.chunks_computed} computed, {self.chunks_reused} reused   "
                  f"wall time: {self.wall_time_s:.2f} s"]
+        if self.placement is not None:
+            lines.append(self.placement.line())
         if self.store:
             lines.append(f"  store: {self.store}")
         return "\n".join(lines)
@@ -376,9 +383,14 @@ def monte_carlo(problem, r: float = None, *, K=None, samples: int, boundary: boo
             else:
                 st.write(res["index"], res["values"])
 
+        left = sum(t.stop - t.start for t in tasks if isinstance(t, SampleTask))
+        serial = left * cost_per_point("l2_gain", system.n) + (
+            cost_per_point("robust_gamma", system.n, degree=max_degree if degree == "auto"
+                           else int(degree)) if len(tasks) > len(todo) else 0.0)
+        where = study.placement(left, serial / max(1, left), tasks=len(tasks))
         if tasks:
             with single_threaded_blas():
-                run_chunks(get_client(), _run, tasks, write, progress=progress,
+                run_chunks(get_client(where), _run, tasks, write, progress=progress,
                            label="montecarlo")
     ds = st.dataset()
     sup, _ = feedthrough_supremum(system, uncertainty)
@@ -386,7 +398,7 @@ def monte_carlo(problem, r: float = None, *, K=None, samples: int, boundary: boo
                    chunks_computed=len(todo), chunks_reused=layout.count - len(todo),
                    wall=time.perf_counter() - t0)
     used = st.get_scalar("certified_degree") if degree != 0 else 0
-    return replace(out, certified_degree=int(used or 0))
+    return replace(out, certified_degree=int(used or 0), placement=where)
 
 
 def _summary(ds, system, uncertainty, K, r, samples, boundary, seed, st, sup, *,

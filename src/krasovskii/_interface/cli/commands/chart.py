@@ -2,7 +2,7 @@
 
 from ..arguments import (add_common, add_degree, add_gain, check_output, check_store,
                          degree_policy, gain, load, progress, solver_options, wrote)
-from ..dask_options import add_dask_options, dask_options
+from ..dask_options import PLACEMENT_FIELDS, add_dask_options, dask_options
 
 
 def _chunks(text):
@@ -58,7 +58,7 @@ def run(args):
                          fields={"param": "--param", "delays": "--delay", "values": "--param",
                                  "grid": "--delay x --param", "gain": "--gain",
                                  "degree": "--degree", "max_degree": "--max-degree",
-                                 "store": "--out"},
+                                 "store": "--out", **PLACEMENT_FIELDS},
                          **dask_options(args))
     res = chart_study(sf.system, rs, entry, values, judge=args.judge,
                       gain=None if g is None else g.K, degree=degree_policy(args),

@@ -6,7 +6,7 @@ import os
 from ..arguments import (CLIError, add_common, add_degree, add_gain, check_output, check_store,
                          count, degree_policy, delay, gain, load, number, progress,
                          solver_options, wrote)
-from ..dask_options import add_dask_options, dask_options
+from ..dask_options import PLACEMENT_FIELDS, add_dask_options, dask_options
 
 _seed = number(int, lambda v: v >= 0, "an integer >= 0")
 
@@ -61,7 +61,7 @@ def run(args):
     study = StudyOptions(store=args.out,
                          fields={"samples": "--samples", "K": "--gain", "r": "--delay",
                                  "store": "--out", "seed": "--seed", "degree": "--degree",
-                                 "max_degree": "--max-degree"},
+                                 "max_degree": "--max-degree", **PLACEMENT_FIELDS},
                          **dask_options(args))
     res = monte_carlo(sf.problem, r, K=None if g is None else g.K, samples=args.samples,
                       boundary=args.boundary, seed=args.seed, solver=solver_options(args),
