@@ -35,6 +35,10 @@ DEFAULT_MARGIN_TOL = MARGIN_REL_TOL
 ENGINES = ("auto", "direct", "cvxpy")
 
 
+#: how the stability LMIs are split (see :class:`SolverOptions`)
+STRUCTURES = ("auto", "full")
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """Which SDP solver answers the LMIs, and how.
@@ -52,6 +56,13 @@ class SolverOptions:
     margin_tol : float
         The relative margin tolerance of the stability LMIs (see
         :class:`~krasovskii._tasks.stability.StabilityTest`); > 0.
+    structure : {"auto", "full"}
+        ``"auto"`` (default): when a real change of state coordinates makes the data of a
+        single-delay system block diagonal (decoupled parts, identical agents on a
+        graph), the stability LMIs are solved as one small program per block and the
+        assembled certificate re-checked on the whole system: the same feasible set,
+        exactly (:mod:`krasovskii._lmi.structure`).  ``"full"``: always one program.
+        Other programs (dissipativity, synthesis) are always solved whole.
 
     Examples
     --------
@@ -65,6 +76,7 @@ class SolverOptions:
     settings: Optional[dict] = field(default=None, compare=True)
     engine: str = "auto"
     margin_tol: float = DEFAULT_MARGIN_TOL
+    structure: str = "auto"
 
     def __post_init__(self):
         # installed and with the PSD cone: one-line errors naming the field "solver"
@@ -83,11 +95,14 @@ class SolverOptions:
                 or not math.isfinite(tol) or tol <= 0):
             raise ValidationError(f"margin_tol: expected a finite number > 0, got {tol!r}")
         object.__setattr__(self, "margin_tol", float(tol))
+        if self.structure not in STRUCTURES:
+            raise ValidationError(f"structure: expected 'auto' or 'full', "
+                                  f"got {self.structure!r}")
 
     def __hash__(self):  # settings is a dict: hashed by its items
         items = None if self.settings is None else tuple(sorted(
             (k, repr(v)) for k, v in self.settings.items()))
-        return hash((self.name, items, self.engine, self.margin_tol))
+        return hash((self.name, items, self.engine, self.margin_tol, self.structure))
 
     @property
     def keywords(self) -> dict:

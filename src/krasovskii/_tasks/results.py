@@ -124,6 +124,9 @@ class AnalysisResult(Serialised):
     #: what the library suggests about this answer (:mod:`~krasovskii._tasks.hints`), e.g.
     #: that the LMI test is sufficient only where the roots say stable; JSON key "hint"
     hints: tuple = ()
+    #: the state sizes of the diagonal blocks the LMIs were solved as (exactly, see
+    #: :mod:`krasovskii._lmi.structure`); empty: one program
+    blocks: tuple = ()
 
     _json = JsonLayout(omit=("margin_tol", "wall_time_s", "checks", "variables",
                              "solver_status", "iterations"),

@@ -9,6 +9,7 @@ from .._lmi.analysis import stability_program
 from .._lmi.augmented import as_degree, augmented_system
 from .._lmi.data import window_data
 from .._lmi.segments import segment_data, signature_of
+from .block_split import split_for
 from .multi import MultiDelayPrograms
 from .checks import check_delay, spectral_check
 from .degree import check_program_size, search_degrees
@@ -67,7 +68,8 @@ class StabilityTest:
         if engine is not None or margin_tol is not None or options is not None:
             opts = SolverOptions(opts.name, opts.settings if options is None else options,
                                  opts.engine if engine is None else engine,
-                                 opts.margin_tol if margin_tol is None else margin_tol)
+                                 opts.margin_tol if margin_tol is None else margin_tol,
+                                 opts.structure)
         self.system = system
         self.degree = as_degree(degree, allow_auto=False)
         self.multi = not system.single_delay
@@ -76,8 +78,14 @@ class StabilityTest:
             self.program = self._multi.reference_program()
             self.solver = None
         else:
-            self.program = stability_program(augmented_system(system, self.degree))
-        check_program_size(self.program, self.degree)
+            lmi_system = augmented_system(system, self.degree)
+            self.program = stability_program(lmi_system)
+        # exact block structure of the data (decoupled parts, symmetries): one small
+        # program per block, the same feasible set (krasovskii._lmi.structure)
+        self.split = (split_for(system, lmi_system, opts)
+                      if not self.multi and opts.structure == "auto" else None)
+        check_program_size(self.program if self.split is None
+                           else self.split.largest_program, self.degree)
         if not self.multi:
             self.solver = Solver(self.program, reuse=True, **opts.keywords)
         self.options = opts
@@ -131,7 +139,16 @@ class StabilityTest:
             program, solver = self._multi.solver(signature_of(data, self.system.n))
         else:
             program, solver = self.program, self.solver
-        sol = solver.solve(data)  # solver trouble is a status (error), never a raise
+        blocks = ()
+        sol = None
+        if self.split is not None:
+            sol = self.split.solve(program, data, self.margin_tol)
+            blocks = self.split.sizes
+            if sol.values and not (sol.certified and
+                                   sol.margin > sol.margin_threshold(self.margin_tol)):
+                sol, blocks = None, ()  # the assembled certificate did not re-check: whole
+        if sol is None:
+            sol = solver.solve(data)  # solver trouble is a status (error), never a raise
         if sol.status == SolverStatus.ERROR and not sol.checks:
             return self._unsolved(r, f"solver status error ({sol.message})", sol)
         certified = sol.certified
@@ -156,7 +173,8 @@ class StabilityTest:
                               checks=sol.checks, variables=sol.values, message=msg,
                               equations=program.equations if self.multi else "(49), (52)",
                               degree=self.degree, degrees_tried=(self.degree,),
-                              solver_status=sol.solver_status, iterations=sol.iterations)
+                              solver_status=sol.solver_status, iterations=sol.iterations,
+                              blocks=blocks)
 
     def _unsolved(self, r, message, sol=None):
         return AnalysisResult(verdict=Verdict.INCONCLUSIVE, feasible=False, certified=False,

@@ -121,8 +121,11 @@ def degree_policy(args):
 def solver_options(args):
     """The :class:`~krasovskii._tasks.options.SolverOptions` of ``--solver`` (built once per
     command)."""
+    from dataclasses import replace
     from ..._tasks.options import SolverOptions
-    return SolverOptions.parse(getattr(args, "solver", None))
+    opts = SolverOptions.parse(getattr(args, "solver", None))
+    structure = getattr(args, "structure", None)
+    return opts if structure in (None, opts.structure) else replace(opts, structure=structure)
 
 
 def json_matrix(text):
@@ -165,6 +168,11 @@ def add_common(sp, *, delay=True, solver=True):
     if solver:
         sp.add_argument("--solver", default="CLARABEL", metavar="NAME",
                         help="SDP solver (default: CLARABEL; SCS or any solver cvxpy knows)")
+        sp.add_argument("--structure", choices=("auto", "full"), default="auto",
+                        help="auto: solve the stability LMIs of a system whose data split "
+                             "into decoupled blocks (after a change of coordinates) block "
+                             "by block, exactly; full: always as one program (default: "
+                             "auto)")
     add_output_options(sp)
 
 

@@ -1,0 +1,253 @@
+"""Exact block structure of the stability LMIs: common invariant subspaces of the data.
+
+The LMIs (49), (52) are invariant under a change of state coordinates x = T y, any real
+invertible T: the certificate (P, Q, R, S, U) of the system (T^{-1} A1 T, T^{-1} A2 T,
+T^{-1} A3 (I (x) T)) gives the certificate
+
+    P = T^{-T} P_y T^{-1},  Q = T^{-T} Q_y (I_rho (x) T^{-1}),
+    R = (I_rho (x) T^{-1})^T R_y (I_rho (x) T^{-1}),  S, U as P,
+
+of the original one (a congruence of every block).  When T makes all the data block
+diagonal at once, the LMIs of the whole system hold iff those of every diagonal block hold:
+
+* *if*: block-diagonal certificates of the blocks are a certificate of the whole (every
+  matrix of (49), (52) is then a permutation of a block-diagonal matrix);
+* *only if*: the principal submatrices of a whole certificate on one block's coordinates
+  (rows and columns (k, i) of the basis-major layout, i in the block) are a certificate of
+  that block, because with block-diagonal data the corresponding principal submatrix of
+  every LMI is that block's LMI at the restricted variables.
+
+So a system made of decoupled parts, or with a symmetry (identical agents on a graph:
+A = I (x) a + L (x) b, split by the eigenvectors of L), is decided *exactly* by several
+small programs in place of one large one; the interior-point cost of a dense LMI of order
+N grows like N^6 (the scaled Newton system of its cone), so p blocks of order N/p cost
+about p^-5 of the whole.  There is no price in conservatism: the feasible sets agree.
+
+How the blocks are found.  The common invariant subspaces of a set of matrices {A_j} are
+the eigenspaces of the elements of their commutant {X : X A_j = A_j X for all j}: each A_j
+maps every generalised eigenspace of such an X into itself.  :func:`find_blocks` computes
+the commutant (the null space of the stacked (A_j^T (x) I - I (x) A_j)), takes one
+pseudo-random element of it (fixed seed: every call and every thread gets the same T),
+groups its eigenvalues (a complex pair stays together: T is real) and takes an orthonormal
+basis of each group's invariant subspace from a reordered real Schur form.  The blocks are
+then *verified*: the off-diagonal blocks of T^{-1} A_j T must vanish to 1e-11 relative, else
+no structure is reported.  Nothing downstream trusts T either: the assembled certificate is
+re-checked on the original system (:mod:`krasovskii._tasks.stability`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["StateBlocks", "find_blocks", "block_data", "assemble_certificate",
+           "MAX_STATES"]
+
+#: the largest state dimension for which the commutant is computed (n^2 unknowns: an SVD
+#: of a (J n^2) x n^2 matrix, ~0.3 s at n = 32)
+MAX_STATES = 32
+
+#: relative size of the off-diagonal blocks of T^{-1} A T accepted as zero
+RESIDUAL_TOL = 1e-11
+
+#: largest condition number of T accepted (the certificate is re-checked anyway; an
+#: ill-conditioned T would only waste the block solves)
+COND_LIMIT = 1e6
+
+
+@dataclass(frozen=True, eq=False)
+class StateBlocks:
+    """A real change of coordinates x = T y making every matrix block diagonal.
+
+    Attributes
+    ----------
+    T, Tinv : ndarray (n, n)
+    blocks : tuple of tuple of int
+        The coordinates of y of each diagonal block, in order (contiguous).
+    residual : float
+        The largest off-diagonal block of T^{-1} A T over the matrices, relative to |A|.
+    """
+
+    T: np.ndarray
+    Tinv: np.ndarray
+    blocks: tuple
+    residual: float
+
+    @property
+    def sizes(self) -> tuple:
+        return tuple(len(b) for b in self.blocks)
+
+    @property
+    def n(self) -> int:
+        return self.T.shape[0]
+
+    def block_matrix(self, A: np.ndarray, i: int) -> np.ndarray:
+        """The diagonal block i of T^{-1} A T."""
+        idx = list(self.blocks[i])
+        return self.Tinv[idx, :] @ A @ self.T[:, idx]
+
+
+def _commutant(mats, n):
+    """An orthonormal basis (list of n x n matrices) of {X : X A = A X for all A}."""
+    I = np.eye(n)
+    # vec column-major: vec(X A - A X) = (A^T (x) I - I (x) A) vec(X)
+    K = np.vstack([np.kron(A.T, I) - np.kron(I, A) for A in mats])
+    scale = max(1.0, float(np.abs(K).max()))
+    _, s, Vt = np.linalg.svd(K, full_matrices=True)
+    s = np.concatenate([s, np.zeros(Vt.shape[0] - s.size)])
+    null = Vt[s <= 1e-10 * scale * n]
+    return [v.reshape(n, n, order="F") for v in null]
+
+
+def _groups(eigs, tol):
+    """Eigenvalues grouped: within ``tol`` of each other (or of a conjugate)."""
+    groups = []
+    for lam in eigs:
+        for g in groups:
+            if any(abs(lam - mu) <= tol or abs(np.conj(lam) - mu) <= tol for mu in g):
+                g.append(lam)
+                break
+        else:
+            groups.append([lam])
+    # merge groups that became close through later members
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(groups)):
+            for b in range(a + 1, len(groups)):
+                if any(abs(x - y) <= tol or abs(np.conj(x) - y) <= tol
+                       for x in groups[a] for y in groups[b]):
+                    groups[a] += groups.pop(b)
+                    merged = True
+                    break
+            if merged:
+                break
+    return groups
+
+
+def find_blocks(matrices, *, seed: int = 20261224):
+    """The finest verified block-diagonal form of ``matrices`` (square n x n, common T).
+
+    Parameters
+    ----------
+    matrices : sequence of ndarray (n, n)
+    seed : int
+        Seed of the random element of the commutant (fixed: the same T every call).
+
+    Returns
+    -------
+    StateBlocks or None
+        None when there is no split into two or more blocks (or n > :data:`MAX_STATES`,
+        or the split did not verify).
+    """
+    mats = [np.asarray(A, dtype=float) for A in matrices]
+    if not mats:
+        return None
+    n = mats[0].shape[0]
+    if n < 2 or n > MAX_STATES or any(A.shape != (n, n) for A in mats):
+        return None
+    mats = [A for A in mats if np.any(A)]
+    if not mats:
+        return None
+    if not all(np.all(np.isfinite(A)) for A in mats):
+        return None
+    basis = _commutant(mats, n)
+    if len(basis) <= 1:
+        return None  # only multiples of the identity: no invariant split
+    rng = np.random.default_rng(seed)
+    X = sum(c * B for c, B in zip(rng.standard_normal(len(basis)), basis))
+    X = X / max(1e-300, float(np.linalg.norm(X)))
+    eigs = np.linalg.eigvals(X)
+    groups = _groups(list(eigs), 1e-6)
+    if len(groups) < 2:
+        return None
+    from scipy.linalg import schur
+    cols, blocks = [], []
+    for g in groups:
+        centre = np.array(g)
+
+        def pick(re, im=None, centre=centre):
+            z = re + 1j * im if im is not None else re
+            return bool(np.min(np.minimum(np.abs(centre - z), np.abs(centre - np.conj(z))))
+                        <= 1e-6)
+
+        _, Z, sdim = schur(X, output="real", sort=pick)
+        if sdim != len(g):
+            return None  # the grouping and the Schur reordering disagree: no split
+        blocks.append(tuple(range(len(cols), len(cols) + sdim)))
+        cols.extend(Z[:, :sdim].T)
+    T = np.array(cols).T
+    if np.linalg.cond(T) > COND_LIMIT:
+        return None
+    Tinv = np.linalg.inv(T)
+    res = 0.0
+    for A in mats:
+        B = Tinv @ A @ T
+        off = B.copy()
+        for b in blocks:
+            off[np.ix_(b, b)] = 0.0
+        res = max(res, float(np.abs(off).max()) / max(1e-300, float(np.abs(A).max())))
+    if res > RESIDUAL_TOL:
+        return None
+    return StateBlocks(T=T, Tinv=Tinv, blocks=tuple(blocks), residual=res)
+
+
+def _kron_factor(K, n):
+    """F from F (x) I_n (exact: every n-th entry)."""
+    return np.asarray(K, dtype=float)[::n, ::n]
+
+
+def block_data(data: dict, sb: StateBlocks, i: int, rho: int) -> dict:
+    """The per-solve LMI data of diagonal block ``i`` from the whole system's ``data``
+    (keys r, M0, Mr, Mhat, A3, C3, Fk of :class:`~krasovskii._lmi.data.WindowData`)."""
+    n = sb.n
+    idx = list(sb.blocks[i])
+    ni = len(idx)
+    I = np.eye(ni)
+    kron = (lambda X: np.asarray(X, float)) if ni == 1 else (lambda X: np.kron(X, I))  # noqa: E731
+    V, W = sb.T[:, idx], sb.Tinv[idx, :]
+    A3 = np.asarray(data["A3"], dtype=float)
+    A3i = np.hstack([W @ A3[:, k * n:(k + 1) * n] @ V for k in range(rho)]) if rho else \
+        np.zeros((ni, 0))
+    C3 = np.asarray(data["C3"], dtype=float)
+    C3i = np.hstack([C3[:, k * n:(k + 1) * n] @ V for k in range(rho)]) if rho else \
+        np.zeros((C3.shape[0], 0))
+    out = dict(data)
+    out.update(M0=kron(np.asarray(data["M0"], float)[::n, :1]),
+               Mr=kron(np.asarray(data["Mr"], float)[::n, :1]),
+               Mhat=kron(_kron_factor(data["Mhat"], n)), Fk=kron(_kron_factor(data["Fk"], n)),
+               A3=A3i, C3=C3i)
+    return out
+
+
+def assemble_certificate(values: list, sb: StateBlocks, rho: int) -> dict:
+    """The certificate of the whole system from those of its blocks (module docstring).
+
+    Parameters
+    ----------
+    values : list of dict
+        Per block, P, Q, R, S, U (the block's sizes).
+    """
+    n = sb.n
+    P, S, U = (np.zeros((n, n)) for _ in range(3))
+    Q = np.zeros((n, n * rho))
+    R = np.zeros((n * rho, n * rho))
+    for vals, b in zip(values, sb.blocks):
+        idx = np.array(b)
+        ni = len(b)
+        ix = np.ix_(idx, idx)
+        P[ix], S[ix], U[ix] = vals["P"], vals["S"], vals["U"]
+        for k in range(rho):
+            Q[np.ix_(idx, k * n + idx)] = vals["Q"][:, k * ni:(k + 1) * ni]
+            for m in range(rho):
+                R[np.ix_(k * n + idx, m * n + idx)] = \
+                    vals["R"][k * ni:(k + 1) * ni, m * ni:(m + 1) * ni]
+    Ti = sb.Tinv
+    Tk = np.kron(np.eye(rho), Ti)
+
+    out = {"P": Ti.T @ P @ Ti, "Q": Ti.T @ Q @ Tk, "R": Tk.T @ R @ Tk,
+           "S": Ti.T @ S @ Ti, "U": Ti.T @ U @ Ti}
+    for k in ("P", "R", "S", "U"):
+        out[k] = 0.5 * (out[k] + out[k].T)
+    return out
