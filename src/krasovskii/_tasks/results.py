@@ -70,6 +70,11 @@ def _min_eigenvalue(result):
 
 #: the JSON layout the three LMI results share: the delay is "delay", the hints "hint",
 #: the solver facts "solver_stats", a proof's keys merged into the top level
+def _blocks(value, result):
+    """JSON "blocks": the block sizes, only when the LMIs were solved block by block."""
+    return [int(b) for b in value] if value else OMIT
+
+
 _LMI_JSON = dict(keys={"r": "delay", "hints": "hint"},
                  convert={"degrees_tried": _degrees_tried, "hints": _hint},
                  merge=("proof",))
@@ -131,7 +136,8 @@ class AnalysisResult(Serialised):
     _json = JsonLayout(omit=("margin_tol", "wall_time_s", "checks", "variables",
                              "solver_status", "iterations"),
                        extra={"min_eigenvalue": _min_eigenvalue, "solver_stats": "stats"},
-                       **_LMI_JSON)
+                       **{**_LMI_JSON, "convert": {**_LMI_JSON["convert"],
+                                                   "blocks": _blocks}})
 
     @property
     def stats(self) -> SolverStats:
