@@ -1,6 +1,7 @@
 """Benchmark: a 10^4-point spectral stability chart, serial vs Dask vs a process pool.
 
     python benchmarks/charts.py [--repeat 3]
+    python benchmarks/charts.py --placement [--repeat 1]   # where a study runs (below)
 
 Example 4.1, r in 0.01:2.6:200 x A1[0,0] in 0.195:0.595:50 (10^4 points), the spectral
 judge, chunks of 400 points (one column of r, two parameter values).  Each row is the median
@@ -12,6 +13,14 @@ of ``--repeat`` runs measured in this process, one after another:
 * process pool: ``concurrent.futures.ProcessPoolExecutor(2)`` mapping the same chunk
   function over the same chunks (start-up included: a pool per run), and the per-point
   process pool of ``sweep --jobs`` (each point pickles the judge) on the same 10^4 points.
+
+``--placement``: the default placement (``krasovskii._studies.placement``) against every
+mode, for 10^2 points (10 x 10) and 10^4 points (200 x 50) of the same chart with its
+default chunks (400 points a chunk).  Each run is a fresh Python process timing
+``chart_study`` alone (as the command line does: ``import distributed``, cluster start-up
+and shutdown, the workers' imports included): serial, threads (the in-process cluster,
+one thread per core), processes (one worker process per core) and auto (the default; the
+mode it chose is printed).  Ratios are serial time / mode time (> 1: faster than serial).
 
 Then the cost model of a chart on a cluster: per-point cost t_p (serial), per-chunk overhead
 t_c (the slope of the time against the number of chunks, on one worker thread, store writes
@@ -74,8 +83,18 @@ def per_point_pool(system):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeat", type=int, default=3)
-    n = ap.parse_args().repeat
+    ap.add_argument("--repeat", type=int, default=None,
+                    help="runs per row, median (default: 3; 1 with --placement)")
+    ap.add_argument("--placement", action="store_true",
+                    help="time every placement mode and the default's choice")
+    ap.add_argument("--placement-run", nargs=2, metavar=("MODE", "POINTS"),
+                    help=argparse.SUPPRESS)  # one run, in the fresh process it needs
+    args = ap.parse_args()
+    if args.placement_run:
+        return placement_run(args.placement_run[0], int(args.placement_run[1]))
+    if args.placement:
+        return placement_table(args.repeat or 1)
+    n = args.repeat or 3
     from distributed import Client
     system = read_system_file(example_path("example_4_1")).system
     points = RS.size * PS.size
@@ -156,6 +175,61 @@ def main():
           f"compute {compute:.0f} s; with chunk overhead {best:.0f} s if it parallelises, "
           f"{worst:.0f} s if it is all serial at the client")
     print(f"  (serial in this process: {big * t_point / 3600:.2f} h)")
+
+
+# ---------------------------------------------------------------------------- --placement
+PLACEMENT_GRIDS = {100: (10, 10), 10_000: (200, 50)}
+PLACEMENT_MODES = ("serial", "threads", "processes", "auto")
+
+
+def placement_run(mode, points):
+    """One chart in this (fresh) process: prints JSON {wall, mode, reason, free_cores}."""
+    import json
+    nr, npar = PLACEMENT_GRIDS[points]
+    system = read_system_file(example_path("example_4_1")).system
+    study = StudyOptions() if mode == "auto" else StudyOptions(mode=mode)
+    t0 = time.perf_counter()
+    run = chart_study(system, np.linspace(0.01, 2.6, nr), "A1[0,0]",
+                      np.linspace(0.195, 0.595, npar), study=study)
+    wall = time.perf_counter() - t0
+    print(json.dumps({"wall": wall, "mode": run.placement.mode, "reason": run.placement.reason,
+                      "free_cores": run.placement.free_cores, "load": os.getloadavg()[0]}))
+
+
+def placement_table(repeat):
+    import json
+    import subprocess
+    import sys
+    runs = {key: [] for key in ((p, m) for p in PLACEMENT_GRIDS for m in PLACEMENT_MODES)}
+    for k in range(repeat):  # rounds of every mode one after another: a drifting load
+        for points in PLACEMENT_GRIDS:  # (other work on the machine) hits every mode alike
+            for mode in PLACEMENT_MODES:
+                out = subprocess.run([sys.executable, __file__, "--placement-run", mode,
+                                      str(points)], capture_output=True, text=True, check=True)
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+                runs[points, mode].append(r)
+                print(f"  round {k + 1}: {points:>6} points  {mode:<9} {r['wall']:7.2f} s   "
+                      f"ran {r['mode']} ({r['reason']}; 1-min load {r['load']:.2f})",
+                      flush=True)
+    results = {key: (statistics.median(r["wall"] for r in rs), rs) for key, rs in runs.items()}
+    loads = [r["load"] for rs in runs.values() for r in rs]
+    print(f"\n1-min load average during the runs: {min(loads):.2f} .. {max(loads):.2f} "
+          f"(this machine: {len(os.sched_getaffinity(0))} cores)")
+    print(f"\nExample 4.1 spectral chart, default chunks, fresh process per run, median of "
+          f"{repeat}; wall s (serial / mode)\n")
+    print("| points | serial | threads | processes | auto (chose) |")
+    print("|---:|---:|---:|---:|---|")
+    for points in PLACEMENT_GRIDS:
+        ts = results[points, "serial"][0]
+        cells = []
+        for mode in PLACEMENT_MODES:
+            t = results[points, mode][0]
+            cell = f"{t:.2f} s" if mode == "serial" else f"{t:.2f} s ({ts / t:.2f}x)"
+            if mode == "auto":
+                chosen = sorted({r["mode"] for r in results[points, mode][1]})
+                cell += f" {'/'.join(chosen)}"
+            cells.append(cell)
+        print(f"| {points} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

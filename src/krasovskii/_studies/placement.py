@@ -28,7 +28,9 @@ work, Example 4.1 (n = 1), each a median of 4:
   distributed``, start, first task, close): **0.19 s** -> ``THREAD_STARTUP_S``;
 * the same with 2 worker processes: **1.0 s** (1.0-1.6 s under load; start 0.55-0.9 s,
   close 0.2-0.4 s) -> ``PROCESS_STARTUP_S``;
-* cost per point, serial: spectral 0.97 ms (n = 1), 1.54 ms (n = 2); LMI (49)+(52)
+* cost per point, serial: spectral 0.42 ms (n = 1, the 200 x 50 grid of the benchmark;
+  0.97 ms on a coarser 100 x 10 grid: consecutive delays of a chunk are cheaper when
+  close), 1.54 ms (n = 2, 50 x 4); LMI (49)+(52)
   3.4 ms (n = 1), 9.1 ms (n = 2); ``both`` 1.6 ms (n = 1); Monte Carlo L2 gain 4.3 ms a
   sample (Example 4.2.2, n = 2), its robust gamma 0.08 s -> :data:`COST_PER_POINT_S` and
   :data:`COST_EXPONENT` (cost ~ base x n^exponent);
@@ -66,10 +68,10 @@ PROCESS_EFFICIENCY = 0.7
 MIN_GAIN = 1.2
 
 #: seconds per point at n = 1 by kind of work (the chart's judges, a Monte Carlo sample)
-COST_PER_POINT_S = {"spectral": 1.0e-3, "lmi": 3.4e-3, "both": 2.0e-3, "l2_gain": 2.2e-3,
+COST_PER_POINT_S = {"spectral": 0.5e-3, "lmi": 3.4e-3, "both": 2.0e-3, "l2_gain": 2.2e-3,
                     "robust_gamma": 3.0e-2}
 #: cost ~ COST_PER_POINT_S x n ** COST_EXPONENT (fitted on n = 1 and n = 2)
-COST_EXPONENT = {"spectral": 0.7, "lmi": 1.4, "both": 1.0, "l2_gain": 1.0,
+COST_EXPONENT = {"spectral": 1.0, "lmi": 1.4, "both": 1.0, "l2_gain": 1.0,
                  "robust_gamma": 1.4}
 
 
@@ -166,7 +168,7 @@ def choose_mode(points: int, cost_per_point_s: float, free_cores: int, *, tasks:
     points, cores = max(0, int(points)), max(1, int(free_cores))
     tasks = points if tasks is None else max(0, int(tasks))
     serial = points * float(cost_per_point_s)
-    est = f"~{serial:.2g} s of work"
+    est = f"~{_secs(serial)} s of work"
     if tasks == 0:
         return "serial", "nothing left to compute"
     if cores < 2:
@@ -183,7 +185,11 @@ def choose_mode(points: int, cost_per_point_s: float, free_cores: int, *, tasks:
                           "re-run this script: it has no `if __name__ == \"__main__\":` "
                           "guard (mode='processes' forces them)")
     return "processes", (f"auto: {est} on {cores} free cores: {workers} worker processes, "
-                         f"~{parallel:.2g} s with their start-up")
+                         f"~{_secs(parallel)} s with their start-up")
+
+
+def _secs(t: float) -> str:
+    return f"{t:.0f}" if t >= 10 else f"{t:.2g}"
 
 
 def workers_for(free: int, tasks: int) -> int:
