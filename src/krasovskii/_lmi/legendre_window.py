@@ -15,7 +15,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as sla
 
-from .._threads import MPMATH_LOCK, mpmath_workdps
+from .._threads import arb_precision, mpmath_workdps
 from .._errors import KernelError
 from .._model.windows import van_loan_mp
 
@@ -164,10 +164,11 @@ def _van_loan_arb(M, b0, r, dps):
     """:func:`_final_window`'s Gram matrix and b(-r) in ball arithmetic (python-flint)."""
     import flint
     k = M.shape[0]
-    MPMATH_LOCK.acquire()  # flint keeps its precision globally too
-    old = flint.ctx.prec
-    flint.ctx.prec = int(dps * 3.33) + 16
-    try:
+    # flint keeps its precision in one process-wide context: set under the lock every ball
+    # computation of the package holds (the proofs, root validation), so that a proof in
+    # another thread never runs at this precision (it was the mpmath lock, which they do
+    # not take)
+    with arb_precision(int(dps * 3.33) + 16):
         blk = np.zeros((2 * k, 2 * k))
         blk[:k, :k], blk[k:, k:] = M, -M.T
         A = flint.arb_mat(2 * k, 2 * k, [float(x) for x in blk.ravel()])
@@ -183,9 +184,6 @@ def _van_loan_arb(M, b0, r, dps):
         tof = lambda X: np.array([[float(X[i, j].mid()) for j in range(X.ncols())]  # noqa: E731
                                   for i in range(X.nrows())])
         return tof(G), tof(br).ravel()
-    finally:
-        flint.ctx.prec = old
-        MPMATH_LOCK.release()
 
 
 def assemble_mp(Mb, b0, rho, r):
