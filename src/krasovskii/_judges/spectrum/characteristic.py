@@ -32,7 +32,7 @@ from ..._errors import ValidationError
 from ..._model.system import DelaySystem
 from .caches import ignore_errors, lru_get
 from .collocation import RESOLUTION_TOL, delay_row, derivative_rows, segment_weights
-from .norms import (eigen_data, finite_or_inf, fro, norm2, smallest_singular_values,
+from .norms import (eigen_data, fro, norm2, smallest_singular_values,
                     times_exp)
 from .transform import segment_transform
 
@@ -56,7 +56,8 @@ def _panel_norms(seg, ker):
     return (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]), a, b)
 
 
-_TINY = np.finfo(float).tiny
+_TINY = np.array(np.finfo(float).tiny)  # (0-d: np.maximum without a scalar cast)
+_ONE = np.array(1.0 + 0.0j)
 
 
 def _times_exp(a: float, x: float) -> float:
@@ -175,6 +176,16 @@ class CharacteristicProblem:
             self.ak = [float(A[0, 0]) for A in self.Ak]
             if dist:
                 self.a3 = self.A3flat[:, 0]
+            # the scalars of Delta as 0-d complex arrays, in the places of the Python
+            # floats of the formulas (the same complex operations, without a cast of a
+            # float on every evaluation)
+            self._c_a1 = np.array(complex(self.a1))
+            self._c_terms = [(np.array(complex(-h)), np.array(complex(a)),
+                              np.array(complex(h * a))) for h, a in zip(self.h, self.ak)]
+        else:
+            self._c_terms = [(np.array(complex(-h)), np.array(complex(h))) for h in self.h]
+        self._f_A1 = np.array(self.fA1)  # (a 0-d float array: the same sums in scale)
+        self._f_terms = [(-h, np.array(f)) for h, f in zip(self.h, self.fAk)]
         self._kernel_norms = None
         self._K00 = None
         self._bounds_memo = {}
@@ -205,11 +216,11 @@ class CharacteristicProblem:
             D = np.multiply.outer(s, self.Iflat) - self.A1flat
             Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
             # (no 0 * inf where e^{-s h} overflows without a delay)
-            for h, Af in zip(self.h, self.Akflat):
-                E = np.exp(-h * s)
+            for (c_neg_h, c_h), Af in zip(self._c_terms, self.Akflat):
+                E = np.exp(c_neg_h * s)  # e^{-h s}
                 D = D - np.multiply.outer(E, Af)
                 if derivative:
-                    Dp = Dp + np.multiply.outer(h * E, Af)
+                    Dp = Dp + np.multiply.outer(c_h * E, Af)
             J = None
             if self.has_kernel:
                 if derivative:
@@ -224,14 +235,15 @@ class CharacteristicProblem:
         return D, Dp, J
 
     def _delta_scalar(self, s, derivative):
+        # (Dp starts as the 0-d 1 + 0j: 1 - x and 1 + x elementwise, as from np.ones)
         with ignore_errors():
-            D = s - self.a1
-            Dp = np.ones(s.shape, complex) if derivative else None
-            for h, a in zip(self.h, self.ak):
-                E = np.exp(-h * s)
-                D = D - a * E
+            D = s - self._c_a1
+            Dp = _ONE if derivative else None
+            for c_neg_h, c_a, c_ha in self._c_terms:
+                E = np.exp(c_neg_h * s)  # e^{-h s}
+                D = D - c_a * E
                 if derivative:
-                    Dp = Dp + (h * a) * E
+                    Dp = Dp + c_ha * E  # + (h a) e^{-h s}
             J = None
             if self.has_kernel:
                 if derivative:
@@ -242,15 +254,16 @@ class CharacteristicProblem:
                 D = D - J.dot(self.a3)
         D = D.reshape(-1, 1, 1)
         if derivative:
-            Dp = Dp.reshape(-1, 1, 1)
+            Dp = np.ones(D.shape, complex) if Dp is _ONE else Dp.reshape(-1, 1, 1)
         return D, Dp, J
 
     def scale(self, s: np.ndarray, J) -> np.ndarray:
         """The size of the terms of Delta(s): residuals are relative to it."""
         with ignore_errors():
-            sc = np.abs(s) + self.fA1
-            for h, f in zip(self.h, self.fAk):
-                sc = sc + f * np.exp(-s.real * h)
+            sc = np.abs(s) + self._f_A1
+            for neg_h, f in self._f_terms:
+                # (-Re s) h is the float Re s (-h)
+                sc = sc + f * np.exp(s.real * neg_h)
             if J is not None:
                 sc = sc + np.abs(J).dot(self.fA3)
         return np.maximum(sc, _TINY)
@@ -276,7 +289,9 @@ class CharacteristicProblem:
             res = smin / sc
         # an overflowing scale would make any point look like a root: not a root (a
         # non-finite sigma_min makes res non-finite already: sc is positive)
-        res[~(np.isfinite(res) & np.isfinite(sc))] = np.inf
+        bad = ~(np.isfinite(res) & np.isfinite(sc))
+        if np.count_nonzero(bad):
+            res[bad] = np.inf
         return res
 
     # -------------------------------------------------------------- root bound
@@ -306,26 +321,43 @@ class CharacteristicProblem:
             # every window's panels side by side: e^{alpha tau} in one pass, the sums per
             # window on its slice (the same numbers in the same order as window by window)
             cut = np.cumsum([0] + [t[0].size for t in self._kernel_norms])
-            self._kernel_flat = (np.concatenate([t[0] for t in self._kernel_norms]),
-                                 np.concatenate([t[1] for t in self._kernel_norms]),
-                                 [slice(int(i), int(j)) for i, j in zip(cut[:-1], cut[1:])])
+            right = np.concatenate([t[0] for t in self._kernel_norms])
+            # per window: its slice of the panels (a view of the work array), the panel
+            # maxima and the ends
+            work = np.empty_like(right)
+            self._kernel_flat = (
+                right, np.concatenate([t[1] for t in self._kernel_norms]), work,
+                np.empty_like(right),
+                [(work[int(i):int(j)], t[2], t[3], t[4], t[5], t[6], t[7])
+                 for i, j, t in zip(cut[:-1], cut[1:], self._kernel_norms)])
         if abs(alpha) * self._kernel_span + self._kernel_log < 690.0:
             K0, K1 = self._kernel_sums(alpha)
         else:
             with np.errstate(all="ignore"):
                 K0, K1 = self._kernel_sums(alpha)
-        return finite_or_inf(K0), finite_or_inf(K1)
+        # (finite_or_inf written out)
+        return (K0 if K0 == K0 and K0 != -math.inf else math.inf,
+                K1 if K1 == K1 and K1 != -math.inf else math.inf)
 
     def _kernel_sums(self, alpha: float):
         # (ndarray.dot: the same BLAS dot as @, without the matmul dispatch; so in delta)
-        right, h, slices = self._kernel_flat
+        right, h, E, F, windows = self._kernel_flat
         # int over [right - h, right] of e^{alpha tau} = e^{alpha right}
         # (1 - e^{-alpha h}) / alpha (h > 0: the quotient is exact for alpha != 0;
-        # -x / alpha and x / (-alpha) are the same float)
-        E = h if alpha == 0.0 else np.exp(alpha * right) * (np.expm1(-alpha * h) / (-alpha))
+        # -x / alpha and x / (-alpha) are the same float), in the work arrays E and F
+        # (the same operations as np.exp(alpha * right) * (np.expm1(-alpha * h) / (-alpha)),
+        # without their temporaries; at alpha = 0, h itself)
+        if alpha == 0.0:
+            E[:] = h
+        else:
+            np.multiply(alpha, right, out=E)
+            np.exp(E, out=E)
+            np.multiply(-alpha, h, out=F)
+            np.expm1(F, out=F)
+            np.divide(F, -alpha, out=F)
+            np.multiply(E, F, out=E)
         K0 = K1 = 0.0
-        for sl, (_, _, pk, pdk, k_b, k_a, a, b) in zip(slices, self._kernel_norms):
-            Ej = E[sl]
+        for Ej, pk, pdk, k_b, k_a, a, b in windows:
             K0 += float(pk.dot(Ej))
             # by parts: the ends A3~(b) e^{alpha b} and A3~(a) e^{alpha a}
             kb = k_b if b == 0.0 else _times_exp(k_b, alpha * b)
@@ -334,8 +366,9 @@ class CharacteristicProblem:
 
     def _bounds(self, alpha: float):
         """(R(alpha), the largest real part and the largest |Im s| allowed by the
-        Bauer-Fike discs, each at most R(alpha)) for the roots with Re s >= alpha
-        (remembered per alpha: the steering of one call asks for the same alpha again)."""
+        Bauer-Fike discs, each at most R(alpha), and the size of the terms that formed the
+        real part) for the roots with Re s >= alpha (remembered per alpha: the steering of
+        one call asks for the same alpha again)."""
         hit = self._bounds_memo.get(alpha)
         if hit is None:
             hit = self._bounds_memo[alpha] = self._bounds_at(alpha)
@@ -362,6 +395,7 @@ class CharacteristicProblem:
             R1 = 0.5 * (c + math.sqrt(q)) if math.isfinite(q) else inf
             R = min(R, R1)
         re_max = im_max = inf
+        size = R  # (the size of the terms of the real part: R, or the discs' centre and radius)
         if self.eigen is not None:
             # roots with Re s >= alpha are eigenvalues of A1 + P(s), ||P(s)|| <= c2 + K0
             lam_re, lam_abs, kappa, fres, lam_im = self.eigen
@@ -369,21 +403,23 @@ class CharacteristicProblem:
             if math.isfinite(rad):
                 sel = [i for i, x in enumerate(lam_re) if x + rad >= alpha]
                 if not sel:
-                    return 0.0, -inf, 0.0  # no root at all with Re s >= alpha
+                    return 0.0, -inf, 0.0, 0.0  # no root at all with Re s >= alpha
                 R = min(R, max([lam_abs[i] for i in sel]) + rad)
-                re_max = max([lam_re[i] for i in sel]) + rad
+                re_c = max([lam_re[i] for i in sel])
+                re_max = re_c + rad
+                size = R + abs(re_c) + rad
                 # the part of each disc right of alpha: |Im s| <= |Im lam| + its half chord
                 im = []
                 for i in sel:
                     w = max(alpha - lam_re[i], 0.0)
                     im.append(lam_im[i] + math.sqrt(max((rad - w) * (rad + w), 0.0)))
                 im_max = max(im) * (1.0 + 1e-12) + 1e-300
-        return R, min(R, re_max), min(R, im_max)
+        return R, min(R, re_max), min(R, im_max), size
 
     def region(self, alpha: float):
         """A box [alpha, x] x [-y, y] holding every root with Re s >= alpha, as (x, y);
         None when no root has Re s >= alpha (inf entries when the bound is not finite)."""
-        R, x, y = self._bounds(alpha)
+        _, x, y, _ = self._bounds(alpha)
         if x < alpha:
             return None
         return x, y
@@ -429,8 +465,16 @@ class CharacteristicProblem:
         A root s satisfies Re s <= u(Re s) with u(alpha) = min(R(alpha), the largest real
         part of the Bauer-Fike discs reaching Re s >= alpha), a non-increasing function, so
         Re s <= alpha* = sup {alpha : alpha <= u(alpha)} (bisection).
+
+        A step whose outcome the ends of the bracket already settle skips the evaluation
+        of u: u(hi) <= u(mid) <= u(lo) for lo < mid < hi, so mid <= u(hi) means
+        mid <= u(mid), and mid > u(lo) means mid > u(mid).  Only decided with a margin
+        of 1e-8 of the size of the terms forming u (:meth:`_bounds`) -- the rounding of
+        u is below 1e-12 of it -- so each step goes the way the evaluation of u(mid)
+        would send it, and alpha* is the same float.
         """
         H = self.H
+        memo = self._bounds_memo
         u = lambda a: self._bounds(a)[1]
         hi = max(self.bound(0.0), 0.0) + 1.0
         if not math.isfinite(hi):
@@ -440,6 +484,13 @@ class CharacteristicProblem:
             if lo < -700.0 / H:
                 return lo
             lo *= 2.0
+        # u and the size of its terms at the last evaluated points at or left of lo and
+        # at or right of hi (u(hi) only once a step moved hi); u non-increasing, so they
+        # bound u on the bracket
+        isfinite = math.isfinite
+        at_lo = memo[lo]
+        at_lo = (at_lo[1], at_lo[3])
+        at_hi = None
         for _ in range(200):  # bisection in asinh: the bracket may span 600 decades
             try:
                 mid = math.sinh(0.5 * (math.asinh(lo) + math.asinh(hi)))
@@ -447,7 +498,21 @@ class CharacteristicProblem:
                 break
             if not lo < mid < hi:
                 break
-            if mid <= u(mid):
+            go_right = None  # (lo = mid): settled by the bounds, else by u(mid)
+            if isfinite(at_lo[0]) and isfinite(at_lo[1]) and \
+                    mid > at_lo[0] + 1e-8 * (1.0 + abs(mid) + at_lo[1]):
+                go_right = False
+            elif at_hi is not None and isfinite(at_hi[0]) and isfinite(at_hi[1]) and \
+                    mid <= at_hi[0] - 1e-8 * (1.0 + abs(mid) + at_hi[1]):
+                go_right = True
+            if go_right is None:
+                got = self._bounds(mid)
+                go_right = mid <= got[1]
+                if go_right:
+                    at_lo = (got[1], got[3])
+                else:
+                    at_hi = (got[1], got[3])
+            if go_right:
                 lo = mid
             else:
                 hi = mid

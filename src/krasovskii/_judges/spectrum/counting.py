@@ -46,6 +46,8 @@ _DEBUG = False
 #: the new points of a coarse segment (quarters) and of a fine unverified one (midpoint)
 _QUARTERS = np.array([[0.25, 0.5, 0.75]])
 _MIDPOINT = np.array([[0.5, np.nan, np.nan]])
+arctan2 = np.arctan2
+count = np.count_nonzero  # (for .any() and .all() of bool arrays: the same truth, cheaper)
 
 
 class RootCount(NamedTuple):
@@ -76,12 +78,12 @@ def _evaluate(P: CharacteristicProblem, s: np.ndarray):
         ok = np.isfinite(D).all(axis=(1, 2))
         ph = np.full(s.shape, np.nan, complex)
         lg = np.full(s.shape, np.nan)
-        if ok.any():
+        if np.count_nonzero(ok):
             ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
         fro = np.sqrt(np.sum(np.abs(D) ** 2, axis=(1, 2)))
         res = np.exp(lg - (P.n - 1) * np.log(fro)) / P.scale(s, J)
     low = ~(res >= _CONTOUR_TOL)
-    if low.any():
+    if np.count_nonzero(low):
         res[low] = P.residual_of(D[low], s[low], None if J is None else J[low])
     return ph, lg, res
 
@@ -118,7 +120,9 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         return RootCount(None, alpha, f"the counting region is too large (|s| r up to "
                                       f"{(X - alpha + Y) * P.H:.3g})", 0)
     corners = np.array([complex(X, 0.0), complex(X, Y), complex(alpha, Y), complex(alpha, 0.0)])
-    lengths = np.abs(np.diff(corners))
+    # the edges' lengths: |Y|, |alpha - X|, |Y| (the differences of the corners are real
+    # or imaginary, so these are the same floats as np.abs(np.diff(corners)))
+    lengths = (abs(Y), abs(alpha - X), abs(Y))
     # first samples: a few per unit of |s| H on each edge (e^{-s h} turns by h Im s,
     # h <= H the longest delay or window edge; H = r for the paper's model)
     t = [np.zeros(1)]
@@ -144,7 +148,10 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         ys = np.concatenate([yy, (yy[:, None] + off)[valid], (yy[:, None] - off)[valid]])
         ys = ys[(ys > 0) & (ys < Y)]
         t.append(3.0 - ys / Y)
-    t = np.unique(np.concatenate(t))
+    # np.unique without its dispatch (no NaN here): sorted, equal neighbours dropped
+    t = np.concatenate(t)
+    t.sort()
+    t = t[np.concatenate(([True], t[1:] != t[:-1]))]
 
     def point(tt):
         k = np.minimum(np.floor(tt).astype(int), 2)
@@ -158,18 +165,20 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
     ph, lg, res = at(t)
     verified = np.zeros(t.size - 1, bool)
     while True:
-        if not (np.isfinite(ph).all() and np.isfinite(lg).all()):
+        if not (count(np.isfinite(ph)) == ph.size and count(np.isfinite(lg)) == lg.size):
             return RootCount(None, alpha, "det Delta is not finite on the counting contour "
                                           "(ill-scaled data)", t.size)
-        if (res < _CONTOUR_TOL).any():
+        if count(res < _CONTOUR_TOL):
             bad = point(t[res < _CONTOUR_TOL][:1])[0]
             return RootCount(None, alpha, f"a root lies next to the counting contour (near "
                                           f"{bad.real:.6g}{bad.imag:+.6g}i)", t.size)
-        inc = np.angle(ph[1:] / ph[:-1])
-        dl = np.abs(np.diff(lg))
+        # (np.angle is arctan2(imag, real), np.diff a[1:] - a[:-1]: the same floats)
+        q = ph[1:] / ph[:-1]
+        inc = arctan2(q.imag, q.real)
+        dl = np.abs(lg[1:] - lg[:-1])
         coarse = (np.abs(inc) > _MAX_ARG_STEP) | (dl > _MAX_LOG_STEP)
         todo = coarse | ~verified
-        if not todo.any():
+        if not count(todo):
             break
         if t.size + np.count_nonzero(todo) > max_samples:
             return RootCount(None, alpha, f"the argument of det Delta did not settle in "
@@ -188,8 +197,10 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         resn = np.full(tn.shape, np.inf)
         phn[keep], lgn[keep], resn[keep] = at(tm)
         phm, lgm = phn[:, 0], lgn[:, 0]
-        h1 = np.angle(phm / ph[idx])
-        h2 = np.angle(ph[idx + 1] / phm)
+        q = phm / ph[idx]
+        h1 = arctan2(q.imag, q.real)
+        q = ph[idx + 1] / phm
+        h2 = arctan2(q.imag, q.real)
         fine = (np.abs(h1) <= _MAX_ARG_STEP) & (np.abs(h2) <= _MAX_ARG_STEP) & \
             (np.abs(lgm - lg[idx]) <= _MAX_LOG_STEP) & (np.abs(lg[idx + 1] - lgm) <= _MAX_LOG_STEP)
         agree = np.abs(h1 + h2 - inc[idx]) <= 1e-6
@@ -205,7 +216,8 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         vd[idx] = done
         # old segment i -> its pieces (the new points lie inside it, in order)
         verified = np.repeat(vd, pieces)
-    total = float(np.sum(np.angle(ph[1:] / ph[:-1])))
+    q = ph[1:] / ph[:-1]
+    total = float(np.sum(arctan2(q.imag, q.real)))
     w = total / math.pi  # twice the half contour, over 2 pi
     k = int(round(w))
     if abs(w - k) > 0.05 or k < 0:

@@ -47,7 +47,9 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
     # whether they are real (each element's arithmetic is the same as one by one)
     idx = np.arange(k)
     si, s0i, capi, real = s0.copy(), s0, cap, s0.imag == 0
-    any_real = bool(real.any())
+    # (np.count_nonzero of a bool array for .any() / .all(): the same truth, cheaper)
+    count = np.count_nonzero
+    any_real = count(real)
     for _ in range(_NEWTON_MAXIT):
         if idx.size == 0:
             break
@@ -62,19 +64,20 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
                 snew[real] = snew[real].real
             bad = ~np.isfinite(snew) | (np.abs(snew - s0i) > capi)
             ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
-        if ok.any():
+        n_ok, n_bad = count(ok), count(bad)
+        if n_ok:
             res[idx[ok]] = P.residual_of(D[ok], si[ok], None if J is None else J[ok])
             conv[idx[ok]] = True
-        if bad.any():
+        if n_bad:
             div[idx[bad]] = True
             good = ~bad
             s[idx[good]] = snew[good]
         else:
             s[idx] = snew
-        go = ~(bad | ok)
-        if not go.all():
+        if n_ok or n_bad:  # (some stopped: the others go on)
+            go = ~(bad | ok)
             idx, snew, s0i, capi, real = idx[go], snew[go], s0i[go], capi[go], real[go]
-            any_real = bool(real.any())
+            any_real = count(real)
         si = snew
     return s, res, conv, div
 
@@ -84,7 +87,7 @@ def _newton_steps(D, Dp):
     step = np.empty(D.shape[0], complex)
     fin = np.isfinite(D).all(axis=(1, 2)) & np.isfinite(Dp).all(axis=(1, 2))
     step[~fin] = np.nan
-    if fin.any():
+    if np.count_nonzero(fin):
         try:
             t = np.trace(np.linalg.solve(D[fin], Dp[fin]), axis1=1, axis2=2)
             step[fin] = 1.0 / t
@@ -109,12 +112,12 @@ def refine_roots(P: CharacteristicProblem, lam: np.ndarray, ev_all: np.ndarray):
     near = np.maximum(np.minimum(0.75 * dnn, 0.2 * scale), 1e-8 * scale)
     s, res, conv, div = _newton(P, lam, 2.0 * near)
     nc = ~conv & ~div  # ran out of iterations (e.g. a multiple root): judge the residual
-    if nc.any():
+    if np.count_nonzero(nc):
         res[nc] = P.residual(s[nc])
     acc = ~div & (res <= RESIDUAL_TOL) & (np.abs(s - lam) <= near)
     # Newton failed: keep the collocation value only if it is itself a root
     fb = ~acc
-    if fb.any():
+    if np.count_nonzero(fb):
         res_l = P.residual(lam[fb])
         keep = res_l <= RESIDUAL_TOL
         idx = np.flatnonzero(fb)[keep]
@@ -123,7 +126,7 @@ def refine_roots(P: CharacteristicProblem, lam: np.ndarray, ev_all: np.ndarray):
         acc[idx] = True
     # a real root: drop an imaginary part at rounding level
     tiny = acc & (s.imag != 0) & (np.abs(s.imag) <= 1e-9 * (1.0 + np.abs(s)))
-    if tiny.any():
+    if np.count_nonzero(tiny):
         sr = s[tiny].real.astype(complex)
         rr = P.residual(sr)
         idx = np.flatnonzero(tiny)[rr <= RESIDUAL_TOL]

@@ -58,6 +58,7 @@ class _KernelTransform:
             self.mu = info["mu"]
             self.Vc = info["Vc"]
             self.VcT = np.ascontiguousarray(self.Vc.T)
+            self._consts = _fast_consts(r)
         self._norm_grid = None
         self._nodes = None
 
@@ -83,7 +84,7 @@ class _KernelTransform:
         """J(s) (and dJ/ds): (..., rho) complex arrays, vectorised over s."""
         s = np.asarray(s, dtype=complex)
         if self.fast:
-            return _fast_J(self.mu, self.VcT, self.r, s, derivative)
+            return _fast_J(self.mu, self.VcT, self.r, s, derivative, self._consts)
         if self._nodes is None:
             b = self.basis
             self._nodes = (laplace_nodes(b.M, b.m0, self.r, evaluator=b.evaluator),)
@@ -98,25 +99,41 @@ def _fast_m(mu, Vc, tau):
 _TINY_W = 1e-3
 
 
-def _fast_J(mu, VcT, r, s, derivative):
-    """J(s) = V diag(r E(-(s + mu) r)) V^{-1} m0 and dJ/ds = -r^2 V diag(E'(..)) V^{-1} m0."""
-    w = np.add.outer(s, mu) * (-r)  # (..., rho)
+def _fast_J(mu, VcT, r, s, derivative, consts=None):
+    """J(s) = V diag(r E(-(s + mu) r)) V^{-1} m0 and dJ/ds = -r^2 V diag(E'(..)) V^{-1} m0.
+
+    ``consts``: :func:`_fast_consts` of r (made here when not given).  The scalars enter
+    as 0-d complex arrays in the places of the Python floats they replace (the same
+    complex products, without the cast of a float on every call), and the temporaries
+    are updated in place (the same ufuncs on the same operands): the same floats."""
+    c_r, c_neg_r, c_neg_r2 = _fast_consts(r) if consts is None else consts
+    w = np.add.outer(s, mu)  # (..., rho)
     with ignore_errors():
+        np.multiply(w, c_neg_r, out=w)  # (s + mu) (-r)
         tiny = np.abs(w) < _TINY_W
-        any_tiny = tiny.any()
-        E = np.expm1(w) / w
+        any_tiny = np.count_nonzero(tiny)
+        E = np.expm1(w)
+        np.divide(E, w, out=E)
         if any_tiny:
             wt = w[tiny]
             # E(w) = sum w^k/(k+1)!  (error < |w|^5 / 720)
             E[tiny] = 1.0 + wt * (0.5 + wt * (1.0 / 6 + wt * (1.0 / 24 + wt / 120)))
-        J = (r * E).dot(VcT)
+        J = (c_r * E).dot(VcT)
         if not derivative:
             return J
         # E'(w) = (e^w - E(w)) / w = sum (k+1) w^k / (k+2)!
-        dE = (np.exp(w) - E) / w
+        dE = np.exp(w)
+        np.subtract(dE, E, out=dE)
+        np.divide(dE, w, out=dE)
         if any_tiny:
             dE[tiny] = 0.5 + wt * (1.0 / 3 + wt * (0.125 + wt * (1.0 / 30 + wt / 144)))
-    return J, (-r * r * dE).dot(VcT)
+        np.multiply(c_neg_r2, dE, out=dE)  # (-r r) dE
+    return J, dE.dot(VcT)
+
+
+def _fast_consts(r: float):
+    """r, -r and -r r as 0-d complex arrays (for :func:`_fast_J`)."""
+    return (np.array(complex(r)), np.array(complex(-r)), np.array(complex(-r * r)))
 
 
 def _basis_eigen(basis: KernelBasis) -> dict:
@@ -225,6 +242,8 @@ class SegmentTransform:
             self.mu = info["mu"]
             self.Vc = Vc  # m(b + sigma) = Re V diag(e^{mu sigma}) c_b
             self.VcT = np.ascontiguousarray(Vc.T)
+            self._consts = _fast_consts(L)
+        self._b = np.array(complex(b))  # (b as a 0-d complex array: the same products)
         self._nodes = None
         self._norm_grid = None
 
@@ -260,10 +279,10 @@ class SegmentTransform:
         if self._tr is not None:
             return self._tr.J(s, derivative)
         s = np.asarray(s, dtype=complex)
-        b = self.b
+        b = self._b
         # (J~ is the same number with or without its derivative)
         if self.fast:
-            got = _fast_J(self.mu, self.VcT, self.L, s, derivative)
+            got = _fast_J(self.mu, self.VcT, self.L, s, derivative, self._consts)
         else:
             if self._nodes is None:
                 self._nodes = (laplace_nodes(self.M, self.mb, self.L, evaluator=self._ev),)
