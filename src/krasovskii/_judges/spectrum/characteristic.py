@@ -43,17 +43,20 @@ def _panel_norms(seg, ker):
     at a, a, b)."""
     a, b = seg.a, seg.b
     tau, _, mq = seg.norm_grid()
-    with np.errstate(all="ignore"):
+    with ignore_errors():
         t = np.concatenate([[a], tau, [b]])
-        order = np.argsort(t)
-        t = t[order]
-        mt = np.concatenate([seg.m(np.array([a])), mq, seg.m(np.array([b]))])[order]
+        mt = np.concatenate([seg.m(np.array([a])), mq, seg.m(np.array([b]))])
+        # (the Gauss nodes lie strictly inside [a, b], in order: then the sort is the
+        # identity and is skipped)
+        if np.count_nonzero(t[1:] > t[:-1]) != t.size - 1:
+            order = np.argsort(t)
+            t, mt = t[order], mt[order]
         quad = lambda X: ker.s3 * np.sqrt(
             np.maximum(np.einsum("qi,ij,qj->q", X, ker.G3, X), 0.0))
         kn, dkn = quad(mt), quad(mt @ seg.M.T)
         pk = 1.05 * np.maximum(kn[1:], kn[:-1])  # panel maxima
         pdk = 1.05 * np.maximum(dkn[1:], dkn[:-1])
-    return (t[1:], np.diff(t), pk, pdk, float(kn[-1]), float(kn[0]), a, b)
+    return (t[1:], t[1:] - t[:-1], pk, pdk, float(kn[-1]), float(kn[0]), a, b)
 
 
 _TINY = np.array(np.finfo(float).tiny)  # (0-d: np.maximum without a scalar cast)
@@ -563,12 +566,12 @@ class CharacteristicProblem:
                     row0[:, N * n:] += Ak
                 else:
                     row0 += np.kron(delay_row(N, H, h)[None, :], Ak)
-        if not np.all(np.isfinite(A)):
+        if np.count_nonzero(np.isfinite(A)) != A.size:
             raise NumericalTrouble(
                 f"the collocation matrix of order {A.shape[0]} has entries beyond the float64 "
                 f"range (ill-scaled data)")
         try:
-            with np.errstate(all="ignore"):
+            with ignore_errors():
                 ev = np.linalg.eigvals(A)
         except (np.linalg.LinAlgError, ValueError):
             raise NumericalTrouble(

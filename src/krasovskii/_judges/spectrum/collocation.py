@@ -113,12 +113,14 @@ def _lagrange_matrix(t, x, w):
     """L[q, k] = l_k(t_q) for the nodes x with barycentric weights w (second form)."""
     diff = t[:, None] - x[None, :]
     exact = diff == 0
-    diff[exact] = 1.0
+    hits = np.count_nonzero(exact)  # (a node hit exactly: rare)
+    if hits:
+        diff[exact] = 1.0
     C = w[None, :] / diff
-    L = C / C.sum(axis=1, keepdims=True)
-    rows = np.flatnonzero(exact.any(axis=1))
-    for q in rows:
-        L[q] = exact[q].astype(float)
+    L = C / np.add.reduce(C, axis=1, keepdims=True)  # (C.sum: the same reduction)
+    if hits:
+        for q in np.flatnonzero(exact.any(axis=1)):
+            L[q] = exact[q].astype(float)
     return L
 
 
