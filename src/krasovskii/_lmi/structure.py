@@ -41,11 +41,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import with_single_threaded_blas
+
 __all__ = ["StateBlocks", "find_blocks", "block_data", "assemble_certificate",
            "MAX_STATES"]
 
-#: the largest state dimension for which the commutant is computed (n^2 unknowns: an SVD
-#: of a (J n^2) x n^2 matrix, ~0.3 s at n = 32)
+#: the largest state dimension for which the commutant is computed (n^2 unknowns: an
+#: eigendecomposition of order n^2, ~0.5 s at n = 32)
 MAX_STATES = 32
 
 #: relative size of the off-diagonal blocks of T^{-1} A T accepted as zero
@@ -89,15 +91,31 @@ class StateBlocks:
 
 
 def _commutant(mats, n):
-    """An orthonormal basis (list of n x n matrices) of {X : X A = A X for all A}."""
+    """An orthonormal basis (list of n x n matrices) of {X : X A = A X for all A}.
+
+    vec(X A - A X) = K_A vec(X), K_A = A^T (x) I - I (x) A (column-major vec).  The
+    candidates come from the eigenvectors of G = sum K_A^T K_A, formed from its Kronecker
+    terms (A A^T (x) I + I (x) A^T A - A (x) A - A^T (x) A^T: O(n^4), not the O(n^6) of
+    stacking and multiplying the K_A), with eigenvalues up to 1e-12 |G| (G squares the
+    singular values, so float64 cannot separate them further); the null space is then
+    decided on those few candidates by the singular values of the stacked K_A applied to
+    them, to 1e-10 relative.
+    """
     I = np.eye(n)
-    # vec column-major: vec(X A - A X) = (A^T (x) I - I (x) A) vec(X)
-    K = np.vstack([np.kron(A.T, I) - np.kron(I, A) for A in mats])
-    scale = max(1.0, float(np.abs(K).max()))
-    _, s, Vt = np.linalg.svd(K, full_matrices=True)
-    s = np.concatenate([s, np.zeros(Vt.shape[0] - s.size)])
-    null = Vt[s <= 1e-10 * scale * n]
-    return [v.reshape(n, n, order="F") for v in null]
+    G = np.zeros((n * n, n * n))
+    for A in mats:
+        G += (np.kron(A @ A.T, I) + np.kron(I, A.T @ A) - np.kron(A, A)
+              - np.kron(A.T, A.T))
+    w, U = np.linalg.eigh(0.5 * (G + G.T))
+    top = max(float(w[-1]), 1e-300)
+    cand = U[:, w <= 1e-12 * top]
+    if cand.shape[1] <= 1:
+        return [cand[:, k].reshape(n, n, order="F") for k in range(cand.shape[1])]
+    KC = np.vstack([np.kron(A.T, I) @ cand - np.kron(I, A) @ cand for A in mats])
+    scale = max(1.0, max(float(np.abs(A).max()) for A in mats))
+    _, s, Vt = np.linalg.svd(KC, full_matrices=False)
+    null = cand @ Vt[s <= 1e-10 * scale * n].T
+    return [null[:, k].reshape(n, n, order="F") for k in range(null.shape[1])]
 
 
 def _groups(eigs, tol):
@@ -126,6 +144,7 @@ def _groups(eigs, tol):
     return groups
 
 
+@with_single_threaded_blas  # order-n^2 eigenproblems: BLAS threads only thrash here
 def find_blocks(matrices, *, seed: int = 20261224):
     """The finest verified block-diagonal form of ``matrices`` (square n x n, common T).
 
