@@ -74,6 +74,7 @@ SLOW = {
     "test_search_budget.py::test_422_robust_tuned_auto_within_budget",  # ~10 s
     "test_estimator_plots.py::test_output_feedback_plot_from_the_cli",  # the 4.2.1 design
     "test_studies_placement.py::test_serial_threads_and_processes_give_the_same_chart",
+    "test_studies_placement.py::test_auto_starts_the_worker_processes_it_chose",
 }
 
 

@@ -232,3 +232,19 @@ def test_serial_threads_and_processes_give_the_same_chart(ex41_system):
         assert run.placement.mode == m
         xr.testing.assert_identical(run.dataset, runs["serial"].dataset)
     assert runs["processes"].placement.workers == 2
+
+
+@pytest.mark.dask
+def test_auto_starts_the_worker_processes_it_chose(ex41_system, monkeypatch):
+    import xarray as xr
+    monkeypatch.setattr(pl, "free_cores", lambda: 2)
+    monkeypatch.setattr(pl, "PROCESS_STARTUP_S", 0.0)  # any job of 2 chunks pays now
+    monkeypatch.setattr(pl, "MIN_GAIN", 1.0)
+    rs = np.linspace(0.05, 0.3, 8)
+    auto = chart_study(ex41_system, rs, "A1[0,0]", [0.395], study=StudyOptions(chunks=(4, 1)))
+    assert auto.placement.mode == "processes" and auto.placement.workers == 2
+    assert auto.placement.reason.startswith("auto: ") and "2 worker processes" in \
+        auto.placement.reason
+    serial = chart_study(ex41_system, rs, "A1[0,0]", [0.395],
+                         study=StudyOptions(mode="serial", chunks=(4, 1)))
+    xr.testing.assert_identical(auto.dataset, serial.dataset)
