@@ -171,31 +171,22 @@ def find_blocks(matrices, *, seed: int = 20261224):
         return None
     if not all(np.all(np.isfinite(A)) for A in mats):
         return None
-    basis = _commutant(mats, n)
-    if len(basis) <= 1:
-        return None  # only multiples of the identity: no invariant split
-    rng = np.random.default_rng(seed)
-    X = sum(c * B for c, B in zip(rng.standard_normal(len(basis)), basis))
-    X = X / max(1e-300, float(np.linalg.norm(X)))
-    eigs = np.linalg.eigvals(X)
-    groups = _groups(list(eigs), 1e-6)
-    if len(groups) < 2:
+    for recursive in (True, False):  # the finest split, else the first level's
+        got = _verified(mats, _split(mats, n, seed, 0, recursive))
+        if got is not None:
+            return got
+    return None
+
+
+def _verified(mats, parts):
+    """The :class:`StateBlocks` of the column bases ``parts``, if T is well conditioned
+    and makes every matrix block diagonal to :data:`RESIDUAL_TOL`; else None."""
+    if len(parts) < 2:
         return None
-    from scipy.linalg import schur
-    cols, blocks = [], []
-    for g in groups:
-        centre = np.array(g)
-
-        def pick(re, im=None, centre=centre):
-            z = re + 1j * im if im is not None else re
-            return bool(np.min(np.minimum(np.abs(centre - z), np.abs(centre - np.conj(z))))
-                        <= 1e-6)
-
-        _, Z, sdim = schur(X, output="real", sort=pick)
-        if sdim != len(g):
-            return None  # the grouping and the Schur reordering disagree: no split
-        blocks.append(tuple(range(len(cols), len(cols) + sdim)))
-        cols.extend(Z[:, :sdim].T)
+    blocks, cols = [], []
+    for V in parts:
+        blocks.append(tuple(range(len(cols), len(cols) + V.shape[1])))
+        cols.extend(V.T)
     T = np.array(cols).T
     if np.linalg.cond(T) > COND_LIMIT:
         return None
@@ -210,6 +201,61 @@ def find_blocks(matrices, *, seed: int = 20261224):
     if res > RESIDUAL_TOL:
         return None
     return StateBlocks(T=T, Tinv=Tinv, blocks=tuple(blocks), residual=res)
+
+
+#: random elements of the commutant tried per block: one of a pair of isomorphic parts
+#: (two identical agents' modes) splits them only when its eigenvalues on them are real,
+#: which a Gaussian 2 x 2 draw gives with probability 1/sqrt(2)
+TRIES = 6
+
+
+def _split(mats, n, seed, depth, recursive=True):
+    """Column bases (n x k each) of a split of R^n into common invariant subspaces: the
+    eigenspaces of a random element of the commutant, each split again (recursively,
+    with other draws) until it does not split."""
+    basis = _commutant(mats, n)
+    if len(basis) <= 1 or depth > 8:
+        return [np.eye(n)]  # only multiples of the identity: no invariant split
+    from scipy.linalg import schur
+    for attempt in range(TRIES):
+        rng = np.random.default_rng(seed + 7919 * attempt + 104729 * depth)
+        X = sum(c * B for c, B in zip(rng.standard_normal(len(basis)), basis))
+        X = X / max(1e-300, float(np.linalg.norm(X)))
+        groups = _groups(list(np.linalg.eigvals(X)), 1e-6)
+        if len(groups) < 2:
+            continue
+        parts = []
+        for g in groups:
+            centre = np.array(g)
+
+            def pick(re, im=None, centre=centre):
+                z = re + 1j * im if im is not None else re
+                return bool(np.min(np.minimum(np.abs(centre - z),
+                                              np.abs(centre - np.conj(z)))) <= 1e-6)
+
+            _, Z, sdim = schur(X, output="real", sort=pick)
+            if sdim != len(g):
+                parts = None  # the grouping and the Schur reordering disagree
+                break
+            parts.append(Z[:, :sdim])
+        if parts is None:
+            continue
+        T = np.hstack(parts)
+        if np.linalg.cond(T) > COND_LIMIT:
+            continue
+        Tinv = np.linalg.inv(T)
+        out, k = [], 0
+        for V in parts:
+            m = V.shape[1]
+            W = Tinv[k:k + m, :]
+            k += m
+            if m == 1 or not recursive:
+                out.append(V)
+                continue
+            sub = _split([W @ A @ V for A in mats], m, seed, depth + 1, True)
+            out.extend(V @ S for S in sub)
+        return out
+    return [np.eye(n)]
 
 
 def _kron_factor(K, n):
