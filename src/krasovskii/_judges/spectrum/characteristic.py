@@ -315,15 +315,20 @@ class CharacteristicProblem:
                                   for seg, ker in zip(self.segments, self.kernels)]
             # the largest |tau| and log of the largest panel sum: below e^{700} nothing
             # overflows, and the sums need no errstate (evaluated ~25 times per delay)
-            with np.errstate(all="ignore"):
+            # (np.maximum.reduce and np.add.reduce: what np.max and np.sum call)
+            with ignore_errors():
                 self._kernel_span = max(-t[6] for t in self._kernel_norms)
-                big = max(float(np.max(t[2], initial=0.0) + np.max(t[3], initial=0.0))
-                          * float(np.sum(t[1])) + t[4] + t[5] for t in self._kernel_norms)
+                big = max(float(np.maximum.reduce(t[2], initial=0.0)
+                                + np.maximum.reduce(t[3], initial=0.0))
+                          * float(np.add.reduce(t[1])) + t[4] + t[5]
+                          for t in self._kernel_norms)
             self._kernel_log = math.log(big) if 0.0 < big < math.inf else (
                 -math.inf if big == 0.0 else math.inf)
             # every window's panels side by side: e^{alpha tau} in one pass, the sums per
             # window on its slice (the same numbers in the same order as window by window)
-            cut = np.cumsum([0] + [t[0].size for t in self._kernel_norms])
+            cut = [0]
+            for t in self._kernel_norms:
+                cut.append(cut[-1] + t[0].size)
             right = np.concatenate([t[0] for t in self._kernel_norms])
             # per window: its slice of the panels (a view of the work array), the panel
             # maxima and the ends
@@ -331,7 +336,7 @@ class CharacteristicProblem:
             self._kernel_flat = (
                 right, np.concatenate([t[1] for t in self._kernel_norms]), work,
                 np.empty_like(right),
-                [(work[int(i):int(j)], t[2], t[3], t[4], t[5], t[6], t[7])
+                [(work[i:j], t[2], t[3], t[4], t[5], t[6], t[7])
                  for i, j, t in zip(cut[:-1], cut[1:], self._kernel_norms)])
         if abs(alpha) * self._kernel_span + self._kernel_log < 690.0:
             K0, K1 = self._kernel_sums(alpha)

@@ -73,7 +73,9 @@ def _evaluate(P: CharacteristicProblem, s: np.ndarray):
             ad = np.abs(d)
             sc = P.scale(s, J)
             res = ad / sc
-            res[~(np.isfinite(res) & np.isfinite(sc))] = np.inf
+            bad = ~(np.isfinite(res) & np.isfinite(sc))
+            if count(bad):
+                res[bad] = np.inf
             return d / ad, np.log(ad), res
         ok = np.isfinite(D).all(axis=(1, 2))
         ph = np.full(s.shape, np.nan, complex)

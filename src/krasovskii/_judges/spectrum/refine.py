@@ -39,7 +39,8 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
     """
     k = s0.size
     s = s0.copy()
-    res = np.full(k, np.inf)
+    res = np.empty(k)
+    res.fill(np.inf)
     conv = np.zeros(k, bool)
     div = np.zeros(k, bool)
     n = P.n
@@ -65,6 +66,11 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
             bad = ~np.isfinite(snew) | (np.abs(snew - s0i) > capi)
             ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
         n_ok, n_bad = count(ok), count(bad)
+        if n_ok == idx.size:  # all converged (no selection needed: the same numbers)
+            res[idx] = P.residual_of(D, si, J)
+            conv[idx] = True
+            s[idx] = snew
+            break
         if n_ok:
             res[idx[ok]] = P.residual_of(D[ok], si[ok], None if J is None else J[ok])
             conv[idx[ok]] = True
@@ -75,6 +81,8 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
         else:
             s[idx] = snew
         if n_ok or n_bad:  # (some stopped: the others go on)
+            if n_ok + n_bad == idx.size:
+                break
             go = ~(bad | ok)
             idx, snew, s0i, capi, real = idx[go], snew[go], s0i[go], capi[go], real[go]
             any_real = count(real)

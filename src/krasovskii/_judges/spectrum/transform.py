@@ -216,15 +216,19 @@ class SegmentTransform:
         self.fast = bool(info["fast"])
         self._mb = None
         settled = False
+        finite_Vc = False
         if self.fast:
-            with np.errstate(all="ignore"):
+            with ignore_errors():
                 Vc = info["Vc"] * np.exp(info["mu"] * b)[None, :]
                 # m(b) from the modes: when the closed-form growth bound settles the limit
                 # with it, m(b) by a matrix exponential (the check's own) would too
                 mb_modes = Vc.sum(axis=1).real
-                nb = float(np.linalg.norm(mb_modes))
-            settled = bool(np.all(np.isfinite(Vc)) and nb > 0
-                           and basis.growth_settled(L, b, nb))
+                # (np.linalg.norm of a vector: the square root of the dot of its
+                # contiguous copy with itself)
+                x = mb_modes.ravel(order="K")
+                nb = math.sqrt(float(x.dot(x)))
+            finite_Vc = np.count_nonzero(np.isfinite(Vc)) == Vc.size
+            settled = bool(finite_Vc and nb > 0 and basis.growth_settled(L, b, nb))
         if not settled:
             mb = self.mb
             name = f"{basis.name or f'rho={self.rho}'} on the window [{self.a:g}, {self.b:g}]"
@@ -235,7 +239,7 @@ class SegmentTransform:
                     growth = window_growth(basis.M, mb, L, evaluator=self._ev)
                 check_growth(growth, name, L)
         if self.fast:
-            if not np.all(np.isfinite(Vc)):  # pragma: no cover - caught by the growth check
+            if not finite_Vc:  # pragma: no cover - caught by the growth check
                 raise KernelLimitError(f"kernel basis {basis.name or f'rho={self.rho}'} on "
                                        f"the window [{self.a:g}, {self.b:g}]: m(b) beyond "
                                        f"the float64 range")
