@@ -174,6 +174,10 @@ class AnalysisResult(Serialised):
                 ("decision variables", str(self.decision_variables)),
                 ("solver", f"{self.solver} ({self.engine})"),
                 ("solve time", f"{self.solve_time_s * 1e3:.2f} ms")]
+        if self.blocks:
+            rows.insert(6, ("solved as", f"{len(self.blocks)} blocks of "
+                                         f"{' + '.join(map(str, self.blocks))} states "
+                                         f"(the same feasible set, exactly)"))
         if self.spectral_abscissa is not None:
             rows.append(("spectral abscissa (roots)", f"{self.spectral_abscissa:+.10g}"))
         rows += _check_rows(self.checks)
