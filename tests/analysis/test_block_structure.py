@@ -191,3 +191,24 @@ def test_threads_and_pickles_give_the_serial_answer(ring2):
     for got in list(out.values()) + [[copy(r) for r in rs]]:
         assert [g.margin for g in got] == [s.margin for s in serial]
         assert [g.feasible for g in got] == [s.feasible for s in serial]
+
+
+def test_the_shipped_ring_splits_into_its_laplacian_modes():
+    # independent of the LMIs: the spectrum of the whole is the union of the spectra of
+    # the modes a1 + lam b1 (lam = 0, 2, 2, 4, the ring's Laplacian eigenvalues), each a
+    # two-state system built here by hand
+    sf = kr.read_system_file(kr.example_path("ring_of_agents"))
+    r = sf.problem.delay
+    a1 = np.array([[0.0, 1.0], [-1.0, -1.0]])
+    b1 = np.array([[0.0, 0.0], [-0.3, -0.1]])
+    a2 = np.array([[0.0, 0.0], [-0.6, -0.6]])
+    c1 = np.array([[0.0, 0.0], [0.1, 0.0]])
+    c2 = np.array([[0.0, 0.0], [0.2, 0.05]])
+    modes = [kr.DelaySystem(A1=a1 + lam * b1, A2=a2,
+                            A3=np.hstack([lam * c1, c2, np.zeros((2, 2))]),
+                            basis=kr.KernelBasis.from_expressions(BASIS))
+             for lam in (0.0, 2.0, 4.0)]
+    whole = kr.spectrum(sf.system, r).abscissa
+    assert whole == pytest.approx(max(kr.spectrum(m, r).abscissa for m in modes), abs=1e-9)
+    res = kr.analyze_stability(sf.problem, degree=1)
+    assert res.blocks == (2, 2, 2, 2) and res.status == kr.Status.CERTIFIED
