@@ -30,6 +30,9 @@ class _Quiet(threading.local):
 
 
 _QUIET = _Quiet()
+#: this thread's depth of :func:`quiet_numpy` (> 0: every floating-point error is ignored
+#: already, so that a hot function needs no errstate of its own)
+QUIET = _QUIET
 _NO_CONTEXT = contextlib.nullcontext()
 
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..._errors import ValidationError
 from ..._model.system import DelaySystem
-from .caches import ignore_errors, lru_get
+from .caches import QUIET, ignore_errors, lru_get, quiet_numpy
 from .collocation import RESOLUTION_TOL, delay_row, derivative_rows, segment_weights
 from .norms import (eigen_data, fro, norm2, smallest_singular_values,
                     times_exp)
@@ -211,27 +211,29 @@ class CharacteristicProblem:
         Delta'(s) = I + sum_k h_k A_k e^{-s h_k} - sum_j sum_i J_ji'(s) A3_ji, with
         J_j(s) = int_{a_j}^{b_j} e^{s tau} m_j(tau) dtau (:class:`~.transform.SegmentTransform`).
         """
+        if not QUIET.depth:  # (errors ignored: inside quiet_numpy, without a nested errstate)
+            with quiet_numpy():
+                return self.delta(s, derivative)
         n = self.n
         k = s.shape[0]
         if n == 1:
             return self._delta_scalar(s, derivative)
-        with ignore_errors():
-            D = np.multiply.outer(s, self.Iflat) - self.A1flat
-            Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
-            # (no 0 * inf where e^{-s h} overflows without a delay)
-            for (c_neg_h, c_h), Af in zip(self._c_terms, self.Akflat):
-                E = np.exp(c_neg_h * s)  # e^{-h s}
-                D = D - np.multiply.outer(E, Af)
-                if derivative:
-                    Dp = Dp + np.multiply.outer(c_h * E, Af)
-            J = None
-            if self.has_kernel:
-                if derivative:
-                    J, dJ = self.kernel_J(s, True)
-                    Dp = Dp - dJ.dot(self.A3flat)
-                else:
-                    J = self.kernel_J(s)
-                D = D - J.dot(self.A3flat)
+        D = np.multiply.outer(s, self.Iflat) - self.A1flat
+        Dp = np.broadcast_to(self.Iflat, D.shape) if derivative else None
+        # (no 0 * inf where e^{-s h} overflows without a delay)
+        for (c_neg_h, c_h), Af in zip(self._c_terms, self.Akflat):
+            E = np.exp(c_neg_h * s)  # e^{-h s}
+            D = D - np.multiply.outer(E, Af)
+            if derivative:
+                Dp = Dp + np.multiply.outer(c_h * E, Af)
+        J = None
+        if self.has_kernel:
+            if derivative:
+                J, dJ = self.kernel_J(s, True)
+                Dp = Dp - dJ.dot(self.A3flat)
+            else:
+                J = self.kernel_J(s)
+            D = D - J.dot(self.A3flat)
         D = D.reshape(k, n, n)
         if derivative:
             Dp = Dp.reshape(k, n, n)
@@ -239,22 +241,21 @@ class CharacteristicProblem:
 
     def _delta_scalar(self, s, derivative):
         # (Dp starts as the 0-d 1 + 0j: 1 - x and 1 + x elementwise, as from np.ones)
-        with ignore_errors():
-            D = s - self._c_a1
-            Dp = _ONE if derivative else None
-            for c_neg_h, c_a, c_ha in self._c_terms:
-                E = np.exp(c_neg_h * s)  # e^{-h s}
-                D = D - c_a * E
-                if derivative:
-                    Dp = Dp + c_ha * E  # + (h a) e^{-h s}
-            J = None
-            if self.has_kernel:
-                if derivative:
-                    J, dJ = self.kernel_J(s, True)
-                    Dp = Dp - dJ.dot(self.a3)
-                else:
-                    J = self.kernel_J(s)
-                D = D - J.dot(self.a3)
+        D = s - self._c_a1
+        Dp = _ONE if derivative else None
+        for c_neg_h, c_a, c_ha in self._c_terms:
+            E = np.exp(c_neg_h * s)  # e^{-h s}
+            D = D - c_a * E
+            if derivative:
+                Dp = Dp + c_ha * E  # + (h a) e^{-h s}
+        J = None
+        if self.has_kernel:
+            if derivative:
+                J, dJ = self.kernel_J(s, True)
+                Dp = Dp - dJ.dot(self.a3)
+            else:
+                J = self.kernel_J(s)
+            D = D - J.dot(self.a3)
         D = D.reshape(-1, 1, 1)
         if derivative:
             Dp = np.ones(D.shape, complex) if Dp is _ONE else Dp.reshape(-1, 1, 1)
@@ -262,13 +263,15 @@ class CharacteristicProblem:
 
     def scale(self, s: np.ndarray, J) -> np.ndarray:
         """The size of the terms of Delta(s): residuals are relative to it."""
-        with ignore_errors():
-            sc = np.abs(s) + self._f_A1
-            for neg_h, f in self._f_terms:
-                # (-Re s) h is the float Re s (-h)
-                sc = sc + f * np.exp(s.real * neg_h)
-            if J is not None:
-                sc = sc + np.abs(J).dot(self.fA3)
+        if not QUIET.depth:
+            with quiet_numpy():
+                return self.scale(s, J)
+        sc = np.abs(s) + self._f_A1
+        for neg_h, f in self._f_terms:
+            # (-Re s) h is the float Re s (-h)
+            sc = sc + f * np.exp(s.real * neg_h)
+        if J is not None:
+            sc = sc + np.abs(J).dot(self.fA3)
         return np.maximum(sc, _TINY)
 
     def residual(self, s: np.ndarray) -> np.ndarray:
@@ -280,16 +283,18 @@ class CharacteristicProblem:
 
     def residual_of(self, D, s, J) -> np.ndarray:
         """The relative residual from Delta(s) (and J(s)) already computed."""
-        with ignore_errors():
-            if self.n == 1:
-                smin = np.abs(D[:, 0, 0])
-            else:
-                ok = np.isfinite(D).all(axis=(1, 2))
-                smin = np.full(s.shape, np.inf)
-                if ok.any():
-                    smin[ok] = smallest_singular_values(D[ok])
-            sc = self.scale(s, J)
-            res = smin / sc
+        if not QUIET.depth:
+            with quiet_numpy():
+                return self.residual_of(D, s, J)
+        if self.n == 1:
+            smin = np.abs(D[:, 0, 0])
+        else:
+            ok = np.isfinite(D).all(axis=(1, 2))
+            smin = np.full(s.shape, np.inf)
+            if ok.any():
+                smin[ok] = smallest_singular_values(D[ok])
+        sc = self.scale(s, J)
+        res = smin / sc
         # an overflowing scale would make any point look like a root: not a root (a
         # non-finite sigma_min makes res non-finite already: sc is positive)
         bad = ~(np.isfinite(res) & np.isfinite(sc))

@@ -30,7 +30,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .caches import ignore_errors
+from .caches import QUIET, quiet_numpy
 from .characteristic import CharacteristicProblem
 
 #: smallest relative residual sigma_min(Delta) / scale accepted on the contour: Delta(s)
@@ -66,24 +66,26 @@ def _evaluate(P: CharacteristicProblem, s: np.ndarray):
     For n > 1 the residual sigma_min / scale is bounded below first by
     |det| / (||Delta||_F^{n-1} scale) (sigma_min >= |det| / sigma_max^{n-1}); the singular
     values are computed only where that bound is below :data:`_CONTOUR_TOL`."""
+    if not QUIET.depth:  # (errors ignored: inside quiet_numpy, without a nested errstate)
+        with quiet_numpy():
+            return _evaluate(P, s)
     D, _, J = P.delta(s)
-    with ignore_errors():
-        if P.n == 1:  # (|d| once: it is also sigma_min, as in P.residual_of)
-            d = D[:, 0, 0]
-            ad = np.abs(d)
-            sc = P.scale(s, J)
-            res = ad / sc
-            bad = ~(np.isfinite(res) & np.isfinite(sc))
-            if count(bad):
-                res[bad] = np.inf
-            return d / ad, np.log(ad), res
-        ok = np.isfinite(D).all(axis=(1, 2))
-        ph = np.full(s.shape, np.nan, complex)
-        lg = np.full(s.shape, np.nan)
-        if np.count_nonzero(ok):
-            ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
-        fro = np.sqrt(np.sum(np.abs(D) ** 2, axis=(1, 2)))
-        res = np.exp(lg - (P.n - 1) * np.log(fro)) / P.scale(s, J)
+    if P.n == 1:  # (|d| once: it is also sigma_min, as in P.residual_of)
+        d = D[:, 0, 0]
+        ad = np.abs(d)
+        sc = P.scale(s, J)
+        res = ad / sc
+        bad = ~(np.isfinite(res) & np.isfinite(sc))
+        if count(bad):
+            res[bad] = np.inf
+        return d / ad, np.log(ad), res
+    ok = np.isfinite(D).all(axis=(1, 2))
+    ph = np.full(s.shape, np.nan, complex)
+    lg = np.full(s.shape, np.nan)
+    if np.count_nonzero(ok):
+        ph[ok], lg[ok] = np.linalg.slogdet(D[ok])
+    fro = np.sqrt(np.sum(np.abs(D) ** 2, axis=(1, 2)))
+    res = np.exp(lg - (P.n - 1) * np.log(fro)) / P.scale(s, J)
     low = ~(res >= _CONTOUR_TOL)
     if np.count_nonzero(low):
         res[low] = P.residual_of(D[low], s[low], None if J is None else J[low])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .caches import ignore_errors
+from .caches import QUIET, quiet_numpy
 from .characteristic import CharacteristicProblem
 from .collocation import resolved_rho
 
@@ -37,6 +37,9 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
     res : relative residuals (inf where not converged)
     conv, div : bool arrays (converged, diverged)
     """
+    if not QUIET.depth:  # (errors ignored: inside quiet_numpy, without a nested errstate)
+        with quiet_numpy():
+            return _newton(P, s0, cap)
     k = s0.size
     s = s0.copy()
     res = np.empty(k)
@@ -55,16 +58,15 @@ def _newton(P: CharacteristicProblem, s0: np.ndarray, cap: np.ndarray):
         if idx.size == 0:
             break
         D, Dp, J = P.delta(si, derivative=True)
-        with ignore_errors():
-            if n == 1:
-                step = D[:, 0, 0] / Dp[:, 0, 0]
-            else:
-                step = _newton_steps(D, Dp)
-            snew = si - step
-            if any_real:
-                snew[real] = snew[real].real
-            bad = ~np.isfinite(snew) | (np.abs(snew - s0i) > capi)
-            ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
+        if n == 1:
+            step = D[:, 0, 0] / Dp[:, 0, 0]
+        else:
+            step = _newton_steps(D, Dp)
+        snew = si - step
+        if any_real:
+            snew[real] = snew[real].real
+        bad = ~np.isfinite(snew) | (np.abs(snew - s0i) > capi)
+        ok = ~bad & (np.abs(step) <= _NEWTON_STEP_TOL * (1.0 + np.abs(si)))
         n_ok, n_bad = count(ok), count(bad)
         if n_ok == idx.size:  # all converged (no selection needed: the same numbers)
             res[idx] = P.residual_of(D, si, J)

@@ -28,7 +28,7 @@ import numpy as np
 from ..._limits import KernelLimitError
 from ..._model.basis import KernelBasis
 from ..._model.windows import check_growth, laplace_nodes, laplace_window, window_growth
-from .caches import basis_cache, gauss, ignore_errors, lru_get, round_up
+from .caches import QUIET, basis_cache, gauss, ignore_errors, lru_get, quiet_numpy, round_up
 
 
 class _KernelTransform:
@@ -106,28 +106,30 @@ def _fast_J(mu, VcT, r, s, derivative, consts=None):
     as 0-d complex arrays in the places of the Python floats they replace (the same
     complex products, without the cast of a float on every call), and the temporaries
     are updated in place (the same ufuncs on the same operands): the same floats."""
+    if not QUIET.depth:  # (errors ignored: inside quiet_numpy, without a nested errstate)
+        with quiet_numpy():
+            return _fast_J(mu, VcT, r, s, derivative, consts)
     c_r, c_neg_r, c_neg_r2 = _fast_consts(r) if consts is None else consts
     w = np.add.outer(s, mu)  # (..., rho)
-    with ignore_errors():
-        np.multiply(w, c_neg_r, out=w)  # (s + mu) (-r)
-        tiny = np.abs(w) < _TINY_W
-        any_tiny = np.count_nonzero(tiny)
-        E = np.expm1(w)
-        np.divide(E, w, out=E)
-        if any_tiny:
-            wt = w[tiny]
-            # E(w) = sum w^k/(k+1)!  (error < |w|^5 / 720)
-            E[tiny] = 1.0 + wt * (0.5 + wt * (1.0 / 6 + wt * (1.0 / 24 + wt / 120)))
-        J = (c_r * E).dot(VcT)
-        if not derivative:
-            return J
-        # E'(w) = (e^w - E(w)) / w = sum (k+1) w^k / (k+2)!
-        dE = np.exp(w)
-        np.subtract(dE, E, out=dE)
-        np.divide(dE, w, out=dE)
-        if any_tiny:
-            dE[tiny] = 0.5 + wt * (1.0 / 3 + wt * (0.125 + wt * (1.0 / 30 + wt / 144)))
-        np.multiply(c_neg_r2, dE, out=dE)  # (-r r) dE
+    np.multiply(w, c_neg_r, out=w)  # (s + mu) (-r)
+    tiny = np.abs(w) < _TINY_W
+    any_tiny = np.count_nonzero(tiny)
+    E = np.expm1(w)
+    np.divide(E, w, out=E)
+    if any_tiny:
+        wt = w[tiny]
+        # E(w) = sum w^k/(k+1)!  (error < |w|^5 / 720)
+        E[tiny] = 1.0 + wt * (0.5 + wt * (1.0 / 6 + wt * (1.0 / 24 + wt / 120)))
+    J = (c_r * E).dot(VcT)
+    if not derivative:
+        return J
+    # E'(w) = (e^w - E(w)) / w = sum (k+1) w^k / (k+2)!
+    dE = np.exp(w)
+    np.subtract(dE, E, out=dE)
+    np.divide(dE, w, out=dE)
+    if any_tiny:
+        dE[tiny] = 0.5 + wt * (1.0 / 3 + wt * (0.125 + wt * (1.0 / 30 + wt / 144)))
+    np.multiply(c_neg_r2, dE, out=dE)  # (-r r) dE
     return J, dE.dot(VcT)
 
 
@@ -283,7 +285,6 @@ class SegmentTransform:
         if self._tr is not None:
             return self._tr.J(s, derivative)
         s = np.asarray(s, dtype=complex)
-        b = self._b
         # (J~ is the same number with or without its derivative)
         if self.fast:
             got = _fast_J(self.mu, self.VcT, self.L, s, derivative, self._consts)
@@ -293,12 +294,19 @@ class SegmentTransform:
             got = laplace_window(self.M, self.mb, s, self.L, derivative=derivative,
                                  nodes=self._nodes[0])
         Jt, dJt = got if derivative else (got, None)
-        with ignore_errors():
-            e = np.exp(s * b)[..., None]
-            J = e * Jt
-            if not derivative:
-                return J
-            return J, e * (b * Jt + dJt)
+        if not QUIET.depth:
+            with quiet_numpy():
+                return self._shifted(s, Jt, dJt, derivative)
+        return self._shifted(s, Jt, dJt, derivative)
+
+    def _shifted(self, s, Jt, dJt, derivative):
+        """J = e^{s b} J~ and dJ/ds = e^{s b} (b J~ + dJ~/ds) (errors ignored by the caller)."""
+        b = self._b
+        e = np.exp(s * b)[..., None]
+        J = e * Jt
+        if not derivative:
+            return J
+        return J, e * (b * Jt + dJt)
 
 
 def segment_transform(basis: KernelBasis, a: float, b: float) -> SegmentTransform:
