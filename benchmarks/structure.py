@@ -22,8 +22,8 @@ solves p small programs, ``"full"`` the whole one.  Printed:
    each way (the price in conservatism: none, the feasible sets agree exactly), and the
    exact margin from the roots (``kr.stability_intervals`` with the spectral judge) for
    comparison;
-3. a generic dense system (no structure) for contrast: the split is not found, and the
-   cost of looking (the commutant) is printed.
+3. generic dense systems (no structure) for contrast: the split is not found; the cost
+   of looking (the commutant) and one re-solve each way.
 """
 
 import os
@@ -136,15 +136,21 @@ def margins(ps, degree=1):
               f"{ts:8.2f}", flush=True)
 
 
-def contrast():
+def contrast(ns=(4, 6, 8, 10), degree=2):
     from krasovskii._lmi.structure import find_blocks
-    print("\ngeneric dense systems (no structure): the split is not found")
-    for n in (4, 8, 10):
+    print(f"\ngeneric dense systems (no structure) at degree {degree}: nothing splits, so "
+          "auto solves the whole program; the cost of looking")
+    print(f"{'n':>3} {'NDV':>6} {'blocks':>7} {'looking ms':>10} {'auto s':>8} {'full s':>8} "
+          f"{'auto MB':>8} {'full MB':>8}")
+    for n in ns:
         s = generic(n)
         t0 = time.perf_counter()
         sb = find_blocks([s.A1, s.A2] + [s.A3[:, k * n:(k + 1) * n] for k in range(3)])
-        print(f"n = {n:2d}: blocks {sb.sizes if sb else 'none'}, looking took "
-              f"{1e3 * (time.perf_counter() - t0):.1f} ms")
+        look = 1e3 * (time.perf_counter() - t0)
+        ta, _, wa, ma, _ = one_solve(s, degree, "auto", r=0.5)
+        _, _, wf, mf, _ = one_solve(s, degree, "full", r=0.5)
+        print(f"{n:3d} {ta.decision_variables:6d} {'none' if sb is None else len(sb.sizes):>7} "
+              f"{look:10.1f} {wa:8.3f} {wf:8.3f} {ma:8.1f} {mf:8.1f}", flush=True)
 
 
 def main():
@@ -152,7 +158,7 @@ def main():
     ps = (1, 2, 3) if quick else (1, 2, 3, 4, 5)
     table(ps, range(3) if quick else range(7))
     margins(ps)
-    contrast()
+    contrast((4, 6) if quick else (4, 6, 8, 10))
 
 
 if __name__ == "__main__":
