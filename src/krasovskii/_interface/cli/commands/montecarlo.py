@@ -76,7 +76,7 @@ def run(args):
               "This is the perturbed closed loop (54) itself (no control input left): its L2 "
               f"gain is {res.worst_l2_gain!r},",
               f"its spectral abscissa {float(res.dataset['abscissa'].values[res.worst_sample])!r}.",
-              f"Reproduce: krasovskii dissipativity {os.path.basename(path)} --json  "
+              f"Reproduce: krasovskii l2gain {os.path.basename(path)} --json  "
               "(key l2_gain)"]
     write_system_file(path, res.worst_system, delay=r, header=header, basis_strings=basis,
                       l2_supply=True)
