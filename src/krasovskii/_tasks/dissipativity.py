@@ -106,8 +106,10 @@ def result_from_solution(sol, program, r, supply, *, equations) -> Dissipativity
     elif sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE):
         verdict, msg = Verdict.INCONCLUSIVE, (
             f"solver answered but the float64 re-check failed (smallest margin "
-            f"{sol.min_check():.2e}); an interior-point solver (CLARABEL) or tighter "
-            "tolerances may decide it")
+            f"{sol.min_check():.2e}); "
+            + ("an interior-point solver (CLARABEL) or tighter tolerances may decide it"
+               if sol.solver != "CLARABEL" else
+               "tighter solver tolerances or a rescaled state may decide it"))
     else:
         verdict, msg = Verdict.INCONCLUSIVE, f"solver status {sol.status.value}"
     if verdict != Verdict.FEASIBLE:

@@ -160,7 +160,10 @@ class StabilityTest:
         elif sol.margin > tol:
             verdict, msg = Verdict.INCONCLUSIVE, (
                 f"t* > tolerance but the float64 re-check failed (smallest margin "
-                f"{sol.min_check():.2e}); try an interior-point solver (CLARABEL)")
+                f"{sol.min_check():.2e}); "
+                + ("try an interior-point solver (CLARABEL)" if sol.solver != "CLARABEL"
+                   else "the data may be too ill-conditioned for a float64 certificate "
+                        "(rescale the state, or try a lower degree)"))
         else:
             verdict, msg = Verdict.INFEASIBLE, (
                 f"no margin: t* <= tolerance ({_tolerance_words(sol, self.margin_tol)})")
