@@ -394,7 +394,7 @@ def test_simulate_band_leaves_out_samples_the_integrator_cannot_follow(monkeypat
     matplotlib.use("Agg")
     import krasovskii._judges.simulation as simmod
     from krasovskii._errors import KrasovskiiError
-    from krasovskii._interface.figures import plot_simulation
+    from krasovskii import plot_simulation
     from krasovskii._interface.files import example_path, read_system_file
     sf = read_system_file(example_path("example_4_2_2"))
     K = [[3.2847, -16.7739]]

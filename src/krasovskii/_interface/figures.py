@@ -21,7 +21,7 @@ import numpy as np
 from .._errors import KrasovskiiError, ValidationError
 from .pulses import pulse, staggered_pulses
 
-__all__ = ["plot_abscissa_chart", "plot_disturbance_response", "plot_simulation", "sigma_figure",
+__all__ = ["plot_abscissa_chart", "plot_disturbance_response", "sigma_figure",
            "pulse", "staggered_pulses", "format_gain"]
 
 _DPI = 130
@@ -124,7 +124,7 @@ def plot_disturbance_response(system, r, K, *, w=None, T=None, uncertainty=None,
     """The closed loop's output z(t) (the state when there is no output) under a disturbance.
 
     Two panels sharing the time axis: the disturbance w(t) on top, the response below,
-    from the zero history (the response to w alone; :func:`plot_simulation` draws a
+    from the zero history (the response to w alone; :func:`~krasovskii._interface.plot.plot_simulation` draws a
     response from another initial function).
     With ``uncertainty`` the response of each of ``samples`` admissible Deltas drawn on
     the boundary of the set (56) is computed too, and the band between their smallest and
@@ -198,90 +198,6 @@ def plot_disturbance_response(system, r, K, *, w=None, T=None, uncertainty=None,
     return _save(fig, path)
 
 
-def plot_simulation(system, r, result, *, K=None, w=None, history=1.0, uncertainty=None,
-                    samples=12, seed=0, path=None):
-    """The figure of ``krasovskii simulate --plot``: a computed response as engineers read it.
-
-    The disturbance w(t) on a panel of its own above the response (when there is one); the
-    state x (solid) and the output z (dashed) against t; K and r in the title; with
-    ``uncertainty``, the band of the outputs (the state, without an output) of ``samples``
-    sampled admissible Deltas around the nominal curves.
-
-    Parameters
-    ----------
-    system : DelaySystem
-        The open loop (eq 1); ``result`` is its response under u = K x.
-    r : float
-    result : SimulationResult
-        From :func:`~krasovskii._judges.simulation.simulate` (its ``t``, ``x``, ``z``).
-    K : (p, n) array_like, optional
-        The gain (None: the open loop).
-    w : callable, optional
-        t -> (q,) disturbance used for ``result``.
-    history : as in :func:`~krasovskii._judges.simulation.simulate`
-        The initial function used for ``result`` (for the band's runs).
-    uncertainty : Uncertainty, optional
-        Draw the band of sampled admissible uncertainties.
-    samples, seed : int
-        Number of sampled Deltas and the random seed.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    from .._judges.simulation import simulate
-    from .._judges.simulation.options import IntegratorOptions
-    t = np.asarray(result.t)
-    rows, ratios = (2, (1, 2.4)) if w is not None else (1, None)
-    fig, axes = _figure(rows, (8, 5) if w is not None else (8, 3.8), height_ratios=ratios)
-    ax = axes[-1]
-    if w is not None:
-        wv = np.array([np.atleast_1d(w(tt)) for tt in t])
-        for j in range(wv.shape[1]):
-            axes[0].plot(t, wv[:, j], lw=1.2, label=f"w{j + 1}")
-        axes[0].set_ylabel("disturbance w")
-        axes[0].grid(alpha=0.3)
-        axes[0].legend(loc="upper right", fontsize=8)
-    for i in range(result.x.shape[1]):
-        ax.plot(t, result.x[:, i], lw=1.3, color=f"C{i}", label=f"x{i + 1}")
-    nz = 0 if result.z is None else result.z.shape[1]
-    n = result.x.shape[1]
-    for k in range(nz):
-        ax.plot(t, result.z[:, k], lw=1.3, ls="--", color=f"C{n + k}", label=f"z{k + 1}")
-    if uncertainty is not None:
-        runs = []
-        for sp in _sampled_systems(system, uncertainty, samples, seed):
-            try:  # a sample that diverges or defeats the integrator is left out, and counted
-                sim = simulate(sp, r, float(t[-1]), K=K, w=w, history=history, t_eval=t,
-                               integrator=IntegratorOptions(rtol=1e-7, atol=1e-10))
-            except KrasovskiiError:
-                continue
-            run = sim.z if nz else sim.x
-            if np.all(np.isfinite(run)):
-                runs.append(run)
-        shown = (f"{len(runs)} of {int(samples)}" if len(runs) < int(samples)
-                 else f"{int(samples)}")
-        if runs:
-            lo, hi = np.min(runs, axis=0), np.max(runs, axis=0)
-            for k in range(lo.shape[1]):
-                ax.fill_between(t, lo[:, k], hi[:, k], lw=0, alpha=0.2,
-                                color=f"C{n + k}" if nz else f"C{k}",
-                                label=f"{'z' if nz else 'x'}{k + 1}, {shown} sampled "
-                                      "admissible Δ")
-        else:
-            ax.plot([], [], " ", label=f"no band: all {int(samples)} sampled Δ failed")
-    ax.axhline(0.0, color="0.6", lw=0.6)
-    ax.set_xlim(float(t[0]), float(t[-1]))
-    ax.set_xlabel("t")
-    ax.set_ylabel("state x" + (" and output z" if nz else ""))
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8, ncol=2 if uncertainty is not None else 1)
-    loop = "open loop" if K is None else f"closed loop K = {format_gain(K)}"
-    fig.suptitle(f"Simulation, {loop}, r = {r:g}", fontsize=11)
-    return _save(fig, path)
-
-
-# ------------------------------------------------------------------ sigma plot
 def sigma_figure(system, r, *, K=None, gamma=None, uncertainty=None, samples=12, seed=0,
                  omegas=None, path=None, title=None):
     """sigma_max G(i w) of w -> z over w (log axis), with the certified gamma and the floor,
