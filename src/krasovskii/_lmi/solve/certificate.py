@@ -29,6 +29,8 @@ def check_certificate(program: LMIProgram, values: dict, data: dict, *,
 
 
 def block_check(blk, B, rel_tol):
+    if B.shape == (1, 1):
+        return _scalar_check(blk, float(B[0, 0]), rel_tol)
     D = B - B.T
     asym = float(np.abs(D).max()) if D.size else 0.0
     Bs = (0.5 * blk.sign) * (B + B.T)
@@ -38,3 +40,17 @@ def block_check(blk, B, rel_tol):
         ev = -np.inf  # a builder that is not symmetric is a bug, never a certificate
     return BlockCheck(blk.name, blk.equation, blk.sign,
                       ev - (rel_tol * scale if blk.strict else 0.0), asym, B.shape[0])
+
+
+def _scalar_check(blk, b, rel_tol):
+    """:func:`block_check` of a 1 x 1 block [[b]], in float arithmetic: the same IEEE
+    operations on the one entry, and the eigenvalue of [[c]] is c itself (LAPACK's
+    ``syevd`` returns A(1, 1) for order 1)."""
+    asym = abs(b - b)
+    bs = float((0.5 * blk.sign) * (b + b))
+    scale = max(1.0, abs(bs))
+    ev = bs
+    if asym > 1e-8 * scale:
+        ev = -np.inf  # a builder that is not symmetric is a bug, never a certificate
+    return BlockCheck(blk.name, blk.equation, blk.sign,
+                      ev - (rel_tol * scale if blk.strict else 0.0), asym, 1)

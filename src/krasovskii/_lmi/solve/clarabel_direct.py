@@ -30,7 +30,7 @@ def _svec_indices(k):
             ju.append(j)
     iu, ju = np.array(iu), np.array(ju)
     scale = np.where(iu == ju, 1.0, np.sqrt(2.0))
-    return iu, ju, scale
+    return iu, ju, scale, (iu == ju).astype(float)  # (the diagonal's rows: the margin's)
 
 
 def _contract(pvec, flat):
@@ -80,6 +80,8 @@ class DirectClarabel:
         self.last_coeffs = ()
         self._static = {}
         self._tables = {}
+        self._pmemo = None  # (data, its items, _parameters(data)) of the last data
+        self._cmemo = {}  # block -> (data, table state, (B0, Bk)): the screen's, for build
 
     @property
     def units(self):
@@ -104,6 +106,8 @@ class DirectClarabel:
         self._tables = {}
         self._objective = None
         self._patterns = {}
+        self._pmemo = None
+        self._cmemo = {}
 
     #: largest table (entries) kept for the bilinear evaluation of a block
     TABLE_MAX_ENTRIES = 2_000_000
@@ -116,7 +120,17 @@ class DirectClarabel:
 
     def _parameters(self, data):
         """(keys, the other data, values, their stacked vector, layout) of ``data``: the
-        same for every block of one build."""
+        same for every block of one build (and for the screen of a certificate's re-check
+        before it: remembered for the last ``data``, the same dict with the same values)."""
+        memo = self._pmemo
+        if memo is not None and memo[0] is data and len(data) == len(memo[1]) and all(
+                data.get(k, memo) is v for k, v in memo[1]):
+            return memo[2]
+        out = self._parameters_of(data)
+        self._pmemo = (data, tuple(data.items()), out)
+        return out
+
+    def _parameters_of(self, data):
         pkeys = tuple(k for k in self.program.parameters if k in data)
         fixed = {k: v for k, v in data.items() if k not in pkeys}
         pvals = [np.asarray(data[k], dtype=float) for k in pkeys]
@@ -200,53 +214,86 @@ class DirectClarabel:
         prog = self.program
         dd = {**prog.constant_data, **data}
         pinfo = self._parameters(data)
-        parts, coeffs = [], []
+        bound = float(prog.normalization_bound) if prog.objective == "margin" else 1.0
+        parts, coeffs, scales = [], [], []
         for i, blk in enumerate(prog.blocks):
             key = (i, strict_margin)
             if blk.static and key in self._static:
-                B0, Bk, Afull, b = self._static[key]
+                B0, Bk, Afull, b, cs = self._static[key]
             else:
-                got = None if blk.static else self._bilinear_coeffs(i, blk, dd, data, pinfo)
+                got = None
+                if not blk.static:
+                    got = self._screened(i, data, pinfo)
+                    if got is None:
+                        got = self._bilinear_coeffs(i, blk, dd, data, pinfo)
                 B0, Bk = got if got is not None else self._coeffs(blk.builder, dd)
                 k = B0.shape[0]
                 if k not in self._svec:
                     self._svec[k] = _svec_indices(k)
-                iu, ju, sc = self._svec[k]
+                iu, ju, sc = self._svec[k][:3]
                 sgn = float(blk.sign)
                 b = sgn * 0.5 * (B0[iu, ju] + B0[ju, iu]) * sc
                 Afull = (-sgn * 0.5 * sc[:, None]) * (Bk[:, iu, ju] + Bk[:, ju, iu]).T
-                if blk.strict:
-                    eye = (iu == ju).astype(float)
-                    if self.margin_index is None:
-                        b = b - strict_margin * eye
+                if blk.strict and self.margin_index is None:
+                    b = b - strict_margin * self._svec[k][3]
+                cs = _coefficient_scale(B0, Bk, bound) if blk.strict else None
                 if blk.static:
-                    self._static[key] = (B0, Bk, Afull, b)
+                    self._static[key] = (B0, Bk, Afull, b, cs)
             coeffs.append((blk, B0, Bk))
-            parts.append((Afull, b, blk.strict))
+            parts.append((Afull, b, blk.strict, blk.static))
+            if cs is not None:
+                scales.append(cs)
         self.last_coeffs = coeffs
-        self.last_scale = data_scale(prog, coeffs)
+        # (data_scale(prog, coeffs): the same scales in the same order, a static block's
+        # made once)
+        self.last_scale = max(scales, default=0.0)
         # recomputed for every solve (through its table: cheap), even when the program
         # says it does not depend on the data: the trace normalisation contains F (x) S,
         # and F = I only up to rounding, which differs from r to r
         q, extra_row, extra_b = self._objective_rows(dd, data, pinfo)
         # one dense A (the LMIs here are dense blocks), filled block by block: the
-        # variables' columns, and the margin's (the identity's diagonal) of a strict block
-        rows = sum(p[1].size for p in parts) + (1 if extra_row is not None else 0)
-        A = np.zeros((rows, self.nx))
-        bv = np.empty(rows)
-        r0 = 0
-        for (Afull, b, strict), (blk, B0, _) in zip(parts, coeffs):
-            r1 = r0 + b.size
-            A[r0:r1, :self.nvar] = Afull
-            if strict and self.margin_index is not None:
-                iu, ju, _ = self._svec[B0.shape[0]]
-                A[r0:r1, self.margin_index] = (iu == ju).astype(float)
-            bv[r0:r1] = b
-            r0 = r1
+        # variables' columns, and the margin's (the identity's diagonal) of a strict
+        # block; the static blocks' rows and every margin column come from a template
+        # made at the first build of this layout
+        layout = (strict_margin, extra_row is not None,
+                  tuple((p[1].size, p[2], p[3]) for p in parts))
+        templates = self.__dict__.setdefault("_templates", {})
+        tpl = templates.get(layout)
+        if tpl is None:
+            tpl = templates[layout] = self._template(parts, coeffs, extra_row is not None)
+        A = tpl[0].copy()
+        bv = tpl[1].copy()
+        for (Afull, b, strict, static), (r0, r1) in zip(parts, tpl[2]):
+            if not static:
+                A[r0:r1, :self.nvar] = Afull
+                bv[r0:r1] = b
         if extra_row is not None:
+            r0 = tpl[2][-1][1] if tpl[2] else 0
             A[r0] = extra_row[0]
             bv[r0] = extra_b[0]
         return q, A, bv, self._cones(coeffs, extra_row is not None)
+
+    def _template(self, parts, coeffs, extra: bool):
+        """(A, b, the row range of each block) with the static blocks' rows and the margin
+        columns filled, the rest zero (A) or to be filled (b): the entries every build of
+        this layout writes the same."""
+        rows = sum(p[1].size for p in parts) + (1 if extra else 0)
+        A = np.zeros((rows, self.nx))
+        bv = np.zeros(rows)
+        ranges = []
+        r0 = 0
+        for (Afull, b, strict, static), (blk, B0, _) in zip(parts, coeffs):
+            r1 = r0 + b.size
+            if static:
+                A[r0:r1, :self.nvar] = Afull
+                bv[r0:r1] = b
+            if strict and self.margin_index is not None:
+                A[r0:r1, self.margin_index] = self._svec[B0.shape[0]][3]
+            ranges.append((r0, r1))
+            r0 = r1
+        A.setflags(write=False)
+        bv.setflags(write=False)
+        return A, bv, tuple(ranges)
 
     def _cones(self, coeffs, extra: bool):
         """The cones of the blocks (and of the normalisation row), made once per layout."""
@@ -313,15 +360,31 @@ class DirectClarabel:
         if blk.static or not self.tabulate:
             return None
         dd = {**self.program.constant_data, **data}
-        got = self._bilinear_coeffs(i, blk, dd, data)
+        state = self._tables.get(i)
+        pinfo = self._parameters(data)
+        got = self._bilinear_coeffs(i, blk, dd, data, pinfo)
         if got is None:
             return None
+        # a solve at the same data (the screen failed) takes them from here when they are
+        # the contraction of a table that was there already: the very numbers it would
+        # contract itself
+        self._cmemo = ({i: (data, state, pinfo, got)}
+                       if isinstance(state, tuple) and self._tables.get(i) is state else {})
         B0, Bk = got
         k = B0.shape[0]
         flat = Bk.reshape(self.nvar, k * k)
         B = B0 + (x @ flat).reshape(k, k)
         size = float(np.abs(B0).max(initial=0.0)) + float(np.abs(x) @ np.abs(flat).max(axis=1))
         return block_check(blk, B, rel_tol).min_eigenvalue, size
+
+    def _screened(self, i, data, pinfo):
+        """Block ``i``'s coefficients at ``data`` as :meth:`affine_check` contracted them
+        (the same table, the same parameters: the same numbers), or None."""
+        hit = self._cmemo.get(i)
+        if hit is None or hit[0] is not data or hit[1] is not self._tables.get(i) \
+                or hit[2] is not pinfo:
+            return None
+        return hit[3]
 
     def solve(self, data, *, strict_margin, options):
         import clarabel
@@ -426,20 +489,28 @@ class DirectClarabel:
         return Acsc
 
     def unpack(self, x):
+        """The variables (name -> matrix) of the decision vector ``x``: each entry of x at
+        its (i, j) and, for a symmetric variable, at (j, i), zeros elsewhere (one scatter
+        into one buffer of which each matrix is a C-contiguous piece)."""
         if not hasattr(self, "_unpack_maps"):
             maps = []
+            pos, src, pieces, off = [], [], [], 0
             for v in self.program.variables:
                 base = self.offsets[v.name]
                 coords = v.coordinates()
                 ii = np.array([c[0] for c in coords], dtype=int)
                 jj = np.array([c[1] for c in coords], dtype=int)
-                maps.append((v, base + np.arange(len(coords)), ii, jj))
+                idx = base + np.arange(len(coords))
+                maps.append((v, idx, ii, jj))
+                cols = v.shape[1]
+                pos += [off + ii * cols + jj] + ([off + jj * cols + ii] if v.symmetric else [])
+                src += [idx] + ([idx] if v.symmetric else [])
+                pieces.append((v.name, off, off + v.shape[0] * cols, tuple(v.shape)))
+                off += v.shape[0] * cols
             self._unpack_maps = maps
-        values = {}
-        for v, idx, ii, jj in self._unpack_maps:
-            X = np.zeros(v.shape)
-            X[ii, jj] = x[idx]
-            if v.symmetric:
-                X[jj, ii] = x[idx]
-            values[v.name] = X
-        return values
+            self._unpack_flat = (off, np.concatenate(pos) if pos else np.zeros(0, int),
+                                 np.concatenate(src) if src else np.zeros(0, int), pieces)
+        size, pos, src, pieces = self._unpack_flat
+        buf = np.zeros(size)
+        buf[pos] = x[src]  # (a diagonal entry twice: the same value)
+        return {name: buf[a:b].reshape(shape) for name, a, b, shape in pieces}

@@ -157,7 +157,13 @@ class Solver:
             return error_solution(self.program, data, exc, solver=self.solver,
                                   engine=self.engine, wall=time.perf_counter() - t0)
         try:
-            ok_values = all(np.all(np.isfinite(v)) for v in sol.values.values())
+            if self.engine == "direct":
+                # (the values are the decision vector's entries, each at least once, and
+                # zeros: finite exactly when the vector's first nvar entries are)
+                xv = impl.last_x[:impl.nvar]
+                ok_values = np.count_nonzero(np.isfinite(xv)) == xv.size
+            else:
+                ok_values = all(np.all(np.isfinite(v)) for v in sol.values.values())
             if not ok_values:
                 checks = ()
             elif self.engine == "direct":
