@@ -75,6 +75,8 @@ SLOW = {
     "test_estimator_plots.py::test_output_feedback_plot_from_the_cli",  # the 4.2.1 design
     "test_studies_placement.py::test_serial_threads_and_processes_give_the_same_chart",
     "test_studies_placement.py::test_auto_starts_the_worker_processes_it_chose",
+    "test_soundness_structure.py::test_hidden_blocks_decide_as_the_whole_program",  # ~15 s
+    "test_soundness_structure.py::test_identical_agents_on_a_directed_ring",
 }
 
 
