@@ -11,6 +11,7 @@ so no certificate rests on F = I.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,8 +90,11 @@ def window_data(system: DelaySystem, r: float, *, degree: int = 0) -> WindowData
         return WindowData(r=r, **augmented_window_data(system, r, degree, base))
     T, Mt, m0, mr, A3, C3, F, _ = base
     n = system.n
-    I = np.eye(n)
-    kron = (lambda X: np.asarray(X, float)) if n == 1 else (lambda X: np.kron(X, I))  # noqa: E731
+    if n == 1:
+        kron = lambda X: np.asarray(X, float)  # noqa: E731
+    else:
+        I = np.eye(n)
+        kron = lambda X: np.kron(X, I)  # noqa: E731
     return WindowData(r=r, T=T, M0=kron(m0.reshape(-1, 1)), Mr=kron(mr.reshape(-1, 1)),
                       Mhat=kron(Mt), F=F, A3=A3, C3=C3, Fk=kron(F), degree=int(degree))
 
@@ -107,16 +111,15 @@ def user_window(system: DelaySystem, r: float):
     """
     n = system.n
     b = system.basis
-    I = np.eye(n)
     mr = b.at_minus_r(r)
     G0 = b.gram(r)
     cond = b.gram_condition(r)
-    if np.isfinite(cond) and cond <= COND_LIMIT:
+    if math.isfinite(cond) and cond <= COND_LIMIT:
         L = np.linalg.cholesky(G0)  # G0 = L L^T; m~ = L^{-1} m is orthonormal on [-r, 0]
         T = np.linalg.inv(L)
         Mt = T @ b.M @ L
         m0, mr = T @ b.m0, T @ mr
-        Tk = L if n == 1 else np.kron(L, I)
+        Tk = L if n == 1 else np.kron(L, np.eye(n))
         A3, C3 = system.A3 @ Tk, system.C3 @ Tk
         G = T @ G0 @ T.T
         F = np.linalg.inv(G)

@@ -102,6 +102,7 @@ class LMIJudge:
         self._last = {}  # degree -> the variables of the last certificate (reuse)
         self._failed = {}  # degree -> the block whose re-check failed last (reuse)
         self._packed = {}  # degree -> (certificate, engine, its decision vector) (reuse)
+        self._fits = {}  # degree -> (program, certificate, its variables fit) (reuse)
         self.reused = 0
         self.degrees_used = {}
         fit_largest(self._degrees(), self._compiled)  # before any solve
@@ -112,6 +113,7 @@ class LMIJudge:
         st["_last"] = {}
         st["_failed"] = {}
         st["_packed"] = {}
+        st["_fits"] = {}
         st.pop("_lock", None)
         return st
 
@@ -184,8 +186,13 @@ class LMIJudge:
         test = self._compiled(d)
         data = test.lmi_data(r)
         program = test.program_for(data)
-        if {v.name for v in program.variables} != set(values) or any(
-                tuple(v.shape) != tuple(values[v.name].shape) for v in program.variables):
+        fits = self._fits.get(d)
+        if fits is None or fits[0] is not program or fits[1] is not values:
+            # (whether the certificate has the program's variables: once per pair)
+            ok = {v.name for v in program.variables} == set(values) and all(
+                tuple(v.shape) == tuple(values[v.name].shape) for v in program.variables)
+            fits = self._fits[d] = (program, values, ok)
+        if not fits[2]:
             return None, data  # another structure of the cut history (several delays)
         # the blocks of check_certificate one at a time, the one that failed last first:
         # the first block without the margin settles "not reused" (most re-checks of a

@@ -390,12 +390,14 @@ class DirectClarabel:
         import clarabel
         t0 = time.perf_counter()
         q, A, b, cones = self.build(data, strict_margin)
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for key, val in (options or {}).items():
-            if not hasattr(settings, key):
-                raise ValidationError(f"solver option {key!r}: not a Clarabel setting")
-            setattr(settings, key, val)
+        settings = None if options else getattr(self, "_settings_small", None)
+        if settings is None:
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            for key, val in (options or {}).items():
+                if not hasattr(settings, key):
+                    raise ValidationError(f"solver option {key!r}: not a Clarabel setting")
+                setattr(settings, key, val)
         # Small programs solved many times (sweeps): presolve, zero-dropping and chordal
         # decomposition off (see _solve_small).  Large programs keep Clarabel's
         # defaults: chordal decomposition of the sparse LMI blocks (Lemma 6) is worth far
@@ -404,6 +406,10 @@ class DirectClarabel:
             if A.shape[0] <= self.SMALL_MAX_ROWS:
                 sol = self._solve_small(q, A, b, cones, settings,
                                         threads_given="max_threads" in (options or {}))
+                if not options:
+                    # (without options the settings of every small solve are the same:
+                    # made once per engine; Clarabel copies them into each solver)
+                    self._settings_small = settings
             else:
                 sol = clarabel.DefaultSolver(self._zero_P(), q, self._sparse(A), b, cones,
                                              settings).solve()
