@@ -20,8 +20,8 @@ solves p small programs, ``"full"`` the whole one.  Printed:
    run when it would exceed NDV_FULL_MAX decision variables: "-");
 2. the certified delay margin of every family member at degree 1, by bisection to 1e-4,
    each way (the price in conservatism: none, the feasible sets agree exactly), and the
-   exact margin from the roots (``kr.stability_intervals`` with the spectral judge) for
-   comparison;
+   exact margin from the roots of the Laplacian modes (two-state systems built by hand,
+   each swept by the spectral judge) for comparison;
 3. generic dense systems (no structure) for contrast: the split is not found; the cost
    of looking (the commutant) and one re-solve each way.
 """
@@ -43,23 +43,42 @@ NDV_FULL_MAX = 2600
 BASIS = ["1", "sin(2*tau)", "cos(2*tau)"]
 
 
+A1_AGENT = np.array([[0.0, 1.0], [-1.0, -1.0]])
+B1_AGENT = np.array([[0.0, 0.0], [-0.3, -0.1]])
+A2_AGENT = np.array([[0.0, 0.0], [-0.6, -0.6]])
+C1_AGENT = np.array([[0.0, 0.0], [0.1, 0.0]])
+C2_AGENT = np.array([[0.0, 0.0], [0.2, 0.05]])
+
+
+def laplacian(p: int) -> np.ndarray:
+    if p == 1:
+        return np.zeros((1, 1))
+    if p == 2:
+        return np.array([[1.0, -1.0], [-1.0, 1.0]])
+    return 2 * np.eye(p) - np.roll(np.eye(p), 1, 0) - np.roll(np.eye(p), -1, 0)
+
+
 def ring(p: int) -> kr.DelaySystem:
     """The test family: p identical agents on a ring (p = 1: one agent)."""
-    if p == 1:
-        L = np.zeros((1, 1))
-    elif p == 2:
-        L = np.array([[1.0, -1.0], [-1.0, 1.0]])
-    else:
-        L = 2 * np.eye(p) - np.roll(np.eye(p), 1, 0) - np.roll(np.eye(p), -1, 0)
-    I = np.eye(p)
-    a1 = np.array([[0.0, 1.0], [-1.0, -1.0]])
-    b1 = np.array([[0.0, 0.0], [-0.3, -0.1]])
-    a2 = np.array([[0.0, 0.0], [-0.6, -0.6]])
-    c1 = np.array([[0.0, 0.0], [0.1, 0.0]])
-    c2 = np.array([[0.0, 0.0], [0.2, 0.05]])
-    A3 = np.hstack([np.kron(L, c1), np.kron(I, c2), np.zeros((2 * p, 2 * p))])
-    return kr.DelaySystem(A1=np.kron(I, a1) + np.kron(L, b1), A2=np.kron(I, a2), A3=A3,
+    L, I = laplacian(p), np.eye(p)
+    A3 = np.hstack([np.kron(L, C1_AGENT), np.kron(I, C2_AGENT), np.zeros((2 * p, 2 * p))])
+    return kr.DelaySystem(A1=np.kron(I, A1_AGENT) + np.kron(L, B1_AGENT),
+                          A2=np.kron(I, A2_AGENT), A3=A3,
                           basis=kr.KernelBasis.from_expressions(BASIS))
+
+
+def exact_margin(p: int, hi: float = 12.0) -> float:
+    """The delay margin of ring(p) from the roots of its Laplacian modes a1 + lam b1, ...
+    (two-state systems built by hand: independent of the block split), by the spectral
+    sweep of each."""
+    ends = []
+    for lam in sorted(set(np.round(np.linalg.eigvalsh(laplacian(p)), 12))):
+        mode = kr.DelaySystem(A1=A1_AGENT + lam * B1_AGENT, A2=A2_AGENT,
+                              A3=np.hstack([lam * C1_AGENT, C2_AGENT, np.zeros((2, 2))]),
+                              basis=kr.KernelBasis.from_expressions(BASIS))
+        sw = kr.stability_intervals(kr.SpectralJudge(mode), 0.01, hi, tol=1e-7)
+        ends.append(sw.intervals[0][1] if sw.intervals else float("nan"))
+    return min(ends)
 
 
 def generic(n: int, seed: int = 0) -> kr.DelaySystem:
@@ -130,8 +149,7 @@ def margins(ps, degree=1):
         s = ring(p)
         ms, ts = lmi_margin(s, degree, "auto")
         mf, tf = lmi_margin(s, degree, "full") if p <= 5 else (float("nan"), float("nan"))
-        sw = kr.stability_intervals(kr.SpectralJudge(s), 0.01, 12.0, tol=1e-6)
-        exact = sw.intervals[0][1] if sw.intervals else float("nan")
+        exact = exact_margin(p)
         print(f"{s.n:3d} {mf:9.5f} {ms:9.5f} {abs(mf - ms):10.1e} {exact:14.6f} {tf:8.2f} "
               f"{ts:8.2f}", flush=True)
 
