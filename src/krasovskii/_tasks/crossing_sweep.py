@@ -41,6 +41,10 @@ def rhp_count(system, r: float):
         except Exception as exc:  # a limit or a failure: not countable, never stable
             return None, f"the spectrum at r = {r:.9g} failed ({exc})", math.nan
         re = res.roots.real
+        if res.verdict == "stable" and not (re >= 0).any():
+            # the count backs it even when the list is not complete further left: every
+            # root with Re s >= count_alpha (< 0) is listed, and none has Re s >= 0
+            return 0, "", float(res.abscissa)
         if not res.complete or res.verdict == "unknown":
             return None, (f"the spectrum at r = {r:.9g} is not certified complete"
                           + (f": {res.reason}" if res.reason else "")), math.nan
