@@ -58,6 +58,14 @@ def data_scale(program, coeffs) -> float:
                default=0.0)
 
 
+#: Clarabel's status words
+_STATUS = {"Solved": SolverStatus.SOLVED, "AlmostSolved": SolverStatus.INACCURATE,
+           "PrimalInfeasible": SolverStatus.INFEASIBLE,
+           "AlmostPrimalInfeasible": SolverStatus.INFEASIBLE,
+           "DualInfeasible": SolverStatus.UNBOUNDED,
+           "AlmostDualInfeasible": SolverStatus.UNBOUNDED}
+
+
 class DirectClarabel:
     engine = "direct"
     #: conic rows up to which the settings of small programs are used (see _solve_small)
@@ -390,7 +398,8 @@ class DirectClarabel:
         import clarabel
         t0 = time.perf_counter()
         q, A, b, cones = self.build(data, strict_margin)
-        settings = None if options else getattr(self, "_settings_small", None)
+        small = A.shape[0] <= self.SMALL_MAX_ROWS
+        settings = getattr(self, "_settings_small", None) if small and not options else None
         if settings is None:
             settings = clarabel.DefaultSettings()
             settings.verbose = False
@@ -403,7 +412,7 @@ class DirectClarabel:
         # defaults: chordal decomposition of the sparse LMI blocks (Lemma 6) is worth far
         # more there (measured 0.2 s against 6 s for Theorem 2's robust slack program).
         try:
-            if A.shape[0] <= self.SMALL_MAX_ROWS:
+            if small:
                 sol = self._solve_small(q, A, b, cones, settings,
                                         threads_given="max_threads" in (options or {}))
                 if not options:
@@ -420,11 +429,7 @@ class DirectClarabel:
             raise
         wall = time.perf_counter() - t0
         st = str(sol.status)
-        status = {"Solved": SolverStatus.SOLVED, "AlmostSolved": SolverStatus.INACCURATE,
-                  "PrimalInfeasible": SolverStatus.INFEASIBLE,
-                  "AlmostPrimalInfeasible": SolverStatus.INFEASIBLE,
-                  "DualInfeasible": SolverStatus.UNBOUNDED,
-                  "AlmostDualInfeasible": SolverStatus.UNBOUNDED}.get(st, SolverStatus.ERROR)
+        status = _STATUS.get(st, SolverStatus.ERROR)
         x = np.asarray(sol.x, dtype=float)
         self.last_x = x
         values = self.unpack(x)

@@ -125,6 +125,8 @@ class Solver:
         return self._impl if self.engine == "direct" else None
 
     def _check_size(self, data):
+        if self._sized is not None:  # (checked once; set under the lock, never unset)
+            return
         with self._size_lock:
             if self._sized is None:
                 self._sized = check_sdp_size(self.program, data).block_orders
