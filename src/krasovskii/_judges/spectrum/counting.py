@@ -196,11 +196,16 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
         tn = t[idx, None] + frac * (t[idx + 1] - t[idx])[:, None]
         keep = np.isfinite(tn)
         tm = tn[keep]
-        phn = np.full(tn.shape, np.nan, complex)
-        lgn = np.full(tn.shape, np.nan)
-        resn = np.full(tn.shape, np.inf)
-        phn[keep], lgn[keep], resn[keep] = at(tm)
-        phm, lgm = phn[:, 0], lgn[:, 0]
+        counts = keep.sum(axis=1)  # new points per segment (3 or 1)
+        ph_new, lg_new, res_new = at(tm)  # (in the order of tm: row by row)
+        if count(keep[:, 0]) == idx.size:  # (always: the first point of each row)
+            first = np.cumsum(counts) - counts  # its place in tm
+            phm, lgm = ph_new[first], lg_new[first]
+        else:  # pragma: no cover - a non-finite sample time
+            phn = np.full(tn.shape, np.nan, complex)
+            lgn = np.full(tn.shape, np.nan)
+            phn[keep], lgn[keep] = ph_new, lg_new
+            phm, lgm = phn[:, 0], lgn[:, 0]
         q = phm / ph[idx]
         h1 = arctan2(q.imag, q.real)
         q = ph[idx + 1] / phm
@@ -209,13 +214,14 @@ def count_roots(P: CharacteristicProblem, alpha: float, *, hints=(),
             (np.abs(lgm - lg[idx]) <= _MAX_LOG_STEP) & (np.abs(lg[idx + 1] - lgm) <= _MAX_LOG_STEP)
         agree = np.abs(h1 + h2 - inc[idx]) <= 1e-6
         done = ~coarse[idx] & fine & agree
-        order = np.argsort(np.concatenate([t, tm]), kind="stable")
-        t = np.concatenate([t, tm])[order]
-        ph = np.concatenate([ph, phn[keep]])[order]
-        lg = np.concatenate([lg, lgn[keep]])[order]
-        res = np.concatenate([res, resn[keep]])[order]
+        t = np.concatenate([t, tm])
+        order = np.argsort(t, kind="stable")
+        t = t[order]
+        ph = np.concatenate([ph, ph_new])[order]
+        lg = np.concatenate([lg, lg_new])[order]
+        res = np.concatenate([res, res_new])[order]
         pieces = np.ones(verified.size, int)
-        pieces[idx] = 1 + keep.sum(axis=1)
+        pieces[idx] = 1 + counts
         vd = verified.copy()
         vd[idx] = done
         # old segment i -> its pieces (the new points lie inside it, in order)
