@@ -212,3 +212,13 @@ def test_the_shipped_ring_splits_into_its_laplacian_modes():
     assert whole == pytest.approx(max(kr.spectrum(m, r).abscissa for m in modes), abs=1e-9)
     res = kr.analyze_stability(sf.problem, degree=1)
     assert res.blocks == (2, 2, 2, 2) and res.status == kr.Status.CERTIFIED
+
+
+def test_interval_proofs_use_the_split_and_prove_the_whole_system(ring2):
+    # the interval proofs' program (one certificate at several delays) is solved block by
+    # block too; the ball-arithmetic proof is of the assembled certificate on the whole
+    from krasovskii._proofs.interval import _whole_or_split
+    from krasovskii._lmi.split import SplitSolver
+    assert isinstance(_whole_or_split(ring2, ring2, "CLARABEL"), SplitSolver)
+    proof = kr.prove_interval(ring2, 0.5, 0.8)
+    assert proof.status == kr.Status.PROVED and proof.proven_fraction == 1.0

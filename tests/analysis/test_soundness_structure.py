@@ -1,6 +1,6 @@
 """Adversarial checks of the exact block split of the stability LMIs (issue 20).
 
-The claims attacked (``krasovskii._lmi.structure`` and ``krasovskii._tasks.block_split``):
+The claims attacked (``krasovskii._lmi.structure`` and ``krasovskii._lmi.split``):
 
 1. soundness and exactness: a split "feasible" is a whole-program "feasible" and the roots
    are in Re s < 0; a split "not feasible" is a whole-program "not feasible" (at r clearly

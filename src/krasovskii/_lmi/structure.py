@@ -265,24 +265,32 @@ def _kron_factor(K, n):
 
 def block_data(data: dict, sb: StateBlocks, i: int, rho: int) -> dict:
     """The per-solve LMI data of diagonal block ``i`` from the whole system's ``data``
-    (keys r, M0, Mr, Mhat, A3, C3, Fk of :class:`~krasovskii._lmi.data.WindowData`)."""
+    (keys r, M0, Mr, Mhat, A3, C3, Fk of :class:`~krasovskii._lmi.data.WindowData`, each
+    possibly suffixed ``@j``: the data at several delays of one program); other keys are
+    passed on unchanged."""
     n = sb.n
     idx = list(sb.blocks[i])
     ni = len(idx)
     I = np.eye(ni)
     kron = (lambda X: np.asarray(X, float)) if ni == 1 else (lambda X: np.kron(X, I))  # noqa: E731
     V, W = sb.T[:, idx], sb.Tinv[idx, :]
-    A3 = np.asarray(data["A3"], dtype=float)
-    A3i = np.hstack([W @ A3[:, k * n:(k + 1) * n] @ V for k in range(rho)]) if rho else \
-        np.zeros((ni, 0))
-    C3 = np.asarray(data["C3"], dtype=float)
-    C3i = np.hstack([C3[:, k * n:(k + 1) * n] @ V for k in range(rho)]) if rho else \
-        np.zeros((C3.shape[0], 0))
-    out = dict(data)
-    out.update(M0=kron(np.asarray(data["M0"], float)[::n, :1]),
-               Mr=kron(np.asarray(data["Mr"], float)[::n, :1]),
-               Mhat=kron(_kron_factor(data["Mhat"], n)), Fk=kron(_kron_factor(data["Fk"], n)),
-               A3=A3i, C3=C3i)
+    out = {}
+    for key, val in data.items():
+        base = key.split("@", 1)[0]
+        if base == "A3":
+            A3 = np.asarray(val, dtype=float)
+            out[key] = (np.hstack([W @ A3[:, k * n:(k + 1) * n] @ V for k in range(rho)])
+                        if rho else np.zeros((ni, 0)))
+        elif base == "C3":
+            C3 = np.asarray(val, dtype=float)
+            out[key] = (np.hstack([C3[:, k * n:(k + 1) * n] @ V for k in range(rho)])
+                        if rho else np.zeros((C3.shape[0], 0)))
+        elif base in ("M0", "Mr"):
+            out[key] = kron(np.asarray(val, float)[::n, :1])
+        elif base in ("Mhat", "Fk"):
+            out[key] = kron(_kron_factor(val, n))
+        else:
+            out[key] = val
     return out
 
 

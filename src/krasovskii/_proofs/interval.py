@@ -138,7 +138,7 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver=None,
     from zero: above ``1e-9`` relative to the program's data
     (:meth:`~krasovskii._lmi.solve.Solution.margin_threshold`); the ball check decides.
     """
-    from .._lmi.solve import DEFAULT_SOLVER, Solver
+    from .._lmi.solve import DEFAULT_SOLVER
     name = getattr(solver, "name", solver) or DEFAULT_SOLVER
     if not system.single_delay:  # one block per segment of the history
         return _several_windows(system, [(a, b)], literals=literals, solver=name,
@@ -148,7 +148,7 @@ def prove_interval(system, a: float, b: float, *, literals=None, solver=None,
     if degree:
         from .._lmi.augmented import augmented_system
         lsys = augmented_system(system, int(degree))
-    multi = Solver(multi_delay_program(lsys), solver=name)
+    multi = _whole_or_split(system, lsys, name)
     return _prove_with(multi, system, a, b, literals=literals, budget=budget,
                        min_width=min_width, precision=precision, degree=degree)
 
@@ -295,6 +295,17 @@ def multi_delay_program(system, count: int = len(_NODES)):
                       parameters=tuple(f"{k}@{i}" for i in range(count) for k in _KEYS))
 
 
+def _whole_or_split(system, lsys, name):
+    """The solver of :func:`multi_delay_program` for ``lsys`` (``system`` at the degree):
+    block by block when the data split exactly (:mod:`krasovskii._lmi.split`; the
+    certificate is assembled for the whole system and proved on it), else whole."""
+    from .._lmi.solve import Solver
+    from .._lmi.split import SplitSolver, split_for
+    whole = Solver(multi_delay_program(lsys), solver=name)
+    split = split_for(system, lsys, {"solver": name}, program=multi_delay_program)
+    return whole if split is None else SplitSolver(split, whole, INTERVAL_MARGIN_REL_TOL)
+
+
 def data_in_basis(system, r: float, T) -> dict:
     """The window data of :func:`krasovskii._lmi.data.window_data` at delay r, but in the
     given basis m~ = T m (float; F is then only close to I)."""
@@ -349,7 +360,7 @@ def prove_windows(system, windows, *, literals=None, solver=None,
         One per window, in order.
     """
     from .._lmi.augmented import augmented_system
-    from .._lmi.solve import DEFAULT_SOLVER, Solver
+    from .._lmi.solve import DEFAULT_SOLVER
     name = getattr(solver, "name", solver) or DEFAULT_SOLVER
     degrees = list(degree) if isinstance(degree, (list, tuple)) else [degree] * len(windows)
     if not system.single_delay:  # one block per segment of the history
@@ -362,7 +373,7 @@ def prove_windows(system, windows, *, literals=None, solver=None,
         d = int(d or 0)
         if d not in solvers:
             lsys = augmented_system(system, d) if d else system
-            solvers[d] = Solver(multi_delay_program(lsys), solver=name)
+            solvers[d] = _whole_or_split(system, lsys, name)
         out.append(_prove_with(solvers[d], system, lo, hi, literals=literals, budget=budget,
                                min_width=None, precision=precision, degree=d))
     return out

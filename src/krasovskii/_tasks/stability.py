@@ -9,7 +9,7 @@ from .._lmi.analysis import stability_program
 from .._lmi.augmented import as_degree, augmented_system
 from .._lmi.data import window_data
 from .._lmi.segments import segment_data, signature_of
-from .block_split import split_for
+from .._lmi.split import split_for
 from .multi import MultiDelayPrograms
 from .checks import check_delay, spectral_check
 from .degree import check_program_size, search_degrees
@@ -82,7 +82,7 @@ class StabilityTest:
             self.program = stability_program(lmi_system)
         # exact block structure of the data (decoupled parts, symmetries): one small
         # program per block, the same feasible set (krasovskii._lmi.structure)
-        self.split = (split_for(system, lmi_system, opts)
+        self.split = (split_for(system, lmi_system, opts.keywords)
                       if not self.multi and opts.structure == "auto" else None)
         check_program_size(self.program if self.split is None
                            else self.split.largest_program, self.degree)

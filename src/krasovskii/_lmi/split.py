@@ -1,5 +1,10 @@
 """The stability LMIs solved block by block, when the data split (exactly).
 
+Used by the stability test (:class:`~krasovskii._tasks.stability.StabilityTest`) and by
+the interval proofs (their program of (49), (52) at several delays with one certificate,
+:func:`~krasovskii._proofs.interval.multi_delay_program`): any program whose variables
+are those of (20) and whose blocks are (49) and (52) at given data.
+
 :mod:`krasovskii._lmi.structure` finds a real T making A1, A2 and every n x n block of A3
 block diagonal at once; the LMIs (49), (52) of the whole system then hold iff those of
 every block hold (proved there).  :class:`BlockSplit` solves one small program per block,
@@ -17,22 +22,24 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._lmi.analysis import stability_program
-from .._lmi.blocks import NUMPY
-from .._lmi.solve import Solution, Solver, SolverStatus
-from .._lmi.solve.certificate import check_certificate
-from .._lmi.structure import assemble_certificate, block_data, find_blocks
+from .analysis import stability_program
+from .blocks import NUMPY
+from .solve import Solution, Solver, SolverStatus
+from .solve.certificate import check_certificate
+from .structure import assemble_certificate, block_data, find_blocks
 
-__all__ = ["BlockSplit", "split_for"]
+__all__ = ["BlockSplit", "SplitSolver", "split_for"]
 
 #: states below which a split is not worth its assembly (one small program is fast)
 MIN_STATES = 3
 
 
-def split_for(system, lmi_system, opts):
+def split_for(system, lmi_system, keywords: dict, program=stability_program):
     """A :class:`BlockSplit` of the single-delay ``system`` (``lmi_system``: its augmented
-    form at the degree, whose basis the programs use), or None when the data do not split
-    (or the system is too small to gain from it)."""
+    form at the degree, whose basis the programs use; ``keywords``: the
+    :class:`~krasovskii._lmi.solve.Solver` keywords; ``program``: the program of a system,
+    called on each block), or None when the data do not split (or the system is too small
+    to gain from it)."""
     n = system.n
     if n < MIN_STATES:
         return None
@@ -41,14 +48,14 @@ def split_for(system, lmi_system, opts):
     sb = find_blocks(mats)
     if sb is None:
         return None
-    return BlockSplit(sb, lmi_system, opts)
+    return BlockSplit(sb, lmi_system, keywords, program)
 
 
 class BlockSplit:
     """One stability program per diagonal block of a :class:`~krasovskii._lmi.structure.
     StateBlocks` (thread-safe: the Solvers are)."""
 
-    def __init__(self, sb, lmi_system, opts):
+    def __init__(self, sb, lmi_system, keywords, program=stability_program):
         self.sb = sb
         self.rho = lmi_system.rho
         self.parts = []
@@ -56,8 +63,8 @@ class BlockSplit:
             sub = SimpleNamespace(n=len(sb.blocks[i]), rho=self.rho,
                                   A1=sb.block_matrix(lmi_system.A1, i),
                                   A2=sb.block_matrix(lmi_system.A2, i))
-            prog = stability_program(sub)
-            self.parts.append((prog, Solver(prog, reuse=True, **opts.keywords)))
+            prog = program(sub)
+            self.parts.append((prog, Solver(prog, reuse=True, **keywords)))
 
     @property
     def sizes(self) -> tuple:
@@ -108,3 +115,25 @@ class BlockSplit:
 def _iterations(sols):
     its = [s.iterations for s in sols]
     return None if any(i is None for i in its) else int(sum(its))
+
+
+class SplitSolver:
+    """The ``solve(data)`` of a :class:`~krasovskii._lmi.solve.Solver` for the whole
+    program, answered from the blocks when the assembled certificate re-checks (and by
+    the whole program when it does not); a block that is not feasible answers for the
+    whole (exact).  ``margin_tol``: the relative margin tolerance the caller holds t* to.
+    """
+
+    def __init__(self, split: BlockSplit, whole: Solver, margin_tol: float):
+        self.split, self.whole, self.margin_tol = split, whole, float(margin_tol)
+
+    @property
+    def program(self):
+        return self.whole.program
+
+    def solve(self, data: dict) -> Solution:
+        sol = self.split.solve(self.whole.program, data, self.margin_tol)
+        if sol.values and not (sol.certified and
+                               sol.margin > sol.margin_threshold(self.margin_tol)):
+            return self.whole.solve(data)  # the assembled certificate did not re-check
+        return sol
