@@ -107,9 +107,9 @@ class LMIProgram:
     #: the right-hand side of the normalisation of margin problems (normalization <= bound)
     normalization_bound: float = 1.0
 
-    @property
+    @functools.cached_property
     def decision_variables(self) -> int:
-        """Number of scalar decision variables (the paper's NDV)."""
+        """Number of scalar decision variables (the paper's NDV; computed once)."""
         return int(sum(v.size for v in self.variables))
 
     def var(self, name) -> Var:
