@@ -79,6 +79,7 @@ nav:
   - "Several delays: the shipped examples": examples/several-delays-examples.md
   - "H2 norms and H2 design": h2.md
   - "Estimators and output feedback": estimators.md
+  - "Speed and size": performance.md
   - Reference:
       - System files: system-files.md
       - Command line: cli.md
