@@ -77,6 +77,7 @@ SLOW = {
     "test_studies_placement.py::test_auto_starts_the_worker_processes_it_chose",
     "test_soundness_structure.py::test_hidden_blocks_decide_as_the_whole_program",  # ~15 s
     "test_soundness_structure.py::test_identical_agents_on_a_directed_ring",
+    "test_performance_page.py::test_typed_design_gammas_are_a_fresh_runs",  # ~18 s
 }
 
 

@@ -31,10 +31,13 @@ PAGES = ROOT / "docs" / "pages"
 README = ROOT / "README.md"
 #: the documents read here (the system-file reference and a several-delays page are kept
 #: by others and state no results; the several-delays examples page checks its own typed
-#: numbers: tests/sweeps/test_several_delays_examples.py)
+#: numbers: tests/sweeps/test_several_delays_examples.py; the speed page is benchmark
+#: tables measured by hand on a stated day, whose results -- margins, gamma -- are
+#: re-computed by tests/house/test_performance_page.py)
 DOCUMENTS = [README] + sorted(p for p in PAGES.rglob("*.md")
                                if p.name not in ("system-files.md", "several-delays.md",
-                                                 "several-delays-examples.md"))
+                                                 "several-delays-examples.md",
+                                                 "performance.md"))
 
 
 @dataclass(frozen=True)
