@@ -21,11 +21,12 @@ from .._model.supply import SupplyRate
 from .._model.system import DelaySystem
 from .degree import check_program_size
 from .dissipativity import result_from_solution, solve_certified
+from .tuning import WindowFactors, factor_data
 
 __all__ = ["Designer"]
 
 
-class Designer:
+class Designer(WindowFactors):
     """The design programs of one system at one delay, compiled once.
 
     Parameters
@@ -79,15 +80,6 @@ class Designer:
         self.solves = 0
         self.solve_time = 0.0
 
-    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps (zero on the
-    # functions added by the degree)
-    def eps_internal(self, eps):
-        return np.concatenate([np.linalg.solve(self.wd.T.T, np.asarray(eps, float)),
-                               np.zeros(self.wd.added)])
-
-    def eps_user(self, eps_internal):
-        return self.wd.T.T @ np.asarray(eps_internal, float)[:self.system.rho]
-
     def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None, certify=True):
         """Solve the design LMIs; ``eps`` in the orthonormal basis, or matrices ``N``;
         ``certify=False`` skips the back-off solves of an uncertified answer."""
@@ -95,9 +87,7 @@ class Designer:
         if N is not None:
             data.update(N)
         else:
-            eps = np.zeros(0) if eps is None else np.asarray(eps, float)
-            eps = np.concatenate([eps, np.zeros(self.lmi_system.rho - eps.size)])
-            data.update(eta1=float(eta1), eta2=float(eta2), eps=eps)
+            data.update(factor_data(eta1, eta2, eps, self.lmi_system.rho))
         try:
             sol = self._design.solve(data)
         except SolverFailure:

@@ -35,15 +35,14 @@ from .._model.measurement import Measurement
 from .._model.supply import SupplyRate
 from .._model.system import DelaySystem
 from .._serial import JsonLayout, Serialised
-from .._status import Status, raise_unless
 from .._threads import with_single_threaded_blas
 from .checks import gain_check, spectral_check
 from .degree import check_program_size
 from .dissipativity import analyze_dissipativity, solve_certified
 from .floors import gamma_floor
 from .options import DegreePolicy, SolverOptions, TuningOptions, unpack
-from .results import Verdict, format_table, lmi_status
-from .tuning import kernel_integrals
+from .results import CertifiedAnswer, Verdict, format_table
+from .tuning import WindowFactors, factor_data, kernel_integrals
 
 __all__ = ["design_estimator", "EstimatorResult", "error_system", "EstimatorDesigner",
            "measurement_of"]
@@ -128,7 +127,7 @@ def degree_text(degree, tried) -> str:
 
 
 @dataclass(frozen=True, eq=False)
-class EstimatorResult(Serialised):
+class EstimatorResult(CertifiedAnswer, Serialised):
     """An H-infinity estimator (E2) with gain L and the judges of its error system (E3).
 
     Attributes
@@ -200,20 +199,10 @@ class EstimatorResult(Serialised):
                            v or (res.degree,))]})
 
     @property
-    def status(self) -> Status:
-        """CERTIFIED (an L whose certificate and judges all hold, see :attr:`certified`),
-        INFEASIBLE or UNKNOWN."""
-        return lmi_status(self.verdict, self.certified, None)
-
-    @property
     def why(self) -> str:
-        """The message."""
+        """The message (``status``: CERTIFIED for an L whose certificate and judges all
+        hold, see :attr:`certified`, INFEASIBLE or UNKNOWN)."""
         return self.message
-
-    def raise_for_status(self):
-        """Return self when the status is CERTIFIED, else raise
-        :class:`~krasovskii._errors.ResultError` carrying self."""
-        return raise_unless(self, (Status.CERTIFIED,))
 
     def simulate(self, T, *, w=None, history=1.0, integrator=None):
         """Simulate the error system (E3) from an initial error history.
@@ -259,7 +248,7 @@ class EstimatorResult(Serialised):
 
 
 # ----------------------------------------------------------------------------- designer
-class EstimatorDesigner:
+class EstimatorDesigner(WindowFactors):
     """The estimator programs of one plant and measurement at one delay and degree.
 
     Parameters
@@ -303,14 +292,6 @@ class EstimatorDesigner:
         return estimator_program(self.lsys, self.lmeas, supply, margin_bound=bound,
                                  gain_bound=self.gain_bound)
 
-    # eps in the user's basis <-> the orthonormal one: eps~ = T^{-T} eps
-    def eps_internal(self, eps):
-        return np.concatenate([np.linalg.solve(self.wd.T.T, np.asarray(eps, float)),
-                               np.zeros(self.wd.added)])
-
-    def eps_user(self, eps_internal):
-        return self.wd.T.T @ np.asarray(eps_internal, float)[:self.system.rho]
-
     def design(self, *, eta1=1.0, eta2=0.0, eps=None, N=None):
         """Solve (49)+(E5) at scalar factors (``eps`` in the orthonormal basis) or matrix
         factors ``N``; the certified back-off of :func:`solve_certified` when needed."""
@@ -318,9 +299,7 @@ class EstimatorDesigner:
         if N is not None:
             data.update(N)
         else:
-            eps = np.zeros(0) if eps is None else np.asarray(eps, float)
-            eps = np.concatenate([eps, np.zeros(self.lsys.rho - eps.size)])
-            data.update(eta1=float(eta1), eta2=float(eta2), eps=eps)
+            data.update(factor_data(eta1, eta2, eps, self.lsys.rho))
         try:
             sol = self._solver.solve(data)
             self.solves += 1

@@ -20,7 +20,6 @@ import numpy as np
 
 from .._errors import KrasovskiiError, SolverFailure, ValidationError
 from .._serial import JsonLayout, Serialised
-from .._status import Status, raise_unless
 from .._validate import as_matrix
 from .._judges.frequency.h2 import h2_norm
 from .._lmi.augmented import augmented_system
@@ -32,8 +31,8 @@ from .._lmi.h2 import (EQ_H2, EQ_H2_MULTI, EQ_H2_SYN, h2_analysis_program, h2_bo
 from .._lmi.solve import MARGIN_REL_TOL, Solver, SolverStatus
 from .degree import auto_gamma, check_program_size, policy_degrees
 from .options import DegreePolicy, SolverOptions, TuningOptions, unpack
-from .results import Verdict, lmi_status
-from .tuning import check_tuning_factors, kernel_integrals
+from .results import CertifiedAnswer, Verdict
+from .tuning import WindowFactors, check_tuning_factors, factor_data, kernel_integrals
 
 __all__ = ["analyze_h2", "synthesize_h2", "H2BoundResult", "H2SynthesisResult"]
 
@@ -54,8 +53,23 @@ def _plain_checks(value, res):
 
 
 # ----------------------------------------------------------------------------- results
+class _H2Answer(CertifiedAnswer):
+    """What the two H2 results share: ``gamma`` (:attr:`h2_bound`, the name the degree
+    search reads) and ``why`` (empty when certified, else the message)."""
+
+    @property
+    def gamma(self) -> Optional[float]:
+        """:attr:`h2_bound`."""
+        return self.h2_bound
+
+    @property
+    def why(self) -> str:
+        """Empty when certified, else the message."""
+        return "" if self.certified else self.message
+
+
 @dataclass(frozen=True, eq=False)
-class H2BoundResult(Serialised):
+class H2BoundResult(_H2Answer, Serialised):
     """A certified upper bound on the H2 norm of w -> z (:func:`analyze_h2`).
 
     Attributes
@@ -117,26 +131,6 @@ class H2BoundResult(Serialised):
     _json = JsonLayout(keys={"r": "delay"}, omit=("variables",),
                        convert={"checks": _plain_checks})
 
-    @property
-    def gamma(self) -> Optional[float]:
-        """:attr:`h2_bound` (the name the degree search reads)."""
-        return self.h2_bound
-
-    @property
-    def status(self) -> Status:
-        """CERTIFIED when certified, INFEASIBLE for an infeasible verdict, else UNKNOWN
-        (the LMI tasks' one map, :func:`~krasovskii._tasks.results.lmi_status`)."""
-        return lmi_status(self.verdict, self.certified, None)
-
-    @property
-    def why(self) -> str:
-        """Empty when certified, else the message."""
-        return "" if self.certified else self.message
-
-    def raise_for_status(self):
-        """Return self when CERTIFIED, else raise :class:`~krasovskii._errors.ResultError`."""
-        return raise_unless(self, (Status.CERTIFIED,))
-
     def __str__(self) -> str:
         head = f"H2 bound at r = {self.r:g} (degree {self.degree}, {self.equations}): "
         if self.certified:
@@ -156,7 +150,7 @@ class H2BoundResult(Serialised):
 
 
 @dataclass(frozen=True, eq=False)
-class H2SynthesisResult(Serialised):
+class H2SynthesisResult(_H2Answer, Serialised):
     """An H2 state-feedback design u = K x (:func:`synthesize_h2`).
 
     Attributes
@@ -215,26 +209,6 @@ class H2SynthesisResult(Serialised):
     degree_history: tuple = ()
 
     _json = JsonLayout(keys={"r": "delay"})
-
-    @property
-    def gamma(self) -> Optional[float]:
-        """:attr:`h2_bound` (the name the degree search reads)."""
-        return self.h2_bound
-
-    @property
-    def status(self) -> Status:
-        """CERTIFIED when certified, INFEASIBLE for an infeasible verdict, else UNKNOWN
-        (the LMI tasks' one map, :func:`~krasovskii._tasks.results.lmi_status`)."""
-        return lmi_status(self.verdict, self.certified, None)
-
-    @property
-    def why(self) -> str:
-        """Empty when certified, else the message."""
-        return "" if self.certified else self.message
-
-    def raise_for_status(self):
-        """Return self when CERTIFIED, else raise :class:`~krasovskii._errors.ResultError`."""
-        return raise_unless(self, (Status.CERTIFIED,))
 
     def __str__(self) -> str:
         from .._display import format_matrix
@@ -490,7 +464,7 @@ def _bound_rows(history) -> tuple:
 
 
 # ----------------------------------------------------------------------------- synthesis
-class _Design:
+class _Design(WindowFactors):
     """The H2 design programs of one system at one delay and degree."""
 
     def __init__(self, system, r, opts: SolverOptions, degree: int):
@@ -502,14 +476,6 @@ class _Design:
         check_program_size(self.program, degree)
         self.solves = 0
         self.solve_time = 0.0
-
-    def eps_internal(self, eps):
-        """eps in the user's basis -> the orthonormal one (zero on the added functions)."""
-        return np.concatenate([np.linalg.solve(self.wd.T.T, np.asarray(eps, float)),
-                               np.zeros(self.wd.added)])
-
-    def eps_user(self, eps_internal):
-        return self.wd.T.T @ np.asarray(eps_internal, float)[:self.system.rho]
 
     def _solve(self, factory, data, level_of):
         try:
@@ -532,9 +498,7 @@ class _Design:
         if N is not None:
             data.update(N)
         else:
-            eps = np.zeros(0) if eps is None else np.asarray(eps, float)
-            eps = np.concatenate([eps, np.zeros(self.lsys.rho - eps.size)])
-            data.update(eta1=float(eta1), eta2=float(eta2), eps=eps)
+            data.update(factor_data(eta1, eta2, eps, self.lsys.rho))
         lsys = self.lsys
 
         def factory(lev, b):

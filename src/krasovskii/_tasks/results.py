@@ -17,7 +17,8 @@ from .._lmi.solve.stats import SolverStats
 from .._serial import OMIT, JsonLayout, Serialised
 from .._status import Status, raise_unless
 
-__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table", "lmi_status", "lmi_why"]
+__all__ = ["Verdict", "AnalysisResult", "DissipativityResult", "format_table", "lmi_status", "lmi_why",
+           "CertifiedAnswer"]
 
 
 class Verdict(str, Enum):
@@ -44,6 +45,22 @@ def lmi_status(verdict, certified, proof) -> Status:
     if verdict == Verdict.FEASIBLE and not certified:
         return Status.UNKNOWN
     return verdict.status
+
+
+class CertifiedAnswer:
+    """``status`` and ``raise_for_status`` of an LMI answer without a proof (fields
+    ``verdict``, ``certified``): CERTIFIED when certified, INFEASIBLE for an infeasible
+    verdict, else UNKNOWN (:func:`lmi_status`).  Mixed into the H2 and estimator results."""
+
+    @property
+    def status(self) -> Status:
+        """CERTIFIED, INFEASIBLE or UNKNOWN (:func:`lmi_status`)."""
+        return lmi_status(self.verdict, self.certified, None)
+
+    def raise_for_status(self):
+        """Return self when CERTIFIED, else raise :class:`~krasovskii._errors.ResultError`
+        carrying self."""
+        return raise_unless(self, (Status.CERTIFIED,))
 
 
 def lmi_why(message, proof) -> str:

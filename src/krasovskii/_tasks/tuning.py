@@ -7,7 +7,33 @@ import numpy as np
 
 from .._errors import ValidationError
 
-__all__ = ["check_tuning_factors"]
+__all__ = ["check_tuning_factors", "WindowFactors", "factor_data"]
+
+
+class WindowFactors:
+    """The tuning factors eps of a design in the two bases of its window data ``self.wd``
+    (:class:`~krasovskii._lmi.data.WindowData`): the user's basis m and the basis the
+    LMIs use, m~ = T m, in which eps~ = T^{-T} eps (the term eps^T m = eps~^T m~), zero
+    on the functions added by the degree.  Mixed into the designers (state feedback, H2,
+    estimator)."""
+
+    def eps_internal(self, eps):
+        """eps on the user's basis -> eps~ on the basis used."""
+        return np.concatenate([np.linalg.solve(self.wd.T.T, np.asarray(eps, float)),
+                               np.zeros(self.wd.added)])
+
+    def eps_user(self, eps_internal):
+        """eps~ on the basis used -> eps on the user's basis (the added functions' entries
+        dropped)."""
+        return self.wd.T.T @ np.asarray(eps_internal, float)[:self.wd.T.shape[0]]
+
+
+def factor_data(eta1, eta2, eps, rho: int) -> dict:
+    """The per-solve data of scalar tuning factors: eta1, eta2 and eps~ padded with zeros
+    to the ``rho`` functions of the basis used (None: all zero)."""
+    eps = np.zeros(0) if eps is None else np.asarray(eps, float)
+    return {"eta1": float(eta1), "eta2": float(eta2),
+            "eps": np.concatenate([eps, np.zeros(rho - eps.size)])}
 
 
 def kernel_integrals(system, r, internal=None):
