@@ -37,11 +37,8 @@ def ring(p, coupling=1.0):
                           basis=kr.KernelBasis.from_expressions(BASIS))
 
 
-def test(system, structure="auto", degree=0):
+def stability_test(system, structure="auto", degree=0):
     return kr.StabilityTest(system, degree=degree, solver=kr.SolverOptions(structure=structure))
-
-
-test.__test__ = False  # a helper, not a test
 
 
 @pytest.fixture(scope="module")
@@ -58,10 +55,10 @@ def _bisect(t, lo, hi, tol):
 
 
 def test_the_split_decides_as_the_whole_program_at_the_lmi_margin(ring2):
-    split = test(ring2)
+    split = stability_test(ring2)
     assert split.split is not None and split.split.sizes == (2, 2)
     lo, hi = _bisect(split, 0.01, 12.0, 1e-3)
-    whole = test(ring2, "full")
+    whole = stability_test(ring2, "full")
     assert whole.split is None
     # the whole program agrees on both sides of the split's margin
     below, above = whole(lo - 2e-3), whole(hi + 2e-3)
@@ -73,7 +70,7 @@ def test_the_split_decides_as_the_whole_program_at_the_lmi_margin(ring2):
 
 
 def test_the_split_certificate_is_the_whole_systems_and_checks(ring2):
-    res = test(ring2)(1.0)
+    res = stability_test(ring2)(1.0)
     n, rho = 4, 3
     assert res.feasible and res.certified and res.blocks == (2, 2)
     assert res.variables["P"].shape == (n, n) and res.variables["R"].shape == (n * rho,) * 2
@@ -116,7 +113,7 @@ def test_no_split_where_nothing_splits():
                        A2=0.3 * rng.standard_normal((n, n)),
                        A3=0.1 * rng.standard_normal((n, 3 * n)),
                        basis=kr.KernelBasis.from_expressions(BASIS))
-    t = test(s)
+    t = stability_test(s)
     assert t.split is None and t(0.5).blocks == ()
 
 
@@ -174,7 +171,7 @@ def test_the_structure_option_is_validated():
 
 
 def test_threads_and_pickles_give_the_serial_answer(ring2):
-    t = test(ring2)
+    t = stability_test(ring2)
     rs = [0.7, 1.3, 2.9, 11.0]
     serial = [t(r) for r in rs]
     out = {}

@@ -132,8 +132,12 @@ class SplitSolver:
         return self.whole.program
 
     def solve(self, data: dict) -> Solution:
+        return self.solve_blocks(data)[0]
+
+    def solve_blocks(self, data: dict):
+        """(the Solution, the block sizes it was solved as; () when solved whole)."""
         sol = self.split.solve(self.whole.program, data, self.margin_tol)
         if sol.values and not (sol.certified and
                                sol.margin > sol.margin_threshold(self.margin_tol)):
-            return self.whole.solve(data)  # the assembled certificate did not re-check
-        return sol
+            return self.whole.solve(data), ()  # the assembled certificate did not re-check
+        return sol, self.split.sizes

@@ -119,29 +119,14 @@ def _commutant(mats, n):
 
 
 def _groups(eigs, tol):
-    """Eigenvalues grouped: within ``tol`` of each other (or of a conjugate)."""
-    groups = []
-    for lam in eigs:
-        for g in groups:
-            if any(abs(lam - mu) <= tol or abs(np.conj(lam) - mu) <= tol for mu in g):
-                g.append(lam)
-                break
-        else:
-            groups.append([lam])
-    # merge groups that became close through later members
-    merged = True
-    while merged:
-        merged = False
-        for a in range(len(groups)):
-            for b in range(a + 1, len(groups)):
-                if any(abs(x - y) <= tol or abs(np.conj(x) - y) <= tol
-                       for x in groups[a] for y in groups[b]):
-                    groups[a] += groups.pop(b)
-                    merged = True
-                    break
-            if merged:
-                break
-    return groups
+    """Eigenvalues grouped: the connected components of "within ``tol`` of each other or
+    of a conjugate" (so a complex pair is one group)."""
+    from scipy.sparse.csgraph import connected_components
+    z = np.asarray(eigs, dtype=complex)
+    near = ((np.abs(z[:, None] - z[None, :]) <= tol)
+            | (np.abs(np.conj(z)[:, None] - z[None, :]) <= tol))
+    count, label = connected_components(near, directed=False)
+    return [list(z[label == k]) for k in range(count)]
 
 
 @with_single_threaded_blas  # order-n^2 eigenproblems: BLAS threads only thrash here

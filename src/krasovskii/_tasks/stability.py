@@ -9,7 +9,7 @@ from .._lmi.analysis import stability_program
 from .._lmi.augmented import as_degree, augmented_system
 from .._lmi.data import window_data
 from .._lmi.segments import segment_data, signature_of
-from .._lmi.split import split_for
+from .._lmi.split import SplitSolver, split_for
 from .multi import MultiDelayPrograms
 from .checks import check_delay, spectral_check
 from .degree import check_program_size, search_degrees
@@ -90,6 +90,8 @@ class StabilityTest:
             self.solver = Solver(self.program, reuse=True, **opts.keywords)
         self.options = opts
         self.margin_tol = opts.margin_tol
+        if self.split is not None:
+            self._split_solver = SplitSolver(self.split, self.solver, self.margin_tol)
         self._args = {"solver": opts, "degree": self.degree}
 
     # Thread-safe: the only state is the Solver, whose compiled engines are per thread.
@@ -139,16 +141,10 @@ class StabilityTest:
             program, solver = self._multi.solver(signature_of(data, self.system.n))
         else:
             program, solver = self.program, self.solver
-        blocks = ()
-        sol = None
-        if self.split is not None:
-            sol = self.split.solve(program, data, self.margin_tol)
-            blocks = self.split.sizes
-            if sol.values and not (sol.certified and
-                                   sol.margin > sol.margin_threshold(self.margin_tol)):
-                sol, blocks = None, ()  # the assembled certificate did not re-check: whole
-        if sol is None:
-            sol = solver.solve(data)  # solver trouble is a status (error), never a raise
+        if self.split is not None:  # block by block, else whole (krasovskii._lmi.split)
+            sol, blocks = self._split_solver.solve_blocks(data)
+        else:  # solver trouble is a status (error), never a raise
+            sol, blocks = solver.solve(data), ()
         if sol.status == SolverStatus.ERROR and not sol.checks:
             return self._unsolved(r, f"solver status error ({sol.message})", sol)
         certified = sol.certified
