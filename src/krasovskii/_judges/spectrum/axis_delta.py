@@ -185,13 +185,19 @@ class AxisDelta:
         P = table[0].size
         j0 = np.clip(np.floor((b - r_hi) / h).astype(int) - 1, 0, P - 1)
         j1 = np.clip(np.floor((b - r_lo) / h).astype(int) + 1, 0, P - 1)
-        k = np.floor(np.log2(j1 - j0 + 1)).astype(int)
-        out = np.empty(j0.shape)
-        for lev in np.unique(k):
-            sel = k == lev
-            t = table[lev]
-            out[sel] = np.maximum(t[j0[sel]], t[j1[sel] - (1 << lev) + 1])
-        return np.minimum(out, K3)
+        return np.minimum(_range_max(table, j0, j1), K3)
+
+
+def _range_max(table, j0, j1):
+    """max x[j0[i] .. j1[i]] (inclusive) for each i, from the sparse table of
+    :func:`_sparse_max` (two overlapping power-of-two ranges per query)."""
+    k = np.floor(np.log2(j1 - j0 + 1)).astype(int)
+    out = np.empty(j0.shape)
+    for lev in np.unique(k):
+        sel = k == lev
+        t = table[lev]
+        out[sel] = np.maximum(t[j0[sel]], t[j1[sel] - (1 << lev) + 1])
+    return out
 
 
 def _sparse_max(x):
@@ -320,13 +326,7 @@ class _Segment:
         P = table[0].size
         j0 = np.clip(np.floor((t_lo - U0) / h).astype(int) - 1, 0, P - 1)
         j1 = np.clip(np.floor((t_hi - U0) / h).astype(int) + 1, 0, P - 1)
-        k = np.floor(np.log2(j1 - j0 + 1)).astype(int)
-        out = np.empty(j0.shape)
-        for lev in np.unique(k):
-            sel = k == lev
-            t = table[lev]
-            out[sel] = np.maximum(t[j0[sel]], t[j1[sel] - (1 << lev) + 1])
-        return np.minimum(out, top)
+        return np.minimum(_range_max(table, j0, j1), top)
 
 
 class SeveralAxisDelta(AxisDelta):
