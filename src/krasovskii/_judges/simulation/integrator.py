@@ -32,19 +32,18 @@ from __future__ import annotations
 from typing import Callable, Optional
 
 import numpy as np
-import scipy.integrate as si
 
 from ... import _limits as limits
-from ..._validate import as_positive, frozen
-from ..._errors import SolverFailure, ValidationError
+from ..._validate import as_positive
+from ..._errors import ValidationError
 from .._checks import check_delay
 from ..._model.system import DelaySystem
 from .delayed_state import delayed_from
 from .history import History
 from .options import IntegratorOptions
 from .result import SimulationResult
-from .several import check_steps, integrate_several, prepare
-from .trajectory import GL_W, GL_X, Trajectory
+from .several import check_steps, integrate_several, make_result, prepare
+from .trajectory import GL_W, GL_X, Trajectory, integrate_step
 
 __all__ = ["simulate"]
 
@@ -254,29 +253,11 @@ def _integrate_checked(system, r, T, hist, u, w, rtol, atol, t_out, resync):
                 y0 = y0.copy()
                 y0[n:] = _zeta_by_quadrature(prev, p0, p1, basis, n)
         rhs = _make_rhs(Ay, Bd, Bu, Bw, delayed, u, w)
-        sol = si.solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol,
-                           dense_output=True)
-        stats["nfev"] += int(sol.nfev)
-        if sol.status != 0 or not np.all(np.isfinite(sol.y)):
-            partial = None
-            if traj.segments:
-                tp = t_out[t_out <= traj.T]
-                partial = _make_result(traj, system, r, stats,
-                                       tp if tp.size else np.array([traj.T]))
-            hint = ""
-            for sig in (u, w):
-                if sig is not None:
-                    tt = np.linspace(t0, t1, 101)
-                    if not all(np.all(np.isfinite(sig(ti))) for ti in tt):
-                        nm = getattr(sig, "name", "w")
-                        hint = f"; {nm}(t) is not finite on this interval"
-            raise SolverFailure(f"simulate: the integrator failed on [{t0:g}, {t1:g}]: "
-                                f"{sol.message}{hint}", result=partial)
-        traj.add(t0, t1, sol.sol)
-        stats["segments"] += 1
-        stats["steps"] += len(sol.t) - 1
+        sol = integrate_step(traj, rhs, t0, t1, y0, rtol, atol, stats, t_out=t_out,
+                             signals=(u, w),
+                             partial=lambda tr, t: make_result(tr, system, r, stats, t))
         y0 = sol.y[:, -1]
-    return _make_result(traj, system, r, stats, t_out)
+    return make_result(traj, system, r, stats, t_out)
 
 
 def _make_rhs(Ay, Bd, Bu, Bw, delayed, u, w):
@@ -330,14 +311,3 @@ def _output_times(t_eval, T, r):
     if arr[-1] < T:
         arr = np.append(arr, T)
     return arr
-
-
-def _make_result(traj, system, r, stats, t_out):
-    y = traj.y_at(t_out)
-    n = system.n
-    z = None
-    if system.m > 0:
-        z, _ = traj.output_and_w(t_out)
-        z = frozen(z)
-    return SimulationResult(t=frozen(t_out), x=frozen(y[:, :n]), z=z, zeta=frozen(y[:, n:]),
-                            r=r, system=system, stats=dict(stats), _trajectory=traj)

@@ -33,14 +33,12 @@ import math
 from bisect import bisect_right
 
 import numpy as np
-import scipy.integrate as si
 
 from ... import _limits as limits
-from ..._errors import SolverFailure
 from ..._validate import frozen
 from .delayed_state import DelayedState
 from .result import SimulationResult
-from .trajectory import GL_W, GL_X, Trajectory
+from .trajectory import GL_W, GL_X, Trajectory, integrate_step
 
 __all__ = ["Augmented", "SeveralTrajectory", "integrate_several", "check_steps",
            "breakpoints"]
@@ -368,28 +366,10 @@ def _integrate(system, r, T, hist, u, w, rtol, atol, t_out, resync):
                 sl, term = mdl.blocks[j]
                 y0[sl] = _window_quadrature(traj, hist, t0, term, rtol, atol)
         rhs = _segment_rhs(mdl, past, hist, t0, t1, u, w)
-        sol = si.solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol,
-                           dense_output=True)
-        stats["nfev"] += int(sol.nfev)
-        if sol.status != 0 or not np.all(np.isfinite(sol.y)):
-            partial = None
-            if traj.segments:
-                tp = t_out[t_out <= traj.T]
-                partial = make_result(traj, system, r, stats,
-                                      tp if tp.size else np.array([traj.T]))
-            hint = ""
-            for sig in (u, w):
-                if sig is not None:
-                    tt = np.linspace(t0, t1, 101)
-                    if not all(np.all(np.isfinite(sig(ti))) for ti in tt):
-                        nm = getattr(sig, "name", "w")
-                        hint = f"; {nm}(t) is not finite on this interval"
-            raise SolverFailure(f"simulate: the integrator failed on [{t0:g}, {t1:g}]: "
-                                f"{sol.message}{hint}", result=partial)
-        traj.add(t0, t1, sol.sol)
+        sol = integrate_step(traj, rhs, t0, t1, y0, rtol, atol, stats, t_out=t_out,
+                             signals=(u, w),
+                             partial=lambda tr, t: make_result(tr, system, r, stats, t))
         past.add(sol.sol, t0, t1)
-        stats["segments"] += 1
-        stats["steps"] += len(sol.t) - 1
         y0 = sol.y[:, -1]
     return make_result(traj, system, r, stats, t_out)
 

@@ -93,3 +93,40 @@ class Trajectory:
             nodes.append((a[:, None] + h[:, None] * GL_X[None, :]).ravel())
             weights.append((h[:, None] * GL_W[None, :]).ravel())
         return np.concatenate(nodes), np.concatenate(weights)
+
+
+def integrate_step(traj, rhs, t0, t1, y0, rtol, atol, stats, *, t_out, signals, partial):
+    """One interval of the method of steps: DOP853 on [t0, t1] from ``y0`` with dense
+    output, added to ``traj`` and counted in ``stats`` (nfev, segments, steps); returns
+    the solver's answer.
+
+    A failure (or a non-finite solution) raises
+    :class:`~krasovskii._errors.SolverFailure` carrying the trajectory so far
+    (``partial(traj, t)``, the result at the output times ``t`` reached; None before the
+    first interval) and saying which of the input ``signals`` (u, w; None when absent) is
+    not finite there.
+    """
+    import scipy.integrate as si
+
+    from ..._errors import SolverFailure
+    sol = si.solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol,
+                       dense_output=True)
+    stats["nfev"] += int(sol.nfev)
+    if sol.status != 0 or not np.all(np.isfinite(sol.y)):
+        result = None
+        if traj.segments:
+            tp = t_out[t_out <= traj.T]
+            result = partial(traj, tp if tp.size else np.array([traj.T]))
+        hint = ""
+        for sig in signals:
+            if sig is not None:
+                tt = np.linspace(t0, t1, 101)
+                if not all(np.all(np.isfinite(sig(ti))) for ti in tt):
+                    nm = getattr(sig, "name", "w")
+                    hint = f"; {nm}(t) is not finite on this interval"
+        raise SolverFailure(f"simulate: the integrator failed on [{t0:g}, {t1:g}]: "
+                            f"{sol.message}{hint}", result=result)
+    traj.add(t0, t1, sol.sol)
+    stats["segments"] += 1
+    stats["steps"] += len(sol.t) - 1
+    return sol
