@@ -23,10 +23,49 @@ from .degree import check_program_size
 from .dissipativity import result_from_solution, solve_certified
 from .tuning import WindowFactors, factor_data
 
-__all__ = ["Designer"]
+__all__ = ["Designer", "DesignSolves"]
 
 
-class Designer(WindowFactors):
+class DesignSolves:
+    """The solves every state-feedback designer makes the same way (mixed into
+    :class:`Designer` and :class:`~krasovskii._tasks.multi_designer.MultiDesigner`):
+    the design program at given data with the certified back-off, one-off programs, and
+    K = V X^{-1}.  Reads ``_design`` (the design Solver), ``_design_factory``,
+    ``design_program``, ``supply``, ``_kw``; counts ``solves`` and ``solve_time``."""
+
+    def _solve_design(self, data, certify):
+        """The design program at ``data``; None if the solver crashed.  Backs gamma off and
+        certifies with a margin (see solve_certified); ``certify=False``: the answer as it
+        is (a redesign whose gain is certified by its re-analysis)."""
+        try:
+            sol = self._design.solve(data)
+        except SolverFailure:
+            return None
+        self.solves += 1
+        self.solve_time += sol.solve_time_s
+        if certify and not sol.certified:
+            _, sol, _ = solve_certified(self._design_factory, self.supply, data,
+                                        first=(self.design_program, sol), **self._kw)
+            self.solves += 1
+        return sol
+
+    @staticmethod
+    def gain(sol):
+        return sol.values["V"] @ np.linalg.inv(sol.values["X"])
+
+    def _solve_once(self, factory, data):
+        """Solve a one-off program ``factory(supply, margin_bound)`` with the certified
+        back-off (counted in the cost); (program, solution) or None if the solver crashed."""
+        try:
+            prog, sol, _ = solve_certified(factory, self.supply, data, **self._kw)
+        except SolverFailure:
+            return None
+        self.solves += 1
+        self.solve_time += sol.solve_time_s
+        return prog, sol
+
+
+class Designer(WindowFactors, DesignSolves):
     """The design programs of one system at one delay, compiled once.
 
     Parameters
@@ -88,34 +127,7 @@ class Designer(WindowFactors):
             data.update(N)
         else:
             data.update(factor_data(eta1, eta2, eps, self.lmi_system.rho))
-        try:
-            sol = self._design.solve(data)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        # back off gamma and certify with a margin (see solve_certified); certify=False:
-        # the answer as it is (a redesign whose gain is certified by its re-analysis)
-        if certify and not sol.certified:
-            _, sol, _ = solve_certified(self._design_factory, self.supply, data,
-                                        first=(self.design_program, sol), **self._kw)
-            self.solves += 1
-        return sol
-
-    @staticmethod
-    def gain(sol):
-        return sol.values["V"] @ np.linalg.inv(sol.values["X"])
-
-    def _solve_once(self, factory, data):
-        """Solve a one-off program ``factory(supply, margin_bound)`` with the certified
-        back-off (counted in the cost); (program, solution) or None if the solver crashed."""
-        try:
-            prog, sol, _ = solve_certified(factory, self.supply, data, **self._kw)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        return prog, sol
+        return self._solve_design(data, certify)
 
     def analyze(self, K):
         """Slack-free re-analysis of K: (33)+(49), or (67)+(59) when robust."""

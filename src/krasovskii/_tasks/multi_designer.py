@@ -19,7 +19,7 @@ from typing import Optional
 
 import numpy as np
 
-from .._errors import SolverFailure, ValidationError
+from .._errors import ValidationError
 from .._lmi.augmented import as_degree
 from .._lmi.multi_delay import (EQ_DISS, multi_dissipativity_program, multi_paper_itil,
                                 multi_slack_program, multi_synthesis_program,
@@ -32,12 +32,13 @@ from .._lmi.segments import segment_data
 from .._lmi.solve import Solver, SolverStatus
 from .._model.supply import SupplyRate
 from .degree import check_program_size
-from .dissipativity import result_from_solution, solve_certified
+from .designer import DesignSolves
+from .dissipativity import result_from_solution
 
 __all__ = ["MultiDesigner"]
 
 
-class MultiDesigner:
+class MultiDesigner(DesignSolves):
     """The design programs of one system with several delays at one delay r.
 
     Parameters
@@ -130,31 +131,7 @@ class MultiDesigner:
             if eps is not None:
                 self.eps_internal(eps)
             data["Itil"] = self.itil(eta1, eta2)
-        try:
-            sol = self._design.solve(data)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        # back off gamma and certify with a margin; certify=False: the answer as it is
-        if certify and not sol.certified:
-            _, sol, _ = solve_certified(self._design_factory, self.supply, data,
-                                        first=(self.design_program, sol), **self._kw)
-            self.solves += 1
-        return sol
-
-    @staticmethod
-    def gain(sol):
-        return sol.values["V"] @ np.linalg.inv(sol.values["X"])
-
-    def _solve_once(self, factory, data):
-        try:
-            prog, sol, _ = solve_certified(factory, self.supply, data, **self._kw)
-        except SolverFailure:
-            return None
-        self.solves += 1
-        self.solve_time += sol.solve_time_s
-        return prog, sol
+        return self._solve_design(data, certify)
 
     def analyze(self, K):
         """Slack-free re-analysis of K: (33) + (49) per segment of the closed loop, whose
