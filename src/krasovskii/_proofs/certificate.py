@@ -68,8 +68,28 @@ def _blocks_json(blocks, proof) -> list:
              "proved": bool(b[3])} for b in blocks]
 
 
+class ProvedAnswer:
+    """``status``, ``why`` and ``raise_for_status`` of a proof with fields ``proved`` and
+    ``message``: PROVED when proved, else UNKNOWN (not proved: ``why`` says what failed).
+    Mixed into :class:`Proof` and :class:`~krasovskii._proofs.verdict.GainProof`."""
+
+    @property
+    def status(self) -> Status:
+        """PROVED when proved, else UNKNOWN."""
+        return Status.PROVED if self.proved else Status.UNKNOWN
+
+    @property
+    def why(self) -> str:
+        """The message (which block failed, or why nothing could be proved)."""
+        return self.message
+
+    def raise_for_status(self):
+        """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
+        return raise_unless(self, (Status.PROVED,))
+
+
 @dataclass(frozen=True)
-class Proof(Serialised):
+class Proof(ProvedAnswer, Serialised):
     """The outcome of a ball-arithmetic re-check of a certificate.
 
     Attributes
@@ -105,19 +125,6 @@ class Proof(Serialised):
 
     _json = JsonLayout(omit=("proved",), convert={"blocks": _blocks_json}, status=None)
 
-    @property
-    def status(self) -> Status:
-        """PROVED when every block is proved, else UNKNOWN."""
-        return Status.PROVED if self.proved else Status.UNKNOWN
-
-    @property
-    def why(self) -> str:
-        """The message (which block failed, or why nothing could be proved)."""
-        return self.message
-
-    def raise_for_status(self):
-        """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
-        return raise_unless(self, (Status.PROVED,))
 
 
 def check_agree(key, ball, flt):

@@ -158,7 +158,6 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
     per degree for many windows, :func:`prove_windows`)."""
     from .._lmi.analysis import stability_program
     from .._lmi.data import window_data
-    from .._lmi.solve import SolverStatus
     t0 = time.perf_counter()
     a, b = float(a), float(b)
     if not 0 < a < b:
@@ -187,15 +186,8 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
             r_i = lo + t * (hi - lo)
             d_i = wd.as_dict() if t == 0.5 else data_in_basis(system, r_i, wd.T)
             data.update({f"{k}@{i}": v for k, v in d_i.items()})
-        try:
-            sol = multi.solve(data)
-        except Exception:  # a solver crash is a failed piece, never a proof
-            sol = None
-        state["solves"] += 1
-        if not (sol is not None and sol.certified
-                and sol.margin > sol.margin_threshold(INTERVAL_MARGIN_REL_TOL)
-                and sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE)):
-            state["reasons"].add("LMIs not certified near the ends")
+        sol = piece_certificate(multi, data, state)
+        if sol is None:
             return False
         pr = prove_program(program, sol.values, wd.as_dict(), ctx, (lo, hi), wd.T,
                            precision=precision)
@@ -208,6 +200,25 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
 
     proven = _cover(a, b, attempt, state, budget, width_min)
     return _interval_proof(a, b, proven, state, budget, t0)
+
+
+def piece_certificate(solver, data, state, rel_tol: float = INTERVAL_MARGIN_REL_TOL):
+    """The certificate of one piece: ``solver.solve(data)`` when it is certified in
+    float64 with t* above ``rel_tol`` of the data and the solver solved it; else None
+    (a crash is a failed piece, never a proof; the reason goes to ``state``).  Counts the
+    solve in ``state["solves"]``."""
+    from .._lmi.solve import SolverStatus
+    try:
+        sol = solver.solve(data)
+    except Exception:  # noqa: BLE001 - a solver crash is a failed piece, never a proof
+        sol = None
+    state["solves"] += 1
+    if not (sol is not None and sol.certified
+            and sol.margin > sol.margin_threshold(rel_tol)
+            and sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE)):
+        state["reasons"].add("LMIs not certified near the ends")
+        return None
+    return sol
 
 
 def _cover(a, b, attempt, state, budget, width_min) -> list:

@@ -187,7 +187,7 @@ class SeveralDelayPieces:
         the reasons of failures (as :func:`~.interval.prove_interval` does)."""
         from .._errors import KrasovskiiError
         from .._lmi.segments import segment_data
-        from .._lmi.solve import SolverStatus
+        from .interval import piece_certificate
         c = 0.5 * (lo + hi)
         try:
             sd = segment_data(self.system, c, degree=self.degree)
@@ -206,15 +206,8 @@ class SeveralDelayPieces:
             data.update({f"{k}@{i}": d_i[k] for k in _node_keys(sd.S)})
             if t == 0.5:
                 data.update({k: v for k, v in d_i.items() if k not in _node_keys(sd.S)})
-        try:
-            sol = solver.solve(data)
-        except Exception:  # noqa: BLE001 - a solver crash is a failed piece, never a proof
-            sol = None
-        state["solves"] += 1
-        if not (sol is not None and sol.certified
-                and sol.margin > sol.margin_threshold(MARGIN_REL_TOL)
-                and sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE)):
-            state["reasons"].add("LMIs not certified near the ends")
+        sol = piece_certificate(solver, data, state, MARGIN_REL_TOL)
+        if sol is None:
             return False
         names = {v.name for v in point.variables}
         values = {k: v for k, v in sol.values.items() if k in names}

@@ -24,7 +24,7 @@ from .._model.delays import UnsupportedModelError
 from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .balls import DEFAULT_PRECISION, decimal_fraction
-from .certificate import Proof, ProofContext, prove_program
+from .certificate import Proof, ProofContext, ProvedAnswer, prove_program
 from .exact import NotProvable, exact_slot, exact_system, exact_uncertainty
 
 __all__ = ["PROVED_STABLE", "PROVED_UNSTABLE", "UNDECIDED", "StabilityProof", "GainProof",
@@ -298,7 +298,7 @@ def _prove_several(system, r, result, exact, r_exact, degree, precision, t0):
 
 # ----------------------------------------------------------------------------- gains
 @dataclass(frozen=True)
-class GainProof(Serialised):
+class GainProof(ProvedAnswer, Serialised):
     """A proved dissipativity statement ("gamma is an upper bound on the L2 gain").
 
     Attributes
@@ -325,19 +325,6 @@ class GainProof(Serialised):
                        extra={"proof": lambda p: _proof_facts(p, statement=p.statement,
                                                               gamma=p.gamma)})
 
-    @property
-    def status(self) -> Status:
-        """PROVED when the statement is proved, else UNKNOWN (not proved: see why)."""
-        return Status.PROVED if self.proved else Status.UNKNOWN
-
-    @property
-    def why(self) -> str:
-        """The proof's message."""
-        return self.message
-
-    def raise_for_status(self):
-        """Return self when PROVED, else raise :class:`~krasovskii._errors.ResultError`."""
-        return raise_unless(self, (Status.PROVED,))
 
     def rows(self) -> list:
         rows = [("proof", ("proved: " if self.proved else "not proved: ") + self.statement),
