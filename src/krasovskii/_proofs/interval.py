@@ -191,12 +191,7 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
             return False
         pr = prove_program(program, sol.values, wd.as_dict(), ctx, (lo, hi), wd.T,
                            precision=precision)
-        if pr.proved:
-            state["low"] = min(state["low"], pr.min_pivot_lower_bound)
-            state["bits"] = max(state["bits"], pr.precision_bits)
-        else:
-            state["reasons"].add("certificates not proved on wider pieces")
-        return pr.proved
+        return record_piece_proof(state, pr)
 
     proven = _cover(a, b, attempt, state, budget, width_min)
     return _interval_proof(a, b, proven, state, budget, t0)
@@ -219,6 +214,17 @@ def piece_certificate(solver, data, state, rel_tol: float = INTERVAL_MARGIN_REL_
         state["reasons"].add("LMIs not certified near the ends")
         return None
     return sol
+
+
+def record_piece_proof(state, pr) -> bool:
+    """Fold one piece's proof ``pr`` into ``state`` (smallest pivot, precision, or the
+    reason it failed); whether it proved the piece."""
+    if pr.proved:
+        state["low"] = min(state["low"], pr.min_pivot_lower_bound)
+        state["bits"] = max(state["bits"], pr.precision_bits)
+    else:
+        state["reasons"].add("certificates not proved on wider pieces")
+    return pr.proved
 
 
 def _cover(a, b, attempt, state, budget, width_min) -> list:

@@ -187,7 +187,7 @@ class SeveralDelayPieces:
         the reasons of failures (as :func:`~.interval.prove_interval` does)."""
         from .._errors import KrasovskiiError
         from .._lmi.segments import segment_data
-        from .interval import piece_certificate
+        from .interval import piece_certificate, record_piece_proof
         c = 0.5 * (lo + hi)
         try:
             sd = segment_data(self.system, c, degree=self.degree)
@@ -213,9 +213,4 @@ class SeveralDelayPieces:
         values = {k: v for k, v in sol.values.items() if k in names}
         pr = prove_program(point, values, sd.as_dict(), self.ctx, (lo, hi),
                            SegmentWindows(self.system, sd), precision=self.precision)
-        if pr.proved:
-            state["low"] = min(state["low"], pr.min_pivot_lower_bound)
-            state["bits"] = max(state["bits"], pr.precision_bits)
-        else:
-            state["reasons"].add("certificates not proved on wider pieces")
-        return pr.proved
+        return record_piece_proof(state, pr)

@@ -82,14 +82,7 @@ class AxisDelta:
         Ds = I + (r * E)[:, None, None] * self.A2 if derivative else None
         if self.has_kernel:
             z = -np.add.outer(s, self.mu) * r[:, None]  # (K, q)
-            with np.errstate(all="ignore"):
-                Ez = np.expm1(z) / z
-                dE = (np.exp(z) - Ez) / z
-            tiny = np.abs(z) < 1e-3
-            if tiny.any():
-                zt = z[tiny]
-                Ez[tiny] = 1 + zt * (0.5 + zt * (1 / 6 + zt * (1 / 24 + zt / 120)))
-                dE[tiny] = 0.5 + zt * (1 / 3 + zt * (0.125 + zt * (1 / 30 + zt / 144)))
+            Ez, dE = _E_dE(z)
             J = (r[:, None] * Ez) @ self.Vc.T  # (K, rho)
             D = D - np.einsum("ki,iab->kab", J, self.A3b)
             if derivative:
