@@ -24,6 +24,7 @@ from .._serial import JsonLayout, Serialised
 from .._status import Status, raise_unless
 from .balls import DEFAULT_PRECISION
 from .certificate import ProofContext, prove_program
+from .pieces import piece_certificate, record_piece_proof
 from .exact import NotProvable, exact_system
 from .verdict import PROVED_STABLE, UNDECIDED
 
@@ -186,7 +187,7 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
             r_i = lo + t * (hi - lo)
             d_i = wd.as_dict() if t == 0.5 else data_in_basis(system, r_i, wd.T)
             data.update({f"{k}@{i}": v for k, v in d_i.items()})
-        sol = piece_certificate(multi, data, state)
+        sol = piece_certificate(multi, data, state, INTERVAL_MARGIN_REL_TOL)
         if sol is None:
             return False
         pr = prove_program(program, sol.values, wd.as_dict(), ctx, (lo, hi), wd.T,
@@ -195,36 +196,6 @@ def _prove_with(multi, system, a, b, *, literals, budget, min_width, precision, 
 
     proven = _cover(a, b, attempt, state, budget, width_min)
     return _interval_proof(a, b, proven, state, budget, t0)
-
-
-def piece_certificate(solver, data, state, rel_tol: float = INTERVAL_MARGIN_REL_TOL):
-    """The certificate of one piece: ``solver.solve(data)`` when it is certified in
-    float64 with t* above ``rel_tol`` of the data and the solver solved it; else None
-    (a crash is a failed piece, never a proof; the reason goes to ``state``).  Counts the
-    solve in ``state["solves"]``."""
-    from .._lmi.solve import SolverStatus
-    try:
-        sol = solver.solve(data)
-    except Exception:  # noqa: BLE001 - a solver crash is a failed piece, never a proof
-        sol = None
-    state["solves"] += 1
-    if not (sol is not None and sol.certified
-            and sol.margin > sol.margin_threshold(rel_tol)
-            and sol.status in (SolverStatus.SOLVED, SolverStatus.INACCURATE)):
-        state["reasons"].add("LMIs not certified near the ends")
-        return None
-    return sol
-
-
-def record_piece_proof(state, pr) -> bool:
-    """Fold one piece's proof ``pr`` into ``state`` (smallest pivot, precision, or the
-    reason it failed); whether it proved the piece."""
-    if pr.proved:
-        state["low"] = min(state["low"], pr.min_pivot_lower_bound)
-        state["bits"] = max(state["bits"], pr.precision_bits)
-    else:
-        state["reasons"].add("certificates not proved on wider pieces")
-    return pr.proved
 
 
 def _cover(a, b, attempt, state, budget, width_min) -> list:

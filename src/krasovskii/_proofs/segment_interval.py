@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .certificate import ProofContext, prove_program
+from .pieces import piece_certificate, record_piece_proof
 from .exact import NotProvable
 from .segments import SegmentWindows, exact_terms
 
@@ -187,7 +188,6 @@ class SeveralDelayPieces:
         the reasons of failures (as :func:`~.interval.prove_interval` does)."""
         from .._errors import KrasovskiiError
         from .._lmi.segments import segment_data
-        from .interval import piece_certificate, record_piece_proof
         c = 0.5 * (lo + hi)
         try:
             sd = segment_data(self.system, c, degree=self.degree)
